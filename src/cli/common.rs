@@ -1,0 +1,106 @@
+//! Arguments shared by several subcommands.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use uh1h_fit::channels::FT_S_PER_KT;
+use uh1h_fit::coeffs::Coefficients;
+use uh1h_fit::loading::with_loading;
+use uh1h_fit::model::Uh1h;
+use uh1h_fit::trim::TrimRequest;
+
+/// The coefficient set and the aircraft's loading.
+#[derive(Debug, Args, Clone)]
+pub struct ModelArgs {
+    /// Coefficient set (TOML); default: the report's baseline, fits/tm73254-baseline.toml.
+    #[arg(long, value_name = "FILE")]
+    pub coeffs: Option<PathBuf>,
+    /// Gross weight, lb (default: the set's mass.weight).
+    #[arg(long, value_name = "W")]
+    pub weight_lb: Option<f64>,
+    /// Longitudinal c.g. station, in (default: the set's, 139.74 in for the baseline).
+    #[arg(long, value_name = "STA")]
+    pub cg_station_in: Option<f64>,
+    /// Density altitude, ft: rescales the density-proportional constants (default 0).
+    #[arg(long, value_name = "FT", default_value_t = 0.0)]
+    pub density_altitude_ft: f64,
+}
+
+impl ModelArgs {
+    /// The coefficient set with the loading applied.
+    pub fn coefficients(&self) -> anyhow::Result<Coefficients> {
+        let base = match &self.coeffs {
+            Some(path) => Coefficients::load(path)?,
+            None => Coefficients::baseline().context("the built-in baseline coefficient set")?,
+        };
+        Ok(with_loading(&base, self.weight_lb, self.cg_station_in)?)
+    }
+
+    pub fn model(&self, c: &Coefficients) -> anyhow::Result<Uh1h> {
+        if !self.density_altitude_ft.is_finite() || self.density_altitude_ft.abs() > 20_000.0 {
+            bail!("density altitude {} ft is outside -20000..20000 ft", self.density_altitude_ft);
+        }
+        Uh1h::from_coeffs_at(c, self.density_altitude_ft)
+            .with_context(|| format!("building the model from {}", c.origin()))
+    }
+}
+
+/// The flight condition to trim at.
+#[derive(Debug, Args, Clone)]
+pub struct ConditionArgs {
+    /// Flight condition: `hover`, or level flight at an airspeed such as `60kt` (or `60`).
+    #[arg(long, value_name = "COND", default_value = "hover")]
+    pub condition: String,
+    /// Rate of climb, ft/min.
+    #[arg(long, value_name = "FPM", default_value_t = 0.0)]
+    pub climb_fpm: f64,
+    /// Sideslip angle, deg (+ wind from the right); forward flight only.
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub sideslip_deg: f64,
+    /// Hub height above the ground, ft (in ground effect); default: out of ground effect.
+    #[arg(long, value_name = "FT")]
+    pub hub_height_ft: Option<f64>,
+}
+
+/// Parse `hover`, `60kt`, `60 kt`, `60` into an airspeed in ft/s.
+pub fn parse_condition(s: &str) -> anyhow::Result<f64> {
+    let t = s.trim().to_ascii_lowercase();
+    if t == "hover" {
+        return Ok(0.0);
+    }
+    let number = t.strip_suffix("kt").or_else(|| t.strip_suffix("kts")).unwrap_or(&t).trim();
+    match number.parse::<f64>() {
+        Ok(kt) if kt.is_finite() && (0.0..=150.0).contains(&kt) => Ok(kt * FT_S_PER_KT),
+        Ok(kt) => bail!("condition `{s}`: airspeed {kt} kt is outside 0..150 kt"),
+        Err(_) => bail!("condition `{s}` is not `hover` or an airspeed like `60kt`"),
+    }
+}
+
+impl ConditionArgs {
+    pub fn request(&self) -> anyhow::Result<TrimRequest> {
+        let airspeed = parse_condition(&self.condition)?;
+        Ok(TrimRequest {
+            airspeed_ft_s: airspeed,
+            climb_rate_ft_s: self.climb_fpm / 60.0,
+            sideslip_rad: self.sideslip_deg.to_radians(),
+            hub_height_ft: self.hub_height_ft,
+            ..TrimRequest::hover()
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conditions_parse() {
+        assert_eq!(parse_condition("hover").unwrap(), 0.0);
+        assert!((parse_condition("60kt").unwrap() - 101.2685).abs() < 1e-3);
+        assert!((parse_condition(" 60 kt").unwrap() - 101.2685).abs() < 1e-3);
+        assert!(parse_condition("fast").is_err());
+        assert!(parse_condition("900kt").is_err());
+        assert!(parse_condition("nankt").is_err());
+    }
+}

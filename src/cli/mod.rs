@@ -1,0 +1,38 @@
+//! Argument parsing and dispatch.  Help text comes from the doc comments.
+
+mod bench;
+mod coeffs;
+mod common;
+mod sim;
+mod trim;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// System identification and model tuning of the NASA TM-73254 UH-1H
+/// force-and-moment model against flight test.
+#[derive(Debug, Parser)]
+#[command(name = "uh1h-fit", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    Trim(trim::TrimCommand),
+    Sim(sim::SimCommand),
+    Coeffs(coeffs::CoeffsCommand),
+    Bench(bench::BenchCommand),
+}
+
+pub fn run() -> anyhow::Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Trim(c) => c.run(),
+        Command::Sim(c) => c.run(),
+        Command::Coeffs(c) => c.run(),
+        Command::Bench(c) => c.run(),
+    }
+}

@@ -1,0 +1,78 @@
+//! Fixed-step explicit integration.  The classic fourth-order Runge-Kutta method
+//! is the default; forward Euler exists for convergence checks.
+//!
+//! The integrator knows nothing about helicopters: it advances a [`State`] with a
+//! derivative function `f(t, x) -> (ẋ, aux)` whose auxiliary output of the first
+//! stage is handed back (the simulation uses it for the outputs at the start of the
+//! step, which cost no extra evaluation).
+
+use crate::state::{State, StateDot};
+
+/// The integration method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Classic 4th-order Runge-Kutta.
+    #[default]
+    Rk4,
+    /// Forward Euler (first order; for checks only).
+    Euler,
+}
+
+impl Method {
+    /// One step from `(t_s, x)` of size `dt_s`.  Returns the new state and the
+    /// auxiliary output of the evaluation at the start of the step.
+    #[inline]
+    pub fn step<A, E, F>(&self, f: &mut F, t_s: f64, x: &State, dt_s: f64) -> Result<(State, A), E>
+    where
+        F: FnMut(f64, &State) -> Result<(StateDot, A), E>,
+    {
+        match self {
+            Method::Euler => {
+                let (k1, aux) = f(t_s, x)?;
+                Ok((x.add_scaled(&k1, dt_s), aux))
+            }
+            Method::Rk4 => {
+                let half = 0.5 * dt_s;
+                let (k1, aux) = f(t_s, x)?;
+                let (k2, _) = f(t_s + half, &x.add_scaled(&k1, half))?;
+                let (k3, _) = f(t_s + half, &x.add_scaled(&k2, half))?;
+                let (k4, _) = f(t_s + dt_s, &x.add_scaled(&k3, dt_s))?;
+                let sum = k1 + (k2 + k3) * 2.0 + k4;
+                Ok((x.add_scaled(&sum, dt_s / 6.0), aux))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// dx/dt = -x on every state: exact solution x0 * exp(-t).
+    fn decay(_t: f64, x: &State) -> Result<(StateDot, ()), ()> {
+        let mut d = x.to_array();
+        for v in d.iter_mut() {
+            *v = -*v;
+        }
+        Ok((StateDot(d), ()))
+    }
+
+    fn error_after_one_second(method: Method, dt: f64) -> f64 {
+        let mut x = State { u_ft_s: 1.0, ..State::default() };
+        let n = (1.0 / dt).round() as usize;
+        let mut f = decay;
+        for i in 0..n {
+            x = method.step(&mut f, i as f64 * dt, &x, dt).unwrap().0;
+        }
+        (x.u_ft_s - (-1.0f64).exp()).abs()
+    }
+
+    #[test]
+    fn rk4_is_fourth_order_and_euler_first() {
+        let r = error_after_one_second(Method::Rk4, 0.02) / error_after_one_second(Method::Rk4, 0.01);
+        assert!((r - 16.0).abs() < 0.5, "RK4 ratio {r}");
+        let e = error_after_one_second(Method::Euler, 0.02) / error_after_one_second(Method::Euler, 0.01);
+        assert!((e - 2.0).abs() < 0.1, "Euler ratio {e}");
+    }
+}

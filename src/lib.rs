@@ -1,0 +1,26 @@
+#![doc = include_str!("../README.md")]
+
+/// Benchmarks behind `uh1h-fit bench`.
+pub mod bench;
+/// Flight-record channels, units and the one SI/English conversion.
+pub mod channels;
+/// Coefficient sets: strict TOML loading, dotted names, writing.
+pub mod coeffs;
+/// Fixed-step integrators.
+pub mod integrate;
+/// Atomic file output, hashes, timestamps.
+pub mod io;
+/// Linearisation, stability derivatives and modes about a trim.
+pub mod linearize;
+/// Gross weight and c.g. applied to a coefficient set.
+pub mod loading;
+/// The TM-73254 force-and-moment model, one component per file.
+pub mod model;
+/// A flight record on one time base, in model units.
+pub mod record;
+/// Simulation of input time histories through the model.
+pub mod sim;
+/// The 18 states and the pilot's controls.
+pub mod state;
+/// Trim at a flight condition.
+pub mod trim;

@@ -1,0 +1,368 @@
+//! The TM-73254 UH-1H force-and-moment model: one component per file, composed in
+//! the evaluation order of spec §13.2.
+//!
+//! Each component is a struct of coefficients (units in the field names) with a
+//! pure function from explicit inputs to a [`Loads`] about the c.g.  Every lag and
+//! bar state lives in [`State`]; the components hold no time-stepping state.  The
+//! only value carried from one evaluation to the next is the inflow root's starting
+//! point (`lambda_hint`), which changes nothing but the speed of the root finder
+//! (and, in vortex-ring states, which of several momentum roots is kept).
+
+pub mod atmosphere;
+pub mod control_system;
+pub mod fin;
+pub mod flapping;
+pub mod fuselage;
+pub mod inflow;
+pub mod main_rotor;
+pub mod rigid_body;
+pub mod stabilizer;
+pub mod stabilizer_bar;
+pub mod tail_rotor;
+
+use std::ops::Add;
+
+use thiserror::Error;
+
+use crate::coeffs::{CoeffError, Coefficients};
+use crate::state::{Controls, State, StateDot};
+
+pub use control_system::ControlSystem;
+pub use fin::Fin;
+pub use flapping::ShaftFlapping;
+pub use fuselage::Fuselage;
+pub use inflow::InflowError;
+pub use main_rotor::{MainRotor, MainRotorInput, MainRotorOutput};
+pub use rigid_body::{EulerTrig, RigidBody};
+pub use stabilizer::Stabilizer;
+pub use stabilizer_bar::StabilizerBar;
+pub use tail_rotor::{TailRotor, TailRotorOutput};
+
+/// Errors of building or evaluating the model.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    #[error(transparent)]
+    Coefficient(#[from] CoeffError),
+    #[error(transparent)]
+    Inflow(#[from] InflowError),
+    #[error("non-finite model state: {what}")]
+    NonFinite { what: String },
+}
+
+/// A force and moment about the c.g. in body axes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Loads {
+    pub x_lb: f64,
+    pub y_lb: f64,
+    pub z_lb: f64,
+    /// Rolling moment, + right wing down.
+    pub l_ft_lb: f64,
+    /// Pitching moment, + nose up.
+    pub m_ft_lb: f64,
+    /// Yawing moment, + nose right.
+    pub n_ft_lb: f64,
+}
+
+impl Add for Loads {
+    type Output = Loads;
+    #[inline]
+    fn add(self, o: Loads) -> Loads {
+        Loads {
+            x_lb: self.x_lb + o.x_lb,
+            y_lb: self.y_lb + o.y_lb,
+            z_lb: self.z_lb + o.z_lb,
+            l_ft_lb: self.l_ft_lb + o.l_ft_lb,
+            m_ft_lb: self.m_ft_lb + o.m_ft_lb,
+            n_ft_lb: self.n_ft_lb + o.n_ft_lb,
+        }
+    }
+}
+
+/// The angle-of-attack band of a tail surface (eqs. 49-53, 56-60): with the normal
+/// flow component `normal` and the axial one `axial`, the angle atan2(normal, axial)
+/// mapped into [−a, 360° − a) lies in the linear band (|α| ≤ a or 180° − a ≤ α ≤
+/// 180° + a), the positive stalled band (a < α < 180° − a) or the negative one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AngleBand {
+    Linear,
+    StalledPositive,
+    StalledNegative,
+}
+
+impl AngleBand {
+    /// Classify without trigonometry: |normal| ≤ |axial|·tan a is the linear band.
+    #[inline]
+    pub fn classify(normal: f64, axial: f64, tan_band: f64) -> AngleBand {
+        if normal.abs() <= axial.abs() * tan_band {
+            AngleBand::Linear
+        } else if normal > 0.0 {
+            AngleBand::StalledPositive
+        } else {
+            AngleBand::StalledNegative
+        }
+    }
+}
+
+/// Where the helicopter flies: the ground plane for the ground effect (eq. 10a).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Environment {
+    /// Altitude of the ground plane on the state's altitude scale; `None` is out of
+    /// ground effect (K_G = 1).
+    pub ground_altitude_ft: Option<f64>,
+}
+
+/// Everything one evaluation of the model produces.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Evaluation {
+    /// State derivative.
+    pub xdot: StateDot,
+    /// Commanded cyclic at the control axis, eqs. 30-31.
+    pub a1c_rad: f64,
+    pub b1c_rad: f64,
+    /// Stabilizer incidence from Table 1.
+    pub stabilizer_incidence_rad: f64,
+    pub main_rotor: MainRotorOutput,
+    pub tail_rotor: TailRotorOutput,
+    pub fuselage: Loads,
+    pub fin: Loads,
+    pub stabilizer: Loads,
+    /// Totals, eqs. 61-66 (aerodynamic and rotor loads; gravity is not included).
+    pub total: Loads,
+    /// Specific force at the c.g., body axes (what accelerometers read), ft/s².
+    pub specific_force_ft_s2: [f64; 3],
+}
+
+/// The complete UH-1H model, built from a coefficient set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Uh1h {
+    pub control_system: ControlSystem,
+    pub stabilizer_bar: StabilizerBar,
+    pub main_rotor: MainRotor,
+    pub tail_rotor: TailRotor,
+    pub fuselage: Fuselage,
+    pub fin: Fin,
+    pub stabilizer: Stabilizer,
+    pub rigid_body: RigidBody,
+    /// Travel limits of the four controls (collective from 0), in.
+    pub travel: ControlTravel,
+    /// Teeter stop for the flapping monitor (eq. 73), rad.
+    pub teeter_stop_rad: f64,
+    /// Mast tilt relative to the waterline (body x is this much nose-down), rad.
+    pub mast_tilt_rad: f64,
+}
+
+/// Travel of the pilot's controls, from the coefficient set's full throws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlTravel {
+    pub collective_max_in: f64,
+    pub long_half_in: f64,
+    pub lat_half_in: f64,
+    pub pedal_half_in: f64,
+}
+
+impl ControlTravel {
+    /// (min, max) of one control.
+    pub fn range(&self, axis: crate::state::Axis) -> (f64, f64) {
+        use crate::state::Axis;
+        match axis {
+            Axis::Collective => (0.0, self.collective_max_in),
+            Axis::Longitudinal => (-self.long_half_in, self.long_half_in),
+            Axis::Lateral => (-self.lat_half_in, self.lat_half_in),
+            Axis::Pedal => (-self.pedal_half_in, self.pedal_half_in),
+        }
+    }
+}
+
+/// Constants that scale with density (spec §13.4), with the power of σ = ρ/ρ0.
+const DENSITY_SCALED: [(&str, f64); 21] = [
+    ("main_rotor.constants.R1", 1.0),
+    ("main_rotor.constants.R8", -1.0),
+    ("main_rotor.constants.R9", 1.0),
+    ("main_rotor.drag.delta2", -2.0),
+    ("tail_rotor.T2", 0.5),
+    ("tail_rotor.T3", 1.0),
+    ("tail_rotor.T4", 1.0),
+    ("tail_rotor.T5", 1.0),
+    ("fuselage.D1", 1.0),
+    ("fuselage.D2", 1.0),
+    ("fuselage.D3", 1.0),
+    ("fuselage.L1", 1.0),
+    ("fuselage.Y1", 1.0),
+    ("fuselage.M1", 1.0),
+    ("fuselage.N1", 1.0),
+    ("fin.F1", 1.0),
+    ("fin.k1", 1.0),
+    ("fin.k2", 1.0),
+    ("stabilizer.H1", 1.0),
+    ("stabilizer.H2", 1.0),
+    ("stabilizer.H4", 1.0),
+];
+
+impl Uh1h {
+    /// Build the model at the density the constants were tabulated for (sea level).
+    pub fn from_coeffs(c: &Coefficients) -> Result<Self, ModelError> {
+        Ok(Self {
+            control_system: ControlSystem::from_coeffs(c)?,
+            stabilizer_bar: StabilizerBar::from_coeffs(c)?,
+            main_rotor: MainRotor::from_coeffs(c)?,
+            tail_rotor: TailRotor::from_coeffs(c)?,
+            fuselage: Fuselage::from_coeffs(c)?,
+            fin: Fin::from_coeffs(c)?,
+            stabilizer: Stabilizer::from_coeffs(c)?,
+            rigid_body: RigidBody::from_coeffs(c)?,
+            travel: ControlTravel {
+                collective_max_in: c.scalar("controls.collective_travel")?,
+                long_half_in: 0.5 * c.scalar("controls.long_stick_travel")?,
+                lat_half_in: 0.5 * c.scalar("controls.lat_stick_travel")?,
+                pedal_half_in: 0.5 * c.scalar("controls.pedal_travel")?,
+            },
+            teeter_stop_rad: c.scalar("main_rotor.teeter_stop")?.to_radians(),
+            mast_tilt_rad: c.scalar("geometry.mast_tilt")?.to_radians(),
+        })
+    }
+
+    /// Build the model at a density altitude: every density-proportional constant of
+    /// the set is rescaled by the standard-atmosphere density ratio (spec §13.4).
+    pub fn from_coeffs_at(c: &Coefficients, density_altitude_ft: f64) -> Result<Self, ModelError> {
+        if density_altitude_ft == 0.0 {
+            return Self::from_coeffs(c);
+        }
+        let sigma = atmosphere::density_ratio(density_altitude_ft);
+        let mut scaled = c.clone();
+        for (name, power) in DENSITY_SCALED {
+            let v = scaled.scalar(name)?;
+            scaled.set_scalar(name, v * sigma.powf(power))?;
+        }
+        Self::from_coeffs(&scaled)
+    }
+
+    /// Hub height above the ground plane, or `None` out of ground effect.
+    #[inline]
+    fn hub_height_ft(&self, x: &State, trig: &EulerTrig, env: &Environment) -> Option<f64> {
+        env.ground_altitude_ft.map(|ground| x.h_ft - ground + self.main_rotor.l_h_ft * trig.c_theta * trig.c_phi)
+    }
+
+    /// One evaluation of the model (spec §13.2).
+    pub fn evaluate(
+        &self,
+        x: &State,
+        u: &Controls,
+        env: &Environment,
+        lambda_hint: f64,
+    ) -> Result<Evaluation, ModelError> {
+        let fcs = &self.control_system;
+        let trig = EulerTrig::of(x);
+
+        // 1. Linkages (23)-(24), Table 1 incidence, cyclic sums (30)-(31).
+        let pilot = fcs.cyclic_pilot(u.long_cyclic_in, u.lat_cyclic_in);
+        let incidence = fcs.stabilizer_incidence_rad(u.long_cyclic_in);
+        let a1cb = self.stabilizer_bar.output(x.a1cb_rad);
+        let b1cb = self.stabilizer_bar.output(x.b1cb_rad);
+        let (a1c, b1c) = fcs.cyclic_sum(pilot, a1cb, b1cb);
+
+        // 2.-5. Main rotor: hub wind, inflow, flapping, forces, body loads.
+        let k_g = self.main_rotor.ground_effect(self.hub_height_ft(x, &trig, env));
+        let mr = self.main_rotor.evaluate(&MainRotorInput {
+            u_ft_s: x.u_ft_s,
+            v_ft_s: x.v_ft_s,
+            w_ft_s: x.w_ft_s,
+            p_rad_s: x.p_rad_s,
+            q_rad_s: x.q_rad_s,
+            theta0_rad: x.theta0_rad,
+            a1s_rad: x.a1s_rad,
+            b1s_rad: x.b1s_rad,
+            k_g,
+            lambda_hint,
+        })?;
+
+        // 6. Tail rotor, fuselage, fin, stabilizer.
+        let tr = self.tail_rotor.evaluate(x.u_ft_s, x.v_ft_s, x.p_rad_s, x.r_rad_s, x.theta_tr_rad);
+        let fus = self.fuselage.evaluate(x.u_ft_s, x.v_ft_s, x.w_ft_s);
+        let fin = self.fin.evaluate(x.u_ft_s, x.v_ft_s, x.r_rad_s);
+        let stab = self.stabilizer.evaluate(x.u_ft_s, x.w_ft_s, x.q_rad_s, mr.lambda, mr.w_c_ft_s, incidence);
+
+        // 7. Totals (61)-(66), equations of motion, lag and bar derivatives.
+        let total = mr.loads + tr.loads + fus + fin + stab;
+        let body = self.rigid_body.derivatives(x, &trig, &total);
+        let [da1s, db1s, dtheta0, dtheta_tr] = fcs.lag_derivatives(
+            a1c,
+            b1c,
+            x.a1s_rad,
+            x.b1s_rad,
+            fcs.collective_command_rad(u.collective_in),
+            x.theta0_rad,
+            fcs.tail_collective_command_rad(u.pedal_in),
+            x.theta_tr_rad,
+        );
+        let [da1cb, db1cb] = self.stabilizer_bar.derivatives(x.p_rad_s, x.q_rad_s, x.a1cb_rad, x.b1cb_rad);
+        let mut xdot = [0.0; crate::state::N_STATES];
+        xdot[..12].copy_from_slice(&body);
+        xdot[12] = da1s;
+        xdot[13] = db1s;
+        xdot[14] = da1cb;
+        xdot[15] = db1cb;
+        xdot[16] = dtheta0;
+        xdot[17] = dtheta_tr;
+
+        let inv_m = 1.0 / self.rigid_body.mass_slug;
+        Ok(Evaluation {
+            xdot: StateDot(xdot),
+            a1c_rad: a1c,
+            b1c_rad: b1c,
+            stabilizer_incidence_rad: incidence,
+            main_rotor: mr,
+            tail_rotor: tr,
+            fuselage: fus,
+            fin,
+            stabilizer: stab,
+            total,
+            specific_force_ft_s2: [total.x_lb * inv_m, total.y_lb * inv_m, total.z_lb * inv_m],
+        })
+    }
+
+    /// Shaft-relative flapping (eqs. 67-73) of an evaluation.
+    pub fn shaft_flapping(&self, e: &Evaluation) -> ShaftFlapping {
+        flapping::shaft_flapping(
+            e.main_rotor.a1_rad,
+            e.main_rotor.b1_rad,
+            e.a1c_rad,
+            e.b1c_rad,
+            e.main_rotor.wind_cos,
+            e.main_rotor.wind_sin,
+        )
+    }
+
+    /// Main-rotor power Q·Ω, hp.
+    pub fn power_hp(&self, e: &Evaluation) -> f64 {
+        e.main_rotor.torque_ft_lb * self.main_rotor.omega_rad_s / 550.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_density_scaled_name_exists() {
+        let c = Coefficients::baseline().unwrap();
+        for (name, _) in DENSITY_SCALED {
+            assert!(c.scalar(name).is_ok(), "{name}");
+        }
+        let hi = Uh1h::from_coeffs_at(&c, 5000.0).unwrap();
+        let sl = Uh1h::from_coeffs(&c).unwrap();
+        let sigma = atmosphere::density_ratio(5000.0);
+        assert!((hi.main_rotor.r1_lb / sl.main_rotor.r1_lb - sigma).abs() < 1e-12);
+        assert!((hi.stabilizer.h4_lb_s2_ft2 / sl.stabilizer.h4_lb_s2_ft2 - sigma).abs() < 1e-12);
+    }
+
+    #[test]
+    fn angle_bands() {
+        let t = 20f64.to_radians().tan();
+        assert_eq!(AngleBand::classify(0.1, 1.0, t), AngleBand::Linear);
+        assert_eq!(AngleBand::classify(0.1, -1.0, t), AngleBand::Linear);
+        assert_eq!(AngleBand::classify(1.0, 0.0, t), AngleBand::StalledPositive);
+        assert_eq!(AngleBand::classify(-1.0, 0.5, t), AngleBand::StalledNegative);
+        assert_eq!(AngleBand::classify(0.0, 0.0, t), AngleBand::Linear);
+    }
+}

@@ -1,0 +1,292 @@
+//! Trim: the controls and attitudes at which the model flies steadily (spec §13.3).
+//!
+//! Unknowns: the four controls, roll φ and pitch θ, and (in forward flight) the
+//! heading relative to the flight path, which sets the sideslip.  Residuals: the six
+//! body-axis accelerations u̇, v̇, ẇ, ṗ, q̇, ṙ and, in forward flight, the sideslip
+//! constraint v_B = V·sin β.  Body rates are zero; every lag and bar state sits at
+//! its steady value (A1S = A1C, B1S = B1C, A1CB = B1CB = 0, θ0 = C5·δc,
+//! θTR = C6·δp + C7), so their derivatives are zero by construction.
+//!
+//! The square system is solved by a damped Newton iteration with a central-difference
+//! Jacobian from δc = 4 in and everything else 0.  A trim whose control lies beyond
+//! its travel is an error naming the control.
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::model::{Environment, Evaluation, ModelError, Uh1h};
+use crate::state::{Axis, Controls, State};
+
+/// Residual below which a trim has converged (ft/s² and rad/s²).
+pub const TRIM_TOLERANCE: f64 = 1e-10;
+const MAX_ITERATIONS: usize = 60;
+
+/// Errors of the trim.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum TrimError {
+    #[error("cannot trim {condition}: {control} would be {value_in:.2} in, beyond its stop at {limit_in:.2} in")]
+    ControlAtStop { condition: String, control: &'static str, value_in: f64, limit_in: f64 },
+    #[error(
+        "cannot trim {condition}: no convergence after {iterations} iterations (largest residual {residual:.3e} in {name})"
+    )]
+    NoConvergence { condition: String, iterations: usize, residual: f64, name: &'static str },
+    #[error("cannot trim {condition}: {message}")]
+    Invalid { condition: String, message: String },
+    #[error("cannot trim {condition}: the model failed: {source}")]
+    Model {
+        condition: String,
+        #[source]
+        source: ModelError,
+    },
+}
+
+/// A requested steady flight condition.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrimRequest {
+    /// True airspeed, ft/s (0 = hover).
+    pub airspeed_ft_s: f64,
+    /// Rate of climb, ft/s (+ up).
+    pub climb_rate_ft_s: f64,
+    /// Sideslip angle, rad (+ wind from the right, v_B > 0); forward flight only.
+    pub sideslip_rad: f64,
+    /// Hub height above the ground plane for the ground effect; `None` = out of ground effect.
+    pub hub_height_ft: Option<f64>,
+    /// Altitude of the c.g. written into the trimmed state when out of ground effect, ft.
+    pub altitude_ft: f64,
+    /// Heading of the flight path, rad.
+    pub track_rad: f64,
+}
+
+impl TrimRequest {
+    /// Hover out of ground effect.
+    pub fn hover() -> Self {
+        Self {
+            airspeed_ft_s: 0.0,
+            climb_rate_ft_s: 0.0,
+            sideslip_rad: 0.0,
+            hub_height_ft: None,
+            altitude_ft: 0.0,
+            track_rad: 0.0,
+        }
+    }
+
+    /// Level flight at a true airspeed, out of ground effect.
+    pub fn level(airspeed_ft_s: f64) -> Self {
+        Self { airspeed_ft_s, ..Self::hover() }
+    }
+
+    /// Describe the condition in words, for messages.
+    pub fn describe(&self) -> String {
+        let kt = self.airspeed_ft_s / crate::channels::FT_S_PER_KT;
+        let mut s = if self.airspeed_ft_s < FORWARD_FLIGHT_FT_S { "hover".to_string() } else { format!("{kt:.1} kt") };
+        if self.climb_rate_ft_s != 0.0 {
+            s += &format!(", climb {:.0} ft/min", self.climb_rate_ft_s * 60.0);
+        }
+        if self.sideslip_rad != 0.0 {
+            s += &format!(", sideslip {:.1} deg", self.sideslip_rad.to_degrees());
+        }
+        match self.hub_height_ft {
+            Some(h) => s += &format!(", hub {h:.1} ft above ground"),
+            None => s += ", out of ground effect",
+        }
+        s
+    }
+
+    /// The environment the trim is computed in.
+    pub fn environment(&self) -> Environment {
+        Environment { ground_altitude_ft: self.hub_height_ft.map(|_| 0.0) }
+    }
+}
+
+/// Below this airspeed the trim is a hover (no sideslip unknown).
+const FORWARD_FLIGHT_FT_S: f64 = 0.5;
+
+/// A converged trim.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrimResult {
+    pub request: TrimRequest,
+    pub controls: Controls,
+    /// The full 18-state trim point.
+    pub state: State,
+    /// The model's evaluation at the trim point.
+    pub evaluation: Evaluation,
+    /// Largest |residual| of the six accelerations (and the sideslip constraint).
+    pub max_residual: f64,
+    pub iterations: usize,
+    pub environment: Environment,
+}
+
+const RESIDUAL_NAMES: [&str; 7] = ["u-dot", "v-dot", "w-dot", "p-dot", "q-dot", "r-dot", "sideslip"];
+
+struct Problem<'a> {
+    model: &'a Uh1h,
+    req: TrimRequest,
+    env: Environment,
+    forward: bool,
+}
+
+impl Problem<'_> {
+    fn n(&self) -> usize {
+        if self.forward { 7 } else { 6 }
+    }
+
+    /// The trim point of a vector of unknowns [δc, δe, δa, δp, φ, θ, (ψ − track)].
+    fn state(&self, z: &[f64]) -> (State, Controls) {
+        let m = self.model;
+        let controls = Controls::from_array([z[0], z[1], z[2], z[3]]);
+        let (phi, theta) = (z[4], z[5]);
+        let psi = self.req.track_rad + if self.forward { z[6] } else { 0.0 };
+        let vc = self.req.climb_rate_ft_s;
+        let vh = (self.req.airspeed_ft_s.powi(2) - vc * vc).max(0.0).sqrt();
+        // Air-relative velocity in NED along the flight path, then into body axes.
+        let v_ned = [vh * self.req.track_rad.cos(), vh * self.req.track_rad.sin(), -vc];
+        let (sf, cf) = phi.sin_cos();
+        let (st, ct) = theta.sin_cos();
+        let (sp, cp) = psi.sin_cos();
+        // Body from NED (3-2-1).
+        let u = ct * cp * v_ned[0] + ct * sp * v_ned[1] - st * v_ned[2];
+        let v = (sf * st * cp - cf * sp) * v_ned[0] + (sf * st * sp + cf * cp) * v_ned[1] + sf * ct * v_ned[2];
+        let w = (cf * st * cp + sf * sp) * v_ned[0] + (cf * st * sp - sf * cp) * v_ned[1] + cf * ct * v_ned[2];
+        let fcs = &m.control_system;
+        let pilot = fcs.cyclic_pilot(controls.long_cyclic_in, controls.lat_cyclic_in);
+        let (a1c, b1c) = fcs.cyclic_sum(pilot, m.stabilizer_bar.output(0.0), m.stabilizer_bar.output(0.0));
+        let h = match self.req.hub_height_ft {
+            Some(hub) => hub - m.main_rotor.l_h_ft * ct * cf,
+            None => self.req.altitude_ft,
+        };
+        let state = State {
+            u_ft_s: u,
+            v_ft_s: v,
+            w_ft_s: w,
+            phi_rad: phi,
+            theta_rad: theta,
+            psi_rad: psi,
+            h_ft: h,
+            a1s_rad: a1c,
+            b1s_rad: b1c,
+            a1cb_rad: 0.0,
+            b1cb_rad: 0.0,
+            theta0_rad: fcs.collective_command_rad(controls.collective_in),
+            theta_tr_rad: fcs.tail_collective_command_rad(controls.pedal_in),
+            ..State::default()
+        };
+        (state, controls)
+    }
+
+    fn residual(&self, z: &[f64], hint: f64) -> Result<(DVector<f64>, Evaluation), ModelError> {
+        let (x, u) = self.state(z);
+        let e = self.model.evaluate(&x, &u, &self.env, hint)?;
+        let mut r = DVector::zeros(self.n());
+        for i in 0..6 {
+            r[i] = e.xdot.0[i];
+        }
+        if self.forward {
+            r[6] = (x.v_ft_s - self.req.airspeed_ft_s * self.req.sideslip_rad.sin()) / self.req.airspeed_ft_s.max(1.0);
+        }
+        Ok((r, e))
+    }
+}
+
+/// Trim the model at a condition.
+pub fn trim(model: &Uh1h, req: &TrimRequest) -> Result<TrimResult, TrimError> {
+    let condition = req.describe();
+    let invalid = |message: String| TrimError::Invalid { condition: condition.clone(), message };
+    if !(req.airspeed_ft_s >= 0.0 && req.airspeed_ft_s.is_finite()) {
+        return Err(invalid(format!("airspeed {} ft/s must be non-negative", req.airspeed_ft_s)));
+    }
+    if !req.climb_rate_ft_s.is_finite() || !req.sideslip_rad.is_finite() || !req.altitude_ft.is_finite() {
+        return Err(invalid("climb rate, sideslip and altitude must be finite".into()));
+    }
+    let forward = req.airspeed_ft_s >= FORWARD_FLIGHT_FT_S;
+    if forward && req.climb_rate_ft_s.abs() > req.airspeed_ft_s {
+        return Err(invalid(format!(
+            "climb rate {:.1} ft/s exceeds the airspeed {:.1} ft/s",
+            req.climb_rate_ft_s, req.airspeed_ft_s
+        )));
+    }
+    if !forward && req.sideslip_rad != 0.0 {
+        return Err(invalid("sideslip needs forward flight".into()));
+    }
+    if let Some(h) = req.hub_height_ft
+        && !(h > 0.0 && h.is_finite())
+    {
+        return Err(invalid(format!("hub height {h} ft must be positive")));
+    }
+    let p = Problem { model, req: *req, env: req.environment(), forward };
+    let model_err = |source| TrimError::Model { condition: condition.clone(), source };
+
+    let n = p.n();
+    let mut z = vec![0.0; n];
+    z[0] = 4.0;
+    let mut hint = f64::NAN;
+    let (mut r, mut e) = p.residual(&z, hint).map_err(model_err)?;
+    hint = e.main_rotor.lambda;
+    let steps = [1e-6, 1e-6, 1e-6, 1e-6, 1e-7, 1e-7, 1e-7];
+    let mut iterations = 0;
+    while r.amax() > TRIM_TOLERANCE {
+        if iterations == MAX_ITERATIONS {
+            let (i, worst) =
+                r.iter().enumerate().fold((0, 0.0f64), |acc, (i, v)| if v.abs() > acc.1 { (i, v.abs()) } else { acc });
+            return Err(TrimError::NoConvergence { condition, iterations, residual: worst, name: RESIDUAL_NAMES[i] });
+        }
+        iterations += 1;
+        let mut jac = DMatrix::zeros(n, n);
+        for j in 0..n {
+            let mut zp = z.clone();
+            let mut zm = z.clone();
+            zp[j] += steps[j];
+            zm[j] -= steps[j];
+            let (rp, _) = p.residual(&zp, hint).map_err(model_err)?;
+            let (rm, _) = p.residual(&zm, hint).map_err(model_err)?;
+            jac.set_column(j, &((rp - rm) / (2.0 * steps[j])));
+        }
+        let dz = jac.lu().solve(&(-&r)).ok_or_else(|| invalid("singular trim Jacobian".into()))?;
+        // Damped step: halve until the residual norm decreases.
+        let norm0 = r.norm();
+        let mut alpha = 1.0;
+        let mut accepted = false;
+        for _ in 0..30 {
+            let trial: Vec<f64> = z.iter().zip(dz.iter()).map(|(a, b)| a + alpha * b).collect();
+            if let Ok((rt, et)) = p.residual(&trial, hint)
+                && rt.norm() < norm0
+            {
+                z = trial;
+                r = rt;
+                e = et;
+                hint = e.main_rotor.lambda;
+                accepted = true;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if !accepted {
+            let (i, worst) =
+                r.iter().enumerate().fold((0, 0.0f64), |acc, (i, v)| if v.abs() > acc.1 { (i, v.abs()) } else { acc });
+            return Err(TrimError::NoConvergence { condition, iterations, residual: worst, name: RESIDUAL_NAMES[i] });
+        }
+    }
+    let (state, controls) = p.state(&z);
+    for axis in Axis::ALL {
+        let (lo, hi) = model.travel.range(axis);
+        let v = controls.get(axis);
+        if v < lo || v > hi {
+            return Err(TrimError::ControlAtStop {
+                condition,
+                control: axis.channel(),
+                value_in: v,
+                limit_in: if v < lo { lo } else { hi },
+            });
+        }
+    }
+    Ok(TrimResult {
+        request: *req,
+        controls,
+        state,
+        evaluation: e,
+        max_residual: r.amax(),
+        iterations,
+        environment: p.env,
+    })
+}

@@ -1,0 +1,31 @@
+//! Helpers shared by the suite.
+
+use uh1h_fit::coeffs::Coefficients;
+use uh1h_fit::model::Uh1h;
+use uh1h_fit::trim::{TrimRequest, TrimResult, trim};
+
+pub fn baseline() -> Coefficients {
+    Coefficients::baseline().expect("the baseline loads")
+}
+
+pub fn model() -> Uh1h {
+    Uh1h::from_coeffs(&baseline()).expect("the baseline builds")
+}
+
+/// 60 kt in ft/s.
+pub const SIXTY_KT_FT_S: f64 = 60.0 * uh1h_fit::channels::FT_S_PER_KT;
+
+pub fn trimmed(model: &Uh1h, airspeed_ft_s: f64) -> TrimResult {
+    let req = if airspeed_ft_s == 0.0 { TrimRequest::hover() } else { TrimRequest::level(airspeed_ft_s) };
+    trim(model, &req).expect("trim converges")
+}
+
+/// |actual − expected| within half a unit of the last digit the spec gives.
+#[track_caller]
+pub fn assert_digits(what: &str, actual: f64, expected: f64, decimals: i32) {
+    let half_unit = 0.5 * 10f64.powi(-decimals);
+    assert!(
+        (actual - expected).abs() <= half_unit * (1.0 + 1e-9),
+        "{what}: {actual} does not round to {expected} ({decimals} decimals)"
+    );
+}

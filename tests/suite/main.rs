@@ -1,0 +1,10 @@
+//! The integration suite: one test binary, modules by ring.
+//!
+//! - `analytic`: the 6-DOF core and trim against analytic truth;
+//! - `check_values`: regression against the spec's §14 check values;
+//! - `cli`: the command line, including its errors on bad input.
+
+mod analytic;
+mod check_values;
+mod cli;
+mod common;
