@@ -2,9 +2,8 @@
 //! is the default; forward Euler exists for convergence checks.
 //!
 //! The integrator knows nothing about helicopters: it advances a [`State`] with a
-//! derivative function `f(t, x) -> (ẋ, aux)` whose auxiliary output of the first
-//! stage is handed back (the simulation uses it for the outputs at the start of the
-//! step, which cost no extra evaluation).
+//! derivative function `f(t, x) -> ẋ`.  [`Method::advance`] takes the first stage
+//! from the caller, who evaluates the full model there anyway for the outputs.
 
 use crate::state::{State, StateDot};
 
@@ -20,28 +19,35 @@ pub enum Method {
 }
 
 impl Method {
-    /// One step from `(t_s, x)` of size `dt_s`.  Returns the new state and the
-    /// auxiliary output of the evaluation at the start of the step.
+    /// One step from `(t_s, x)` of size `dt_s`, given the derivative there,
+    /// `k1 = f(t_s, x)`, which the caller has already evaluated (the simulation
+    /// takes its outputs from that evaluation).
     #[inline]
-    pub fn step<A, E, F>(&self, f: &mut F, t_s: f64, x: &State, dt_s: f64) -> Result<(State, A), E>
+    pub fn advance<E, F>(&self, k1: &StateDot, f: &mut F, t_s: f64, x: &State, dt_s: f64) -> Result<State, E>
     where
-        F: FnMut(f64, &State) -> Result<(StateDot, A), E>,
+        F: FnMut(f64, &State) -> Result<StateDot, E>,
     {
         match self {
-            Method::Euler => {
-                let (k1, aux) = f(t_s, x)?;
-                Ok((x.add_scaled(&k1, dt_s), aux))
-            }
+            Method::Euler => Ok(x.add_scaled(k1, dt_s)),
             Method::Rk4 => {
                 let half = 0.5 * dt_s;
-                let (k1, aux) = f(t_s, x)?;
-                let (k2, _) = f(t_s + half, &x.add_scaled(&k1, half))?;
-                let (k3, _) = f(t_s + half, &x.add_scaled(&k2, half))?;
-                let (k4, _) = f(t_s + dt_s, &x.add_scaled(&k3, dt_s))?;
-                let sum = k1 + (k2 + k3) * 2.0 + k4;
-                Ok((x.add_scaled(&sum, dt_s / 6.0), aux))
+                let k2 = f(t_s + half, &x.add_scaled(k1, half))?;
+                let k3 = f(t_s + half, &x.add_scaled(&k2, half))?;
+                let k4 = f(t_s + dt_s, &x.add_scaled(&k3, dt_s))?;
+                let sum = *k1 + (k2 + k3) * 2.0 + k4;
+                Ok(x.add_scaled(&sum, dt_s / 6.0))
             }
         }
+    }
+
+    /// One step from `(t_s, x)` of size `dt_s`.
+    #[inline]
+    pub fn step<E, F>(&self, f: &mut F, t_s: f64, x: &State, dt_s: f64) -> Result<State, E>
+    where
+        F: FnMut(f64, &State) -> Result<StateDot, E>,
+    {
+        let k1 = f(t_s, x)?;
+        self.advance(&k1, f, t_s, x, dt_s)
     }
 }
 
@@ -50,12 +56,12 @@ mod tests {
     use super::*;
 
     /// dx/dt = -x on every state: exact solution x0 * exp(-t).
-    fn decay(_t: f64, x: &State) -> Result<(StateDot, ()), ()> {
+    fn decay(_t: f64, x: &State) -> Result<StateDot, ()> {
         let mut d = x.to_array();
         for v in d.iter_mut() {
             *v = -*v;
         }
-        Ok((StateDot(d), ()))
+        Ok(StateDot(d))
     }
 
     fn error_after_one_second(method: Method, dt: f64) -> f64 {
@@ -63,7 +69,7 @@ mod tests {
         let n = (1.0 / dt).round() as usize;
         let mut f = decay;
         for i in 0..n {
-            x = method.step(&mut f, i as f64 * dt, &x, dt).unwrap().0;
+            x = method.step(&mut f, i as f64 * dt, &x, dt).unwrap();
         }
         (x.u_ft_s - (-1.0f64).exp()).abs()
     }

@@ -213,25 +213,28 @@ fn run<I: InputSource, S: FnMut(f64, &State, &Controls, &Evaluation)>(
         return Err(SimError::Setup(format!("time step {} s must be positive", opts.dt_s)));
     }
     check_state(x0, t0_s)?;
-    let mut hint = lambda0;
     let env = opts.env;
-    let mut f = |t: f64, x: &State| -> Result<(StateDot, (Controls, Evaluation)), SimError> {
-        let u = inputs.controls_at(t);
-        let e = model.evaluate(x, &u, &env, hint).map_err(|source| SimError::Model { t_s: t, source })?;
-        hint = e.main_rotor.lambda;
-        Ok((e.xdot, (u, e)))
-    };
+    let model_err = |t_s: f64| move |source| SimError::Model { t_s, source };
+    // The inflow root of the last evaluation starts the next one (spec §2).
+    let mut hint = lambda0;
     let mut x = *x0;
-    for i in 0..n_steps {
+    for i in 0..=n_steps {
         let t = t0_s + i as f64 * opts.dt_s;
-        let (next, (u, e)) = opts.method.step(&mut f, t, &x, opts.dt_s)?;
+        let u = inputs.controls_at(t);
+        let e = model.evaluate(&x, &u, &env, hint).map_err(model_err(t))?;
+        hint = e.main_rotor.lambda;
         sink(t, &x, &u, &e);
-        x = next;
+        if i == n_steps {
+            break;
+        }
+        let mut f = |ts: f64, xs: &State| -> Result<StateDot, SimError> {
+            let (xdot, lambda) = model.derivatives(xs, &inputs.controls_at(ts), &env, hint).map_err(model_err(ts))?;
+            hint = lambda;
+            Ok(xdot)
+        };
+        x = opts.method.advance(&e.xdot, &mut f, t, &x, opts.dt_s)?;
         check_state(&x, t + opts.dt_s)?;
     }
-    let t_end = t0_s + n_steps as f64 * opts.dt_s;
-    let (_, (u, e)) = f(t_end, &x)?;
-    sink(t_end, &x, &u, &e);
     Ok(x)
 }
 

@@ -69,11 +69,10 @@ impl InflowProblem {
     #[inline]
     fn residual(&self, lambda: f64) -> (f64, f64) {
         let c = self.r8_per_lb * self.k_g * self.r1_lb;
-        let s2 = self.mu * self.mu + lambda * lambda + S_FLOOR_SQ;
-        let s = s2.sqrt();
+        let inv_s = 1.0 / (self.mu * self.mu + lambda * lambda + S_FLOOR_SQ).sqrt();
         let t = self.a + 0.5 * lambda; // T / R1
-        let g = lambda + self.r7_s_ft * self.w_c_ft_s + c * t / s;
-        let dg = 1.0 + c * (0.5 / s - t * lambda / (s2 * s));
+        let g = lambda + self.r7_s_ft * self.w_c_ft_s + c * t * inv_s;
+        let dg = 1.0 + c * inv_s * (0.5 - t * lambda * inv_s * inv_s);
         (g, dg)
     }
 
@@ -87,6 +86,7 @@ impl InflowProblem {
     }
 
     /// Inflow ratio λ (Gessow convention, negative for flow down through the disc).
+    #[inline]
     pub fn solve(&self, hint: f64) -> Result<f64, InflowError> {
         if !(self.mu.is_finite() && self.w_c_ft_s.is_finite() && self.a.is_finite() && self.k_g.is_finite()) {
             return Err(InflowError::NonFinite { mu: self.mu, w_c_ft_s: self.w_c_ft_s, a: self.a });

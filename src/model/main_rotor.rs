@@ -156,6 +156,7 @@ impl MainRotor {
     }
 
     /// The rotor's loads and state of work.
+    #[inline]
     pub fn evaluate(&self, inp: &MainRotorInput) -> Result<MainRotorOutput, ModelError> {
         let MainRotorInput {
             u_ft_s: u,

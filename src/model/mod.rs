@@ -243,8 +243,33 @@ impl Uh1h {
         env.ground_altitude_ft.map(|ground| x.h_ft - ground + self.main_rotor.l_h_ft * trig.c_theta * trig.c_phi)
     }
 
-    /// One evaluation of the model (spec §13.2).
+    /// One evaluation of the model (spec §13.2), with every intermediate result.
     pub fn evaluate(
+        &self,
+        x: &State,
+        u: &Controls,
+        env: &Environment,
+        lambda_hint: f64,
+    ) -> Result<Evaluation, ModelError> {
+        self.evaluate_inline(x, u, env, lambda_hint)
+    }
+
+    /// The state derivative and the inflow root only: the integrator's inner
+    /// stages.  The same code as [`Uh1h::evaluate`], inlined so that the compiler
+    /// drops what the derivative does not need.
+    pub fn derivatives(
+        &self,
+        x: &State,
+        u: &Controls,
+        env: &Environment,
+        lambda_hint: f64,
+    ) -> Result<(StateDot, f64), ModelError> {
+        let e = self.evaluate_inline(x, u, env, lambda_hint)?;
+        Ok((e.xdot, e.main_rotor.lambda))
+    }
+
+    #[inline(always)]
+    fn evaluate_inline(
         &self,
         x: &State,
         u: &Controls,

@@ -9,15 +9,15 @@ use uh1h_fit::trim::{TRIM_TOLERANCE, TrimRequest, trim};
 use crate::common::{SIXTY_KT_FT_S, model, trimmed};
 
 fn integrate_body(body: &RigidBody, x0: State, dt: f64, n: usize) -> State {
-    let mut f = |_t: f64, x: &State| -> Result<(StateDot, ()), ()> {
+    let mut f = |_t: f64, x: &State| -> Result<StateDot, ()> {
         let d = body.derivatives(x, &EulerTrig::of(x), &Loads::default());
         let mut full = [0.0; 18];
         full[..12].copy_from_slice(&d);
-        Ok((StateDot(full), ()))
+        Ok(StateDot(full))
     };
     let mut x = x0;
     for i in 0..n {
-        x = Method::Rk4.step(&mut f, i as f64 * dt, &x, dt).unwrap().0;
+        x = Method::Rk4.step(&mut f, i as f64 * dt, &x, dt).unwrap();
     }
     x
 }
