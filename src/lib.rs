@@ -6,6 +6,10 @@ pub mod bench;
 pub mod channels;
 /// Coefficient sets: strict TOML loading, dotted names, writing.
 pub mod coeffs;
+/// Writing records in the convention (MCAP, CSV).
+pub mod export;
+/// Reading flight records (MCAP, CSV, ROS 2) onto one time base.
+pub mod ingest;
 /// Fixed-step integrators.
 pub mod integrate;
 /// Atomic file output, hashes, timestamps.
@@ -14,6 +18,8 @@ pub mod io;
 pub mod linearize;
 /// Gross weight and c.g. applied to a coefficient set.
 pub mod loading;
+/// Maneuver detection in a flight record.
+pub mod maneuver;
 /// The TM-73254 force-and-moment model, one component per file.
 pub mod model;
 /// A flight record on one time base, in model units.
@@ -22,5 +28,7 @@ pub mod record;
 pub mod sim;
 /// The 18 states and the pilot's controls.
 pub mod state;
+/// The synthetic flight-test generator.
+pub mod synth;
 /// Trim at a flight condition.
 pub mod trim;

@@ -104,3 +104,35 @@ mod tests {
         assert!(parse_condition("nankt").is_err());
     }
 }
+
+/// How to read a flight record.
+#[derive(Debug, Args, Clone)]
+pub struct RecordArgs {
+    /// Channel map (TOML) for records that do not follow the convention (ROS 2 bags, DAQ exports).
+    #[arg(long, value_name = "MAP")]
+    pub map: Option<PathBuf>,
+    /// Rate of the uniform time base the record is resampled to, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 100.0)]
+    pub rate_hz: f64,
+    /// Read a truncated MCAP up to the cut instead of failing.
+    #[arg(long)]
+    pub salvage: bool,
+}
+
+impl RecordArgs {
+    pub fn options(&self) -> anyhow::Result<uh1h_fit::ingest::IngestOptions> {
+        let mut o = uh1h_fit::ingest::IngestOptions {
+            rate_hz: self.rate_hz,
+            salvage_truncated: self.salvage,
+            ..Default::default()
+        };
+        if let Some(m) = &self.map {
+            o.channel_map = uh1h_fit::ingest::ChannelMap::load(m)?;
+        }
+        Ok(o)
+    }
+
+    pub fn read(&self, path: &std::path::Path) -> anyhow::Result<uh1h_fit::record::FlightRecord> {
+        Ok(uh1h_fit::ingest::read_file(path, &self.options()?)?)
+    }
+}

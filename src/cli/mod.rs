@@ -3,7 +3,9 @@
 mod bench;
 mod coeffs;
 mod common;
+mod inspect;
 mod sim;
+mod synth;
 mod trim;
 
 use std::process::ExitCode;
@@ -23,6 +25,8 @@ pub struct Cli {
 enum Command {
     Trim(trim::TrimCommand),
     Sim(sim::SimCommand),
+    Inspect(inspect::InspectCommand),
+    Synth(synth::SynthCommand),
     Coeffs(coeffs::CoeffsCommand),
     Bench(bench::BenchCommand),
 }
@@ -32,6 +36,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Trim(c) => c.run(),
         Command::Sim(c) => c.run(),
+        Command::Inspect(c) => c.run(),
+        Command::Synth(c) => c.run(),
         Command::Coeffs(c) => c.run(),
         Command::Bench(c) => c.run(),
     }

@@ -43,11 +43,17 @@ pub use tail_rotor::{TailRotor, TailRotorOutput};
 #[non_exhaustive]
 pub enum ModelError {
     #[error(transparent)]
-    Coefficient(#[from] CoeffError),
+    Coefficient(Box<CoeffError>),
     #[error(transparent)]
     Inflow(#[from] InflowError),
     #[error("non-finite model state: {what}")]
     NonFinite { what: String },
+}
+
+impl From<CoeffError> for ModelError {
+    fn from(e: CoeffError) -> Self {
+        ModelError::Coefficient(Box::new(e))
+    }
 }
 
 /// A force and moment about the c.g. in body axes.

@@ -1,0 +1,128 @@
+//! `uh1h-fit inspect`: what a flight record holds.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use serde_json::json;
+use uh1h_fit::channels::{Channel, FT_S_PER_KT};
+use uh1h_fit::maneuver::detect;
+
+use super::common::RecordArgs;
+
+/// Read a flight record (MCAP or CSV), check it, put it on one time base, and print
+/// its channels, rates, duration, gaps, metadata, warnings and the maneuvers found.
+#[derive(Debug, Args)]
+pub struct InspectCommand {
+    /// The record (.mcap or .csv).
+    file: PathBuf,
+    #[command(flatten)]
+    record: RecordArgs,
+    /// Print a JSON object instead of a report.
+    #[arg(long)]
+    json: bool,
+}
+
+impl InspectCommand {
+    pub fn run(&self) -> anyhow::Result<ExitCode> {
+        let r = self.record.read(&self.file)?;
+        let maneuvers = detect(&r);
+        if self.json {
+            let channels: serde_json::Map<String, serde_json::Value> = r
+                .provenance
+                .channels
+                .iter()
+                .map(|(ch, p)| {
+                    (
+                        ch.name().to_string(),
+                        json!({"source": p.source, "samples": p.samples, "rate_hz": p.rate_hz, "gaps": p.gaps, "dropouts": p.dropouts, "unit": ch.unit()}),
+                    )
+                })
+                .collect();
+            let runs: Vec<_> =
+                r.runs.iter().map(|run| json!({"start_s": r.t_s[run.start], "end_s": r.t_s[run.end - 1]})).collect();
+            let man: Vec<_> = maneuvers
+                .iter()
+                .map(|m| {
+                    json!({
+                        "name": m.name, "axis": m.axis.name(), "shape": m.shape.name(), "condition": m.condition,
+                        "start_s": m.start_s, "end_s": m.end_s, "amplitude_in": m.amplitude_in, "hold_s": m.hold_s,
+                        "airspeed_kt": m.airspeed_ft_s / FT_S_PER_KT, "trim_start_s": m.trim_start_s, "trim_end_s": m.trim_end_s,
+                        "run": m.run, "marked": m.marked,
+                    })
+                })
+                .collect();
+            let out = json!({
+                "file": self.file.display().to_string(),
+                "format": r.provenance.format,
+                "sha256": r.provenance.file_sha256,
+                "time_base_hz": 1.0 / r.dt_s,
+                "resample_method": r.provenance.resample_method,
+                "duration_s": r.duration_s(),
+                "runs": runs,
+                "channels": channels,
+                "metadata": r.metadata,
+                "warnings": r.provenance.warnings,
+                "maneuvers": man,
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            return Ok(ExitCode::SUCCESS);
+        }
+        println!(
+            "{} ({}, sha256 {})",
+            self.file.display(),
+            r.provenance.format,
+            r.provenance.file_sha256.as_deref().unwrap_or("-")
+        );
+        println!(
+            "  {:.1} s from {:.3} to {:.3} s, {} data run(s), time base {} Hz",
+            r.duration_s(),
+            r.t_s[0],
+            r.t_s[r.len() - 1],
+            r.runs.len(),
+            1.0 / r.dt_s
+        );
+        println!("  metadata:");
+        for (k, v) in r.metadata.to_pairs() {
+            println!("    {k} = {v}");
+        }
+        println!("  channels:");
+        for ch in Channel::ALL {
+            if let Some(p) = r.provenance.channels.get(&ch) {
+                let gaps = if p.gaps.is_empty() { String::new() } else { format!(", {} gap(s)", p.gaps.len()) };
+                println!(
+                    "    {:<16} {:>8} samples {:>7.1} Hz  from {}{gaps}",
+                    ch.name(),
+                    p.samples,
+                    p.rate_hz,
+                    p.source
+                );
+            }
+        }
+        if !r.provenance.warnings.is_empty() {
+            println!("  warnings:");
+            for w in &r.provenance.warnings {
+                println!("    {w}");
+            }
+        }
+        println!("  maneuvers ({}):", maneuvers.len());
+        println!(
+            "    {:<34} {:<12} {:<7} {:<7} {:>10} {:>10} {:>8} {:>6}",
+            "name", "axis", "shape", "cond.", "start_s", "end_s", "ampl_in", "hold_s"
+        );
+        for m in &maneuvers {
+            println!(
+                "    {:<34} {:<12} {:<7} {:<7} {:>10.3} {:>10.3} {:>+8.3} {:>6.2}",
+                m.name,
+                m.axis.name(),
+                m.shape.name(),
+                m.condition,
+                m.start_s,
+                m.end_s,
+                m.amplitude_in,
+                m.hold_s
+            );
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}

@@ -1,0 +1,69 @@
+//! `uh1h-fit synth`: a synthetic flight test flown with a coefficient set.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use uh1h_fit::export::{to_csv, to_mcap};
+use uh1h_fit::io::write_atomic;
+use uh1h_fit::synth::{Plan, SynthOptions, generate};
+
+use super::common::ModelArgs;
+
+/// Fly a plan of maneuvers from trim with a simulated pilot and write what
+/// flight-test sensors would have recorded (noise, biases, per-topic rates,
+/// time-stamp jitter).  The same seed gives the same bytes.
+#[derive(Debug, Args)]
+pub struct SynthCommand {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Test plan (TOML); default: the report's flight test, steps in all four
+    /// controls at hover and 60 kt plus doublets and 3-2-1-1s.
+    #[arg(long, value_name = "PLAN")]
+    plan: Option<PathBuf>,
+    /// Random seed of noise, biases, jitter and the pilot's hand.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also write the plan as `/maneuver` markers.
+    #[arg(long)]
+    markers: bool,
+    /// Output record (.mcap or .csv).
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
+impl SynthCommand {
+    pub fn run(&self) -> anyhow::Result<ExitCode> {
+        let ext = self.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        if ext != "mcap" && ext != "csv" {
+            bail!("cannot write {}: unknown extension `.{ext}` (use .mcap or .csv)", self.out.display());
+        }
+        let coeffs = self.model.coefficients()?;
+        let plan = match &self.plan {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).with_context(|| format!("cannot read plan {}", p.display()))?;
+                Plan::from_toml_str(&text, &p.display().to_string()).map_err(anyhow::Error::msg)?
+            }
+            None => Plan::default_plan().map_err(anyhow::Error::msg)?,
+        };
+        let s = generate(&coeffs, &plan, &SynthOptions { seed: self.seed, markers: self.markers })?;
+        let bytes = if ext == "mcap" {
+            to_mcap(&s.streams, &s.metadata, &s.markers)?
+        } else {
+            to_csv(&s.streams, &s.metadata, &s.markers)?.into_bytes()
+        };
+        write_atomic(&self.out, &bytes)?;
+        let samples: usize = s.streams.iter().map(|t| t.t_ns.len()).sum();
+        println!(
+            "{} maneuvers flown with {}; {} samples on {} topics, {} bytes written to {}",
+            s.flown.len(),
+            coeffs.origin(),
+            samples,
+            s.streams.len(),
+            bytes.len(),
+            self.out.display()
+        );
+        Ok(ExitCode::SUCCESS)
+    }
+}

@@ -1,0 +1,273 @@
+//! Channel maps: which topic and field (MCAP) or column (CSV) feeds each canonical
+//! channel, in which unit, with which scale and offset.
+//!
+//! A map is a TOML file:
+//!
+//! ```toml
+//! [time]                      # CSV only (defaults shown)
+//! column = "time_s"
+//! unit = "s"                  # s, ms, us, ns
+//!
+//! [[channel]]
+//! name = "p_rad_s"            # canonical channel (../shared/flight-record.md)
+//! topic = "/imu/data"         # MCAP topic ...
+//! field = "angular_velocity.x"    # ... and dotted field (JSON or CDR message)
+//! unit = "rad/s"              # the source's unit
+//! scale = 1.0                 # value = raw * scale + offset, then unit conversion
+//! offset = 0.0
+//!
+//! [[channel]]
+//! name = "collective_in"
+//! column = "COLL_POS"         # CSV column
+//! unit = "%"                  # percent of full throw from the low stop
+//! ```
+//!
+//! Channels the map does not name are read from the record convention (their own
+//! names as fields of the convention's topics, or as CSV columns, in its units).
+//! For `sensor_msgs/msg/Imu` messages the fields are the message's
+//! (`angular_velocity.x`, `linear_acceleration.z`, `orientation.w`) plus the Euler
+//! angles of its orientation quaternion, `orientation.roll`, `orientation.pitch`
+//! and `orientation.yaw` (ZYX, in the message's own frames).  Unknown keys are
+//! errors.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::IngestError;
+use crate::channels::Channel;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMap {
+    time: Option<TimeSpec>,
+    #[serde(default)]
+    channel: Vec<RawEntry>,
+}
+
+/// The CSV time column.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    #[serde(default = "default_time_column")]
+    pub column: String,
+    #[serde(default = "default_time_unit")]
+    pub unit: String,
+}
+
+fn default_time_column() -> String {
+    "time_s".into()
+}
+
+fn default_time_unit() -> String {
+    "s".into()
+}
+
+impl Default for TimeSpec {
+    fn default() -> Self {
+        Self { column: default_time_column(), unit: default_time_unit() }
+    }
+}
+
+impl TimeSpec {
+    /// Seconds per unit of the time column.
+    pub fn seconds_per_unit(&self) -> Option<f64> {
+        match self.unit.trim() {
+            "s" => Some(1.0),
+            "ms" => Some(1e-3),
+            "us" => Some(1e-6),
+            "ns" => Some(1e-9),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEntry {
+    name: String,
+    topic: Option<String>,
+    field: Option<String>,
+    column: Option<String>,
+    unit: String,
+    #[serde(default = "one")]
+    scale: f64,
+    #[serde(default)]
+    offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Where one channel comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Source {
+    /// MCAP topic and dotted field path.
+    pub topic: String,
+    pub field: Vec<String>,
+    /// CSV column.
+    pub column: String,
+    pub unit: String,
+    pub scale: f64,
+    pub offset: f64,
+    /// True when the entry came from a map file (not the convention's default).
+    pub mapped: bool,
+}
+
+impl Source {
+    /// `topic/field` for messages.
+    pub fn describe_mcap(&self) -> String {
+        format!("{} field {}", self.topic, self.field.join("."))
+    }
+}
+
+/// A resolved channel map: a source for every canonical channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelMap {
+    pub time: TimeSpec,
+    pub sources: BTreeMap<Channel, Source>,
+    /// The map file, if any (for messages).
+    pub origin: Option<String>,
+}
+
+impl Default for ChannelMap {
+    /// The record convention of `../shared/flight-record.md`.
+    fn default() -> Self {
+        let sources = Channel::ALL
+            .iter()
+            .map(|&ch| {
+                (
+                    ch,
+                    Source {
+                        topic: ch.topic().to_string(),
+                        field: vec![ch.name().to_string()],
+                        column: ch.name().to_string(),
+                        unit: ch.unit().to_string(),
+                        scale: 1.0,
+                        offset: 0.0,
+                        mapped: false,
+                    },
+                )
+            })
+            .collect();
+        Self { time: TimeSpec::default(), sources, origin: None }
+    }
+}
+
+impl ChannelMap {
+    /// Load a map file; channels it does not name keep the convention's source.
+    pub fn load(path: &Path) -> Result<Self, IngestError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| IngestError::ChannelMap { path: path.display().to_string(), detail: e.to_string() })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, IngestError> {
+        let err = |detail: String| IngestError::ChannelMap { path: origin.to_string(), detail };
+        let raw: RawMap = toml::from_str(text).map_err(|e| err(e.message().to_string()))?;
+        let mut map = Self { origin: Some(origin.to_string()), ..Self::default() };
+        if let Some(t) = raw.time {
+            if t.seconds_per_unit().is_none() {
+                return Err(err(format!("time unit `{}` is not one of s, ms, us, ns", t.unit)));
+            }
+            map.time = t;
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for e in raw.channel {
+            let ch = Channel::from_name(&e.name).ok_or_else(|| {
+                err(format!("`{}` is not a channel of the record convention (e.g. p_rad_s, collective_in)", e.name))
+            })?;
+            if !seen.insert(ch) {
+                return Err(err(format!("channel {ch} is mapped twice")));
+            }
+            if !(e.scale.is_finite() && e.offset.is_finite()) || e.scale == 0.0 {
+                return Err(err(format!("channel {ch}: scale must be finite and non-zero, offset finite")));
+            }
+            let src = map.sources.get_mut(&ch).ok_or_else(|| err(format!("channel {ch} has no default")))?;
+            match (&e.topic, &e.column) {
+                (Some(_), Some(_)) => return Err(err(format!("channel {ch}: give `topic` or `column`, not both"))),
+                (None, None) => return Err(err(format!("channel {ch}: needs a `topic` (MCAP) or a `column` (CSV)"))),
+                (Some(topic), None) => {
+                    let field =
+                        e.field.as_deref().ok_or_else(|| err(format!("channel {ch}: `topic` needs a `field`")))?;
+                    src.topic = topic.clone();
+                    src.field = field.split('.').map(str::to_string).collect();
+                    if src.field.iter().any(String::is_empty) {
+                        return Err(err(format!("channel {ch}: field `{field}` has an empty part")));
+                    }
+                }
+                (None, Some(column)) => {
+                    if e.field.is_some() {
+                        return Err(err(format!("channel {ch}: `field` goes with `topic`, not `column`")));
+                    }
+                    src.column = column.clone();
+                }
+            }
+            src.unit = e.unit;
+            src.scale = e.scale;
+            src.offset = e.offset;
+            src.mapped = true;
+            // The unit must at least exist and fit the channel's dimension.
+            super::units::conversion(&src.unit, ch, 1.0).map_err(|m| err(format!("channel {ch}: {m}")))?;
+        }
+        Ok(map)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_the_convention() {
+        let m = ChannelMap::default();
+        let p = &m.sources[&Channel::P];
+        assert_eq!((p.topic.as_str(), p.field.join("."), p.unit.as_str()), ("/rates", "p_rad_s".into(), "rad/s"));
+        assert_eq!(m.sources[&Channel::Airspeed].column, "airspeed_m_s");
+    }
+
+    #[test]
+    fn entries_override_and_are_checked() {
+        let m = ChannelMap::from_toml_str(
+            r#"
+            [time]
+            column = "t"
+            unit = "ms"
+            [[channel]]
+            name = "q_rad_s"
+            topic = "/imu"
+            field = "angular_velocity.y"
+            unit = "rad/s"
+            scale = -1.0
+            [[channel]]
+            name = "collective_in"
+            column = "COLL"
+            unit = "%"
+            "#,
+            "test.toml",
+        )
+        .unwrap();
+        assert_eq!(m.time.seconds_per_unit(), Some(1e-3));
+        let q = &m.sources[&Channel::Q];
+        assert_eq!(q.field, vec!["angular_velocity", "y"]);
+        assert_eq!(q.scale, -1.0);
+        assert!(m.sources[&Channel::CollectiveIn].mapped);
+        assert!(!m.sources[&Channel::P].mapped);
+    }
+
+    #[test]
+    fn bad_maps_are_named() {
+        for (text, needle) in [
+            ("[[channel]]\nname = \"roll\"\ncolumn = \"x\"\nunit = \"deg\"", "not a channel"),
+            ("[[channel]]\nname = \"p_rad_s\"\ncolumn = \"x\"\nunit = \"deg\"\nunits = 1", "unknown field"),
+            ("[[channel]]\nname = \"p_rad_s\"\ncolumn = \"x\"\nunit = \"furlong\"", "unknown unit"),
+            ("[[channel]]\nname = \"p_rad_s\"\ntopic = \"/x\"\nunit = \"deg/s\"", "needs a `field`"),
+            ("[[channel]]\nname = \"ax_m_s2\"\ncolumn = \"x\"\nunit = \"deg/s\"", "AngularRate"),
+        ] {
+            let e = ChannelMap::from_toml_str(text, "bad.toml").unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains("bad.toml"), "{e}");
+        }
+    }
+}

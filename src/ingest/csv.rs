@@ -1,0 +1,199 @@
+//! The CSV reader (polars).
+//!
+//! Layout: `# key = value` metadata lines (and `# maneuver = name, condition, axis,
+//! start_s, end_s` markers) before a header row; the time column (`time_s` by
+//! default); one row per sample; an empty cell is a missing sample.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use polars::prelude::*;
+
+use super::units::conversion;
+use super::{IngestError, IngestOptions, RawChannel, RawRecord, check_times, parse_marker_fields};
+
+fn csv_err(path: &str, detail: impl Into<String>) -> IngestError {
+    IngestError::Csv { path: path.to_string(), detail: detail.into() }
+}
+
+/// What the leading `#` lines hold: metadata, markers, and the offset of the header.
+type Preamble = (BTreeMap<String, String>, Vec<crate::record::ManeuverMarker>, usize);
+
+/// Split off the leading `#` lines.
+fn preamble(bytes: &[u8], path: &str) -> Result<Preamble, IngestError> {
+    let mut metadata = BTreeMap::new();
+    let mut markers = Vec::new();
+    let mut pos = 0;
+    while pos < bytes.len() {
+        let end = bytes[pos..].iter().position(|&b| b == b'\n').map(|i| pos + i + 1).unwrap_or(bytes.len());
+        let line = std::str::from_utf8(&bytes[pos..end])
+            .map_err(|_| csv_err(path, format!("metadata line at byte {pos} is not UTF-8")))?;
+        let trimmed = line.trim();
+        if trimmed.is_empty() {
+            pos = end;
+            continue;
+        }
+        let Some(comment) = trimmed.strip_prefix('#') else {
+            break;
+        };
+        if let Some((k, v)) = comment.split_once('=') {
+            let (k, v) = (k.trim(), v.trim());
+            if k == "maneuver" {
+                let f: Vec<&str> = v.split(',').map(str::trim).collect();
+                if f.len() != 5 {
+                    return Err(IngestError::Marker {
+                        path: path.to_string(),
+                        detail: format!("`# maneuver = {v}` needs 5 fields: name, condition, axis, start_s, end_s"),
+                    });
+                }
+                markers.push(parse_marker_fields(f[0], f[1], f[2], f[3], f[4], path)?);
+            } else if !k.is_empty() {
+                metadata.insert(k.to_string(), v.to_string());
+            }
+        }
+        pos = end;
+    }
+    Ok((metadata, markers, pos))
+}
+
+/// Find the first cell of `column` that is not a number, for a precise message.
+fn first_bad_cell(body: &[u8], column: &str, time_column: &str) -> Option<(usize, String, String)> {
+    let text = std::str::from_utf8(body).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next()?.split(',').map(str::trim).collect();
+    let ci = header.iter().position(|h| *h == column)?;
+    let ti = header.iter().position(|h| *h == time_column);
+    for (row, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        let cell = cells.get(ci).map(|c| c.trim()).unwrap_or("");
+        if !cell.is_empty() && cell.parse::<f64>().is_err() {
+            let t = ti.and_then(|i| cells.get(i)).map(|c| c.trim().to_string()).unwrap_or_default();
+            return Some((row + 1, t, cell.to_string()));
+        }
+    }
+    None
+}
+
+/// Read a CSV flight record.
+pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecord, IngestError> {
+    let (metadata, markers, header_at) = preamble(&bytes, path)?;
+    if header_at >= bytes.len() {
+        return Err(csv_err(path, "no header row after the metadata lines"));
+    }
+    let body = &bytes[header_at..];
+    let header_line = body.split(|&b| b == b'\n').next().unwrap_or(&[]);
+    let header: Vec<String> =
+        String::from_utf8_lossy(header_line).trim().split(',').map(|s| s.trim().to_string()).collect();
+    let map = &opts.channel_map;
+    let time_col = map.time.column.clone();
+    if !header.contains(&time_col) {
+        return Err(csv_err(path, format!("no time column `{time_col}` in the header ({})", header.join(", "))));
+    }
+    {
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(dup) = header.iter().find(|h| !seen.insert(h.as_str())) {
+            return Err(csv_err(path, format!("column `{dup}` appears twice in the header")));
+        }
+    }
+    // Columns to read as numbers: the time and every channel's source column present.
+    let mut wanted = vec![time_col.clone()];
+    for (ch, src) in &map.sources {
+        if header.contains(&src.column) {
+            if !wanted.contains(&src.column) {
+                wanted.push(src.column.clone());
+            }
+        } else if src.mapped {
+            return Err(csv_err(
+                path,
+                format!("the channel map names column `{}` for {ch}, which the file does not have", src.column),
+            ));
+        }
+    }
+    let schema = Schema::from_iter(wanted.iter().map(|c| Field::new(c.as_str().into(), DataType::Float64)));
+    let df = CsvReadOptions::default()
+        .with_has_header(true)
+        .with_infer_schema_length(Some(0))
+        .with_schema_overwrite(Some(Arc::new(schema)))
+        .into_reader_with_file_handle(std::io::Cursor::new(body))
+        .finish()
+        .map_err(|e| {
+            let text = e.to_string();
+            // Find which column failed and where, to name the channel and the time.
+            for c in &wanted {
+                if let Some((row, t, cell)) = first_bad_cell(body, c, &time_col) {
+                    return csv_err(
+                        path,
+                        format!("column `{c}`: `{cell}` at data row {row} (time {t}) is not a number"),
+                    );
+                }
+            }
+            csv_err(path, text.replace('\n', " "))
+        })?;
+    let column = |name: &str| -> Result<Vec<Option<f64>>, IngestError> {
+        let c = df.column(name).map_err(|e| csv_err(path, e.to_string()))?;
+        let c = c.cast(&DataType::Float64).map_err(|e| csv_err(path, e.to_string()))?;
+        Ok(c.f64().map_err(|e| csv_err(path, e.to_string()))?.iter().collect())
+    };
+    let scale_t = map.time.seconds_per_unit().unwrap_or(1.0);
+    let mut t_s = Vec::with_capacity(df.height());
+    for (row, t) in column(&time_col)?.into_iter().enumerate() {
+        match t {
+            Some(t) if t.is_finite() => t_s.push(t * scale_t),
+            Some(t) => return Err(csv_err(path, format!("time `{t}` at data row {} is not finite", row + 1))),
+            None => return Err(csv_err(path, format!("time is missing at data row {}", row + 1))),
+        }
+    }
+    if t_s.is_empty() {
+        return Err(IngestError::Empty { path: path.to_string() });
+    }
+    check_times(&t_s, &format!("column `{time_col}`"), path)?;
+    let times = Arc::new(t_s);
+    let mut channels = BTreeMap::new();
+    for (&ch, src) in &map.sources {
+        if !header.contains(&src.column) {
+            continue;
+        }
+        let conv = conversion(&src.unit, ch, opts.throws.of(ch)).map_err(|m| IngestError::ChannelMap {
+            path: map.origin.clone().unwrap_or_default(),
+            detail: format!("{ch}: {m}"),
+        })?;
+        let raw = column(&src.column)?;
+        // An empty cell is no sample at that instant (multi-rate records leave the
+        // cells of slower channels empty), so each column keeps its own instants.
+        let mut v = Vec::with_capacity(raw.len());
+        let mut t = Vec::new();
+        let complete = raw.iter().all(Option::is_some);
+        for (k, x) in raw.into_iter().enumerate() {
+            match x {
+                Some(x) if x.is_finite() => {
+                    v.push(conv.apply(x * src.scale + src.offset));
+                    if !complete {
+                        t.push(times[k]);
+                    }
+                }
+                Some(x) => {
+                    return Err(IngestError::NonFinite {
+                        path: path.to_string(),
+                        channel: ch,
+                        source_name: format!("column `{}`", src.column),
+                        time_s: times[k],
+                        value: format!("{x}"),
+                    });
+                }
+                None => {}
+            }
+        }
+        if v.is_empty() {
+            continue;
+        }
+        let t_s = if complete { times.clone() } else { Arc::new(t) };
+        channels.insert(ch, RawChannel { source: format!("column `{}`", src.column), t_s, v, dropouts: 0 });
+    }
+    let used: Vec<&str> = map.sources.values().map(|s| s.column.as_str()).chain([time_col.as_str()]).collect();
+    let warnings = header
+        .iter()
+        .filter(|h| !used.contains(&h.as_str()))
+        .map(|h| format!("{path}: column `{h}` is not mapped to any channel and was ignored"))
+        .collect();
+    Ok(RawRecord { channels, metadata, markers, warnings, format: "csv".into() })
+}

@@ -1,0 +1,419 @@
+//! The MCAP reader.
+//!
+//! The record framing (opcode, length, body) is walked here with checked
+//! arithmetic; the `mcap` crate parses the bodies of the records we use (schema,
+//! channel, message, chunk, metadata).  Chunks are decompressed here with a bound
+//! on their size and checked against their CRC, and the data-section CRC is
+//! checked where the writer recorded one, so a truncated or corrupted file is an
+//! error that says where, never a panic or a hang.
+//!
+//! Messages: `json` (the convention, or any JSON through a channel map) and `cdr`
+//! `sensor_msgs/msg/Imu` (ROS 2 bags, through a channel map).  A `/maneuver` topic
+//! (JSON) gives maneuver markers; a metadata record named `aircraft` gives the
+//! record's metadata.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::sync::Arc;
+
+use mcap::records::{ChunkHeader, Record, op};
+
+use super::json::{self, Field};
+use super::units::{Conversion, conversion};
+use super::{IngestError, IngestOptions, RawChannel, RawRecord, check_times, parse_marker_fields, ros};
+use crate::channels::Channel;
+
+/// The MCAP magic bytes.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// Largest decompressed chunk accepted.
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+struct Wanted {
+    channel: Channel,
+    path: Vec<String>,
+    conversion: Conversion,
+    scale: f64,
+    offset: f64,
+    values: Vec<f64>,
+    dropouts: usize,
+}
+
+#[derive(Default)]
+struct Topic {
+    times: Vec<f64>,
+    wanted: Vec<Wanted>,
+    /// Scratch for the JSON scanner.
+    fields: Vec<Field>,
+    paths: Vec<Vec<String>>,
+}
+
+struct ChannelInfo {
+    topic: String,
+    encoding: String,
+    schema_id: u16,
+}
+
+struct Reader<'o> {
+    path: String,
+    opts: &'o IngestOptions,
+    schemas: BTreeMap<u16, String>,
+    channels: BTreeMap<u16, ChannelInfo>,
+    topics: BTreeMap<String, Topic>,
+    metadata: BTreeMap<String, String>,
+    markers: Vec<crate::record::ManeuverMarker>,
+    warnings: Vec<String>,
+    ignored_topics: BTreeMap<String, usize>,
+}
+
+fn mcap_err(path: &str, detail: impl Into<String>) -> IngestError {
+    IngestError::Mcap { path: path.to_string(), detail: detail.into() }
+}
+
+/// Walk records in `buf[pos..end]`; calls `f(opcode, body, offset)` for each.
+/// Returns the offset after the last complete record and whether the walk stopped
+/// at a footer.
+fn walk<'a>(
+    buf: &'a [u8],
+    mut pos: usize,
+    end: usize,
+    mut f: impl FnMut(u8, &'a [u8], usize) -> Result<bool, IngestError>,
+    path: &str,
+    what: &str,
+) -> Result<(usize, bool), IngestError> {
+    while pos < end {
+        if end - pos < 9 {
+            return Err(truncated(path, what, pos, end));
+        }
+        let opcode = buf[pos];
+        let mut len_bytes = [0u8; 8];
+        len_bytes.copy_from_slice(&buf[pos + 1..pos + 9]);
+        let len = u64::from_le_bytes(len_bytes);
+        let body_start = pos + 9;
+        let body_end = usize::try_from(len).ok().and_then(|l| body_start.checked_add(l)).filter(|e| *e <= end);
+        let Some(body_end) = body_end else {
+            return Err(truncated(path, what, pos, end));
+        };
+        let stop = f(opcode, &buf[body_start..body_end], pos)?;
+        pos = body_end;
+        if stop {
+            return Ok((pos, true));
+        }
+    }
+    Ok((pos, false))
+}
+
+fn truncated(path: &str, what: &str, pos: usize, end: usize) -> IngestError {
+    mcap_err(
+        path,
+        format!("{what} is truncated: a record at byte {pos} runs past the end ({end} bytes); the file was cut off"),
+    )
+}
+
+/// Decompress a chunk's records, bounded and CRC-checked.
+fn decompress<'a>(header: &ChunkHeader, data: &'a [u8], path: &str, at: usize) -> Result<Cow<'a, [u8]>, IngestError> {
+    let size = header.uncompressed_size;
+    if size > MAX_CHUNK_BYTES {
+        return Err(mcap_err(
+            path,
+            format!("chunk at byte {at} claims {size} uncompressed bytes (limit {MAX_CHUNK_BYTES})"),
+        ));
+    }
+    let size = size as usize;
+    let out: Cow<[u8]> = match header.compression.as_str() {
+        "" => Cow::Borrowed(data),
+        "zstd" => Cow::Owned(
+            zstd::bulk::decompress(data, size)
+                .map_err(|e| mcap_err(path, format!("chunk at byte {at}: zstd decompression failed: {e}")))?,
+        ),
+        "lz4" => {
+            let mut out = Vec::with_capacity(size);
+            let decoder = lz4::Decoder::new(std::io::Cursor::new(data))
+                .map_err(|e| mcap_err(path, format!("chunk at byte {at}: lz4: {e}")))?;
+            decoder
+                .take(size as u64 + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| mcap_err(path, format!("chunk at byte {at}: lz4 decompression failed: {e}")))?;
+            Cow::Owned(out)
+        }
+        other => return Err(mcap_err(path, format!("chunk at byte {at} uses unsupported compression `{other}`"))),
+    };
+    if out.len() != size {
+        return Err(mcap_err(
+            path,
+            format!("chunk at byte {at} decompressed to {} bytes, its header says {size}", out.len()),
+        ));
+    }
+    if header.uncompressed_crc != 0 {
+        let crc = crc32fast::hash(&out);
+        if crc != header.uncompressed_crc {
+            return Err(mcap_err(
+                path,
+                format!("chunk at byte {at} is corrupt (CRC {crc:08X}, recorded {:08X})", header.uncompressed_crc),
+            ));
+        }
+    }
+    Ok(out)
+}
+
+impl Reader<'_> {
+    fn record(&mut self, opcode: u8, body: &[u8], at: usize, in_chunk: bool) -> Result<bool, IngestError> {
+        if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE | op::CHUNK | op::METADATA | op::FOOTER) {
+            return Ok(false);
+        }
+        if opcode == op::FOOTER {
+            return Ok(!in_chunk);
+        }
+        let parsed = mcap::parse_record(opcode, body)
+            .map_err(|e| mcap_err(&self.path, format!("record at byte {at} cannot be parsed: {e}")))?;
+        match parsed {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, header.name);
+            }
+            Record::Channel(c) => {
+                self.channels
+                    .insert(c.id, ChannelInfo { topic: c.topic, encoding: c.message_encoding, schema_id: c.schema_id });
+            }
+            Record::Message { header, data } => self.message(header.channel_id, header.log_time, &data)?,
+            Record::Chunk { header, data } => {
+                if in_chunk {
+                    return Err(mcap_err(&self.path, format!("chunk nested in a chunk at byte {at}")));
+                }
+                let inner = decompress(&header, &data, &self.path, at)?;
+                let inner: &[u8] = &inner;
+                let path = self.path.clone();
+                let what = format!("chunk at byte {at}");
+                walk(inner, 0, inner.len(), |op, b, _| self.record(op, b, at, true), &path, &what)?;
+            }
+            Record::Metadata(m) => {
+                if m.name == "aircraft" {
+                    self.metadata.extend(m.metadata);
+                } else {
+                    for (k, v) in m.metadata {
+                        self.metadata.insert(format!("{}.{k}", m.name), v);
+                    }
+                }
+            }
+            _ => {}
+        }
+        Ok(false)
+    }
+
+    fn message(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) -> Result<(), IngestError> {
+        let time_s = log_time_ns as f64 * 1e-9;
+        let Some(info) = self.channels.get(&channel_id) else {
+            return Err(mcap_err(
+                &self.path,
+                format!("message at t = {time_s:.3} s refers to unknown channel id {channel_id}"),
+            ));
+        };
+        if info.topic == "/maneuver" {
+            return self.marker(data, time_s);
+        }
+        let Some(topic) = self.topics.get_mut(&info.topic) else {
+            *self.ignored_topics.entry(info.topic.clone()).or_default() += 1;
+            return Ok(());
+        };
+        let bad = |detail: String| IngestError::BadMessage {
+            path: self.path.clone(),
+            topic: info.topic.clone(),
+            time_s,
+            detail,
+        };
+        match info.encoding.as_str() {
+            "json" => json::extract(data, &topic.paths, &mut topic.fields).map_err(bad)?,
+            "cdr" => {
+                let schema = self.schemas.get(&info.schema_id).map(String::as_str).unwrap_or("");
+                if schema != ros::IMU_SCHEMA {
+                    return Err(IngestError::UnsupportedSchema {
+                        path: self.path.clone(),
+                        topic: info.topic.clone(),
+                        schema: schema.to_string(),
+                    });
+                }
+                let imu = ros::decode_imu(data).map_err(bad)?;
+                for (f, p) in topic.fields.iter_mut().zip(&topic.paths) {
+                    *f = match imu.field(p) {
+                        Some(v) if v.is_finite() => Field::Number(v),
+                        Some(v) => Field::NotNumber(format!("{v}")),
+                        None => Field::Absent,
+                    };
+                }
+            }
+            other => {
+                return Err(IngestError::UnknownEncoding {
+                    path: self.path.clone(),
+                    topic: info.topic.clone(),
+                    encoding: other.to_string(),
+                });
+            }
+        }
+        topic.times.push(time_s);
+        for (w, f) in topic.wanted.iter_mut().zip(&topic.fields) {
+            match f {
+                Field::Number(v) => w.values.push(w.conversion.apply(v * w.scale + w.offset)),
+                Field::Absent => {
+                    w.values.push(f64::NAN);
+                    w.dropouts += 1;
+                }
+                Field::NotNumber(text) => {
+                    let source_name = format!("{} field {}", info.topic, w.path.join("."));
+                    let non_finite =
+                        matches!(text.as_str(), "NaN" | "Infinity" | "-Infinity" | "inf" | "-inf" | "NaN ");
+                    return Err(if non_finite {
+                        IngestError::NonFinite {
+                            path: self.path.clone(),
+                            channel: w.channel,
+                            source_name,
+                            time_s,
+                            value: text.clone(),
+                        }
+                    } else {
+                        IngestError::NotNumeric {
+                            path: self.path.clone(),
+                            channel: w.channel,
+                            source_name,
+                            time_s,
+                            value: text.clone(),
+                        }
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn marker(&mut self, data: &[u8], time_s: f64) -> Result<(), IngestError> {
+        let bad = |detail: String| IngestError::BadMessage {
+            path: self.path.clone(),
+            topic: "/maneuver".into(),
+            time_s,
+            detail,
+        };
+        let v: serde_json::Value = serde_json::from_slice(data).map_err(|e| bad(e.to_string()))?;
+        let text = |k: &str| -> Result<String, IngestError> {
+            match v.get(k) {
+                Some(serde_json::Value::String(s)) => Ok(s.clone()),
+                Some(serde_json::Value::Number(n)) => Ok(n.to_string()),
+                _ => Err(bad(format!("missing `{k}`"))),
+            }
+        };
+        let m = parse_marker_fields(
+            &text("name")?,
+            &text("condition")?,
+            &text("axis")?,
+            &text("start_s")?,
+            &text("end_s")?,
+            &self.path,
+        )?;
+        self.markers.push(m);
+        Ok(())
+    }
+}
+
+/// Read an MCAP file held in memory.
+pub fn read(buf: &[u8], path: &str, opts: &IngestOptions) -> Result<RawRecord, IngestError> {
+    if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
+        return Err(mcap_err(path, "not an MCAP file (bad magic bytes at the start)"));
+    }
+    // Topics and fields wanted, from the channel map.
+    let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+    for (&ch, src) in &opts.channel_map.sources {
+        let conv = conversion(&src.unit, ch, opts.throws.of(ch)).map_err(|m| IngestError::ChannelMap {
+            path: opts.channel_map.origin.clone().unwrap_or_default(),
+            detail: format!("{ch}: {m}"),
+        })?;
+        let t = topics.entry(src.topic.clone()).or_default();
+        t.paths.push(src.field.clone());
+        t.fields.push(Field::Absent);
+        t.wanted.push(Wanted {
+            channel: ch,
+            path: src.field.clone(),
+            conversion: conv,
+            scale: src.scale,
+            offset: src.offset,
+            values: Vec::new(),
+            dropouts: 0,
+        });
+    }
+    let mut r = Reader {
+        path: path.to_string(),
+        opts,
+        schemas: BTreeMap::new(),
+        channels: BTreeMap::new(),
+        topics,
+        metadata: BTreeMap::new(),
+        markers: Vec::new(),
+        warnings: Vec::new(),
+        ignored_topics: BTreeMap::new(),
+    };
+    let mut data_end: Option<(usize, u32)> = None;
+    let walked = walk(
+        buf,
+        MAGIC.len(),
+        buf.len(),
+        |opcode, body, at| {
+            if opcode == op::DATA_END && body.len() >= 4 {
+                data_end = Some((at, u32::from_le_bytes([body[0], body[1], body[2], body[3]])));
+                return Ok(false);
+            }
+            r.record(opcode, body, at, false)
+        },
+        path,
+        "file",
+    );
+    match walked {
+        Ok((end, true)) => {
+            if buf.len() - end < MAGIC.len() || &buf[end..end + MAGIC.len()] != MAGIC {
+                return Err(mcap_err(path, "the footer is not followed by the closing magic bytes"));
+            }
+        }
+        Ok((_, false)) => {
+            let msg = "file ends without a footer: the recording was not closed";
+            if r.opts.salvage_truncated {
+                r.warnings.push(format!("{path}: {msg}; read up to the end"));
+            } else {
+                return Err(mcap_err(path, format!("{msg} (read it anyway with --salvage)")));
+            }
+        }
+        Err(IngestError::Mcap { detail, .. }) if r.opts.salvage_truncated && detail.contains("truncated") => {
+            r.warnings.push(format!("{path}: {detail}; the data before the cut were kept"));
+        }
+        Err(e) => return Err(e),
+    }
+    if let Some((at, crc)) = data_end
+        && crc != 0
+    {
+        let calc = crc32fast::hash(&buf[..at]);
+        if calc != crc {
+            return Err(mcap_err(path, format!("data section is corrupt (CRC {calc:08X}, recorded {crc:08X})")));
+        }
+    }
+    for (topic, n) in &r.ignored_topics {
+        r.warnings.push(format!("{path}: topic {topic} ({n} messages) is not mapped to any channel and was ignored"));
+    }
+
+    let mut channels = BTreeMap::new();
+    for (name, t) in r.topics {
+        if t.times.is_empty() {
+            continue;
+        }
+        check_times(&t.times, &name, path)?;
+        let times = Arc::new(t.times);
+        for w in t.wanted {
+            if w.values.iter().all(|v| v.is_nan()) {
+                continue;
+            }
+            channels.insert(
+                w.channel,
+                RawChannel {
+                    source: format!("{name} field {}", w.path.join(".")),
+                    t_s: times.clone(),
+                    v: w.values,
+                    dropouts: w.dropouts,
+                },
+            );
+        }
+    }
+    Ok(RawRecord { channels, metadata: r.metadata, markers: r.markers, warnings: r.warnings, format: "mcap".into() })
+}

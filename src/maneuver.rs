@@ -1,0 +1,360 @@
+//! Finding the maneuvers in a flight record: trim segments, the designed input
+//! that follows each (which control, shape, amplitude, start, hold time) and the
+//! flight condition.
+//!
+//! Detection, per data run:
+//! 1. the reference of each control is its median over the first second of the run
+//!    (test points start from trim);
+//! 2. the input starts where one control first leaves its reference by more than
+//!    its threshold (0.15 in, collective 0.1 in) and stays out for 0.1 s; its
+//!    onset is traced back to where the deviation was below a fifth of that;
+//! 3. the shape comes from the sequence of plateaus of the deviation: one plateau is
+//!    a step (its length is the hold time, until the pilot moves it back), two of
+//!    opposite sign and like length a doublet, four alternating in lengths 3:2:1:1
+//!    a 3-2-1-1;
+//! 4. the condition is the mean airspeed over the trim segment: below 20 kt a hover,
+//!    else the speed rounded to 10 kt ("60kt").
+//!
+//! `/maneuver` markers in the record, where present, replace steps 1-2 and the
+//! condition; the shape and amplitude are still measured.
+
+use serde::Serialize;
+
+use crate::channels::{Channel, FT_S_PER_KT};
+use crate::record::FlightRecord;
+use crate::state::Axis;
+
+/// Shape of a detected input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    Step,
+    Doublet,
+    #[serde(rename = "3211")]
+    Multistep3211,
+    /// A pulse train that is none of the above.
+    Other,
+}
+
+impl Shape {
+    pub fn name(self) -> &'static str {
+        match self {
+            Shape::Step => "step",
+            Shape::Doublet => "doublet",
+            Shape::Multistep3211 => "3211",
+            Shape::Other => "other",
+        }
+    }
+}
+
+/// A maneuver found in a record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Maneuver {
+    pub name: String,
+    pub axis: Axis,
+    pub shape: Shape,
+    /// `hover`, or the airspeed rounded to 10 kt (`60kt`).
+    pub condition: String,
+    /// Mean airspeed over the trim segment, ft/s (NaN without an airspeed channel).
+    pub airspeed_ft_s: f64,
+    /// Input onset, s (record clock).
+    pub start_s: f64,
+    /// End of the maneuver's window, s.
+    pub end_s: f64,
+    /// Signed amplitude of the input, in (first plateau's mean deviation for a step).
+    pub amplitude_in: f64,
+    /// Length of the first plateau (a step's hold time), s.
+    pub hold_s: f64,
+    /// The steady segment before the input: (start, end), s.
+    pub trim_start_s: f64,
+    pub trim_end_s: f64,
+    /// Index of the data run in the record.
+    pub run: usize,
+    /// True when the window came from a `/maneuver` marker.
+    pub marked: bool,
+}
+
+fn threshold_in(axis: Axis) -> f64 {
+    if axis == Axis::Collective { 0.1 } else { 0.15 }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    let v: &mut [f64] = v;
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mid = v.len() / 2;
+    v.select_nth_unstable_by(mid, f64::total_cmp);
+    v[mid]
+}
+
+/// Plateaus of a deviation signal: (sign, start index, length) of each stretch
+/// where |d| > half the first plateau's level.
+fn plateaus(d: &[f64], level: f64) -> Vec<(f64, usize, usize)> {
+    let mut out: Vec<(f64, usize, usize)> = Vec::new();
+    let half = 0.5 * level.abs();
+    let mut i = 0;
+    while i < d.len() {
+        if d[i].abs() > half {
+            let s = d[i].signum();
+            let start = i;
+            while i < d.len() && d[i].abs() > half && d[i].signum() == s {
+                i += 1;
+            }
+            out.push((s, start, i - start));
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+/// Classify plateaus with alternating signs.  `flat[k]` tells whether plateau `k`
+/// is a designed one: level over most of its length, as a pilot's held input is
+/// (a recovery by feedback is a smooth curve, not a plateau).
+fn classify(p: &[(f64, usize, usize)], flat: &[bool], dt: f64) -> Shape {
+    let len = |k: usize| p[k].2 as f64 * dt;
+    let alternating = |n: usize| (1..n).all(|k| p[k].0 != p[k - 1].0);
+    let designed = |n: usize| flat.len() >= n && flat[..n].iter().all(|f| *f);
+    let near = |a: f64, b: f64| a / b > 0.65 && a / b < 1.5;
+    // Gaps between plateaus (through zero) are short in designed inputs.
+    let contiguous = |n: usize| (1..n).all(|k| (p[k].1 - (p[k - 1].1 + p[k - 1].2)) as f64 * dt < 0.6);
+    if p.len() >= 4 && alternating(4) && contiguous(4) && designed(4) {
+        let u = len(3);
+        if near(len(0), 3.0 * u) && near(len(1), 2.0 * u) && near(len(2), u) {
+            return Shape::Multistep3211;
+        }
+    }
+    if p.len() >= 2 && alternating(2) && contiguous(2) && designed(2) && near(len(0), len(1)) {
+        return Shape::Doublet;
+    }
+    if !p.is_empty() && len(0) >= 0.8 {
+        return Shape::Step;
+    }
+    Shape::Other
+}
+
+/// Whether a plateau of `d` is level: 80 % of it within 10 % of its median.
+fn is_flat(d: &[f64]) -> bool {
+    let mut v: Vec<f64> = d.iter().map(|x| x.abs()).collect();
+    let m = median(&mut v);
+    if m.is_nan() || m <= 0.0 {
+        return false;
+    }
+    let within = d.iter().filter(|x| (x.abs() - m).abs() <= 0.1 * m).count();
+    within as f64 >= 0.8 * d.len() as f64
+}
+
+/// The condition name of an airspeed.
+pub fn condition_of(airspeed_ft_s: f64) -> String {
+    if !airspeed_ft_s.is_finite() {
+        return "unknown".into();
+    }
+    let kt = airspeed_ft_s / FT_S_PER_KT;
+    if kt < 20.0 { "hover".into() } else { format!("{}kt", (kt / 10.0).round() as i64 * 10) }
+}
+
+fn mean_finite(v: &[f64]) -> f64 {
+    let (s, n) = v.iter().filter(|x| x.is_finite()).fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+/// Measure the input on `axis` in `[i0, i1)` (deviation from `reference`).
+fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64) -> (Shape, f64, f64) {
+    let x = r.channel(axis_channel(axis)).unwrap_or(&[]);
+    let d: Vec<f64> = x[i0..i1].iter().map(|v| v - reference).collect();
+    // The level of the input is that of its first excursion (its first 0.5 s), not
+    // the largest deviation, which may be the pilot's recovery.
+    let first = ((0.5 / r.dt_s) as usize).clamp(1, d.len());
+    let level = d[..first].iter().fold(0.0f64, |a, b| if b.abs() > a.abs() { *b } else { a });
+    let p = plateaus(&d, level);
+    if p.is_empty() {
+        return (Shape::Other, level, 0.0);
+    }
+    // Plateaus of a designed input share the first one's level.
+    let flat: Vec<bool> = p
+        .iter()
+        .map(|&(_, s, n)| {
+            let seg = &d[s..s + n];
+            let mut a: Vec<f64> = seg.iter().map(|x| x.abs()).collect();
+            is_flat(seg) && (median(&mut a) / level.abs() - 1.0).abs() < 0.2
+        })
+        .collect();
+    let shape = classify(&p, &flat, r.dt_s);
+    let (_, s, n) = p[0];
+    // Mean level of the first plateau, its ramps excluded.
+    let core: Vec<f64> = d[s..s + n].to_vec();
+    let amplitude = mean_finite(&core);
+    (shape, amplitude, n as f64 * r.dt_s)
+}
+
+fn axis_channel(axis: Axis) -> Channel {
+    match axis {
+        Axis::Collective => Channel::CollectiveIn,
+        Axis::Longitudinal => Channel::LongCyclicIn,
+        Axis::Lateral => Channel::LatCyclicIn,
+        Axis::Pedal => Channel::PedalIn,
+    }
+}
+
+fn index_of(r: &FlightRecord, t: f64) -> usize {
+    r.t_s.partition_point(|&x| x < t)
+}
+
+/// Detect the maneuvers of a record (markers override detection).
+pub fn detect(r: &FlightRecord) -> Vec<Maneuver> {
+    if !r.markers.is_empty() {
+        return from_markers(r);
+    }
+    let mut out = Vec::new();
+    let dt = r.dt_s;
+    let settle = (1.0 / dt).round() as usize; // one second
+    let sustain = ((0.1 / dt).round() as usize).max(1);
+    for (run_index, run) in r.runs.iter().enumerate() {
+        let mut cursor = run.start;
+        while run.end > cursor + 2 * settle {
+            // References over the first second after the cursor.
+            let refs: Vec<f64> = Axis::ALL
+                .iter()
+                .map(|a| {
+                    let x = r.channel(axis_channel(*a)).unwrap_or(&[]);
+                    let mut w: Vec<f64> =
+                        x[cursor..cursor + settle].iter().copied().filter(|v| v.is_finite()).collect();
+                    median(&mut w)
+                })
+                .collect();
+            // First sustained excursion on any axis, in units of its threshold.
+            let mut found: Option<(usize, Axis)> = None;
+            'scan: for i in cursor + settle..run.end.saturating_sub(sustain) {
+                for (k, axis) in Axis::ALL.iter().enumerate() {
+                    let x = r.channel(axis_channel(*axis)).unwrap_or(&[]);
+                    let th = threshold_in(*axis);
+                    if (i..i + sustain).all(|j| (x[j] - refs[k]).abs() > th) {
+                        found = Some((i, *axis));
+                        break 'scan;
+                    }
+                }
+            }
+            let Some((hit, _)) = found else { break };
+            // The axis that moves most in the next 0.5 s is the excited one.
+            let look = (hit + (0.5 / dt) as usize).min(run.end);
+            let (k, axis) = Axis::ALL
+                .iter()
+                .enumerate()
+                .map(|(k, a)| {
+                    let x = r.channel(axis_channel(*a)).unwrap_or(&[]);
+                    let dev = x[hit..look].iter().map(|v| (v - refs[k]).abs()).fold(0.0, f64::max) / threshold_in(*a);
+                    (k, *a, dev)
+                })
+                .max_by(|a, b| a.2.total_cmp(&b.2))
+                .map(|(k, a, _)| (k, a))
+                .unwrap_or((0, Axis::Collective));
+            let x = r.channel(axis_channel(axis)).unwrap_or(&[]);
+            let th = threshold_in(axis);
+            // Trace the onset back to where the deviation is within the trim's own
+            // scatter (three of its standard deviations, at least 0.3 thresholds).
+            let window = &x[cursor..cursor + settle];
+            let mean = window.iter().sum::<f64>() / window.len() as f64;
+            let sigma = (window.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / window.len() as f64).sqrt();
+            let floor = (3.0 * sigma).max(0.3 * th);
+            let mut onset = hit;
+            while onset > cursor + settle / 2 && (x[onset - 1] - refs[k]).abs() > floor {
+                onset -= 1;
+            }
+            // The window ends at the run's end (one input per test point), at most 20 s.
+            let end = run.end.min(onset + (20.0 / dt) as usize);
+            let (shape, amplitude, hold) = measure(r, axis, onset, end, refs[k]);
+            let airspeed = r.channel(Channel::Airspeed).map(|a| mean_finite(&a[cursor..onset])).unwrap_or(f64::NAN);
+            let condition = condition_of(airspeed);
+            let n = out.len() + 1;
+            out.push(Maneuver {
+                name: format!("m{n:02}-{condition}-{}-{}", axis.name(), shape.name()),
+                axis,
+                shape,
+                condition,
+                airspeed_ft_s: airspeed,
+                start_s: r.t_s[onset],
+                end_s: r.t_s[end - 1],
+                amplitude_in: amplitude,
+                hold_s: hold,
+                trim_start_s: r.t_s[cursor],
+                trim_end_s: r.t_s[onset],
+                run: run_index,
+                marked: false,
+            });
+            cursor = end;
+        }
+    }
+    out
+}
+
+fn from_markers(r: &FlightRecord) -> Vec<Maneuver> {
+    let mut out = Vec::new();
+    for m in &r.markers {
+        let i0 = index_of(r, m.start_s);
+        let i1 = index_of(r, m.end_s).min(r.len());
+        let Some(run_index) = r.runs.iter().position(|run| run.contains(&i0)) else { continue };
+        let run = &r.runs[run_index];
+        let i1 = i1.min(run.end);
+        if i1 <= i0 + 1 {
+            continue;
+        }
+        // Reference: the median over the second before the marked start.
+        let t0 = i0.saturating_sub((1.0 / r.dt_s) as usize).max(run.start);
+        let x = r.channel(axis_channel(m.axis)).unwrap_or(&[]);
+        let mut w: Vec<f64> = x[t0..i0.max(t0 + 1)].iter().copied().filter(|v| v.is_finite()).collect();
+        let reference = median(&mut w);
+        let (shape, amplitude, hold) = measure(r, m.axis, i0, i1, reference);
+        let airspeed = r.channel(Channel::Airspeed).map(|a| mean_finite(&a[run.start..i0])).unwrap_or(f64::NAN);
+        out.push(Maneuver {
+            name: m.name.clone(),
+            axis: m.axis,
+            shape,
+            condition: m.condition.clone(),
+            airspeed_ft_s: airspeed,
+            start_s: m.start_s,
+            end_s: r.t_s[i1 - 1],
+            amplitude_in: amplitude,
+            hold_s: hold,
+            trim_start_s: r.t_s[run.start],
+            trim_end_s: m.start_s,
+            run: run_index,
+            marked: true,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shapes_are_classified() {
+        let dt = 0.01;
+        let p = |v: &[(f64, f64)]| {
+            let mut out = Vec::new();
+            let mut i = 0;
+            for &(s, len) in v {
+                let n = (len / dt) as usize;
+                out.push((s, i, n));
+                i += n;
+            }
+            out
+        };
+        let flat = [true; 4];
+        assert_eq!(classify(&p(&[(1.0, 3.0)]), &flat, dt), Shape::Step);
+        assert_eq!(classify(&p(&[(1.0, 1.0), (-1.0, 1.0)]), &flat, dt), Shape::Doublet);
+        assert_eq!(classify(&p(&[(1.0, 1.5), (-1.0, 1.0), (1.0, 0.5), (-1.0, 0.5)]), &flat, dt), Shape::Multistep3211);
+        assert_eq!(classify(&p(&[(1.0, 0.2)]), &flat, dt), Shape::Other);
+        // A step followed by a smooth recovery of like length is still a step.
+        assert_eq!(classify(&p(&[(1.0, 2.0), (-1.0, 2.0)]), &[true, false], dt), Shape::Step);
+    }
+
+    #[test]
+    fn conditions() {
+        assert_eq!(condition_of(0.0), "hover");
+        assert_eq!(condition_of(60.7 * FT_S_PER_KT), "60kt");
+        assert_eq!(condition_of(f64::NAN), "unknown");
+    }
+}

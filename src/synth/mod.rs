@@ -1,0 +1,371 @@
+//! The synthetic flight test: a plan of maneuvers flown from trim by a simulated
+//! pilot through a coefficient set, recorded by simulated sensors.
+//!
+//! No digital UH-1H flight record is public, so this is the project's test
+//! material.  What makes it realistic:
+//! - every test point starts from trim, and the airspeed flown scatters about the
+//!   nominal (a pilot holds 60 kt to a knot or two);
+//! - the pilot stabilizes the (unstable) hover during the trim segment, flies the
+//!   designed input on one axis with ramped edges, holds the other controls (with
+//!   hand wander), and recovers afterwards with attitude feedback through a
+//!   neuromuscular lag;
+//! - sensors per topic: their own rate, white noise of flight-test size, a fixed
+//!   bias per test day, and time-stamp jitter; the recorder is off between points.
+//!
+//! The same seed gives the same record, byte for byte.
+
+pub mod plan;
+pub mod rng;
+
+use thiserror::Error;
+
+use crate::channels::{Channel, FT_S_PER_KT};
+use crate::coeffs::Coefficients;
+use crate::export::TopicStream;
+use crate::integrate::Method;
+use crate::loading::cg_station_in;
+use crate::model::{ModelError, Uh1h};
+use crate::record::ManeuverMarker;
+use crate::sim::{SimError, outputs};
+use crate::state::{Axis, Controls, State, StateDot};
+use crate::trim::{TrimError, TrimRequest, trim};
+pub use plan::{Kind, Plan, PlannedManeuver};
+use rng::Rng;
+
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum SynthError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("maneuver `{name}`: {source}")]
+    Trim {
+        name: String,
+        #[source]
+        source: Box<TrimError>,
+    },
+    #[error("maneuver `{name}`: {source}")]
+    Sim {
+        name: String,
+        #[source]
+        source: SimError,
+    },
+    #[error("maneuver `{name}`: condition `{condition}` is not `hover` or an airspeed like `60kt`")]
+    Condition { name: String, condition: String },
+}
+
+/// One sensor group: its topic, rate, noise and bias (record units).
+#[derive(Debug, Clone, Copy)]
+pub struct Sensor {
+    pub topic: &'static str,
+    pub rate_hz: f64,
+    /// Per channel of the topic (in the order of [`Channel::ALL`]): 1-sigma noise and bias bound.
+    pub noise: &'static [(Channel, f64, f64)],
+}
+
+/// Flight-test sensor suite (record units: in, rad/s, rad, m/s², m/s, m).
+pub const SENSORS: [Sensor; 5] = [
+    Sensor {
+        topic: "/controls",
+        rate_hz: 50.0,
+        noise: &[
+            (Channel::CollectiveIn, 0.005, 0.02),
+            (Channel::LongCyclicIn, 0.005, 0.02),
+            (Channel::LatCyclicIn, 0.005, 0.02),
+            (Channel::PedalIn, 0.005, 0.02),
+        ],
+    },
+    Sensor {
+        topic: "/rates",
+        rate_hz: 100.0,
+        noise: &[(Channel::P, 0.002, 0.003), (Channel::Q, 0.002, 0.003), (Channel::R, 0.002, 0.003)],
+    },
+    Sensor {
+        topic: "/attitude",
+        rate_hz: 50.0,
+        noise: &[(Channel::Phi, 0.001, 0.003), (Channel::Theta, 0.001, 0.003), (Channel::Psi, 0.002, 0.01)],
+    },
+    Sensor {
+        topic: "/accelerations",
+        rate_hz: 100.0,
+        noise: &[(Channel::Ax, 0.05, 0.05), (Channel::Ay, 0.05, 0.05), (Channel::Az, 0.08, 0.08)],
+    },
+    Sensor {
+        topic: "/air_data",
+        rate_hz: 10.0,
+        noise: &[(Channel::Airspeed, 0.3, 0.3), (Channel::Altitude, 0.5, 2.0), (Channel::ClimbRate, 0.15, 0.05)],
+    },
+];
+
+/// Time-stamp jitter, 1 sigma, s.
+const JITTER_S: f64 = 0.0005;
+/// Simulation step of the truth, s (finer than any fit's).
+const TRUTH_DT_S: f64 = 0.005;
+/// Rise time of the pilot's designed inputs, s.
+const RISE_S: f64 = 0.15;
+/// Pilot neuromuscular lag on feedback, s.
+const PILOT_LAG_S: f64 = 0.2;
+/// Hand wander: Ornstein-Uhlenbeck with this sigma (in) and correlation time (s).
+const WANDER_IN: f64 = 0.015;
+const WANDER_TAU_S: f64 = 1.2;
+
+/// Options of a synthesis.
+#[derive(Debug, Clone, Copy)]
+pub struct SynthOptions {
+    pub seed: u64,
+    /// Write `/maneuver` markers (the plan) into the record.
+    pub markers: bool,
+}
+
+/// A generated record: sensor streams, metadata, and the plan as flown.
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    pub streams: Vec<TopicStream>,
+    pub metadata: Vec<(String, String)>,
+    /// Markers written into the record (empty unless asked for).
+    pub markers: Vec<ManeuverMarker>,
+    /// What was flown: each maneuver with its input start and run end.
+    pub flown: Vec<Flown>,
+}
+
+/// One flown test point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Flown {
+    pub maneuver: PlannedManeuver,
+    pub airspeed_ft_s: f64,
+    pub run_start_s: f64,
+    pub input_start_s: f64,
+    pub run_end_s: f64,
+    pub trim_controls: Controls,
+}
+
+/// Parse a plan condition into a nominal airspeed, ft/s.
+pub fn condition_airspeed_ft_s(condition: &str) -> Option<f64> {
+    let c = condition.trim().to_ascii_lowercase();
+    if c == "hover" {
+        return Some(0.0);
+    }
+    let kt: f64 = c.strip_suffix("kt")?.trim().parse().ok()?;
+    (kt.is_finite() && (0.0..=150.0).contains(&kt)).then_some(kt * FT_S_PER_KT)
+}
+
+struct Pilot {
+    trim: Controls,
+    target: State,
+    lagged: [f64; 4],
+    wander: [f64; 4],
+}
+
+impl Pilot {
+    /// The pilot's controls for the state `x` at `t` after the input start.
+    #[allow(clippy::too_many_arguments)]
+    fn controls(
+        &mut self,
+        x: &State,
+        climb_ft_s: f64,
+        t: f64,
+        m: &PlannedManeuver,
+        rng: &mut Rng,
+        dt: f64,
+        forward: bool,
+    ) -> Controls {
+        // Hand wander (Ornstein-Uhlenbeck).
+        let a = (-dt / WANDER_TAU_S).exp();
+        let b = WANDER_IN * (1.0 - a * a).sqrt();
+        for w in self.wander.iter_mut() {
+            *w = a * *w + b * rng.normal();
+        }
+        let input_end = m.input_duration_s();
+        let recover_from = if m.kind == Kind::Step { input_end } else { input_end + 1.0 };
+        // Feedback gain: gentle in trim, none while the input is flown, firm in recovery.
+        let gain = if t < 0.0 {
+            0.5
+        } else if t < recover_from {
+            0.0
+        } else {
+            1.0
+        };
+        let tg = &self.target;
+        let fb = [
+            // collective: hold height in hover, damp climb in forward flight
+            if forward { -0.04 * climb_ft_s } else { -0.008 * (x.h_ft - tg.h_ft) - 0.05 * climb_ft_s },
+            // longitudinal: nose up -> stick forward
+            4.0 * (x.theta_rad - tg.theta_rad) + 2.0 * x.q_rad_s,
+            // lateral: right wing down -> stick left
+            -3.0 * (x.phi_rad - tg.phi_rad) - 1.5 * x.p_rad_s,
+            // pedal: nose-right rate -> left pedal
+            -2.5 * x.r_rad_s - 1.0 * (x.psi_rad - tg.psi_rad),
+        ];
+        let k = (-dt / PILOT_LAG_S).exp();
+        for (lagged, f) in self.lagged.iter_mut().zip(fb) {
+            *lagged = k * *lagged + (1.0 - k) * gain * f;
+        }
+        let mut c = self.trim.to_array();
+        for ((c, lagged), wander) in c.iter_mut().zip(self.lagged).zip(self.wander) {
+            *c += lagged + wander;
+        }
+        let axis = Axis::ALL.iter().position(|a| *a == m.axis).unwrap_or(0);
+        c[axis] += m.shape(t, RISE_S);
+        Controls::from_array(c)
+    }
+}
+
+/// Sample time stamps of one sensor over [start, end] with jitter, strictly increasing.
+fn stamps(start: f64, end: f64, rate_hz: f64, rng: &mut Rng) -> Vec<f64> {
+    let period = 1.0 / rate_hz;
+    let n = ((end - start) / period).floor() as usize;
+    let mut out: Vec<f64> = Vec::with_capacity(n + 1);
+    for i in 0..=n {
+        let jitter = (JITTER_S * rng.normal()).clamp(-0.4 * period, 0.4 * period);
+        let t = (start + i as f64 * period + jitter).clamp(start, end);
+        if out.last().is_none_or(|&p| t > p) {
+            out.push(t);
+        }
+    }
+    out
+}
+
+/// Fly the plan.
+pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Result<Synthesis, SynthError> {
+    let model = Uh1h::from_coeffs(coeffs)?;
+    let mut rng = Rng::new(opts.seed);
+    // Fixed sensor biases for the whole test day.
+    let mut bias_rng = rng.fork(1);
+    let biases: Vec<Vec<f64>> =
+        SENSORS.iter().map(|s| s.noise.iter().map(|&(_, _, b)| bias_rng.range(-b, b)).collect()).collect();
+    let mut streams: Vec<TopicStream> = SENSORS
+        .iter()
+        .map(|s| TopicStream {
+            topic: s.topic.into(),
+            fields: s.noise.iter().map(|n| n.0).collect(),
+            t_ns: vec![],
+            values: vec![],
+        })
+        .collect();
+    let mut flown = Vec::new();
+    let mut clock = plan.timing.start_s;
+    for (k, m) in plan.maneuver.iter().enumerate() {
+        let mut mrng = rng.fork(100 + k as u64);
+        let nominal = condition_airspeed_ft_s(&m.condition)
+            .ok_or_else(|| SynthError::Condition { name: m.name.clone(), condition: m.condition.clone() })?;
+        let forward = nominal > 0.0;
+        let airspeed = if forward {
+            (nominal + plan.timing.airspeed_scatter_kt * FT_S_PER_KT * mrng.normal()).max(10.0)
+        } else {
+            0.0
+        };
+        let mut req = if forward { TrimRequest::level(airspeed) } else { TrimRequest::hover() };
+        req.altitude_ft = if forward { 1000.0 } else { 500.0 };
+        let t = trim(&model, &req).map_err(|e| SynthError::Trim { name: m.name.clone(), source: Box::new(e) })?;
+        let mut pilot = Pilot { trim: t.controls, target: t.state, lagged: [0.0; 4], wander: [0.0; 4] };
+
+        // Closed-loop truth simulation.
+        let n = ((plan.timing.trim_s + plan.timing.record_s) / TRUTH_DT_S).round() as usize;
+        let mut x = t.state;
+        let mut hint = t.evaluation.main_rotor.lambda;
+        let mut times = Vec::with_capacity(n + 1);
+        let mut outs = Vec::with_capacity(n + 1);
+        let mut ctrls = Vec::with_capacity(n + 1);
+        let mut climb = 0.0;
+        let env = t.environment;
+        let sim_err =
+            |t_s: f64, source| SynthError::Sim { name: m.name.clone(), source: SimError::Model { t_s, source } };
+        for i in 0..=n {
+            let rel = i as f64 * TRUTH_DT_S - plan.timing.trim_s;
+            let u = pilot.controls(&x, climb, rel, m, &mut mrng, TRUTH_DT_S, forward);
+            let e = model.evaluate(&x, &u, &env, hint).map_err(|s| sim_err(rel, s))?;
+            hint = e.main_rotor.lambda;
+            climb = e.xdot.0[11];
+            times.push(clock + i as f64 * TRUTH_DT_S);
+            outs.push(outputs(&x, &e));
+            ctrls.push(u);
+            if i == n {
+                break;
+            }
+            let mut f = |_: f64, xs: &State| -> Result<StateDot, ModelError> {
+                let (d, l) = model.derivatives(xs, &u, &env, hint)?;
+                hint = l;
+                Ok(d)
+            };
+            x = Method::Rk4.advance(&e.xdot, &mut f, rel, &x, TRUTH_DT_S).map_err(|s| sim_err(rel, s))?;
+            if !x.is_finite() || x.theta_rad.abs() > 1.4 {
+                return Err(SynthError::Sim {
+                    name: m.name.clone(),
+                    source: SimError::Diverged { t_s: rel, what: "the simulated pilot lost control".into() },
+                });
+            }
+        }
+        let run_start = clock;
+        let run_end = clock + n as f64 * TRUTH_DT_S;
+        // Sensors sample the truth (linear interpolation between truth steps).
+        let value_at = |ts: f64, ch: Channel| -> f64 {
+            let pos = ((ts - run_start) / TRUTH_DT_S).clamp(0.0, n as f64);
+            let i = (pos.floor() as usize).min(n.saturating_sub(1));
+            let f = pos - i as f64;
+            let get = |j: usize| match ch.output_index() {
+                Some(o) => outs[j][o],
+                None => ctrls[j].get(Axis::ALL[Channel::CONTROLS.iter().position(|c| *c == ch).unwrap_or(0)]),
+            };
+            (get(i) + f * (get(i + 1) - get(i))) * ch.record_per_model()
+        };
+        for (si, sensor) in SENSORS.iter().enumerate() {
+            let mut srng = mrng.fork(1000 + si as u64);
+            for ts in stamps(run_start, run_end, sensor.rate_hz, &mut srng) {
+                let row: Vec<f64> = sensor
+                    .noise
+                    .iter()
+                    .zip(&biases[si])
+                    .map(|(&(ch, sigma, _), bias)| {
+                        let mut v = value_at(ts, ch) + bias + sigma * srng.normal();
+                        if ch == Channel::Psi {
+                            // Headings are recorded wrapped to (-pi, pi].
+                            v = (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                        }
+                        v
+                    })
+                    .collect();
+                streams[si].t_ns.push((ts * 1e9).round() as u64);
+                streams[si].values.push(row);
+            }
+        }
+        flown.push(Flown {
+            maneuver: m.clone(),
+            airspeed_ft_s: airspeed,
+            run_start_s: run_start,
+            input_start_s: run_start + plan.timing.trim_s,
+            run_end_s: run_end,
+            trim_controls: t.controls,
+        });
+        clock = run_end + plan.timing.gap_s;
+    }
+    let mut metadata = vec![("type".to_string(), "UH-1H".to_string())];
+    let ac = plan.aircraft.clone();
+    let weight =
+        ac.as_ref().and_then(|a| a.gross_weight_lb).unwrap_or(coeffs.scalar("mass.weight").map_err(ModelError::from)?);
+    let cg = ac.as_ref().and_then(|a| a.cg_station_in).unwrap_or(cg_station_in(coeffs).map_err(ModelError::from)?);
+    metadata.push(("gross_weight_lb".into(), format!("{weight}")));
+    metadata.push(("cg_station_in".into(), format!("{cg}")));
+    if let Some(a) = &ac {
+        if let Some(v) = &a.tail_number {
+            metadata.push(("tail_number".into(), v.clone()));
+        }
+        if let Some(v) = &a.test_date {
+            metadata.push(("test_date".into(), v.clone()));
+        }
+    }
+    metadata.push(("generator".into(), format!("uh1h-fit {} synth, seed {}", env!("CARGO_PKG_VERSION"), opts.seed)));
+    let markers = if opts.markers {
+        flown
+            .iter()
+            .map(|f| ManeuverMarker {
+                name: f.maneuver.name.clone(),
+                condition: f.maneuver.condition.clone(),
+                axis: f.maneuver.axis,
+                start_s: f.input_start_s,
+                end_s: f.run_end_s,
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    Ok(Synthesis { streams, metadata, markers, flown })
+}

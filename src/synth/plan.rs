@@ -1,0 +1,411 @@
+//! Flight-test plans for the synthetic generator (TOML, strict).
+//!
+//! ```toml
+//! [aircraft]                     # metadata written into the record
+//! gross_weight_lb = 6158.0
+//! cg_station_in = 139.74
+//! tail_number = "SYN-11519"
+//! test_date = "2026-12-12"
+//!
+//! [timing]
+//! start_s = 3600.0               # record clock at the first sample
+//! trim_s = 4.0                   # steady flight before each input
+//! record_s = 12.0                # recorded after the input starts
+//! gap_s = 6.0                    # recorder off between test points
+//! airspeed_scatter_kt = 1.5      # 1-sigma spread of the flown speed about the nominal
+//!
+//! [[maneuver]]
+//! name = "hover-long-step"
+//! condition = "hover"            # or "60kt"
+//! axis = "longitudinal"          # collective | longitudinal | lateral | pedal
+//! kind = "step"                  # step | doublet | 3211
+//! amplitude_in = 1.0
+//! hold_s = 3.0                   # step: held this long, then the pilot recovers
+//! pulse_s = 1.0                  # doublet: each half; 3211: the unit pulse
+//! ```
+
+use serde::Deserialize;
+
+use crate::state::Axis;
+
+/// Input shapes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+pub enum Kind {
+    #[serde(rename = "step")]
+    Step,
+    #[serde(rename = "doublet")]
+    Doublet,
+    #[serde(rename = "3211")]
+    Multistep3211,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Step => "step",
+            Kind::Doublet => "doublet",
+            Kind::Multistep3211 => "3211",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aircraft {
+    pub gross_weight_lb: Option<f64>,
+    pub cg_station_in: Option<f64>,
+    pub tail_number: Option<String>,
+    pub test_date: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Timing {
+    #[serde(default = "d_start")]
+    pub start_s: f64,
+    #[serde(default = "d_trim")]
+    pub trim_s: f64,
+    #[serde(default = "d_record")]
+    pub record_s: f64,
+    #[serde(default = "d_gap")]
+    pub gap_s: f64,
+    #[serde(default = "d_scatter")]
+    pub airspeed_scatter_kt: f64,
+}
+
+fn d_start() -> f64 {
+    3600.0
+}
+fn d_trim() -> f64 {
+    4.0
+}
+fn d_record() -> f64 {
+    12.0
+}
+fn d_gap() -> f64 {
+    6.0
+}
+fn d_scatter() -> f64 {
+    1.5
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Self {
+            start_s: d_start(),
+            trim_s: d_trim(),
+            record_s: d_record(),
+            gap_s: d_gap(),
+            airspeed_scatter_kt: d_scatter(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannedManeuver {
+    pub name: String,
+    pub condition: String,
+    pub axis: Axis,
+    pub kind: Kind,
+    pub amplitude_in: f64,
+    #[serde(default = "d_hold")]
+    pub hold_s: f64,
+    #[serde(default = "d_pulse")]
+    pub pulse_s: f64,
+}
+
+fn d_hold() -> f64 {
+    3.0
+}
+fn d_pulse() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    pub aircraft: Option<Aircraft>,
+    #[serde(default)]
+    pub timing: Timing,
+    pub maneuver: Vec<PlannedManeuver>,
+}
+
+/// The report's flight test (figures 2-9) plus multistep inputs: steps in all four
+/// controls at hover and 60 kt, doublets at hover and 3-2-1-1s at 60 kt.
+pub const DEFAULT_PLAN: &str = r#"
+[aircraft]
+gross_weight_lb = 6158.0
+cg_station_in = 139.74
+tail_number = "SYN-11519"
+test_date = "2026-12-12"
+
+[timing]
+start_s = 3600.0
+trim_s = 4.0
+record_s = 12.0
+gap_s = 6.0
+airspeed_scatter_kt = 1.5
+
+[[maneuver]]
+name = "60kt-long-step"
+condition = "60kt"
+axis = "longitudinal"
+kind = "step"
+amplitude_in = 1.0
+hold_s = 3.0
+
+[[maneuver]]
+name = "60kt-lat-step"
+condition = "60kt"
+axis = "lateral"
+kind = "step"
+amplitude_in = 1.0
+hold_s = 2.5
+
+[[maneuver]]
+name = "60kt-pedal-step"
+condition = "60kt"
+axis = "pedal"
+kind = "step"
+amplitude_in = 1.0
+hold_s = 3.0
+
+[[maneuver]]
+name = "60kt-coll-step"
+condition = "60kt"
+axis = "collective"
+kind = "step"
+amplitude_in = 0.5
+hold_s = 4.0
+
+[[maneuver]]
+name = "hover-long-step"
+condition = "hover"
+axis = "longitudinal"
+kind = "step"
+amplitude_in = 1.0
+hold_s = 2.0
+
+[[maneuver]]
+name = "hover-lat-step"
+condition = "hover"
+axis = "lateral"
+kind = "step"
+amplitude_in = 1.0
+hold_s = 2.0
+
+[[maneuver]]
+name = "hover-pedal-step"
+condition = "hover"
+axis = "pedal"
+kind = "step"
+amplitude_in = 1.0
+hold_s = 2.0
+
+[[maneuver]]
+name = "hover-coll-step"
+condition = "hover"
+axis = "collective"
+kind = "step"
+amplitude_in = 0.5
+hold_s = 4.0
+
+[[maneuver]]
+name = "hover-long-doublet"
+condition = "hover"
+axis = "longitudinal"
+kind = "doublet"
+amplitude_in = 0.6
+pulse_s = 1.0
+
+[[maneuver]]
+name = "hover-lat-doublet"
+condition = "hover"
+axis = "lateral"
+kind = "doublet"
+amplitude_in = 0.6
+pulse_s = 0.8
+
+[[maneuver]]
+name = "hover-pedal-doublet"
+condition = "hover"
+axis = "pedal"
+kind = "doublet"
+amplitude_in = 0.5
+pulse_s = 1.0
+
+[[maneuver]]
+name = "hover-coll-doublet"
+condition = "hover"
+axis = "collective"
+kind = "doublet"
+amplitude_in = 0.4
+pulse_s = 1.5
+
+[[maneuver]]
+name = "60kt-long-3211"
+condition = "60kt"
+axis = "longitudinal"
+kind = "3211"
+amplitude_in = 0.5
+pulse_s = 0.6
+
+[[maneuver]]
+name = "60kt-lat-3211"
+condition = "60kt"
+axis = "lateral"
+kind = "3211"
+amplitude_in = 0.5
+pulse_s = 0.5
+
+[[maneuver]]
+name = "60kt-pedal-3211"
+condition = "60kt"
+axis = "pedal"
+kind = "3211"
+amplitude_in = 0.5
+pulse_s = 0.6
+
+[[maneuver]]
+name = "60kt-coll-3211"
+condition = "60kt"
+axis = "collective"
+kind = "3211"
+amplitude_in = 0.4
+pulse_s = 0.7
+"#;
+
+impl Plan {
+    pub fn default_plan() -> Result<Plan, String> {
+        Self::from_toml_str(DEFAULT_PLAN, "the built-in plan")
+    }
+
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Plan, String> {
+        let plan: Plan = toml::from_str(text).map_err(|e| format!("plan {origin}: {}", e.message()))?;
+        plan.validate().map_err(|m| format!("plan {origin}: {m}"))?;
+        Ok(plan)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let t = &self.timing;
+        for (name, v, lo) in [("trim_s", t.trim_s, 1.0), ("record_s", t.record_s, 2.0), ("gap_s", t.gap_s, 2.0)] {
+            if !(v.is_finite() && v >= lo && v <= 600.0) {
+                return Err(format!("timing.{name} = {v} must be in [{lo}, 600] s"));
+            }
+        }
+        if !(t.start_s.is_finite() && t.start_s >= 0.0 && t.start_s < 1e9) {
+            return Err(format!("timing.start_s = {} must be in [0, 1e9) s", t.start_s));
+        }
+        if !(t.airspeed_scatter_kt.is_finite() && (0.0..=10.0).contains(&t.airspeed_scatter_kt)) {
+            return Err("timing.airspeed_scatter_kt must be in [0, 10]".into());
+        }
+        if self.maneuver.is_empty() {
+            return Err("no [[maneuver]]".into());
+        }
+        for m in &self.maneuver {
+            if !(m.amplitude_in.is_finite() && m.amplitude_in != 0.0 && m.amplitude_in.abs() <= 3.0) {
+                return Err(format!(
+                    "maneuver `{}`: amplitude_in {} must be non-zero and within 3 in",
+                    m.name, m.amplitude_in
+                ));
+            }
+            if !(m.pulse_s.is_finite() && (0.2..=5.0).contains(&m.pulse_s)) {
+                return Err(format!("maneuver `{}`: pulse_s {} must be in [0.2, 5] s", m.name, m.pulse_s));
+            }
+            if !(m.hold_s.is_finite() && (0.5..=t.record_s).contains(&m.hold_s)) {
+                return Err(format!("maneuver `{}`: hold_s {} must be in [0.5, record_s]", m.name, m.hold_s));
+            }
+            if m.input_duration_s() > t.record_s {
+                return Err(format!(
+                    "maneuver `{}`: the input ({:.1} s) is longer than record_s",
+                    m.name,
+                    m.input_duration_s()
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl PlannedManeuver {
+    /// Length of the designed input, s.
+    pub fn input_duration_s(&self) -> f64 {
+        match self.kind {
+            Kind::Step => self.hold_s,
+            Kind::Doublet => 2.0 * self.pulse_s,
+            Kind::Multistep3211 => 7.0 * self.pulse_s,
+        }
+    }
+
+    /// The designed input at time `t` after its start (in), with edges ramped over
+    /// `rise_s` as a pilot's hand moves; 0 after the input ends.
+    pub fn shape(&self, t: f64, rise_s: f64) -> f64 {
+        let a = self.amplitude_in;
+        // (start, end, level) pieces.
+        let p = self.pulse_s;
+        let pieces: Vec<(f64, f64, f64)> = match self.kind {
+            Kind::Step => vec![(0.0, self.hold_s, a)],
+            Kind::Doublet => vec![(0.0, p, a), (p, 2.0 * p, -a)],
+            Kind::Multistep3211 => {
+                vec![(0.0, 3.0 * p, a), (3.0 * p, 5.0 * p, -a), (5.0 * p, 6.0 * p, a), (6.0 * p, 7.0 * p, -a)]
+            }
+        };
+        // Sum of ramped rectangular pulses.
+        let ramp = |x: f64| (x / rise_s).clamp(0.0, 1.0);
+        pieces.iter().map(|&(s, e, level)| level * (ramp(t - s) - ramp(t - e))).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_plan_has_sixteen_maneuvers_at_two_conditions() {
+        let p = Plan::default_plan().unwrap();
+        assert_eq!(p.maneuver.len(), 16);
+        assert_eq!(p.maneuver.iter().filter(|m| m.condition == "hover").count(), 8);
+        for axis in Axis::ALL {
+            assert_eq!(p.maneuver.iter().filter(|m| m.axis == axis).count(), 4);
+        }
+    }
+
+    #[test]
+    fn shapes() {
+        let p = Plan::default_plan().unwrap();
+        let m3211 = p.maneuver.iter().find(|m| m.kind == Kind::Multistep3211).unwrap();
+        let u = m3211.pulse_s;
+        assert_eq!(m3211.shape(1.5 * u, 0.1), m3211.amplitude_in);
+        assert_eq!(m3211.shape(4.0 * u, 0.1), -m3211.amplitude_in);
+        assert_eq!(m3211.shape(5.5 * u, 0.1), m3211.amplitude_in);
+        assert_eq!(m3211.shape(6.5 * u, 0.1), -m3211.amplitude_in);
+        assert_eq!(m3211.shape(7.0 * u + 0.2, 0.1), 0.0);
+        assert_eq!(m3211.shape(-0.1, 0.1), 0.0);
+    }
+
+    #[test]
+    fn bad_plans_are_refused() {
+        assert!(
+            Plan::from_toml_str(
+                "[[maneuver]]\nname='a'\ncondition='hover'\naxis='yaw'\nkind='step'\namplitude_in=1.0",
+                "x"
+            )
+            .is_err()
+        );
+        assert!(
+            Plan::from_toml_str(
+                "[[maneuver]]\nname='a'\ncondition='hover'\naxis='pedal'\nkind='step'\namplitude_in=1.0\ncolor=1",
+                "x"
+            )
+            .is_err()
+        );
+        assert!(
+            Plan::from_toml_str(
+                "[[maneuver]]\nname='a'\ncondition='hover'\naxis='pedal'\nkind='step'\namplitude_in=0.0",
+                "x"
+            )
+            .is_err()
+        );
+    }
+}
