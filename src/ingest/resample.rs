@@ -144,12 +144,14 @@ pub fn resample(s: &Series, grid: &[f64], dt_s: f64, bridge_periods: f64) -> (Ve
             }
         }
     } else {
+        // Time stamps within a nanosecond of a grid point are on it.
+        const EPS_S: f64 = 1e-9;
         let mut i = 0;
         for (k, &g) in grid.iter().enumerate() {
-            while i + 1 < t.len() && t[i + 1] <= g {
+            while i + 1 < t.len() && t[i + 1] <= g + EPS_S {
                 i += 1;
             }
-            if t[i] == g {
+            if (t[i] - g).abs() <= EPS_S {
                 out[k] = v[i];
             } else if t[i] < g && i + 1 < t.len() {
                 let (ta, tb) = (t[i], t[i + 1]);
@@ -183,14 +185,14 @@ mod tests {
         assert!((v[1] - 1.0).abs() < 1e-12 && (v[3] - 3.0).abs() < 1e-12);
         assert!(v[5].is_nan() && v[7].is_nan(), "no bridging over the 0.7 s gap");
         assert!((v[10] - 10.0).abs() < 1e-9);
-        assert_eq!(gaps.len(), 2, "{gaps:?}"); // the inner gap and the missing end
+        assert_eq!(gaps.len(), 1, "{gaps:?}"); // the inner gap; the series covers the grid end
         assert!((gaps[0].0 - 0.3).abs() < 1e-12 && (gaps[0].1 - 1.0).abs() < 1e-12);
     }
 
     #[test]
     fn fast_channels_are_block_averaged() {
         // 1 kHz alternating +-1 around 5: averaging at 100 Hz removes it.
-        let t: Vec<f64> = (0..1000).map(|k| k as f64 * 0.001).collect();
+        let t: Vec<f64> = (0..1000).map(|k| k as f64 * 0.001 + 0.0003).collect();
         let v: Vec<f64> = (0..1000).map(|k| 5.0 + if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
         let grid: Vec<f64> = (1..99).map(|k| k as f64 * 0.01).collect();
         let (out, _) = resample(&series(&t, &v), &grid, 0.01, 3.0);
@@ -202,7 +204,7 @@ mod tests {
         let mut v = vec![3.0, 3.1, -3.1, -3.0, 3.1];
         unwrap_angle(&mut v);
         assert!((v[2] - (std::f64::consts::TAU - 3.1)).abs() < 1e-12);
-        assert!((v[4] - 3.1).abs() < 1e-12 || (v[4] - (3.1)).abs() < 1e-12);
+        assert!((v[4] - 3.1).abs() < 1e-12);
         assert!(v.windows(2).all(|w| (w[1] - w[0]).abs() < 0.5 * std::f64::consts::TAU));
     }
 
