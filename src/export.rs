@@ -100,8 +100,15 @@ pub fn to_mcap(
     let e = |e: mcap::McapError| ExportError::Mcap(e.to_string());
     let mut cursor = std::io::Cursor::new(Vec::new());
     {
+        // The crate writes the summary's repeated schemas and channels, and the chunk
+        // index, in hash-map order, which would make the same record come out in
+        // different bytes from run to run.  Without them readers scan the file
+        // linearly (the official Python reader does so when there is no chunk index).
         let mut w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .repeat_schemas(false)
+            .repeat_channels(false)
+            .emit_chunk_indexes(false)
             .profile("")
             .library(format!("uh1h-fit {}", env!("CARGO_PKG_VERSION")))
             .create(&mut cursor)

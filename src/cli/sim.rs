@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use clap::Args;
 use uh1h_fit::channels::Channel;
+use uh1h_fit::export::{streams_of_record, to_mcap};
 use uh1h_fit::integrate::Method;
 use uh1h_fit::io::write_atomic;
 use uh1h_fit::loading::cg_station_in;
@@ -17,7 +18,7 @@ use uh1h_fit::trim::trim;
 use super::common::{ConditionArgs, ModelArgs};
 
 /// Trim at a condition, fly control steps from it, and write the time history in the
-/// flight-record layout (CSV).
+/// flight-record layout (CSV or MCAP).
 #[derive(Debug, Args)]
 pub struct SimCommand {
     #[command(flatten)]
@@ -31,13 +32,13 @@ pub struct SimCommand {
     /// Length of the simulation, s.
     #[arg(long, value_name = "S", default_value_t = 12.0)]
     duration: f64,
-    /// Integration step, s.
+    /// Integration step, s (also the sample interval of the output).
     #[arg(long, value_name = "S", default_value_t = 0.01)]
     dt: f64,
     /// Integration method.
     #[arg(long, value_enum, default_value_t = Method::Rk4)]
     method: Method,
-    /// Output file (.csv).
+    /// Output file (.csv or .mcap).
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
 }
@@ -110,7 +111,13 @@ impl SimCommand {
         let ext = self.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         match ext.as_str() {
             "csv" => write_atomic(&self.out, record.to_csv(&extra).as_bytes())?,
-            other => bail!("cannot write {}: unknown extension `.{other}` (use .csv)", self.out.display()),
+            "mcap" => {
+                let mut metadata = record.metadata.to_pairs();
+                metadata.extend(extra);
+                let bytes = to_mcap(&streams_of_record(&record), &metadata, &record.markers)?;
+                write_atomic(&self.out, &bytes)?
+            }
+            other => bail!("cannot write {}: unknown extension `.{other}` (use .csv or .mcap)", self.out.display()),
         }
 
         println!(

@@ -337,13 +337,22 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
     if spans.is_empty() {
         return Err(IngestError::NoRun { path: path.to_string(), min_s: opts.min_run_s });
     }
+    // Grid points sit on whole multiples of the period on the record's clock, so
+    // that two records of the same flight (say MCAP and CSV exports) share them.
     let mut t_s = Vec::new();
     let mut run_ranges = Vec::new();
     for (start, end) in &spans {
-        let n = ((end - start) / dt_s + 1e-9).floor() as usize + 1;
+        let k0 = (start / dt_s - 1e-6).ceil() as i64;
+        let k1 = (end / dt_s + 1e-6).floor() as i64;
+        if k1 <= k0 {
+            continue;
+        }
         let first = t_s.len();
-        t_s.extend((0..n).map(|k| start + k as f64 * dt_s));
+        t_s.extend((k0..=k1).map(|k| k as f64 * dt_s));
         run_ranges.push(first..t_s.len());
+    }
+    if run_ranges.is_empty() {
+        return Err(IngestError::NoRun { path: path.to_string(), min_s: opts.min_run_s });
     }
 
     let mut channels = BTreeMap::new();

@@ -3,8 +3,9 @@
 //! Method (written into each record's provenance):
 //! - the record is split into data runs where the required channels (controls and
 //!   body rates) all stop for longer than `run_gap_s` (the recorder was off);
-//! - each run gets its own uniform grid at the chosen rate, from the first instant
-//!   all required channels have data to the last;
+//! - each run gets its own uniform grid at the chosen rate, on whole multiples of
+//!   the period of the record's clock, from the first instant all required channels
+//!   have data to the last;
 //! - a channel sampled at most twice as fast as the grid is linearly interpolated
 //!   between its two neighbouring samples; a faster channel is block-averaged over
 //!   one grid period centred on each grid time (an anti-alias filter);

@@ -114,6 +114,9 @@ pub struct SynthOptions {
     pub seed: u64,
     /// Write `/maneuver` markers (the plan) into the record.
     pub markers: bool,
+    /// Perfect sensors: no noise, no bias, no time-stamp jitter (for tests that
+    /// compare a record with its truth).
+    pub clean: bool,
 }
 
 /// A generated record: sensor streams, metadata, and the plan as flown.
@@ -210,12 +213,12 @@ impl Pilot {
 }
 
 /// Sample time stamps of one sensor over [start, end] with jitter, strictly increasing.
-fn stamps(start: f64, end: f64, rate_hz: f64, rng: &mut Rng) -> Vec<f64> {
+fn stamps(start: f64, end: f64, rate_hz: f64, jitter_s: f64, rng: &mut Rng) -> Vec<f64> {
     let period = 1.0 / rate_hz;
     let n = ((end - start) / period).floor() as usize;
     let mut out: Vec<f64> = Vec::with_capacity(n + 1);
     for i in 0..=n {
-        let jitter = (JITTER_S * rng.normal()).clamp(-0.4 * period, 0.4 * period);
+        let jitter = (jitter_s * rng.normal()).clamp(-0.4 * period, 0.4 * period);
         let t = (start + i as f64 * period + jitter).clamp(start, end);
         if out.last().is_none_or(|&p| t > p) {
             out.push(t);
@@ -232,6 +235,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
     let mut bias_rng = rng.fork(1);
     let biases: Vec<Vec<f64>> =
         SENSORS.iter().map(|s| s.noise.iter().map(|&(_, _, b)| bias_rng.range(-b, b)).collect()).collect();
+    let noise_scale = if opts.clean { 0.0 } else { 1.0 };
     let mut streams: Vec<TopicStream> = SENSORS
         .iter()
         .map(|s| TopicStream {
@@ -309,13 +313,13 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
         };
         for (si, sensor) in SENSORS.iter().enumerate() {
             let mut srng = mrng.fork(1000 + si as u64);
-            for ts in stamps(run_start, run_end, sensor.rate_hz, &mut srng) {
+            for ts in stamps(run_start, run_end, sensor.rate_hz, if opts.clean { 0.0 } else { JITTER_S }, &mut srng) {
                 let row: Vec<f64> = sensor
                     .noise
                     .iter()
                     .zip(&biases[si])
                     .map(|(&(ch, sigma, _), bias)| {
-                        let mut v = value_at(ts, ch) + bias + sigma * srng.normal();
+                        let mut v = value_at(ts, ch) + noise_scale * (bias + sigma * srng.normal());
                         if ch == Channel::Psi {
                             // Headings are recorded wrapped to (-pi, pi].
                             v = (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;

@@ -80,6 +80,8 @@ fn bad_inputs_fail_cleanly() {
     assert_clean_failure(&["sim", "--step", "yaw:1in@1s", "--out", "/tmp/x.csv"], "unknown control `yaw`");
     assert_clean_failure(&["sim", "--dt", "0", "--out", "/tmp/x.csv"], "--dt");
     assert_clean_failure(&["sim", "--out", "/tmp/x.parquet"], "unknown extension");
+    assert_clean_failure(&["inspect", "/tmp/nonexistent-record.mcap"], "nonexistent-record.mcap");
+    assert_clean_failure(&["inspect", "Cargo.toml"], "unknown extension");
 }
 
 #[test]

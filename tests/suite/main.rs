@@ -2,9 +2,11 @@
 //!
 //! - `analytic`: the 6-DOF core and trim against analytic truth;
 //! - `check_values`: regression against the spec's §14 check values;
-//! - `cli`: the command line, including its errors on bad input.
+//! - `cli`: the command line, including its errors on bad input;
+//! - `ingest`: flight records in, round trips and defects.
 
 mod analytic;
 mod check_values;
 mod cli;
 mod common;
+mod ingest;

@@ -1,0 +1,462 @@
+//! Flight records in: round trips, fixtures from the official writers, every
+//! defect as a clean error, and maneuver detection against the flown plan.
+
+use std::path::Path;
+
+use uh1h_fit::channels::Channel;
+use uh1h_fit::export::{TopicStream, to_csv, to_mcap};
+use uh1h_fit::ingest::{ChannelMap, Format, IngestError, IngestOptions, read_bytes, read_file};
+use uh1h_fit::maneuver::{Shape, detect};
+use uh1h_fit::record::FlightRecord;
+use uh1h_fit::state::Axis;
+use uh1h_fit::synth::{Kind, Plan, SENSORS, SynthOptions, Synthesis, generate};
+
+use crate::common::baseline;
+
+fn fixture(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+}
+
+fn small_plan() -> Plan {
+    let text = uh1h_fit::synth::plan::DEFAULT_PLAN;
+    let mut plan = Plan::from_toml_str(text, "default").unwrap();
+    // One hover step and one 60 kt 3-2-1-1: enough for the round trips.
+    plan.maneuver = vec![plan.maneuver[6].clone(), plan.maneuver[13].clone()];
+    plan
+}
+
+fn synth(plan: &Plan, seed: u64, clean: bool, markers: bool) -> Synthesis {
+    generate(&baseline(), plan, &SynthOptions { seed, markers, clean }).unwrap()
+}
+
+fn ingest_mcap(s: &Synthesis) -> FlightRecord {
+    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+    read_bytes(bytes, Format::Mcap, "synth.mcap", &IngestOptions::default()).unwrap()
+}
+
+#[test]
+fn synth_to_mcap_to_ingest_returns_the_flight_within_the_written_noise() {
+    let plan = small_plan();
+    let clean = ingest_mcap(&synth(&plan, 5, true, false));
+    let noisy = ingest_mcap(&synth(&plan, 5, false, false));
+    assert_eq!(clean.runs.len(), 2);
+    assert_eq!(noisy.runs.len(), 2);
+    // Grids sit on multiples of the period: pair the samples by grid index.
+    let index = |r: &FlightRecord| -> std::collections::BTreeMap<i64, usize> {
+        r.t_s.iter().enumerate().map(|(i, t)| ((t / r.dt_s).round() as i64, i)).collect()
+    };
+    let (ic, inn) = (index(&clean), index(&noisy));
+    let pairs: Vec<(usize, usize)> = ic.iter().filter_map(|(k, i)| inn.get(k).map(|j| (*i, *j))).collect();
+    assert!(pairs.len() > 3000, "{} common grid points", pairs.len());
+    for sensor in SENSORS {
+        for &(ch, sigma, bias_bound) in sensor.noise {
+            let a = clean.channel(ch).unwrap();
+            let b = noisy.channel(ch).unwrap();
+            let d: Vec<f64> = pairs
+                .iter()
+                .map(|&(i, j)| (a[i], b[j]))
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(x, y)| (y - x) * ch.record_per_model())
+                .collect();
+            assert!(d.len() > 1000, "{ch}: {} common samples", d.len());
+            let n = d.len() as f64;
+            let mean = d.iter().sum::<f64>() / n;
+            let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+            // Heading is compared unwrapped; every channel carries its bias and noise.
+            assert!(
+                mean.abs() <= bias_bound + 4.0 * sigma / n.sqrt() + 1e-9,
+                "{ch}: mean difference {mean} > bias bound {bias_bound}"
+            );
+            assert!(sd > 0.55 * sigma && sd < 1.3 * sigma, "{ch}: scatter {sd} vs written noise {sigma}");
+        }
+    }
+}
+
+#[test]
+fn the_same_flight_as_mcap_and_as_csv_ingests_to_the_same_record() {
+    let s = synth(&small_plan(), 9, false, true);
+    let mcap = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+    let csv = to_csv(&s.streams, &s.metadata, &s.markers).unwrap().into_bytes();
+    let a = read_bytes(mcap, Format::Mcap, "f.mcap", &IngestOptions::default()).unwrap();
+    let b = read_bytes(csv, Format::Csv, "f.csv", &IngestOptions::default()).unwrap();
+    assert_eq!(a.t_s, b.t_s);
+    assert_eq!(a.runs, b.runs);
+    assert_eq!(a.metadata, b.metadata);
+    assert_eq!(a.markers, b.markers);
+    assert_eq!(a.channels.keys().collect::<Vec<_>>(), b.channels.keys().collect::<Vec<_>>());
+    for (ch, va) in &a.channels {
+        let vb = &b.channels[ch];
+        for (i, (x, y)) in va.iter().zip(vb).enumerate() {
+            assert!(x == y || (x.is_nan() && y.is_nan()), "{ch} sample {i}: {x} vs {y}");
+        }
+    }
+}
+
+/// The flight of tests/fixtures/make_fixtures.py, written by this tool.
+fn python_flight_streams() -> (Vec<TopicStream>, Vec<(String, String)>, Vec<uh1h_fit::record::ManeuverMarker>) {
+    const T0_NS: u64 = 5_000_000_000_000;
+    let wrap = |a: f64| (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let value = |ch: Channel, t: f64| -> f64 {
+        let step = if t >= 1.0 { 1.0 } else { 0.0 };
+        match ch {
+            Channel::CollectiveIn => 3.9 + 0.01 * (3.0 * t).sin(),
+            Channel::LongCyclicIn => -0.05 + 0.02 * (2.0 * t).sin(),
+            Channel::LatCyclicIn => -0.03 + step,
+            Channel::PedalIn => -0.11 + 0.01 * t.cos(),
+            Channel::P => {
+                if step > 0.0 {
+                    0.15 * step * (1.0 - (-(t - 1.0) * 3.0).exp())
+                } else {
+                    0.001 * t
+                }
+            }
+            Channel::Q => 0.02 * (1.5 * t).sin(),
+            Channel::R => -0.01 * (0.7 * t).sin(),
+            Channel::Phi => 0.05 * t.sin(),
+            Channel::Theta => 0.079 + 0.01 * t.cos(),
+            Channel::Psi => wrap(3.1 + 0.05 * t),
+            Channel::Ax => 0.2 * t.sin(),
+            Channel::Ay => 0.1 * (2.0 * t).cos(),
+            Channel::Az => -9.81 + 0.05 * (5.0 * t).sin(),
+            Channel::Airspeed => 0.5 + 0.1 * t,
+            Channel::Altitude => 152.4 + 0.3 * t,
+            Channel::ClimbRate => 0.3,
+            _ => 0.0,
+        }
+    };
+    let groups: [(&str, f64, &[Channel]); 5] = [
+        ("/controls", 50.0, &Channel::CONTROLS),
+        ("/rates", 100.0, &[Channel::P, Channel::Q, Channel::R]),
+        ("/attitude", 50.0, &[Channel::Phi, Channel::Theta, Channel::Psi]),
+        ("/accelerations", 100.0, &[Channel::Ax, Channel::Ay, Channel::Az]),
+        ("/air_data", 10.0, &[Channel::Airspeed, Channel::Altitude, Channel::ClimbRate]),
+    ];
+    let streams = groups
+        .iter()
+        .map(|(topic, rate, fields)| {
+            let n = (3.0 * rate).round() as u64;
+            let t_ns: Vec<u64> = (0..=n).map(|k| T0_NS + (k as f64 * 1e9 / rate).round() as u64).collect();
+            let values =
+                t_ns.iter().map(|t| fields.iter().map(|c| value(*c, (t - T0_NS) as f64 * 1e-9)).collect()).collect();
+            TopicStream { topic: topic.to_string(), fields: fields.to_vec(), t_ns, values }
+        })
+        .collect();
+    let metadata =
+        [("type", "UH-1H"), ("gross_weight_lb", "6158"), ("cg_station_in", "139.74"), ("tail_number", "PY-FIXTURE")]
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+    let markers = vec![uh1h_fit::record::ManeuverMarker {
+        name: "py-lat-step".into(),
+        condition: "hover".into(),
+        axis: Axis::Lateral,
+        start_s: 5001.0,
+        end_s: 5003.0,
+    }];
+    (streams, metadata, markers)
+}
+
+fn assert_same_record(a: &FlightRecord, b: &FlightRecord, channels: &[Channel], tol: f64) {
+    assert_eq!(a.t_s.len(), b.t_s.len());
+    for (x, y) in a.t_s.iter().zip(&b.t_s) {
+        assert!((x - y).abs() < 1e-9, "time {x} vs {y}");
+    }
+    for ch in channels {
+        let (va, vb) = (a.channel(*ch).unwrap(), b.channel(*ch).unwrap());
+        for (i, (x, y)) in va.iter().zip(vb).enumerate() {
+            assert!((x - y).abs() <= tol || (x.is_nan() && y.is_nan()), "{ch} sample {i}: {x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn an_mcap_from_the_official_python_writer_reads_like_ours() {
+    let py = read_file(&fixture("python-convention.mcap"), &IngestOptions::default()).unwrap();
+    let (streams, metadata, markers) = python_flight_streams();
+    let ours = read_bytes(
+        to_mcap(&streams, &metadata, &markers).unwrap(),
+        Format::Mcap,
+        "ours.mcap",
+        &IngestOptions::default(),
+    )
+    .unwrap();
+    assert_same_record(&py, &ours, &Channel::ALL[..16], 1e-12);
+    assert_eq!(py.metadata, ours.metadata);
+    assert_eq!(py.metadata.gross_weight_lb, Some(6158.0));
+    assert_eq!(py.markers, ours.markers);
+    // psi crosses +-pi in the file and is unwrapped on reading.
+    let psi = py.channel(Channel::Psi).unwrap();
+    assert!(psi.windows(2).all(|w| (w[1] - w[0]).abs() < 0.01), "heading not unwrapped");
+    assert!(*psi.last().unwrap() > std::f64::consts::PI);
+}
+
+#[test]
+fn a_ros2_bag_reads_through_the_channel_map() {
+    let map = ChannelMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("flightdata/ros2-imu.map.toml")).unwrap();
+    let opts = IngestOptions { channel_map: map, ..IngestOptions::default() };
+    let ros = read_file(&fixture("python-ros2.mcap"), &opts).unwrap();
+    let conv = read_file(&fixture("python-convention.mcap"), &IngestOptions::default()).unwrap();
+    // The IMU runs at 100 Hz, the convention's attitude at 50 Hz: compare the rates,
+    // accelerations and controls sample for sample, the attitudes where both have data.
+    let chans = [
+        Channel::P,
+        Channel::Q,
+        Channel::R,
+        Channel::Ax,
+        Channel::Ay,
+        Channel::Az,
+        Channel::CollectiveIn,
+        Channel::PedalIn,
+    ];
+    assert_same_record(&ros, &conv, &chans, 1e-9);
+    for ch in [Channel::Phi, Channel::Theta, Channel::Psi] {
+        let (a, b) = (ros.channel(ch).unwrap(), conv.channel(ch).unwrap());
+        let worst = a
+            .iter()
+            .zip(b)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-5, "{ch}: {worst}");
+    }
+    assert!(ros.provenance.channels[&Channel::Q].source.contains("/imu/data field angular_velocity.y"));
+}
+
+fn mcap_of(streams: &[TopicStream]) -> Vec<u8> {
+    to_mcap(streams, &[], &[]).unwrap()
+}
+
+fn read_err(bytes: Vec<u8>, format: Format) -> String {
+    match read_bytes(bytes, format, "bad-record", &IngestOptions::default()) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => {
+            let s = e.to_string();
+            assert!(s.contains("bad-record"), "the error names the file: {s}");
+            s
+        }
+    }
+}
+
+#[test]
+fn truncated_and_corrupt_mcap_are_errors_that_say_so() {
+    let (streams, metadata, markers) = python_flight_streams();
+    let good = to_mcap(&streams, &metadata, &markers).unwrap();
+    let cut = good[..good.len() / 2].to_vec();
+    let e = read_err(cut.clone(), Format::Mcap);
+    assert!(e.contains("truncated") || e.contains("cut off"), "{e}");
+    // --salvage reads what is there.
+    let salvage = IngestOptions { salvage_truncated: true, ..IngestOptions::default() };
+    match read_bytes(cut, Format::Mcap, "cut.mcap", &salvage) {
+        Ok(r) => assert!(r.provenance.warnings.iter().any(|w| w.contains("cut")), "{:?}", r.provenance.warnings),
+        // Half a file may hold no complete chunk: then there is nothing to salvage.
+        Err(e) => assert!(e.to_string().contains("missing") || e.to_string().contains("no data run"), "{e}"),
+    }
+    // A flipped byte inside the compressed data.
+    let mut bad = good.clone();
+    let mid = bad.len() / 3;
+    bad[mid] ^= 0x5A;
+    let e = read_err(bad, Format::Mcap);
+    assert!(e.contains("MCAP") || e.contains("corrupt") || e.contains("bad message"), "{e}");
+    assert!(read_err(b"definitely not an mcap file".to_vec(), Format::Mcap).contains("not an MCAP file"));
+    assert!(read_err(Vec::new(), Format::Mcap).contains("is empty"));
+}
+
+#[test]
+fn missing_required_channels_are_named() {
+    let (streams, _, _) = python_flight_streams();
+    let without_rates: Vec<TopicStream> = streams.into_iter().filter(|s| s.topic != "/rates").collect();
+    let e = read_err(mcap_of(&without_rates), Format::Mcap);
+    assert!(e.contains("p_rad_s is missing") && e.contains("/rates"), "{e}");
+}
+
+#[test]
+fn time_going_backwards_or_repeating_is_an_error() {
+    let (mut streams, _, _) = python_flight_streams();
+    let rates = streams.iter_mut().find(|s| s.topic == "/rates").unwrap();
+    rates.t_ns.swap(10, 11);
+    let e = read_err(mcap_of(&streams), Format::Mcap);
+    assert!(e.contains("time goes backwards in /rates"), "{e}");
+    let (mut streams, _, _) = python_flight_streams();
+    let rates = streams.iter_mut().find(|s| s.topic == "/rates").unwrap();
+    rates.t_ns[11] = rates.t_ns[10];
+    let e = read_err(mcap_of(&streams), Format::Mcap);
+    assert!(e.contains("repeated time stamp") && e.contains("5000.100000"), "{e}");
+    let csv = "time_s,collective_in,long_cyclic_in,lat_cyclic_in,pedal_in,p_rad_s,q_rad_s,r_rad_s\n0.0,4,0,0,0,0,0,0\n0.02,4,0,0,0,0,0,0\n0.01,4,0,0,0,0,0,0\n";
+    assert!(read_err(csv.as_bytes().to_vec(), Format::Csv).contains("time goes backwards"));
+}
+
+#[test]
+fn nan_non_numeric_and_absurd_values_are_errors_naming_channel_and_time() {
+    // A Python-style NaN in a JSON message.
+    let (streams, _, _) = python_flight_streams();
+    let mut bytes = mcap_of(&streams);
+    // Uncompressed is simplest to tamper with: write a small uncompressed file by hand.
+    let mut w = mcap::WriteOptions::new().compression(None).create(std::io::Cursor::new(Vec::new())).unwrap();
+    let sid = w.add_schema("rates", "jsonschema", b"{}").unwrap();
+    let cid = w.add_channel(sid, "/rates", "json", &Default::default()).unwrap();
+    let header = |t: u64, seq: u32| mcap::records::MessageHeader {
+        channel_id: cid,
+        sequence: seq,
+        log_time: t,
+        publish_time: t,
+    };
+    w.write_to_known_channel(&header(1_000_000_000, 0), br#"{"p_rad_s": 0.1, "q_rad_s": 0.0, "r_rad_s": 0.0}"#)
+        .unwrap();
+    w.write_to_known_channel(&header(1_010_000_000, 1), br#"{"p_rad_s": NaN, "q_rad_s": 0.0, "r_rad_s": 0.0}"#)
+        .unwrap();
+    w.finish().unwrap();
+    bytes.clear();
+    bytes.extend(w.into_inner().into_inner());
+    let e = read_err(bytes, Format::Mcap);
+    assert!(e.contains("p_rad_s") && e.contains("non-finite") && e.contains("1.010"), "{e}");
+
+    let head = "time_s,collective_in,long_cyclic_in,lat_cyclic_in,pedal_in,p_rad_s,q_rad_s,r_rad_s\n";
+    let e = read_err(format!("{head}0.0,4,0,0,0,0,0,0\n0.01,4,0,0,0,NaN,0,0\n").into_bytes(), Format::Csv);
+    assert!(e.contains("p_rad_s") && e.contains("non-finite") && e.contains("0.010"), "{e}");
+    let e = read_err(format!("{head}0.0,4,0,0,0,0,0,0\n0.01,4,0,0,0,abc,0,0\n").into_bytes(), Format::Csv);
+    assert!(e.contains("p_rad_s") && e.contains("`abc`") && e.contains("0.01"), "{e}");
+    // Rates in deg/s where rad/s is expected.
+    let rows: String =
+        (0..300).map(|k| format!("{},4,0,0,0,{},0,0\n", k as f64 * 0.01, if k == 150 { 30.0 } else { 0.1 })).collect();
+    let e = read_err(format!("{head}{rows}").into_bytes(), Format::Csv);
+    assert!(e.contains("p_rad_s") && e.contains("physically absurd") && e.contains("1.500"), "{e}");
+    let e = read_err(format!("{head}{rows}").replace("p_rad_s,", "roll_rate,").into_bytes(), Format::Csv);
+    assert!(e.contains("p_rad_s is missing") && e.contains("column `p_rad_s`"), "{e}");
+}
+
+#[test]
+fn unknown_extension_and_bad_maps_are_refused() {
+    let e = read_file(Path::new("flight.parquet"), &IngestOptions::default()).unwrap_err();
+    assert!(matches!(e, IngestError::UnknownExtension { .. }), "{e}");
+    let e = ChannelMap::from_toml_str(
+        "[[channel]]\nname = \"p_rad_s\"\ncolumn = \"x\"\nunit = \"rad/s\"\ngain = 2",
+        "my.map.toml",
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("my.map.toml") && e.to_string().contains("gain"), "{e}");
+}
+
+#[test]
+fn corrupted_records_never_panic() {
+    // Deterministic mutations of a valid MCAP and CSV: flips, cuts, splices.
+    let (streams, metadata, markers) = python_flight_streams();
+    let mcap = to_mcap(&streams, &metadata, &markers).unwrap();
+    let csv = to_csv(&streams, &metadata, &markers).unwrap().into_bytes();
+    let mut rng = uh1h_fit::synth::rng::Rng::new(42);
+    for (bytes, format) in [(mcap, Format::Mcap), (csv, Format::Csv)] {
+        for _ in 0..150 {
+            let mut b = bytes.clone();
+            match rng.next_u64() % 4 {
+                0 => {
+                    let i = (rng.next_u64() as usize) % b.len();
+                    b[i] ^= 1 << (rng.next_u64() % 8);
+                }
+                1 => b.truncate((rng.next_u64() as usize) % b.len()),
+                2 => {
+                    let i = (rng.next_u64() as usize) % b.len();
+                    let j = (rng.next_u64() as usize) % b.len();
+                    let (lo, hi) = (i.min(j), i.max(j));
+                    b.drain(lo..hi.min(lo + 64));
+                }
+                _ => {
+                    let i = (rng.next_u64() as usize) % b.len();
+                    for k in 0..8 {
+                        if i + k < b.len() {
+                            b[i + k] = 0xFF;
+                        }
+                    }
+                }
+            }
+            let _ = read_bytes(b, format, "mutant", &IngestOptions::default());
+        }
+    }
+}
+
+#[test]
+fn detection_finds_every_planned_maneuver() {
+    let plan = Plan::default_plan().unwrap();
+    let s = synth(&plan, 3, false, false);
+    let r = ingest_mcap(&s);
+    let found = detect(&r);
+    assert_eq!(found.len(), plan.maneuver.len(), "{:#?}", found.iter().map(|m| &m.name).collect::<Vec<_>>());
+    for (m, f) in found.iter().zip(&s.flown) {
+        let p = &f.maneuver;
+        assert_eq!(m.axis, p.axis, "{}", p.name);
+        let shape = match p.kind {
+            Kind::Step => Shape::Step,
+            Kind::Doublet => Shape::Doublet,
+            Kind::Multistep3211 => Shape::Multistep3211,
+        };
+        assert_eq!(m.shape, shape, "{}", p.name);
+        assert_eq!(m.condition, p.condition, "{}", p.name);
+        assert!((m.start_s - f.input_start_s).abs() < 0.08, "{}: start {} vs {}", p.name, m.start_s, f.input_start_s);
+        assert!(
+            (m.amplitude_in / p.amplitude_in - 1.0).abs() < 0.12,
+            "{}: amplitude {} vs {}",
+            p.name,
+            m.amplitude_in,
+            p.amplitude_in
+        );
+        if p.kind == Kind::Step {
+            assert!((m.hold_s - p.hold_s).abs() < 0.2, "{}: hold {} vs {}", p.name, m.hold_s, p.hold_s);
+        }
+        assert!(!m.marked);
+    }
+}
+
+#[test]
+fn markers_override_detection() {
+    let s = synth(&small_plan(), 4, false, true);
+    let found = detect(&ingest_mcap(&s));
+    assert_eq!(found.len(), 2);
+    for (m, f) in found.iter().zip(&s.flown) {
+        assert!(m.marked);
+        assert_eq!(m.name, f.maneuver.name);
+        assert_eq!(m.start_s, f.input_start_s);
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_bytes() {
+    let plan = small_plan();
+    let a = synth(&plan, 77, false, false);
+    let b = synth(&plan, 77, false, false);
+    let c = synth(&plan, 78, false, false);
+    let bytes = |s: &Synthesis| to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+    // (compared by hash: a failing assert should not print megabytes)
+    let hash = |b: Vec<u8>| uh1h_fit::io::sha256_hex(&b);
+    assert_eq!(hash(bytes(&a)), hash(bytes(&b)));
+    assert_ne!(hash(bytes(&a)), hash(bytes(&c)));
+    let csv = |s: &Synthesis| to_csv(&s.streams, &s.metadata, &s.markers).unwrap().into_bytes();
+    assert_eq!(hash(csv(&a)), hash(csv(&b)));
+}
+
+#[test]
+fn the_shipped_sample_record_holds_the_report_flight_test() {
+    let r = read_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("flightdata/sample-flight.mcap"),
+        &IngestOptions::default(),
+    )
+    .unwrap();
+    let m = detect(&r);
+    assert_eq!(m.len(), 16);
+    assert_eq!(m.iter().filter(|m| m.condition == "hover").count(), 8);
+    assert_eq!(m.iter().filter(|m| m.shape == Shape::Step).count(), 8);
+    assert_eq!(r.metadata.gross_weight_lb, Some(6158.0));
+    let bytes =
+        std::fs::metadata(Path::new(env!("CARGO_MANIFEST_DIR")).join("flightdata/sample-flight.mcap")).unwrap().len();
+    assert!(bytes < 5_000_000, "the sample record should stay a few MB: {bytes} bytes");
+}
+
+#[test]
+fn the_time_base_rate_is_chosen() {
+    let r = read_bytes(
+        to_mcap(&python_flight_streams().0, &[], &[]).unwrap(),
+        Format::Mcap,
+        "f.mcap",
+        &IngestOptions { rate_hz: 50.0, ..IngestOptions::default() },
+    )
+    .unwrap();
+    assert!((r.dt_s - 0.02).abs() < 1e-15);
+    assert_eq!(r.len(), 151);
+}
