@@ -112,3 +112,68 @@ pub fn model_figures(c: &Coefficients, quick: bool) -> Result<Vec<Figure>, Bench
     }));
     Ok(figures)
 }
+
+/// One hour of every channel at 100 Hz in the record convention, written to `dir`
+/// as MCAP and CSV (the ingest benchmark's input).  Returns the two paths.
+pub fn write_hour(dir: &std::path::Path) -> Result<(std::path::PathBuf, std::path::PathBuf), std::io::Error> {
+    use std::io::Write as _;
+    use crate::channels::Channel;
+    use crate::export::format_value;
+    let err = |e: mcap::McapError| std::io::Error::other(e.to_string());
+    let mcap_path = dir.join("hour.mcap");
+    let csv_path = dir.join("hour.csv");
+    let n = 360_000usize;
+    let value = |ch: Channel, t: f64| -> f64 {
+        let k = Channel::ALL.iter().position(|c| *c == ch).unwrap_or(0) as f64;
+        let base = match ch {
+            Channel::CollectiveIn => 4.0,
+            Channel::Az => -9.8,
+            Channel::Airspeed => 30.0,
+            Channel::Altitude => 300.0,
+            _ => 0.0,
+        };
+        base + 0.05 * (0.3 * t + k).sin() + 0.01 * (7.1 * t + 2.0 * k).sin()
+    };
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .emit_chunk_indexes(false)
+        .create(std::io::BufWriter::new(std::fs::File::create(&mcap_path)?))
+        .map_err(err)?;
+    let mut ids = Vec::new();
+    for topic in Channel::TOPICS {
+        let s = w.add_schema(topic.trim_start_matches('/'), "jsonschema", b"{}").map_err(err)?;
+        ids.push(w.add_channel(s, topic, "json", &Default::default()).map_err(err)?);
+    }
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(&csv_path)?);
+    write!(csv, "time_s")?;
+    for c in Channel::ALL {
+        write!(csv, ",{}", c.name())?;
+    }
+    writeln!(csv)?;
+    let mut buf = String::new();
+    for i in 0..n {
+        let t_ns = 1_000_000_000_000u64 + i as u64 * 10_000_000;
+        let t = t_ns as f64 * 1e-9;
+        for (k, topic) in Channel::TOPICS.iter().enumerate() {
+            buf.clear();
+            buf.push('{');
+            for (j, c) in Channel::ALL.iter().filter(|c| c.topic() == *topic).enumerate() {
+                if j > 0 {
+                    buf.push(',');
+                }
+                buf.push_str(&format!("\"{}\":{}", c.name(), format_value(*c, value(*c, t))));
+            }
+            buf.push('}');
+            let header = mcap::records::MessageHeader { channel_id: ids[k], sequence: i as u32, log_time: t_ns, publish_time: t_ns };
+            w.write_to_known_channel(&header, buf.as_bytes()).map_err(err)?;
+        }
+        write!(csv, "{t}")?;
+        for c in Channel::ALL {
+            write!(csv, ",{}", format_value(c, value(c, t)))?;
+        }
+        writeln!(csv)?;
+    }
+    w.finish().map_err(err)?;
+    csv.flush()?;
+    Ok((mcap_path, csv_path))
+}

@@ -1,14 +1,19 @@
 //! `uh1h-fit bench`: measure the speed of the hot paths and print the figures.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Instant;
 
+use anyhow::Context;
 use clap::Args;
-use uh1h_fit::bench::{Figure, model_figures};
+use uh1h_fit::bench::{Figure, model_figures, write_hour};
+use uh1h_fit::ingest::{IngestOptions, read_file};
 
 use super::common::ModelArgs;
 
-/// Measure the model evaluation, a 12 s maneuver and the trim, and print the
-/// figures (median of 9 batches, one thread) against their targets.
+/// Measure the model evaluation, a 12 s maneuver, the trim and the ingest of an
+/// hour of 100 Hz data, and print the figures (median of repeated batches, one
+/// thread unless said) against their targets.
 #[derive(Debug, Args)]
 pub struct BenchCommand {
     #[command(flatten)]
@@ -16,9 +21,28 @@ pub struct BenchCommand {
     /// Fewer repetitions (a smoke run).
     #[arg(long)]
     quick: bool,
+    /// Also measure ingest of one hour of every channel at 100 Hz (writes ~0.3 GB of
+    /// temporary files; peak memory measured in a child process).
+    #[arg(long)]
+    ingest: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// Internal: read one record and report the time (the ingest benchmark's child).
+#[derive(Debug, Args)]
+pub struct IngestProbeCommand {
+    file: PathBuf,
+}
+
+impl IngestProbeCommand {
+    pub fn run(&self) -> anyhow::Result<ExitCode> {
+        let start = Instant::now();
+        let r = read_file(&self.file, &IngestOptions::default())?;
+        println!("{} {}", start.elapsed().as_secs_f64(), r.len());
+        Ok(ExitCode::SUCCESS)
+    }
 }
 
 fn human(s: f64) -> String {
@@ -33,27 +57,82 @@ fn human(s: f64) -> String {
     }
 }
 
+/// Run the probe on `file` in a child process: (seconds, peak resident memory in bytes).
+fn probe(file: &std::path::Path) -> anyhow::Result<(f64, u64)> {
+    let exe = std::env::current_exe().context("locating the uh1h-fit executable")?;
+    let child = std::process::Command::new(exe)
+        .arg("ingest-probe")
+        .arg(file)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .context("starting the ingest probe")?;
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: an all-zero rusage is a valid value to be filled in by wait4.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: waiting for our own child, with valid pointers.
+    let rc = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    anyhow::ensure!(rc == pid, "waiting for the ingest probe failed");
+    anyhow::ensure!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0, "the ingest probe failed on {}", file.display());
+    let mut out = String::new();
+    use std::io::Read as _;
+    if let Some(mut s) = child.stdout {
+        s.read_to_string(&mut out).ok();
+    }
+    let secs: f64 = out.split_whitespace().next().and_then(|s| s.parse().ok()).context("the probe's output")?;
+    Ok((secs, usage.ru_maxrss as u64 * 1024))
+}
+
 impl BenchCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let c = self.model.coefficients()?;
-        let figures: Vec<Figure> = model_figures(&c, self.quick)?;
+        let mut figures: Vec<Figure> = model_figures(&c, self.quick)?;
+        let mut memory = Vec::new();
+        if self.ingest {
+            let dir = tempfile_dir()?;
+            let (mcap, csv) = write_hour(&dir).context("writing the benchmark's hour of data")?;
+            for (label, path) in [("MCAP", &mcap), ("CSV", &csv)] {
+                let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+                let runs: Vec<(f64, u64)> = (0..3).map(|_| probe(path)).collect::<anyhow::Result<_>>()?;
+                let mut times: Vec<f64> = runs.iter().map(|r| r.0).collect();
+                times.sort_by(f64::total_cmp);
+                let peak = runs.iter().map(|r| r.1).max().unwrap_or(0);
+                figures.push(Figure {
+                    name: format!("ingest 1 h x 19 channels at 100 Hz, {label} ({:.0} MB)", size as f64 / 1e6),
+                    median_s: times[1],
+                    min_s: times[0],
+                    operations_per_batch: 1,
+                    batches: 3,
+                    target_s: Some(2.0),
+                });
+                memory.push((label, peak));
+            }
+            std::fs::remove_dir_all(&dir).ok();
+        }
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&figures)?);
+            let mem: Vec<_> = memory.iter().map(|(l, b)| serde_json::json!({"format": l, "peak_rss_bytes": b, "target_bytes": 200_000_000})).collect();
+            println!("{}", serde_json::to_string_pretty(&serde_json::json!({"figures": figures, "ingest_memory": mem}))?);
             return Ok(ExitCode::SUCCESS);
         }
-        println!(
-            "uh1h-fit {} bench ({} build)",
-            env!("CARGO_PKG_VERSION"),
-            if cfg!(debug_assertions) { "dev-profile" } else { "release" }
-        );
+        println!("uh1h-fit {} bench ({} build)", env!("CARGO_PKG_VERSION"), if cfg!(debug_assertions) { "dev-profile" } else { "release" });
         for f in &figures {
             let verdict = match (f.target_s, f.meets_target()) {
                 (Some(t), Some(true)) => format!("  target < {}: met", human(t)),
                 (Some(t), _) => format!("  target < {}: MISSED", human(t)),
                 _ => String::new(),
             };
-            println!("  {:<58} {:>10}  (min {}){verdict}", f.name, human(f.median_s), human(f.min_s));
+            println!("  {:<62} {:>10}  (min {}){verdict}", f.name, human(f.median_s), human(f.min_s));
+        }
+        for (label, bytes) in &memory {
+            let mb = *bytes as f64 / 1e6;
+            println!("  {:<62} {:>7.0} MB  target < 200 MB: {}", format!("ingest 1 h, {label}: peak resident memory"), mb, if mb < 200.0 { "met" } else { "MISSED" });
         }
         Ok(ExitCode::SUCCESS)
     }
+}
+
+fn tempfile_dir() -> anyhow::Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("uh1h-fit-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
 }

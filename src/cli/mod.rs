@@ -29,6 +29,8 @@ enum Command {
     Synth(synth::SynthCommand),
     Coeffs(coeffs::CoeffsCommand),
     Bench(bench::BenchCommand),
+    #[command(hide = true)]
+    IngestProbe(bench::IngestProbeCommand),
 }
 
 pub fn run() -> anyhow::Result<ExitCode> {
@@ -40,5 +42,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Synth(c) => c.run(),
         Command::Coeffs(c) => c.run(),
         Command::Bench(c) => c.run(),
+        Command::IngestProbe(c) => c.run(),
     }
 }

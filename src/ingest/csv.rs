@@ -10,6 +10,7 @@ use std::sync::Arc;
 use polars::prelude::*;
 
 use super::units::conversion;
+use crate::channels::Channel;
 use super::{IngestError, IngestOptions, RawChannel, RawRecord, check_times, parse_marker_fields};
 
 fn csv_err(path: &str, detail: impl Into<String>) -> IngestError {
@@ -110,7 +111,7 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
         }
     }
     let schema = Schema::from_iter(wanted.iter().map(|c| Field::new(c.as_str().into(), DataType::Float64)));
-    let df = CsvReadOptions::default()
+    let mut df = CsvReadOptions::default()
         .with_has_header(true)
         .with_infer_schema_length(Some(0))
         .with_schema_overwrite(Some(Arc::new(schema)))
@@ -129,65 +130,79 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
             }
             csv_err(path, text.replace('\n', " "))
         })?;
-    let column = |name: &str| -> Result<Vec<Option<f64>>, IngestError> {
-        let c = df.column(name).map_err(|e| csv_err(path, e.to_string()))?;
+    // The text is parsed; free it before the columns are converted.
+    let header_set: std::collections::BTreeSet<String> = header.iter().cloned().collect();
+    drop(bytes);
+    // Each column is taken out of the frame when converted, so that the frame and
+    // the converted channels never both hold the whole record.
+    let mut take = |name: &str| -> Result<Float64Chunked, IngestError> {
+        let c = df.drop_in_place(name).map_err(|e| csv_err(path, e.to_string()))?;
         let c = c.cast(&DataType::Float64).map_err(|e| csv_err(path, e.to_string()))?;
-        Ok(c.f64().map_err(|e| csv_err(path, e.to_string()))?.iter().collect())
+        Ok(c.f64().map_err(|e| csv_err(path, e.to_string()))?.clone())
     };
     let scale_t = map.time.seconds_per_unit().unwrap_or(1.0);
-    let mut t_s = Vec::with_capacity(df.height());
-    for (row, t) in column(&time_col)?.into_iter().enumerate() {
+    let time = take(&time_col)?;
+    let mut t_s = Vec::with_capacity(time.len());
+    for (row, t) in time.iter().enumerate() {
         match t {
             Some(t) if t.is_finite() => t_s.push(t * scale_t),
             Some(t) => return Err(csv_err(path, format!("time `{t}` at data row {} is not finite", row + 1))),
             None => return Err(csv_err(path, format!("time is missing at data row {}", row + 1))),
         }
     }
+    drop(time);
     if t_s.is_empty() {
         return Err(IngestError::Empty { path: path.to_string() });
     }
     check_times(&t_s, &format!("column `{time_col}`"), path)?;
     let times = Arc::new(t_s);
-    let mut channels = BTreeMap::new();
+    // Channels by source column (a column may feed more than one channel).
+    let mut by_column: BTreeMap<&str, Vec<Channel>> = BTreeMap::new();
     for (&ch, src) in &map.sources {
-        if !header.contains(&src.column) {
-            continue;
+        if header_set.contains(&src.column) {
+            by_column.entry(src.column.as_str()).or_default().push(ch);
         }
-        let conv = conversion(&src.unit, ch, opts.throws.of(ch)).map_err(|m| IngestError::ChannelMap {
-            path: map.origin.clone().unwrap_or_default(),
-            detail: format!("{ch}: {m}"),
-        })?;
-        let raw = column(&src.column)?;
-        // An empty cell is no sample at that instant (multi-rate records leave the
-        // cells of slower channels empty), so each column keeps its own instants.
-        let mut v = Vec::with_capacity(raw.len());
-        let mut t = Vec::new();
-        let complete = raw.iter().all(Option::is_some);
-        for (k, x) in raw.into_iter().enumerate() {
-            match x {
-                Some(x) if x.is_finite() => {
-                    v.push(conv.apply(x * src.scale + src.offset));
-                    if !complete {
-                        t.push(times[k]);
+    }
+    let mut channels = BTreeMap::new();
+    for (column, chans) in by_column {
+        let raw = take(column)?;
+        let complete = raw.null_count() == 0;
+        for ch in chans {
+            let src = &map.sources[&ch];
+            let conv = conversion(&src.unit, ch, opts.throws.of(ch)).map_err(|m| IngestError::ChannelMap {
+                path: map.origin.clone().unwrap_or_default(),
+                detail: format!("{ch}: {m}"),
+            })?;
+            // An empty cell is no sample at that instant (multi-rate records leave the
+            // cells of slower channels empty), so each column keeps its own instants.
+            let mut v = Vec::with_capacity(raw.len() - raw.null_count());
+            let mut t = Vec::new();
+            for (k, x) in raw.iter().enumerate() {
+                match x {
+                    Some(x) if x.is_finite() => {
+                        v.push(conv.apply(x * src.scale + src.offset));
+                        if !complete {
+                            t.push(times[k]);
+                        }
                     }
+                    Some(x) => {
+                        return Err(IngestError::NonFinite {
+                            path: path.to_string(),
+                            channel: ch,
+                            source_name: format!("column `{column}`"),
+                            time_s: times[k],
+                            value: format!("{x}"),
+                        });
+                    }
+                    None => {}
                 }
-                Some(x) => {
-                    return Err(IngestError::NonFinite {
-                        path: path.to_string(),
-                        channel: ch,
-                        source_name: format!("column `{}`", src.column),
-                        time_s: times[k],
-                        value: format!("{x}"),
-                    });
-                }
-                None => {}
             }
+            if v.is_empty() {
+                continue;
+            }
+            let t_s = if complete { times.clone() } else { Arc::new(t) };
+            channels.insert(ch, RawChannel { source: format!("column `{column}`"), t_s, v, dropouts: 0 });
         }
-        if v.is_empty() {
-            continue;
-        }
-        let t_s = if complete { times.clone() } else { Arc::new(t) };
-        channels.insert(ch, RawChannel { source: format!("column `{}`", src.column), t_s, v, dropouts: 0 });
     }
     let used: Vec<&str> = map.sources.values().map(|s| s.column.as_str()).chain([time_col.as_str()]).collect();
     let warnings = header

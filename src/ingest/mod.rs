@@ -23,7 +23,7 @@ pub use channel_map::ChannelMap;
 
 use crate::channels::Channel;
 use crate::record::{ChannelProvenance, FlightRecord, ManeuverMarker, Metadata, Provenance};
-use resample::{Series, resample, runs, unwrap_angle};
+use resample::{Resampler, Series, runs, unwrap_angle};
 
 /// Errors of reading a flight record.  Each names the file.
 #[derive(Debug, Error)]
@@ -210,7 +210,11 @@ pub fn read_bytes(
     }
     let sha = crate::io::sha256_hex(&bytes);
     let raw = match format {
-        Format::Mcap => mcap::read(&bytes, name, opts)?,
+        Format::Mcap => {
+            let raw = mcap::read(&bytes, name, opts)?;
+            drop(bytes); // the file's bytes are not needed for resampling
+            raw
+        }
         Format::Csv => csv::read(bytes, name, opts)?,
     };
     let mut record = assemble(raw, name, opts)?;
@@ -317,7 +321,15 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
     }
 
     let dt_s = 1.0 / opts.rate_hz;
-    let required_times: Vec<&[f64]> = REQUIRED.iter().map(|ch| raw.channels[ch].t_s.as_slice()).collect();
+    // The distinct time bases of the required channels (channels of one topic share one).
+    let mut required_times: Vec<&Arc<Vec<f64>>> = Vec::new();
+    for ch in REQUIRED {
+        let t = &raw.channels[&ch].t_s;
+        if !required_times.iter().any(|x| Arc::ptr_eq(x, t)) {
+            required_times.push(t);
+        }
+    }
+    let required_times: Vec<&[f64]> = required_times.iter().map(|t| t.as_slice()).collect();
     let mut spans = Vec::new();
     for (a, b) in runs(&required_times, opts.run_gap_s) {
         // The run's grid covers the instants at which every required channel has data.
@@ -358,18 +370,21 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
     let mut channels = BTreeMap::new();
     let mut prov_channels = BTreeMap::new();
     for (ch, c) in raw.channels {
-        let mut series = Series { t_s: (*c.t_s).clone(), v: c.v };
+        let mut v = c.v;
         if ch.wraps() {
-            unwrap_angle(&mut series.v);
+            unwrap_angle(&mut v);
         }
+        let mut resampler = Resampler::new(Series { t_s: &c.t_s, v: &v });
         let mut values = Vec::with_capacity(t_s.len());
         let mut gaps = Vec::new();
         for range in &run_ranges {
-            let (v, g) = resample(&series, &t_s[range.clone()], dt_s, opts.bridge_periods);
+            let (v, g) = resampler.at(&t_s[range.clone()], dt_s, opts.bridge_periods);
             values.extend(v);
             gaps.extend(g);
         }
-        let period = series.median_period_s();
+        let period = resampler.period_s;
+        let samples = c.t_s.len();
+        drop(resampler);
         if !gaps.is_empty() {
             let total: f64 = gaps.iter().map(|(a, b)| b - a).sum();
             warnings.push(format!(
@@ -387,7 +402,7 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
             ch,
             ChannelProvenance {
                 source: c.source,
-                samples: series.t_s.len(),
+                samples,
                 rate_hz: if period.is_finite() { 1.0 / period } else { 0.0 },
                 gaps,
                 dropouts: c.dropouts,

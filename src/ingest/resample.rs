@@ -16,23 +16,21 @@
 
 /// One channel as read: strictly increasing times (s) and values (model units,
 /// NaN where a sample was missing).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Series {
-    pub t_s: Vec<f64>,
-    pub v: Vec<f64>,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Series<'a> {
+    pub t_s: &'a [f64],
+    pub v: &'a [f64],
 }
 
-impl Series {
-    /// Median sample period, s (infinite for fewer than two samples).
-    pub fn median_period_s(&self) -> f64 {
-        if self.t_s.len() < 2 {
-            return f64::INFINITY;
-        }
-        let mut d: Vec<f64> = self.t_s.windows(2).map(|w| w[1] - w[0]).collect();
-        let mid = d.len() / 2;
-        d.select_nth_unstable_by(mid, f64::total_cmp);
-        d[mid]
+/// Median sample period of strictly increasing times, s (infinite for fewer than two).
+pub fn median_period_s(t_s: &[f64]) -> f64 {
+    if t_s.len() < 2 {
+        return f64::INFINITY;
     }
+    let mut d: Vec<f64> = t_s.windows(2).map(|w| w[1] - w[0]).collect();
+    let mid = d.len() / 2;
+    d.select_nth_unstable_by(mid, f64::total_cmp);
+    d[mid]
 }
 
 /// Unwrap an angle series in place (radians; jumps over π are wrapped back).
@@ -79,110 +77,134 @@ pub fn runs(times: &[&[f64]], run_gap_s: f64) -> Vec<(f64, f64)> {
     out
 }
 
-/// Resample `s` at `grid` (uniform, step `dt_s`).  Returns the values and the
-/// gaps (start, end) longer than `bridge_periods` sample periods inside the grid's span.
-pub fn resample(s: &Series, grid: &[f64], dt_s: f64, bridge_periods: f64) -> (Vec<f64>, Vec<(f64, f64)>) {
-    let period = s.median_period_s();
-    let max_gap = if period.is_finite() { bridge_periods * period } else { 0.0 };
-    let mut out = vec![f64::NAN; grid.len()];
-    let mut gaps = Vec::new();
-    if s.t_s.is_empty() || grid.is_empty() {
-        if let (Some(a), Some(b)) = (grid.first(), grid.last()) {
-            gaps.push((*a, *b));
-        }
-        return (out, gaps);
-    }
-    // Finite samples only.
-    let (t, v): (Vec<f64>, Vec<f64>) =
-        s.t_s.iter().zip(&s.v).filter(|(_, v)| v.is_finite()).map(|(t, v)| (*t, *v)).unzip();
-    if t.is_empty() {
-        gaps.push((grid[0], grid[grid.len() - 1]));
-        return (out, gaps);
-    }
-    // Gaps between finite samples and at the edges of the grid.
-    let (g0, g1) = (grid[0], grid[grid.len() - 1]);
-    if t[0] - g0 > max_gap.max(0.5 * dt_s) {
-        gaps.push((g0, t[0].min(g1)));
-    }
-    for w in t.windows(2) {
-        let (a, b) = (w[0].max(g0), w[1].min(g1));
-        if w[1] - w[0] > max_gap && b - a > max_gap {
-            gaps.push((a, b));
-        }
-    }
-    if g1 - t[t.len() - 1] > max_gap.max(0.5 * dt_s) {
-        gaps.push((t[t.len() - 1].max(g0), g1));
+/// A channel prepared for resampling: its finite samples, median period and
+/// running sums, computed once for all the record's runs.
+#[derive(Debug, Clone)]
+pub struct Resampler<'a> {
+    t: std::borrow::Cow<'a, [f64]>,
+    v: std::borrow::Cow<'a, [f64]>,
+    prefix: Vec<f64>,
+    pub period_s: f64,
+}
+
+impl<'a> Resampler<'a> {
+    pub fn new(s: Series<'a>) -> Self {
+        use std::borrow::Cow;
+        let (t, v): (Cow<[f64]>, Cow<[f64]>) = if s.v.iter().all(|x| x.is_finite()) {
+            (Cow::Borrowed(s.t_s), Cow::Borrowed(s.v))
+        } else {
+            let (t, v): (Vec<f64>, Vec<f64>) = s.t_s.iter().zip(s.v).filter(|(_, v)| v.is_finite()).map(|(t, v)| (*t, *v)).unzip();
+            (Cow::Owned(t), Cow::Owned(v))
+        };
+        let period_s = median_period_s(&t);
+        Self { t, v, prefix: Vec::new(), period_s }
     }
 
-    let average = period.is_finite() && period < 0.5 * dt_s;
-    if average {
-        // Block average over [g - dt/2, g + dt/2) with prefix sums.
-        let mut prefix = Vec::with_capacity(v.len() + 1);
-        prefix.push(0.0);
-        let mut acc = 0.0;
-        for x in &v {
-            acc += x;
-            prefix.push(acc);
+    /// Values at `grid` (uniform, step `dt_s`) and the gaps (start, end) longer than
+    /// `bridge_periods` sample periods inside the grid's span.
+    pub fn at(&mut self, grid: &[f64], dt_s: f64, bridge_periods: f64) -> (Vec<f64>, Vec<(f64, f64)>) {
+        let period = self.period_s;
+        let max_gap = if period.is_finite() { bridge_periods * period } else { 0.0 };
+        let mut out = vec![f64::NAN; grid.len()];
+        let mut gaps = Vec::new();
+        let (Some(&g0), Some(&g1)) = (grid.first(), grid.last()) else {
+            return (out, gaps);
+        };
+        // The samples that can reach this grid.
+        let margin = max_gap.max(dt_s);
+        let lo = self.t.partition_point(|&x| x < g0 - margin);
+        let hi = self.t.partition_point(|&x| x <= g1 + margin);
+        let (t, v) = (&self.t[lo..hi], &self.v[lo..hi]);
+        if t.is_empty() {
+            gaps.push((g0, g1));
+            return (out, gaps);
         }
-        let mut lo = 0;
-        let mut hi = 0;
-        for (k, &g) in grid.iter().enumerate() {
-            let (a, b) = (g - 0.5 * dt_s, g + 0.5 * dt_s);
-            while lo < t.len() && t[lo] < a {
-                lo += 1;
-            }
-            if hi < lo {
-                hi = lo;
-            }
-            while hi < t.len() && t[hi] < b {
-                hi += 1;
-            }
-            // Require the window to be reasonably filled (no gap inside it).
-            let n = hi - lo;
-            let expected = dt_s / period;
-            if n as f64 >= 0.5 * expected && n > 0 {
-                out[k] = (prefix[hi] - prefix[lo]) / n as f64;
+        if t[0] - g0 > max_gap.max(0.5 * dt_s) {
+            gaps.push((g0, t[0].min(g1)));
+        }
+        for w in t.windows(2) {
+            let (a, b) = (w[0].max(g0), w[1].min(g1));
+            if w[1] - w[0] > max_gap && b - a > max_gap {
+                gaps.push((a, b));
             }
         }
-    } else {
-        // Time stamps within a nanosecond of a grid point are on it.
-        const EPS_S: f64 = 1e-9;
-        let mut i = 0;
-        for (k, &g) in grid.iter().enumerate() {
-            while i + 1 < t.len() && t[i + 1] <= g + EPS_S {
-                i += 1;
-            }
-            if (t[i] - g).abs() <= EPS_S {
-                out[k] = v[i];
-            } else if t[i] < g && i + 1 < t.len() {
-                let (ta, tb) = (t[i], t[i + 1]);
-                if tb - ta <= max_gap {
-                    out[k] = v[i] + (g - ta) / (tb - ta) * (v[i + 1] - v[i]);
+        if g1 - t[t.len() - 1] > max_gap.max(0.5 * dt_s) {
+            gaps.push((t[t.len() - 1].max(g0), g1));
+        }
+
+        if period.is_finite() && period < 0.5 * dt_s {
+            // Block average over [g - dt/2, g + dt/2) with running sums.
+            if self.prefix.is_empty() {
+                self.prefix.reserve(self.v.len() + 1);
+                self.prefix.push(0.0);
+                let mut acc = 0.0;
+                for x in self.v.iter() {
+                    acc += x;
+                    self.prefix.push(acc);
                 }
-            } else if i == 0 && g < t[0] && t[0] - g <= 0.5 * period.min(dt_s) {
-                // Grid point a hair before the first sample (timestamp jitter).
-                out[k] = v[0];
-            } else if i + 1 == t.len() && g > t[i] && g - t[i] <= 0.5 * period.min(dt_s) {
-                out[k] = v[i];
+            }
+            let prefix = &self.prefix[lo..=hi];
+            let (mut a_i, mut b_i) = (0, 0);
+            for (k, &g) in grid.iter().enumerate() {
+                let (a, b) = (g - 0.5 * dt_s, g + 0.5 * dt_s);
+                while a_i < t.len() && t[a_i] < a {
+                    a_i += 1;
+                }
+                b_i = b_i.max(a_i);
+                while b_i < t.len() && t[b_i] < b {
+                    b_i += 1;
+                }
+                // Require the window to be reasonably filled (no gap inside it).
+                let n = b_i - a_i;
+                if n > 0 && n as f64 >= 0.5 * dt_s / period {
+                    out[k] = (prefix[b_i] - prefix[a_i]) / n as f64;
+                }
+            }
+        } else {
+            // Time stamps within a nanosecond of a grid point are on it.
+            const EPS_S: f64 = 1e-9;
+            let mut i = 0;
+            for (k, &g) in grid.iter().enumerate() {
+                while i + 1 < t.len() && t[i + 1] <= g + EPS_S {
+                    i += 1;
+                }
+                if (t[i] - g).abs() <= EPS_S {
+                    out[k] = v[i];
+                } else if t[i] < g && i + 1 < t.len() {
+                    let (ta, tb) = (t[i], t[i + 1]);
+                    if tb - ta <= max_gap {
+                        out[k] = v[i] + (g - ta) / (tb - ta) * (v[i + 1] - v[i]);
+                    }
+                } else if i == 0 && g < t[0] && t[0] - g <= 0.5 * period.min(dt_s) {
+                    // Grid point a hair before the first sample (time-stamp jitter).
+                    out[k] = v[0];
+                } else if i + 1 == t.len() && g > t[i] && g - t[i] <= 0.5 * period.min(dt_s) {
+                    out[k] = v[i];
+                }
             }
         }
+        (out, gaps)
     }
-    (out, gaps)
+}
+
+/// Resample one series at `grid` (see [`Resampler::at`]).
+pub fn resample(s: Series<'_>, grid: &[f64], dt_s: f64, bridge_periods: f64) -> (Vec<f64>, Vec<(f64, f64)>) {
+    Resampler::new(s).at(grid, dt_s, bridge_periods)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn series(t: &[f64], v: &[f64]) -> Series {
-        Series { t_s: t.to_vec(), v: v.to_vec() }
+    fn series<'a>(t: &'a [f64], v: &'a [f64]) -> Series<'a> {
+        Series { t_s: t, v }
     }
 
     #[test]
     fn linear_interpolation_and_gaps() {
         let s = series(&[0.0, 0.1, 0.2, 0.3, 1.0, 1.1], &[0.0, 1.0, 2.0, 3.0, 10.0, 11.0]);
         let grid: Vec<f64> = (0..12).map(|k| k as f64 * 0.1).collect();
-        let (v, gaps) = resample(&s, &grid, 0.1, 3.0);
+        let (v, gaps) = resample(s, &grid, 0.1, 3.0);
         assert!((v[1] - 1.0).abs() < 1e-12 && (v[3] - 3.0).abs() < 1e-12);
         assert!(v[5].is_nan() && v[7].is_nan(), "no bridging over the 0.7 s gap");
         assert!((v[10] - 10.0).abs() < 1e-9);
@@ -196,7 +218,7 @@ mod tests {
         let t: Vec<f64> = (0..1000).map(|k| k as f64 * 0.001 + 0.0003).collect();
         let v: Vec<f64> = (0..1000).map(|k| 5.0 + if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
         let grid: Vec<f64> = (1..99).map(|k| k as f64 * 0.01).collect();
-        let (out, _) = resample(&series(&t, &v), &grid, 0.01, 3.0);
+        let (out, _) = resample(series(&t, &v), &grid, 0.01, 3.0);
         assert!(out.iter().all(|x| (x - 5.0).abs() < 1e-9), "{:?}", &out[..3]);
     }
 
