@@ -116,9 +116,9 @@ pub fn model_figures(c: &Coefficients, quick: bool) -> Result<Vec<Figure>, Bench
 /// One hour of every channel at 100 Hz in the record convention, written to `dir`
 /// as MCAP and CSV (the ingest benchmark's input).  Returns the two paths.
 pub fn write_hour(dir: &std::path::Path) -> Result<(std::path::PathBuf, std::path::PathBuf), std::io::Error> {
-    use std::io::Write as _;
     use crate::channels::Channel;
     use crate::export::format_value;
+    use std::io::Write as _;
     let err = |e: mcap::McapError| std::io::Error::other(e.to_string());
     let mcap_path = dir.join("hour.mcap");
     let csv_path = dir.join("hour.csv");
@@ -164,7 +164,12 @@ pub fn write_hour(dir: &std::path::Path) -> Result<(std::path::PathBuf, std::pat
                 buf.push_str(&format!("\"{}\":{}", c.name(), format_value(*c, value(*c, t))));
             }
             buf.push('}');
-            let header = mcap::records::MessageHeader { channel_id: ids[k], sequence: i as u32, log_time: t_ns, publish_time: t_ns };
+            let header = mcap::records::MessageHeader {
+                channel_id: ids[k],
+                sequence: i as u32,
+                log_time: t_ns,
+                publish_time: t_ns,
+            };
             w.write_to_known_channel(&header, buf.as_bytes()).map_err(err)?;
         }
         write!(csv, "{t}")?;

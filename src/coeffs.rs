@@ -684,13 +684,19 @@ mod tests {
         assert_eq!(scalar_names().count(), c.scalars().count());
     }
 
+    /// Keys where the shipped baseline departs from the spec's file, on purpose
+    /// (each explained in a comment of fits/tm73254-baseline.toml).
+    const DEPARTURES: [&str; 1] = ["inflow.hover_speed_guard"];
+
     #[test]
     fn committed_baseline_matches_shared_spec_file() {
-        // The shipped set must stay the spec's baseline, key for key.
+        // The shipped set must stay the spec's baseline, key for key, but for the
+        // documented departures.
         let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/model/tm73254-baseline.toml");
         if let Ok(text) = std::fs::read_to_string(&shared) {
             let spec = Coefficients::from_toml_str(&text, "shared").unwrap();
-            assert!(spec == baseline(), "fits/tm73254-baseline.toml differs from the spec's");
+            let diff: Vec<&str> = baseline().differences(&spec).into_iter().map(|d| d.0).collect();
+            assert_eq!(diff, DEPARTURES, "fits/tm73254-baseline.toml differs from the spec's");
         }
     }
 

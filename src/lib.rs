@@ -8,6 +8,8 @@ pub mod channels;
 pub mod coeffs;
 /// Writing records in the convention (MCAP, CSV).
 pub mod export;
+/// The fit: output-error estimation with its statistics.
+pub mod fit;
 /// Reading flight records (MCAP, CSV, ROS 2) onto one time base.
 pub mod ingest;
 /// Fixed-step integrators.

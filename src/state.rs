@@ -171,7 +171,7 @@ impl Mul<f64> for StateDot {
 }
 
 /// The pilot's four controls at the hand and foot (spec §1.5, flight-record channels).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Controls {
     /// Collective stick, 0 = full down, + up (full throw 11 in).
     pub collective_in: f64,

@@ -73,7 +73,11 @@ fn probe(file: &std::path::Path) -> anyhow::Result<(f64, u64)> {
     // SAFETY: waiting for our own child, with valid pointers.
     let rc = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
     anyhow::ensure!(rc == pid, "waiting for the ingest probe failed");
-    anyhow::ensure!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0, "the ingest probe failed on {}", file.display());
+    anyhow::ensure!(
+        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+        "the ingest probe failed on {}",
+        file.display()
+    );
     let mut out = String::new();
     use std::io::Read as _;
     if let Some(mut s) = child.stdout {
@@ -110,11 +114,21 @@ impl BenchCommand {
             std::fs::remove_dir_all(&dir).ok();
         }
         if self.json {
-            let mem: Vec<_> = memory.iter().map(|(l, b)| serde_json::json!({"format": l, "peak_rss_bytes": b, "target_bytes": 200_000_000})).collect();
-            println!("{}", serde_json::to_string_pretty(&serde_json::json!({"figures": figures, "ingest_memory": mem}))?);
+            let mem: Vec<_> = memory
+                .iter()
+                .map(|(l, b)| serde_json::json!({"format": l, "peak_rss_bytes": b, "target_bytes": 200_000_000}))
+                .collect();
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({"figures": figures, "ingest_memory": mem}))?
+            );
             return Ok(ExitCode::SUCCESS);
         }
-        println!("uh1h-fit {} bench ({} build)", env!("CARGO_PKG_VERSION"), if cfg!(debug_assertions) { "dev-profile" } else { "release" });
+        println!(
+            "uh1h-fit {} bench ({} build)",
+            env!("CARGO_PKG_VERSION"),
+            if cfg!(debug_assertions) { "dev-profile" } else { "release" }
+        );
         for f in &figures {
             let verdict = match (f.target_s, f.meets_target()) {
                 (Some(t), Some(true)) => format!("  target < {}: met", human(t)),
@@ -125,7 +139,12 @@ impl BenchCommand {
         }
         for (label, bytes) in &memory {
             let mb = *bytes as f64 / 1e6;
-            println!("  {:<62} {:>7.0} MB  target < 200 MB: {}", format!("ingest 1 h, {label}: peak resident memory"), mb, if mb < 200.0 { "met" } else { "MISSED" });
+            println!(
+                "  {:<62} {:>7.0} MB  target < 200 MB: {}",
+                format!("ingest 1 h, {label}: peak resident memory"),
+                mb,
+                if mb < 200.0 { "met" } else { "MISSED" }
+            );
         }
         Ok(ExitCode::SUCCESS)
     }

@@ -3,6 +3,7 @@
 mod bench;
 mod coeffs;
 mod common;
+mod fit;
 mod inspect;
 mod sim;
 mod synth;
@@ -15,14 +16,17 @@ use clap::{Parser, Subcommand};
 /// System identification and model tuning of the NASA TM-73254 UH-1H
 /// force-and-moment model against flight test.
 #[derive(Debug, Parser)]
-#[command(name = "uh1h-fit", version, about, long_about = None)]
+#[command(name = "uh1h-fit", version, about, long_about = None, args_conflicts_with_subcommands = true)]
 pub struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// A flight record to fit with the default spec: shorthand for `uh1h-fit fit FILE`.
+    file: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    Fit(fit::FitCommand),
     Trim(trim::TrimCommand),
     Sim(sim::SimCommand),
     Inspect(inspect::InspectCommand),
@@ -35,7 +39,17 @@ enum Command {
 
 pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
-    match cli.command {
+    let command = match (cli.command, cli.file) {
+        (Some(c), _) => c,
+        (None, Some(file)) => Command::Fit(fit::FitCommand::defaults(file)),
+        (None, None) => {
+            use clap::CommandFactory;
+            Cli::command().print_help()?;
+            return Ok(ExitCode::from(2));
+        }
+    };
+    match command {
+        Command::Fit(c) => c.run(),
         Command::Trim(c) => c.run(),
         Command::Sim(c) => c.run(),
         Command::Inspect(c) => c.run(),

@@ -10,8 +10,8 @@ use std::sync::Arc;
 use polars::prelude::*;
 
 use super::units::conversion;
-use crate::channels::Channel;
 use super::{IngestError, IngestOptions, RawChannel, RawRecord, check_times, parse_marker_fields};
+use crate::channels::Channel;
 
 fn csv_err(path: &str, detail: impl Into<String>) -> IngestError {
     IngestError::Csv { path: path.to_string(), detail: detail.into() }

@@ -93,7 +93,8 @@ impl<'a> Resampler<'a> {
         let (t, v): (Cow<[f64]>, Cow<[f64]>) = if s.v.iter().all(|x| x.is_finite()) {
             (Cow::Borrowed(s.t_s), Cow::Borrowed(s.v))
         } else {
-            let (t, v): (Vec<f64>, Vec<f64>) = s.t_s.iter().zip(s.v).filter(|(_, v)| v.is_finite()).map(|(t, v)| (*t, *v)).unzip();
+            let (t, v): (Vec<f64>, Vec<f64>) =
+                s.t_s.iter().zip(s.v).filter(|(_, v)| v.is_finite()).map(|(t, v)| (*t, *v)).unzip();
             (Cow::Owned(t), Cow::Owned(v))
         };
         let period_s = median_period_s(&t);

@@ -21,9 +21,13 @@
 //! | `n1` | N1 (= M1, "assumed") | ft·lb/(ft/s)² | [HS] L |
 //!
 //! Ambiguity A13: |u| (HeliSim's reading) in M_F and the L1 terms; N_F as printed
-//! with u·v.  sgn(0) = 0.  No fuselage rolling moment.
+//! with u·v.  No fuselage rolling moment.
+//!
+//! The |u| factors and the sgn(u) of eq. 42 are rounded off below
+//! [`super::LOW_SPEED_SMOOTHING_FT_S`] (a corner and a step at u = 0, where hover
+//! sits; see there).
 
-use super::{Loads, ModelError};
+use super::{Loads, ModelError, smooth_abs, smooth_sgn};
 use crate::coeffs::Coefficients;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,14 +58,8 @@ impl Fuselage {
     #[inline]
     pub fn evaluate(&self, u_ft_s: f64, v_ft_s: f64, w_ft_s: f64) -> Loads {
         let (u, v, w) = (u_ft_s, v_ft_s, w_ft_s);
-        let ua = u.abs();
-        let sgn_u = if u > 0.0 {
-            1.0
-        } else if u < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
+        let ua = smooth_abs(u);
+        let sgn_u = smooth_sgn(u);
         Loads {
             x_lb: -self.d1_lb_s2_ft2 * u * ua + self.l1_lb_s2_ft2 * w * w * sgn_u, // eq. 42
             y_lb: -self.d2_lb_s2_ft2 * v * v.abs() - self.y1_lb_s2_ft2 * v * ua,   // eq. 43

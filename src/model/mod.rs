@@ -85,6 +85,30 @@ impl Add for Loads {
     }
 }
 
+/// Below this speed the |u| factors of the report's airframe and tail-rotor terms
+/// (eqs. 37, 42-46) and the sgn(u) of eq. 42 are rounded off, ft/s.
+///
+/// At u = 0, |u| has a corner and sgn(u) a step; hover sits exactly there, so a
+/// simulation drifting through u = 0 is not differentiable in its inputs and
+/// initial state, and the finite-difference sensitivities of a fit go wrong.  With
+/// [`smooth_abs`] and [`smooth_sgn`] the terms are unchanged to 5e-7 (relative)
+/// at 60 kt and to 0.5 % above 1 ft/s, and exactly zero at u = 0 as before.
+pub const LOW_SPEED_SMOOTHING_FT_S: f64 = 0.1;
+
+/// |x| with its corner at 0 rounded off over `width`: x²/sqrt(x² + width²).
+#[inline]
+pub fn smooth_abs(x: f64) -> f64 {
+    let w = LOW_SPEED_SMOOTHING_FT_S;
+    x * x / (x * x + w * w).sqrt()
+}
+
+/// sgn(x) with its step at 0 rounded off over `width`: x/sqrt(x² + width²).
+#[inline]
+pub fn smooth_sgn(x: f64) -> f64 {
+    let w = LOW_SPEED_SMOOTHING_FT_S;
+    x / (x * x + w * w).sqrt()
+}
+
 /// The angle-of-attack band of a tail surface (eqs. 49-53, 56-60): with the normal
 /// flow component `normal` and the axial one `axial`, the angle atan2(normal, axial)
 /// mapped into [−a, 360° − a) lies in the linear band (|α| ≤ a or 180° − a ≤ α ≤

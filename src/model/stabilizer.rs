@@ -24,6 +24,10 @@
 //! | `r7_s_ft` | R7 = 1/(ΩR), to turn λ into a velocity | s/ft | Table 3 M |
 //!
 //! No stabilizer X force (RWS's added drag is not in the report).
+//!
+//! Rearward flow: as for the fin (see [`super::fin`]), the linear band of eq. 57 uses
+//! |u_HS| when [`super::fin::REAR_FLOW_MIRRORED`] is set, so that the normal force
+//! follows the cross flow and does not jump at 160° and 200°.
 
 use super::{AngleBand, Loads, ModelError};
 use crate::coeffs::Coefficients;
@@ -66,9 +70,11 @@ impl Stabilizer {
         let u_hs = u_ft_s; // eq. 55
         let plate = -self.h4_lb_s2_ft2 * w_hs * w_hs.abs();
         let z_h = match AngleBand::classify(w_hs, u_hs, self.tan_band) {
-            AngleBand::Linear => -self.h1_lb_s2_ft2 * w_hs * u_hs + plate, // eq. 57
+            AngleBand::Linear => {
+                -self.h1_lb_s2_ft2 * w_hs * if super::fin::REAR_FLOW_MIRRORED { u_hs.abs() } else { u_hs } + plate
+            } // eq. 57
             AngleBand::StalledPositive => -self.h2_lb_s2_ft2 * u_hs * u_hs + plate, // eq. 58
-            AngleBand::StalledNegative => self.h2_lb_s2_ft2 * u_hs * u_hs + plate, // eq. 59
+            AngleBand::StalledNegative => self.h2_lb_s2_ft2 * u_hs * u_hs + plate,  // eq. 59
         };
         Loads {
             z_lb: z_h,

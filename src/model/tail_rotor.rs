@@ -22,8 +22,9 @@
 //! Ambiguity A7: HeliSim's reading of eq. 37, with |u_B| in the translational-lift
 //! term (lift is symmetric fore and aft).  Thrust is positive to the right (+y_B).
 //! No X or Z force, no pitching moment, no tail-rotor torque (report limitations).
+//! The |u_B| is rounded off below [`super::LOW_SPEED_SMOOTHING_FT_S`].
 
-use super::{Loads, ModelError};
+use super::{Loads, ModelError, smooth_abs};
 use crate::coeffs::Coefficients;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +77,8 @@ impl TailRotor {
         } else {
             0.0
         };
-        let u_abs = u_ft_s.abs();
+        // |u_B|, rounded off below LOW_SPEED_SMOOTHING_FT_S (hover sits at u = 0).
+        let u_abs = smooth_abs(u_ft_s);
         let thrust = root * root * sign * (1.0 + self.t1_s_ft * u_abs / theta2)
             - (self.t4_lb_s_ft + self.t5_lb_s2_ft2 * u_abs) * v_tr; // eq. 37
         let y_tr = thrust; // eq. 39

@@ -104,9 +104,12 @@ const TRUTH_DT_S: f64 = 0.005;
 const RISE_S: f64 = 0.15;
 /// Pilot neuromuscular lag on feedback, s.
 const PILOT_LAG_S: f64 = 0.2;
-/// Hand wander: Ornstein-Uhlenbeck with this sigma (in) and correlation time (s).
-const WANDER_IN: f64 = 0.015;
+/// Hand wander: Ornstein-Uhlenbeck with the plan's sigma and this correlation
+/// time (s), smoothed by the hand's own lag ([`HAND_LAG_S`]) so that it has no
+/// content a 50 Hz control sensor could not follow.
 const WANDER_TAU_S: f64 = 1.2;
+/// The hand's lag on wander, s.
+const HAND_LAG_S: f64 = 0.15;
 
 /// Options of a synthesis.
 #[derive(Debug, Clone, Copy)]
@@ -152,9 +155,12 @@ pub fn condition_airspeed_ft_s(condition: &str) -> Option<f64> {
 }
 
 struct Pilot {
+    spec: plan::PilotSpec,
     trim: Controls,
     target: State,
     lagged: [f64; 4],
+    /// Wander: the Ornstein-Uhlenbeck driver and its smoothed output.
+    drift: [f64; 4],
     wander: [f64; 4],
 }
 
@@ -171,17 +177,19 @@ impl Pilot {
         dt: f64,
         forward: bool,
     ) -> Controls {
-        // Hand wander (Ornstein-Uhlenbeck).
+        // Hand wander: Ornstein-Uhlenbeck, then the hand's lag.
         let a = (-dt / WANDER_TAU_S).exp();
-        let b = WANDER_IN * (1.0 - a * a).sqrt();
-        for w in self.wander.iter_mut() {
-            *w = a * *w + b * rng.normal();
+        let b = self.spec.wander_in * (1.0 - a * a).sqrt();
+        let h = (-dt / HAND_LAG_S).exp();
+        for (d, w) in self.drift.iter_mut().zip(self.wander.iter_mut()) {
+            *d = a * *d + b * rng.normal();
+            *w = h * *w + (1.0 - h) * *d;
         }
         let input_end = m.input_duration_s();
         let recover_from = if m.kind == Kind::Step { input_end } else { input_end + 1.0 };
         // Feedback gain: gentle in trim, none while the input is flown, firm in recovery.
         let gain = if t < 0.0 {
-            0.5
+            self.spec.trim_feedback
         } else if t < recover_from {
             0.0
         } else {
@@ -260,7 +268,14 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
         let mut req = if forward { TrimRequest::level(airspeed) } else { TrimRequest::hover() };
         req.altitude_ft = if forward { 1000.0 } else { 500.0 };
         let t = trim(&model, &req).map_err(|e| SynthError::Trim { name: m.name.clone(), source: Box::new(e) })?;
-        let mut pilot = Pilot { trim: t.controls, target: t.state, lagged: [0.0; 4], wander: [0.0; 4] };
+        let mut pilot = Pilot {
+            spec: plan.pilot,
+            trim: t.controls,
+            target: t.state,
+            lagged: [0.0; 4],
+            drift: [0.0; 4],
+            wander: [0.0; 4],
+        };
 
         // Closed-loop truth simulation.
         let n = ((plan.timing.trim_s + plan.timing.record_s) / TRUTH_DT_S).round() as usize;
@@ -273,9 +288,12 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
         let env = t.environment;
         let sim_err =
             |t_s: f64, source| SynthError::Sim { name: m.name.clone(), source: SimError::Model { t_s, source } };
+        // The pilot's hand moves continuously: the controls are linear between the
+        // pilot's samples, each computed from the state one step earlier (a 5 ms
+        // reaction), so the truth has no staircase inputs for a fit to mistake for lag.
+        let mut u = pilot.controls(&x, climb, -plan.timing.trim_s, m, &mut mrng, TRUTH_DT_S, forward);
         for i in 0..=n {
             let rel = i as f64 * TRUTH_DT_S - plan.timing.trim_s;
-            let u = pilot.controls(&x, climb, rel, m, &mut mrng, TRUTH_DT_S, forward);
             let e = model.evaluate(&x, &u, &env, hint).map_err(|s| sim_err(rel, s))?;
             hint = e.main_rotor.lambda;
             climb = e.xdot.0[11];
@@ -285,12 +303,17 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             if i == n {
                 break;
             }
-            let mut f = |_: f64, xs: &State| -> Result<StateDot, ModelError> {
-                let (d, l) = model.derivatives(xs, &u, &env, hint)?;
+            let next = pilot.controls(&x, climb, rel + TRUTH_DT_S, m, &mut mrng, TRUTH_DT_S, forward);
+            let (ua, ub) = (u.to_array(), next.to_array());
+            let mut f = |ts: f64, xs: &State| -> Result<StateDot, ModelError> {
+                let a = ((ts - rel) / TRUTH_DT_S).clamp(0.0, 1.0);
+                let us = Controls::from_array(std::array::from_fn(|k| ua[k] + a * (ub[k] - ua[k])));
+                let (d, l) = model.derivatives(xs, &us, &env, hint)?;
                 hint = l;
                 Ok(d)
             };
             x = Method::Rk4.advance(&e.xdot, &mut f, rel, &x, TRUTH_DT_S).map_err(|s| sim_err(rel, s))?;
+            u = next;
             if !x.is_finite() || x.theta_rad.abs() > 1.4 {
                 return Err(SynthError::Sim {
                     name: m.name.clone(),

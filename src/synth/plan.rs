@@ -14,6 +14,10 @@
 //! gap_s = 6.0                    # recorder off between test points
 //! airspeed_scatter_kt = 1.5      # 1-sigma spread of the flown speed about the nominal
 //!
+//! [pilot]
+//! wander_in = 0.015              # 1-sigma of the hand's wander, in (0: a steady hand)
+//! trim_feedback = 0.5            # gain of the pilot's stabilizing feedback in trim (0..1)
+//!
 //! [[maneuver]]
 //! name = "hover-long-step"
 //! condition = "hover"            # or "60kt"
@@ -101,6 +105,31 @@ impl Default for Timing {
     }
 }
 
+/// The simulated pilot.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PilotSpec {
+    /// 1-sigma of the hand's wander, in.
+    #[serde(default = "d_wander")]
+    pub wander_in: f64,
+    /// Gain of the stabilizing feedback during the trim segment (1 = as in recovery).
+    #[serde(default = "d_trim_feedback")]
+    pub trim_feedback: f64,
+}
+
+fn d_wander() -> f64 {
+    0.015
+}
+fn d_trim_feedback() -> f64 {
+    0.5
+}
+
+impl Default for PilotSpec {
+    fn default() -> Self {
+        Self { wander_in: d_wander(), trim_feedback: d_trim_feedback() }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlannedManeuver {
@@ -128,6 +157,8 @@ pub struct Plan {
     pub aircraft: Option<Aircraft>,
     #[serde(default)]
     pub timing: Timing,
+    #[serde(default)]
+    pub pilot: PilotSpec,
     pub maneuver: Vec<PlannedManeuver>,
 }
 
@@ -303,6 +334,12 @@ impl Plan {
         if self.maneuver.is_empty() {
             return Err("no [[maneuver]]".into());
         }
+        if !(self.pilot.wander_in.is_finite() && (0.0..=0.5).contains(&self.pilot.wander_in)) {
+            return Err("pilot.wander_in must be in [0, 0.5] in".into());
+        }
+        if !(self.pilot.trim_feedback.is_finite() && (0.0..=2.0).contains(&self.pilot.trim_feedback)) {
+            return Err("pilot.trim_feedback must be in [0, 2]".into());
+        }
         for m in &self.maneuver {
             if !(m.amplitude_in.is_finite() && m.amplitude_in != 0.0 && m.amplitude_in.abs() <= 3.0) {
                 return Err(format!(
@@ -338,8 +375,8 @@ impl PlannedManeuver {
         }
     }
 
-    /// The designed input at time `t` after its start (in), with edges ramped over
-    /// `rise_s` as a pilot's hand moves; 0 after the input ends.
+    /// The designed input at time `t` after its start (in), with edges rounded over
+    /// `rise_s` (a raised cosine, as a hand moves: no corners); 0 after the input ends.
     pub fn shape(&self, t: f64, rise_s: f64) -> f64 {
         let a = self.amplitude_in;
         // (start, end, level) pieces.
@@ -352,7 +389,7 @@ impl PlannedManeuver {
             }
         };
         // Sum of ramped rectangular pulses.
-        let ramp = |x: f64| (x / rise_s).clamp(0.0, 1.0);
+        let ramp = |x: f64| 0.5 - 0.5 * (std::f64::consts::PI * (x / rise_s).clamp(0.0, 1.0)).cos();
         pieces.iter().map(|&(s, e, level)| level * (ramp(t - s) - ramp(t - e))).sum()
     }
 }

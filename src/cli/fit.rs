@@ -1,0 +1,229 @@
+//! `uh1h-fit fit` (and the bare `uh1h-fit FILE`): fit the model to a flight record.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use uh1h_fit::channels::Channel;
+use uh1h_fit::fit::observe::{Log, Progress};
+use uh1h_fit::fit::{FitResult, FitSpec, LmState};
+use uh1h_fit::io::write_atomic;
+use uh1h_fit::loading::with_loading;
+use uh1h_fit::maneuver::detect;
+
+use super::common::RecordArgs;
+
+/// Fit the model's coefficients to every maneuver of a flight record at once, and
+/// write the fitted set to `fits/<name>.toml`.
+#[derive(Debug, Args, Clone)]
+pub struct FitCommand {
+    /// The flight record (.mcap or .csv).
+    pub file: PathBuf,
+    /// Fit specification (TOML); default: fits/specs/default.toml.
+    #[arg(long, value_name = "SPEC")]
+    pub spec: Option<PathBuf>,
+    /// Starting coefficient set; default: the report's baseline.
+    #[arg(long, value_name = "FILE")]
+    pub coeffs: Option<PathBuf>,
+    /// Name of the fitted set: writes fits/<NAME>.toml (default: <record>-fit).
+    #[arg(long, value_name = "NAME")]
+    pub name: Option<String>,
+    /// Folder the fitted set is written to.
+    #[arg(long, value_name = "DIR", default_value = "fits")]
+    pub fits_dir: PathBuf,
+    /// Gross weight, lb (default: the record's metadata, else the set's).
+    #[arg(long, value_name = "W")]
+    pub weight_lb: Option<f64>,
+    /// c.g. station, in (default: the record's metadata, else the set's).
+    #[arg(long, value_name = "STA")]
+    pub cg_station_in: Option<f64>,
+    #[command(flatten)]
+    pub record: RecordArgs,
+    /// Do not write the fitted set.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Print one line per iteration.
+    #[arg(long)]
+    pub verbose: bool,
+    /// Print the machine-readable summary (JSON) instead of the report.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl FitCommand {
+    /// A fit of `file` with every default.
+    pub fn defaults(file: PathBuf) -> Self {
+        Self {
+            file,
+            spec: None,
+            coeffs: None,
+            name: None,
+            fits_dir: PathBuf::from("fits"),
+            weight_lb: None,
+            cg_station_in: None,
+            record: RecordArgs { map: None, rate_hz: 100.0, salvage: false },
+            dry_run: false,
+            verbose: false,
+            json: false,
+        }
+    }
+
+    pub fn run(&self) -> anyhow::Result<ExitCode> {
+        let record = self.record.read(&self.file)?;
+        let spec = match &self.spec {
+            Some(p) => FitSpec::load(p).map_err(anyhow::Error::msg)?,
+            None => FitSpec::default_spec().map_err(anyhow::Error::msg)?,
+        };
+        let base = match &self.coeffs {
+            Some(p) => uh1h_fit::coeffs::Coefficients::load(p)?,
+            None => uh1h_fit::coeffs::Coefficients::baseline()?,
+        };
+        let weight = self.weight_lb.or(record.metadata.gross_weight_lb);
+        let cg = self.cg_station_in.or(record.metadata.cg_station_in);
+        let base = with_loading(&base, weight, cg).context("applying the record's loading")?;
+        let maneuvers = detect(&record);
+        if maneuvers.is_empty() {
+            bail!("no maneuvers found in {} (see `uh1h-fit inspect`)", self.file.display());
+        }
+        let name = match &self.name {
+            Some(n) => n.clone(),
+            None => format!("{}-fit", self.file.file_stem().and_then(|s| s.to_str()).unwrap_or("record")),
+        };
+        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+            bail!("--name `{name}` must be a plain file name");
+        }
+        let mut observers: Vec<Box<dyn argmin::core::observers::Observe<LmState> + Send>> = Vec::new();
+        observers.push(Box::new(Progress::new(spec.options.max_iterations, !self.json && !self.verbose)));
+        if self.verbose {
+            observers.push(Box::new(Log));
+        }
+        let result = uh1h_fit::fit::run(&record, &maneuvers, &base, &spec, observers)?;
+        if !result.converged {
+            bail!(
+                "the fit of {} did not converge ({} after {} iterations); nothing was written",
+                self.file.display(),
+                result.termination,
+                result.iterations
+            );
+        }
+        let out = self.fits_dir.join(format!("{name}.toml"));
+        if !self.dry_run {
+            let text = result.fitted_toml(&name)?;
+            write_atomic(&out, text.as_bytes())?;
+        }
+        if self.json {
+            let mut v = result.to_json();
+            v["fitted_set"] = serde_json::json!(if self.dry_run { None } else { Some(out.display().to_string()) });
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            print_summary(&result, if self.dry_run { None } else { Some(&out) });
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+fn fmt_sig(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) { format!("{v:.4e}") } else { format!("{v:.5}") }
+}
+
+pub fn print_summary(r: &FitResult, written: Option<&Path>) {
+    let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition == "hover").count();
+    let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient").count();
+    println!(
+        "fit of {}: {} maneuvers ({} hover, {} forward flight), {} outputs, {} coefficients + {} nuisance parameters",
+        r.record,
+        r.maneuvers.len(),
+        n_hover,
+        r.maneuvers.len() - n_hover,
+        r.outputs.len(),
+        r.coefficients().count(),
+        nuisance
+    );
+    println!(
+        "{} in {} iterations ({:.1} s, {} simulations); cost {:.4e} -> {:.4e}",
+        r.termination, r.iterations, r.seconds, r.simulations, r.cost_before, r.cost_after
+    );
+    println!();
+    println!(
+        "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  status",
+        "coefficient", "start", "estimate", "std.err", "CR%", "change"
+    );
+    for p in r.coefficients() {
+        println!(
+            "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  {}{}",
+            p.label,
+            fmt_sig(p.baseline),
+            fmt_sig(p.estimate),
+            fmt_sig(p.std_error),
+            if p.cr_percent().is_finite() { format!("{:.1}", p.cr_percent()) } else { "-".into() },
+            if p.percent_change().is_finite() { format!("{:+.1}%", p.percent_change()) } else { "-".into() },
+            p.status.text(),
+            p.at_bound.map(|b| format!(" ({b} bound)")).unwrap_or_default()
+        );
+    }
+    if !r.high_correlations.is_empty() {
+        println!();
+        println!("  correlations above the limit:");
+        for (a, b, rho) in r.high_correlations.iter().take(12) {
+            println!("    {a} ~ {b}: {rho:+.3}");
+        }
+    }
+    for (label, dirs) in [("before the fit", &r.directions_before), ("after the fit", &r.directions_after)] {
+        if !dirs.is_empty() {
+            println!("  insensitive directions {label}:");
+            for d in dirs {
+                let parts: Vec<String> = d.components.iter().take(4).map(|(n, c)| format!("{c:+.2} {n}")).collect();
+                println!("    relative singular value {:.1e}: {}", d.relative_singular_value, parts.join(", "));
+            }
+        }
+    }
+    println!();
+    println!(
+        "  noise (ML): {}",
+        r.outputs
+            .iter()
+            .zip(&r.noise_sigma)
+            .map(|(c, s)| format!("{}={}", c.name(), fmt_sig(*s)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    println!();
+    println!("  {:<32} {:>22} {:>22}  Part 60", "maneuver", "primary RMS start/fit", "Theil start/fit");
+    for m in &r.maneuvers {
+        let primary = match m.maneuver.axis {
+            uh1h_fit::state::Axis::Longitudinal => Channel::Q,
+            uh1h_fit::state::Axis::Lateral => Channel::P,
+            uh1h_fit::state::Axis::Pedal => Channel::R,
+            uh1h_fit::state::Axis::Collective => Channel::Az,
+        };
+        let c = m.channels.iter().find(|c| c.channel == primary).or(m.channels.first());
+        let p60 = if m.part60.is_empty() {
+            "n/a".to_string()
+        } else {
+            let pass = m.part60.iter().filter(|c| c.pass).count();
+            let before = m.part60_before.iter().filter(|c| c.pass).count();
+            format!("{pass}/{} pass (start {before}/{})", m.part60.len(), m.part60_before.len())
+        };
+        if let Some(c) = c {
+            let d = c.channel.display_per_record();
+            println!(
+                "  {:<32} {:>10.3} / {:<9.3} {:>10.3} / {:<9.3}  {p60}   [{}]",
+                m.maneuver.name,
+                c.rms_before * d,
+                c.rms_after * d,
+                c.theil_before,
+                c.theil_after,
+                c.channel.label()
+            );
+        }
+    }
+    if let Some(p) = written {
+        println!();
+        println!("fitted set written to {}", p.display());
+    }
+}

@@ -1,0 +1,201 @@
+//! The fit: output-error estimation of model coefficients over all maneuvers of a
+//! record at once (hover and forward flight share one set of coefficients).
+//!
+//! [`run`] prepares the [`problem::OutputErrorProblem`], looks for coefficients the
+//! record cannot see (and by default fixes them), runs the bounded
+//! Levenberg-Marquardt [`solver::BoundedLm`] through argmin's executor (so that
+//! progress reaches every observer), and computes the [`stats`] and the per
+//! maneuver and channel metrics of the [`FitResult`].
+
+pub mod observe;
+pub mod part60;
+pub mod problem;
+pub mod result;
+pub mod solver;
+pub mod spec;
+pub mod stats;
+
+use argmin::core::observers::{Observe, ObserverMode};
+use argmin::core::{Executor, State};
+use nalgebra::DVector;
+use thiserror::Error;
+
+use crate::coeffs::Coefficients;
+use crate::maneuver::Maneuver;
+use crate::record::FlightRecord;
+pub use problem::{OutputErrorProblem, Param, ParamKind};
+pub use result::{FitResult, ParamStatus};
+pub use solver::{BoundedLm, LmState};
+pub use spec::FitSpec;
+
+/// Errors of a fit.  A fit that fails leaves nothing written.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum FitError {
+    #[error("{0}")]
+    Spec(String),
+    #[error("no maneuver of {record} is selected for the fit")]
+    NoManeuvers { record: String },
+    #[error("maneuver `{name}`: {detail}")]
+    Maneuver { name: String, detail: String },
+    #[error("maneuver `{maneuver}`: the model cannot be trimmed at its condition: {detail}")]
+    Trim { maneuver: String, detail: String },
+    #[error("maneuver `{maneuver}`: the simulation failed: {detail}")]
+    Simulation { maneuver: String, detail: String },
+    #[error("the model cannot be built: {0}")]
+    Model(String),
+    #[error("the fit failed: {0}")]
+    Solver(String),
+}
+
+/// Wraps a boxed observer so that argmin can hold it.
+pub struct Boxed(pub Box<dyn Observe<LmState> + Send>);
+
+impl Observe<LmState> for Boxed {
+    fn observe_init(&mut self, name: &str, state: &LmState, kv: &argmin::core::KV) -> Result<(), argmin::core::Error> {
+        self.0.observe_init(name, state, kv)
+    }
+    fn observe_iter(&mut self, state: &LmState, kv: &argmin::core::KV) -> Result<(), argmin::core::Error> {
+        self.0.observe_iter(state, kv)
+    }
+    fn observe_final(&mut self, state: &LmState) -> Result<(), argmin::core::Error> {
+        self.0.observe_final(state)
+    }
+}
+
+/// The maneuvers of a record that the spec selects.
+pub fn select<'a>(maneuvers: &'a [Maneuver], spec: &FitSpec) -> Vec<&'a Maneuver> {
+    let s = &spec.maneuvers;
+    maneuvers
+        .iter()
+        .filter(|m| s.include.is_empty() || s.include.iter().any(|p| spec::glob(p, &m.name)))
+        .filter(|m| !s.exclude.iter().any(|p| spec::glob(p, &m.name)))
+        .filter(|m| s.conditions.is_empty() || s.conditions.iter().any(|c| c == &m.condition))
+        .collect()
+}
+
+/// The spec with some free coefficients fixed at their starting values.
+fn without(spec: &FitSpec, fixed: &[String]) -> FitSpec {
+    let mut s = spec.clone();
+    s.free.retain(|f| !fixed.contains(&f.name));
+    s
+}
+
+/// Run the fit of `record` from the coefficient set `base`.
+pub fn run(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    base: &Coefficients,
+    spec: &FitSpec,
+    observers: Vec<Box<dyn Observe<LmState> + Send>>,
+) -> Result<FitResult, FitError> {
+    spec.check_start(base).map_err(FitError::Spec)?;
+    let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
+    let started = std::time::Instant::now();
+
+    // Before the fit: what can the record see?
+    let full = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
+    let theta0 = full.initial();
+    let r0 = full.residuals(&theta0)?;
+    let mut probe = BoundedLm::new(&full, true, vec![1.0; full.outputs.len()]);
+    probe.update_weights(&r0);
+    // Forward differences suffice to see what the record cannot see.
+    let j0 = full.jacobian_with(&theta0, problem::Difference::Forward)?;
+    let before = stats::analyze(&full, &theta0, &j0, &r0, &probe.row_weights());
+    let limit = spec.options.insensitivity_limit_percent;
+    let mut insensitive = Vec::new();
+    for (i, p) in full.params.iter().enumerate() {
+        if let ParamKind::Coefficient { name, .. } = &p.kind {
+            let pct = 100.0 * before.insensitivity[i] / p.initial.abs().max(p.scale);
+            if pct > limit {
+                insensitive.push((name.clone(), pct));
+            }
+        }
+    }
+    let dropped: Vec<String> =
+        if spec.options.drop_insensitive { insensitive.iter().map(|(n, _)| n.clone()).collect() } else { Vec::new() };
+    let fit_spec = without(spec, &dropped);
+    let problem =
+        if dropped.is_empty() { full } else { OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)? };
+    let before_directions = before.directions.clone();
+
+    // The fit.
+    let ml = spec.options.weights == spec::Weights::Ml;
+    let fixed: Vec<f64> =
+        problem.outputs.iter().map(|c| spec.weights.get(c).copied().unwrap_or(1.0) / c.record_per_model()).collect();
+    let solver = BoundedLm::new(&problem, ml, if ml { vec![1.0; problem.outputs.len()] } else { fixed });
+    let theta_start = problem.initial();
+    let history = observe::History::default();
+    let mut exec = Executor::new(problem, solver)
+        .configure(|s| s.param(theta_start.clone()).max_iters(spec.options.max_iterations).counting(true))
+        .add_observer(history.clone(), ObserverMode::Always);
+    for o in observers {
+        exec = exec.add_observer(Boxed(o), ObserverMode::Always);
+    }
+    let res = exec.run().map_err(|e| match e.downcast::<FitError>() {
+        Ok(fe) => fe,
+        Err(e) => FitError::Solver(e.to_string()),
+    })?;
+    let termination =
+        res.state().get_termination_reason().map(|r| r.text().to_string()).unwrap_or_else(|| "not terminated".into());
+    let converged = matches!(
+        res.state().get_termination_reason(),
+        Some(argmin::core::TerminationReason::SolverConverged) | Some(argmin::core::TerminationReason::SolverExit(_))
+    ) && !termination.contains("diverged");
+    let iterations = res.state().get_iter();
+    // The last iterate: costs of different iterations carry different weights.
+    let theta = res.state().get_param().cloned().unwrap_or_else(|| theta_start.clone());
+    let solver = res.solver().clone();
+    let problem = res.problem.problem.ok_or_else(|| FitError::Solver("the executor lost the problem".into()))?;
+
+    // After the fit: statistics at the estimate, with the final weights.
+    let y_fit = problem.predict_all(&theta)?;
+    let r = problem.residuals_of(&y_fit, &theta);
+    let j = problem.jacobian(&theta)?;
+    let w = solver.row_weights();
+    let after = stats::analyze(&problem, &theta, &j, &r, &w);
+    let y_start = problem.predict_all(&theta_start)?;
+    let r_start = problem.residuals_of(&y_start, &theta_start);
+    let cost_before = solver.cost(&r_start);
+    let cost_after = solver.cost(&r);
+    let fitted = problem.coefficients_at(&theta)?;
+    let fitted = result::with_derived(fitted, spec);
+    let seconds = started.elapsed().as_secs_f64();
+    let sims = problem.simulations.load(std::sync::atomic::Ordering::Relaxed);
+    Ok(result::build(result::Inputs {
+        problem: &problem,
+        spec,
+        base,
+        theta_start: &theta_start,
+        theta: &theta,
+        stats: &after,
+        before_directions,
+        insensitive,
+        dropped,
+        channel_weights: solver.channel_weights.clone(),
+        y_start: &y_start,
+        y_fit: &y_fit,
+        cost_before,
+        cost_after,
+        iterations,
+        converged,
+        termination,
+        history: history.take(),
+        fitted,
+        record,
+        seconds,
+        simulations: sims,
+    }))
+}
+
+/// A parameter vector's coefficient values by name (for observers).
+pub fn coefficient_values(problem_params: &[Param], theta: &DVector<f64>) -> Vec<(String, f64)> {
+    problem_params
+        .iter()
+        .zip(theta.iter())
+        .filter_map(|(p, v)| match &p.kind {
+            ParamKind::Coefficient { name, .. } => Some((name.clone(), *v)),
+            _ => None,
+        })
+        .collect()
+}

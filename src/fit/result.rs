@@ -1,0 +1,448 @@
+//! The result of a fit: estimates with their statistics, the metrics of every
+//! maneuver and channel, the traces for plots, and the fitted coefficient set.
+
+use nalgebra::DVector;
+use serde::Serialize;
+use serde_json::json;
+
+use super::observe::Iteration;
+use super::part60::{Part60Check, checks_for, evaluate};
+use super::problem::{OutputErrorProblem, ParamKind};
+use super::spec::FitSpec;
+use super::stats::{Direction, Statistics, Whiteness, rms_error, theil, whiteness};
+use crate::channels::{Channel, FT_S_PER_KT};
+use crate::coeffs::Coefficients;
+use crate::maneuver::Maneuver;
+use crate::record::FlightRecord;
+use crate::state::Controls;
+
+/// How far an estimate can be trusted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParamStatus {
+    /// Estimated; standard error within 20 % and no strong correlation.
+    Estimated,
+    /// Estimated, but strongly correlated with another parameter.
+    Correlated,
+    /// Standard error above 20 % of the value (Tischler's CR% guideline).
+    PoorlyDetermined,
+    /// Ended at one of its bounds.
+    AtBound,
+    /// The record cannot see it; fixed at its starting value before the fit.
+    InsensitiveFixed,
+    /// The record cannot see it (I% above the limit) but it was left free.
+    Insensitive,
+}
+
+impl ParamStatus {
+    pub fn text(self) -> &'static str {
+        match self {
+            ParamStatus::Estimated => "estimated",
+            ParamStatus::Correlated => "correlated",
+            ParamStatus::PoorlyDetermined => "poorly determined",
+            ParamStatus::AtBound => "at bound",
+            ParamStatus::InsensitiveFixed => "insensitive (fixed)",
+            ParamStatus::Insensitive => "insensitive",
+        }
+    }
+}
+
+/// One parameter's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct ParamResult {
+    pub label: String,
+    pub kind: &'static str,
+    pub unit: String,
+    pub baseline: f64,
+    pub estimate: f64,
+    /// Standard error corrected for colored residuals.
+    pub std_error: f64,
+    /// The Cramér-Rao bound.
+    pub std_error_cramer_rao: f64,
+    pub insensitivity_percent: f64,
+    pub at_bound: Option<&'static str>,
+    pub status: ParamStatus,
+    pub correlated_with: Vec<(String, f64)>,
+}
+
+impl ParamResult {
+    pub fn percent_change(&self) -> f64 {
+        if self.baseline != 0.0 { 100.0 * (self.estimate - self.baseline) / self.baseline.abs() } else { f64::NAN }
+    }
+    pub fn cr_percent(&self) -> f64 {
+        if self.estimate != 0.0 { 100.0 * self.std_error / self.estimate.abs() } else { f64::NAN }
+    }
+}
+
+/// Metrics of one output channel of one maneuver (record units).
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelMetrics {
+    pub channel: Channel,
+    pub rms_before: f64,
+    pub rms_after: f64,
+    /// Theil inequality coefficient of the changes from trim.
+    pub theil_before: f64,
+    pub theil_after: f64,
+    pub whiteness: Whiteness,
+}
+
+/// Time histories of one maneuver (model units), for plots and recordings.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trace {
+    pub t_s: Vec<f64>,
+    pub inputs: Vec<Controls>,
+    /// Per output channel (the fit's `outputs` order).
+    pub measured: Vec<Vec<f64>>,
+    pub start: Vec<Vec<f64>>,
+    pub fitted: Vec<Vec<f64>>,
+}
+
+/// One maneuver's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct ManeuverResult {
+    pub maneuver: Maneuver,
+    pub channels: Vec<ChannelMetrics>,
+    pub part60_before: Vec<Part60Check>,
+    pub part60: Vec<Part60Check>,
+    #[serde(skip)]
+    pub trace: Trace,
+}
+
+/// Everything a fit produces.
+#[derive(Debug, Clone)]
+pub struct FitResult {
+    pub record: String,
+    pub record_sha256: Option<String>,
+    pub spec_origin: String,
+    pub spec_sha256: String,
+    pub outputs: Vec<Channel>,
+    pub parameters: Vec<ParamResult>,
+    pub correlation: nalgebra::DMatrix<f64>,
+    pub high_correlations: Vec<(String, String, f64)>,
+    pub directions_before: Vec<Direction>,
+    pub directions_after: Vec<Direction>,
+    pub relative_singular_values: Vec<f64>,
+    /// Noise standard deviation of each output (the ML estimate), record units.
+    pub noise_sigma: Vec<f64>,
+    pub cost_before: f64,
+    pub cost_after: f64,
+    pub iterations: u64,
+    pub converged: bool,
+    pub termination: String,
+    pub history: Vec<Iteration>,
+    pub maneuvers: Vec<ManeuverResult>,
+    pub start: Coefficients,
+    pub fitted: Coefficients,
+    pub seconds: f64,
+    pub simulations: u64,
+    pub date: String,
+}
+
+/// What [`build`] needs.
+pub struct Inputs<'a> {
+    pub problem: &'a OutputErrorProblem,
+    pub spec: &'a FitSpec,
+    pub base: &'a Coefficients,
+    pub theta_start: &'a DVector<f64>,
+    pub theta: &'a DVector<f64>,
+    pub stats: &'a Statistics,
+    pub before_directions: Vec<Direction>,
+    pub insensitive: Vec<(String, f64)>,
+    pub dropped: Vec<String>,
+    pub channel_weights: Vec<f64>,
+    pub y_start: &'a [Vec<Vec<f64>>],
+    pub y_fit: &'a [Vec<Vec<f64>>],
+    pub cost_before: f64,
+    pub cost_after: f64,
+    pub iterations: u64,
+    pub converged: bool,
+    pub termination: String,
+    pub history: Vec<Iteration>,
+    pub fitted: Coefficients,
+    pub record: &'a FlightRecord,
+    pub seconds: f64,
+    pub simulations: u64,
+}
+
+/// Constants that follow others by definition: K_mix = K_B/τ_B, mass = W/g.
+pub fn with_derived(mut c: Coefficients, spec: &FitSpec) -> Coefficients {
+    let freed = |n: &str| spec.free.iter().any(|f| f.name == n);
+    if (freed("stabilizer_bar.K_B") || freed("stabilizer_bar.tau_B"))
+        && let (Ok(k), Ok(t)) = (c.scalar("stabilizer_bar.K_B"), c.scalar("stabilizer_bar.tau_B"))
+        && t > 0.0
+    {
+        c.set_scalar("stabilizer_bar.K_mix", k / t).ok();
+    }
+    if let (Ok(w), Ok(g)) = (c.scalar("mass.weight"), c.scalar("atmosphere.g")) {
+        c.set_scalar("mass.mass", w / g).ok();
+    }
+    c
+}
+
+/// Assemble the result.
+pub fn build(i: Inputs<'_>) -> FitResult {
+    let p = i.problem;
+    let st = i.stats;
+    let limit = i.spec.options.correlation_limit;
+    let mut parameters = Vec::new();
+    // Coefficients dropped before the fit come first, as the user freed them.
+    for name in &i.dropped {
+        let v = i.base.scalar(name).unwrap_or(f64::NAN);
+        let pct = i.insensitive.iter().find(|(n, _)| n == name).map(|x| x.1).unwrap_or(f64::NAN);
+        parameters.push(ParamResult {
+            label: name.clone(),
+            kind: "coefficient",
+            unit: crate::coeffs::unit_of(name).unwrap_or("").to_string(),
+            baseline: v,
+            estimate: v,
+            std_error: f64::NAN,
+            std_error_cramer_rao: f64::NAN,
+            insensitivity_percent: pct,
+            at_bound: None,
+            status: ParamStatus::InsensitiveFixed,
+            correlated_with: vec![],
+        });
+    }
+    let mut high = Vec::new();
+    for (k, param) in p.params.iter().enumerate() {
+        let est = i.theta[k];
+        let eps = 1e-9 * param.scale;
+        let at_bound = if est <= param.lower + eps {
+            Some("lower")
+        } else if est >= param.upper - eps {
+            Some("upper")
+        } else {
+            None
+        };
+        let correlated: Vec<(String, f64)> = (0..p.params.len())
+            .filter(|&j| j != k && st.correlation[(k, j)].abs() > limit)
+            .map(|j| (p.params[j].label.clone(), st.correlation[(k, j)]))
+            .collect();
+        for (j, other) in p.params.iter().enumerate().skip(k + 1) {
+            if st.correlation[(k, j)].abs() > limit {
+                high.push((param.label.clone(), other.label.clone(), st.correlation[(k, j)]));
+            }
+        }
+        let ins = 100.0 * st.insensitivity[k] / est.abs().max(param.scale);
+        let is_coefficient = matches!(param.kind, ParamKind::Coefficient { .. });
+        let status = if at_bound.is_some() {
+            ParamStatus::AtBound
+        } else if is_coefficient && ins > i.spec.options.insensitivity_limit_percent {
+            ParamStatus::Insensitive
+        } else if !correlated.is_empty() {
+            ParamStatus::Correlated
+        } else if is_coefficient && st.std_error[k] > 0.2 * est.abs() {
+            ParamStatus::PoorlyDetermined
+        } else {
+            ParamStatus::Estimated
+        };
+        parameters.push(ParamResult {
+            label: param.label.clone(),
+            kind: match param.kind {
+                ParamKind::Coefficient { .. } => "coefficient",
+                ParamKind::Delay { .. } => "delay",
+                ParamKind::Bias { .. } => "bias",
+                ParamKind::InitialCondition { .. } => "initial_condition",
+                ParamKind::ControlOffset { .. } => "control_offset",
+            },
+            unit: param.unit.clone(),
+            baseline: i.theta_start[k],
+            estimate: est,
+            std_error: st.std_error[k],
+            std_error_cramer_rao: st.std_error_cr[k],
+            insensitivity_percent: ins,
+            at_bound,
+            status,
+            correlated_with: correlated,
+        });
+    }
+    high.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));
+
+    let mut maneuvers = Vec::new();
+    for (mi, md) in p.maneuvers.iter().enumerate() {
+        let mut channels = Vec::new();
+        let mut part60 = Vec::new();
+        let mut part60_before = Vec::new();
+        for (oi, ch) in p.outputs.iter().enumerate() {
+            let z = &md.measured[oi];
+            let (ys, yf) = (&i.y_start[mi][oi], &i.y_fit[mi][oi]);
+            let f = ch.record_per_model();
+            let pert = |v: &[f64], trim: f64| -> Vec<f64> { v.iter().map(|x| x - trim).collect() };
+            let zt = md.measured_trim[oi];
+            let ys_trim = ys[..md.pre_samples.max(1)].iter().sum::<f64>() / md.pre_samples.max(1) as f64;
+            let yf_trim = yf[..md.pre_samples.max(1)].iter().sum::<f64>() / md.pre_samples.max(1) as f64;
+            let resid: Vec<f64> = z.iter().zip(yf).map(|(a, b)| a - b).collect();
+            channels.push(ChannelMetrics {
+                channel: *ch,
+                rms_before: rms_error(z, ys) * f,
+                rms_after: rms_error(z, yf) * f,
+                theil_before: theil(&pert(z, zt), &pert(ys, ys_trim)),
+                theil_after: theil(&pert(z, zt), &pert(yf, yf_trim)),
+                whiteness: whiteness(&resid),
+            });
+            for (test, c, what, pct, abs) in checks_for(&md.maneuver) {
+                if c == *ch {
+                    part60.push(evaluate(test, c, what, pct, abs, z, yf, zt, yf_trim, md.pre_samples, md.dt_s));
+                    part60_before.push(evaluate(test, c, what, pct, abs, z, ys, zt, ys_trim, md.pre_samples, md.dt_s));
+                }
+            }
+        }
+        maneuvers.push(ManeuverResult {
+            maneuver: md.maneuver.clone(),
+            channels,
+            part60_before,
+            part60,
+            trace: Trace {
+                t_s: (0..md.n).map(|k| md.t0_s + k as f64 * md.dt_s).collect(),
+                inputs: md.inputs.clone(),
+                measured: md.measured.clone(),
+                start: i.y_start[mi].clone(),
+                fitted: i.y_fit[mi].clone(),
+            },
+        });
+    }
+    FitResult {
+        record: i.record.source.clone(),
+        record_sha256: i.record.provenance.file_sha256.clone(),
+        spec_origin: i.spec.origin.clone(),
+        spec_sha256: crate::io::sha256_hex(i.spec.text.as_bytes()),
+        outputs: p.outputs.clone(),
+        parameters,
+        correlation: st.correlation.clone(),
+        high_correlations: high,
+        directions_before: i.before_directions,
+        directions_after: st.directions.clone(),
+        relative_singular_values: st.singular_values.clone(),
+        noise_sigma: i.channel_weights.iter().zip(&p.outputs).map(|(w, c)| c.record_per_model() / w).collect(),
+        cost_before: i.cost_before,
+        cost_after: i.cost_after,
+        iterations: i.iterations,
+        converged: i.converged,
+        termination: i.termination,
+        history: i.history,
+        maneuvers,
+        start: i.base.clone(),
+        fitted: i.fitted,
+        seconds: i.seconds,
+        simulations: i.simulations,
+        date: crate::io::utc_now_rfc3339(),
+    }
+}
+
+fn num(v: f64) -> serde_json::Value {
+    if v.is_finite() { json!(v) } else { serde_json::Value::Null }
+}
+
+impl FitResult {
+    /// The coefficient results only.
+    pub fn coefficients(&self) -> impl Iterator<Item = &ParamResult> {
+        self.parameters.iter().filter(|p| p.kind == "coefficient")
+    }
+
+    /// The machine-readable summary (`--json`).
+    pub fn to_json(&self) -> serde_json::Value {
+        let param = |p: &ParamResult| {
+            json!({
+                "unit": p.unit, "baseline": num(p.baseline), "estimate": num(p.estimate),
+                "std_error": num(p.std_error), "std_error_cramer_rao": num(p.std_error_cramer_rao),
+                "percent_change": num(p.percent_change()), "cr_percent": num(p.cr_percent()),
+                "insensitivity_percent": num(p.insensitivity_percent), "at_bound": p.at_bound,
+                "status": p.status.text(), "correlated_with": p.correlated_with,
+            })
+        };
+        let coefficients: serde_json::Map<String, serde_json::Value> =
+            self.coefficients().map(|p| (p.label.clone(), param(p))).collect();
+        let nuisance: serde_json::Map<String, serde_json::Value> =
+            self.parameters.iter().filter(|p| p.kind != "coefficient").map(|p| (p.label.clone(), param(p))).collect();
+        let maneuvers: Vec<serde_json::Value> = self
+            .maneuvers
+            .iter()
+            .map(|m| {
+                let channels: serde_json::Map<String, serde_json::Value> = m
+                    .channels
+                    .iter()
+                    .map(|c| {
+                        (
+                            c.channel.name().to_string(),
+                            json!({
+                                "rms_before": num(c.rms_before), "rms_after": num(c.rms_after),
+                                "theil_before": num(c.theil_before), "theil_after": num(c.theil_after),
+                                "residual_white": c.whiteness.white, "residual_lag1_autocorrelation": num(c.whiteness.lag1),
+                                "residual_fraction_outside_95": num(c.whiteness.fraction_outside),
+                            }),
+                        )
+                    })
+                    .collect();
+                let p60 = |v: &[Part60Check]| -> Vec<serde_json::Value> {
+                    v.iter()
+                        .map(|c| json!({"test": c.test, "channel": c.channel.name(), "what": c.what, "pass": c.pass, "worst_ratio": num(c.worst_ratio), "worst_at_s": c.worst_at_s, "window_s": c.window_s}))
+                        .collect()
+                };
+                json!({
+                    "name": m.maneuver.name, "axis": m.maneuver.axis.name(), "shape": m.maneuver.shape.name(),
+                    "condition": m.maneuver.condition, "airspeed_kt": num(m.maneuver.airspeed_ft_s / FT_S_PER_KT),
+                    "start_s": m.maneuver.start_s, "end_s": m.maneuver.end_s, "amplitude_in": m.maneuver.amplitude_in,
+                    "channels": channels, "part60": p60(&m.part60), "part60_before": p60(&m.part60_before),
+                })
+            })
+            .collect();
+        let noise: serde_json::Map<String, serde_json::Value> =
+            self.outputs.iter().zip(&self.noise_sigma).map(|(c, s)| (c.name().to_string(), num(*s))).collect();
+        json!({
+            "record": self.record,
+            "record_sha256": self.record_sha256,
+            "spec": self.spec_origin,
+            "converged": self.converged,
+            "termination": self.termination,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "simulations": self.simulations,
+            "cost_before": num(self.cost_before),
+            "cost_after": num(self.cost_after),
+            "coefficients": coefficients,
+            "nuisance_parameters": nuisance,
+            "correlations_above_limit": self.high_correlations.iter().map(|(a, b, r)| json!({"a": a, "b": b, "rho": r})).collect::<Vec<_>>(),
+            "insensitive_directions_before": self.directions_before,
+            "insensitive_directions_after": self.directions_after,
+            "noise_sigma": noise,
+            "maneuvers": maneuvers,
+        })
+    }
+
+    /// The fitted coefficient set as TOML, with a `[provenance]` table.
+    pub fn fitted_toml(&self, name: &str) -> Result<String, crate::coeffs::CoeffError> {
+        let mut prov = toml::Table::new();
+        let s = |v: &str| toml::Value::String(v.to_string());
+        prov.insert("name".into(), s(name));
+        prov.insert("tool".into(), s(&format!("uh1h-fit {}", env!("CARGO_PKG_VERSION"))));
+        prov.insert("date".into(), s(&self.date));
+        prov.insert("record".into(), s(&self.record));
+        prov.insert("record_sha256".into(), s(self.record_sha256.as_deref().unwrap_or("")));
+        prov.insert("spec".into(), s(&self.spec_origin));
+        prov.insert("spec_sha256".into(), s(&self.spec_sha256));
+        prov.insert("start".into(), s(self.start.origin()));
+        prov.insert("cost_before".into(), toml::Value::Float(self.cost_before));
+        prov.insert("cost_after".into(), toml::Value::Float(self.cost_after));
+        prov.insert("iterations".into(), toml::Value::Integer(self.iterations as i64));
+        prov.insert("converged".into(), toml::Value::Boolean(self.converged));
+        prov.insert("termination".into(), s(&self.termination));
+        prov.insert(
+            "maneuvers".into(),
+            toml::Value::Array(self.maneuvers.iter().map(|m| s(&m.maneuver.name)).collect()),
+        );
+        let mut est = toml::Table::new();
+        for p in self.coefficients() {
+            let mut t = toml::Table::new();
+            t.insert("baseline".into(), toml::Value::Float(p.baseline));
+            t.insert("estimate".into(), toml::Value::Float(p.estimate));
+            if p.std_error.is_finite() {
+                t.insert("std_error".into(), toml::Value::Float(p.std_error));
+                t.insert("std_error_cramer_rao".into(), toml::Value::Float(p.std_error_cramer_rao));
+            }
+            t.insert("status".into(), s(p.status.text()));
+            est.insert(p.label.clone(), toml::Value::Table(t));
+        }
+        prov.insert("estimates".into(), toml::Value::Table(est));
+        self.fitted.to_toml_string(&[("provenance", prov)])
+    }
+}

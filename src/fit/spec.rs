@@ -1,0 +1,450 @@
+//! Fit specifications (TOML, strict like the coefficient files).
+//!
+//! ```toml
+//! [fit]
+//! outputs = ["p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "psi_rad", "az_m_s2"]
+//! weights = "ml"          # "ml": from the residual covariance, updated between iterations;
+//!                         # "fixed": the [weights] table (1/unit of the record channel)
+//! inputs = "deltas"       # fly the measured inputs as changes from the record's trim on top
+//!                         # of the model's trim; "absolute": as measured
+//! pre_input_s = 1.0       # trim kept in each window before the input
+//! max_window_s = 14.0     # window length from the input onset, at most
+//! max_iterations = 25
+//! drop_insensitive = true # fix coefficients the record cannot see before fitting
+//! insensitivity_limit_percent = 10.0
+//! correlation_limit = 0.9
+//!
+//! [[free]]
+//! name = "tail_rotor.T4"  # dotted coefficient name, file unit
+//! min = 5.0
+//! max = 40.0
+//! prior = { mean = 14.897, sigma = 5.0 }   # optional Gaussian prior
+//!
+//! [[tie]]                 # follows its leader in proportion (k2 = k1 tan 20 deg)
+//! name = "fin.k2"
+//! follows = "fin.k1"
+//!
+//! [biases]                # measurement biases: "none", "global" or "per_maneuver"
+//! psi_rad = "per_maneuver"
+//!
+//! [initial_conditions]    # per-maneuver offsets of the initial state, estimated
+//! free = []               # any of p_rad_s q_rad_s r_rad_s u_ft_s v_ft_s w_ft_s phi_rad theta_rad
+//!
+//! [control_offsets]       # per-maneuver offsets of the flown controls, estimated
+//! free = []               # any of collective_in long_cyclic_in lat_cyclic_in pedal_in
+//!
+//! [delays]                # input time delays, s, estimated (shared by all maneuvers)
+//! # lat_cyclic_in = { initial = 0.0, max = 0.2 }
+//!
+//! [maneuvers]             # which maneuvers: names may use `*`; empty = all
+//! include = []
+//! exclude = []
+//! conditions = []         # e.g. ["hover", "60kt"]
+//! ```
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+use crate::channels::Channel;
+use crate::coeffs::{Coefficients, Kind, entry};
+
+/// The default spec: the coefficients the report adjusted or could not pin.
+pub const DEFAULT_SPEC: &str = include_str!("../../fits/specs/default.toml");
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Weights {
+    Ml,
+    Fixed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Inputs {
+    Deltas,
+    Absolute,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BiasMode {
+    None,
+    Global,
+    PerManeuver,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitOptions {
+    pub outputs: Vec<String>,
+    #[serde(default = "d_weights")]
+    pub weights: Weights,
+    #[serde(default = "d_inputs")]
+    pub inputs: Inputs,
+    #[serde(default = "d_pre")]
+    pub pre_input_s: f64,
+    #[serde(default = "d_window")]
+    pub max_window_s: f64,
+    #[serde(default = "d_iter")]
+    pub max_iterations: u64,
+    #[serde(default = "d_true")]
+    pub drop_insensitive: bool,
+    #[serde(default = "d_insens")]
+    pub insensitivity_limit_percent: f64,
+    #[serde(default = "d_corr")]
+    pub correlation_limit: f64,
+    /// Lag window of the colored-residual correction, s.
+    #[serde(default = "d_lag")]
+    pub colored_lag_s: f64,
+}
+
+fn d_weights() -> Weights {
+    Weights::Ml
+}
+fn d_inputs() -> Inputs {
+    Inputs::Deltas
+}
+fn d_pre() -> f64 {
+    1.0
+}
+fn d_window() -> f64 {
+    14.0
+}
+fn d_iter() -> u64 {
+    25
+}
+fn d_true() -> bool {
+    true
+}
+fn d_insens() -> f64 {
+    10.0
+}
+fn d_corr() -> f64 {
+    0.9
+}
+fn d_lag() -> f64 {
+    2.0
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Prior {
+    pub mean: f64,
+    pub sigma: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Free {
+    pub name: String,
+    pub min: f64,
+    pub max: f64,
+    pub prior: Option<Prior>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tie {
+    pub name: String,
+    pub follows: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialConditions {
+    #[serde(default)]
+    pub free: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Delay {
+    #[serde(default)]
+    pub initial: f64,
+    #[serde(default = "d_delay_max")]
+    pub max: f64,
+}
+
+fn d_delay_max() -> f64 {
+    0.3
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManeuverSelection {
+    #[serde(default)]
+    pub include: Vec<String>,
+    #[serde(default)]
+    pub exclude: Vec<String>,
+    #[serde(default)]
+    pub conditions: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    fit: FitOptions,
+    #[serde(default)]
+    free: Vec<Free>,
+    #[serde(default)]
+    tie: Vec<Tie>,
+    #[serde(default)]
+    weights: BTreeMap<String, f64>,
+    #[serde(default)]
+    biases: BTreeMap<String, BiasMode>,
+    #[serde(default)]
+    initial_conditions: InitialConditions,
+    #[serde(default)]
+    control_offsets: InitialConditions,
+    #[serde(default)]
+    delays: BTreeMap<String, Delay>,
+    #[serde(default)]
+    maneuvers: ManeuverSelection,
+}
+
+/// A validated fit specification.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitSpec {
+    pub options: FitOptions,
+    pub outputs: Vec<Channel>,
+    pub free: Vec<Free>,
+    pub ties: Vec<Tie>,
+    /// Fixed weights per output channel (1 / record unit), for `weights = "fixed"`.
+    pub weights: BTreeMap<Channel, f64>,
+    pub biases: BTreeMap<Channel, BiasMode>,
+    /// Indices into [`crate::state::STATE_NAMES`] of the free initial-condition offsets.
+    pub initial_conditions: Vec<usize>,
+    /// Controls whose per-maneuver offset is estimated.
+    pub control_offsets: Vec<Channel>,
+    pub delays: BTreeMap<Channel, Delay>,
+    pub maneuvers: ManeuverSelection,
+    /// Where it came from, and its text (for provenance).
+    pub origin: String,
+    pub text: String,
+}
+
+/// States whose initial value a fit may offset.
+pub const IC_STATES: [&str; 8] =
+    ["u_ft_s", "v_ft_s", "w_ft_s", "p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad"];
+
+impl FitSpec {
+    pub fn default_spec() -> Result<FitSpec, String> {
+        Self::from_toml_str(DEFAULT_SPEC, "fits/specs/default.toml (built in)")
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<FitSpec, String> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("cannot read fit spec {}: {e}", path.display()))?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<FitSpec, String> {
+        let err = |m: String| format!("fit spec {origin}: {m}");
+        let raw: RawSpec = toml::from_str(text).map_err(|e| err(e.message().to_string()))?;
+        let mut outputs = Vec::new();
+        for name in &raw.fit.outputs {
+            let ch = Channel::from_name(name)
+                .filter(|c| !c.is_control())
+                .ok_or_else(|| err(format!("`{name}` is not an output channel")))?;
+            if outputs.contains(&ch) {
+                return Err(err(format!("output {name} is listed twice")));
+            }
+            outputs.push(ch);
+        }
+        if outputs.is_empty() {
+            return Err(err("fit.outputs is empty".into()));
+        }
+        let o = &raw.fit;
+        for (what, v, lo, hi) in [
+            ("fit.pre_input_s", o.pre_input_s, 0.0, 10.0),
+            ("fit.max_window_s", o.max_window_s, 1.0, 120.0),
+            ("fit.insensitivity_limit_percent", o.insensitivity_limit_percent, 0.0, 1e6),
+            ("fit.correlation_limit", o.correlation_limit, 0.0, 1.0),
+            ("fit.colored_lag_s", o.colored_lag_s, 0.0, 60.0),
+        ] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(err(format!("{what} = {v} must be in [{lo}, {hi}]")));
+            }
+        }
+        if o.max_iterations == 0 || o.max_iterations > 1000 {
+            return Err(err("fit.max_iterations must be in 1..=1000".into()));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for f in &raw.free {
+            let e = entry(&f.name)
+                .ok_or_else(|| err(format!("free coefficient `{}` does not exist (see `uh1h-fit coeffs`)", f.name)))?;
+            if e.kind != Kind::Scalar {
+                return Err(err(format!("`{}` is not a scalar coefficient", f.name)));
+            }
+            if !seen.insert(f.name.clone()) {
+                return Err(err(format!("`{}` is freed twice", f.name)));
+            }
+            if !(f.min.is_finite() && f.max.is_finite() && f.min < f.max) {
+                return Err(err(format!("`{}`: bounds [{}, {}] must be finite with min < max", f.name, f.min, f.max)));
+            }
+            if let Some(p) = f.prior
+                && !(p.mean.is_finite() && p.sigma.is_finite() && p.sigma > 0.0)
+            {
+                return Err(err(format!("`{}`: prior needs a finite mean and a positive sigma", f.name)));
+            }
+        }
+        for t in &raw.tie {
+            for n in [&t.name, &t.follows] {
+                if entry(n).is_none_or(|e| e.kind != Kind::Scalar) {
+                    return Err(err(format!(
+                        "tie `{}` follows `{}`: `{n}` is not a scalar coefficient",
+                        t.name, t.follows
+                    )));
+                }
+            }
+            if seen.contains(&t.name) {
+                return Err(err(format!("`{}` is both free and tied", t.name)));
+            }
+        }
+        let mut weights = BTreeMap::new();
+        for (k, v) in &raw.weights {
+            let ch = Channel::from_name(k).ok_or_else(|| err(format!("weights: `{k}` is not a channel")))?;
+            if !(v.is_finite() && *v > 0.0) {
+                return Err(err(format!("weights.{k} must be positive")));
+            }
+            weights.insert(ch, *v);
+        }
+        if o.weights == Weights::Fixed {
+            for ch in &outputs {
+                if !weights.contains_key(ch) {
+                    return Err(err(format!("weights = \"fixed\" needs a weight for output {ch}")));
+                }
+            }
+        }
+        let mut biases = BTreeMap::new();
+        for (k, v) in &raw.biases {
+            let ch = Channel::from_name(k).ok_or_else(|| err(format!("biases: `{k}` is not a channel")))?;
+            if !outputs.contains(&ch) {
+                return Err(err(format!("biases: {k} is not among fit.outputs")));
+            }
+            biases.insert(ch, *v);
+        }
+        let mut ics = Vec::new();
+        for s in &raw.initial_conditions.free {
+            let i = crate::state::STATE_NAMES
+                .iter()
+                .position(|n| n == s)
+                .filter(|_| IC_STATES.contains(&s.as_str()))
+                .ok_or_else(|| err(format!("initial_conditions: `{s}` is not one of {}", IC_STATES.join(", "))))?;
+            ics.push(i);
+        }
+        let mut control_offsets = Vec::new();
+        for s in &raw.control_offsets.free {
+            let ch = Channel::from_name(s)
+                .filter(|c| c.is_control())
+                .ok_or_else(|| err(format!("control_offsets: `{s}` is not a control channel")))?;
+            if !control_offsets.contains(&ch) {
+                control_offsets.push(ch);
+            }
+        }
+        let mut delays = BTreeMap::new();
+        for (k, d) in &raw.delays {
+            let ch = Channel::from_name(k)
+                .filter(|c| c.is_control())
+                .ok_or_else(|| err(format!("delays: `{k}` is not a control channel")))?;
+            if !(d.initial.is_finite() && d.max.is_finite() && d.initial >= 0.0 && d.initial <= d.max && d.max <= 2.0) {
+                return Err(err(format!("delays.{k}: need 0 <= initial <= max <= 2 s")));
+            }
+            delays.insert(ch, *d);
+        }
+        Ok(FitSpec {
+            options: raw.fit.clone(),
+            outputs,
+            free: raw.free,
+            ties: raw.tie,
+            weights,
+            biases,
+            initial_conditions: ics,
+            control_offsets,
+            delays,
+            maneuvers: raw.maneuvers,
+            origin: origin.to_string(),
+            text: text.to_string(),
+        })
+    }
+
+    /// Check the free coefficients' starting values lie within their bounds.
+    pub fn check_start(&self, c: &Coefficients) -> Result<(), String> {
+        for f in &self.free {
+            let v = c.scalar(&f.name).map_err(|e| e.to_string())?;
+            if v < f.min || v > f.max {
+                return Err(format!(
+                    "fit spec {}: `{}` starts at {v}, outside its bounds [{}, {}]",
+                    self.origin, f.name, f.min, f.max
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `*`-glob match of a maneuver name.
+pub fn glob(pattern: &str, name: &str) -> bool {
+    fn rec(p: &[u8], n: &[u8]) -> bool {
+        match (p.first(), n.first()) {
+            (None, None) => true,
+            (Some(b'*'), _) => rec(&p[1..], n) || (!n.is_empty() && rec(p, &n[1..])),
+            (Some(a), Some(b)) if a == b => rec(&p[1..], &n[1..]),
+            _ => false,
+        }
+    }
+    rec(pattern.as_bytes(), name.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_spec_frees_the_thirteen_coefficients() {
+        let s = FitSpec::default_spec().unwrap();
+        let names: Vec<&str> = s.free.iter().map(|f| f.name.as_str()).collect();
+        for n in [
+            "tail_rotor.T4",
+            "main_rotor.constants.R6",
+            "lags.tau_control_axis",
+            "lags.tau_collective",
+            "lags.tau_tail_collective",
+            "stabilizer_bar.K_B",
+            "stabilizer_bar.tau_B",
+            "fuselage.M1",
+            "fuselage.N1",
+            "fin.k1",
+            "stabilizer.H1",
+            "geometry.x_cg",
+            "geometry.l_H",
+        ] {
+            assert!(names.contains(&n), "{n}");
+        }
+        assert_eq!(s.free.len(), 13);
+        s.check_start(&Coefficients::baseline().unwrap()).unwrap();
+    }
+
+    #[test]
+    fn bad_specs_are_refused_with_the_key() {
+        let base = DEFAULT_SPEC;
+        for (from, to, needle) in [
+            ("name = \"tail_rotor.T4\"", "name = \"tail_rotor.T44\"", "tail_rotor.T44"),
+            ("max_iterations = 25", "max_iterations = 25\ncolour = 1", "colour"),
+            ("\"p_rad_s\",", "\"p_rad_s\", \"roll_rate\",", "roll_rate"),
+        ] {
+            assert!(base.contains(from), "{from}");
+            let e = FitSpec::from_toml_str(&base.replacen(from, to, 1), "t.toml").unwrap_err();
+            assert!(e.contains(needle) && e.contains("t.toml"), "{e}");
+        }
+    }
+
+    #[test]
+    fn globs() {
+        assert!(glob("m0*", "m01-hover"));
+        assert!(glob("*hover*", "m01-hover-pedal"));
+        assert!(!glob("m1*", "m01"));
+        assert!(glob("exact", "exact"));
+    }
+}

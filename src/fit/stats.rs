@@ -1,0 +1,274 @@
+//! The statistics a flight-test engineer reads before trusting an estimate.
+//!
+//! - **Cramér-Rao bounds**: the inverse of the information matrix
+//!   M = (WJ)ᵀ(WJ) (W: the noise weights, J: output sensitivities).
+//! - **Colored-residual correction** (after Morelli & Klein, NASA CR-194893, 1994):
+//!   Cov = M⁻¹ B M⁻¹, with B the lag-windowed autocovariance of the per-sample
+//!   score g(k) = Σ_c S_c(k)ᵀ R_c⁻¹ v_c(k) (the Newey-West form of their
+//!   Σ_i Σ_j S(i)ᵀ R⁻¹ R_vv(i−j) R⁻¹ S(j)), per maneuver, over `colored_lag_s` with
+//!   Bartlett weights (which keeps it positive semi-definite).  The score sums the
+//!   channels of one instant, so residuals correlated across channels (a lateral
+//!   mismatch seen in p, φ and a_y at once) count, as they do in Morelli's R_vv.
+//!   With white residuals it equals the Cramér-Rao bound.
+//! - **Correlations** from the corrected covariance; pairs above the spec's limit.
+//! - **Insensitivity** (Tischler's I%): 1/sqrt(M_ii), the standard error the
+//!   parameter would have if every other were known, in percent of its value.
+//! - **Insensitive directions**: the SVD of the weighted sensitivity matrix with
+//!   columns scaled to the parameters' magnitudes; singular values below 1e-3 of
+//!   the largest, with the parameters that make up each such direction.
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::problem::{BlockJacobian, OutputErrorProblem};
+
+/// Covariances and what derives from them.
+#[derive(Debug, Clone)]
+pub struct Statistics {
+    pub information: DMatrix<f64>,
+    pub covariance_cr: DMatrix<f64>,
+    pub covariance: DMatrix<f64>,
+    pub std_error_cr: Vec<f64>,
+    pub std_error: Vec<f64>,
+    pub correlation: DMatrix<f64>,
+    pub insensitivity: Vec<f64>,
+    pub directions: Vec<Direction>,
+    pub singular_values: Vec<f64>,
+}
+
+/// A direction in parameter space the record barely sees.
+#[derive(Debug, Clone, Serialize)]
+pub struct Direction {
+    /// Singular value relative to the largest.
+    pub relative_singular_value: f64,
+    /// (parameter label, component of the unit direction), largest first.
+    pub components: Vec<(String, f64)>,
+}
+
+fn inverse(m: &DMatrix<f64>) -> DMatrix<f64> {
+    // Symmetric positive semi-definite: Cholesky where it works, else a
+    // pseudo-inverse that drops the null directions.
+    if let Some(ch) = m.clone().cholesky() {
+        return ch.inverse();
+    }
+    let svd = m.clone().svd(true, true);
+    let eps = 1e-12 * svd.singular_values.max();
+    svd.pseudo_inverse(eps).unwrap_or_else(|_| DMatrix::from_element(m.nrows(), m.ncols(), f64::NAN))
+}
+
+/// Statistics at the estimate from the sensitivities `jac` (dy/dθ), the residuals
+/// `r` (z − y) and the row weights `w`.
+pub fn analyze(
+    problem: &OutputErrorProblem,
+    theta: &DVector<f64>,
+    jac: &BlockJacobian,
+    r: &DVector<f64>,
+    w: &DVector<f64>,
+) -> Statistics {
+    let n = theta.len();
+    let (m, _) = jac.normal_equations(w, r);
+    let cov_cr = inverse(&m);
+
+    // Colored-residual correction: the score of each sample, g(k) = Σ_c w_c² J_c(k) r_c(k)
+    // (all channels of the instant together, so that correlations between channels
+    // count as well as those in time), and B = Σ_τ bartlett(τ) Σ_k g(k) g(k+τ)ᵀ over
+    // the lag window, per maneuver.
+    let lag_max = (problem.spec.options.colored_lag_s / problem.maneuvers.first().map(|d| d.dt_s).unwrap_or(0.01))
+        .round() as usize;
+    let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
+        .blocks
+        .par_iter()
+        .map(|blk| {
+            let mi = blk.maneuver;
+            let n_samples = problem.maneuvers[mi].n;
+            let nc = blk.cols.len();
+            // Scores per sample of the window, in this block's columns.
+            let mut g = vec![0.0; n_samples * nc];
+            for b in problem.blocks.iter().filter(|b| b.maneuver == mi) {
+                for (i, &k) in b.samples.iter().enumerate() {
+                    let row = b.first_row + i;
+                    let wr = w[row] * w[row] * r[row];
+                    let local = row - blk.first_row;
+                    for c in 0..nc {
+                        g[k * nc + c] += blk.j[(local, c)] * wr;
+                    }
+                }
+            }
+            let lags = lag_max.min(n_samples.saturating_sub(1));
+            // h(k) = Σ_{|τ|≤L} bartlett(τ) g(k+τ)
+            let mut h = g.clone();
+            for t in 1..=lags {
+                let c = 1.0 - t as f64 / (lags as f64 + 1.0);
+                for k in 0..n_samples - t {
+                    for j in 0..nc {
+                        h[k * nc + j] += c * g[(k + t) * nc + j];
+                        h[(k + t) * nc + j] += c * g[k * nc + j];
+                    }
+                }
+            }
+            let mut part = DMatrix::zeros(nc, nc);
+            for k in 0..n_samples {
+                let gk = &g[k * nc..(k + 1) * nc];
+                let hk = &h[k * nc..(k + 1) * nc];
+                for a in 0..nc {
+                    if gk[a] == 0.0 {
+                        continue;
+                    }
+                    for b2 in 0..nc {
+                        part[(a, b2)] += gk[a] * hk[b2];
+                    }
+                }
+            }
+            (blk.cols.clone(), part)
+        })
+        .collect();
+    let mut meat = DMatrix::zeros(n, n);
+    for (cols, part) in parts {
+        for (a, &ca) in cols.iter().enumerate() {
+            for (b, &cb) in cols.iter().enumerate() {
+                meat[(ca, cb)] += part[(a, b)];
+            }
+        }
+    }
+    // Prior rows are white by construction.
+    for &(row, p, d) in &jac.priors {
+        let x = w[row] * d;
+        meat[(p, p)] += x * x;
+    }
+    let meat: DMatrix<f64> = 0.5 * (&meat + meat.transpose());
+    let cov: DMatrix<f64> = &cov_cr * meat * &cov_cr;
+    let se_cr: Vec<f64> = (0..n).map(|i| cov_cr[(i, i)].max(0.0).sqrt()).collect();
+    let se: Vec<f64> = (0..n).map(|i| cov[(i, i)].max(0.0).sqrt().max(se_cr[i])).collect();
+    let correlation = DMatrix::from_fn(n, n, |i, j| {
+        let d = (cov[(i, i)] * cov[(j, j)]).sqrt();
+        if d > 0.0 {
+            cov[(i, j)] / d
+        } else if i == j {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let insensitivity: Vec<f64> =
+        (0..n).map(|i| if m[(i, i)] > 0.0 { 1.0 / m[(i, i)].sqrt() } else { f64::INFINITY }).collect();
+
+    // Insensitive directions of the scaled sensitivity matrix.
+    let scales: Vec<f64> = problem.params.iter().zip(theta.iter()).map(|(p, v)| v.abs().max(p.scale)).collect();
+    let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * scales[i] * scales[j]);
+    let eig = scaled.symmetric_eigen();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let sv: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].max(0.0).sqrt()).collect();
+    let top = sv.first().copied().unwrap_or(0.0);
+    let mut directions = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        let rel = if top > 0.0 { sv[k] / top } else { 0.0 };
+        if rel < 1e-3 {
+            let v = eig.eigenvectors.column(i);
+            let mut comps: Vec<(String, f64)> =
+                (0..n).filter(|&j| v[j].abs() > 0.2).map(|j| (problem.params[j].label.clone(), v[j])).collect();
+            comps.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+            directions.push(Direction { relative_singular_value: rel, components: comps });
+        }
+    }
+    Statistics {
+        information: m,
+        covariance_cr: cov_cr,
+        covariance: cov,
+        std_error_cr: se_cr,
+        std_error: se,
+        correlation,
+        insensitivity,
+        directions,
+        singular_values: sv.iter().map(|s| if top > 0.0 { s / top } else { 0.0 }).collect(),
+    }
+}
+
+/// Theil inequality coefficient U = rms(z−y) / (rms(z) + rms(y)), 0 (perfect) to 1.
+pub fn theil(z: &[f64], y: &[f64]) -> f64 {
+    let (mut e, mut zz, mut yy, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for (a, b) in z.iter().zip(y) {
+        if a.is_finite() && b.is_finite() {
+            e += (a - b) * (a - b);
+            zz += a * a;
+            yy += b * b;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return f64::NAN;
+    }
+    let d = (zz / n as f64).sqrt() + (yy / n as f64).sqrt();
+    if d > 0.0 { (e / n as f64).sqrt() / d } else { 0.0 }
+}
+
+/// RMS of z − y over finite pairs.
+pub fn rms_error(z: &[f64], y: &[f64]) -> f64 {
+    let (s, n) = z
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .fold((0.0, 0usize), |(s, n), (a, b)| (s + (a - b).powi(2), n + 1));
+    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+}
+
+/// Residual whiteness: the normalized autocorrelation at lags 1..=L, and the
+/// fraction of those outside the 95 % band ±1.96/√N of white noise.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Whiteness {
+    pub lag1: f64,
+    pub fraction_outside: f64,
+    pub lags: usize,
+    pub white: bool,
+}
+
+pub fn whiteness(e: &[f64]) -> Whiteness {
+    let v: Vec<f64> = e.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    if n < 20 {
+        return Whiteness { lag1: f64::NAN, fraction_outside: f64::NAN, lags: 0, white: false };
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    let d: Vec<f64> = v.iter().map(|x| x - mean).collect();
+    let c0: f64 = d.iter().map(|x| x * x).sum::<f64>() / n as f64;
+    let lags = (n / 4).min(50);
+    let band = 1.96 / (n as f64).sqrt();
+    let mut outside = 0;
+    let mut lag1 = 0.0;
+    for t in 1..=lags {
+        let ct = (0..n - t).map(|k| d[k] * d[k + t]).sum::<f64>() / n as f64;
+        let rho = if c0 > 0.0 { ct / c0 } else { 0.0 };
+        if t == 1 {
+            lag1 = rho;
+        }
+        if rho.abs() > band {
+            outside += 1;
+        }
+    }
+    let fraction = outside as f64 / lags as f64;
+    Whiteness { lag1, fraction_outside: fraction, lags, white: fraction <= 0.1 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn theil_limits() {
+        let z = [1.0, 2.0, 3.0];
+        assert_eq!(theil(&z, &z), 0.0);
+        assert!((theil(&z, &[-1.0, -2.0, -3.0]) - 1.0).abs() < 1e-12);
+        assert!((rms_error(&z, &[1.0, 2.0, 4.0]) - (1.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn white_noise_is_white_and_a_sine_is_not() {
+        let mut rng = crate::synth::rng::Rng::new(3);
+        let noise: Vec<f64> = (0..2000).map(|_| rng.normal()).collect();
+        assert!(whiteness(&noise).white);
+        let sine: Vec<f64> = (0..2000).map(|k| (k as f64 * 0.05).sin()).collect();
+        let w = whiteness(&sine);
+        assert!(!w.white && w.lag1 > 0.9);
+    }
+}
