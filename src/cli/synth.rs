@@ -47,7 +47,7 @@ impl SynthCommand {
             }
             None => Plan::default_plan().map_err(anyhow::Error::msg)?,
         };
-        let s = generate(&coeffs, &plan, &SynthOptions { seed: self.seed, markers: self.markers, clean: false })?;
+        let s = generate(&coeffs, &plan, &SynthOptions { markers: self.markers, ..SynthOptions::new(self.seed) })?;
         let bytes = if ext == "mcap" {
             to_mcap(&s.streams, &s.metadata, &s.markers)?
         } else {

@@ -225,8 +225,8 @@ pub struct FitSpec {
 }
 
 /// States whose initial value a fit may offset.
-pub const IC_STATES: [&str; 8] =
-    ["u_ft_s", "v_ft_s", "w_ft_s", "p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad"];
+pub const IC_STATES: [&str; 10] =
+    ["u_ft_s", "v_ft_s", "w_ft_s", "p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "a1cb_rad", "b1cb_rad"];
 
 impl FitSpec {
     pub fn default_spec() -> Result<FitSpec, String> {

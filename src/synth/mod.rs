@@ -120,6 +120,22 @@ pub struct SynthOptions {
     /// Perfect sensors: no noise, no bias, no time-stamp jitter (for tests that
     /// compare a record with its truth).
     pub clean: bool,
+    /// Multiplies every sensor's noise and bias (1 = flight-test size).
+    pub noise_scale: f64,
+    /// Draws the sensor noise from its own stream: the same flight (pilot,
+    /// airspeeds, biases) seen through a different noise realization, for Monte
+    /// Carlo checks of a fit's error bounds.  0 is the seed's own noise.
+    pub noise_seed: u64,
+    /// Control-position sensors without noise or bias: output error's premise of
+    /// known inputs, exactly (the fit's truth tests use it to check its bounds).
+    pub exact_inputs: bool,
+}
+
+impl SynthOptions {
+    /// Flight-test sensors, no markers.
+    pub fn new(seed: u64) -> Self {
+        Self { seed, markers: false, clean: false, noise_scale: 1.0, noise_seed: 0, exact_inputs: false }
+    }
 }
 
 /// A generated record: sensor streams, metadata, and the plan as flown.
@@ -243,7 +259,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
     let mut bias_rng = rng.fork(1);
     let biases: Vec<Vec<f64>> =
         SENSORS.iter().map(|s| s.noise.iter().map(|&(_, _, b)| bias_rng.range(-b, b)).collect()).collect();
-    let noise_scale = if opts.clean { 0.0 } else { 1.0 };
+    let noise_scale = if opts.clean { 0.0 } else { opts.noise_scale };
     let mut streams: Vec<TopicStream> = SENSORS
         .iter()
         .map(|s| TopicStream {
@@ -335,14 +351,16 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             (get(i) + f * (get(i + 1) - get(i))) * ch.record_per_model()
         };
         for (si, sensor) in SENSORS.iter().enumerate() {
-            let mut srng = mrng.fork(1000 + si as u64);
+            let mut srng = mrng.fork(1000 + si as u64 + 7919 * opts.noise_seed);
             for ts in stamps(run_start, run_end, sensor.rate_hz, if opts.clean { 0.0 } else { JITTER_S }, &mut srng) {
                 let row: Vec<f64> = sensor
                     .noise
                     .iter()
                     .zip(&biases[si])
                     .map(|(&(ch, sigma, _), bias)| {
-                        let mut v = value_at(ts, ch) + noise_scale * (bias + sigma * srng.normal());
+                        let exact = opts.exact_inputs && Channel::CONTROLS.contains(&ch);
+                        let e = bias + sigma * srng.normal();
+                        let mut v = value_at(ts, ch) + if exact { 0.0 } else { noise_scale * e };
                         if ch == Channel::Psi {
                             // Headings are recorded wrapped to (-pi, pi].
                             v = (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;

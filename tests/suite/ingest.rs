@@ -26,7 +26,7 @@ fn small_plan() -> Plan {
 }
 
 fn synth(plan: &Plan, seed: u64, clean: bool, markers: bool) -> Synthesis {
-    generate(&baseline(), plan, &SynthOptions { seed, markers, clean }).unwrap()
+    generate(&baseline(), plan, &SynthOptions { markers, clean, ..SynthOptions::new(seed) }).unwrap()
 }
 
 fn ingest_mcap(s: &Synthesis) -> FlightRecord {
