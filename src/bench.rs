@@ -21,6 +21,10 @@ pub enum BenchError {
     Model(#[from] ModelError),
     #[error(transparent)]
     Trim(#[from] TrimError),
+    #[error(transparent)]
+    Fit(#[from] crate::fit::FitError),
+    #[error("{0}")]
+    Setup(String),
 }
 
 /// One measured figure.
@@ -181,4 +185,79 @@ pub fn write_hour(dir: &std::path::Path) -> Result<(std::path::PathBuf, std::pat
     w.finish().map_err(err)?;
     csv.flush()?;
     Ok((mcap_path, csv_path))
+}
+
+/// The fit benchmarks on a record (the shipped sample): the whole default fit
+/// (wall time, every thread), and its parts: one maneuver's simulation (one
+/// thread), one sensitivity matrix by forward differences as the iterations use
+/// it (every thread), and the wall time per iteration.
+pub fn fit_figures(
+    record: &crate::record::FlightRecord,
+    spec: &crate::fit::FitSpec,
+    base: &Coefficients,
+    quick: bool,
+) -> Result<Vec<Figure>, BenchError> {
+    use crate::fit::problem::{Difference, OutputErrorProblem};
+    let maneuvers = crate::maneuver::detect(record);
+    let selected: Vec<_> = crate::fit::select(&maneuvers, spec).into_iter().cloned().collect();
+    if selected.is_empty() {
+        return Err(BenchError::Setup(format!("no maneuvers of the spec in {}", record.source)));
+    }
+    let threads = rayon::current_num_threads();
+    let problem = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
+    let theta = problem.initial();
+    let model = problem.model_at(&theta)?;
+    let longest = (0..problem.maneuvers.len()).max_by_key(|&m| problem.maneuvers[m].n).unwrap_or(0);
+    let n_samples = problem.maneuvers[longest].n;
+    let mut out = Vec::new();
+    let mut err = None;
+    out.push(measure(
+        &format!("maneuver simulation with its trim ({n_samples} samples)"),
+        if quick { 3 } else { 9 },
+        if quick { 5 } else { 20 },
+        None,
+        || {
+            if let Err(e) = problem.predict_maneuver(&model, &theta, longest) {
+                err = Some(e);
+            }
+        },
+    ));
+    let before = problem.simulations.load(std::sync::atomic::Ordering::Relaxed);
+    let mut jac_err = None;
+    let mut jac = measure("", if quick { 1 } else { 3 }, 1, None, || {
+        if let Err(e) = problem.jacobian_with(&theta, Difference::Forward) {
+            jac_err = Some(e);
+        }
+    });
+    let sims = (problem.simulations.load(std::sync::atomic::Ordering::Relaxed) - before) / (jac.batches as u64 + 1);
+    jac.name = format!("sensitivity matrix, forward ({sims} simulations, {threads} threads)");
+    out.push(jac);
+    if let Some(e) = err.or(jac_err) {
+        return Err(e.into());
+    }
+    // The whole fit, as `uh1h-fit FILE` runs it.
+    let runs = if quick { 1 } else { 3 };
+    let mut walls = Vec::new();
+    let mut per_iteration = Vec::new();
+    let mut label = String::new();
+    for _ in 0..runs {
+        let start = Instant::now();
+        let res = crate::fit::run(record, &maneuvers, base, spec, Vec::new())?;
+        let wall = start.elapsed().as_secs_f64();
+        walls.push(wall);
+        per_iteration.push(wall / res.iterations.max(1) as f64);
+        label = format!(
+            "default fit, {} maneuvers x {} coefficients ({} iterations, {threads} threads)",
+            res.maneuvers.len(),
+            res.coefficients().count(),
+            res.iterations
+        );
+    }
+    let fig = |name: String, mut v: Vec<f64>, target_s: Option<f64>| {
+        v.sort_by(f64::total_cmp);
+        Figure { name, median_s: v[v.len() / 2], min_s: v[0], operations_per_batch: 1, batches: v.len(), target_s }
+    };
+    out.push(fig("default fit: wall time per iteration".into(), per_iteration, None));
+    out.push(fig(label, walls, Some(5.0)));
+    Ok(out)
 }

@@ -11,9 +11,10 @@ use uh1h_fit::ingest::{IngestOptions, read_file};
 
 use super::common::ModelArgs;
 
-/// Measure the model evaluation, a 12 s maneuver, the trim and the ingest of an
-/// hour of 100 Hz data, and print the figures (median of repeated batches, one
-/// thread unless said) against their targets.
+/// Measure the model evaluation, a 12 s maneuver, the trim, the ingest of an hour
+/// of 100 Hz data and the default fit of the sample record, and print the
+/// figures (median of repeated batches, one thread unless said) against their
+/// targets.
 #[derive(Debug, Args)]
 pub struct BenchCommand {
     #[command(flatten)]
@@ -25,6 +26,13 @@ pub struct BenchCommand {
     /// temporary files; peak memory measured in a child process).
     #[arg(long)]
     ingest: bool,
+    /// Also measure the default fit of a flight record and its parts (a maneuver's
+    /// simulation, a sensitivity matrix, an iteration).
+    #[arg(long)]
+    fit: bool,
+    /// The record of the fit benchmark.
+    #[arg(long, value_name = "FILE", default_value = "flightdata/sample-flight.mcap")]
+    fit_record: PathBuf,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -92,6 +100,16 @@ impl BenchCommand {
         let c = self.model.coefficients()?;
         let mut figures: Vec<Figure> = model_figures(&c, self.quick)?;
         let mut memory = Vec::new();
+        if self.fit {
+            let record = read_file(&self.fit_record, &IngestOptions::default())?;
+            let spec = uh1h_fit::fit::FitSpec::default_spec().map_err(anyhow::Error::msg)?;
+            let base = uh1h_fit::loading::with_loading(
+                &uh1h_fit::coeffs::Coefficients::baseline()?,
+                record.metadata.gross_weight_lb,
+                record.metadata.cg_station_in,
+            )?;
+            figures.extend(uh1h_fit::bench::fit_figures(&record, &spec, &base, self.quick)?);
+        }
         if self.ingest {
             let dir = tempfile_dir()?;
             let (mcap, csv) = write_hour(&dir).context("writing the benchmark's hour of data")?;

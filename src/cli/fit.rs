@@ -166,20 +166,41 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
             p.at_bound.map(|b| format!(" ({b} bound)")).unwrap_or_default()
         );
     }
-    if !r.high_correlations.is_empty() {
+    // Pairs with a coefficient in them; those among nuisance parameters only (an
+    // initial velocity against a control offset, say) are counted, not listed.
+    let is_coef = |label: &str| r.coefficients().any(|p| p.label == label);
+    let (mine, nuisance): (Vec<_>, Vec<_>) = r.high_correlations.iter().partition(|(a, b, _)| is_coef(a) || is_coef(b));
+    if !mine.is_empty() || !nuisance.is_empty() {
         println!();
-        println!("  correlations above the limit:");
-        for (a, b, rho) in r.high_correlations.iter().take(12) {
+        println!("  correlations above {} involving coefficients:", r.correlation_limit);
+        for (a, b, rho) in &mine {
             println!("    {a} ~ {b}: {rho:+.3}");
+        }
+        if mine.is_empty() {
+            println!("    none");
+        }
+        if !nuisance.is_empty() {
+            println!("    (and {} among nuisance parameters only: see --json)", nuisance.len());
         }
     }
     for (label, dirs) in [("before the fit", &r.directions_before), ("after the fit", &r.directions_after)] {
-        if !dirs.is_empty() {
-            println!("  insensitive directions {label}:");
-            for d in dirs {
-                let parts: Vec<String> = d.components.iter().take(4).map(|(n, c)| format!("{c:+.2} {n}")).collect();
-                println!("    relative singular value {:.1e}: {}", d.relative_singular_value, parts.join(", "));
-            }
+        println!();
+        if dirs.is_empty() {
+            println!(
+                "  insensitive directions {label}: none (every combination of coefficients pinned to better than {}%)",
+                r.insensitivity_limit_percent
+            );
+            continue;
+        }
+        println!("  insensitive directions {label} (combinations of coefficients the record cannot pin):");
+        for d in dirs {
+            let parts: Vec<String> = d.components.iter().take(4).map(|(n, c)| format!("{c:+.2} {n}")).collect();
+            let se = if d.std_error_percent.is_finite() {
+                format!("{:.0}%", d.std_error_percent)
+            } else {
+                "unbounded".into()
+            };
+            println!("    std. error {se}: {}", parts.join(", "));
         }
     }
     println!();

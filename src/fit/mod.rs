@@ -97,8 +97,12 @@ pub fn run(
     let full = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
     let theta0 = full.initial();
     let r0 = full.residuals(&theta0)?;
-    let mut probe = BoundedLm::new(&full, true, vec![1.0; full.outputs.len()]);
-    probe.update_weights(&r0);
+    // Weights from the record's own noise: the baseline's residuals hold its error
+    // (up to a hundred times the noise), and would hide what the data can see.
+    let mut probe = BoundedLm::new(&full, false, full.noise_sigma.iter().map(|s| 1.0 / s.max(1e-12)).collect());
+    if full.noise_sigma.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        probe.update_weights(&r0);
+    }
     // Forward differences suffice to see what the record cannot see.
     let j0 = full.jacobian_with(&theta0, problem::Difference::Forward)?;
     let before = stats::analyze(&full, &theta0, &j0, &r0, &probe.row_weights());

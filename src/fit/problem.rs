@@ -184,8 +184,41 @@ pub struct OutputErrorProblem {
     /// Parameters with priors, in order (their rows follow the data rows).
     pub prior_params: Vec<usize>,
     pub density_altitude_ft: f64,
+    /// Measurement noise of each output, 1 sigma (residual units), estimated from
+    /// the record alone ([`record_noise_sigma`]): the weights of the sensitivity
+    /// analysis before the fit, when the residuals still hold the model's error.
+    pub noise_sigma: Vec<f64>,
     /// Simulations run, for the benchmark figures.
     pub simulations: AtomicU64,
+}
+
+/// Noise of a measured signal, 1 sigma, from the signal alone: the robust spread
+/// (median absolute value / 0.6745) of x[k] - (x[k-s] + x[k+s]) / 2, divided by
+/// sqrt(1.5) (its variance for white noise).  A smooth signal contributes only its
+/// curvature, s² dt² x'' / 2, and the median ignores the few samples at input
+/// edges.  `stride` is the resampling ratio (time-base rate over the sensor's
+/// own): the differences then span independent samples, and of the `stride`
+/// phases the one that falls on the sensor's own samples (the largest spread;
+/// the others are interpolated and read low) is taken.
+pub fn record_noise_sigma<'a>(pieces: impl Iterator<Item = &'a [f64]>, stride: usize) -> f64 {
+    let s = stride.max(1);
+    let mut d: Vec<Vec<f64>> = vec![Vec::new(); s];
+    for x in pieces {
+        for k in s..x.len().saturating_sub(s) {
+            let v = x[k] - 0.5 * (x[k - s] + x[k + s]);
+            if v.is_finite() {
+                d[k % s].push(v.abs());
+            }
+        }
+    }
+    d.into_iter()
+        .filter(|p| !p.is_empty())
+        .map(|mut p| {
+            let mid = p.len() / 2;
+            let (_, median, _) = p.select_nth_unstable_by(mid, f64::total_cmp);
+            *median / 0.6745 / 1.5f64.sqrt()
+        })
+        .fold(f64::NAN, f64::max)
 }
 
 fn mean_finite(v: &[f64]) -> f64 {
@@ -327,6 +360,15 @@ impl OutputErrorProblem {
         }
         let prior_params = params.iter().enumerate().filter(|(_, p)| p.prior.is_some()).map(|(i, _)| i).collect();
         let density_altitude_ft = record.metadata.density_altitude_ft.unwrap_or(0.0);
+        let noise_sigma = outputs
+            .iter()
+            .enumerate()
+            .map(|(o, c)| {
+                let rate_hz = record.provenance.channels.get(c).map(|p| p.rate_hz).unwrap_or(0.0);
+                let stride = if rate_hz > 0.0 { ((1.0 / dt) / rate_hz).round().max(1.0) as usize } else { 1 };
+                record_noise_sigma(data.iter().map(|m| m.measured[o].as_slice()), stride)
+            })
+            .collect();
         Ok(Self {
             base,
             spec: spec.clone(),
@@ -337,6 +379,7 @@ impl OutputErrorProblem {
             n_data_rows: row,
             prior_params,
             density_altitude_ft,
+            noise_sigma,
             simulations: AtomicU64::new(0),
         })
     }
@@ -453,7 +496,7 @@ impl OutputErrorProblem {
         Ok(c)
     }
 
-    fn model_at(&self, theta: &DVector<f64>) -> Result<Uh1h, FitError> {
+    pub fn model_at(&self, theta: &DVector<f64>) -> Result<Uh1h, FitError> {
         let c = self.coefficients_at(theta)?;
         Uh1h::from_coeffs_at(&c, self.density_altitude_ft).map_err(|e| FitError::Model(e.to_string()))
     }
@@ -831,5 +874,41 @@ fn bias_param(ch: Channel, maneuver: Option<usize>, oi: usize, data: &[ManeuverD
         prior: None,
         step: 0.0,
         scale,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::record_noise_sigma;
+
+    fn noise(n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = crate::synth::rng::Rng::new(seed);
+        (0..n).map(|_| rng.normal()).collect()
+    }
+
+    #[test]
+    fn noise_is_read_off_a_smooth_signal() {
+        // A 0.01-sigma white noise on a 0.2 Hz, unit-amplitude swing and a step.
+        let dt = 0.01;
+        let e = noise(4000, 3);
+        let x: Vec<f64> = (0..4000)
+            .map(|k| {
+                let t = k as f64 * dt;
+                (0.4 * std::f64::consts::PI * t).sin() + if t > 20.0 { 0.5 } else { 0.0 } + 0.01 * e[k]
+            })
+            .collect();
+        let s = record_noise_sigma([x.as_slice()].into_iter(), 1);
+        assert!((s / 0.01 - 1.0).abs() < 0.1, "{s}");
+    }
+
+    #[test]
+    fn a_resampled_channel_is_read_at_its_own_rate() {
+        // 50 Hz samples put on a 100 Hz base by linear interpolation.
+        let e = noise(2001, 5);
+        let x: Vec<f64> =
+            (0..4000).map(|k| if k % 2 == 0 { e[k / 2] } else { 0.5 * (e[k / 2] + e[k / 2 + 1]) }).collect();
+        let s = record_noise_sigma([x.as_slice()].into_iter(), 2);
+        assert!((s - 1.0).abs() < 0.1, "{s}");
+        assert!(record_noise_sigma(std::iter::empty(), 1).is_nan());
     }
 }

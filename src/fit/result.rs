@@ -119,6 +119,9 @@ pub struct FitResult {
     pub parameters: Vec<ParamResult>,
     pub correlation: nalgebra::DMatrix<f64>,
     pub high_correlations: Vec<(String, String, f64)>,
+    /// The spec's limits: |correlation| named above, insensitivity (%) flagged above.
+    pub correlation_limit: f64,
+    pub insensitivity_limit_percent: f64,
     pub directions_before: Vec<Direction>,
     pub directions_after: Vec<Direction>,
     pub relative_singular_values: Vec<f64>,
@@ -310,6 +313,8 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         parameters,
         correlation: st.correlation.clone(),
         high_correlations: high,
+        correlation_limit: i.spec.options.correlation_limit,
+        insensitivity_limit_percent: i.spec.options.insensitivity_limit_percent,
         directions_before: i.before_directions,
         directions_after: st.directions.clone(),
         relative_singular_values: st.singular_values.clone(),

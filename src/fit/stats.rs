@@ -34,14 +34,17 @@ pub struct Statistics {
     pub correlation: DMatrix<f64>,
     pub insensitivity: Vec<f64>,
     pub directions: Vec<Direction>,
+    /// Relative singular values of the coefficients' scaled information, largest first.
     pub singular_values: Vec<f64>,
 }
 
 /// A direction in parameter space the record barely sees.
 #[derive(Debug, Clone, Serialize)]
 pub struct Direction {
-    /// Singular value relative to the largest.
+    /// Singular value relative to the largest (of the coefficients' scaled information).
     pub relative_singular_value: f64,
+    /// Standard error of the unit combination, percent of the coefficients' values.
+    pub std_error_percent: f64,
     /// (parameter label, component of the unit direction), largest first.
     pub components: Vec<(String, f64)>,
 }
@@ -153,23 +156,42 @@ pub fn analyze(
     let insensitivity: Vec<f64> =
         (0..n).map(|i| if m[(i, i)] > 0.0 { 1.0 / m[(i, i)].sqrt() } else { f64::INFINITY }).collect();
 
-    // Insensitive directions of the scaled sensitivity matrix.
-    let scales: Vec<f64> = problem.params.iter().zip(theta.iter()).map(|(p, v)| v.abs().max(p.scale)).collect();
-    let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * scales[i] * scales[j]);
+    // Insensitive directions among the coefficients: the information the record
+    // holds on them once the nuisance parameters have taken theirs (the Schur
+    // complement M_cc - M_cn M_nn⁺ M_nc), in relative units (each coefficient over
+    // its magnitude).  A direction whose relative standard error exceeds the
+    // spec's insensitivity limit is one the record cannot pin: a combination of
+    // coefficients, where a single coefficient's I% would not show it.
+    let coef: Vec<usize> =
+        (0..n).filter(|&i| matches!(problem.params[i].kind, super::problem::ParamKind::Coefficient { .. })).collect();
+    let nuis: Vec<usize> = (0..n).filter(|i| !coef.contains(i)).collect();
+    let scales: Vec<f64> = coef.iter().map(|&i| theta[i].abs().max(problem.params[i].scale)).collect();
+    let sub = |rows: &[usize], cols: &[usize]| DMatrix::from_fn(rows.len(), cols.len(), |a, b| m[(rows[a], cols[b])]);
+    let m_cc = sub(&coef, &coef);
+    let schur = if nuis.is_empty() {
+        m_cc
+    } else {
+        let m_cn = sub(&coef, &nuis);
+        &m_cc - &m_cn * inverse(&sub(&nuis, &nuis)) * m_cn.transpose()
+    };
+    let nc = coef.len();
+    let scaled = DMatrix::from_fn(nc, nc, |a, b| schur[(a, b)] * scales[a] * scales[b]);
     let eig = scaled.symmetric_eigen();
-    let mut order: Vec<usize> = (0..n).collect();
+    let mut order: Vec<usize> = (0..nc).collect();
     order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let sv: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].max(0.0).sqrt()).collect();
     let top = sv.first().copied().unwrap_or(0.0);
+    let limit = problem.spec.options.insensitivity_limit_percent;
     let mut directions = Vec::new();
     for (k, &i) in order.iter().enumerate() {
         let rel = if top > 0.0 { sv[k] / top } else { 0.0 };
-        if rel < 1e-3 {
+        let std_error_percent = if sv[k] > 0.0 { 100.0 / sv[k] } else { f64::INFINITY };
+        if std_error_percent > limit {
             let v = eig.eigenvectors.column(i);
             let mut comps: Vec<(String, f64)> =
-                (0..n).filter(|&j| v[j].abs() > 0.2).map(|j| (problem.params[j].label.clone(), v[j])).collect();
+                (0..nc).filter(|&j| v[j].abs() > 0.2).map(|j| (problem.params[coef[j]].label.clone(), v[j])).collect();
             comps.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-            directions.push(Direction { relative_singular_value: rel, components: comps });
+            directions.push(Direction { relative_singular_value: rel, std_error_percent, components: comps });
         }
     }
     Statistics {

@@ -103,3 +103,89 @@ fn sim_never_leaves_a_partial_file() {
     assert_ne!(code, 0);
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
 }
+
+fn sample() -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/flightdata/sample-flight.mcap").to_string()
+}
+
+/// `uh1h-fit fit --json`: the documented keys; the fitted set is complete,
+/// loadable with `--coeffs`, and says where it came from.
+#[test]
+fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let fits = dir.path().join("fits");
+    let (code, out, err) = run(&["fit", &sample(), "--fits-dir", fits.to_str().unwrap(), "--name", "t", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let coeffs = v["coefficients"].as_object().expect("coefficients");
+    assert_eq!(coeffs.len(), 13);
+    for (name, c) in coeffs {
+        for key in ["baseline", "estimate", "std_error"] {
+            assert!(c[key].is_number(), "{name}.{key}");
+        }
+    }
+    assert!((coeffs["tail_rotor.T4"]["baseline"].as_f64().unwrap() - 14.897).abs() < 1e-9);
+    let (before, after) = (v["cost_before"].as_f64().unwrap(), v["cost_after"].as_f64().unwrap());
+    assert!(after < 0.01 * before, "{before} -> {after}");
+    let maneuvers = v["maneuvers"].as_array().unwrap();
+    assert_eq!(maneuvers.len(), 16);
+    for m in maneuvers {
+        let ch = m["channels"].as_object().unwrap();
+        for key in ["rms_before", "rms_after", "theil_before", "theil_after"] {
+            assert!(ch["p_rad_s"][key].is_number(), "{} p_rad_s.{key}", m["name"]);
+        }
+    }
+    // The set loads and trims; its provenance names the record by hash.
+    let set = fits.join("t.toml");
+    let text = std::fs::read_to_string(&set).unwrap();
+    assert!(text.contains("[provenance]") && text.contains(v["record_sha256"].as_str().unwrap()), "{text}");
+    let (code, trim, err) = run(&["trim", "--condition", "60kt", "--coeffs", set.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let trim: serde_json::Value = serde_json::from_str(&trim).unwrap();
+    assert!(trim["collective_in"].is_number());
+    let (code, list, _) = run(&["coeffs", "--coeffs", set.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    let t4 = coeffs["tail_rotor.T4"]["estimate"].as_f64().unwrap();
+    let line = list.lines().find(|l| l.starts_with("tail_rotor.T4 ")).unwrap();
+    let listed: f64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!((listed - t4).abs() <= 1e-6 * t4, "{line} vs {t4}");
+}
+
+/// The bare `uh1h-fit FILE` is the fit with every default: it writes
+/// `fits/<record>-fit.toml` under the working directory.
+#[test]
+fn the_bare_command_fits_with_the_default_spec() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin().arg(sample()).current_dir(dir.path()).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("tail_rotor.T4") && text.contains("converged"), "{text}");
+    assert!(dir.path().join("fits/sample-flight-fit.toml").is_file());
+}
+
+/// A fit that fails (here: cannot converge in one iteration) or a bad spec
+/// leaves an existing fitted set as it was, and says why in one line.
+#[test]
+fn a_failing_fit_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let fits = dir.path().join("fits");
+    std::fs::create_dir_all(&fits).unwrap();
+    let set = fits.join("t.toml");
+    std::fs::write(&set, "keep me\n").unwrap();
+    let spec_text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fits/specs/default.toml")).unwrap();
+    let one = dir.path().join("one.toml");
+    std::fs::write(&one, spec_text.replace("max_iterations = 25", "max_iterations = 1")).unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, spec_text.replace("max_iterations = 25", "max_iterations = 25\nmax_iteration = 3")).unwrap();
+    let fits_s = fits.to_str().unwrap();
+    let sample = sample();
+    for (spec, needle) in [(&one, "did not converge"), (&bad, "max_iteration")] {
+        assert_clean_failure(
+            &["fit", &sample, "--spec", spec.to_str().unwrap(), "--fits-dir", fits_s, "--name", "t"],
+            needle,
+        );
+        assert_eq!(std::fs::read_to_string(&set).unwrap(), "keep me\n");
+    }
+    assert_eq!(std::fs::read_dir(&fits).unwrap().count(), 1, "no temporary file is left behind");
+}

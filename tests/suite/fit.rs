@@ -1,0 +1,242 @@
+//! The fit against truth: synthetic flight tests flown with known coefficients.
+//!
+//! Every record here is flown by `synth` with `flightdata/sample-truth.toml`
+//! (which differs from the report's baseline by up to 40 %) and seen through
+//! flight-test sensors; the fit starts from the baseline, as `uh1h-fit FILE` does.
+
+use std::path::Path;
+
+use uh1h_fit::coeffs::Coefficients;
+use uh1h_fit::export::to_mcap;
+use uh1h_fit::fit::{self, FitResult, FitSpec, ParamStatus};
+use uh1h_fit::ingest::{self, Format};
+use uh1h_fit::loading::with_loading;
+use uh1h_fit::maneuver::{self, Maneuver};
+use uh1h_fit::record::FlightRecord;
+use uh1h_fit::synth::{Plan, SynthOptions, generate};
+
+fn root(rel: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+fn truth() -> Coefficients {
+    Coefficients::load(&root("flightdata/sample-truth.toml")).unwrap()
+}
+
+fn plan() -> Plan {
+    let path = root("flightdata/flight-test-plan.toml");
+    Plan::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path.display().to_string()).unwrap()
+}
+
+/// Fly the plan with the truth set and read the record back as the CLI would.
+fn record(opts: &SynthOptions) -> (FlightRecord, Vec<Maneuver>) {
+    let s = generate(&truth(), &plan(), opts).unwrap();
+    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+    let r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
+    let m = maneuver::detect(&r);
+    assert_eq!(m.len(), 16, "the plan's 16 maneuvers are found");
+    (r, m)
+}
+
+/// The baseline at the record's loading (what `uh1h-fit fit` starts from).
+fn start(r: &FlightRecord) -> Coefficients {
+    with_loading(&Coefficients::baseline().unwrap(), r.metadata.gross_weight_lb, r.metadata.cg_station_in).unwrap()
+}
+
+fn spec(toml: &str) -> FitSpec {
+    FitSpec::from_toml_str(toml, "test spec").unwrap()
+}
+
+/// The default spec, edited.
+fn default_with(edits: &[(&str, &str)]) -> String {
+    let mut s = fit::spec::DEFAULT_SPEC.to_string();
+    for (from, to) in edits {
+        assert!(s.contains(from), "default spec has no `{from}`");
+        s = s.replacen(from, to, 1);
+    }
+    s
+}
+
+const DEFAULT_ICS: &str =
+    r#"free = ["u_ft_s", "v_ft_s", "w_ft_s", "p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad"]"#;
+const WITH_BAR_ICS: &str = r#"free = ["u_ft_s", "v_ft_s", "w_ft_s", "p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "a1cb_rad", "b1cb_rad"]"#;
+
+fn run(r: &FlightRecord, m: &[Maneuver], base: &Coefficients, spec: &FitSpec) -> FitResult {
+    let res = fit::run(r, m, base, spec, Vec::new()).unwrap();
+    assert!(res.converged, "{} after {} iterations", res.termination, res.iterations);
+    res
+}
+
+/// (est - truth) / std_error of every free coefficient.
+fn z_values(res: &FitResult, truth: &Coefficients) -> Vec<(String, f64)> {
+    res.coefficients()
+        .filter(|p| p.status != ParamStatus::InsensitiveFixed)
+        .map(|p| (p.label.clone(), (p.estimate - truth.scalar(&p.label).unwrap()) / p.std_error))
+        .collect()
+}
+
+/// The fit from the baseline recovers every one of the 13 coefficients to within
+/// three of its own standard errors, and over six noise realizations of one
+/// flight the errors scatter like the standard errors say (RMS of z between 0.6
+/// and 1.5; pure Cramer-Rao bounds give about 2.5 here, see below).
+///
+/// The record meets output error's premise of known inputs (`exact_inputs`);
+/// the bar states at each window's start are estimated (they are otherwise set
+/// from the measured, noisy rates).  With the controls also measured through a
+/// noisy sensor the estimates stay unbiased but scatter about 1.5 times their
+/// bounds: the tool's documented calibration, not checked here.
+#[test]
+fn truth_is_recovered_within_three_standard_errors_and_the_bounds_are_calibrated() {
+    let truth = truth();
+    let spec = spec(&default_with(&[(DEFAULT_ICS, WITH_BAR_ICS)]));
+    let mut zs = Vec::new();
+    let mut cr_zs = Vec::new();
+    for noise_seed in 0..6 {
+        let (r, m) = record(&SynthOptions { exact_inputs: true, noise_seed, ..SynthOptions::new(11519) });
+        let res = run(&r, &m, &start(&r), &spec);
+        let z = z_values(&res, &truth);
+        assert_eq!(z.len(), 13, "every default coefficient is estimated: {z:?}");
+        if noise_seed == 0 {
+            for (name, z) in &z {
+                assert!(z.abs() < 3.0, "{name}: {z:+.2} standard errors from the truth");
+            }
+        }
+        zs.extend(z.iter().map(|(_, z)| *z));
+        cr_zs.extend(
+            res.coefficients().map(|p| (p.estimate - truth.scalar(&p.label).unwrap()) / p.std_error_cramer_rao),
+        );
+    }
+    let rms = |v: &[f64]| (v.iter().map(|z| z * z).sum::<f64>() / v.len() as f64).sqrt();
+    let (rms_z, rms_cr) = (rms(&zs), rms(&cr_zs));
+    eprintln!(
+        "RMS of (estimate - truth) / std error over {} estimates: {rms_z:.2} (Cramer-Rao: {rms_cr:.2})",
+        zs.len()
+    );
+    assert!((0.6..1.5).contains(&rms_z), "RMS z with the colored-residual correction: {rms_z:.2}");
+    // The correction is doing work: the raw Cramer-Rao bounds are optimistic.
+    assert!(rms_cr > rms_z, "Cramer-Rao RMS z {rms_cr:.2} vs corrected {rms_z:.2}");
+}
+
+/// The same maneuvers given twice: the same estimates, standard errors smaller by
+/// sqrt(2) (the information doubles; the noise estimate does not change).
+#[test]
+fn the_same_maneuvers_twice_give_the_same_estimates_with_errors_over_sqrt_2() {
+    let (r, m) = record(&SynthOptions::new(11519));
+    let small = r#"
+[fit]
+outputs = ["p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "psi_rad", "ax_m_s2", "ay_m_s2", "az_m_s2"]
+drop_insensitive = false
+[[free]]
+name = "tail_rotor.T4"
+min = 3.0
+max = 60.0
+[[free]]
+name = "stabilizer_bar.K_B"
+min = 0.0
+max = 2.0
+[[free]]
+name = "fuselage.M1"
+min = 0.0
+max = 5.0
+[biases]
+psi_rad = "per_maneuver"
+[initial_conditions]
+free = ["p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad"]
+[control_offsets]
+free = ["long_cyclic_in", "lat_cyclic_in", "pedal_in"]
+[maneuvers]
+include = ["m01-*", "m03-*"]
+"#;
+    let spec = spec(small);
+    let base = start(&r);
+    let once = run(&r, &m, &base, &spec);
+    let chosen: Vec<Maneuver> = fit::select(&m, &spec).into_iter().cloned().collect();
+    assert_eq!(chosen.len(), 2);
+    let mut twice = chosen.clone();
+    twice.extend(chosen.iter().map(|c| Maneuver { name: format!("{}-again", c.name), ..c.clone() }));
+    let again = run(&r, &twice, &base, &FitSpec { maneuvers: Default::default(), ..spec.clone() });
+    for (a, b) in once.coefficients().zip(again.coefficients()) {
+        assert_eq!(a.label, b.label);
+        assert!(
+            (a.estimate - b.estimate).abs() < 0.05 * a.std_error,
+            "{}: {} vs {} (se {})",
+            a.label,
+            a.estimate,
+            b.estimate,
+            a.std_error
+        );
+        let ratio = a.std_error / b.std_error;
+        assert!((ratio - 2f64.sqrt()).abs() < 0.01 * 2f64.sqrt(), "{}: std error ratio {ratio:.4}", a.label);
+        let ratio_cr = a.std_error_cramer_rao / b.std_error_cramer_rao;
+        assert!((ratio_cr - 2f64.sqrt()).abs() < 0.01 * 2f64.sqrt(), "{}: Cramer-Rao ratio {ratio_cr:.4}", a.label);
+    }
+}
+
+/// Starts scattered over the bounds (up to a factor 2 from the baseline) end at
+/// one optimum, to a small fraction of a standard error.
+#[test]
+fn several_starting_points_converge_to_one_optimum() {
+    let (r, m) = record(&SynthOptions::new(11519));
+    let spec = spec(&default_with(&[("max_iterations = 25", "max_iterations = 40")]));
+    let free = ["tail_rotor.T4", "stabilizer_bar.K_B", "fuselage.M1", "lags.tau_control_axis", "geometry.x_cg"];
+    let spec =
+        FitSpec { free: spec.free.iter().filter(|f| free.contains(&f.name.as_str())).cloned().collect(), ..spec };
+    let spec = FitSpec {
+        maneuvers: fit::spec::ManeuverSelection {
+            include: ["m01-*", "m02-*", "m03-*", "m05-*", "m06-*", "m07-*"].map(String::from).to_vec(),
+            ..Default::default()
+        },
+        ..spec
+    };
+    let base = start(&r);
+    let reference = run(&r, &m, &base, &spec);
+    // Deterministic scatter: each start moves every coefficient by a factor in [0.5, 2].
+    let factors = [[1.6, 0.6, 1.8, 0.55, 0.8], [0.55, 1.9, 0.5, 1.7, 1.25], [1.3, 1.4, 0.7, 1.2, 0.6]];
+    for f in factors {
+        let mut b = base.clone();
+        for (name, k) in free.iter().zip(f) {
+            let v = b.scalar(name).unwrap();
+            b.set_scalar(name, v * k).unwrap();
+        }
+        let res = run(&r, &m, &b, &spec);
+        for (a, c) in reference.coefficients().zip(res.coefficients()) {
+            assert!(
+                (a.estimate - c.estimate).abs() < 0.1 * a.std_error,
+                "start {f:?}: {} ends at {} vs {} (se {:.3e})",
+                a.label,
+                c.estimate,
+                a.estimate,
+                a.std_error
+            );
+        }
+    }
+}
+
+/// A coefficient the record cannot see is named insensitive before the fit and
+/// fixed, or, if the spec keeps it free, still not called estimated.  Ground
+/// effect (`inflow.G1`) does nothing out of ground effect, where this whole
+/// flight test was flown.
+#[test]
+fn a_coefficient_the_record_cannot_see_is_reported_insensitive() {
+    let (r, m) = record(&SynthOptions::new(11519));
+    let hover = default_with(&[
+        ("conditions = []", "conditions = [\"hover\"]"),
+        ("[[free]]", "[[free]]\nname = \"inflow.G1\"\nmin = 0.05\nmax = 1.0\n\n[[free]]"),
+    ]);
+    let res = run(&r, &m, &start(&r), &spec(&hover));
+    assert!(res.maneuvers.iter().all(|m| m.maneuver.condition == "hover"));
+    let find = |res: &FitResult, name: &str| res.coefficients().find(|p| p.label == name).cloned().unwrap();
+    let g1 = find(&res, "inflow.G1");
+    assert_eq!(g1.status, ParamStatus::InsensitiveFixed, "{g1:?}");
+    assert_eq!(g1.estimate, g1.baseline, "a fixed coefficient keeps its starting value");
+    let named = |d: &fit::stats::Direction| d.components.iter().any(|(l, c)| l == "inflow.G1" && c.abs() > 0.9);
+    assert!(res.directions_before.iter().any(named), "{:?}", res.directions_before);
+    // The rest of the default set is visible in hover with flight-test sensors.
+    for p in res.coefficients().filter(|p| p.label != "inflow.G1") {
+        assert_ne!(p.status, ParamStatus::InsensitiveFixed, "{} in hover", p.label);
+    }
+    let kept = hover.replace("drop_insensitive = true", "drop_insensitive = false");
+    let res = run(&r, &m, &start(&r), &spec(&kept));
+    let g1 = find(&res, "inflow.G1");
+    assert_eq!(g1.status, ParamStatus::Insensitive, "{g1:?}");
+}
