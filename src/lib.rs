@@ -26,6 +26,8 @@ pub mod maneuver;
 pub mod model;
 /// A flight record on one time base, in model units.
 pub mod record;
+/// Review of a run: Rerun recordings, the report and its plots.
+pub mod review;
 /// Simulation of input time histories through the model.
 pub mod sim;
 /// The 18 states and the pilot's controls.

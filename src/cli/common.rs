@@ -136,3 +136,65 @@ impl RecordArgs {
         Ok(uh1h_fit::ingest::read_file(path, &self.options()?)?)
     }
 }
+
+/// A Rerun recording's destinations, after rerun's own flags.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ViewerArgs {
+    /// Save the Rerun recording to this .rrd file.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub save: Option<PathBuf>,
+    /// Spawn a Rerun viewer (the `rerun` executable, 0.36.3) and stream the recording to it.
+    #[arg(long)]
+    pub spawn: bool,
+    /// Stream the recording to a running Rerun viewer (default rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy")]
+    pub connect: Option<String>,
+}
+
+impl ViewerArgs {
+    /// The sinks, saving to `default_save` when no --save is given (None: no file).
+    pub fn sinks(&self, default_save: Option<PathBuf>) -> uh1h_fit::review::recording::Sinks {
+        uh1h_fit::review::recording::Sinks {
+            save: self.save.clone().or(default_save),
+            spawn: self.spawn,
+            connect: self.connect.clone(),
+        }
+    }
+}
+
+/// Where a fit's review goes: `reports/<run>/` (report, plots, `fit.rrd`).
+#[derive(Debug, Args, Clone)]
+pub struct ReviewArgs {
+    /// Folder of the run folders.
+    #[arg(long, value_name = "DIR", default_value = "reports")]
+    pub reports_dir: PathBuf,
+    /// Name of the run folder, reports/<RUN>/ (default: the fitted set's name).
+    #[arg(long, value_name = "RUN")]
+    pub run: Option<String>,
+    /// (--save: instead of reports/<RUN>/fit.rrd.)
+    #[command(flatten)]
+    pub viewer: ViewerArgs,
+    /// Write no Rerun recording file.
+    #[arg(long)]
+    pub no_recording: bool,
+}
+
+impl ReviewArgs {
+    pub fn run_dir(&self, default_run: &str) -> anyhow::Result<uh1h_fit::review::RunDir> {
+        Ok(uh1h_fit::review::RunDir::new(&self.reports_dir, self.run.as_deref().unwrap_or(default_run))?)
+    }
+
+    /// The recording's sinks; `write_files` false keeps everything off the disk.
+    pub fn sinks(
+        &self,
+        dir: &uh1h_fit::review::RunDir,
+        kind: &str,
+        write_files: bool,
+    ) -> uh1h_fit::review::recording::Sinks {
+        let mut s = self.viewer.sinks(Some(dir.file(&format!("{kind}.rrd"))));
+        if self.no_recording || !write_files {
+            s.save = None;
+        }
+        s
+    }
+}

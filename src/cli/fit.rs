@@ -6,13 +6,15 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use clap::Args;
 use uh1h_fit::channels::Channel;
-use uh1h_fit::fit::observe::{Log, Progress};
-use uh1h_fit::fit::{FitResult, FitSpec, LmState};
+use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
+use uh1h_fit::fit::{FitResult, FitSpec};
 use uh1h_fit::io::write_atomic;
 use uh1h_fit::loading::with_loading;
 use uh1h_fit::maneuver::detect;
+use uh1h_fit::review::recording::{FitProgress, Recording, fit_blueprint, log_fit};
+use uh1h_fit::review::report::write_report;
 
-use super::common::RecordArgs;
+use super::common::{RecordArgs, ReviewArgs};
 
 /// Fit the model's coefficients to every maneuver of a flight record at once, and
 /// write the fitted set to `fits/<name>.toml`.
@@ -40,7 +42,10 @@ pub struct FitCommand {
     pub cg_station_in: Option<f64>,
     #[command(flatten)]
     pub record: RecordArgs,
-    /// Do not write the fitted set.
+    #[command(flatten)]
+    pub review: ReviewArgs,
+    /// Write nothing: no fitted set, report or recording file (a viewer given by
+    /// --spawn or --connect still gets the recording).
     #[arg(long)]
     pub dry_run: bool,
     /// Print one line per iteration.
@@ -63,6 +68,12 @@ impl FitCommand {
             weight_lb: None,
             cg_station_in: None,
             record: RecordArgs { map: None, rate_hz: 100.0, salvage: false },
+            review: ReviewArgs {
+                reports_dir: PathBuf::from("reports"),
+                run: None,
+                viewer: Default::default(),
+                no_recording: false,
+            },
             dry_run: false,
             verbose: false,
             json: false,
@@ -93,7 +104,17 @@ impl FitCommand {
         if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
             bail!("--name `{name}` must be a plain file name");
         }
-        let mut observers: Vec<Box<dyn argmin::core::observers::Observe<LmState> + Send>> = Vec::new();
+        let run_dir = self.review.run_dir(&name)?;
+        let sinks = self.review.sinks(&run_dir, "fit", !self.dry_run);
+        let recording = if sinks == Default::default() {
+            None
+        } else {
+            Some(Recording::start(&format!("fit {name}"), &sinks, fit_blueprint(&spec.outputs))?)
+        };
+        let mut observers: Vec<Box<dyn FitObserver>> = Vec::new();
+        if let Some(rec) = &recording {
+            observers.push(Box::new(FitProgress::new(rec.stream())));
+        }
         observers.push(Box::new(Progress::new(spec.options.max_iterations, !self.json && !self.verbose)));
         if self.verbose {
             observers.push(Box::new(Log));
@@ -108,16 +129,31 @@ impl FitCommand {
             );
         }
         let out = self.fits_dir.join(format!("{name}.toml"));
+        let mut rrd = None;
+        let mut report = None;
+        if let Some(rec) = recording {
+            log_fit(rec.stream(), &result)?;
+            rrd = rec.finish()?;
+        }
         if !self.dry_run {
             let text = result.fitted_toml(&name)?;
             write_atomic(&out, text.as_bytes())?;
+            report = Some(write_report(&run_dir, &result, Some(&out))?);
         }
         if self.json {
             let mut v = result.to_json();
             v["fitted_set"] = serde_json::json!(if self.dry_run { None } else { Some(out.display().to_string()) });
+            v["report"] = serde_json::json!(report.as_ref().map(|p| p.display().to_string()));
+            v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
             println!("{}", serde_json::to_string_pretty(&v)?);
         } else {
             print_summary(&result, if self.dry_run { None } else { Some(&out) });
+            if let Some(p) = &report {
+                println!("report written to {}", p.display());
+            }
+            if let Some(p) = &rrd {
+                println!("Rerun recording written to {} (open it with `rerun {}`)", p.display(), p.display());
+            }
         }
         Ok(ExitCode::SUCCESS)
     }

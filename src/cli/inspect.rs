@@ -8,7 +8,7 @@ use serde_json::json;
 use uh1h_fit::channels::{Channel, FT_S_PER_KT};
 use uh1h_fit::maneuver::detect;
 
-use super::common::RecordArgs;
+use super::common::{RecordArgs, ViewerArgs};
 
 /// Read a flight record (MCAP or CSV), check it, put it on one time base, and print
 /// its channels, rates, duration, gaps, metadata, warnings and the maneuvers found.
@@ -21,12 +21,26 @@ pub struct InspectCommand {
     /// Print a JSON object instead of a report.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    viewer: ViewerArgs,
 }
 
 impl InspectCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let r = self.record.read(&self.file)?;
         let maneuvers = detect(&r);
+        let sinks = self.viewer.sinks(None);
+        if sinks != Default::default() {
+            let rec = uh1h_fit::review::recording::Recording::start(
+                &format!("inspect {}", self.file.display()),
+                &sinks,
+                uh1h_fit::review::recording::record_blueprint(&r, false),
+            )?;
+            uh1h_fit::review::recording::log_record(rec.stream(), &r, &maneuvers)?;
+            if let Some(p) = rec.finish()? {
+                eprintln!("Rerun recording written to {}", p.display());
+            }
+        }
         if self.json {
             let channels: serde_json::Map<String, serde_json::Value> = r
                 .provenance

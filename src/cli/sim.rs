@@ -15,7 +15,7 @@ use uh1h_fit::sim::{SimOptions, Step, StepInputs, simulate};
 use uh1h_fit::state::Axis;
 use uh1h_fit::trim::trim;
 
-use super::common::{ConditionArgs, ModelArgs};
+use super::common::{ConditionArgs, ModelArgs, ViewerArgs};
 
 /// Trim at a condition, fly control steps from it, and write the time history in the
 /// flight-record layout (CSV or MCAP).
@@ -41,6 +41,8 @@ pub struct SimCommand {
     /// Output file (.csv or .mcap).
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
+    #[command(flatten)]
+    viewer: ViewerArgs,
 }
 
 /// Parse `long:1in@1s` into a step.
@@ -120,6 +122,20 @@ impl SimCommand {
             other => bail!("cannot write {}: unknown extension `.{other}` (use .csv or .mcap)", self.out.display()),
         }
 
+        let sinks = self.viewer.sinks(None);
+        if sinks != Default::default() {
+            let rec = uh1h_fit::review::recording::Recording::start(
+                &format!("sim {}", self.out.display()),
+                &sinks,
+                uh1h_fit::review::recording::record_blueprint(&record, true),
+            )?;
+            let maneuvers = uh1h_fit::maneuver::detect(&record);
+            uh1h_fit::review::recording::log_record(rec.stream(), &record, &maneuvers)?;
+            uh1h_fit::review::recording::log_trajectory(rec.stream(), &traj)?;
+            if let Some(p) = rec.finish()? {
+                println!("Rerun recording written to {}", p.display());
+            }
+        }
         println!(
             "trim: {}; {} samples at {} s written to {}",
             request.describe(),

@@ -18,6 +18,7 @@ pub mod stats;
 use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{Executor, State};
 use nalgebra::DVector;
+use rayon::prelude::*;
 use thiserror::Error;
 
 use crate::coeffs::Coefficients;
@@ -49,7 +50,7 @@ pub enum FitError {
 }
 
 /// Wraps a boxed observer so that argmin can hold it.
-pub struct Boxed(pub Box<dyn Observe<LmState> + Send>);
+pub struct Boxed(pub Box<dyn observe::FitObserver>);
 
 impl Observe<LmState> for Boxed {
     fn observe_init(&mut self, name: &str, state: &LmState, kv: &argmin::core::KV) -> Result<(), argmin::core::Error> {
@@ -87,7 +88,7 @@ pub fn run(
     maneuvers: &[Maneuver],
     base: &Coefficients,
     spec: &FitSpec,
-    observers: Vec<Box<dyn Observe<LmState> + Send>>,
+    mut observers: Vec<Box<dyn observe::FitObserver>>,
 ) -> Result<FitResult, FitError> {
     spec.check_start(base).map_err(FitError::Spec)?;
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
@@ -130,6 +131,19 @@ pub fn run(
     let solver = BoundedLm::new(&problem, ml, if ml { vec![1.0; problem.outputs.len()] } else { fixed });
     let theta_start = problem.initial();
     let history = observe::History::default();
+    let infos: Vec<observe::ParamInfo> = problem
+        .params
+        .iter()
+        .map(|p| observe::ParamInfo {
+            label: p.label.clone(),
+            unit: p.unit.clone(),
+            coefficient: matches!(p.kind, ParamKind::Coefficient { .. }),
+            start: p.initial,
+        })
+        .collect();
+    for o in observers.iter_mut() {
+        o.parameters(&infos);
+    }
     let mut exec = Executor::new(problem, solver)
         .configure(|s| s.param(theta_start.clone()).max_iters(spec.options.max_iterations).counting(true))
         .add_observer(history.clone(), ObserverMode::Always);
@@ -159,6 +173,10 @@ pub fn run(
     let w = solver.row_weights();
     let after = stats::analyze(&problem, &theta, &j, &r, &w);
     let y_start = problem.predict_all(&theta_start)?;
+    let trajectories: Vec<crate::sim::Trajectory> = (0..problem.maneuvers.len())
+        .into_par_iter()
+        .map(|m| problem.trajectory(&theta, m))
+        .collect::<Result<_, _>>()?;
     let r_start = problem.residuals_of(&y_start, &theta_start);
     let cost_before = solver.cost(&r_start);
     let cost_after = solver.cost(&r);
@@ -179,6 +197,7 @@ pub fn run(
         channel_weights: solver.channel_weights.clone(),
         y_start: &y_start,
         y_fit: &y_fit,
+        trajectories: &trajectories,
         cost_before,
         cost_after,
         iterations,

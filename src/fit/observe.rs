@@ -9,6 +9,26 @@ use serde::Serialize;
 
 use super::solver::LmState;
 
+/// A free parameter of a fit, as its observers see it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamInfo {
+    pub label: String,
+    pub unit: String,
+    /// A model coefficient (the rest are nuisance parameters).
+    pub coefficient: bool,
+    pub start: f64,
+}
+
+/// An observer of a fit: an argmin observer that is told the parameters (in the
+/// order of the iterates' vectors) before the first iteration.
+pub trait FitObserver: Observe<LmState> + Send {
+    fn parameters(&mut self, _params: &[ParamInfo]) {}
+}
+
+impl FitObserver for History {}
+impl FitObserver for Progress {}
+impl FitObserver for Log {}
+
 /// One iteration as the observers saw it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Iteration {

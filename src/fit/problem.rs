@@ -188,6 +188,9 @@ pub struct OutputErrorProblem {
     /// the record alone ([`record_noise_sigma`]): the weights of the sensitivity
     /// analysis before the fit, when the residuals still hold the model's error.
     pub noise_sigma: Vec<f64>,
+    /// Each output's resampling ratio (time-base rate over its sensor's rate):
+    /// residuals are judged at the sensor's own rate.
+    pub sensor_stride: Vec<usize>,
     /// Simulations run, for the benchmark figures.
     pub simulations: AtomicU64,
 }
@@ -360,14 +363,17 @@ impl OutputErrorProblem {
         }
         let prior_params = params.iter().enumerate().filter(|(_, p)| p.prior.is_some()).map(|(i, _)| i).collect();
         let density_altitude_ft = record.metadata.density_altitude_ft.unwrap_or(0.0);
-        let noise_sigma = outputs
+        let sensor_stride: Vec<usize> = outputs
+            .iter()
+            .map(|c| {
+                let rate_hz = record.provenance.channels.get(c).map(|p| p.rate_hz).unwrap_or(0.0);
+                if rate_hz > 0.0 { ((1.0 / dt) / rate_hz).round().max(1.0) as usize } else { 1 }
+            })
+            .collect();
+        let noise_sigma = sensor_stride
             .iter()
             .enumerate()
-            .map(|(o, c)| {
-                let rate_hz = record.provenance.channels.get(c).map(|p| p.rate_hz).unwrap_or(0.0);
-                let stride = if rate_hz > 0.0 { ((1.0 / dt) / rate_hz).round().max(1.0) as usize } else { 1 };
-                record_noise_sigma(data.iter().map(|m| m.measured[o].as_slice()), stride)
-            })
+            .map(|(o, &stride)| record_noise_sigma(data.iter().map(|m| m.measured[o].as_slice()), stride))
             .collect();
         Ok(Self {
             base,
@@ -380,6 +386,7 @@ impl OutputErrorProblem {
             prior_params,
             density_altitude_ft,
             noise_sigma,
+            sensor_stride,
             simulations: AtomicU64::new(0),
         })
     }
@@ -515,15 +522,15 @@ impl OutputErrorProblem {
             .map_err(|e| FitError::Trim { maneuver: md.maneuver.name.clone(), detail: e.to_string() })
     }
 
-    /// [`Self::predict_maneuver`] from a trim already computed with `model`.
-    pub fn predict_trimmed(
+    /// The flight of maneuver `mi` at `theta` from its trim `t`: the initial state
+    /// (trim, lag and bar history, offsets), the inputs as flown, the options.
+    fn flight(
         &self,
         model: &Uh1h,
         t: &crate::trim::TrimResult,
         theta: &DVector<f64>,
         mi: usize,
-    ) -> Result<Vec<Vec<f64>>, FitError> {
-        self.simulations.fetch_add(1, Ordering::Relaxed);
+    ) -> (State, SampledInputs, SimOptions) {
         let md = &self.maneuvers[mi];
         let mut delay = [0.0; 4];
         let mut offset = [0.0; 4];
@@ -564,18 +571,34 @@ impl OutputErrorProblem {
             delay_s: delay,
         };
         let opts = SimOptions { dt_s: md.dt_s, env: t.environment, ..SimOptions::default() };
+        (State::from_array(&x0), inputs, opts)
+    }
+
+    /// The whole simulated flight of maneuver `mi` at `theta` (every state: the
+    /// path and attitude for the 3-D view of a recording).
+    pub fn trajectory(&self, theta: &DVector<f64>, mi: usize) -> Result<crate::sim::Trajectory, FitError> {
+        let model = self.model_at(theta)?;
+        let t = self.trim_maneuver(&model, mi)?;
+        let md = &self.maneuvers[mi];
+        let (x0, inputs, opts) = self.flight(&model, &t, theta, mi);
+        crate::sim::simulate(&model, &x0, t.evaluation.main_rotor.lambda, &inputs, md.t0_s, md.n - 1, &opts)
+            .map_err(|e| FitError::Simulation { maneuver: md.maneuver.name.clone(), detail: e.to_string() })
+    }
+
+    /// [`Self::predict_maneuver`] from a trim already computed with `model`.
+    pub fn predict_trimmed(
+        &self,
+        model: &Uh1h,
+        t: &crate::trim::TrimResult,
+        theta: &DVector<f64>,
+        mi: usize,
+    ) -> Result<Vec<Vec<f64>>, FitError> {
+        self.simulations.fetch_add(1, Ordering::Relaxed);
+        let md = &self.maneuvers[mi];
+        let (x0, inputs, opts) = self.flight(model, t, theta, mi);
         let mut out = Vec::new();
-        simulate_outputs(
-            model,
-            &State::from_array(&x0),
-            t.evaluation.main_rotor.lambda,
-            &inputs,
-            md.t0_s,
-            md.n - 1,
-            &opts,
-            &mut out,
-        )
-        .map_err(|e| FitError::Simulation { maneuver: md.maneuver.name.clone(), detail: e.to_string() })?;
+        simulate_outputs(model, &x0, t.evaluation.main_rotor.lambda, &inputs, md.t0_s, md.n - 1, &opts, &mut out)
+            .map_err(|e| FitError::Simulation { maneuver: md.maneuver.name.clone(), detail: e.to_string() })?;
         let mut y: Vec<Vec<f64>> = self
             .outputs
             .iter()

@@ -95,6 +95,9 @@ pub struct Trace {
     pub measured: Vec<Vec<f64>>,
     pub start: Vec<Vec<f64>>,
     pub fitted: Vec<Vec<f64>>,
+    /// The fitted model's pose at each sample: north, east, down (ft, from the
+    /// window's first sample), phi, theta, psi (rad).
+    pub pose: Vec<[f64; 6]>,
 }
 
 /// One maneuver's result.
@@ -122,6 +125,8 @@ pub struct FitResult {
     /// The spec's limits: |correlation| named above, insensitivity (%) flagged above.
     pub correlation_limit: f64,
     pub insensitivity_limit_percent: f64,
+    /// Lag window of the colored-residual correction, s.
+    pub colored_lag_s: f64,
     pub directions_before: Vec<Direction>,
     pub directions_after: Vec<Direction>,
     pub relative_singular_values: Vec<f64>,
@@ -155,6 +160,8 @@ pub struct Inputs<'a> {
     pub channel_weights: Vec<f64>,
     pub y_start: &'a [Vec<Vec<f64>>],
     pub y_fit: &'a [Vec<Vec<f64>>],
+    /// The fitted model's trajectory of each maneuver.
+    pub trajectories: &'a [crate::sim::Trajectory],
     pub cost_before: f64,
     pub cost_after: f64,
     pub iterations: u64,
@@ -281,7 +288,9 @@ pub fn build(i: Inputs<'_>) -> FitResult {
                 rms_after: rms_error(z, yf) * f,
                 theil_before: theil(&pert(z, zt), &pert(ys, ys_trim)),
                 theil_after: theil(&pert(z, zt), &pert(yf, yf_trim)),
-                whiteness: whiteness(&resid),
+                whiteness: whiteness(
+                    &resid.iter().step_by(p.sensor_stride.get(oi).copied().unwrap_or(1)).copied().collect::<Vec<_>>(),
+                ),
             });
             for (test, c, what, pct, abs) in checks_for(&md.maneuver) {
                 if c == *ch {
@@ -301,6 +310,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
                 measured: md.measured.clone(),
                 start: i.y_start[mi].clone(),
                 fitted: i.y_fit[mi].clone(),
+                pose: i.trajectories.get(mi).map(pose_of).unwrap_or_default(),
             },
         });
     }
@@ -315,6 +325,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         high_correlations: high,
         correlation_limit: i.spec.options.correlation_limit,
         insensitivity_limit_percent: i.spec.options.insensitivity_limit_percent,
+        colored_lag_s: i.spec.options.colored_lag_s,
         directions_before: i.before_directions,
         directions_after: st.directions.clone(),
         relative_singular_values: st.singular_values.clone(),
@@ -450,4 +461,22 @@ impl FitResult {
         prov.insert("estimates".into(), toml::Value::Table(est));
         self.fitted.to_toml_string(&[("provenance", prov)])
     }
+}
+
+/// Poses of a trajectory, position from its first sample.
+fn pose_of(t: &crate::sim::Trajectory) -> Vec<[f64; 6]> {
+    let Some(first) = t.states.first() else { return Vec::new() };
+    t.states
+        .iter()
+        .map(|x| {
+            [
+                x.x_north_ft - first.x_north_ft,
+                x.y_east_ft - first.y_east_ft,
+                -(x.h_ft - first.h_ft),
+                x.phi_rad,
+                x.theta_rad,
+                x.psi_rad,
+            ]
+        })
+        .collect()
 }

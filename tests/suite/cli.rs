@@ -114,7 +114,18 @@ fn sample() -> String {
 fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
     let dir = tempfile::tempdir().unwrap();
     let fits = dir.path().join("fits");
-    let (code, out, err) = run(&["fit", &sample(), "--fits-dir", fits.to_str().unwrap(), "--name", "t", "--json"]);
+    let reports = dir.path().join("reports");
+    let (code, out, err) = run(&[
+        "fit",
+        &sample(),
+        "--fits-dir",
+        fits.to_str().unwrap(),
+        "--reports-dir",
+        reports.to_str().unwrap(),
+        "--name",
+        "t",
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let coeffs = v["coefficients"].as_object().expect("coefficients");
@@ -125,6 +136,11 @@ fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
         }
     }
     assert!((coeffs["tail_rotor.T4"]["baseline"].as_f64().unwrap() - 14.897).abs() < 1e-9);
+    // The review: report, plots and recording in reports/t/.
+    for f in ["report.md", "fit.rrd", "plots/m01-60kt-longitudinal-step.svg"] {
+        assert!(reports.join("t").join(f).is_file(), "{f}");
+    }
+    assert_eq!(v["report"].as_str().unwrap(), reports.join("t/report.md").to_str().unwrap());
     let (before, after) = (v["cost_before"].as_f64().unwrap(), v["cost_after"].as_f64().unwrap());
     assert!(after < 0.01 * before, "{before} -> {after}");
     let maneuvers = v["maneuvers"].as_array().unwrap();
@@ -179,13 +195,28 @@ fn a_failing_fit_writes_nothing() {
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, spec_text.replace("max_iterations = 25", "max_iterations = 25\nmax_iteration = 3")).unwrap();
     let fits_s = fits.to_str().unwrap();
+    let reports = dir.path().join("reports");
+    let reports_s = reports.to_str().unwrap();
     let sample = sample();
     for (spec, needle) in [(&one, "did not converge"), (&bad, "max_iteration")] {
+        let spec = spec.to_str().unwrap();
         assert_clean_failure(
-            &["fit", &sample, "--spec", spec.to_str().unwrap(), "--fits-dir", fits_s, "--name", "t"],
+            &["fit", &sample, "--spec", spec, "--fits-dir", fits_s, "--reports-dir", reports_s, "--name", "t"],
             needle,
         );
         assert_eq!(std::fs::read_to_string(&set).unwrap(), "keep me\n");
     }
     assert_eq!(std::fs::read_dir(&fits).unwrap().count(), 1, "no temporary file is left behind");
+    let left: Vec<_> = walk(&reports);
+    assert!(left.is_empty(), "a failed fit leaves no report or recording: {left:?}");
+}
+
+/// Every file under `dir` (none if it does not exist).
+fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
+    rd.flat_map(|e| {
+        let p = e.unwrap().path();
+        if p.is_dir() { walk(&p) } else { vec![p] }
+    })
+    .collect()
 }

@@ -1,0 +1,67 @@
+//! Review of a run: a Rerun recording (`.rrd`) and a report with plots, in
+//! `reports/<run>/`.
+//!
+//! - [`recording`]: what the Rerun viewer shows of a fit, a simulation or a
+//!   record (entities, timelines, blueprint), and the sinks (file, spawned or
+//!   connected viewer);
+//! - [`report`]: `report.md` with the coefficient table, correlations, metrics
+//!   and Part 60 verdicts, and its plots;
+//! - [`plot`]: the SVG plots (plotters): each maneuver's measured, baseline and
+//!   fitted time histories.
+//!
+//! Values are shown in the units engineers plot in ([`Channel::label`]): angles
+//! and rates in degrees, specific force in m/s², controls in inches.
+
+pub mod plot;
+pub mod recording;
+pub mod report;
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+use crate::channels::Channel;
+
+/// Errors of writing a review.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ReviewError {
+    #[error("the Rerun recording {path}: {detail}")]
+    Recording { path: String, detail: String },
+    #[error("the plot {path}: {detail}")]
+    Plot { path: String, detail: String },
+    #[error(transparent)]
+    Write(#[from] crate::io::WriteError),
+    #[error("run name `{0}` must be a plain file name")]
+    RunName(String),
+}
+
+/// A run's folder, `reports/<run>/`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunDir {
+    pub path: PathBuf,
+}
+
+impl RunDir {
+    /// `<reports>/<run>/` (created when the first file is written).
+    pub fn new(reports: &Path, run: &str) -> Result<Self, ReviewError> {
+        if run.is_empty() || run.contains(['/', '\\']) || run.starts_with('.') {
+            return Err(ReviewError::RunName(run.to_string()));
+        }
+        Ok(Self { path: reports.join(run) })
+    }
+
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+}
+
+/// A model-unit value of `ch` in its display unit ([`Channel::label`]).
+pub fn display(ch: Channel, model_value: f64) -> f64 {
+    model_value * ch.record_per_model() * ch.display_per_record()
+}
+
+/// A record-unit value of `ch` in its display unit.
+pub fn display_record(ch: Channel, record_value: f64) -> f64 {
+    record_value * ch.display_per_record()
+}

@@ -1,0 +1,158 @@
+//! SVG plots of a fit (plotters, SVG backend: no fonts or system libraries).
+//!
+//! One figure per maneuver: the input that defines it, then every output
+//! channel, each panel with the measured record (gray), the baseline model
+//! (orange, dashed) and the fitted model (blue), against time from the input's
+//! onset.  Lines are thinned to at most [`MAX_POINTS`] points per series, which
+//! is below what the figure resolves.
+
+use plotters::prelude::*;
+
+use super::{ReviewError, display};
+use crate::channels::Channel;
+use crate::fit::result::ManeuverResult;
+use crate::state::Axis;
+
+/// Points per series at most.
+pub const MAX_POINTS: usize = 400;
+/// Width of a maneuver figure, px; each row of panels is [`ROW_PX`] high.
+pub const WIDTH_PX: u32 = 1100;
+pub const ROW_PX: u32 = 210;
+
+const MEASURED: RGBColor = RGBColor(110, 110, 110);
+const BASELINE: RGBColor = RGBColor(230, 120, 20);
+const FITTED: RGBColor = RGBColor(25, 100, 220);
+
+fn control_of(axis: Axis) -> Channel {
+    match axis {
+        Axis::Collective => Channel::CollectiveIn,
+        Axis::Longitudinal => Channel::LongCyclicIn,
+        Axis::Lateral => Channel::LatCyclicIn,
+        Axis::Pedal => Channel::PedalIn,
+    }
+}
+
+/// One line of a panel: points, color, dashed.
+type Line = (Vec<(f64, f64)>, RGBColor, bool);
+
+/// Thin `(t, v)` to about `MAX_POINTS`, dropping non-finite values.
+fn thin(t: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
+    let step = t.len().div_ceil(MAX_POINTS).max(1);
+    t.iter().zip(v).step_by(step).filter(|(_, v)| v.is_finite()).map(|(t, v)| (*t, *v)).collect()
+}
+
+fn range(series: &[&[(f64, f64)]]) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in series {
+        for &(_, v) in s.iter() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-6 * hi.abs().max(1.0)).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// The figure of one maneuver (`outputs` in the fit's order), as SVG text.
+pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel]) -> Result<String, ReviewError> {
+    let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: m.maneuver.name.clone(), detail: e.to_string() };
+    let tr = &m.trace;
+    let t: Vec<f64> = tr.t_s.iter().map(|t| t - m.maneuver.start_s).collect();
+    let control = control_of(m.maneuver.axis);
+    let k_control = Channel::CONTROLS.iter().position(|c| *c == control).unwrap_or(0);
+    let input: Vec<f64> = tr.inputs.iter().map(|u| u.to_array()[k_control]).collect();
+    let panels = 1 + outputs.len();
+    let cols = 2usize;
+    let rows = panels.div_ceil(cols);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH_PX, 40 + rows as u32 * ROW_PX)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let title = format!(
+            "{}: {} {} {}; measured (gray), baseline (orange, dashed), fitted (blue) against time from the input (s)",
+            m.maneuver.name,
+            m.maneuver.axis.name(),
+            m.maneuver.shape.name(),
+            if m.maneuver.condition == "hover" {
+                "in hover".to_string()
+            } else {
+                format!("at {:.1} kt", m.maneuver.airspeed_ft_s / crate::channels::FT_S_PER_KT)
+            }
+        );
+        let (top, body) = root.split_vertically(40);
+        top.draw(&Text::new(title, (12, 12), ("sans-serif", 17).into_font())).map_err(|e| err(&e))?;
+        let areas = body.split_evenly((rows, cols));
+        for (i, area) in areas.iter().enumerate().take(panels) {
+            let (label, series): (&str, Vec<Line>) = if i == 0 {
+                (control.label(), vec![(thin(&t, &input), MEASURED, false)])
+            } else {
+                let (oi, c) = (i - 1, outputs[i - 1]);
+                let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| display(c, *x)).collect() };
+                (
+                    c.label(),
+                    vec![
+                        (thin(&t, &show(&tr.measured[oi])), MEASURED, false),
+                        (thin(&t, &show(&tr.start[oi])), BASELINE, true),
+                        (thin(&t, &show(&tr.fitted[oi])), FITTED, false),
+                    ],
+                )
+            };
+            let refs: Vec<&[(f64, f64)]> = series.iter().map(|(s, _, _)| s.as_slice()).collect();
+            let (y0, y1) = range(&refs);
+            let (x0, x1) = (t.first().copied().unwrap_or(0.0), t.last().copied().unwrap_or(1.0).max(1e-3));
+            let mut chart = ChartBuilder::on(area)
+                .caption(label, ("sans-serif", 14))
+                .margin(6)
+                .x_label_area_size(22)
+                .y_label_area_size(52)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| err(&e))?;
+            chart
+                .configure_mesh()
+                .light_line_style(RGBColor(246, 246, 246))
+                .bold_line_style(RGBColor(222, 222, 222))
+                .label_style(("sans-serif", 11))
+                .x_labels(8)
+                .y_labels(5)
+                .draw()
+                .map_err(|e| err(&e))?;
+            for (s, color, dashed) in series {
+                let style =
+                    ShapeStyle { color: color.to_rgba(), filled: false, stroke_width: if dashed { 1 } else { 2 } };
+                if dashed {
+                    chart.draw_series(DashedLineSeries::new(s, 6, 4, style)).map_err(|e| err(&e))?;
+                } else {
+                    chart.draw_series(LineSeries::new(s, style)).map_err(|e| err(&e))?;
+                }
+            }
+        }
+        root.present().map_err(|e| err(&e))?;
+    }
+    Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_the_ends_and_drops_nan() {
+        let t: Vec<f64> = (0..1000).map(|k| k as f64).collect();
+        let mut v = t.clone();
+        v[4] = f64::NAN;
+        let p = thin(&t, &v);
+        assert!(p.len() <= MAX_POINTS && p.len() > MAX_POINTS / 2);
+        assert_eq!(p[0], (0.0, 0.0));
+        assert!(p.iter().all(|(_, v)| v.is_finite()));
+    }
+
+    #[test]
+    fn ranges_are_padded_and_never_empty() {
+        let (lo, hi) = range(&[&[(0.0, 1.0), (1.0, 1.0)]]);
+        assert!(lo < 1.0 && hi > 1.0);
+        assert_eq!(range(&[&[]]), (-1.0, 1.0));
+    }
+}

@@ -1,0 +1,576 @@
+//! Rerun recordings of fits, simulations and records.
+//!
+//! A fit's recording (`reports/<run>/fit.rrd`) holds, on the `flight_time`
+//! timeline (the record's clock, s):
+//!
+//! | entity | what |
+//! |---|---|
+//! | `/responses/<channel>/<maneuver>/{flight,model_baseline,model_fitted}` | every output, display units |
+//! | `/inputs/<control>/<maneuver>` | the pilot's inputs as recorded, in |
+//! | `/residuals/<channel>/<maneuver>` | measured − fitted |
+//! | `/world/model`, `/world/flight` | the fitted model's path with its attitude, and the recorded attitude on the same path, each with a simple body (`…/body`, `…/rotor`) |
+//! | `/world/path` | the fitted model's path over the current maneuver |
+//! | `/maneuvers` | a text entry at each maneuver's start |
+//!
+//! and on the `iteration` timeline (0 = the start), written while the fit runs
+//! by [`FitProgress`]: `/fit/cost`, `/fit/coefficients/<name>` (file units) and
+//! `/fit/change_percent/<name>`.  A static `/fit/summary` text document holds
+//! the coefficient table.  The blueprint opens on tabs: responses (one view per
+//! output), inputs, residuals, and the 3-D view beside the fit's progress.
+//!
+//! The recording goes to a temporary file beside its target and is renamed into
+//! place when complete: a fit that fails leaves no recording behind.
+
+use std::path::{Path, PathBuf};
+
+use argmin::core::observers::Observe;
+use argmin::core::{KV, State as _};
+use rerun::RecordingStream;
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Grid, Horizontal, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical,
+};
+
+use super::{ReviewError, display};
+use crate::channels::Channel;
+use crate::fit::observe::{FitObserver, ParamInfo};
+use crate::fit::{FitResult, LmState};
+
+/// The application id of every recording of the tool (a blueprint saved from
+/// the viewer applies to all of them).
+pub const APP_ID: &str = "uh1h-fit";
+/// The record's clock, s.
+pub const FLIGHT_TIME: &str = "flight_time";
+/// Fit iterations, 0 = the starting point.
+pub const ITERATION: &str = "iteration";
+
+/// Colors: measured (light gray), baseline model (orange), fitted model (blue).
+pub const MEASURED_RGB: [u8; 3] = [200, 200, 200];
+pub const BASELINE_RGB: [u8; 3] = [240, 140, 40];
+pub const FITTED_RGB: [u8; 3] = [70, 150, 255];
+
+/// Where a recording goes, after rerun's own conventions: saved to a file (by
+/// default the run folder's), and optionally also streamed to a viewer that is
+/// spawned or already running.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sinks {
+    /// Save to this .rrd file.
+    pub save: Option<PathBuf>,
+    /// Spawn a viewer (the `rerun` executable on the PATH) and stream to it.
+    pub spawn: bool,
+    /// Stream to a running viewer at this URL (`rerun+http://host:port/proxy`).
+    pub connect: Option<String>,
+}
+
+/// An open recording.  [`Recording::finish`] completes it; dropping it unfinished
+/// removes the partial file.
+pub struct Recording {
+    rec: RecordingStream,
+    tmp: Option<PathBuf>,
+    target: Option<PathBuf>,
+}
+
+fn rec_err(path: &Path, e: impl std::fmt::Display) -> ReviewError {
+    ReviewError::Recording { path: path.display().to_string(), detail: e.to_string() }
+}
+
+impl Recording {
+    /// Open a recording named `name` with `blueprint` on `sinks`.
+    pub fn start(name: &str, sinks: &Sinks, blueprint: Blueprint) -> Result<Self, ReviewError> {
+        let mut out: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
+        let label = sinks.save.clone().unwrap_or_else(|| PathBuf::from("viewer"));
+        let mut tmp = None;
+        if let Some(path) = &sinks.save {
+            let dir = match path.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            std::fs::create_dir_all(&dir).map_err(|e| rec_err(path, e))?;
+            let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out.rrd".into());
+            let t = dir.join(format!(".{file}.tmp-{}", std::process::id()));
+            out.push(Box::new(rerun::sink::FileSink::new(&t).map_err(|e| rec_err(path, e))?));
+            tmp = Some(t);
+        }
+        let url = if sinks.spawn {
+            rerun::spawn(&rerun::SpawnOptions::default()).map_err(|e| rec_err(&label, e))?;
+            Some(format!("rerun+http://127.0.0.1:{}/proxy", rerun::DEFAULT_SERVER_PORT))
+        } else {
+            sinks.connect.clone()
+        };
+        if let Some(url) = url {
+            let uri = url.parse().map_err(|e| rec_err(&label, format!("`{url}`: {e}")))?;
+            out.push(Box::new(rerun::sink::GrpcSink::new(uri)));
+        }
+        let rec = rerun::RecordingStreamBuilder::new(APP_ID)
+            .recording_name(name)
+            .with_default_blueprint(blueprint)
+            .set_sinks(out)
+            .map_err(|e| rec_err(&label, e))?;
+        Ok(Self { rec, tmp, target: sinks.save.clone() })
+    }
+
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    /// Flush everything and move the file into place; returns its path.
+    pub fn finish(mut self) -> Result<Option<PathBuf>, ReviewError> {
+        let label = self.target.clone().unwrap_or_else(|| PathBuf::from("viewer"));
+        self.rec.flush_blocking().map_err(|e| rec_err(&label, e))?;
+        self.rec.disconnect();
+        match (self.tmp.take(), self.target.clone()) {
+            (Some(tmp), Some(target)) => {
+                std::fs::rename(&tmp, &target).map_err(|e| {
+                    std::fs::remove_file(&tmp).ok();
+                    rec_err(&target, e)
+                })?;
+                Ok(Some(target))
+            }
+            _ => Ok(None),
+        }
+    }
+}
+
+impl Drop for Recording {
+    fn drop(&mut self) {
+        if let Some(tmp) = self.tmp.take() {
+            self.rec.disconnect();
+            std::fs::remove_file(tmp).ok();
+        }
+    }
+}
+
+fn log_err(e: impl std::fmt::Display) -> ReviewError {
+    ReviewError::Recording { path: "stream".into(), detail: e.to_string() }
+}
+
+/// Entity-path-safe form of a name.
+fn part(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') { c } else { '_' }).collect()
+}
+
+fn series_style(rec: &RecordingStream, path: &str, name: &str, rgb: [u8; 3], width: f32) -> Result<(), ReviewError> {
+    rec.log_static(
+        path,
+        &rerun::SeriesLines::new()
+            .with_names([name])
+            .with_colors([rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2])])
+            .with_widths([width]),
+    )
+    .map_err(log_err)
+}
+
+/// One scalar series on the flight-time timeline, in one call (NaN samples are left out).
+fn send_series(rec: &RecordingStream, path: &str, t_s: &[f64], v: &[f64]) -> Result<(), ReviewError> {
+    let (t, v): (Vec<f64>, Vec<f64>) = t_s.iter().zip(v).filter(|(_, v)| v.is_finite()).map(|(t, v)| (*t, *v)).unzip();
+    if t.is_empty() {
+        return Ok(());
+    }
+    rec.send_columns(
+        path,
+        [rerun::TimeColumn::new_duration_secs(FLIGHT_TIME, t)],
+        rerun::Scalars::new(v).columns_of_unit_batches().map_err(log_err)?,
+    )
+    .map_err(log_err)
+}
+
+/// The blueprint of a fit's recording.
+pub fn fit_blueprint(outputs: &[Channel]) -> Blueprint {
+    let grid = |name: &str, views: Vec<ContainerLike>| -> ContainerLike {
+        Grid::new(views).with_name(name).with_grid_columns(3).into()
+    };
+    let responses = outputs
+        .iter()
+        .map(|c| TimeSeriesView::new(c.label()).with_origin(format!("/responses/{}", c.name())).into())
+        .collect();
+    let residuals = outputs
+        .iter()
+        .map(|c| {
+            TimeSeriesView::new(format!("residual {}", c.label()))
+                .with_origin(format!("/residuals/{}", c.name()))
+                .into()
+        })
+        .collect();
+    let inputs: Vec<ContainerLike> = Channel::CONTROLS
+        .iter()
+        .map(|c| TimeSeriesView::new(c.label()).with_origin(format!("/inputs/{}", c.name())).into())
+        .collect();
+    let review: ContainerLike = Horizontal::new([
+        Spatial3DView::new("helicopter: fitted model (blue), recorded attitude (gray)").with_origin("/world").into(),
+        Vertical::new([
+            TimeSeriesView::new("cost (timeline: iteration)").with_origin("/fit/cost").into(),
+            TimeSeriesView::new("coefficient change from the start, % (timeline: iteration)")
+                .with_origin("/fit/change_percent")
+                .into(),
+            TextDocumentView::new("fit summary").with_origin("/fit/summary").into(),
+        ])
+        .into(),
+    ])
+    .with_name("3-D and fit")
+    .into();
+    Blueprint::new(Tabs::new([
+        grid("responses: measured, baseline, fitted", responses),
+        Grid::new(inputs).with_name("pilot inputs").with_grid_columns(2).into(),
+        grid("residuals (measured - fitted)", residuals),
+        review,
+    ]))
+    .with_time_panel(rerun::blueprint::TimePanel::new().with_timeline(FLIGHT_TIME))
+    .with_selection_panel(
+        rerun::blueprint::SelectionPanel::new().with_state(rerun::blueprint::components::PanelState::Collapsed),
+    )
+}
+
+/// Fit progress into a recording, as an argmin observer: the cost and every
+/// coefficient at each iteration, on the `iteration` timeline.
+pub struct FitProgress {
+    rec: RecordingStream,
+    params: Vec<ParamInfo>,
+}
+
+impl FitProgress {
+    pub fn new(rec: &RecordingStream) -> Self {
+        Self { rec: rec.clone(), params: Vec::new() }
+    }
+
+    fn log(&self, iteration: u64, state: &LmState) -> Result<(), argmin::core::Error> {
+        let rec = &self.rec;
+        rec.set_time_sequence(ITERATION, iteration as i64);
+        rec.log("/fit/cost", &rerun::Scalars::single(state.get_cost()))?;
+        if let Some(theta) = state.get_param() {
+            for (p, v) in self.params.iter().zip(theta.iter()).filter(|(p, _)| p.coefficient) {
+                let name = part(&p.label);
+                rec.log(format!("/fit/coefficients/{name}"), &rerun::Scalars::single(*v))?;
+                let pct = if p.start != 0.0 { 100.0 * (v - p.start) / p.start.abs() } else { f64::NAN };
+                if pct.is_finite() {
+                    rec.log(format!("/fit/change_percent/{name}"), &rerun::Scalars::single(pct))?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl FitObserver for FitProgress {
+    fn parameters(&mut self, params: &[ParamInfo]) {
+        self.params = params.to_vec();
+        for p in params.iter().filter(|p| p.coefficient) {
+            let path = format!("/fit/change_percent/{}", part(&p.label));
+            self.rec.log_static(path, &rerun::SeriesLines::new().with_names([p.label.as_str()])).ok();
+        }
+        self.rec.log_static("/fit/cost", &rerun::SeriesLines::new().with_names(["weighted cost"])).ok();
+    }
+}
+
+impl Observe<LmState> for FitProgress {
+    fn observe_init(&mut self, _name: &str, state: &LmState, _kv: &KV) -> Result<(), argmin::core::Error> {
+        self.log(0, state)
+    }
+    fn observe_iter(&mut self, state: &LmState, _kv: &KV) -> Result<(), argmin::core::Error> {
+        self.log(state.get_iter() + 1, state)
+    }
+}
+
+/// Rotation body -> NED of Euler angles (3-2-1), as a rerun quaternion.
+fn quaternion(phi: f64, theta: f64, psi: f64) -> rerun::Quaternion {
+    let (sr, cr) = (0.5 * phi).sin_cos();
+    let (sp, cp) = (0.5 * theta).sin_cos();
+    let (sy, cy) = (0.5 * psi).sin_cos();
+    let w = cr * cp * cy + sr * sp * sy;
+    let x = sr * cp * cy - cr * sp * sy;
+    let y = cr * sp * cy + sr * cp * sy;
+    let z = cr * cp * sy - sr * sp * cy;
+    rerun::Quaternion::from_xyzw([x as f32, y as f32, z as f32, w as f32])
+}
+
+/// A simple UH-1H in body axes (x forward, y right, z down; ft): cabin, tail
+/// boom, fin and the 48 ft rotor disk.
+fn log_body(rec: &RecordingStream, path: &str, rgb: [u8; 3]) -> Result<(), ReviewError> {
+    let color = rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2]);
+    rec.log_static(
+        format!("{path}/body"),
+        &rerun::Boxes3D::from_centers_and_half_sizes(
+            [[0.0, 0.0, 0.0], [-17.0, 0.0, -1.5], [-27.5, 0.0, -4.0]],
+            [[6.5, 2.6, 3.2], [10.5, 0.8, 0.9], [1.2, 0.25, 3.0]],
+        )
+        .with_colors([color]),
+    )
+    .map_err(log_err)?;
+    rec.log_static(
+        format!("{path}/rotor"),
+        &rerun::Cylinders3D::from_lengths_and_radii([0.25f32], [24.0f32])
+            .with_centers([[0.0f32, 0.0, -6.0]])
+            .with_colors([color]),
+    )
+    .map_err(log_err)
+}
+
+/// Every maneuver of a fit: responses, inputs, residuals, the 3-D view, and the
+/// summary document.
+pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> {
+    for c in &r.outputs {
+        for m in &r.maneuvers {
+            let base = format!("/responses/{}/{}", c.name(), part(&m.maneuver.name));
+            // Drawn in name order: the flight first, the fitted model on top.
+            series_style(rec, &format!("{base}/flight"), "measured", MEASURED_RGB, 1.5)?;
+            series_style(rec, &format!("{base}/model_baseline"), "baseline", BASELINE_RGB, 1.5)?;
+            series_style(rec, &format!("{base}/model_fitted"), "fitted", FITTED_RGB, 2.0)?;
+            series_style(
+                rec,
+                &format!("/residuals/{}/{}", c.name(), part(&m.maneuver.name)),
+                "residual",
+                FITTED_RGB,
+                1.5,
+            )?;
+        }
+    }
+    for c in Channel::CONTROLS {
+        for m in &r.maneuvers {
+            series_style(
+                rec,
+                &format!("/inputs/{}/{}", c.name(), part(&m.maneuver.name)),
+                c.name(),
+                MEASURED_RGB,
+                1.5,
+            )?;
+        }
+    }
+    rec.log_static("/world", &rerun::ViewCoordinates::FRD()).map_err(log_err)?;
+    log_body(rec, "/world/model", FITTED_RGB)?;
+    log_body(rec, "/world/flight", [150, 150, 150])?;
+    for m in &r.maneuvers {
+        let name = part(&m.maneuver.name);
+        let tr = &m.trace;
+        for (oi, c) in r.outputs.iter().enumerate() {
+            let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| display(*c, *x)).collect() };
+            let base = format!("/responses/{}/{name}", c.name());
+            let (z, ys, yf) = (show(&tr.measured[oi]), show(&tr.start[oi]), show(&tr.fitted[oi]));
+            send_series(rec, &format!("{base}/flight"), &tr.t_s, &z)?;
+            send_series(rec, &format!("{base}/model_baseline"), &tr.t_s, &ys)?;
+            send_series(rec, &format!("{base}/model_fitted"), &tr.t_s, &yf)?;
+            let res: Vec<f64> = z.iter().zip(&yf).map(|(a, b)| a - b).collect();
+            send_series(rec, &format!("/residuals/{}/{name}", c.name()), &tr.t_s, &res)?;
+        }
+        for (k, c) in Channel::CONTROLS.iter().enumerate() {
+            let v: Vec<f64> = tr.inputs.iter().map(|u| u.to_array()[k]).collect();
+            send_series(rec, &format!("/inputs/{}/{name}", c.name()), &tr.t_s, &v)?;
+        }
+        // 3-D at 10 Hz: the fitted model on its path, and the recorded attitude on it.
+        let (phi_i, theta_i, psi_i) = (
+            r.outputs.iter().position(|c| *c == Channel::Phi),
+            r.outputs.iter().position(|c| *c == Channel::Theta),
+            r.outputs.iter().position(|c| *c == Channel::Psi),
+        );
+        let stride = ((0.1 / tr.t_s.get(1).map(|t| t - tr.t_s[0]).unwrap_or(0.1)).round() as usize).max(1);
+        let Some(t0) = tr.t_s.first().copied() else { continue };
+        rec.set_duration_secs(FLIGHT_TIME, t0);
+        rec.log(
+            "/maneuvers",
+            &rerun::TextLog::new(format!("{}: input starts at {:.2} s", m.maneuver.name, m.maneuver.start_s)),
+        )
+        .map_err(log_err)?;
+        let path: Vec<[f32; 3]> = tr.pose.iter().map(|p| [p[0] as f32, p[1] as f32, p[2] as f32]).collect();
+        rec.log("/world/path", &rerun::LineStrips3D::new([path]).with_colors([rerun::Color::from_rgb(70, 150, 255)]))
+            .map_err(log_err)?;
+        for (k, p) in tr.pose.iter().enumerate().step_by(stride) {
+            rec.set_duration_secs(FLIGHT_TIME, tr.t_s[k]);
+            let at = [p[0] as f32, p[1] as f32, p[2] as f32];
+            rec.log("/world/model", &rerun::Transform3D::from_translation_rotation(at, quaternion(p[3], p[4], p[5])))
+                .map_err(log_err)?;
+            let measured = |i: Option<usize>, fallback: f64| {
+                i.and_then(|i| tr.measured[i].get(k).copied()).filter(|v| v.is_finite()).unwrap_or(fallback)
+            };
+            let q = quaternion(measured(phi_i, p[3]), measured(theta_i, p[4]), measured(psi_i, p[5]));
+            rec.log("/world/flight", &rerun::Transform3D::from_translation_rotation(at, q)).map_err(log_err)?;
+        }
+    }
+    rec.log_static("/fit/summary", &rerun::TextDocument::from_markdown(super::report::summary_markdown(r)))
+        .map_err(log_err)?;
+    Ok(())
+}
+
+/// The groups of a record's recording: (title, channels).
+const GROUPS: [(&str, &[Channel]); 6] = [
+    ("pilot inputs", &Channel::CONTROLS),
+    ("body rates", &[Channel::P, Channel::Q, Channel::R]),
+    ("attitude", &[Channel::Phi, Channel::Theta, Channel::Psi]),
+    ("specific force", &[Channel::Ax, Channel::Ay, Channel::Az]),
+    ("air data", &[Channel::Airspeed, Channel::Altitude, Channel::ClimbRate]),
+    ("body velocity", &[Channel::U, Channel::V, Channel::W]),
+];
+
+/// The blueprint of a record's (or a simulation's) recording: one view per
+/// channel, grouped in tabs, and the 3-D view when there is a trajectory.
+pub fn record_blueprint(record: &crate::record::FlightRecord, with_3d: bool) -> Blueprint {
+    let mut tabs: Vec<ContainerLike> = Vec::new();
+    for (title, chans) in GROUPS {
+        let views: Vec<ContainerLike> = chans
+            .iter()
+            .filter(|c| record.channels.contains_key(c))
+            .map(|c| TimeSeriesView::new(c.label()).with_origin(format!("/record/{}", c.name())).into())
+            .collect();
+        if !views.is_empty() {
+            tabs.push(Grid::new(views).with_name(title).with_grid_columns(2).into());
+        }
+    }
+    if with_3d {
+        tabs.push(Spatial3DView::new("helicopter").with_origin("/world").into());
+    }
+    Blueprint::new(Tabs::new(tabs))
+        .with_time_panel(rerun::blueprint::TimePanel::new().with_timeline(FLIGHT_TIME))
+        .with_selection_panel(
+            rerun::blueprint::SelectionPanel::new().with_state(rerun::blueprint::components::PanelState::Collapsed),
+        )
+}
+
+/// Every channel of a record (display units) on the flight-time timeline, and a
+/// text entry at each maneuver's start.
+pub fn log_record(
+    rec: &RecordingStream,
+    record: &crate::record::FlightRecord,
+    maneuvers: &[crate::maneuver::Maneuver],
+) -> Result<(), ReviewError> {
+    for (ch, v) in &record.channels {
+        let shown: Vec<f64> = v.iter().map(|x| display(*ch, *x)).collect();
+        // One series per data run, so that gaps between runs are not drawn over.
+        for (k, run) in record.runs.iter().enumerate() {
+            let p = format!("/record/{}/run{k}", ch.name());
+            series_style(rec, &p, ch.name(), MEASURED_RGB, 1.5)?;
+            send_series(rec, &p, &record.t_s[run.start..run.end], &shown[run.start..run.end])?;
+        }
+    }
+    for m in maneuvers {
+        rec.set_duration_secs(FLIGHT_TIME, m.start_s);
+        rec.log(
+            "/maneuvers",
+            &rerun::TextLog::new(format!(
+                "{}: {} {} {:+.2} in, {} ({:.1}-{:.1} s)",
+                m.name,
+                m.axis.name(),
+                m.shape.name(),
+                m.amplitude_in,
+                m.condition,
+                m.start_s,
+                m.end_s
+            )),
+        )
+        .map_err(log_err)?;
+    }
+    Ok(())
+}
+
+/// A simulated trajectory in 3-D: the model's path and attitude, 10 Hz.
+pub fn log_trajectory(rec: &RecordingStream, traj: &crate::sim::Trajectory) -> Result<(), ReviewError> {
+    let Some(first) = traj.states.first() else { return Ok(()) };
+    rec.log_static("/world", &rerun::ViewCoordinates::FRD()).map_err(log_err)?;
+    log_body(rec, "/world/model", FITTED_RGB)?;
+    let at = |x: &crate::state::State| {
+        [
+            (x.x_north_ft - first.x_north_ft) as f32,
+            (x.y_east_ft - first.y_east_ft) as f32,
+            -(x.h_ft - first.h_ft) as f32,
+        ]
+    };
+    let path: Vec<[f32; 3]> = traj.states.iter().map(at).collect();
+    rec.log_static(
+        "/world/path",
+        &rerun::LineStrips3D::new([path]).with_colors([rerun::Color::from_rgb(70, 150, 255)]),
+    )
+    .map_err(log_err)?;
+    let dt = traj.t_s.get(1).map(|t| t - traj.t_s[0]).unwrap_or(0.1);
+    let stride = ((0.1 / dt).round() as usize).max(1);
+    for (t, x) in traj.t_s.iter().zip(&traj.states).step_by(stride) {
+        rec.set_duration_secs(FLIGHT_TIME, *t);
+        rec.log(
+            "/world/model",
+            &rerun::Transform3D::from_translation_rotation(at(x), quaternion(x.phi_rad, x.theta_rad, x.psi_rad)),
+        )
+        .map_err(log_err)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn euler_quaternion_matches_the_rotation_matrix() {
+        // Body x axis rotated by psi = 90 deg points east; theta = 90 deg points down... up.
+        let q = quaternion(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let [x, y, z, w] = [q.0[0], q.0[1], q.0[2], q.0[3]];
+        assert!(
+            (w - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6 && (z - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6
+        );
+        assert!(x.abs() < 1e-7 && y.abs() < 1e-7);
+        // Unit norm for any angles.
+        let q = quaternion(0.3, -0.2, 2.0);
+        let n: f32 = q.0.iter().map(|c| c * c).sum();
+        assert!((n - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn entity_parts_are_safe() {
+        assert_eq!(part("tail_rotor.T4"), "tail_rotor.T4");
+        assert_eq!(part("m01 60kt/step"), "m01_60kt_step");
+    }
+}
+
+/// What a recording holds, read back with rerun's own decoder (for tests and
+/// checks of the files the tool writes).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RrdContents {
+    /// Application id of the recording's store(s).
+    pub application_ids: std::collections::BTreeSet<String>,
+    /// By entity path: what was logged there.
+    pub entities: std::collections::BTreeMap<String, EntityContents>,
+}
+
+/// One entity of a recording.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EntityContents {
+    pub timelines: std::collections::BTreeSet<String>,
+    /// Rows logged (over all chunks).
+    pub rows: usize,
+    /// Logged statically (no timeline) at least once.
+    pub is_static: bool,
+    /// Component names seen (`Scalars:scalars`, `Transform3D:translation`, ...).
+    pub components: std::collections::BTreeSet<String>,
+    /// Scalars with their time: flight time in s, or the iteration number.
+    pub scalars: Vec<(f64, f64)>,
+}
+
+/// Read an .rrd file back.
+pub fn read_rrd(path: &Path) -> Result<RrdContents, ReviewError> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    let file = std::fs::File::open(path).map_err(|e| rec_err(path, e))?;
+    let mut out = RrdContents::default();
+    let scalars_id = rerun::Scalars::descriptor_scalars().component;
+    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let msg = msg.map_err(|e| rec_err(path, e))?;
+        let rerun::log::LogMsg::ArrowMsg(store, arrow) = &msg else { continue };
+        if store.is_recording() {
+            out.application_ids.insert(store.application_id().to_string());
+        } else {
+            continue;
+        }
+        let chunk = rerun::log::Chunk::from_arrow_msg(arrow).map_err(|e| rec_err(path, e))?;
+        let e = out.entities.entry(chunk.entity_path().to_string()).or_default();
+        e.rows += chunk.num_rows();
+        e.is_static |= chunk.is_static();
+        for d in chunk.component_descriptors() {
+            e.components.insert(d.component.to_string());
+        }
+        let mut time: Option<(Vec<i64>, f64)> = None;
+        for (name, col) in chunk.timelines() {
+            e.timelines.insert(name.to_string());
+            let scale = if name.as_str() == FLIGHT_TIME { 1e-9 } else { 1.0 };
+            if time.is_none() || name.as_str() == FLIGHT_TIME {
+                time = Some((col.times_raw().to_vec(), scale));
+            }
+        }
+        for (row, values) in chunk.iter_slices::<f64>(scalars_id).enumerate() {
+            let t = time.as_ref().and_then(|(t, s)| t.get(row).map(|v| *v as f64 * s)).unwrap_or(f64::NAN);
+            e.scalars.extend(values.iter().map(|v| (t, *v)));
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,319 @@
+//! The fit report: `reports/<run>/report.md` with one SVG figure per maneuver in
+//! `reports/<run>/plots/`.
+//!
+//! What a reviewer reads first: the verdict, the coefficient table (baseline,
+//! estimate, standard error, CR %, change, status with bound flags), the
+//! correlations and insensitive directions that involve coefficients, the noise
+//! estimates, the maneuver table with its Part 60 verdicts, then each maneuver's
+//! figure and per-channel metrics.  The report holds no clock time or date, so
+//! the same fit gives the same bytes (the fitted set's provenance has the date).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::{ReviewError, RunDir, plot};
+use crate::fit::FitResult;
+use crate::fit::result::ManeuverResult;
+
+/// Five significant digits for tables: plain decimals in a readable range, else exponent.
+pub fn sig(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if (1e-3..1e5).contains(&a) {
+        let digits = (4 - a.log10().floor() as i32).clamp(0, 7) as usize;
+        format!("{v:.digits$}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+fn pct(v: f64) -> String {
+    if v.is_finite() { format!("{v:+.1} %") } else { "-".into() }
+}
+
+/// Where the plots go, relative to the report.
+pub fn plot_name(m: &ManeuverResult) -> String {
+    let safe: String = m
+        .maneuver
+        .name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .collect();
+    format!("plots/{safe}.svg")
+}
+
+fn part60_verdict(m: &ManeuverResult) -> String {
+    if m.part60.is_empty() {
+        return "n/a".into();
+    }
+    let pass = m.part60.iter().filter(|c| c.pass).count();
+    let before = m.part60_before.iter().filter(|c| c.pass).count();
+    format!("{pass}/{} pass (start {before}/{})", m.part60.len(), m.part60_before.len())
+}
+
+/// The fit in a few tables (also the recording's summary document).
+pub fn summary_markdown(r: &FitResult) -> String {
+    let mut s = String::new();
+    let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition == "hover").count();
+    let checks: usize = r.maneuvers.iter().map(|m| m.part60.len()).sum();
+    let passed: usize = r.maneuvers.iter().map(|m| m.part60.iter().filter(|c| c.pass).count()).sum();
+    let passed_before: usize = r.maneuvers.iter().map(|m| m.part60_before.iter().filter(|c| c.pass).count()).sum();
+    let _ = writeln!(
+        s,
+        "**{}** in {} iterations over {} maneuvers ({} hover, {} forward flight) and {} outputs; \
+         weighted cost {} → {} ({:.2} % of the start).  Part 60 step-response checks: {passed}/{checks} pass \
+         (baseline: {passed_before}/{checks}).",
+        if r.converged { "Converged" } else { "NOT converged" },
+        r.iterations,
+        r.maneuvers.len(),
+        n_hover,
+        r.maneuvers.len() - n_hover,
+        r.outputs.len(),
+        sig(r.cost_before),
+        sig(r.cost_after),
+        100.0 * r.cost_after / r.cost_before
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(s, "| coefficient | unit | baseline | estimate | std. error | CR % | change | status |");
+    let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---|");
+    for p in r.coefficients() {
+        let status = match p.at_bound {
+            Some(b) => format!("{} ({b} bound)", p.status.text()),
+            None => p.status.text().to_string(),
+        };
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            p.label,
+            p.unit,
+            sig(p.baseline),
+            sig(p.estimate),
+            sig(p.std_error),
+            if p.cr_percent().is_finite() { format!("{:.2}", p.cr_percent()) } else { "-".into() },
+            pct(p.percent_change()),
+            status
+        );
+    }
+    s
+}
+
+/// The whole report text.
+pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
+    let mut s = String::new();
+    let record = Path::new(&r.record).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(r.record.clone());
+    let _ = writeln!(s, "# Fit of `{record}`");
+    let _ = writeln!(s);
+    let _ = writeln!(s, "| | |");
+    let _ = writeln!(s, "|---|---|");
+    let _ = writeln!(s, "| record | `{}` |", r.record);
+    if let Some(h) = &r.record_sha256 {
+        let _ = writeln!(s, "| record SHA-256 | `{h}` |");
+    }
+    let _ =
+        writeln!(s, "| fit spec | `{}` (SHA-256 `{}`) |", r.spec_origin, &r.spec_sha256[..16.min(r.spec_sha256.len())]);
+    let _ = writeln!(s, "| starting set | `{}` |", r.start.origin());
+    if let Some(f) = fitted_set {
+        let _ = writeln!(s, "| fitted set | `{}` |", f.display());
+    }
+    let _ = writeln!(s, "| tool | uh1h-fit {} |", env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(s, "| termination | {} |", r.termination);
+    let _ = writeln!(s);
+    let _ = writeln!(s, "## Coefficients");
+    let _ = writeln!(s);
+    s.push_str(&summary_markdown(r));
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Standard errors are Cramer-Rao bounds corrected for residuals colored in time and across \
+         channels (Newey-West over {} s).  Status: *estimated*; *correlated* (|r| > {} with another \
+         parameter); *poorly determined* (CR % > 20); *insensitive* (the record pins it to worse than {} %; \
+         *fixed* when it was held at its start); *at bound*.  On synthetic records with exact inputs the \
+         errors scatter as the bounds say (RMS z ≈ 1); with noisy control-position sensors they scatter \
+         about 1.5 times the bounds (output error does not model input noise).",
+        r.colored_lag_s, r.correlation_limit, r.insensitivity_limit_percent
+    );
+    let _ = writeln!(s);
+    let is_coef = |label: &str| r.coefficients().any(|p| p.label == label);
+    let mine: Vec<_> = r.high_correlations.iter().filter(|(a, b, _)| is_coef(a) || is_coef(b)).collect();
+    let _ = writeln!(s, "## Correlations above {} that involve coefficients", r.correlation_limit);
+    let _ = writeln!(s);
+    if mine.is_empty() {
+        let _ = writeln!(s, "None.");
+    } else {
+        let _ = writeln!(s, "| parameter | parameter | correlation |");
+        let _ = writeln!(s, "|---|---|---:|");
+        for (a, b, rho) in &mine {
+            let _ = writeln!(s, "| `{a}` | `{b}` | {rho:+.3} |");
+        }
+    }
+    let others = r.high_correlations.len() - mine.len();
+    if others > 0 {
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "{others} more pairs among nuisance parameters only (initial conditions, control offsets, biases)."
+        );
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "## Insensitive directions");
+    let _ = writeln!(s);
+    for (label, dirs) in [("Before the fit", &r.directions_before), ("After the fit", &r.directions_after)] {
+        if dirs.is_empty() {
+            let _ = writeln!(
+                s,
+                "{label}: none; every combination of coefficients is pinned to better than {} %.",
+                r.insensitivity_limit_percent
+            );
+        } else {
+            let _ = writeln!(s, "{label}:");
+            let _ = writeln!(s);
+            for d in dirs {
+                let parts: Vec<String> = d.components.iter().map(|(n, c)| format!("{c:+.2} `{n}`")).collect();
+                let se = if d.std_error_percent.is_finite() {
+                    format!("{:.0} %", d.std_error_percent)
+                } else {
+                    "unbounded".into()
+                };
+                let _ = writeln!(s, "- std. error {se}: {}", parts.join(", "));
+            }
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "## Measurement noise (estimated)");
+    let _ = writeln!(s);
+    let _ = writeln!(s, "| channel | 1 sigma | unit |");
+    let _ = writeln!(s, "|---|---:|---|");
+    for (c, n) in r.outputs.iter().zip(&r.noise_sigma) {
+        let _ = writeln!(s, "| {} | {} | {} |", c.name(), sig(*n), c.unit());
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "## Maneuvers");
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "RMS error and Theil inequality coefficient (0 perfect, 1 no match) of the primary response, \
+         baseline → fitted; Part 60 step-response tolerances where they apply."
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(s, "| maneuver | condition | input | primary | RMS | Theil U | Part 60 |");
+    let _ = writeln!(s, "|---|---|---|---|---:|---:|---|");
+    for m in &r.maneuvers {
+        let primary = primary_channel(m);
+        let c = m.channels.iter().find(|c| c.channel == primary).or(m.channels.first());
+        let (rms, theil) = match c {
+            Some(c) => (
+                format!(
+                    "{} → {}",
+                    sig(super::display_record(c.channel, c.rms_before)),
+                    sig(super::display_record(c.channel, c.rms_after))
+                ),
+                format!("{:.3} → {:.3}", c.theil_before, c.theil_after),
+            ),
+            None => ("-".into(), "-".into()),
+        };
+        let _ = writeln!(
+            s,
+            "| [{}](#{}) | {} | {} {} {:+.2} in | {} | {rms} | {theil} | {} |",
+            m.maneuver.name,
+            m.maneuver.name.to_lowercase(),
+            m.maneuver.condition,
+            m.maneuver.axis.name(),
+            m.maneuver.shape.name(),
+            m.maneuver.amplitude_in,
+            c.map(|c| c.channel.label()).unwrap_or("-"),
+            part60_verdict(m)
+        );
+    }
+    let _ = writeln!(s);
+    for m in &r.maneuvers {
+        let _ = writeln!(s, "### {}", m.maneuver.name);
+        let _ = writeln!(s);
+        let _ = writeln!(s, "![{}]({})", m.maneuver.name, plot_name(m));
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "| channel | RMS baseline | RMS fitted | Theil baseline | Theil fitted | residual lag-1 autocorr. | white |"
+        );
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|");
+        for c in &m.channels {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {} |",
+                c.channel.label(),
+                sig(super::display_record(c.channel, c.rms_before)),
+                sig(super::display_record(c.channel, c.rms_after)),
+                c.theil_before,
+                c.theil_after,
+                c.whiteness.lag1,
+                if c.whiteness.white { "yes" } else { "no" }
+            );
+        }
+        if !m.part60.is_empty() {
+            let _ = writeln!(s);
+            let _ = writeln!(
+                s,
+                "| Part 60 test | channel | tolerance on | window (s) | worst / tolerance | at (s) | verdict | baseline |"
+            );
+            let _ = writeln!(s, "|---|---|---|---:|---:|---:|---|---|");
+            for (c, b) in m.part60.iter().zip(&m.part60_before) {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {:.1} | {:.2} | {:.2} | {} | {} ({:.2}) |",
+                    c.test,
+                    c.channel.name(),
+                    c.what,
+                    c.window_s,
+                    c.worst_ratio,
+                    c.worst_at_s,
+                    if c.pass { "pass" } else { "**fail**" },
+                    if b.pass { "pass" } else { "fail" },
+                    b.worst_ratio
+                );
+            }
+        }
+        let _ = writeln!(s);
+    }
+    s
+}
+
+/// The channel a maneuver is judged on first: the response to its input.
+pub fn primary_channel(m: &ManeuverResult) -> crate::channels::Channel {
+    use crate::channels::Channel;
+    use crate::state::Axis;
+    match m.maneuver.axis {
+        Axis::Longitudinal => Channel::Q,
+        Axis::Lateral => Channel::P,
+        Axis::Pedal => Channel::R,
+        Axis::Collective => Channel::Az,
+    }
+}
+
+/// Write `report.md` and its plots into the run folder (each file atomically).
+pub fn write_report(dir: &RunDir, r: &FitResult, fitted_set: Option<&Path>) -> Result<PathBuf, ReviewError> {
+    for m in &r.maneuvers {
+        let svg = plot::maneuver_svg(m, &r.outputs)?;
+        crate::io::write_atomic(&dir.file(&plot_name(m)), svg.as_bytes())?;
+    }
+    let path = dir.file("report.md");
+    crate::io::write_atomic(&path, report_markdown(r, fitted_set).as_bytes())?;
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sig(17.50469), "17.505");
+        assert_eq!(sig(0.0334412), "0.033441");
+        assert_eq!(sig(9.09e-5), "9.090e-5");
+        assert_eq!(sig(-0.47174), "-0.47174");
+        assert_eq!(sig(1.4663e8), "1.466e8");
+        assert_eq!(sig(f64::NAN), "-");
+    }
+}
