@@ -1,5 +1,7 @@
 #![doc = include_str!("../README.md")]
 
+/// Known-good coefficient sets: acceptance and regression checks.
+pub mod acceptance;
 /// Benchmarks behind `uh1h-fit bench`.
 pub mod bench;
 /// Flight-record channels, units and the one SI/English conversion.

@@ -119,7 +119,8 @@ impl FitCommand {
         if self.verbose {
             observers.push(Box::new(Log));
         }
-        let result = uh1h_fit::fit::run(&record, &maneuvers, &base, &spec, observers)?;
+        let mut result = uh1h_fit::fit::run(&record, &maneuvers, &base, &spec, observers)?;
+        result.channel_map = self.record.map.as_ref().map(|p| p.display().to_string());
         if !result.converged {
             bail!(
                 "the fit of {} did not converge ({} after {} iterations); nothing was written",

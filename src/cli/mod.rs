@@ -1,6 +1,8 @@
 //! Argument parsing and dispatch.  Help text comes from the doc comments.
 
+mod accept;
 mod bench;
+mod check;
 mod coeffs;
 mod common;
 mod fit;
@@ -31,6 +33,8 @@ enum Command {
     Sim(sim::SimCommand),
     Inspect(inspect::InspectCommand),
     Synth(synth::SynthCommand),
+    Accept(accept::AcceptCommand),
+    Check(check::CheckCommand),
     Coeffs(coeffs::CoeffsCommand),
     Bench(bench::BenchCommand),
     #[command(hide = true)]
@@ -54,6 +58,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Sim(c) => c.run(),
         Command::Inspect(c) => c.run(),
         Command::Synth(c) => c.run(),
+        Command::Accept(c) => c.run(),
+        Command::Check(c) => c.run(),
         Command::Coeffs(c) => c.run(),
         Command::Bench(c) => c.run(),
         Command::IngestProbe(c) => c.run(),

@@ -7,7 +7,7 @@ use serde_json::json;
 
 use super::observe::Iteration;
 use super::part60::{Part60Check, checks_for, evaluate};
-use super::problem::{OutputErrorProblem, ParamKind};
+use super::problem::{ManeuverData, OutputErrorProblem, ParamKind};
 use super::spec::FitSpec;
 use super::stats::{Direction, Statistics, Whiteness, rms_error, theil, whiteness};
 use crate::channels::{Channel, FT_S_PER_KT};
@@ -117,6 +117,12 @@ pub struct FitResult {
     pub record: String,
     pub record_sha256: Option<String>,
     pub spec_origin: String,
+    /// The spec's text, kept in the fitted set so it can be accepted and checked.
+    pub spec_text: String,
+    /// Rate of the record's uniform time base, Hz.
+    pub record_rate_hz: f64,
+    /// The channel map the record was read with (set by the caller).
+    pub channel_map: Option<String>,
     pub spec_sha256: String,
     pub outputs: Vec<Channel>,
     pub parameters: Vec<ParamResult>,
@@ -187,6 +193,33 @@ pub fn with_derived(mut c: Coefficients, spec: &FitSpec) -> Coefficients {
         c.set_scalar("mass.mass", w / g).ok();
     }
     c
+}
+
+/// How well one model output `y` (model units, over the maneuver's window)
+/// matches output `oi` of maneuver `md`.
+#[derive(Debug, Clone)]
+pub struct ChannelFit {
+    /// RMS error, record units.
+    pub rms: f64,
+    /// Theil inequality coefficient of the changes from trim.
+    pub theil: f64,
+    /// The Part 60 checks of this channel (none for most maneuvers and channels).
+    pub part60: Vec<Part60Check>,
+}
+
+/// Score one channel of one maneuver: the metrics of a fit, and of `uh1h-fit check`.
+pub fn channel_fit(md: &ManeuverData, oi: usize, ch: Channel, y: &[f64]) -> ChannelFit {
+    let z = &md.measured[oi];
+    let pre = md.pre_samples.max(1).min(y.len().max(1));
+    let zt = md.measured_trim[oi];
+    let y_trim = y[..pre.min(y.len())].iter().sum::<f64>() / pre as f64;
+    let pert = |v: &[f64], trim: f64| -> Vec<f64> { v.iter().map(|x| x - trim).collect() };
+    let part60 = checks_for(&md.maneuver)
+        .into_iter()
+        .filter(|(_, c, ..)| c == &ch)
+        .map(|(test, c, what, pct, abs)| evaluate(test, c, what, pct, abs, z, y, zt, y_trim, md.pre_samples, md.dt_s))
+        .collect();
+    ChannelFit { rms: rms_error(z, y) * ch.record_per_model(), theil: theil(&pert(z, zt), &pert(y, y_trim)), part60 }
 }
 
 /// Assemble the result.
@@ -275,29 +308,21 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         let mut part60_before = Vec::new();
         for (oi, ch) in p.outputs.iter().enumerate() {
             let z = &md.measured[oi];
-            let (ys, yf) = (&i.y_start[mi][oi], &i.y_fit[mi][oi]);
-            let f = ch.record_per_model();
-            let pert = |v: &[f64], trim: f64| -> Vec<f64> { v.iter().map(|x| x - trim).collect() };
-            let zt = md.measured_trim[oi];
-            let ys_trim = ys[..md.pre_samples.max(1)].iter().sum::<f64>() / md.pre_samples.max(1) as f64;
-            let yf_trim = yf[..md.pre_samples.max(1)].iter().sum::<f64>() / md.pre_samples.max(1) as f64;
-            let resid: Vec<f64> = z.iter().zip(yf).map(|(a, b)| a - b).collect();
+            let before = channel_fit(md, oi, *ch, &i.y_start[mi][oi]);
+            let after = channel_fit(md, oi, *ch, &i.y_fit[mi][oi]);
+            let resid: Vec<f64> = z.iter().zip(&i.y_fit[mi][oi]).map(|(a, b)| a - b).collect();
             channels.push(ChannelMetrics {
                 channel: *ch,
-                rms_before: rms_error(z, ys) * f,
-                rms_after: rms_error(z, yf) * f,
-                theil_before: theil(&pert(z, zt), &pert(ys, ys_trim)),
-                theil_after: theil(&pert(z, zt), &pert(yf, yf_trim)),
+                rms_before: before.rms,
+                rms_after: after.rms,
+                theil_before: before.theil,
+                theil_after: after.theil,
                 whiteness: whiteness(
                     &resid.iter().step_by(p.sensor_stride.get(oi).copied().unwrap_or(1)).copied().collect::<Vec<_>>(),
                 ),
             });
-            for (test, c, what, pct, abs) in checks_for(&md.maneuver) {
-                if c == *ch {
-                    part60.push(evaluate(test, c, what, pct, abs, z, yf, zt, yf_trim, md.pre_samples, md.dt_s));
-                    part60_before.push(evaluate(test, c, what, pct, abs, z, ys, zt, ys_trim, md.pre_samples, md.dt_s));
-                }
-            }
+            part60.extend(after.part60);
+            part60_before.extend(before.part60);
         }
         maneuvers.push(ManeuverResult {
             maneuver: md.maneuver.clone(),
@@ -318,6 +343,9 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         record: i.record.source.clone(),
         record_sha256: i.record.provenance.file_sha256.clone(),
         spec_origin: i.spec.origin.clone(),
+        spec_text: i.spec.text.clone(),
+        record_rate_hz: 1.0 / i.record.dt_s,
+        channel_map: None,
         spec_sha256: crate::io::sha256_hex(i.spec.text.as_bytes()),
         outputs: p.outputs.clone(),
         parameters,
@@ -436,6 +464,11 @@ impl FitResult {
         prov.insert("record_sha256".into(), s(self.record_sha256.as_deref().unwrap_or("")));
         prov.insert("spec".into(), s(&self.spec_origin));
         prov.insert("spec_sha256".into(), s(&self.spec_sha256));
+        prov.insert("spec_text".into(), s(&self.spec_text));
+        prov.insert("record_rate_hz".into(), toml::Value::Float(self.record_rate_hz));
+        if let Some(m) = &self.channel_map {
+            prov.insert("channel_map".into(), s(m));
+        }
         prov.insert("start".into(), s(self.start.origin()));
         prov.insert("cost_before".into(), toml::Value::Float(self.cost_before));
         prov.insert("cost_after".into(), toml::Value::Float(self.cost_after));
@@ -459,6 +492,16 @@ impl FitResult {
             est.insert(p.label.clone(), toml::Value::Table(t));
         }
         prov.insert("estimates".into(), toml::Value::Table(est));
+        // The nuisance parameters at the estimate (initial-condition and control
+        // offsets, biases, delays): with the coefficients they reproduce the fit's
+        // responses exactly, which is what `uh1h-fit accept` and `check` re-fly.
+        let nuisance: toml::Table = self
+            .parameters
+            .iter()
+            .filter(|p| p.kind != "coefficient")
+            .map(|p| (p.label.clone(), toml::Value::Float(p.estimate)))
+            .collect();
+        prov.insert("nuisance".into(), toml::Value::Table(nuisance));
         self.fitted.to_toml_string(&[("provenance", prov)])
     }
 }

@@ -8,6 +8,15 @@
 //! point (`lambda_hint`), which changes nothing but the speed of the root finder
 //! (and, in vortex-ring states, which of several momentum roots is kept).
 
+/// Version of the model's equations as implemented here.  Every accepted
+/// coefficient set records the version it was accepted with, and `uh1h-fit check`
+/// reports a set accepted under another version as such (its responses may move
+/// by design) instead of as a metric failure.  Bump it when a change to the model
+/// is meant to change responses (a different reading of an ambiguity, a fixed
+/// equation); leave it when a change should keep them (speed, structure): that is
+/// what the check then verifies.
+pub const MODEL_VERSION: &str = "tm73254-1";
+
 pub mod atmosphere;
 pub mod control_system;
 pub mod fin;

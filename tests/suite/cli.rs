@@ -155,6 +155,32 @@ fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
     let set = fits.join("t.toml");
     let text = std::fs::read_to_string(&set).unwrap();
     assert!(text.contains("[provenance]") && text.contains(v["record_sha256"].as_str().unwrap()), "{text}");
+    // A fitted set is not accepted because its starting set (the baseline) was.
+    assert!(!text.contains("[acceptance"), "the fitted set inherited an acceptance");
+    // Accepting it re-flies the fit: every metric then holds exactly.
+    let (code, out, err) = run(&["accept", set.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("144 channel metrics over 16 maneuvers"), "{out}");
+    assert!(fits.join("golden/t.trace.csv").is_file());
+    let (code, out, err) = run(&["check", "--json", set.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    let c: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for row in c["sets"][0]["checks"].as_array().unwrap() {
+        if row["quantity"] == "rms" {
+            let (a, n) = (row["accepted"].as_f64().unwrap(), row["now"].as_f64().unwrap());
+            assert!((a - n).abs() <= 1e-5 * a, "accepted {a} vs now {n}: {row}");
+        }
+    }
+    // The fit's metrics and the acceptance's agree (same scoring, same flight).
+    let p_rms = v["maneuvers"][0]["channels"]["p_rad_s"]["rms_after"].as_f64().unwrap();
+    let row = c["sets"][0]["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["maneuver"] == v["maneuvers"][0]["name"] && r["channel"] == "p_rad_s" && r["quantity"] == "rms")
+        .unwrap()
+        .clone();
+    assert!((row["now"].as_f64().unwrap() - p_rms).abs() <= 1e-9 * p_rms, "{row} vs {p_rms}");
     let (code, trim, err) = run(&["trim", "--condition", "60kt", "--coeffs", set.to_str().unwrap(), "--json"]);
     assert_eq!(code, 0, "{err}");
     let trim: serde_json::Value = serde_json::from_str(&trim).unwrap();

@@ -1,5 +1,7 @@
 //! The integration suite: one test binary, modules by ring.
 //!
+//! - `acceptance`: the committed known-good sets still hold (`uh1h-fit check`),
+//!   and what check reports when a record, set or model changes;
 //! - `analytic`: the 6-DOF core and trim against analytic truth;
 //! - `check_values`: regression against the spec's §14 check values;
 //! - `cli`: the command line, including its errors on bad input;
@@ -7,6 +9,7 @@
 //! - `fit`: the estimator against truth (synthetic records of known coefficients);
 //! - `review`: the Rerun recording read back, the report against its snapshot.
 
+mod acceptance;
 mod analytic;
 mod check_values;
 mod cli;

@@ -1,0 +1,218 @@
+//! Golden time histories: a compact committed trace of an accepted set's model
+//! response to each maneuver (or check-value step), in record units at a low rate,
+//! which `uh1h-fit check` compares sample by sample.  Metrics can hold while a
+//! response changes shape (a faster rise and a larger overshoot that cost the same
+//! RMS); the trace catches that.
+//!
+//! Format (CSV, our own): `#` comment lines, a header `maneuver,t_s,<channel>...`
+//! with the channels' record units in a comment above it, then one row per sample.
+
+use std::fmt::Write as _;
+
+use super::CheckRow;
+
+/// Traces of every maneuver of one set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Golden {
+    /// Channel names (record convention), one column each.
+    pub channels: Vec<String>,
+    /// Units of the columns, for the reader.
+    pub units: Vec<String>,
+    /// Per maneuver, in acceptance order.
+    pub traces: Vec<GoldenTrace>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct GoldenTrace {
+    pub maneuver: String,
+    pub t_s: Vec<f64>,
+    /// `[channel][sample]`, record units.
+    pub values: Vec<Vec<f64>>,
+}
+
+impl Golden {
+    /// The CSV text; `title` goes in the first comment line.
+    pub fn to_csv(&self, title: &str) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "# uh1h-fit golden trace: {title}");
+        let _ = writeln!(
+            s,
+            "# units: t_s=s {}",
+            self.channels.iter().zip(&self.units).map(|(c, u)| format!("{c}={u}")).collect::<Vec<_>>().join(" ")
+        );
+        let _ = writeln!(s, "maneuver,t_s,{}", self.channels.join(","));
+        for tr in &self.traces {
+            for (k, t) in tr.t_s.iter().enumerate() {
+                let _ = write!(s, "{},{t:.3}", tr.maneuver);
+                for v in &tr.values {
+                    let _ = write!(s, ",{:.6e}", v[k]);
+                }
+                s.push('\n');
+            }
+        }
+        s
+    }
+
+    /// Read the CSV text of [`Self::to_csv`]; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let mut units = Vec::new();
+        let header = loop {
+            let Some((_, line)) = lines.next() else { return Err(format!("{origin}: no header line")) };
+            if let Some(rest) = line.strip_prefix("# units:") {
+                units =
+                    rest.split_whitespace().skip(1).map(|kv| kv.split('=').nth(1).unwrap_or("").to_string()).collect();
+            } else if !line.starts_with('#') {
+                break line;
+            }
+        };
+        let cols: Vec<&str> = header.split(',').collect();
+        if cols.len() < 3 || cols[0] != "maneuver" || cols[1] != "t_s" {
+            return Err(format!("{origin}: the header `{header}` is not `maneuver,t_s,<channels>`"));
+        }
+        let channels: Vec<String> = cols[2..].iter().map(|c| c.to_string()).collect();
+        units.resize(channels.len(), String::new());
+        let mut traces: Vec<GoldenTrace> = Vec::new();
+        for (i, line) in lines {
+            if line.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(',').collect();
+            if fields.len() != cols.len() {
+                return Err(format!("{origin} line {}: {} fields, the header has {}", i + 1, fields.len(), cols.len()));
+            }
+            let num = |k: usize| -> Result<f64, String> {
+                fields[k].trim().parse::<f64>().map_err(|_| {
+                    format!("{origin} line {}: column {} is `{}`, not a number", i + 1, cols[k], fields[k])
+                })
+            };
+            let t = num(1)?;
+            if traces.last().is_none_or(|tr| tr.maneuver != fields[0]) {
+                traces.push(GoldenTrace {
+                    maneuver: fields[0].to_string(),
+                    t_s: Vec::new(),
+                    values: vec![Vec::new(); channels.len()],
+                });
+            }
+            let Some(tr) = traces.last_mut() else { continue };
+            if tr.t_s.last().is_some_and(|&last| t <= last) {
+                return Err(format!("{origin} line {}: time {t} s does not advance", i + 1));
+            }
+            tr.t_s.push(t);
+            for c in 0..channels.len() {
+                tr.values[c].push(num(c + 2)?);
+            }
+        }
+        Ok(Self { channels, units, traces })
+    }
+
+    pub fn trace(&self, maneuver: &str) -> Option<&GoldenTrace> {
+        self.traces.iter().find(|t| t.maneuver == maneuver)
+    }
+}
+
+/// Compare the model's response now with the accepted trace: per maneuver and
+/// channel, the largest deviation against `fraction` of the accepted trace's
+/// peak-to-peak excursion (plus the trace's printing precision).
+pub fn compare(accepted: &Golden, now: &Golden, fraction: f64) -> Vec<CheckRow> {
+    let mut rows = Vec::new();
+    for tr in &accepted.traces {
+        let Some(cur) = now.trace(&tr.maneuver) else {
+            rows.push(CheckRow::missing(&tr.maneuver, "trace", "no response now (not flown)"));
+            continue;
+        };
+        for (c, name) in accepted.channels.iter().enumerate() {
+            let g = &tr.values[c];
+            let Some(nc) = now.channels.iter().position(|n| n == name) else {
+                rows.push(CheckRow::missing(&tr.maneuver, "trace", &format!("channel {name} not flown now")));
+                continue;
+            };
+            let v = &cur.values[nc];
+            let finite = || g.iter().copied().filter(|x| x.is_finite());
+            let lo = finite().fold(f64::INFINITY, f64::min);
+            let hi = finite().fold(f64::NEG_INFINITY, f64::max);
+            let span = if hi >= lo { hi - lo } else { 0.0 };
+            let magnitude = finite().fold(0.0f64, |a, x| a.max(x.abs()));
+            let allowed = fraction * span + 1e-6 * magnitude + 1e-9;
+            let (dev, at) = if v.len() != g.len() {
+                (f64::INFINITY, f64::NAN)
+            } else {
+                g.iter()
+                    .zip(v)
+                    .zip(&tr.t_s)
+                    .filter(|((a, _), _)| a.is_finite())
+                    .map(|((a, b), t)| ((a - b).abs(), *t))
+                    .map(|(d, t)| if d.is_nan() { (f64::INFINITY, t) } else { (d, t) })
+                    .fold((0.0, f64::NAN), |acc, x| if x.0 > acc.0 { x } else { acc })
+            };
+            rows.push(CheckRow {
+                maneuver: tr.maneuver.clone(),
+                channel: name.clone(),
+                quantity: "trace".into(),
+                accepted: span,
+                now: dev,
+                limit: allowed,
+                tolerance: format!("max |dev| <= {:.1}% of the accepted excursion", 100.0 * fraction),
+                pass: dev <= allowed,
+                detail: if v.len() != g.len() {
+                    format!("{} samples now, {} accepted", v.len(), g.len())
+                } else if at.is_finite() {
+                    format!("worst at t = {at:.1} s")
+                } else {
+                    String::new()
+                },
+            });
+        }
+    }
+    rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Golden {
+        Golden {
+            channels: vec!["p".into(), "q".into()],
+            units: vec!["deg/s".into(), "deg/s".into()],
+            traces: vec![
+                GoldenTrace {
+                    maneuver: "a".into(),
+                    t_s: vec![0.0, 0.1, 0.2],
+                    values: vec![vec![0.0, 1.0, 2.0], vec![-1.0, 0.5, 1e-7]],
+                },
+                GoldenTrace { maneuver: "b".into(), t_s: vec![5.0, 5.1], values: vec![vec![3.0, 4.0], vec![0.0, 0.0]] },
+            ],
+        }
+    }
+
+    #[test]
+    fn csv_round_trip_keeps_seven_digits() {
+        let g = sample();
+        let back = Golden::parse(&g.to_csv("test"), "mem").unwrap();
+        assert_eq!(back.channels, g.channels);
+        assert_eq!(back.units, g.units);
+        assert_eq!(back.traces.len(), 2);
+        for (a, b) in g.traces.iter().zip(&back.traces) {
+            for (x, y) in a.values.iter().flatten().zip(b.values.iter().flatten()) {
+                assert!((x - y).abs() <= 1e-6 * x.abs().max(1e-30));
+            }
+        }
+        assert!(compare(&g, &back, 0.01).iter().all(|r| r.pass));
+    }
+
+    #[test]
+    fn a_changed_response_fails_and_a_bad_file_is_named() {
+        let g = sample();
+        let mut now = g.clone();
+        now.traces[0].values[0][2] = 2.1; // 5 % of the excursion of 2
+        let rows = compare(&g, &now, 0.01);
+        let bad: Vec<_> = rows.iter().filter(|r| !r.pass).collect();
+        assert_eq!(bad.len(), 1);
+        assert_eq!((bad[0].maneuver.as_str(), bad[0].channel.as_str()), ("a", "p"));
+        let err = Golden::parse("maneuver,t_s,p\na,0.0,x\n", "g.csv").unwrap_err();
+        assert!(err.contains("g.csv line 2") && err.contains("not a number"), "{err}");
+        let err = Golden::parse("maneuver,t_s,p\na,0.1,1\na,0.1,2\n", "g.csv").unwrap_err();
+        assert!(err.contains("does not advance"), "{err}");
+    }
+}
