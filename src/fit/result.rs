@@ -459,6 +459,7 @@ impl FitResult {
         let s = |v: &str| toml::Value::String(v.to_string());
         prov.insert("name".into(), s(name));
         prov.insert("tool".into(), s(&format!("uh1h-fit {}", env!("CARGO_PKG_VERSION"))));
+        prov.insert("model_version".into(), s(crate::model::MODEL_VERSION));
         prov.insert("date".into(), s(&self.date));
         prov.insert("record".into(), s(&self.record));
         prov.insert("record_sha256".into(), s(self.record_sha256.as_deref().unwrap_or("")));

@@ -156,6 +156,82 @@ fn decompress<'a>(header: &ChunkHeader, data: &'a [u8], path: &str, at: usize) -
     Ok(out)
 }
 
+/// A cursor over a record body that checks every length prefix against what is
+/// left.  The `mcap` crate reserves a string's or a byte array's claimed length
+/// before reading it, so a corrupt length (0xFFFFFFFF) would ask for gigabytes;
+/// checked here first, it is an error naming the field (found by fuzzing).
+struct Lengths<'a> {
+    body: &'a [u8],
+    pos: usize,
+}
+
+impl Lengths<'_> {
+    fn skip(&mut self, n: usize, what: &str) -> Result<(), String> {
+        if self.body.len() - self.pos < n {
+            return Err(format!("{what} runs past the end of the record"));
+        }
+        self.pos += n;
+        Ok(())
+    }
+
+    fn prefixed(&mut self, prefix: usize, what: &str) -> Result<usize, String> {
+        let at = self.pos;
+        self.skip(prefix, what)?;
+        let mut b = [0u8; 8];
+        b[..prefix].copy_from_slice(&self.body[at..at + prefix]);
+        let n = usize::try_from(u64::from_le_bytes(b)).map_err(|_| format!("{what} is too long"))?;
+        let start = self.pos;
+        self.skip(n, &format!("{what} ({n} bytes)"))?;
+        Ok(start)
+    }
+
+    fn string(&mut self, what: &str) -> Result<(), String> {
+        self.prefixed(4, what).map(|_| ())
+    }
+
+    /// A string-to-string map: a u32 byte length, then key and value strings.
+    fn map(&mut self, what: &str) -> Result<(), String> {
+        let start = self.prefixed(4, what)?;
+        let mut inner = Lengths { body: &self.body[start..self.pos], pos: 0 };
+        while inner.pos < inner.body.len() {
+            inner.string(&format!("a key of {what}"))?;
+            inner.string(&format!("a value of {what}"))?;
+        }
+        Ok(())
+    }
+}
+
+/// Check the length prefixes of the records we parse (see [`Lengths`]).
+fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
+    let mut c = Lengths { body, pos: 0 };
+    match opcode {
+        op::SCHEMA => {
+            c.skip(2, "the schema id")?;
+            c.string("the schema name")?;
+            c.string("the schema encoding")?;
+            c.prefixed(4, "the schema data")?;
+        }
+        op::CHANNEL => {
+            c.skip(4, "the channel and schema ids")?;
+            c.string("the channel topic")?;
+            c.string("the message encoding")?;
+            c.map("the channel metadata")?;
+        }
+        op::MESSAGE => c.skip(22, "the message header")?,
+        op::CHUNK => {
+            c.skip(28, "the chunk header")?;
+            c.string("the chunk compression")?;
+            c.prefixed(8, "the chunk records")?;
+        }
+        op::METADATA => {
+            c.string("the metadata name")?;
+            c.map("the metadata")?;
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
 impl Reader<'_> {
     fn record(&mut self, opcode: u8, body: &[u8], at: usize, in_chunk: bool) -> Result<bool, IngestError> {
         if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE | op::CHUNK | op::METADATA | op::FOOTER) {
@@ -164,6 +240,8 @@ impl Reader<'_> {
         if opcode == op::FOOTER {
             return Ok(!in_chunk);
         }
+        check_lengths(opcode, body)
+            .map_err(|e| mcap_err(&self.path, format!("record at byte {at} is malformed: {e}")))?;
         let parsed = mcap::parse_record(opcode, body)
             .map_err(|e| mcap_err(&self.path, format!("record at byte {at} cannot be parsed: {e}")))?;
         match parsed {

@@ -460,3 +460,18 @@ fn the_time_base_rate_is_chosen() {
     assert!((r.dt_s - 0.02).abs() < 1e-15);
     assert_eq!(r.len(), 151);
 }
+
+/// Found by `fuzz/ingest_mcap`: a record whose string claims 0xFFFFFFFF bytes made
+/// the `mcap` crate reserve 4 GiB before reading it.  The length prefixes are now
+/// checked against the record first: a clean error that names the field.
+#[test]
+fn a_corrupt_length_prefix_is_an_error_not_an_allocation() {
+    let path = fixture("fuzz-mcap-string-length.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    for salvage in [false, true] {
+        let opts = IngestOptions { salvage_truncated: salvage, ..Default::default() };
+        let err = read_bytes(bytes.clone(), Format::Mcap, "fuzz.mcap", &opts).unwrap_err().to_string();
+        assert!(err.contains("fuzz.mcap"), "{err}");
+        assert!(err.contains("runs past the end of the record") || err.contains("truncated"), "{err}");
+    }
+}
