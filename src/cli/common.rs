@@ -162,6 +162,45 @@ impl ViewerArgs {
     }
 }
 
+/// A recording of a simulation or an inspection: rerun's flags, plus `--rrd` to
+/// save it to the run folder `reports/<run>/<kind>.rrd`.
+#[derive(Debug, Args, Clone)]
+pub struct RunRecordingArgs {
+    /// Save a Rerun recording to reports/<RUN>/<command>.rrd (--save FILE for another path).
+    #[arg(long)]
+    pub rrd: bool,
+    /// Folder of the run folders (with --rrd).
+    #[arg(long, value_name = "DIR", default_value = "reports")]
+    pub reports_dir: PathBuf,
+    /// Name of the run folder (with --rrd; default: the file's stem).
+    #[arg(long, value_name = "RUN")]
+    pub run: Option<String>,
+    #[command(flatten)]
+    pub viewer: ViewerArgs,
+}
+
+impl RunRecordingArgs {
+    /// The sinks: `kind` names the file, `default_run` the run folder.
+    pub fn sinks(&self, kind: &str, default_run: &str) -> anyhow::Result<uh1h_fit::review::recording::Sinks> {
+        let default_save = if self.rrd {
+            let dir = uh1h_fit::review::RunDir::new(&self.reports_dir, self.run.as_deref().unwrap_or(default_run))?;
+            Some(dir.file(&format!("{kind}.rrd")))
+        } else {
+            None
+        };
+        Ok(self.viewer.sinks(default_save))
+    }
+}
+
+/// The stem of a file name, for a default run name.
+pub fn stem(path: &std::path::Path) -> String {
+    path.file_stem()
+        .and_then(|s| s.to_str())
+        .filter(|s| !s.is_empty() && !s.starts_with('.'))
+        .unwrap_or("run")
+        .to_string()
+}
+
 /// Where a fit's review goes: `reports/<run>/` (report, plots, `fit.rrd`).
 #[derive(Debug, Args, Clone)]
 pub struct ReviewArgs {

@@ -8,7 +8,7 @@ use serde_json::json;
 use uh1h_fit::channels::{Channel, FT_S_PER_KT};
 use uh1h_fit::maneuver::detect;
 
-use super::common::{RecordArgs, ViewerArgs};
+use super::common::{RecordArgs, RunRecordingArgs, stem};
 
 /// Read a flight record (MCAP or CSV), check it, put it on one time base, and print
 /// its channels, rates, duration, gaps, metadata, warnings and the maneuvers found.
@@ -22,14 +22,14 @@ pub struct InspectCommand {
     #[arg(long)]
     json: bool,
     #[command(flatten)]
-    viewer: ViewerArgs,
+    recording: RunRecordingArgs,
 }
 
 impl InspectCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let r = self.record.read(&self.file)?;
         let maneuvers = detect(&r);
-        let sinks = self.viewer.sinks(None);
+        let sinks = self.recording.sinks("inspect", &stem(&self.file))?;
         if sinks != Default::default() {
             let rec = uh1h_fit::review::recording::Recording::start(
                 &format!("inspect {}", self.file.display()),

@@ -15,7 +15,7 @@ use uh1h_fit::sim::{SimOptions, Step, StepInputs, simulate};
 use uh1h_fit::state::Axis;
 use uh1h_fit::trim::trim;
 
-use super::common::{ConditionArgs, ModelArgs, ViewerArgs};
+use super::common::{ConditionArgs, ModelArgs, RunRecordingArgs, stem};
 
 /// Trim at a condition, fly control steps from it, and write the time history in the
 /// flight-record layout (CSV or MCAP).
@@ -42,7 +42,7 @@ pub struct SimCommand {
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
     #[command(flatten)]
-    viewer: ViewerArgs,
+    recording: RunRecordingArgs,
 }
 
 /// Parse `long:1in@1s` into a step.
@@ -122,7 +122,7 @@ impl SimCommand {
             other => bail!("cannot write {}: unknown extension `.{other}` (use .csv or .mcap)", self.out.display()),
         }
 
-        let sinks = self.viewer.sinks(None);
+        let sinks = self.recording.sinks("sim", &stem(&self.out))?;
         if sinks != Default::default() {
             let rec = uh1h_fit::review::recording::Recording::start(
                 &format!("sim {}", self.out.display()),

@@ -213,4 +213,21 @@ fn sim_and_inspect_write_recordings() {
     let got = read_rrd(&rrd).unwrap();
     assert!(got.entities.keys().filter(|k| k.starts_with("/record/")).count() >= 15, "{:?}", got.entities.keys());
     assert_eq!(got.entities["/maneuvers"].rows, 16);
+
+    // `--rrd` saves to the run folder: reports/<file stem>/<command>.rrd.
+    let reports = dir.path().join("reports");
+    for args in [
+        vec!["sim", "--condition", "hover", "--duration", "1", "--out", csv.to_str().unwrap(), "--rrd"],
+        vec!["inspect", SAMPLE, "--rrd"],
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_uh1h-fit"))
+            .args(&args)
+            .arg("--reports-dir")
+            .arg(&reports)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    assert!(read_rrd(&reports.join("run/sim.rrd")).is_ok());
+    assert!(read_rrd(&reports.join("sample-flight/inspect.rrd")).is_ok());
 }
