@@ -16,7 +16,20 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // The cause chain on one line; a cause whose text the line already
+            // holds (an error that prints its source) is not repeated.
+            let mut line = String::new();
+            for cause in e.chain() {
+                let text = cause.to_string();
+                if line.contains(&text) {
+                    continue;
+                }
+                if !line.is_empty() {
+                    line.push_str(": ");
+                }
+                line.push_str(&text);
+            }
+            eprintln!("error: {line}");
             ExitCode::from(2)
         }
     }

@@ -171,6 +171,10 @@ pub(super) fn check(
 ) -> Result<(Vec<CheckRow>, Golden, Vec<String>), AcceptanceError> {
     let now = values_now(set_path, set)?;
     let mut rows = Vec::new();
+    // Every check value of the table must be in the acceptance.
+    for (name, ..) in now.iter().filter(|v| !acc.values.contains_key(&v.0)) {
+        rows.push(CheckRow::missing(name, "value", "a check value of spec §14 missing from the acceptance"));
+    }
     for (name, a) in &acc.values {
         let Some((_, unit, x, ..)) = now.iter().find(|v| &v.0 == name) else {
             rows.push(CheckRow::missing(name, "value", "no such check value now"));

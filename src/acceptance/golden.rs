@@ -82,8 +82,8 @@ impl Golden {
                 return Err(format!("{origin} line {}: {} fields, the header has {}", i + 1, fields.len(), cols.len()));
             }
             let num = |k: usize| -> Result<f64, String> {
-                fields[k].trim().parse::<f64>().map_err(|_| {
-                    format!("{origin} line {}: column {} is `{}`, not a number", i + 1, cols[k], fields[k])
+                fields[k].trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                    format!("{origin} line {}: column {} is `{}`, not a finite number", i + 1, cols[k], fields[k])
                 })
             };
             let t = num(1)?;
@@ -116,6 +116,20 @@ impl Golden {
 /// peak-to-peak excursion (plus the trace's printing precision).
 pub fn compare(accepted: &Golden, now: &Golden, fraction: f64) -> Vec<CheckRow> {
     let mut rows = Vec::new();
+    // What is flown now must all be in the accepted trace: a trace cut down by
+    // hand (and its hash updated) must not check less than it did.
+    for tr in &now.traces {
+        if accepted.trace(&tr.maneuver).is_none() {
+            rows.push(CheckRow::missing(&tr.maneuver, "trace", "flown now but not in the accepted golden trace"));
+        }
+    }
+    for name in now.channels.iter().filter(|c| !accepted.channels.contains(c)) {
+        rows.push(CheckRow::missing(
+            "-",
+            "trace",
+            &format!("channel {name} flown now but not in the accepted golden trace"),
+        ));
+    }
     for tr in &accepted.traces {
         let Some(cur) = now.trace(&tr.maneuver) else {
             rows.push(CheckRow::missing(&tr.maneuver, "trace", "no response now (not flown)"));
@@ -211,7 +225,20 @@ mod tests {
         assert_eq!(bad.len(), 1);
         assert_eq!((bad[0].maneuver.as_str(), bad[0].channel.as_str()), ("a", "p"));
         let err = Golden::parse("maneuver,t_s,p\na,0.0,x\n", "g.csv").unwrap_err();
-        assert!(err.contains("g.csv line 2") && err.contains("not a number"), "{err}");
+        assert!(err.contains("g.csv line 2") && err.contains("not a finite number"), "{err}");
+        let err = Golden::parse("maneuver,t_s,p\na,0.0,nan\n", "g.csv").unwrap_err();
+        assert!(err.contains("not a finite number"), "{err}");
+        // A trace cut down (a maneuver or a channel removed) fails against what is flown.
+        let mut cut = g.clone();
+        cut.traces.pop();
+        assert!(compare(&cut, &g, 0.01).iter().any(|r| !r.pass && r.maneuver == "b"));
+        let mut narrow = g.clone();
+        narrow.channels.pop();
+        narrow.units.pop();
+        for t in &mut narrow.traces {
+            t.values.pop();
+        }
+        assert!(compare(&narrow, &g, 0.01).iter().any(|r| !r.pass && r.detail.contains("channel q")));
         let err = Golden::parse("maneuver,t_s,p\na,0.1,1\na,0.1,2\n", "g.csv").unwrap_err();
         assert!(err.contains("does not advance"), "{err}");
     }

@@ -16,7 +16,7 @@
 //!
 //! Both kinds carry the model version they were accepted with
 //! ([`crate::model::MODEL_VERSION`]), their tolerances, and a golden trace of the
-//! model's responses (`fits/golden/<set>.trace.csv`, [`golden`]).
+//! model's responses (`fits/golden/<set>-<hash>.trace.csv`, [`golden`]).
 //!
 //! [`check`] re-trims and re-flies a set and compares: a metric may not get worse
 //! than its tolerance allows (`rms <= accepted * (1 + rms_relative)`,
@@ -45,7 +45,7 @@ use golden::Golden;
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum AcceptanceError {
-    #[error("{0}")]
+    #[error(transparent)]
     Set(#[from] CoeffError),
     #[error("{set}: no [acceptance] table: the set has not been accepted (see `uh1h-fit accept`)")]
     NotAccepted { set: String },
@@ -219,16 +219,77 @@ impl Acceptance {
             set: set.origin().into(),
             message: e.message().to_string(),
         })?;
-        acc.tolerances
-            .validate()
-            .map_err(|message| AcceptanceError::Malformed { set: set.origin().into(), message })?;
-        if acc.kind == Kind::Record && acc.record.is_none() {
-            return Err(AcceptanceError::Malformed {
-                set: set.origin().into(),
-                message: "kind = \"record\" without a [acceptance.record] table".into(),
-            });
-        }
+        acc.validate().map_err(|message| AcceptanceError::Malformed { set: set.origin().into(), message })?;
         Ok(acc)
+    }
+
+    /// Everything a check relies on: a table that was edited into something a
+    /// check would pass vacuously (no metrics, an infinite tolerance) is malformed.
+    fn validate(&self) -> Result<(), String> {
+        self.tolerances.validate()?;
+        let g = &self.golden;
+        if !(g.rate_hz.is_finite() && (0.1..=100.0).contains(&g.rate_hz)) {
+            return Err(format!("golden.rate_hz = {} is outside 0.1..100 Hz", g.rate_hz));
+        }
+        if g.path.trim().is_empty() || g.sha256.len() != 64 {
+            return Err("golden.path or golden.sha256 is empty".into());
+        }
+        let bad = |what: String, v: f64| Err(format!("{what} = {v} is not a finite, non-negative number"));
+        match self.kind {
+            Kind::Record => {
+                let Some(r) = &self.record else {
+                    return Err("kind = \"record\" without an [acceptance.record] table".into());
+                };
+                if !(r.rate_hz.is_finite() && r.rate_hz > 0.0) {
+                    return bad("record.rate_hz".into(), r.rate_hz);
+                }
+                if r.maneuvers.is_empty() || self.metrics.is_empty() {
+                    return Err("no maneuvers or no metrics: there is nothing to check".into());
+                }
+                let listed: std::collections::BTreeSet<&String> = r.maneuvers.iter().collect();
+                let scored: std::collections::BTreeSet<&String> = self.metrics.keys().collect();
+                if listed != scored {
+                    return Err(format!(
+                        "the metrics are for maneuvers {:?}, the record's list is {:?}",
+                        scored.iter().collect::<Vec<_>>(),
+                        listed.iter().collect::<Vec<_>>()
+                    ));
+                }
+                for (m, mm) in &self.metrics {
+                    if mm.rms.is_empty() {
+                        return Err(format!("metrics.{m} has no channels"));
+                    }
+                    for (ch, v) in mm.rms.iter().chain(&mm.theil) {
+                        if !(v.is_finite() && *v >= 0.0) {
+                            return bad(format!("metrics.{m} {ch}"), *v);
+                        }
+                    }
+                    if let Some(ch) = mm.rms.keys().find(|c| !mm.theil.contains_key(*c)) {
+                        return Err(format!("metrics.{m} has an RMS for {ch} but no Theil coefficient"));
+                    }
+                }
+                if let Some((k, v)) = r.nuisance.iter().find(|(_, v)| !v.is_finite()) {
+                    return Err(format!("record.nuisance `{k}` = {v} is not finite"));
+                }
+            }
+            Kind::CheckValues => {
+                if self.values.is_empty() {
+                    return Err("no check values: there is nothing to check".into());
+                }
+                for (n, v) in &self.values {
+                    if !v.accepted.is_finite() {
+                        return Err(format!("values.\"{n}\".accepted = {} is not finite", v.accepted));
+                    }
+                    if !(v.tolerance.is_finite() && v.tolerance > 0.0) {
+                        return Err(format!(
+                            "values.\"{n}\".tolerance = {} is not a finite positive number",
+                            v.tolerance
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     pub fn to_table(&self) -> Result<toml::Table, String> {
@@ -357,9 +418,12 @@ pub fn coefficients_sha256(set: &Coefficients) -> String {
 
 /// The folder a set's relative paths (its golden trace) are relative to.
 fn set_dir(path: &Path) -> PathBuf {
+    // Absolute where the set exists, so that its parent is known whatever the
+    // working folder.
+    let path = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
+        _ => std::env::current_dir().unwrap_or_else(|_| PathBuf::from(".")),
     }
 }
 
@@ -377,7 +441,12 @@ fn read_golden(set_path: &Path, g: &GoldenRef) -> Result<Golden, AcceptanceError
         return Err(err(format!("has changed since acceptance (SHA-256 now {sha}, accepted {})", g.sha256)));
     }
     let text = String::from_utf8(bytes).map_err(|_| err("is not UTF-8 text".into()))?;
-    Golden::parse(&text, &path.display().to_string()).map_err(err)
+    let origin = path.display().to_string();
+    Golden::parse(&text, &origin).map_err(|m| {
+        // The parser names the file; the error names it already.
+        let m = m.strip_prefix(origin.as_str()).unwrap_or(&m).trim_start_matches(':').trim_start();
+        err(m.to_string())
+    })
 }
 
 /// Check one set file.  Never fails: whatever goes wrong is the set's status.
@@ -448,11 +517,13 @@ pub struct AcceptOptions {
     pub check_values: bool,
     /// Golden trace rate, Hz.
     pub golden_rate_hz: f64,
+    /// Replace another set's file (accepting SET as a NAME that exists).
+    pub force: bool,
 }
 
 impl Default for AcceptOptions {
     fn default() -> Self {
-        Self { tolerances: Tolerances::default(), check_values: false, golden_rate_hz: 10.0 }
+        Self { tolerances: Tolerances::default(), check_values: false, golden_rate_hz: 10.0, force: false }
     }
 }
 
@@ -468,13 +539,27 @@ pub struct Accepted {
 }
 
 /// Accept the set at `path` (re-flying it) and write it to `out` with its
-/// `[acceptance]` table, and its golden trace to `<out dir>/golden/<name>.trace.csv`.
+/// `[acceptance]` table, and its golden trace to `<out dir>/golden/<name>-<hash>.trace.csv`.
 /// Both are written atomically; on any error nothing is written.
 pub fn accept(path: &Path, out: &Path, opts: &AcceptOptions) -> Result<Accepted, AcceptanceError> {
     opts.tolerances
         .validate()
         .map_err(|message| AcceptanceError::Accept { set: path.display().to_string(), message })?;
     let set = Coefficients::load(path)?;
+    let same_file = |a: &Path, b: &Path| match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    let in_place = same_file(path, out);
+    if !in_place && out.exists() && !opts.force {
+        return Err(AcceptanceError::Accept {
+            set: path.display().to_string(),
+            message: format!(
+                "{} exists and is another set: give another name, or --force to replace it",
+                out.display()
+            ),
+        });
+    }
     let mut replaced = None;
     let previous = match Acceptance::of(&set) {
         Ok(a) => Some(a),
@@ -486,7 +571,6 @@ pub fn accept(path: &Path, out: &Path, opts: &AcceptOptions) -> Result<Accepted,
         Err(e) => return Err(e),
     };
     let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("set").to_string();
-    let golden_rel = format!("golden/{stem}.trace.csv");
     let kind = if opts.check_values {
         Kind::CheckValues
     } else if set.extra("provenance").and_then(|p| p.get("record")).is_some() {
@@ -506,11 +590,12 @@ pub fn accept(path: &Path, out: &Path, opts: &AcceptOptions) -> Result<Accepted,
         Kind::CheckValues => check_values::accept(path, &set, opts)?,
     };
     let csv = golden.to_csv(&format!("{stem}, {}", acc.against));
-    acc.golden = GoldenRef {
-        path: golden_rel.clone(),
-        sha256: crate::io::sha256_hex(csv.as_bytes()),
-        rate_hz: opts.golden_rate_hz,
-    };
+    let sha = crate::io::sha256_hex(csv.as_bytes());
+    // Named by its content: writing it never touches the trace another
+    // acceptance (this set's previous one, or the set accepted --as another
+    // name) refers to, so a failure below leaves every set as it was.
+    let golden_rel = format!("golden/{stem}-{}.trace.csv", &sha[..12]);
+    acc.golden = GoldenRef { path: golden_rel.clone(), sha256: sha, rate_hz: opts.golden_rate_hz };
     let changes = match &previous {
         Some(p) => describe_changes(path, p, &acc, &golden),
         None => replaced.into_iter().collect(),
@@ -530,12 +615,27 @@ pub fn accept(path: &Path, out: &Path, opts: &AcceptOptions) -> Result<Accepted,
             message: "the acceptance table does not read back as written".into(),
         });
     }
-    let golden_path = set_dir(out).join(&golden_rel);
+    let out_dir = set_dir(out);
+    let golden_path = out_dir.join(&golden_rel);
+    let existed = golden_path.exists();
     crate::io::write_atomic(&golden_path, csv.as_bytes())?;
-    crate::io::write_atomic(out, text.as_bytes())?;
+    if let Err(e) = crate::io::write_atomic(out, text.as_bytes()) {
+        if !existed {
+            std::fs::remove_file(&golden_path).ok();
+        }
+        return Err(e.into());
+    }
+    // The trace of the acceptance this one replaces in the same file.
+    if in_place
+        && let Some(p) = &previous
+        && p.golden.path != golden_rel
+    {
+        std::fs::remove_file(out_dir.join(&p.golden.path)).ok();
+    }
     Ok(Accepted {
         set: out.to_path_buf(),
-        golden: golden_path,
+        // As the user named the set's folder, for messages.
+        golden: out.parent().map(|p| p.join(&golden_rel)).unwrap_or_else(|| PathBuf::from(&golden_rel)),
         acceptance: acc,
         first: previous.is_none() && changes.is_empty(),
         changes,
@@ -571,6 +671,10 @@ fn describe_changes(path: &Path, old: &Acceptance, new: &Acceptance, golden: &Go
     if old.tolerances != new.tolerances {
         v.push(format!("tolerances: {:?} -> {:?}", old.tolerances, new.tolerances));
     }
+    let same_rate = old.golden.rate_hz == new.golden.rate_hz;
+    if !same_rate {
+        v.push(format!("golden trace rate: {} Hz -> {} Hz", old.golden.rate_hz, new.golden.rate_hz));
+    }
     for (m, a) in &old.metrics {
         let Some(b) = new.metrics.get(m) else {
             v.push(format!("{m}: no longer flown"));
@@ -601,7 +705,10 @@ fn describe_changes(path: &Path, old: &Acceptance, new: &Acceptance, golden: &Go
             v.push(format!("{name}: {} -> {} {}", a.accepted, b.accepted, b.unit));
         }
     }
-    // The response shape, against the previous golden trace.
+    // The response shape, against the previous golden trace (at the same rate).
+    if !same_rate {
+        return v;
+    }
     match read_golden(path, &old.golden) {
         Ok(g) => {
             let moved: Vec<_> = golden::compare(&g, golden, 0.0).into_iter().filter(|r| !r.pass).collect();

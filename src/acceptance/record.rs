@@ -21,23 +21,51 @@ struct Flown {
     extra: Vec<String>,
 }
 
-/// The record's path: as written, else relative to the set's folder or its parent
-/// (a set in `fits/` naming `flightdata/...` from the project root).
-fn resolve(set_path: &Path, record: &str) -> Option<PathBuf> {
+/// Where the record may be: as written if absolute; else next to the set, in the
+/// set's parent folder (a set in `fits/` naming `flightdata/...` from the project
+/// root), then from the working folder.  Existing candidates, in that order.
+fn candidates(set_path: &Path, record: &str) -> Vec<PathBuf> {
     let p = PathBuf::from(record);
-    if p.is_file() {
-        return Some(p);
+    if p.is_absolute() {
+        return vec![p].into_iter().filter(|q| q.is_file()).collect();
     }
-    if p.is_relative() {
-        let dir = super::set_dir(set_path);
-        for base in [Some(dir.as_path()), dir.parent()].into_iter().flatten() {
-            let q = base.join(&p);
-            if q.is_file() {
-                return Some(q);
-            }
+    let dir = super::set_dir(set_path);
+    let mut v: Vec<PathBuf> = [Some(dir.join(&p)), dir.parent().map(|d| d.join(&p)), Some(p.clone())]
+        .into_iter()
+        .flatten()
+        .filter(|q| q.is_file())
+        .collect();
+    v.dedup_by(|a, b| std::fs::canonicalize(&*a).ok() == std::fs::canonicalize(&*b).ok());
+    v
+}
+
+/// The first candidate whose content is the accepted one: (path, bytes); or the
+/// error that says the record is missing or changed (naming where it looked).
+fn find_record(set_path: &Path, r: &RecordRef) -> Result<(PathBuf, Vec<u8>), AcceptanceError> {
+    let set = set_path.display().to_string();
+    let found = candidates(set_path, &r.path);
+    let mut first_changed = None;
+    for path in &found {
+        let bytes = std::fs::read(path).map_err(|e| AcceptanceError::Record {
+            set: set.clone(),
+            record: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let sha = crate::io::sha256_hex(&bytes);
+        if sha == r.sha256 {
+            return Ok((path.clone(), bytes));
         }
+        first_changed.get_or_insert((path.clone(), sha));
     }
-    None
+    match first_changed {
+        Some((path, now)) => Err(AcceptanceError::RecordChanged {
+            set,
+            record: std::fs::canonicalize(&path).unwrap_or(path).display().to_string(),
+            now,
+            accepted: r.sha256.clone(),
+        }),
+        None => Err(AcceptanceError::RecordMissing { set, record: r.path.clone() }),
+    }
 }
 
 /// The fit spec's text, from the set's `[provenance]`.
@@ -53,23 +81,12 @@ fn spec_text(set_path: &Path, set: &Coefficients) -> Result<String, AcceptanceEr
 fn fly(set_path: &Path, set: &Coefficients, r: &RecordRef, golden_rate_hz: f64) -> Result<Flown, AcceptanceError> {
     let name = set_path.display().to_string();
     let spec_text = spec_text(set_path, set)?;
-    let path = resolve(set_path, &r.path)
-        .ok_or_else(|| AcceptanceError::RecordMissing { set: name.clone(), record: r.path.clone() })?;
+    let (path, bytes) = find_record(set_path, r)?;
     let unreadable =
         |message: String| AcceptanceError::Record { set: name.clone(), record: path.display().to_string(), message };
-    let bytes = std::fs::read(&path).map_err(|e| unreadable(e.to_string()))?;
-    let sha = crate::io::sha256_hex(&bytes);
-    if sha != r.sha256 {
-        return Err(AcceptanceError::RecordChanged {
-            set: name.clone(),
-            record: path.display().to_string(),
-            now: sha,
-            accepted: r.sha256.clone(),
-        });
-    }
     let mut opts = crate::ingest::IngestOptions { rate_hz: r.rate_hz, ..Default::default() };
     if let Some(m) = &r.channel_map {
-        let map_path = resolve(set_path, m).unwrap_or_else(|| PathBuf::from(m));
+        let map_path = candidates(set_path, m).into_iter().next().unwrap_or_else(|| PathBuf::from(m));
         opts.channel_map = crate::ingest::ChannelMap::load(&map_path).map_err(|e| unreadable(e.to_string()))?;
     }
     let format = crate::ingest::Format::of_path(&path).map_err(|e| unreadable(e.to_string()))?;
@@ -288,6 +305,13 @@ pub(super) fn accept(
             .metrics
             .into_iter()
             .map(|(k, mut m)| {
+                // A channel with no measurement in the window has no metric to keep.
+                m.rms.retain(|_, v| v.is_finite());
+                m.theil.retain(|_, v| v.is_finite());
+                let rms = m.rms.clone();
+                m.theil.retain(|c, _| rms.contains_key(c));
+                let theil = m.theil.clone();
+                m.rms.retain(|c, _| theil.contains_key(c));
                 m.rms.values_mut().for_each(|v| *v = sig6(*v));
                 m.theil.values_mut().for_each(|v| *v = sig6(*v));
                 (k, m)

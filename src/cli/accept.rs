@@ -10,7 +10,7 @@ use uh1h_fit::acceptance::{AcceptOptions, Kind, Tolerances, accept};
 /// Accept a reviewed coefficient set: re-fly it against the flight record it was
 /// fitted to (or, with --check-values, against the spec's §14 check values) and
 /// write its [acceptance] table (metrics, tolerances, model version, record hash)
-/// and its golden trace (fits/golden/<name>.trace.csv).  Accepting again updates
+/// and its golden trace (fits/golden/<name>-<hash>.trace.csv).  Accepting again updates
 /// both and lists what changed.
 #[derive(Debug, Args)]
 pub struct AcceptCommand {
@@ -34,15 +34,22 @@ pub struct AcceptCommand {
     /// Golden trace rate, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 10.0)]
     pub golden_rate_hz: f64,
+    /// With --as: replace the set of that name if there is one.
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl AcceptCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let out = match &self.as_name {
-            Some(n) if n.is_empty() || n.contains(['/', '\\']) || n.starts_with('.') => {
-                bail!("--as `{n}` must be a plain file name")
+            Some(n) => {
+                let stem = n.strip_suffix(".toml").unwrap_or(n);
+                let plain = stem.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+                if stem.is_empty() || !plain || stem.starts_with('.') {
+                    bail!("--as `{n}` must be a plain name (letters, digits, `-`, `_`, `.`)");
+                }
+                self.set.with_file_name(format!("{stem}.toml"))
             }
-            Some(n) => self.set.with_file_name(format!("{}.toml", n.trim_end_matches(".toml"))),
             None => self.set.clone(),
         };
         if !(self.golden_rate_hz.is_finite() && (0.1..=100.0).contains(&self.golden_rate_hz)) {
@@ -56,6 +63,7 @@ impl AcceptCommand {
             },
             check_values: self.check_values,
             golden_rate_hz: self.golden_rate_hz,
+            force: self.force,
         };
         let a = accept(&self.set, &out, &opts)?;
         let acc = &a.acceptance;

@@ -102,7 +102,7 @@ impl CheckCommand {
         let accepted = checks.iter().filter(|c| c.status != SetStatus::NotAccepted).count();
         if self.json {
             let v = serde_json::json!({
-                "all_hold": !fails && !cannot,
+                "all_hold": !fails && !cannot && accepted > 0,
                 "sets": checks.iter().map(SetCheck::to_json).collect::<Vec<_>>(),
             });
             println!("{}", serde_json::to_string_pretty(&v)?);
@@ -125,13 +125,19 @@ impl CheckCommand {
                 println!();
             }
             for c in &checks {
-                println!("{}", c.verdict());
+                if explicit && c.status == SetStatus::NotAccepted {
+                    println!("{}: NOT ACCEPTED (no [acceptance] table; see `uh1h-fit accept`)", c.path.display());
+                } else {
+                    println!("{}", c.verdict());
+                }
             }
-            if accepted == 0 {
-                println!("no accepted sets in {}", self.fits_dir.display());
+            if accepted == 0 && !explicit {
+                println!("no accepted sets in {}: nothing was checked", self.fits_dir.display());
             }
         }
-        Ok(if cannot {
+        // A folder with nothing accepted in it holds nothing: a guard that
+        // checks nothing must not pass.
+        Ok(if cannot || accepted == 0 {
             ExitCode::from(3)
         } else if fails {
             ExitCode::from(1)

@@ -48,6 +48,13 @@ fn every_committed_set_holds() {
         out.contains("fits/sample-flight.toml: HOLDS") && out.contains("fits/tm73254-baseline.toml: HOLDS"),
         "{out}"
     );
+    // From inside fits/, the record is found beside the project all the same.
+    let out = Command::new(env!("CARGO_BIN_EXE_uh1h-fit"))
+        .args(["check", "sample-flight.toml"])
+        .current_dir(Path::new(ROOT).join("fits"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
 }
 
 /// A copy of a committed set (with its golden trace) in a temporary `fits/`.
@@ -56,12 +63,16 @@ fn copy_set(dir: &Path, name: &str) -> PathBuf {
     std::fs::create_dir_all(fits.join("golden")).unwrap();
     let set = fits.join(format!("{name}.toml"));
     std::fs::copy(Path::new(ROOT).join(format!("fits/{name}.toml")), &set).unwrap();
-    std::fs::copy(
-        Path::new(ROOT).join(format!("fits/golden/{name}.trace.csv")),
-        fits.join(format!("golden/{name}.trace.csv")),
-    )
-    .unwrap();
+    let golden = golden_of(&set);
+    std::fs::copy(Path::new(ROOT).join("fits").join(golden.strip_prefix(&fits).unwrap()), &golden).unwrap();
     set
+}
+
+/// The golden trace a set's acceptance names.
+fn golden_of(set: &Path) -> PathBuf {
+    let c = Coefficients::load(set).unwrap();
+    let rel = c.extra("acceptance").and_then(|a| a.get("golden")).and_then(|g| g.get("path")).unwrap();
+    set.parent().unwrap().join(rel.as_str().unwrap())
 }
 
 /// Rewrite a set file with one coefficient changed (keeping its extra tables).
@@ -162,7 +173,7 @@ fn record_set_and_model_problems_are_named_not_scored() {
 
     // A golden trace edited by hand.
     let set = copy_set(dir.path(), "tm73254-baseline");
-    let golden = dir.path().join("fits/golden/tm73254-baseline.trace.csv");
+    let golden = golden_of(&set);
     let text = std::fs::read_to_string(&golden).unwrap();
     std::fs::write(&golden, text.replacen("hover-pedal-step,1.000,", "hover-pedal-step,1.000,1", 1)).unwrap();
     let (code, v) = status_of(&set);
@@ -174,11 +185,34 @@ fn record_set_and_model_problems_are_named_not_scored() {
     let t = std::fs::read_to_string(Path::new(ROOT).join("fits/tm73254-baseline.toml")).unwrap();
     let c = Coefficients::from_toml_str(&t, "baseline").unwrap();
     std::fs::write(plain.join("x.toml"), c.to_toml_string(&[]).unwrap()).unwrap();
+    // A folder with nothing accepted in it: nothing was checked, which is no pass.
     let (code, out, _) = run(&["check", "--fits-dir", plain.to_str().unwrap()]);
-    assert_eq!(code, 0, "{out}");
-    assert!(out.contains("no accepted sets"), "{out}");
+    assert_eq!(code, 3, "{out}");
+    assert!(out.contains("no accepted sets") && out.contains("nothing was checked"), "{out}");
     let (code, v) = status_of(&plain.join("x.toml"));
     assert_eq!((code, v["status"].as_str()), (3, Some("not_accepted")), "{v}");
+    let (_, out, _) = run(&["check", plain.join("x.toml").to_str().unwrap()]);
+    assert!(out.contains("NOT ACCEPTED") && !out.contains("no accepted sets"), "{out}");
+
+    // Acceptance tables edited into something that would check nothing, or
+    // always pass, are malformed, not passes.
+    for (from, to) in [
+        ("tolerance = 0.5,", "tolerance = inf,"),
+        ("[acceptance.values]\n", "[acceptance.valuesx]\n"),
+        ("rate_hz = 10.0", "rate_hz = 0.0"),
+    ] {
+        let set = copy_set(dir.path(), "tm73254-baseline");
+        edit(&set, from, to);
+        let (code, v) = status_of(&set);
+        assert_eq!((code, v["error_kind"].as_str()), (3, Some("malformed_acceptance")), "{from} -> {to}: {v}");
+    }
+    let set = copy_set(dir.path(), "sample-flight");
+    let text = std::fs::read_to_string(&set).unwrap();
+    let start = text.find("[acceptance.metrics.m16-60kt-collective-3211]").unwrap();
+    let end = start + text[start..].find("\n\n").unwrap();
+    std::fs::write(&set, format!("{}{}", &text[..start], &text[end..])).unwrap();
+    let (code, v) = status_of(&set);
+    assert_eq!((code, v["error_kind"].as_str()), (3, Some("malformed_acceptance")), "{v}");
 }
 
 #[test]
@@ -197,10 +231,24 @@ fn accepting_again_says_what_changed() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("coefficients (SHA-256)") && out.contains("RMS") && out.contains("golden trace:"), "{out}");
     let second = dir.path().join("fits/sample-flight-2.toml");
-    assert!(dir.path().join("fits/golden/sample-flight-2.trace.csv").is_file());
+    assert!(golden_of(&second).is_file() && golden_of(&set).is_file());
     let (code, v) = status_of(&second);
     assert_eq!(code, 0, "{v}");
     assert_ne!(std::fs::read(&set).unwrap(), before);
+    // Accepting as the name of another set does not replace it, unless forced.
+    let base = copy_set(dir.path(), "tm73254-baseline");
+    let base_before = std::fs::read(&base).unwrap();
+    let (code, _, err) = run(&["accept", base.to_str().unwrap(), "--as", "sample-flight-2"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("exists and is another set") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(&base).unwrap(), base_before);
+    assert_eq!(status_of(&second).0, 0, "the other set is intact");
+    // Odd names are refused.
+    for name in [" ", "a/b", ".hidden", ""] {
+        let (code, _, err) = run(&["accept", set.to_str().unwrap(), "--as", name]);
+        assert_ne!(code, 0, "--as `{name}`");
+        assert!(err.contains("plain name"), "{err}");
+    }
     // A set without a record in its provenance needs --check-values.
     let (code, _, err) =
         run(&["accept", concat!(env!("CARGO_MANIFEST_DIR"), "/flightdata/sample-truth.toml"), "--as", "x"]);

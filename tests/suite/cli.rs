@@ -161,7 +161,8 @@ fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
     let (code, out, err) = run(&["accept", set.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("144 channel metrics over 16 maneuvers"), "{out}");
-    assert!(fits.join("golden/t.trace.csv").is_file());
+    let golden: Vec<_> = std::fs::read_dir(fits.join("golden")).unwrap().filter_map(|e| e.ok()).collect();
+    assert!(golden.iter().any(|e| e.file_name().to_string_lossy().starts_with("t-")), "no golden trace of t");
     let (code, out, err) = run(&["check", "--json", set.to_str().unwrap()]);
     assert_eq!(code, 0, "{out}{err}");
     let c: serde_json::Value = serde_json::from_str(&out).unwrap();
