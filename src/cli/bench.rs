@@ -142,11 +142,7 @@ impl BenchCommand {
             );
             return Ok(ExitCode::SUCCESS);
         }
-        println!(
-            "uh1h-fit {} bench ({} build)",
-            env!("CARGO_PKG_VERSION"),
-            if cfg!(debug_assertions) { "dev-profile" } else { "release" }
-        );
+        println!("uh1h-fit {} bench ({} build)", env!("CARGO_PKG_VERSION"), build_profile());
         for f in &figures {
             let verdict = match (f.target_s, f.meets_target()) {
                 (Some(t), Some(true)) => format!("  target < {}: met", human(t)),
@@ -165,6 +161,17 @@ impl BenchCommand {
             );
         }
         Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// The build the figures come from: the release profile, or the dev profile
+/// (which optimises this crate but not its dependencies).
+fn build_profile() -> &'static str {
+    let exe = std::env::current_exe().unwrap_or_default();
+    if exe.components().any(|c| c.as_os_str() == "release") {
+        "release"
+    } else {
+        "dev-profile: this crate optimised, its dependencies not"
     }
 }
 

@@ -56,6 +56,10 @@ fn print_rows<'a>(rows: impl Iterator<Item = &'a CheckRow>) {
             if r.detail.is_empty() { String::new() } else { format!("  ({})", r.detail) }
         );
     }
+    println!(
+        "  (trace: accepted = the channel's excursion in the golden trace, now = the largest deviation from it, \
+         limit = the deviation allowed; part60: 1 pass, 0 fail)"
+    );
 }
 
 /// One line per maneuver: how close to its tolerances it is.

@@ -67,6 +67,9 @@ pub struct Recording {
     rec: RecordingStream,
     tmp: Option<PathBuf>,
     target: Option<PathBuf>,
+    /// The run folder, when this recording created it (removed again, if still
+    /// empty, when the recording is dropped unfinished).
+    created_dir: Option<PathBuf>,
 }
 
 fn rec_err(path: &Path, e: impl std::fmt::Display) -> ReviewError {
@@ -79,11 +82,15 @@ impl Recording {
         let mut out: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
         let label = sinks.save.clone().unwrap_or_else(|| PathBuf::from("viewer"));
         let mut tmp = None;
+        let mut created_dir = None;
         if let Some(path) = &sinks.save {
             let dir = match path.parent() {
                 Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
                 _ => PathBuf::from("."),
             };
+            if !dir.exists() {
+                created_dir = Some(dir.clone());
+            }
             std::fs::create_dir_all(&dir).map_err(|e| rec_err(path, e))?;
             let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out.rrd".into());
             let t = dir.join(format!(".{file}.tmp-{}", std::process::id()));
@@ -105,7 +112,7 @@ impl Recording {
             .with_default_blueprint(blueprint)
             .set_sinks(out)
             .map_err(|e| rec_err(&label, e))?;
-        Ok(Self { rec, tmp, target: sinks.save.clone() })
+        Ok(Self { rec, tmp, target: sinks.save.clone(), created_dir })
     }
 
     pub fn stream(&self) -> &RecordingStream {
@@ -134,7 +141,12 @@ impl Drop for Recording {
     fn drop(&mut self) {
         if let Some(tmp) = self.tmp.take() {
             self.rec.disconnect();
-            std::fs::remove_file(tmp).ok();
+            std::fs::remove_file(&tmp).ok();
+            // The run folder this recording made, if it holds nothing else
+            // (remove_dir leaves a folder with anything in it).
+            if let Some(dir) = &self.created_dir {
+                std::fs::remove_dir(dir).ok();
+            }
         }
     }
 }

@@ -102,6 +102,14 @@ pub fn summary_markdown(r: &FitResult) -> String {
 }
 
 /// The whole report text.
+/// A set's or spec's origin as Markdown: the path in code, a note after it.
+fn origin_md(origin: &str) -> String {
+    match origin.split_once(" (") {
+        Some((path, note)) => format!("`{path}` ({note}"),
+        None => format!("`{origin}`"),
+    }
+}
+
 pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     let mut s = String::new();
     let record = Path::new(&r.record).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(r.record.clone());
@@ -113,9 +121,9 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     if let Some(h) = &r.record_sha256 {
         let _ = writeln!(s, "| record SHA-256 | `{h}` |");
     }
-    let _ =
-        writeln!(s, "| fit spec | `{}` (SHA-256 `{}`) |", r.spec_origin, &r.spec_sha256[..16.min(r.spec_sha256.len())]);
-    let _ = writeln!(s, "| starting set | `{}` |", r.start.origin());
+    let _ = writeln!(s, "| fit spec | {} |", origin_md(&r.spec_origin));
+    let _ = writeln!(s, "| fit spec SHA-256 | `{}` |", r.spec_sha256);
+    let _ = writeln!(s, "| starting set | {} |", origin_md(r.start.origin()));
     if let Some(f) = fitted_set {
         let _ = writeln!(s, "| fitted set | `{}` |", f.display());
     }
@@ -133,7 +141,7 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
          parameter); *poorly determined* (CR % > 20); *insensitive* (the record pins it to worse than {} %; \
          *fixed* when it was held at its start); *at bound*.  On synthetic records with exact inputs the \
          errors scatter as the bounds say (RMS z ≈ 1); with noisy control-position sensors they scatter \
-         about 1.5 times the bounds (output error does not model input noise).",
+         about 1.5 to 2 times the bounds (output error does not model input noise).",
         r.colored_lag_s, r.correlation_limit, r.insensitivity_limit_percent
     );
     let _ = writeln!(s);
@@ -185,10 +193,10 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     }
     let _ = writeln!(s, "## Measurement noise (estimated)");
     let _ = writeln!(s);
-    let _ = writeln!(s, "| channel | 1 sigma | unit |");
-    let _ = writeln!(s, "|---|---:|---|");
+    let _ = writeln!(s, "| channel | 1 sigma |");
+    let _ = writeln!(s, "|---|---:|");
     for (c, n) in r.outputs.iter().zip(&r.noise_sigma) {
-        let _ = writeln!(s, "| {} | {} | {} |", c.name(), sig(*n), c.unit());
+        let _ = writeln!(s, "| {} | {} |", c.label(), sig(super::display_record(*c, *n)));
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "## Maneuvers");
@@ -229,6 +237,16 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
         );
     }
     let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Per maneuver below: every output channel; the residual (flight - fitted model) autocorrelation at lag 1 \
+         and over lags 1-{} of the sensor's own rate, *white* when at most 10 % of those lags fall outside the 95 % \
+         band ±1.96/√N; the Part 60 checks compare the model's change from trim with the flight's over the first \
+         {} s after the input onset.",
+        r.maneuvers.iter().flat_map(|m| m.channels.iter().map(|c| c.whiteness.lags)).max().unwrap_or(50),
+        crate::fit::part60::PART60_WINDOW_S
+    );
+    let _ = writeln!(s);
     for m in &r.maneuvers {
         let _ = writeln!(s, "### {}", m.maneuver.name);
         let _ = writeln!(s);
@@ -236,20 +254,23 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
         let _ = writeln!(s);
         let _ = writeln!(
             s,
-            "| channel | RMS baseline | RMS fitted | Theil baseline | Theil fitted | residual lag-1 autocorr. | white |"
+            "| channel | RMS baseline | RMS fitted | Theil baseline | Theil fitted | residual autocorr. lag 1 | lags outside 95 % | white |"
         );
-        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---|");
         for c in &m.channels {
+            let w = &c.whiteness;
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {} |",
+                "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {} of {} | {} |",
                 c.channel.label(),
                 sig(super::display_record(c.channel, c.rms_before)),
                 sig(super::display_record(c.channel, c.rms_after)),
                 c.theil_before,
                 c.theil_after,
-                c.whiteness.lag1,
-                if c.whiteness.white { "yes" } else { "no" }
+                w.lag1,
+                (w.fraction_outside * w.lags as f64).round() as usize,
+                w.lags,
+                if w.white { "yes" } else { "no" }
             );
         }
         if !m.part60.is_empty() {

@@ -236,6 +236,7 @@ fn a_failing_fit_writes_nothing() {
     assert_eq!(std::fs::read_dir(&fits).unwrap().count(), 1, "no temporary file is left behind");
     let left: Vec<_> = walk(&reports);
     assert!(left.is_empty(), "a failed fit leaves no report or recording: {left:?}");
+    assert!(!reports.join("t").exists(), "a failed fit leaves no empty run folder");
 }
 
 /// Every file under `dir` (none if it does not exist).

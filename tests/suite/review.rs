@@ -135,6 +135,16 @@ fn a_recording_that_is_not_finished_leaves_no_file() {
     rec.stream().log("/fit/cost", &rerun::Scalars::single(1.0)).unwrap();
     drop(rec);
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    // A run folder the recording made for itself goes with it.
+    let run = dir.path().join("run");
+    let rec = Recording::start(
+        "dropped",
+        &Sinks { save: Some(run.join("fit.rrd")), ..Default::default() },
+        recording::fit_blueprint(&[]),
+    )
+    .unwrap();
+    drop(rec);
+    assert!(!run.exists());
 }
 
 /// The report of the default fit of the sample record is deterministic and
