@@ -1,7 +1,8 @@
 //! SVG plots of a fit (plotters, SVG backend: no fonts or system libraries).
 //!
-//! One figure per maneuver: the input that defines it, then every output
-//! channel, each panel with the measured record (gray), the baseline model
+//! One figure per maneuver: the pilot's four inputs as changes from the trim
+//! before the maneuver (the one that defines it drawn heavy, so that off-axis
+//! inputs show), then every output channel, each panel with the measured record (gray), the baseline model
 //! (orange, dashed) and the fitted model (blue), against time from the input's
 //! onset.  Lines are thinned to at most [`MAX_POINTS`] points per series, which
 //! is below what the figure resolves.
@@ -32,8 +33,25 @@ fn control_of(axis: Axis) -> Channel {
     }
 }
 
-/// One line of a panel: points, color, dashed.
-type Line = (Vec<(f64, f64)>, RGBColor, bool);
+/// One line of a panel.
+struct Line {
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    dashed: bool,
+    width: u32,
+    label: Option<&'static str>,
+}
+
+impl Line {
+    fn new(points: Vec<(f64, f64)>, color: RGBColor, dashed: bool) -> Self {
+        Self { points, color, dashed, width: if dashed { 1 } else { 2 }, label: None }
+    }
+}
+
+/// Colors of the four controls in the input panel.
+const CONTROL_COLORS: [RGBColor; 4] =
+    [RGBColor(120, 60, 160), RGBColor(20, 20, 20), RGBColor(0, 140, 140), RGBColor(150, 90, 40)];
+const CONTROL_NAMES: [&str; 4] = ["collective", "longitudinal", "lateral", "pedal"];
 
 /// Thin `(t, v)` to about `MAX_POINTS`, dropping non-finite values.
 fn thin(t: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
@@ -63,7 +81,14 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel]) -> Result<String, R
     let t: Vec<f64> = tr.t_s.iter().map(|t| t - m.maneuver.start_s).collect();
     let control = control_of(m.maneuver.axis);
     let k_control = Channel::CONTROLS.iter().position(|c| *c == control).unwrap_or(0);
-    let input: Vec<f64> = tr.inputs.iter().map(|u| u.to_array()[k_control]).collect();
+    // Changes from the mean over the window's part before the onset.
+    let pre = t.iter().take_while(|x| **x < 0.0).count().max(1).min(tr.inputs.len().max(1));
+    let inputs: Vec<Vec<f64>> = (0..4)
+        .map(|k| {
+            let trim = tr.inputs.iter().take(pre).map(|u| u.to_array()[k]).sum::<f64>() / pre as f64;
+            tr.inputs.iter().map(|u| u.to_array()[k] - trim).collect()
+        })
+        .collect();
     let panels = 1 + outputs.len();
     let cols = 2usize;
     let rows = panels.div_ceil(cols);
@@ -87,20 +112,29 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel]) -> Result<String, R
         let areas = body.split_evenly((rows, cols));
         for (i, area) in areas.iter().enumerate().take(panels) {
             let (label, series): (&str, Vec<Line>) = if i == 0 {
-                (control.label(), vec![(thin(&t, &input), MEASURED, false)])
+                let lines = (0..4)
+                    .map(|k| Line {
+                        points: thin(&t, &inputs[k]),
+                        color: CONTROL_COLORS[k],
+                        dashed: false,
+                        width: if k == k_control { 3 } else { 1 },
+                        label: Some(CONTROL_NAMES[k]),
+                    })
+                    .collect();
+                ("pilot inputs, change from trim (in)", lines)
             } else {
                 let (oi, c) = (i - 1, outputs[i - 1]);
                 let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| display(c, *x)).collect() };
                 (
                     c.label(),
                     vec![
-                        (thin(&t, &show(&tr.measured[oi])), MEASURED, false),
-                        (thin(&t, &show(&tr.start[oi])), BASELINE, true),
-                        (thin(&t, &show(&tr.fitted[oi])), FITTED, false),
+                        Line::new(thin(&t, &show(&tr.measured[oi])), MEASURED, false),
+                        Line::new(thin(&t, &show(&tr.start[oi])), BASELINE, true),
+                        Line::new(thin(&t, &show(&tr.fitted[oi])), FITTED, false),
                     ],
                 )
             };
-            let refs: Vec<&[(f64, f64)]> = series.iter().map(|(s, _, _)| s.as_slice()).collect();
+            let refs: Vec<&[(f64, f64)]> = series.iter().map(|l| l.points.as_slice()).collect();
             let (y0, y1) = range(&refs);
             let (x0, x1) = (t.first().copied().unwrap_or(0.0), t.last().copied().unwrap_or(1.0).max(1e-3));
             let mut chart = ChartBuilder::on(area)
@@ -119,14 +153,30 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel]) -> Result<String, R
                 .y_labels(5)
                 .draw()
                 .map_err(|e| err(&e))?;
-            for (s, color, dashed) in series {
-                let style =
-                    ShapeStyle { color: color.to_rgba(), filled: false, stroke_width: if dashed { 1 } else { 2 } };
-                if dashed {
-                    chart.draw_series(DashedLineSeries::new(s, 6, 4, style)).map_err(|e| err(&e))?;
+            let labelled = series.iter().any(|l| l.label.is_some());
+            for l in series {
+                let style = ShapeStyle { color: l.color.to_rgba(), filled: false, stroke_width: l.width };
+                if l.dashed {
+                    chart.draw_series(DashedLineSeries::new(l.points, 6, 4, style)).map_err(|e| err(&e))?;
                 } else {
-                    chart.draw_series(LineSeries::new(s, style)).map_err(|e| err(&e))?;
+                    let drawn = chart.draw_series(LineSeries::new(l.points, style)).map_err(|e| err(&e))?;
+                    if let Some(name) = l.label {
+                        let color = l.color;
+                        drawn.label(name).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 16, y)], ShapeStyle::from(color).stroke_width(2))
+                        });
+                    }
                 }
+            }
+            if labelled {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .label_font(("sans-serif", 10))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(RGBColor(200, 200, 200))
+                    .draw()
+                    .map_err(|e| err(&e))?;
             }
         }
         root.present().map_err(|e| err(&e))?;

@@ -181,9 +181,13 @@ fn the_report_matches_its_snapshot() {
     for m in &res.maneuvers {
         let svg = std::fs::read_to_string(run.file(&report::plot_name(m))).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{}", m.maneuver.name);
-        // The input and every output measured (gray), fitted (blue) and baseline (orange, dashed).
+        // Every output measured (gray), fitted (blue) and baseline (orange, dashed);
+        // the four controls in their colors (line and legend).
         let strokes = |rgb: &str| svg.matches(&format!("stroke=\"#{rgb}\"")).count();
-        assert_eq!(strokes("6E6E6E"), 1 + res.outputs.len(), "{}", m.maneuver.name);
+        assert_eq!(strokes("6E6E6E"), res.outputs.len(), "{}", m.maneuver.name);
+        for control in ["783CA0", "141414", "008C8C", "965A28"] {
+            assert_eq!(strokes(control), 2, "{} control {control}", m.maneuver.name);
+        }
         assert_eq!(strokes("1964DC"), res.outputs.len(), "{}", m.maneuver.name);
         assert!(strokes("E67814") > res.outputs.len(), "{}", m.maneuver.name);
     }
