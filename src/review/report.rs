@@ -8,6 +8,7 @@
 //! figure and per-channel metrics.  The report holds no clock time or date, so
 //! the same fit gives the same bytes (the fitted set's provenance has the date).
 
+use crate::channels::FT_S_PER_KT;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -124,6 +125,9 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     let _ = writeln!(s, "| fit spec | {} |", origin_md(&r.spec_origin));
     let _ = writeln!(s, "| fit spec SHA-256 | `{}` |", r.spec_sha256);
     let _ = writeln!(s, "| starting set | {} |", origin_md(r.start.origin()));
+    if let (Ok(w), Ok(cg)) = (r.start.scalar("mass.weight"), crate::loading::cg_station_in(&r.start)) {
+        let _ = writeln!(s, "| loading (record, at the start) | {w:.0} lb, c.g. at station {cg:.2} in |");
+    }
     if let Some(f) = fitted_set {
         let _ = writeln!(s, "| fitted set | `{}` |", f.display());
     }
@@ -207,8 +211,8 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
          baseline → fitted; Part 60 step-response tolerances where they apply."
     );
     let _ = writeln!(s);
-    let _ = writeln!(s, "| maneuver | condition | input | primary | RMS | Theil U | Part 60 |");
-    let _ = writeln!(s, "|---|---|---|---|---:|---:|---|");
+    let _ = writeln!(s, "| maneuver | condition | trim airspeed (kt) | input | primary | RMS | Theil U | Part 60 |");
+    let _ = writeln!(s, "|---|---|---:|---|---|---:|---:|---|");
     for m in &r.maneuvers {
         let primary = primary_channel(m);
         let c = m.channels.iter().find(|c| c.channel == primary).or(m.channels.first());
@@ -225,10 +229,15 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
         };
         let _ = writeln!(
             s,
-            "| [{}](#{}) | {} | {} {} {:+.2} in | {} | {rms} | {theil} | {} |",
+            "| [{}](#{}) | {} | {} | {} {} {:+.2} in | {} | {rms} | {theil} | {} |",
             m.maneuver.name,
             m.maneuver.name.to_lowercase(),
             m.maneuver.condition,
+            if m.maneuver.airspeed_ft_s.is_finite() {
+                format!("{:.1}", m.maneuver.airspeed_ft_s / FT_S_PER_KT)
+            } else {
+                "-".into()
+            },
             m.maneuver.axis.name(),
             m.maneuver.shape.name(),
             m.maneuver.amplitude_in,
