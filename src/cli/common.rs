@@ -169,25 +169,40 @@ pub struct RunRecordingArgs {
     /// Save a Rerun recording to reports/<RUN>/<command>.rrd (--save FILE for another path).
     #[arg(long)]
     pub rrd: bool,
-    /// Folder of the run folders (with --rrd).
-    #[arg(long, value_name = "DIR", default_value = "reports")]
-    pub reports_dir: PathBuf,
-    /// Name of the run folder (with --rrd; default: the file's stem).
-    #[arg(long, value_name = "RUN")]
-    pub run: Option<String>,
+    #[command(flatten)]
+    pub folder: RunFolderArgs,
     #[command(flatten)]
     pub viewer: ViewerArgs,
+}
+
+/// The run folder `reports/<run>/` a command writes its review into.
+#[derive(Debug, Args, Clone)]
+pub struct RunFolderArgs {
+    /// Folder of the run folders.
+    #[arg(long, value_name = "DIR", default_value = "reports")]
+    pub reports_dir: PathBuf,
+    /// Name of the run folder, reports/<RUN>/ (default: the fitted set's name, or the file's stem).
+    #[arg(long, value_name = "RUN")]
+    pub run: Option<String>,
+}
+
+impl Default for RunFolderArgs {
+    fn default() -> Self {
+        Self { reports_dir: PathBuf::from("reports"), run: None }
+    }
+}
+
+impl RunFolderArgs {
+    pub fn dir(&self, default_run: &str) -> anyhow::Result<uh1h_fit::review::RunDir> {
+        Ok(uh1h_fit::review::RunDir::new(&self.reports_dir, self.run.as_deref().unwrap_or(default_run))?)
+    }
 }
 
 impl RunRecordingArgs {
     /// The sinks: `kind` names the file, `default_run` the run folder.
     pub fn sinks(&self, kind: &str, default_run: &str) -> anyhow::Result<uh1h_fit::review::recording::Sinks> {
-        let default_save = if self.rrd {
-            let dir = uh1h_fit::review::RunDir::new(&self.reports_dir, self.run.as_deref().unwrap_or(default_run))?;
-            Some(dir.file(&format!("{kind}.rrd")))
-        } else {
-            None
-        };
+        let default_save =
+            if self.rrd { Some(self.folder.dir(default_run)?.file(&format!("{kind}.rrd"))) } else { None };
         Ok(self.viewer.sinks(default_save))
     }
 }
@@ -204,12 +219,8 @@ pub fn stem(path: &std::path::Path) -> String {
 /// Where a fit's review goes: `reports/<run>/` (report, plots, `fit.rrd`).
 #[derive(Debug, Args, Clone)]
 pub struct ReviewArgs {
-    /// Folder of the run folders.
-    #[arg(long, value_name = "DIR", default_value = "reports")]
-    pub reports_dir: PathBuf,
-    /// Name of the run folder, reports/<RUN>/ (default: the fitted set's name).
-    #[arg(long, value_name = "RUN")]
-    pub run: Option<String>,
+    #[command(flatten)]
+    pub folder: RunFolderArgs,
     /// (--save: instead of reports/<RUN>/fit.rrd.)
     #[command(flatten)]
     pub viewer: ViewerArgs,
@@ -220,7 +231,7 @@ pub struct ReviewArgs {
 
 impl ReviewArgs {
     pub fn run_dir(&self, default_run: &str) -> anyhow::Result<uh1h_fit::review::RunDir> {
-        Ok(uh1h_fit::review::RunDir::new(&self.reports_dir, self.run.as_deref().unwrap_or(default_run))?)
+        self.folder.dir(default_run)
     }
 
     /// The recording's sinks; `write_files` false keeps everything off the disk.

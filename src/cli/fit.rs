@@ -68,12 +68,7 @@ impl FitCommand {
             weight_lb: None,
             cg_station_in: None,
             record: RecordArgs { map: None, rate_hz: 100.0, salvage: false },
-            review: ReviewArgs {
-                reports_dir: PathBuf::from("reports"),
-                run: None,
-                viewer: Default::default(),
-                no_recording: false,
-            },
+            review: ReviewArgs { folder: Default::default(), viewer: Default::default(), no_recording: false },
             dry_run: false,
             verbose: false,
             json: false,
