@@ -208,7 +208,9 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     let _ = writeln!(
         s,
         "RMS error and Theil inequality coefficient (0 perfect, 1 no match) of the primary response, \
-         baseline → fitted; Part 60 step-response tolerances where they apply."
+         baseline → fitted; Part 60 step-response tolerances where they apply.  Inputs are inches of control \
+         travel, positive collective up, longitudinal cyclic forward (nose down), lateral cyclic right and \
+         pedal right; body axes x forward, y right, z down."
     );
     let _ = writeln!(s);
     let _ = writeln!(s, "| maneuver | condition | trim airspeed (kt) | input | primary | RMS | Theil U | Part 60 |");
