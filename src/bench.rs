@@ -244,7 +244,16 @@ pub fn fit_figures(
         let start = Instant::now();
         let res = crate::fit::run(record, &maneuvers, base, spec, Vec::new())?;
         let wall = start.elapsed().as_secs_f64();
+        // A fit that stopped early is no figure against the target.
+        if !res.converged {
+            return Err(BenchError::Setup(format!(
+                "the fit of {} did not converge ({}): no timing",
+                record.source, res.termination
+            )));
+        }
         walls.push(wall);
+        // Whole wall time over iterations: the screening before and the statistics
+        // after are spread over them.
         per_iteration.push(wall / res.iterations.max(1) as f64);
         label = format!(
             "default fit, {} maneuvers x {} coefficients ({} iterations, {threads} threads)",
@@ -257,7 +266,11 @@ pub fn fit_figures(
         v.sort_by(f64::total_cmp);
         Figure { name, median_s: v[v.len() / 2], min_s: v[0], operations_per_batch: 1, batches: v.len(), target_s }
     };
-    out.push(fig("default fit: wall time per iteration".into(), per_iteration, None));
+    out.push(fig(
+        "default fit: wall time / iterations (screening and statistics included)".into(),
+        per_iteration,
+        None,
+    ));
     out.push(fig(label, walls, Some(5.0)));
     Ok(out)
 }

@@ -127,7 +127,8 @@ pub fn run(
     // The fit.
     let ml = spec.options.weights == spec::Weights::Ml;
     let fixed: Vec<f64> =
-        problem.outputs.iter().map(|c| spec.weights.get(c).copied().unwrap_or(1.0) / c.record_per_model()).collect();
+        // 1/record unit to 1/model unit: a residual of e model units is e·k record units.
+        problem.outputs.iter().map(|c| spec.weights.get(c).copied().unwrap_or(1.0) * c.record_per_model()).collect();
     let solver = BoundedLm::new(&problem, ml, if ml { vec![1.0; problem.outputs.len()] } else { fixed });
     let theta_start = problem.initial();
     let history = observe::History::default();

@@ -292,13 +292,13 @@ impl OutputErrorProblem {
                 scale: 0.05,
             });
         }
-        for (oi, ch) in outputs.iter().enumerate() {
+        for ch in &outputs {
             match spec.biases.get(ch).copied().unwrap_or(BiasMode::None) {
                 BiasMode::None => {}
-                BiasMode::Global => params.push(bias_param(*ch, None, oi, &data)),
+                BiasMode::Global => params.push(bias_param(*ch, None, &data)),
                 BiasMode::PerManeuver => {
                     for mi in 0..data.len() {
-                        params.push(bias_param(*ch, Some(mi), oi, &data));
+                        params.push(bias_param(*ch, Some(mi), &data));
                     }
                 }
             }
@@ -870,7 +870,7 @@ impl OutputErrorProblem {
     }
 }
 
-fn bias_param(ch: Channel, maneuver: Option<usize>, oi: usize, data: &[ManeuverData]) -> Param {
+fn bias_param(ch: Channel, maneuver: Option<usize>, data: &[ManeuverData]) -> Param {
     // A bias is bounded by what a working sensor could be off by (model units).
     let bound = match ch {
         Channel::P | Channel::Q | Channel::R => 0.05,
@@ -881,7 +881,6 @@ fn bias_param(ch: Channel, maneuver: Option<usize>, oi: usize, data: &[ManeuverD
         Channel::Altitude => 500.0,
         _ => 1.0,
     };
-    let _ = (oi, data);
     let label = match maneuver {
         Some(m) => format!("{}.bias.{}", data[m].maneuver.name, ch.name()),
         None => format!("bias.{}", ch.name()),

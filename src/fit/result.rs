@@ -274,7 +274,8 @@ pub fn build(i: Inputs<'_>) -> FitResult {
             ParamStatus::Insensitive
         } else if !correlated.is_empty() {
             ParamStatus::Correlated
-        } else if is_coefficient && st.std_error[k] > 0.2 * est.abs() {
+        } else if is_coefficient && (st.std_error[k].is_nan() || st.std_error[k] > 0.2 * est.abs()) {
+            // (an unknown, NaN, error is poorly determined too)
             ParamStatus::PoorlyDetermined
         } else {
             ParamStatus::Estimated

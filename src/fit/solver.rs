@@ -158,7 +158,7 @@ fn marginal_std_errors(h: &DMatrix<f64>) -> Vec<f64> {
         Some(c) => c.inverse(),
         None => scaled.svd(true, true).pseudo_inverse(1e-10).unwrap_or_else(|_| DMatrix::identity(n, n)),
     };
-    (0..n).map(|i| inv[(i, i)].max(0.0).sqrt() * s[i]).collect()
+    (0..n).map(|i| if inv[(i, i)] >= 0.0 { inv[(i, i)].sqrt() * s[i] } else { f64::NAN }).collect()
 }
 
 /// Solve the damped normal equations for the free parameters; returns the step.

@@ -348,8 +348,14 @@ impl FitSpec {
             let ch = Channel::from_name(k)
                 .filter(|c| c.is_control())
                 .ok_or_else(|| err(format!("delays: `{k}` is not a control channel")))?;
-            if !(d.initial.is_finite() && d.max.is_finite() && d.initial >= 0.0 && d.initial <= d.max && d.max <= 2.0) {
-                return Err(err(format!("delays.{k}: need 0 <= initial <= max <= 2 s")));
+            if !(d.initial.is_finite()
+                && d.max.is_finite()
+                && d.initial >= 0.0
+                && d.initial <= d.max
+                && d.max > 0.0
+                && d.max <= 2.0)
+            {
+                return Err(err(format!("delays.{k}: need 0 <= initial <= max, 0 < max <= 2 s")));
             }
             delays.insert(ch, *d);
         }

@@ -141,16 +141,25 @@ pub fn analyze(
     }
     let meat: DMatrix<f64> = 0.5 * (&meat + meat.transpose());
     let cov: DMatrix<f64> = &cov_cr * meat * &cov_cr;
-    let se_cr: Vec<f64> = (0..n).map(|i| cov_cr[(i, i)].max(0.0).sqrt()).collect();
-    let se: Vec<f64> = (0..n).map(|i| cov[(i, i)].max(0.0).sqrt().max(se_cr[i])).collect();
+    let se_cr: Vec<f64> = (0..n).map(|i| std_of(cov_cr[(i, i)])).collect();
+    // The colored-residual bound is never reported below the white-noise one: a
+    // Bartlett estimate that comes out smaller is a sampling artefact of short
+    // records, and an engineer reads the larger of the two as the error.
+    let se: Vec<f64> = (0..n)
+        .map(|i| {
+            let (c, r) = (std_of(cov[(i, i)]), se_cr[i]);
+            if c.is_nan() || r.is_nan() { f64::NAN } else { c.max(r) }
+        })
+        .collect();
     let correlation = DMatrix::from_fn(n, n, |i, j| {
         let d = (cov[(i, i)] * cov[(j, j)]).sqrt();
-        if d > 0.0 {
+        if i == j {
+            if d.is_finite() && d > 0.0 { 1.0 } else { f64::NAN }
+        } else if d.is_finite() && d > 0.0 {
             cov[(i, j)] / d
-        } else if i == j {
-            1.0
         } else {
-            0.0
+            // No variance to scale by: the correlation is unknown, not zero.
+            f64::NAN
         }
     });
     let insensitivity: Vec<f64> =
@@ -205,6 +214,12 @@ pub fn analyze(
         directions,
         singular_values: sv.iter().map(|s| if top > 0.0 { s / top } else { 0.0 }).collect(),
     }
+}
+
+/// The standard deviation of a variance from an inverted information matrix: NaN
+/// (unknown) when the variance is negative or not finite, never a silent 0.
+fn std_of(var: f64) -> f64 {
+    if var.is_finite() && var >= 0.0 { var.sqrt() } else { f64::NAN }
 }
 
 /// Theil inequality coefficient U = rms(z−y) / (rms(z) + rms(y)), 0 (perfect) to 1.

@@ -113,8 +113,10 @@ fn truth_is_recovered_within_three_standard_errors_and_the_bounds_are_calibrated
         zs.len()
     );
     assert!((0.6..1.5).contains(&rms_z), "RMS z with the colored-residual correction: {rms_z:.2}");
-    // The correction is doing work: the raw Cramer-Rao bounds are optimistic.
-    assert!(rms_cr > rms_z, "Cramer-Rao RMS z {rms_cr:.2} vs corrected {rms_z:.2}");
+    // The correction is doing work: the raw Cramer-Rao bounds are optimistic by
+    // more than the floor at the Cramer-Rao bound could account for (measured:
+    // 1.16 vs 1.01).
+    assert!(rms_cr > 1.05 * rms_z, "Cramer-Rao RMS z {rms_cr:.2} vs corrected {rms_z:.2}");
 }
 
 /// The same maneuvers given twice: the same estimates, standard errors smaller by
@@ -239,4 +241,37 @@ fn a_coefficient_the_record_cannot_see_is_reported_insensitive() {
     let res = run(&r, &m, &start(&r), &spec(&kept));
     let g1 = find(&res, "inflow.G1");
     assert_eq!(g1.status, ParamStatus::Insensitive, "{g1:?}");
+}
+
+/// Fixed weights are given per record unit (1/m/s² for an accelerometer): the
+/// fit reports them back as the noise it assumed, in the same units, and lands
+/// where the ML-weighted fit does when the weights are the record's noise.
+#[test]
+fn fixed_weights_are_read_in_record_units() {
+    let (r, m) = record(&SynthOptions::new(11519));
+    let body = r#"
+[[free]]
+name = "tail_rotor.T4"
+min = 3.0
+max = 60.0
+[biases]
+psi_rad = "per_maneuver"
+[initial_conditions]
+free = ["p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad"]
+[control_offsets]
+free = ["pedal_in"]
+[maneuvers]
+include = ["m03-*"]
+"#;
+    let outputs = r#"outputs = ["p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "psi_rad", "ax_m_s2", "ay_m_s2", "az_m_s2"]"#;
+    let ml = run(&r, &m, &start(&r), &spec(&format!("[fit]\n{outputs}\n{body}")));
+    let weights: Vec<String> =
+        ml.outputs.iter().zip(&ml.noise_sigma).map(|(c, s)| format!("{} = {}", c.name(), 1.0 / s)).collect();
+    let fixed_text = format!("[fit]\n{outputs}\nweights = \"fixed\"\n{body}\n[weights]\n{}\n", weights.join("\n"));
+    let fixed = run(&r, &m, &start(&r), &spec(&fixed_text));
+    for ((c, a), b) in fixed.outputs.iter().zip(&fixed.noise_sigma).zip(&ml.noise_sigma) {
+        assert!((a / b - 1.0).abs() < 1e-9, "{}: fixed weights read back as {a}, given {b}", c.name());
+    }
+    let (a, b) = (&ml.coefficients().next().unwrap(), &fixed.coefficients().next().unwrap());
+    assert!((a.estimate - b.estimate).abs() < 0.2 * a.std_error, "ML {} vs fixed {}", a.estimate, b.estimate);
 }
