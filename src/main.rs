@@ -16,12 +16,15 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,
         Err(e) => {
-            // The cause chain on one line; a cause whose text the line already
-            // holds (an error that prints its source) is not repeated.
+            // The cause chain on one line; a cause that its parent's message
+            // already ends with (an error that prints its source) is not repeated.
             let mut line = String::new();
+            let mut parent = String::new();
             for cause in e.chain() {
                 let text = cause.to_string();
-                if line.contains(&text) {
+                let repeated = parent.ends_with(&text);
+                parent = text.clone();
+                if repeated {
                     continue;
                 }
                 if !line.is_empty() {

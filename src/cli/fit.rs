@@ -48,6 +48,9 @@ pub struct FitCommand {
     /// --spawn or --connect still gets the recording).
     #[arg(long)]
     pub dry_run: bool,
+    /// Replace fits/<NAME>.toml even when it is an accepted set.
+    #[arg(long)]
+    pub force: bool,
     /// Print one line per iteration.
     #[arg(long)]
     pub verbose: bool,
@@ -70,6 +73,7 @@ impl FitCommand {
             record: RecordArgs { map: None, rate_hz: 100.0, salvage: false },
             review: ReviewArgs { folder: Default::default(), viewer: Default::default(), no_recording: false },
             dry_run: false,
+            force: false,
             verbose: false,
             json: false,
         }
@@ -99,6 +103,15 @@ impl FitCommand {
         if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
             bail!("--name `{name}` must be a plain file name");
         }
+        let out = self.fits_dir.join(format!("{name}.toml"));
+        // An accepted set is signed off: a new fit does not replace it unasked.
+        if !self.dry_run
+            && !self.force
+            && let Ok(existing) = uh1h_fit::coeffs::Coefficients::load(&out)
+            && existing.extra("acceptance").is_some()
+        {
+            bail!("{} is an accepted set; fit under another --name, or give --force to replace it", out.display());
+        }
         let run_dir = self.review.run_dir(&name)?;
         let sinks = self.review.sinks(&run_dir, "fit", !self.dry_run);
         let recording = if sinks == Default::default() {
@@ -124,7 +137,6 @@ impl FitCommand {
                 result.iterations
             );
         }
-        let out = self.fits_dir.join(format!("{name}.toml"));
         let mut rrd = None;
         let mut report = None;
         if let Some(rec) = recording {

@@ -22,19 +22,11 @@
 //! test as the angle ranges without an atan2.  No incidence, no rolling moment, no
 //! X force, no tail-rotor interference.
 //!
-//! Rearward flow (found here, not in the spec's list): as printed, eq. 50 keeps
-//! k1·v_F·u_F in the 160°-200° band, where u_F < 0 turns the lift against the cross
-//! flow; at 160° and 200° the force then jumps from one sign to the other as the
-//! stalled plateau ±k2·u_F² takes over.  A symmetric fin's normal force follows the
-//! cross flow in reverse flow as in forward flow, so with [`REAR_FLOW_MIRRORED`] the
-//! linear band uses |u_F| (identical to the report for u_F ≥ 0, continuous at every
-//! band edge).  Only rearward flight (a hover drifting backwards) sees the change.
+//! Rearward flow: the linear band uses |u_F|, a departure from the spec (see
+//! [`super::REAR_FLOW_MIRRORED`]).
 
 use super::{AngleBand, Loads, ModelError};
 use crate::coeffs::Coefficients;
-
-/// The linear band of eq. 50 mirrored for rearward flow (see the module doc).
-pub const REAR_FLOW_MIRRORED: bool = true;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fin {
@@ -63,9 +55,9 @@ impl Fin {
         let v_f = -v_ft_s + self.l_vf_ft * r_rad_s; // eq. 48
         let plate = self.f1_lb_s2_ft2 * v_f * v_f.abs();
         let y_vf = match AngleBand::classify(v_f, u_f, self.tan_band) {
-            AngleBand::Linear => self.k1_lb_s2_ft2 * v_f * if REAR_FLOW_MIRRORED { u_f.abs() } else { u_f } + plate, // eq. 50
-            AngleBand::StalledPositive => self.k2_lb_s2_ft2 * u_f * u_f + plate, // eq. 51
-            AngleBand::StalledNegative => -self.k2_lb_s2_ft2 * u_f * u_f + plate, // eq. 52
+            AngleBand::Linear => self.k1_lb_s2_ft2 * v_f * AngleBand::linear_axial(u_f) + plate, // eq. 50
+            AngleBand::StalledPositive => self.k2_lb_s2_ft2 * u_f * u_f + plate,                 // eq. 51
+            AngleBand::StalledNegative => -self.k2_lb_s2_ft2 * u_f * u_f + plate,                // eq. 52
         };
         Loads {
             y_lb: y_vf,

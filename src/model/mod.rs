@@ -129,7 +129,23 @@ pub enum AngleBand {
     StalledNegative,
 }
 
+/// Departure from the spec (not one of its ambiguities A1-A16): in the rearward
+/// linear band (160°-200°) the fin's eq. 50 and the stabilizer's eq. 57 use |u|.
+/// The spec (§8) keeps k·v·u there, saying "u_F < 0 reverses the sign correctly";
+/// it does reverse the lift against the cross flow, so the normal force jumps from
+/// one sign to the other at 160° and 200°, where the stalled plateaus ±k2·u² take
+/// over.  With |u| the force follows the cross flow in reverse flow as in forward
+/// flow and is continuous at every band edge; it is identical for u ≥ 0, so the
+/// §14 check values (hover, 60 kt) do not move.  Only rearward flight sees it.
+pub const REAR_FLOW_MIRRORED: bool = true;
+
 impl AngleBand {
+    /// The axial flow the linear band multiplies (see [`REAR_FLOW_MIRRORED`]).
+    #[inline]
+    pub fn linear_axial(axial: f64) -> f64 {
+        if REAR_FLOW_MIRRORED { axial.abs() } else { axial }
+    }
+
     /// Classify without trigonometry: |normal| ≤ |axial|·tan a is the linear band.
     #[inline]
     pub fn classify(normal: f64, axial: f64, tan_band: f64) -> AngleBand {

@@ -25,9 +25,8 @@
 //!
 //! No stabilizer X force (RWS's added drag is not in the report).
 //!
-//! Rearward flow: as for the fin (see [`super::fin`]), the linear band of eq. 57 uses
-//! |u_HS| when [`super::fin::REAR_FLOW_MIRRORED`] is set, so that the normal force
-//! follows the cross flow and does not jump at 160° and 200°.
+//! Rearward flow: as for the fin, the linear band of eq. 57 uses |u_HS|, a
+//! departure from the spec (see [`super::REAR_FLOW_MIRRORED`]).
 
 use super::{AngleBand, Loads, ModelError};
 use crate::coeffs::Coefficients;
@@ -70,11 +69,9 @@ impl Stabilizer {
         let u_hs = u_ft_s; // eq. 55
         let plate = -self.h4_lb_s2_ft2 * w_hs * w_hs.abs();
         let z_h = match AngleBand::classify(w_hs, u_hs, self.tan_band) {
-            AngleBand::Linear => {
-                -self.h1_lb_s2_ft2 * w_hs * if super::fin::REAR_FLOW_MIRRORED { u_hs.abs() } else { u_hs } + plate
-            } // eq. 57
-            AngleBand::StalledPositive => -self.h2_lb_s2_ft2 * u_hs * u_hs + plate, // eq. 58
-            AngleBand::StalledNegative => self.h2_lb_s2_ft2 * u_hs * u_hs + plate,  // eq. 59
+            AngleBand::Linear => -self.h1_lb_s2_ft2 * w_hs * AngleBand::linear_axial(u_hs) + plate, // eq. 57
+            AngleBand::StalledPositive => -self.h2_lb_s2_ft2 * u_hs * u_hs + plate,                 // eq. 58
+            AngleBand::StalledNegative => self.h2_lb_s2_ft2 * u_hs * u_hs + plate,                  // eq. 59
         };
         Loads {
             z_lb: z_h,
@@ -97,6 +94,22 @@ mod tests {
         // Spec §14 hover: lambda = -0.0322, w_C = 0 -> Z_H = +6 lb.
         let l = stab().evaluate(0.0, 0.0, 0.0, -0.0322, 0.0, -0.082);
         assert!((l.z_lb - 6.0).abs() < 0.5, "Z_H {}", l.z_lb);
+    }
+
+    #[test]
+    fn rearward_flow_is_continuous_at_the_band_edges() {
+        // H2 = H1·tan a makes eqs. 57-59 meet at the band edges; with |u| they meet
+        // at 160° and 200° too (the spec's k·w·u jumps sign there).
+        let mut st = stab();
+        st.h2_lb_s2_ft2 = st.h1_lb_s2_ft2 * st.tan_band;
+        st.h4_lb_s2_ft2 = 0.0;
+        let u = -5.0f64;
+        let edge = u.abs() * st.tan_band;
+        for side in [1.0, -1.0] {
+            let z = |w: f64| st.evaluate(u, w, 0.0, 0.0, 0.0, 0.0).z_lb;
+            let (inside, outside) = (z(side * (edge - 1e-9)), z(side * (edge + 1e-9)));
+            assert!((inside - outside).abs() < 1e-6, "{inside} vs {outside}");
+        }
     }
 
     #[test]

@@ -318,6 +318,9 @@ fn log_body(rec: &RecordingStream, path: &str, rgb: [u8; 3]) -> Result<(), Revie
 /// Every maneuver of a fit: responses, inputs, residuals, the 3-D view, and the
 /// summary document.
 pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> {
+    // The iteration observer leaves its timeline set on this thread: what follows
+    // lives on flight time only.
+    rec.reset_time();
     for c in &r.outputs {
         for m in &r.maneuvers {
             let base = format!("/responses/{}/{}", c.name(), part(&m.maneuver.name));

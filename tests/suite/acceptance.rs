@@ -256,3 +256,27 @@ fn accepting_again_says_what_changed() {
     assert!(err.contains("--check-values") && !err.contains("panicked"), "{err}");
     assert!(!Path::new(ROOT).join("flightdata/x.toml").exists());
 }
+
+/// A fit under the name of an accepted set does not replace it unasked.
+#[test]
+fn a_fit_does_not_overwrite_an_accepted_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = copy_set(dir.path(), "sample-flight");
+    let before = std::fs::read(&set).unwrap();
+    let fits = dir.path().join("fits");
+    let reports = dir.path().join("reports");
+    let (code, _, err) = run(&[
+        "fit",
+        "flightdata/sample-flight.mcap",
+        "--name",
+        "sample-flight",
+        "--fits-dir",
+        fits.to_str().unwrap(),
+        "--reports-dir",
+        reports.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("is an accepted set") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(&set).unwrap(), before);
+    assert!(!reports.exists());
+}

@@ -472,6 +472,6 @@ fn a_corrupt_length_prefix_is_an_error_not_an_allocation() {
         let opts = IngestOptions { salvage_truncated: salvage, ..Default::default() };
         let err = read_bytes(bytes.clone(), Format::Mcap, "fuzz.mcap", &opts).unwrap_err().to_string();
         assert!(err.contains("fuzz.mcap"), "{err}");
-        assert!(err.contains("runs past the end of the record") || err.contains("truncated"), "{err}");
+        assert!(err.contains("runs past the end of the record") && err.contains("of the metadata"), "{err}");
     }
 }

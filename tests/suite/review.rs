@@ -114,6 +114,10 @@ fn the_fit_recording_reads_back_with_every_entity_timeline_and_value() {
     // 3-D: the fitted model's transform over time, with a body and a rotor.
     let model = entity("/world/model");
     assert!(model.timelines.contains(recording::FLIGHT_TIME));
+    // ... on flight time only: the iteration observer's timeline does not leak in.
+    for e in ["/world/model", "/world/flight", "/maneuvers"] {
+        assert!(!entity(e).timelines.contains(recording::ITERATION), "{e}: {:?}", entity(e).timelines);
+    }
     assert!(model.components.iter().any(|c| c.contains("translation")), "{:?}", model.components);
     assert!(model.rows > 10 * res.maneuvers.len());
     assert!(entity("/world/model/body").is_static && entity("/world/model/rotor").is_static);
