@@ -687,6 +687,13 @@ fn describe_changes(path: &Path, old: &Acceptance, new: &Acceptance, golden: &Go
                 v.push(format!("{m} {ch}: RMS {x:.5} -> {y:.5}"));
             }
         }
+        for (ch, x) in &a.theil {
+            if let Some(y) = b.theil.get(ch)
+                && (x - y).abs() > 1e-6
+            {
+                v.push(format!("{m} {ch}: Theil {x:.4} -> {y:.4}"));
+            }
+        }
         for (test, x) in &a.part60 {
             if let Some(y) = b.part60.get(test)
                 && x != y

@@ -211,8 +211,16 @@ pub struct ChannelFit {
 pub fn channel_fit(md: &ManeuverData, oi: usize, ch: Channel, y: &[f64]) -> ChannelFit {
     let z = &md.measured[oi];
     let pre = md.pre_samples.max(1).min(y.len().max(1));
-    let zt = md.measured_trim[oi];
-    let y_trim = y[..pre.min(y.len())].iter().sum::<f64>() / pre as f64;
+    // Flight and model measured from their trims over the same samples: the
+    // window's part before the input (the trim segment's mean where the flight
+    // has no sample there), so that a drift between two intervals is not counted
+    // as model error.
+    let mean = |v: &[f64]| {
+        let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        if f.is_empty() { f64::NAN } else { f.iter().sum::<f64>() / f.len() as f64 }
+    };
+    let zt = Some(mean(&z[..pre.min(z.len())])).filter(|v| v.is_finite()).unwrap_or(md.measured_trim[oi]);
+    let y_trim = mean(&y[..pre.min(y.len())]);
     let pert = |v: &[f64], trim: f64| -> Vec<f64> { v.iter().map(|x| x - trim).collect() };
     let part60 = checks_for(&md.maneuver)
         .into_iter()
