@@ -44,8 +44,7 @@ impl AcceptCommand {
         let out = match &self.as_name {
             Some(n) => {
                 let stem = n.strip_suffix(".toml").unwrap_or(n);
-                let plain = stem.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
-                if stem.is_empty() || !plain || stem.starts_with('.') {
+                if !uh1h_fit::review::plain_name(stem) {
                     bail!("--as `{n}` must be a plain name (letters, digits, `-`, `_`, `.`)");
                 }
                 self.set.with_file_name(format!("{stem}.toml"))

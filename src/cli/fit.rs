@@ -5,14 +5,13 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use uh1h_fit::channels::Channel;
 use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
 use uh1h_fit::fit::{FitResult, FitSpec};
 use uh1h_fit::io::write_atomic;
 use uh1h_fit::loading::with_loading;
 use uh1h_fit::maneuver::detect;
 use uh1h_fit::review::recording::{FitProgress, Recording, fit_blueprint, log_fit};
-use uh1h_fit::review::report::write_report;
+use uh1h_fit::review::report::{sig, write_report};
 
 use super::common::{RecordArgs, ReviewArgs};
 
@@ -98,10 +97,17 @@ impl FitCommand {
         }
         let name = match &self.name {
             Some(n) => n.clone(),
-            None => format!("{}-fit", self.file.file_stem().and_then(|s| s.to_str()).unwrap_or("record")),
+            // The record's stem, with anything but letters, digits, `-`, `_`, `.` as `_`.
+            None => format!(
+                "{}-fit",
+                super::common::stem(&self.file)
+                    .chars()
+                    .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' })
+                    .collect::<String>()
+            ),
         };
-        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
-            bail!("--name `{name}` must be a plain file name");
+        if !uh1h_fit::review::plain_name(&name) {
+            bail!("--name `{name}` must be a plain name (letters, digits, `-`, `_`, `.`)");
         }
         let out = self.fits_dir.join(format!("{name}.toml"));
         // An accepted set is signed off: a new fit does not replace it unasked.
@@ -167,14 +173,6 @@ impl FitCommand {
     }
 }
 
-fn fmt_sig(v: f64) -> String {
-    if !v.is_finite() {
-        return "-".into();
-    }
-    let a = v.abs();
-    if a != 0.0 && !(1e-3..1e5).contains(&a) { format!("{v:.4e}") } else { format!("{v:.5}") }
-}
-
 pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition == "hover").count();
     let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient").count();
@@ -201,9 +199,9 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
         println!(
             "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  {}{}",
             p.label,
-            fmt_sig(p.baseline),
-            fmt_sig(p.estimate),
-            fmt_sig(p.std_error),
+            sig(p.baseline),
+            sig(p.estimate),
+            sig(p.std_error),
             if p.cr_percent().is_finite() { format!("{:.1}", p.cr_percent()) } else { "-".into() },
             if p.percent_change().is_finite() { format!("{:+.1}%", p.percent_change()) } else { "-".into() },
             p.status.text(),
@@ -253,19 +251,14 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
         r.outputs
             .iter()
             .zip(&r.noise_sigma)
-            .map(|(c, s)| format!("{}={}", c.name(), fmt_sig(*s)))
+            .map(|(c, s)| format!("{}={}", c.name(), sig(*s)))
             .collect::<Vec<_>>()
             .join(" ")
     );
     println!();
     println!("  {:<32} {:>22} {:>22}  Part 60", "maneuver", "primary RMS start/fit", "Theil start/fit");
     for m in &r.maneuvers {
-        let primary = match m.maneuver.axis {
-            uh1h_fit::state::Axis::Longitudinal => Channel::Q,
-            uh1h_fit::state::Axis::Lateral => Channel::P,
-            uh1h_fit::state::Axis::Pedal => Channel::R,
-            uh1h_fit::state::Axis::Collective => Channel::Az,
-        };
+        let primary = uh1h_fit::review::report::primary_channel(m);
         let c = m.channels.iter().find(|c| c.channel == primary).or(m.channels.first());
         let p60 = if m.part60.is_empty() {
             "n/a".to_string()

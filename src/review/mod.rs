@@ -32,7 +32,7 @@ pub enum ReviewError {
     Plot { path: String, detail: String },
     #[error(transparent)]
     Write(#[from] crate::io::WriteError),
-    #[error("run name `{0}` must be a plain file name")]
+    #[error("run name `{0}` must be a plain name (letters, digits, `-`, `_`, `.`)")]
     RunName(String),
 }
 
@@ -42,10 +42,18 @@ pub struct RunDir {
     pub path: PathBuf,
 }
 
+/// A name fit for a file or folder of ours (a run folder, a set's file stem):
+/// letters, digits, `-`, `_` and `.`, not starting with `.`.
+pub fn plain_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+}
+
 impl RunDir {
     /// `<reports>/<run>/` (created when the first file is written).
     pub fn new(reports: &Path, run: &str) -> Result<Self, ReviewError> {
-        if run.is_empty() || run.contains(['/', '\\']) || run.starts_with('.') {
+        if !plain_name(run) {
             return Err(ReviewError::RunName(run.to_string()));
         }
         Ok(Self { path: reports.join(run) })
