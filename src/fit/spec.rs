@@ -4,7 +4,8 @@
 //! [fit]
 //! outputs = ["p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "psi_rad", "az_m_s2"]
 //! weights = "ml"          # "ml": from the residual covariance, updated between iterations;
-//!                         # "fixed": the [weights] table (1/unit of the record channel)
+//!                         # "fixed": the [weights] table (1/unit of the record channel),
+//!                         # read as 1/sigma: the Cramer-Rao bounds take them at their word
 //! inputs = "deltas"       # fly the measured inputs as changes from the record's trim on top
 //!                         # of the model's trim; "absolute": as measured
 //! pre_input_s = 1.0       # trim kept in each window before the input

@@ -202,6 +202,7 @@ fn several_starting_points_converge_to_one_optimum() {
         }
         let res = run(&r, &m, &b, &spec);
         for (a, c) in reference.coefficients().zip(res.coefficients()) {
+            assert_eq!(a.label, c.label);
             assert!(
                 (a.estimate - c.estimate).abs() < 0.1 * a.std_error,
                 "start {f:?}: {} ends at {} vs {} (se {:.3e})",
