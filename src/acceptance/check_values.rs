@@ -67,11 +67,17 @@ fn trimmed(set_path: &Path, model: &Uh1h, airspeed_ft_s: f64) -> Result<TrimResu
 /// spec, tolerance).
 type ValueNow = (String, String, f64, f64, f64);
 
+/// The model of `set` at a condition (a scheduled set takes its values there).
+fn model_at(set_path: &Path, set: &Coefficients, airspeed_ft_s: f64) -> Result<Uh1h, AcceptanceError> {
+    Uh1h::at_condition(set, airspeed_ft_s / crate::record::channels::FT_S_PER_KT, 0.0)
+        .map_err(|e| flight(set_path, String::new(), e))
+}
+
 fn values_now(set_path: &Path, set: &Coefficients) -> Result<Vec<ValueNow>, AcceptanceError> {
-    let model = Uh1h::from_coeffs(set).map_err(|e| flight(set_path, String::new(), e))?;
     let half = |d: i32| 0.5 * 10f64.powi(-d);
     let mut v = Vec::new();
     for (ci, (cond, airspeed)) in CONDITIONS.iter().enumerate() {
+        let model = model_at(set_path, set, *airspeed)?;
         let t = trimmed(set_path, &model, *airspeed)?;
         let mr = &t.evaluation.main_rotor;
         let now = [
@@ -139,9 +145,9 @@ fn step_from(
 
 /// The golden step responses.
 fn golden_now(set_path: &Path, set: &Coefficients, rate_hz: f64) -> Result<Golden, AcceptanceError> {
-    let model = Uh1h::from_coeffs(set).map_err(|e| flight(set_path, String::new(), e))?;
     let mut traces = Vec::new();
     for (cond, airspeed) in CONDITIONS {
+        let model = model_at(set_path, set, airspeed)?;
         let t = trimmed(set_path, &model, airspeed)?;
         for (axis, amount, ..) in STEPS {
             let traj = step_from(set_path, &model, &t, axis, amount, GOLDEN_STEP_AT_S, GOLDEN_S)?;

@@ -430,6 +430,10 @@ pub fn coefficients_sha256(set: &Coefficients) -> String {
             s.push_str(&format!("{name}={a:?}\n"));
         }
     }
+    // (an unscheduled set hashes as it always has)
+    for sc in set.schedules() {
+        s.push_str(&format!("schedule {}={:?}@{:?}\n", sc.name, sc.values, sc.points_kt));
+    }
     crate::io::sha256_hex(s.as_bytes())
 }
 

@@ -37,11 +37,13 @@ impl ModelArgs {
         Ok(with_loading(&base, self.weight_lb, self.cg_station_in)?)
     }
 
-    pub fn model(&self, c: &Coefficients) -> anyhow::Result<Uh1h> {
+    /// The model of set `c` at the condition of `request` (a scheduled set takes
+    /// its values at the request's airspeed).
+    pub fn model(&self, c: &Coefficients, request: &TrimRequest) -> anyhow::Result<Uh1h> {
         if !self.density_altitude_ft.is_finite() || self.density_altitude_ft.abs() > 20_000.0 {
             bail!("density altitude {} ft is outside -20000..20000 ft", self.density_altitude_ft);
         }
-        Uh1h::from_coeffs_at(c, self.density_altitude_ft)
+        Uh1h::at_condition(c, request.airspeed_ft_s / FT_S_PER_KT, self.density_altitude_ft)
             .with_context(|| format!("building the model from {}", c.origin()))
     }
 }

@@ -75,8 +75,8 @@ impl SimCommand {
             bail!("--duration {} s must be in (0, 3600]", self.duration);
         }
         let coeffs = self.model.coefficients()?;
-        let model = self.model.model(&coeffs)?;
         let request = self.condition.request()?;
+        let model = self.model.model(&coeffs, &request)?;
         let trimmed = trim(&model, &request)?;
         let mut inputs = StepInputs::hold(trimmed.controls);
         for s in &steps {

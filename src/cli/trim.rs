@@ -24,8 +24,8 @@ pub struct TrimCommand {
 impl TrimCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let coeffs = self.model.coefficients()?;
-        let model = self.model.model(&coeffs)?;
         let request = self.condition.request()?;
+        let model = self.model.model(&coeffs, &request)?;
         let result = trim(&model, &request)?;
         if self.json {
             println!("{}", serde_json::to_string_pretty(&to_json(&result, &model, coeffs.origin()))?);

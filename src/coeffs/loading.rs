@@ -55,9 +55,10 @@ pub fn with_loading(
             return Err(LoadingError::CgOutOfLimits { station_in: station, fwd_in: fwd, aft_in: aft });
         }
         let shift_aft_ft = (station - cg_station_in(&out)?) / 12.0;
+        // A scheduled c.g. or arm moves at every point alike (the shift is taken
+        // from the scalar, which a scheduled set holds at its first point).
         for key in ["geometry.x_cg", "geometry.l_TR", "geometry.l_HS", "geometry.l_VF"] {
-            let v = out.scalar(key)?;
-            out.set_scalar(key, v - shift_aft_ft)?;
+            out.shift(key, -shift_aft_ft)?;
         }
     }
     Ok(out)

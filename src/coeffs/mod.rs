@@ -15,14 +15,19 @@
 //!
 //! Two optional top-level tables belong to other modules and are passed through
 //! untouched: `[provenance]` (written by a fit) and `[acceptance]` (written by
-//! `uh1h-fit accept`).
+//! `uh1h-fit accept`).  An optional `[[schedule]]` array gives coefficients their
+//! own values at several airspeeds ([`schedule`]); such a set is taken at a
+//! flight condition ([`Coefficients::at_airspeed`]) before a model is built.
 
 /// Gross weight and c.g. applied to a coefficient set.
 pub mod loading;
+/// Coefficients scheduled on airspeed (`[[schedule]]`).
+pub mod schedule;
 /// The schema: every key, its unit and kind.
 pub mod schema;
 mod write;
 
+pub use schedule::Schedule;
 use schema::schema_index;
 pub use schema::{Entry, Kind, SCHEMA, array_names, entry, scalar_names, unit_of};
 
@@ -70,6 +75,11 @@ pub enum CoeffError {
     NotAnArray { name: String },
     #[error("cannot set `{name}` to {value}: not finite")]
     SetNonFinite { name: String, value: f64 },
+    #[error(
+        "coefficient set {origin} schedules {names} on airspeed: it is flown at a flight condition, \
+         which selects the scheduled values"
+    )]
+    Scheduled { origin: String, names: String },
 }
 
 /// A numeric quantity as the file carries it.
@@ -116,11 +126,13 @@ pub struct Coefficients {
     source_text: String,
     /// `[provenance]`, `[acceptance]`, as read.
     extras: toml::Table,
+    /// `[[schedule]]`: coefficients with their own values at several airspeeds.
+    schedules: Vec<Schedule>,
 }
 
 impl PartialEq for Coefficients {
     fn eq(&self, other: &Self) -> bool {
-        self.items == other.items
+        self.items == other.items && self.schedules == other.schedules
     }
 }
 
@@ -145,9 +157,14 @@ impl Coefficients {
         })?;
         let mut found: Vec<Option<Item>> = vec![None; SCHEMA.len()];
         let mut extras = toml::Table::new();
+        let mut schedules = Vec::new();
         for (key, value) in &table {
             if EXTRA_TABLES.contains(&key.as_str()) {
                 extras.insert(key.clone(), value.clone());
+                continue;
+            }
+            if key == "schedule" {
+                schedules = schedule::parse(value, origin)?;
                 continue;
             }
             walk(key, value, origin, &mut found)?;
@@ -161,9 +178,93 @@ impl Coefficients {
                 }
             }
         }
-        let set = Self { items, origin: origin.to_string(), source_text: text.to_string(), extras };
+        let set = Self { items, origin: origin.to_string(), source_text: text.to_string(), extras, schedules };
         set.validate()?;
+        // Every point of every schedule is a valid set of its own.
+        for s in &set.schedules {
+            for &kt in &s.points_kt {
+                set.at_airspeed(kt)?.validate().map_err(|e| CoeffError::Invalid {
+                    key: format!("[[schedule]] {} at {} kt", s.name, schedule::fmt_kt(kt)),
+                    origin: origin.to_string(),
+                    message: e.to_string(),
+                })?;
+            }
+        }
         Ok(set)
+    }
+
+    /// The coefficients' schedules (none for most sets).
+    pub fn schedules(&self) -> &[Schedule] {
+        &self.schedules
+    }
+
+    /// The schedule of coefficient `name`, if it has one.
+    pub fn schedule(&self, name: &str) -> Option<&Schedule> {
+        self.schedules.iter().find(|s| s.name == name)
+    }
+
+    /// Whether any coefficient is scheduled.
+    pub fn is_scheduled(&self) -> bool {
+        !self.schedules.is_empty()
+    }
+
+    /// The set with `s` as the schedule of its coefficient (replacing any it had);
+    /// the scalar's own entry takes the schedule's first value.
+    pub fn with_schedule(mut self, s: Schedule) -> Result<Self, CoeffError> {
+        if schedule::NOT_SCHEDULABLE.contains(&s.name.as_str()) {
+            return Err(CoeffError::Invalid {
+                key: s.name.clone(),
+                origin: self.origin.clone(),
+                message: "is set by the flight's loading and cannot be scheduled".into(),
+            });
+        }
+        self.set_scalar(&s.name, s.values[0])?;
+        self.schedules.retain(|o| o.name != s.name);
+        self.schedules.push(s);
+        Ok(self)
+    }
+
+    /// The set without the schedule of `name` (its scalar keeps its value).
+    pub fn without_schedule(mut self, name: &str) -> Self {
+        self.schedules.retain(|o| o.name != name);
+        self
+    }
+
+    /// The set at a flight condition of nominal airspeed `kt`: every scheduled
+    /// coefficient takes its value there, and the result has no schedules.
+    pub fn at_airspeed(&self, kt: f64) -> Result<Coefficients, CoeffError> {
+        let mut out = self.clone();
+        out.schedules.clear();
+        for s in &self.schedules {
+            out.set_scalar(&s.name, s.at(kt))?;
+        }
+        Ok(out)
+    }
+
+    /// Refuse a set whose schedules are not resolved (the model is built from one
+    /// value per coefficient).
+    pub fn unscheduled(&self) -> Result<&Self, CoeffError> {
+        if self.schedules.is_empty() {
+            Ok(self)
+        } else {
+            Err(CoeffError::Scheduled {
+                origin: self.origin.clone(),
+                names: self.schedules.iter().map(|s| format!("`{}`", s.name)).collect::<Vec<_>>().join(", "),
+            })
+        }
+    }
+
+    /// Shift a coefficient by `delta`, its schedule's values with it (the loading
+    /// moves the c.g. and the tail arms of every condition alike).
+    pub fn shift(&mut self, name: &str, delta: f64) -> Result<(), CoeffError> {
+        let v = self.scalar(name)?;
+        self.set_scalar(name, v + delta)?;
+        if let Some(s) = self.schedules.iter_mut().find(|s| s.name == name) {
+            for x in s.values.iter_mut() {
+                *x += delta;
+            }
+        }
+        Ok(())
     }
 
     /// Where this set came from.
@@ -538,6 +639,76 @@ mod tests {
         let tool = back.extra("provenance").and_then(|p| p.get("tool")).and_then(|v| v.as_str());
         assert_eq!(tool, Some("uh1h-fit test"));
         assert_eq!(back.differences(&baseline()).len(), 2);
+    }
+
+    const T4_SCHEDULE: &str =
+        "\n[[schedule]]\nname = \"tail_rotor.T4\"\non = \"airspeed_kt\"\npoints = [0, 60]\nvalues = [13.5, 17.5]\n";
+
+    #[test]
+    fn a_scheduled_set_resolves_at_each_airspeed_and_round_trips() {
+        let text = format!("{BASELINE_TOML}{T4_SCHEDULE}");
+        let c = Coefficients::from_toml_str(&text, "scheduled.toml").unwrap();
+        assert!(c.is_scheduled());
+        assert_eq!(c.at_airspeed(0.0).unwrap().scalar("tail_rotor.T4").unwrap(), 13.5);
+        assert_eq!(c.at_airspeed(30.0).unwrap().scalar("tail_rotor.T4").unwrap(), 15.5);
+        assert_eq!(c.at_airspeed(90.0).unwrap().scalar("tail_rotor.T4").unwrap(), 17.5);
+        assert!(!c.at_airspeed(60.0).unwrap().is_scheduled());
+        // Every other coefficient is the baseline's.
+        assert_eq!(c.at_airspeed(60.0).unwrap().differences(&baseline()).len(), 1);
+        // The model is never built from the unresolved set.
+        let err = crate::model::Uh1h::from_coeffs(&c).unwrap_err();
+        assert!(err.to_string().contains("tail_rotor.T4") && err.to_string().contains("scheduled.toml"), "{err}");
+        assert!(crate::model::Uh1h::at_condition(&c, 60.0, 0.0).is_ok());
+        // Written and read back: the same set, schedule and all; and replaced.
+        let moved = c
+            .clone()
+            .with_schedule(Schedule::new("tail_rotor.T4", vec![0.0, 60.0], vec![14.0, 18.0]).unwrap())
+            .unwrap();
+        let back = Coefficients::from_toml_str(&moved.to_toml_string(&[]).unwrap(), "written").unwrap();
+        assert!(back == moved);
+        assert_eq!(back.schedules().len(), 1);
+        assert_eq!(back.scalar("tail_rotor.T4").unwrap(), 14.0);
+        let plain =
+            Coefficients::from_toml_str(&c.clone().without_schedule("tail_rotor.T4").to_toml_string(&[]).unwrap(), "w")
+                .unwrap();
+        assert!(!plain.is_scheduled());
+    }
+
+    #[test]
+    fn bad_schedules_are_named() {
+        let with = |s: &str| {
+            Coefficients::from_toml_str(
+                &format!("{BASELINE_TOML}{}", T4_SCHEDULE.replace("points = [0, 60]", s)),
+                "s.toml",
+            )
+        };
+        let cases = [
+            ("points = [60, 0]", "increase"),
+            ("points = [0]", "two or more points"),
+            ("points = [0, 60]\nspeed = 1", "speed"),
+        ];
+        for (edit, says) in cases {
+            let err = with(edit).unwrap_err().to_string();
+            assert!(err.contains("s.toml") && err.contains(says), "{edit}: {err}");
+        }
+        let err = Coefficients::from_toml_str(
+            &format!("{BASELINE_TOML}{}", T4_SCHEDULE.replace("tail_rotor.T4", "tail_rotor.T9")),
+            "s.toml",
+        )
+        .unwrap_err();
+        assert!(matches!(&err, CoeffError::UnknownKey { key, .. } if key.contains("tail_rotor.T9")), "{err}");
+        let err = Coefficients::from_toml_str(
+            &format!("{BASELINE_TOML}{}", T4_SCHEDULE.replace("airspeed_kt", "altitude_ft")),
+            "s.toml",
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("airspeed_kt"), "{err}");
+        let twice = format!("{BASELINE_TOML}{T4_SCHEDULE}{T4_SCHEDULE}");
+        assert!(Coefficients::from_toml_str(&twice, "s.toml").unwrap_err().to_string().contains("twice"));
+        // A point at which the set is not valid (a lag constant of zero).
+        let bad = T4_SCHEDULE.replace("tail_rotor.T4", "lags.tau_collective").replace("[13.5, 17.5]", "[0.2, 0.0]");
+        let err = Coefficients::from_toml_str(&format!("{BASELINE_TOML}{bad}"), "s.toml").unwrap_err().to_string();
+        assert!(err.contains("60 kt") && err.contains("lags.tau_collective"), "{err}");
     }
 
     #[test]

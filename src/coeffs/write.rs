@@ -98,6 +98,22 @@ impl Coefficients {
                 doc.remove(name);
             }
         }
+        // The schedules as the set holds them, after the coefficients' tables.
+        doc.remove("schedule");
+        if !self.schedules.is_empty() {
+            let mut array = toml_edit::ArrayOfTables::new();
+            let first = max_position(doc.as_table()) + 1;
+            for (next, s) in (first..).zip(&self.schedules) {
+                let text = toml::to_string(&toml::Value::Table(s.to_table()))
+                    .map_err(|e| malformed("schedule", e.to_string()))?;
+                let sub: toml_edit::DocumentMut =
+                    text.parse().map_err(|e: toml_edit::TomlError| malformed("schedule", e.to_string()))?;
+                let mut t = sub.as_table().clone();
+                t.set_position(Some(next));
+                array.push(t);
+            }
+            doc.insert("schedule", toml_edit::Item::ArrayOfTables(array));
+        }
         for (table_name, table) in extras {
             let text = toml::to_string(&toml::Value::Table(table.clone()))
                 .map_err(|e| malformed(table_name, e.to_string()))?;

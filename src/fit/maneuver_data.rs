@@ -40,6 +40,18 @@ pub struct ManeuverData {
     pub history_controls: Vec<Controls>,
 }
 
+impl ManeuverData {
+    /// The airspeed at which a scheduled coefficient is taken for this maneuver,
+    /// kt: its condition's nominal airspeed, else the trim airspeed the record
+    /// shows.
+    pub fn condition_kt(&self) -> f64 {
+        self.maneuver
+            .condition
+            .nominal_kt()
+            .unwrap_or(self.request.airspeed_ft_s / crate::record::channels::FT_S_PER_KT)
+    }
+}
+
 /// The samples of a maneuver's window in its record, as a spec takes them: the
 /// first, the input's onset, and one past the last.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -199,17 +199,23 @@ pub fn run(
     let j0 = full.jacobian_with(&theta0, Difference::Forward)?;
     let before = stats::analyze(&full, &theta0, &j0, &r0, &probe);
     let limit = spec.options.insensitivity_limit_percent;
+    // (label, insensitivity %) of each coefficient (or scheduled point) the record
+    // cannot see, and the coefficients they belong to.
     let mut insensitive = Vec::new();
+    let mut blind: Vec<String> = Vec::new();
     for (i, p) in full.params.iter().enumerate() {
         if let ParamKind::Coefficient { name, .. } = &p.kind {
             let pct = 100.0 * before.insensitivity[i] / p.initial.abs().max(p.scale);
             if pct > limit {
-                insensitive.push((name.clone(), pct));
+                insensitive.push((p.label.clone(), pct));
+                if !blind.contains(name) {
+                    blind.push(name.clone());
+                }
             }
         }
     }
-    let dropped: Vec<String> =
-        if spec.options.drop_insensitive { insensitive.iter().map(|(n, _)| n.clone()).collect() } else { Vec::new() };
+    // A scheduled coefficient that one of its conditions cannot see is fixed whole.
+    let dropped: Vec<String> = if spec.options.drop_insensitive { blind } else { Vec::new() };
     let fit_spec = without(spec, &dropped);
     let screening_sims = sims(&full);
     // The screening's sensitivities at the start are the first iteration's.
@@ -330,7 +336,7 @@ pub fn coefficient_values(problem_params: &[Param], theta: &DVector<f64>) -> Vec
         .iter()
         .zip(theta.iter())
         .filter_map(|(p, v)| match &p.kind {
-            ParamKind::Coefficient { name, .. } => Some((name.clone(), *v)),
+            ParamKind::Coefficient { .. } => Some((p.label.clone(), *v)),
             _ => None,
         })
         .collect()

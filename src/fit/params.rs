@@ -7,6 +7,8 @@ use super::FitError;
 use super::maneuver_data::ManeuverData;
 use super::spec::{BiasMode, FitSpec, Prior};
 use crate::coeffs::Coefficients;
+use crate::coeffs::Schedule;
+use crate::coeffs::schedule::point_weights;
 use crate::record::channels::Channel;
 use crate::state::{Axis, StateId};
 
@@ -14,8 +16,9 @@ use crate::state::{Axis, StateId};
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamKind {
     /// A model coefficient (dotted name) and the coefficients tied to it, with their
-    /// ratio to it in the starting set.
-    Coefficient { name: String, ties: Vec<(String, f64)> },
+    /// ratio to it in the starting set; or one point of a coefficient scheduled on
+    /// airspeed.
+    Coefficient { name: String, ties: Vec<(String, f64)>, point: Option<SchedulePoint> },
     /// Input time delay of one control.
     Delay { axis: Axis },
     /// Measurement bias of an output channel, for one maneuver or all.
@@ -25,6 +28,17 @@ pub enum ParamKind {
     /// Offset of one control over one maneuver: the record's trim segment is not
     /// exactly the aircraft's trim.
     ControlOffset { maneuver: usize, axis: Axis },
+}
+
+/// One point of a scheduled coefficient: its value there is the parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SchedulePoint {
+    /// Which point.
+    pub index: usize,
+    /// Airspeeds of all the schedule's points, kt.
+    pub points_kt: Vec<f64>,
+    /// The point's weight in each maneuver's value (by its condition's airspeed).
+    pub weights: Vec<f64>,
 }
 
 impl ParamKind {
@@ -42,6 +56,7 @@ impl ParamKind {
     /// Whether the parameter moves the prediction of maneuver `mi`.
     pub fn moves(&self, mi: usize) -> bool {
         match self {
+            ParamKind::Coefficient { point: Some(p), .. } => p.weights.get(mi).is_some_and(|w| *w != 0.0),
             ParamKind::Coefficient { .. } | ParamKind::Delay { .. } => true,
             ParamKind::Bias { maneuver, .. } => maneuver.is_none_or(|m| m == mi),
             ParamKind::InitialCondition { maneuver, .. } | ParamKind::ControlOffset { maneuver, .. } => *maneuver == mi,
@@ -99,18 +114,48 @@ pub fn parameters(
                 Ok((t.name.clone(), if v != 0.0 { tv / v } else { 0.0 }))
             })
             .collect::<Result<Vec<_>, FitError>>()?;
-        let scale = v.abs().max(0.01 * (f.max - f.min));
-        params.push(Param {
-            kind: ParamKind::Coefficient { name: f.name.clone(), ties },
-            label: f.name.clone(),
-            unit: crate::coeffs::unit_of(&f.name).unwrap_or("").to_string(),
-            initial: v,
-            lower: f.min,
-            upper: f.max,
-            prior: f.prior,
-            step: 1e-4 * scale,
-            scale,
-        });
+        let unit = crate::coeffs::unit_of(&f.name).unwrap_or("").to_string();
+        let Some(points_kt) = spec.schedule_points(&f.name, base) else {
+            let scale = v.abs().max(0.01 * (f.max - f.min));
+            params.push(Param {
+                kind: ParamKind::Coefficient { name: f.name.clone(), ties, point: None },
+                label: f.name.clone(),
+                unit,
+                initial: v,
+                lower: f.min,
+                upper: f.max,
+                prior: f.prior,
+                step: 1e-4 * scale,
+                scale,
+            });
+            continue;
+        };
+        // Scheduled: one parameter per point, each starting from the starting set's
+        // value there (its schedule's, else its one value).
+        let weights: Vec<Vec<f64>> = maneuvers.iter().map(|m| point_weights(&points_kt, m.condition_kt())).collect();
+        for (k, &kt) in points_kt.iter().enumerate() {
+            let initial = base.schedule(&f.name).map_or(v, |s| s.at(kt));
+            let scale = initial.abs().max(0.01 * (f.max - f.min));
+            params.push(Param {
+                kind: ParamKind::Coefficient {
+                    name: f.name.clone(),
+                    ties: Vec::new(),
+                    point: Some(SchedulePoint {
+                        index: k,
+                        points_kt: points_kt.clone(),
+                        weights: weights.iter().map(|w| w[k]).collect(),
+                    }),
+                },
+                label: Schedule::point_label(&f.name, kt),
+                unit: unit.clone(),
+                initial,
+                lower: f.min,
+                upper: f.max,
+                prior: f.prior,
+                step: 1e-4 * scale,
+                scale,
+            });
+        }
     }
     for (axis, d) in &spec.delays {
         params.push(Param {

@@ -73,6 +73,19 @@ pub struct OutputErrorProblem {
     last_predictions: Mutex<Option<(DVector<f64>, Arc<Predictions>)>>,
 }
 
+/// The models of a fit's maneuvers at one parameter vector.
+pub struct Models {
+    models: Vec<Uh1h>,
+    of_maneuver: Vec<usize>,
+}
+
+impl Models {
+    /// The model of maneuver `mi`.
+    pub fn of(&self, mi: usize) -> &Uh1h {
+        &self.models[self.of_maneuver[mi]]
+    }
+}
+
 /// Predictions of every maneuver: `[maneuver][output][sample]`.
 pub type Predictions = Vec<Vec<Vec<f64>>>;
 
@@ -163,22 +176,74 @@ impl OutputErrorProblem {
         DVector::from_iterator(self.params.len(), self.params.iter().map(|p| p.initial))
     }
 
-    /// The coefficient set at a parameter vector (ties follow their leaders).
+    /// The coefficient set at a parameter vector (ties follow their leaders): the
+    /// fitted set, with the schedules of scheduled coefficients.
     pub fn coefficients_at(&self, theta: &DVector<f64>) -> Result<Coefficients, FitError> {
         let mut c = self.base.clone();
+        let mut scheduled: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
         for (p, v) in self.params.iter().zip(theta.iter()) {
-            if let ParamKind::Coefficient { name, ties } = &p.kind {
-                c.set_scalar(name, *v)?;
-                for (t, ratio) in ties {
-                    c.set_scalar(t, v * ratio)?;
+            let ParamKind::Coefficient { name, ties, point } = &p.kind else { continue };
+            match point {
+                None => {
+                    c.set_scalar(name, *v)?;
+                    for (t, ratio) in ties {
+                        c.set_scalar(t, v * ratio)?;
+                    }
                 }
+                Some(pt) => match scheduled.iter_mut().find(|(n, ..)| n == name) {
+                    Some((_, _, values)) => values[pt.index] = *v,
+                    None => {
+                        let mut values = vec![f64::NAN; pt.points_kt.len()];
+                        values[pt.index] = *v;
+                        scheduled.push((name.clone(), pt.points_kt.clone(), values));
+                    }
+                },
             }
+        }
+        for (name, points, values) in scheduled {
+            let s = crate::coeffs::Schedule::new(&name, points, values)
+                .map_err(|detail| FitError::Maneuver { name: format!("schedule of {name}"), detail })?;
+            c = c.with_schedule(s)?;
         }
         Ok(c)
     }
 
-    pub fn model_at(&self, theta: &DVector<f64>) -> Result<Uh1h, FitError> {
+    /// The coefficient set that flies maneuver `mi` at `theta`: the fitted set taken
+    /// at the maneuver's condition.
+    pub fn coefficients_for(&self, theta: &DVector<f64>, mi: usize) -> Result<Coefficients, FitError> {
+        Ok(self.coefficients_at(theta)?.at_airspeed(self.maneuvers[mi].condition_kt())?)
+    }
+
+    /// The model of every maneuver at `theta`: one model where no coefficient is
+    /// scheduled, else one per condition.
+    pub fn models_at(&self, theta: &DVector<f64>) -> Result<Models, FitError> {
         let c = self.coefficients_at(theta)?;
+        let build = |kt: f64| -> Result<Uh1h, FitError> {
+            Uh1h::at_condition(&c, kt, self.density_altitude_ft).map_err(FitError::Model)
+        };
+        if !c.is_scheduled() {
+            return Ok(Models { models: vec![build(0.0)?], of_maneuver: vec![0; self.maneuvers.len()] });
+        }
+        let mut speeds: Vec<f64> = Vec::new();
+        let mut of_maneuver = Vec::with_capacity(self.maneuvers.len());
+        for md in &self.maneuvers {
+            let kt = md.condition_kt();
+            let k = match speeds.iter().position(|&s| s == kt) {
+                Some(k) => k,
+                None => {
+                    speeds.push(kt);
+                    speeds.len() - 1
+                }
+            };
+            of_maneuver.push(k);
+        }
+        let models = speeds.into_iter().map(build).collect::<Result<_, _>>()?;
+        Ok(Models { models, of_maneuver })
+    }
+
+    /// The model that flies maneuver `mi` at `theta`.
+    pub fn model_for(&self, theta: &DVector<f64>, mi: usize) -> Result<Uh1h, FitError> {
+        let c = self.coefficients_for(theta, mi)?;
         Uh1h::from_coeffs_at(&c, self.density_altitude_ft).map_err(FitError::Model)
     }
 
@@ -263,7 +328,7 @@ impl OutputErrorProblem {
     /// The whole simulated flight of maneuver `mi` at `theta` (every state: the
     /// path and attitude for the 3-D view of a recording).
     pub fn trajectory(&self, theta: &DVector<f64>, mi: usize) -> Result<Trajectory, FitError> {
-        let model = self.model_at(theta)?;
+        let model = self.model_for(theta, mi)?;
         let t = self.trim_maneuver(&model, mi)?;
         let md = &self.maneuvers[mi];
         let (x0, inputs, opts) = self.flight(&model, &t, theta, mi);
@@ -378,10 +443,10 @@ impl OutputErrorProblem {
         {
             return Ok(Arc::clone(y));
         }
-        let model = self.model_at(theta)?;
+        let models = self.models_at(theta)?;
         let y: Predictions = (0..self.maneuvers.len())
             .into_par_iter()
-            .map(|mi| self.predict_maneuver(&model, theta, mi))
+            .map(|mi| self.predict_maneuver(models.of(mi), theta, mi))
             .collect::<Result<_, _>>()?;
         let y = Arc::new(y);
         if let Ok(mut last) = self.last_predictions.lock() {

@@ -243,7 +243,13 @@ pub fn build(i: Inputs<'_>) -> FitResult {
     // Coefficients dropped before the fit come first, as the user freed them.
     for name in &i.dropped {
         let v = i.base.scalar(name).unwrap_or(f64::NAN);
-        let pct = i.insensitive.iter().find(|(n, _)| n == name).map(|x| x.1).unwrap_or(f64::NAN);
+        // (the worst of a scheduled coefficient's points)
+        let pct = i
+            .insensitive
+            .iter()
+            .filter(|(n, _)| n == name || n.strip_prefix(name.as_str()).is_some_and(|r| r.starts_with('@')))
+            .map(|x| x.1)
+            .fold(f64::NAN, f64::max);
         parameters.push(ParamResult {
             label: name.clone(),
             kind: "coefficient",

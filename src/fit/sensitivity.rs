@@ -12,12 +12,12 @@ use rayon::prelude::*;
 
 use super::FitError;
 use super::params::ParamKind;
+use super::problem::Models;
 use super::problem::OutputErrorProblem;
 use super::spec::SensitivityMethod;
 use crate::dynamics::sim::SampledInputs;
 use crate::dynamics::trim::TrimResult;
 use crate::dynamics::variational::{Column, InputChange, Sensitivities, simulate_sensitivities};
-use crate::model::Uh1h;
 use crate::state::N_STATES;
 use std::sync::atomic::Ordering;
 
@@ -224,10 +224,10 @@ impl OutputErrorProblem {
                 }
             }
         }
-        let nominal = self.model_at(theta)?;
+        let nominal = self.models_at(theta)?;
         // Parameters that are not coefficients leave the trim alone: trim once.
         let trims: Vec<TrimResult> =
-            (0..nm).into_par_iter().map(|m| self.trim_maneuver(&nominal, m)).collect::<Result<_, _>>()?;
+            (0..nm).into_par_iter().map(|m| self.trim_maneuver(nominal.of(m), m)).collect::<Result<_, _>>()?;
         let base = match difference {
             Difference::Forward => Some(self.predictions(theta)?),
             Difference::Central => None,
@@ -258,9 +258,9 @@ impl OutputErrorProblem {
                         return Ok(b[m].clone());
                     }
                     if matches!(p.kind, ParamKind::Coefficient { .. }) {
-                        self.predict_maneuver(&self.model_at(x)?, x, m)
+                        self.predict_maneuver(&self.model_for(x, m)?, x, m)
                     } else {
-                        self.predict_trimmed(&nominal, &trims[m], x, m)
+                        self.predict_trimmed(nominal.of(m), &trims[m], x, m)
                     }
                 };
                 let (yh, yl) = (predict(&hi)?, predict(&lo)?);
@@ -293,7 +293,7 @@ impl OutputErrorProblem {
     pub fn jacobian_variational(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
         let nm = self.maneuvers.len();
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
-        let nominal = self.model_at(theta)?;
+        let nominal_models = self.models_at(theta)?;
         // Each parameter stepped forward, inside its bounds (backward at the upper one).
         let stepped = |j: usize| -> (DVector<f64>, f64) {
             let p = &self.params[j];
@@ -304,11 +304,11 @@ impl OutputErrorProblem {
             (x, eps)
         };
         // The models of the stepped coefficients, shared by every maneuver.
-        let coefficient_models: Vec<(usize, Uh1h)> = (0..self.params.len())
+        let coefficient_models: Vec<(usize, Models)> = (0..self.params.len())
             .filter(|&j| self.params[j].kind.is_coefficient())
             .collect::<Vec<_>>()
             .into_par_iter()
-            .map(|j| Ok((j, self.model_at(&stepped(j).0)?)))
+            .map(|j| Ok((j, self.models_at(&stepped(j).0)?)))
             .collect::<Result<_, FitError>>()?;
         let chosen: Vec<usize> = self.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
         let per_maneuver: Vec<(Vec<usize>, Sensitivities)> = (0..nm)
@@ -317,14 +317,15 @@ impl OutputErrorProblem {
                 self.simulations.fetch_add(1, Ordering::Relaxed);
                 let md = &self.maneuvers[m];
                 let sim_err = |source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
-                let trim = self.trim_maneuver(&nominal, m)?;
-                let (x0, inputs, opts) = self.flight(&nominal, &trim, theta, m);
+                let nominal = nominal_models.of(m);
+                let trim = self.trim_maneuver(nominal, m)?;
+                let (x0, inputs, opts) = self.flight(nominal, &trim, theta, m);
                 let x0a = x0.to_array();
                 // The setup of each simulated column at its stepped value.
                 let mut setups = Vec::new();
                 for &j in cols[m].iter().filter(|&&j| !matches!(self.params[j].kind, ParamKind::Bias { .. })) {
                     let (xj, eps) = stepped(j);
-                    let model_j = coefficient_models.iter().find(|(k, _)| *k == j).map(|(_, mj)| mj);
+                    let model_j = coefficient_models.iter().find(|(k, _)| *k == j).map(|(_, mj)| mj.of(m));
                     let (x0j, inputs_j) = match model_j {
                         Some(mj) => {
                             let tj = self.trim_maneuver(mj, m)?;
@@ -332,7 +333,7 @@ impl OutputErrorProblem {
                             (x0j, ij)
                         }
                         None => {
-                            let (x0j, ij, _) = self.flight(&nominal, &trim, &xj, m);
+                            let (x0j, ij, _) = self.flight(nominal, &trim, &xj, m);
                             (x0j, ij)
                         }
                     };
@@ -354,7 +355,7 @@ impl OutputErrorProblem {
                     })
                     .collect();
                 let sens = simulate_sensitivities(
-                    &nominal,
+                    nominal,
                     &x0,
                     trim.evaluation.main_rotor.lambda,
                     &inputs,

@@ -31,6 +31,11 @@
 //! name = "fin.k2"
 //! follows = "fin.k1"
 //!
+//! [[schedule]]            # a free coefficient with its own value at each airspeed:
+//! name = "tail_rotor.T4"  # one parameter per point, linear between them, held
+//! on = "airspeed_kt"      # outside; a maneuver takes the value at its condition's
+//! points = [0, 60]        # nominal airspeed (hover 0 kt, `60kt` 60 kt)
+//!
 //! [biases]                # measurement biases: "none", "global" or "per_maneuver"
 //! psi_rad = "per_maneuver"
 //!
@@ -199,6 +204,24 @@ pub struct Tie {
     pub follows: String,
 }
 
+/// A free coefficient scheduled on airspeed (see [`crate::coeffs::schedule`]).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleSpec {
+    pub name: String,
+    pub on: String,
+    /// Airspeeds, kt, strictly increasing.
+    pub points: Vec<f64>,
+}
+
+impl ScheduleSpec {
+    /// As the spec's text writes it.
+    pub fn to_toml(&self) -> String {
+        let points: Vec<String> = self.points.iter().map(|p| crate::coeffs::schedule::fmt_kt(*p)).collect();
+        format!("\n[[schedule]]\nname = \"{}\"\non = \"{}\"\npoints = [{}]\n", self.name, self.on, points.join(", "))
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialConditions {
@@ -239,6 +262,8 @@ struct RawSpec {
     #[serde(default)]
     tie: Vec<Tie>,
     #[serde(default)]
+    schedule: Vec<ScheduleSpec>,
+    #[serde(default)]
     weights: BTreeMap<String, f64>,
     #[serde(default)]
     biases: BTreeMap<String, BiasMode>,
@@ -259,6 +284,8 @@ pub struct FitSpec {
     pub outputs: Vec<Channel>,
     pub free: Vec<Free>,
     pub ties: Vec<Tie>,
+    /// Free coefficients scheduled on airspeed.
+    pub schedules: Vec<ScheduleSpec>,
     /// Fixed weights per output channel (1 / record unit), for `weights = "fixed"`.
     pub weights: BTreeMap<Channel, f64>,
     pub biases: BTreeMap<Channel, BiasMode>,
@@ -362,6 +389,13 @@ impl FitSpec {
                 return Err(err(format!("`{}` is both free and tied", t.name)));
             }
         }
+        let mut scheduled = std::collections::BTreeSet::new();
+        for sc in &raw.schedule {
+            check_schedule(sc, &raw.free, &raw.tie).map_err(err)?;
+            if !scheduled.insert(sc.name.clone()) {
+                return Err(err(format!("schedule `{}` is given twice", sc.name)));
+            }
+        }
         let mut weights = BTreeMap::new();
         for (k, v) in &raw.weights {
             let ch = Channel::from_name(k).ok_or_else(|| err(format!("weights: `{k}` is not a channel")))?;
@@ -426,6 +460,7 @@ impl FitSpec {
             outputs,
             free: raw.free,
             ties: raw.tie,
+            schedules: raw.schedule,
             weights,
             biases,
             initial_conditions: ics,
@@ -437,11 +472,48 @@ impl FitSpec {
         })
     }
 
+    /// The spec with free coefficient `name` scheduled on airspeed at `points_kt`
+    /// (replacing a schedule it had); its text says so, for the provenance.
+    pub fn with_schedule(&self, name: &str, points_kt: &[f64]) -> Result<FitSpec, SpecError> {
+        let sc = ScheduleSpec {
+            name: name.to_string(),
+            on: crate::coeffs::schedule::SCHEDULE_ON.to_string(),
+            points: points_kt.to_vec(),
+        };
+        check_schedule(&sc, &self.free, &self.ties)
+            .map_err(|message| SpecError::Invalid { origin: self.origin.clone(), message })?;
+        let mut s = self.clone();
+        s.schedules.retain(|o| o.name != name);
+        s.text.push_str(&sc.to_toml());
+        s.schedules.push(sc);
+        Ok(s)
+    }
+
+    /// The schedule points of free coefficient `name`: the spec's, else those of
+    /// the starting set's own schedule (a scheduled set stays scheduled).
+    pub fn schedule_points(&self, name: &str, start: &Coefficients) -> Option<Vec<f64>> {
+        self.schedules
+            .iter()
+            .find(|s| s.name == name)
+            .map(|s| s.points.clone())
+            .or_else(|| start.schedule(name).map(|s| s.points_kt.clone()))
+    }
+
     /// Check the free coefficients' starting values lie within their bounds.
     pub fn check_start(&self, c: &Coefficients) -> Result<(), SpecError> {
         for f in &self.free {
             let v =
                 c.scalar(&f.name).map_err(|source| SpecError::Coefficient { origin: self.origin.clone(), source })?;
+            let scheduled = c.schedule(&f.name).map(|s| s.values.clone()).unwrap_or_default();
+            if let Some(&v) = scheduled.iter().find(|v| **v < f.min || **v > f.max) {
+                return Err(SpecError::StartOutOfBounds {
+                    origin: self.origin.clone(),
+                    name: format!("{} (scheduled)", f.name),
+                    value: v,
+                    min: f.min,
+                    max: f.max,
+                });
+            }
             if v < f.min || v > f.max {
                 return Err(SpecError::StartOutOfBounds {
                     origin: self.origin.clone(),
@@ -454,6 +526,28 @@ impl FitSpec {
         }
         Ok(())
     }
+}
+
+/// Check a schedule of the spec: a free coefficient, not the leader of a tie, on
+/// airspeed, at two or more increasing airspeeds.
+fn check_schedule(sc: &ScheduleSpec, free: &[Free], ties: &[Tie]) -> Result<(), String> {
+    if !free.iter().any(|f| f.name == sc.name) {
+        return Err(format!("schedule `{}`: only a free coefficient can be scheduled", sc.name));
+    }
+    if ties.iter().any(|t| t.follows == sc.name) {
+        return Err(format!("schedule `{}`: it leads a tie, which follows one value", sc.name));
+    }
+    if sc.on != crate::coeffs::schedule::SCHEDULE_ON {
+        return Err(format!(
+            "schedule `{}`: `on = \"{}\"`: the only schedule variable is \"{}\"",
+            sc.name,
+            sc.on,
+            crate::coeffs::schedule::SCHEDULE_ON
+        ));
+    }
+    crate::coeffs::Schedule::new(&sc.name, sc.points.clone(), vec![0.0; sc.points.len()])
+        .map(|_| ())
+        .map_err(|m| format!("schedule `{}`: {m}", sc.name))
 }
 
 /// Glob match of a name (a maneuver's, a file's): `*` any run of characters,

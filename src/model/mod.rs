@@ -257,6 +257,8 @@ const DENSITY_SCALED: [(&str, f64); 21] = [
 impl Uh1h {
     /// Build the model at the density the constants were tabulated for (sea level).
     pub fn from_coeffs(c: &Coefficients) -> Result<Self, ModelError> {
+        // A scheduled set is taken at a flight condition first.
+        let c = c.unscheduled()?;
         Ok(Self {
             control_system: ControlSystem::from_coeffs(c)?,
             stabilizer_bar: StabilizerBar::from_coeffs(c)?,
@@ -275,6 +277,12 @@ impl Uh1h {
             teeter_stop_rad: c.scalar("main_rotor.teeter_stop")?.to_radians(),
             mast_tilt_rad: c.scalar("geometry.mast_tilt")?.to_radians(),
         })
+    }
+
+    /// Build the model of a (possibly scheduled) set at a flight condition of
+    /// nominal airspeed `kt` and at a density altitude.
+    pub fn at_condition(c: &Coefficients, kt: f64, density_altitude_ft: f64) -> Result<Self, ModelError> {
+        Self::from_coeffs_at(&c.at_airspeed(kt)?, density_altitude_ft)
     }
 
     /// Build the model at a density altitude: every density-proportional constant of

@@ -91,6 +91,15 @@ impl Condition {
         self == Condition::Hover
     }
 
+    /// The condition's nominal airspeed, kt (hover 0), where it has one.
+    pub fn nominal_kt(self) -> Option<f64> {
+        match self {
+            Condition::Hover => Some(0.0),
+            Condition::Forward { kt } => Some(f64::from(kt)),
+            Condition::Unknown => None,
+        }
+    }
+
     pub fn is_forward(self) -> bool {
         matches!(self, Condition::Forward { .. })
     }

@@ -245,7 +245,9 @@ fn stamps(start: f64, end: f64, rate_hz: f64, jitter_s: f64, rng: &mut Rng) -> V
 
 /// Fly the plan.
 pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Result<Synthesis, SynthError> {
-    let model = Uh1h::from_coeffs(coeffs)?;
+    // A scheduled truth is taken at each maneuver's condition; refuse a set that
+    // cannot be built at all before anything is flown.
+    Uh1h::at_condition(coeffs, 0.0, 0.0)?;
     let mut rng = Rng::new(opts.seed);
     // Fixed sensor biases for the whole test day.
     let mut bias_rng = rng.fork(1);
@@ -280,6 +282,8 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             let nominal = crate::record::maneuver::nominal_airspeed_ft_s(&m.condition)
                 .ok_or_else(|| SynthError::Condition { name: m.name.clone(), condition: m.condition.clone() })?;
             let forward = nominal > 0.0;
+            // The truth at this condition (a scheduled truth differs between them).
+            let model = Uh1h::at_condition(coeffs, nominal / FT_S_PER_KT, 0.0)?;
             let airspeed = if forward {
                 (nominal + plan.timing.airspeed_scatter_kt * FT_S_PER_KT * mrng.normal()).max(10.0)
             } else {

@@ -333,7 +333,7 @@ fn the_starting_lag_states_follow_the_models_own_lags() {
         let spec = spec(&default_with(&[("inputs = \"deltas\"", "inputs = \"absolute\"")]));
         let problem = OutputErrorProblem::new(&record, &[m], c, &spec).unwrap();
         let theta = problem.initial();
-        let model = problem.model_at(&theta).unwrap();
+        let model = problem.model_for(&theta, 0).unwrap();
         let t = problem.trim_maneuver(&model, 0).unwrap();
         let fitted = problem.lag_states(&model, &theta, 0, &t.controls, &Controls::default(), &t.state);
         let k = (window_s / 0.01).round() as usize;

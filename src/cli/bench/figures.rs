@@ -333,9 +333,9 @@ pub fn fit_figures(
     let threads = rayon::current_num_threads();
     let problem = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
     let theta = problem.initial();
-    let model = problem.model_at(&theta)?;
     let longest = (0..problem.maneuvers.len()).max_by_key(|&m| problem.maneuvers[m].n).unwrap_or(0);
     let n_samples = problem.maneuvers[longest].n;
+    let model = problem.model_for(&theta, longest)?;
     let mut out = Vec::new();
     let mut err = None;
     out.push(measure(
