@@ -571,6 +571,18 @@ pub fn accept(path: &Path, out: &Path, opts: &AcceptOptions) -> Result<Accepted,
         (Ok(x), Ok(y)) => x == y,
         _ => false,
     };
+    // A fit that stopped short of its optimum is a finding to look at, not a
+    // known-good set.
+    if !opts.check_values
+        && set.extra("provenance").and_then(|p| p.get("converged")).and_then(|v| v.as_bool()) == Some(false)
+    {
+        return Err(AcceptanceError::Accept {
+            set: path.display().to_string(),
+            message:
+                "its fit did not converge (provenance: converged = false): it is a best iterate, not a known-good set"
+                    .into(),
+        });
+    }
     let in_place = same_file(path, out);
     if !in_place && out.exists() && !opts.force {
         return Err(AcceptanceError::Accept {

@@ -51,6 +51,12 @@ pub struct FitCommand {
     /// Print one line per iteration.
     #[arg(long)]
     pub verbose: bool,
+    /// After the fit, find the coefficient that must change with speed: refit with
+    /// each free coefficient scheduled on airspeed in turn (and each structure
+    /// switch freed), rank them by the likelihood-ratio test (p-value, BIC), and
+    /// write the one the data require, if any, to fits/<NAME>-scheduled.toml.
+    #[arg(long)]
+    pub find_schedule: bool,
     /// Print the machine-readable summary (JSON) instead of the report.
     #[arg(long)]
     pub json: bool,
@@ -125,13 +131,37 @@ impl FitCommand {
         }
         let mut result = uh1h_fit::fit::run(&record, &maneuvers, &base, &spec, observers)?;
         result.channel_map = self.record.map.as_ref().map(|p| p.display().to_string());
-        if !result.converged() {
+        // A fit that diverged has no estimate to offer; one that ran out of
+        // iterations or stalled has its best iterate, which is written marked
+        // "not converged" (provenance, report, summary): conditions that no one
+        // set can match are a finding, not a failure.
+        if result.outcome == uh1h_fit::fit::Outcome::Diverged {
             bail!(
                 "the fit of {} did not converge ({} after {} iterations); nothing was written",
                 self.file.display(),
                 result.termination(),
                 result.iterations
             );
+        }
+        let mut scheduled = None;
+        if self.find_schedule {
+            let quiet = self.json;
+            let search =
+                uh1h_fit::fit::schedule_search::find_schedule(&record, &maneuvers, &spec, &result, |k, n, name| {
+                    if quiet {
+                    } else if n == 0 {
+                        eprintln!("  schedule search: {name}");
+                    } else {
+                        eprintln!("  schedule candidate {}/{n}: {name}", k + 1);
+                    }
+                })?;
+            if let Some(best) = search.required()
+                && let Some(fit) = &best.fit
+            {
+                let sname = format!("{name}-scheduled");
+                scheduled = Some((self.fits_dir.join(format!("{sname}.toml")), fit.fitted_toml(&sname)?));
+            }
+            result.schedule_search = Some(search);
         }
         // A signal during the fit's last phase: stop before anything is written.
         uh1h_fit::interrupt::check()?;
@@ -144,6 +174,9 @@ impl FitCommand {
         if !self.dry_run {
             let text = result.fitted_toml(&name)?;
             write_atomic(&out, text.as_bytes())?;
+            if let Some((path, text)) = &scheduled {
+                write_atomic(path, text.as_bytes())?;
+            }
             report = Some(write_report(&run_dir, &result, Some(&out))?);
         }
         if self.json {
@@ -151,9 +184,14 @@ impl FitCommand {
             v["fitted_set"] = serde_json::json!(if self.dry_run { None } else { Some(out.display().to_string()) });
             v["report"] = serde_json::json!(report.as_ref().map(|p| p.display().to_string()));
             v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
+            v["scheduled_set"] =
+                serde_json::json!(scheduled.as_ref().filter(|_| !self.dry_run).map(|(p, _)| p.display().to_string()));
             println!("{}", serde_json::to_string_pretty(&v)?);
         } else {
             print_summary(&result, if self.dry_run { None } else { Some(&out) });
+            if let Some(search) = &result.schedule_search {
+                print_search(search, scheduled.as_ref().filter(|_| !self.dry_run).map(|(p, _)| p.as_path()));
+            }
             if let Some(p) = &report {
                 println!("report written to {}", p.display());
             }
@@ -162,6 +200,60 @@ impl FitCommand {
             }
         }
         Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// The schedule search's table, best first, and its verdict.
+pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, written: Option<&Path>) {
+    println!();
+    println!(
+        "schedule candidates (each refitted from the one-set fit; likelihood ratio corrected for colored residuals, \
+         p-value adjusted for the {} candidates tried):",
+        search.candidates.len()
+    );
+    println!(
+        "  {:<30} {:>10} {:>10} {:>6}  {:<34} residual variance fall",
+        "candidate", "p-value", "dBIC", "LR/k", "values"
+    );
+    for c in &search.candidates {
+        let Some(t) = c.test else {
+            println!("  {:<30} failed: {}", c.name, c.error.as_deref().unwrap_or(&c.termination));
+            continue;
+        };
+        let values: Vec<String> = c.values.iter().map(|(k, v, _)| format!("{k} {}", sig(*v))).collect();
+        let fall: Vec<String> = c.variance_fall.iter().map(|(k, f)| format!("{k} {:.1}%", 100.0 * f)).collect();
+        println!(
+            "  {:<30} {:>10.2e} {:>10.1} {:>6.1}  {:<34} {}{}",
+            c.name,
+            c.p_value(),
+            t.delta_bic,
+            t.correction,
+            values.join(", "),
+            fall.join(", "),
+            if c.converged { "" } else { "  (not converged)" }
+        );
+    }
+    match search.required() {
+        Some(c) => {
+            println!();
+            println!(
+                "the data require `{}` to change with speed (p {:.1e}, BIC {:+.0})",
+                c.name,
+                c.p_value(),
+                c.test.map_or(f64::NAN, |t| t.delta_bic)
+            );
+            if let Some(p) = written {
+                println!("scheduled set written to {}", p.display());
+            }
+        }
+        None => {
+            println!();
+            println!(
+                "no candidate is required (p < {:.0e}, a lower BIC and a condition's residual variance {:.0} % lower): one set serves every condition",
+                uh1h_fit::fit::schedule_search::REQUIRED_P,
+                100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING
+            );
+        }
     }
 }
 
@@ -242,6 +334,12 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
             println!("    std. error {se}: {}", parts.join(", "));
         }
     }
+    if let Some(split) = &r.split {
+        println!();
+        for line in split.lines(&r.record) {
+            println!("  {line}");
+        }
+    }
     println!();
     println!(
         "  noise (ML): {}",
@@ -279,6 +377,10 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     }
     if let Some(p) = written {
         println!();
-        println!("fitted set written to {}", p.display());
+        if r.converged() {
+            println!("fitted set written to {}", p.display());
+        } else {
+            println!("best iterate written, marked not converged, to {}", p.display());
+        }
     }
 }

@@ -7,6 +7,7 @@
 //! progress reaches every observer), and computes the [`stats`] and the per
 //! maneuver and channel metrics of the [`FitResult`].
 
+pub mod conditions;
 pub mod maneuver_data;
 pub mod noise;
 pub mod observe;
@@ -15,7 +16,9 @@ pub mod part60;
 pub mod problem;
 pub mod profile;
 pub mod result;
+pub mod schedule_search;
 pub mod sensitivity;
+pub mod significance;
 pub mod solver;
 pub mod spec;
 pub mod stats;
@@ -178,7 +181,32 @@ pub fn run(
     maneuvers: &[Maneuver],
     base: &Coefficients,
     spec: &FitSpec,
+    observers: Vec<Box<dyn observe::FitObserver>>,
+) -> Result<FitResult, FitError> {
+    run_warm(record, maneuvers, base, spec, observers, &[])
+}
+
+/// Start parameters at the values of `warm` (by label), inside their bounds.
+fn apply_warm(problem: &mut OutputErrorProblem, warm: &[(String, f64)]) {
+    for p in problem.params.iter_mut() {
+        if let Some((_, v)) = warm.iter().find(|(l, _)| *l == p.label)
+            && v.is_finite()
+        {
+            p.initial = v.clamp(p.lower, p.upper);
+        }
+    }
+}
+
+/// [`run`], with the parameters named in `warm` (by label: nuisance parameters
+/// of a fit of the same record, say) starting at the values given there: a fit
+/// that extends another starts where that one ended.
+pub fn run_warm(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    base: &Coefficients,
+    spec: &FitSpec,
     mut observers: Vec<Box<dyn observe::FitObserver>>,
+    warm: &[(String, f64)],
 ) -> Result<FitResult, FitError> {
     spec.check_start(base)?;
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
@@ -189,7 +217,8 @@ pub fn run(
 
     // Before the fit: what can the record see?
     let watch = profile::Stopwatch::start(0);
-    let full = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
+    let mut full = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
+    apply_warm(&mut full, warm);
     let theta0 = full.initial();
     let r0 = full.residuals(&theta0)?;
     // Weights from the record's own noise: the baseline's residuals hold its error
@@ -222,7 +251,8 @@ pub fn run(
     let (problem, j_start) = if dropped.is_empty() {
         (full, Some(j0))
     } else {
-        let p = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
+        let mut p = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
+        apply_warm(&mut p, warm);
         let j = p.reuse_jacobian(&j0, &full);
         (p, j)
     };
@@ -286,6 +316,8 @@ pub fn run(
     let r = problem.residuals_of(&y_fit, &theta);
     let j = problem.jacobian(&theta)?;
     let after = stats::analyze(&problem, &theta, &j, &r, &solver.noise);
+    let split = conditions::split(&problem, &theta, &j, &r, &solver.noise.row_weights(), &after);
+    let likelihood = likelihood_of(&problem, &r);
     profile.add("statistics", watch.stop(sims(&problem)));
     let watch = profile::Stopwatch::start(sims(&problem));
     let y_start = problem.predict_all(&theta_start)?;
@@ -327,7 +359,33 @@ pub fn run(
         seconds,
         simulations: sims,
         profile,
+        likelihood,
+        split,
     }))
+}
+
+/// The concentrated likelihood of residuals `r` of `problem`, in all and per
+/// condition.
+pub fn likelihood_of(problem: &OutputErrorProblem, r: &DVector<f64>) -> result::Likelihood {
+    let rows = problem.row_channels();
+    let nll = significance::concentrated_nll(&rows, r.as_slice());
+    let mut by_condition: Vec<(Condition, f64, usize)> = Vec::new();
+    for md in &problem.maneuvers {
+        let c = md.maneuver.condition;
+        if by_condition.iter().any(|x| x.0 == c) {
+            continue;
+        }
+        let mut sub_rows = Vec::new();
+        let mut sub_r = Vec::new();
+        for b in problem.blocks.iter().filter(|b| problem.maneuvers[b.maneuver].maneuver.condition == c) {
+            for i in 0..b.samples.len() {
+                sub_rows.push(Some(b.output));
+                sub_r.push(r[b.first_row + i]);
+            }
+        }
+        by_condition.push((c, significance::concentrated_nll(&sub_rows, &sub_r), sub_r.len()));
+    }
+    result::Likelihood { nll, n_rows: problem.n_data_rows, by_condition }
 }
 
 /// A parameter vector's coefficient values by name (for observers).

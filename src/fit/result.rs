@@ -154,6 +154,29 @@ pub struct FitResult {
     /// Wall and CPU time and simulations by phase.
     pub profile: super::profile::Profile,
     pub date: String,
+    /// The parameters' covariance at the estimate: colored-residual and
+    /// Cramér-Rao (parameter order).
+    pub covariance: nalgebra::DMatrix<f64>,
+    pub covariance_cr: nalgebra::DMatrix<f64>,
+    /// The concentrated negative log-likelihood at the estimate, in all and per
+    /// condition ([`super::significance::concentrated_nll`]).
+    pub likelihood: Likelihood,
+    /// How the conditions' own estimates differ from the joint one.
+    pub split: Option<super::conditions::ConditionSplit>,
+    /// The search for a coefficient that must change with speed, where one was
+    /// run (`fit --find-schedule`).
+    pub schedule_search: Option<super::schedule_search::ScheduleSearch>,
+}
+
+/// The likelihood of a fit's residuals, with the noise at its estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Likelihood {
+    /// ½ Σ_c N_c ln σ̂_c² over every data row (and ½ r² of the prior rows).
+    pub nll: f64,
+    /// Data rows.
+    pub n_rows: usize,
+    /// Per condition: its negative log-likelihood (its own noise estimate) and rows.
+    pub by_condition: Vec<(crate::record::maneuver::Condition, f64, usize)>,
 }
 
 /// What [`build`] needs.
@@ -182,6 +205,8 @@ pub struct Inputs<'a> {
     pub seconds: f64,
     pub simulations: u64,
     pub profile: super::profile::Profile,
+    pub likelihood: Likelihood,
+    pub split: Option<super::conditions::ConditionSplit>,
 }
 
 /// Constants that follow others by definition: K_mix = K_B/τ_B, mass = W/g.
@@ -383,6 +408,11 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         simulations: i.simulations,
         profile: i.profile,
         date: crate::io::utc_now_rfc3339(),
+        covariance: st.covariance.clone(),
+        covariance_cr: st.covariance_cr.clone(),
+        likelihood: i.likelihood,
+        split: i.split,
+        schedule_search: None,
     }
 }
 
@@ -482,6 +512,23 @@ impl FitResult {
             "insensitive_directions_after": self.directions_after,
             "noise_sigma": noise,
             "maneuvers": maneuvers,
+            "log_likelihood": {
+                "negative_concentrated": num(self.likelihood.nll),
+                "rows": self.likelihood.n_rows,
+                "by_condition": self.likelihood.by_condition.iter().map(|(c, v, n)| json!({"condition": c.to_string(), "negative_concentrated": num(*v), "rows": n})).collect::<Vec<_>>(),
+            },
+            "conditions": self.split.as_ref().map(|sp| json!({
+                "conditions": sp.conditions.iter().map(|c| c.to_string()).collect::<Vec<_>>(),
+                "disagree": sp.disagree(),
+                "chi2": num(sp.chi2), "dof": sp.dof, "p_value": num(sp.p_value),
+                "saving": sp.conditions.iter().zip(&sp.saving).map(|(c, s)| (c.to_string(), num(*s))).collect::<serde_json::Map<_, _>>(),
+                "parameters": sp.parameters.iter().map(|p| json!({
+                    "label": p.label, "joint": num(p.joint), "z": num(p.z),
+                    "own": sp.conditions.iter().zip(&p.own).map(|(c, (v, se))| (c.to_string(), json!({"estimate": num(*v), "std_error": num(*se)}))).collect::<serde_json::Map<_, _>>(),
+                })).collect::<Vec<_>>(),
+                "carriers": sp.carriers.iter().map(|c| json!({"maneuver": c.maneuver, "channel": c.channel.name(), "share": num(c.share)})).collect::<Vec<_>>(),
+            })),
+            "schedule_candidates": self.schedule_search.as_ref().map(|s| s.to_json()),
         })
     }
 

@@ -134,6 +134,17 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     let _ = writeln!(s, "| tool | uh1h-fit {} |", env!("CARGO_PKG_VERSION"));
     let _ = writeln!(s, "| termination | {} |", r.termination());
     let _ = writeln!(s);
+    if !r.converged() {
+        let _ = writeln!(
+            s,
+            "**Not converged.** The estimate below is the fit's best iterate ({} after {} iterations): \
+             its cost is the lowest the fit reached, but its steps had not settled. The fitted set's \
+             provenance says so (`converged = false`).",
+            r.termination(),
+            r.iterations
+        );
+        let _ = writeln!(s);
+    }
     let _ = writeln!(s, "## Coefficients");
     let _ = writeln!(s);
     s.push_str(&summary_markdown(r));
@@ -151,6 +162,64 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     let _ = writeln!(s);
     let is_coef = |label: &str| r.coefficients().any(|p| p.label == label);
     let mine: Vec<_> = r.high_correlations.iter().filter(|(a, b, _)| is_coef(a) || is_coef(b)).collect();
+    if let Some(split) = &r.split {
+        let _ = writeln!(s, "## Conditions");
+        let _ = writeln!(s);
+        let lines = split.lines(&r.record);
+        let _ = writeln!(s, "{}", lines[0]);
+        let _ = writeln!(s);
+        for l in &lines[1..] {
+            let _ = writeln!(s, "- {}", l.trim_start());
+        }
+        if lines.len() > 1 {
+            let _ = writeln!(s);
+        }
+    }
+    if let Some(search) = &r.schedule_search {
+        let _ = writeln!(s, "## Schedule candidates");
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "Each candidate refitted from the one-set estimate; likelihood ratio against the one-set model \
+             refitted the same way, divided by the colored-residual variance ratio of the added direction \
+             (k), p-value adjusted for the {} candidates tried (Holm).",
+            search.candidates.len()
+        );
+        let _ = writeln!(s);
+        let _ = writeln!(s, "| candidate | p-value | ΔBIC | k | values | residual variance fall |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---|---|");
+        for c in &search.candidates {
+            let Some(t) = c.test else {
+                let _ =
+                    writeln!(s, "| `{}` | failed: {} | | | | |", c.name, c.error.as_deref().unwrap_or(&c.termination));
+                continue;
+            };
+            let values: Vec<String> =
+                c.values.iter().map(|(k, v, se)| format!("{k} {} ± {}", sig(*v), sig(*se))).collect();
+            let fall: Vec<String> = c.variance_fall.iter().map(|(k, f)| format!("{k} {:.1} %", 100.0 * f)).collect();
+            let _ = writeln!(
+                s,
+                "| `{}` | {:.2e} | {:.1} | {:.1} | {} | {}{} |",
+                c.name,
+                c.p_value(),
+                t.delta_bic,
+                t.correction,
+                values.join(", "),
+                fall.join(", "),
+                if c.converged { "" } else { " (not converged)" }
+            );
+        }
+        let _ = writeln!(s);
+        match search.required() {
+            Some(c) => {
+                let _ = writeln!(s, "The data require `{}` to change with speed.", c.name);
+            }
+            None => {
+                let _ = writeln!(s, "No candidate is required: one set serves every condition.");
+            }
+        }
+        let _ = writeln!(s);
+    }
     let _ = writeln!(s, "## Correlations above {} that involve coefficients", r.correlation_limit);
     let _ = writeln!(s);
     if mine.is_empty() {

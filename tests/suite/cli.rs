@@ -207,8 +207,8 @@ fn the_bare_command_fits_with_the_default_spec() {
     assert!(dir.path().join("fits/sample-flight-fit.toml").is_file());
 }
 
-/// A fit that fails (here: cannot converge in one iteration) or a bad spec
-/// leaves an existing fitted set as it was, and says why in one line.
+/// A fit that fails (a bad spec, a spec that selects no maneuver) leaves an
+/// existing fitted set as it was, and says why in one line.
 #[test]
 fn a_failing_fit_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -217,15 +217,15 @@ fn a_failing_fit_writes_nothing() {
     let set = fits.join("t.toml");
     std::fs::write(&set, "keep me\n").unwrap();
     let spec_text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fits/specs/default.toml")).unwrap();
-    let one = dir.path().join("one.toml");
-    std::fs::write(&one, spec_text.replace("max_iterations = 25", "max_iterations = 1")).unwrap();
+    let none = dir.path().join("none.toml");
+    std::fs::write(&none, spec_text.replace("include = []", "include = [\"no-such-*\"]")).unwrap();
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, spec_text.replace("max_iterations = 25", "max_iterations = 25\nmax_iteration = 3")).unwrap();
     let fits_s = fits.to_str().unwrap();
     let reports = dir.path().join("reports");
     let reports_s = reports.to_str().unwrap();
     let sample = sample();
-    for (spec, needle) in [(&one, "did not converge"), (&bad, "max_iteration")] {
+    for (spec, needle) in [(&none, "no maneuver"), (&bad, "max_iteration")] {
         let spec = spec.to_str().unwrap();
         assert_clean_failure(
             &["fit", &sample, "--spec", spec, "--fits-dir", fits_s, "--reports-dir", reports_s, "--name", "t"],
@@ -237,6 +237,42 @@ fn a_failing_fit_writes_nothing() {
     let left: Vec<_> = walk(&reports);
     assert!(left.is_empty(), "a failed fit leaves no report or recording: {left:?}");
     assert!(!reports.join("t").exists(), "a failed fit leaves no empty run folder");
+}
+
+/// A fit that stops at its iteration limit ends with its best iterate: written,
+/// and marked "not converged" in the set's provenance, the report and the
+/// summary (a compromise between conditions that no one set can match is a
+/// finding, not a failure).
+#[test]
+fn a_fit_at_its_iteration_limit_writes_its_best_iterate_marked_not_converged() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec_text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fits/specs/default.toml")).unwrap();
+    let one = dir.path().join("one.toml");
+    std::fs::write(&one, spec_text.replace("max_iterations = 25", "max_iterations = 2")).unwrap();
+    let (fits, reports) = (dir.path().join("fits"), dir.path().join("reports"));
+    let (code, out, err) = run(&[
+        "fit",
+        &sample(),
+        "--spec",
+        one.to_str().unwrap(),
+        "--fits-dir",
+        fits.to_str().unwrap(),
+        "--reports-dir",
+        reports.to_str().unwrap(),
+        "--name",
+        "t",
+        "--no-recording",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("Maximum number of iterations reached") && out.contains("marked not converged"), "{out}");
+    let set = uh1h_fit::coeffs::Coefficients::load(&fits.join("t.toml")).unwrap();
+    let prov = set.extra("provenance").unwrap();
+    assert_eq!(prov.get("converged").and_then(|v| v.as_bool()), Some(false));
+    assert_eq!(prov.get("iterations").and_then(|v| v.as_integer()), Some(2));
+    let report = std::fs::read_to_string(reports.join("t/report.md")).unwrap();
+    assert!(report.contains("**Not converged.**"), "{report}");
+    // Not a known-good set.
+    assert_clean_failure(&["accept", fits.join("t.toml").to_str().unwrap()], "did not converge");
 }
 
 /// Every file under `dir` (none if it does not exist).
@@ -268,4 +304,39 @@ fn synth_reproduces_the_shipped_sample_byte_for_byte() {
         made.len(),
         shipped.len()
     );
+}
+
+/// `fit --find-schedule --json`: the candidates, best first, with their p-value,
+/// BIC change and values per condition (`hover`, `60kt`).
+#[test]
+fn find_schedule_json_lists_the_candidates_best_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/quick-spec.toml");
+    let (code, out, err) = run(&[
+        "fit",
+        &sample(),
+        "--spec",
+        spec,
+        "--find-schedule",
+        "--json",
+        "--dry-run",
+        "--fits-dir",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let list = v["schedule_candidates"].as_array().expect("schedule_candidates");
+    // Three free coefficients scheduled, two structure switches freed.
+    assert_eq!(list.len(), 5, "{list:?}");
+    let mut last = 0.0;
+    for c in list {
+        let p = c["p_value"].as_f64().unwrap_or_else(|| panic!("{c}"));
+        assert!((0.0..=1.0).contains(&p) && p >= last, "best first: {list:?}");
+        last = p;
+        assert!(c["delta_bic"].is_number() && c["name"].is_string(), "{c}");
+    }
+    let t4 = list.iter().find(|c| c["name"] == "tail_rotor.T4").unwrap();
+    assert!(t4["values"]["hover"].is_number() && t4["values"]["60kt"].is_number(), "{t4}");
+    assert!(v["conditions"]["p_value"].is_number() && v["conditions"]["disagree"].is_boolean());
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "--dry-run writes nothing");
 }

@@ -19,3 +19,4 @@ mod common;
 mod fit;
 mod ingest;
 mod review;
+mod schedule;

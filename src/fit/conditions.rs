@@ -1,0 +1,280 @@
+//! Do the flight conditions agree?  One coefficient set fitted to hover and
+//! forward flight at once is a compromise when the model's physics differs from
+//! the aircraft's in a way that depends on speed: each condition would pull the
+//! coefficients elsewhere if it were fitted alone (TM-73254's authors found every
+//! hover fix spoiled 60 kt).
+//!
+//! At the joint estimate, each condition's own optimum is one Gauss-Newton step
+//! away, taken with that condition's rows only (its maneuvers' sensitivities and
+//! residuals, which the statistics have already computed: no simulation is
+//! flown).  The model parameters' steps are compared with their covariances in
+//! a test of homogeneity: `χ² = Σ_c Δ_cᵀ V_c⁻¹ Δ_c` on `Σ_c rank_c − rank` degrees
+//! of freedom, each condition's covariance `V_c` its Cramér-Rao bound from its own
+//! rows with the nuisance parameters profiled out, inflated per coefficient by the
+//! joint fit's colored-residual ratio.  The maneuvers and channels whose cost the
+//! steps would lower most are those that carry the disagreement.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::problem::OutputErrorProblem;
+use super::sensitivity::BlockJacobian;
+use super::significance::chi2_sf;
+use super::stats::Statistics;
+use crate::record::maneuver::Condition;
+
+/// The p-value below which the conditions' own estimates differ beyond chance.
+pub const DISAGREE_P: f64 = 1e-3;
+
+/// The fraction of a condition's cost its own estimate must save for the
+/// difference to matter.  Flight records of tens of thousands of samples make
+/// every model imperfection significant (noisy control sensors alone move each
+/// condition's own estimate several standard errors); what matters to a model
+/// is whether one set costs a condition a visible part of its fit.
+pub const MATERIAL_SAVING: f64 = 0.01;
+
+/// Each condition's own estimate of one model parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplitParameter {
+    pub label: String,
+    /// The joint estimate.
+    pub joint: f64,
+    /// Per condition (in [`ConditionSplit::conditions`] order): its own estimate
+    /// and standard error (NaN where it cannot see the parameter).
+    pub own: Vec<(f64, f64)>,
+    /// The largest |difference| / combined standard error between two conditions.
+    pub z: f64,
+}
+
+/// A maneuver's channel whose cost its condition's own estimate would lower.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Carrier {
+    pub maneuver: String,
+    pub channel: crate::record::channels::Channel,
+    /// Its share of the cost all conditions' own estimates would save.
+    pub share: f64,
+}
+
+/// How the conditions of a fit disagree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConditionSplit {
+    pub conditions: Vec<Condition>,
+    pub parameters: Vec<SplitParameter>,
+    pub chi2: f64,
+    pub dof: usize,
+    pub p_value: f64,
+    /// The cost each condition's own estimate would save, fraction of that
+    /// condition's cost at the joint estimate.
+    pub saving: Vec<f64>,
+    /// The maneuvers and channels that carry the disagreement, largest first
+    /// (those above 5 % of the saving, at most eight).
+    pub carriers: Vec<Carrier>,
+}
+
+impl ConditionSplit {
+    /// Whether the conditions disagree: beyond chance, and by more than
+    /// [`MATERIAL_SAVING`] of some condition's cost.
+    pub fn disagree(&self) -> bool {
+        self.p_value < DISAGREE_P && self.saving.iter().any(|&s| s > MATERIAL_SAVING)
+    }
+}
+
+/// Symmetric pseudo-inverse (eigenvalues below `rel` of the largest dropped) and its
+/// rank, on a unit-diagonal scaling.
+fn pinv(a: &DMatrix<f64>, rel: f64) -> (DMatrix<f64>, usize) {
+    let n = a.nrows();
+    let d: Vec<f64> = (0..n).map(|i| if a[(i, i)] > 0.0 { 1.0 / a[(i, i)].sqrt() } else { 0.0 }).collect();
+    let scaled = DMatrix::from_fn(n, n, |i, j| a[(i, j)] * d[i] * d[j]);
+    let eig = nalgebra::SymmetricEigen::new(scaled);
+    let top = eig.eigenvalues.iter().cloned().fold(0.0f64, f64::max);
+    let mut inv = DMatrix::zeros(n, n);
+    let mut rank = 0;
+    for (k, &l) in eig.eigenvalues.iter().enumerate() {
+        if l > rel * top && l > 0.0 {
+            rank += 1;
+            let v = eig.eigenvectors.column(k);
+            inv += (v * v.transpose()) / l;
+        }
+    }
+    (DMatrix::from_fn(n, n, |i, j| inv[(i, j)] * d[i] * d[j]), rank)
+}
+
+/// The split of a fit at `theta` whose sensitivities are `jac`, residuals `r` and
+/// row weights `w`, with statistics `stats`; `None` with fewer than two
+/// conditions.
+pub fn split(
+    problem: &OutputErrorProblem,
+    theta: &DVector<f64>,
+    jac: &BlockJacobian,
+    r: &DVector<f64>,
+    w: &DVector<f64>,
+    stats: &Statistics,
+) -> Option<ConditionSplit> {
+    let mut conditions: Vec<Condition> = Vec::new();
+    for md in &problem.maneuvers {
+        if !conditions.contains(&md.maneuver.condition) {
+            conditions.push(md.maneuver.condition);
+        }
+    }
+    if conditions.len() < 2 {
+        return None;
+    }
+    conditions
+        .sort_by(|a, b| a.nominal_kt().unwrap_or(f64::INFINITY).total_cmp(&b.nominal_kt().unwrap_or(f64::INFINITY)));
+    let n = theta.len();
+    let model: Vec<usize> = (0..n).filter(|&j| problem.params[j].kind.is_model()).collect();
+    let nk = model.len();
+    // The colored-residual inflation of each model parameter.
+    let inflation: Vec<f64> = model
+        .iter()
+        .map(|&j| {
+            let k = stats.std_error[j] / stats.std_error_cr[j];
+            if k.is_finite() { k.max(1.0) } else { 1.0 }
+        })
+        .collect();
+    let (_, rank_joint) = pinv(&DMatrix::from_fn(nk, nk, |a, b| stats.covariance_cr[(model[a], model[b])]), 1e-10);
+    let mut steps = Vec::new();
+    let mut covariances = Vec::new();
+    let mut ranks = 0;
+    let mut savings = Vec::new();
+    let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
+    for c in &conditions {
+        let sub = BlockJacobian {
+            n_params: n,
+            blocks: jac
+                .blocks
+                .iter()
+                .filter(|b| problem.maneuvers[b.maneuver].maneuver.condition == *c)
+                .cloned()
+                .collect(),
+            priors: Vec::new(),
+        };
+        let (h, g) = sub.normal_equations(w, r);
+        let (hinv, _) = pinv(&h, 1e-12);
+        let step = &hinv * &g;
+        // The model parameters' covariance with the nuisance profiled out.
+        let v = DMatrix::from_fn(nk, nk, |a, b| hinv[(model[a], model[b])] * inflation[a] * inflation[b]);
+        let (_, rank) = pinv(&v, 1e-10);
+        ranks += rank;
+        // The cost the step would save, per maneuver and channel.
+        let mut cost = 0.0;
+        let mut saved = 0.0;
+        for blk in &sub.blocks {
+            let dy: DVector<f64> = {
+                let s = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&j| step[j]));
+                &blk.j * s
+            };
+            for b in problem.blocks.iter().filter(|b| b.maneuver == blk.maneuver) {
+                let mut fall = 0.0;
+                for i in 0..b.samples.len() {
+                    let row = b.first_row + i;
+                    let local = row - blk.first_row;
+                    let wr = w[row] * r[row];
+                    let wn = w[row] * (r[row] - dy[local]);
+                    cost += 0.5 * wr * wr;
+                    fall += 0.5 * (wr * wr - wn * wn);
+                }
+                saved += fall;
+                per_carrier.push((b.maneuver, b.output, fall));
+            }
+        }
+        savings.push(if cost > 0.0 { saved / cost } else { 0.0 });
+        steps.push(DVector::from_iterator(nk, model.iter().map(|&j| step[j])));
+        covariances.push(v);
+    }
+    let mut chi2 = 0.0;
+    for (s, v) in steps.iter().zip(&covariances) {
+        let (vinv, _) = pinv(v, 1e-10);
+        chi2 += (s.transpose() * vinv * s)[(0, 0)];
+    }
+    let dof = ranks.saturating_sub(rank_joint);
+    let parameters = model
+        .iter()
+        .enumerate()
+        .map(|(a, &j)| {
+            let own: Vec<(f64, f64)> = steps
+                .iter()
+                .zip(&covariances)
+                .map(|(s, v)| {
+                    let var = v[(a, a)];
+                    if var > 0.0 { (theta[j] + s[a], var.sqrt()) } else { (f64::NAN, f64::NAN) }
+                })
+                .collect();
+            let mut z: f64 = 0.0;
+            for x in 0..own.len() {
+                for y in x + 1..own.len() {
+                    let d = (own[x].0 - own[y].0) / (own[x].1.powi(2) + own[y].1.powi(2)).sqrt();
+                    if d.is_finite() {
+                        z = z.max(d.abs());
+                    }
+                }
+            }
+            SplitParameter { label: problem.params[j].label.clone(), joint: theta[j], own, z }
+        })
+        .collect();
+    let total: f64 = per_carrier.iter().map(|c| c.2.max(0.0)).sum();
+    per_carrier.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let carriers = per_carrier
+        .iter()
+        .filter(|c| total > 0.0 && c.2 / total > 0.05)
+        .take(8)
+        .map(|&(m, o, f)| Carrier {
+            maneuver: problem.maneuvers[m].maneuver.name.clone(),
+            channel: problem.outputs[o],
+            share: f / total,
+        })
+        .collect();
+    Some(ConditionSplit { conditions, parameters, chi2, dof, p_value: chi2_sf(chi2, dof), saving: savings, carriers })
+}
+
+impl ConditionSplit {
+    /// The finding in words, one line each (the report and the terminal print
+    /// them): the test, the coefficients the conditions pull apart, the maneuvers
+    /// and channels that carry it, and what to do.
+    pub fn lines(&self, record: &str) -> Vec<String> {
+        let names: Vec<String> = self.conditions.iter().map(|c| c.to_string()).collect();
+        let mut out = Vec::new();
+        let test = format!("χ² = {:.1} on {} degrees of freedom, p = {:.2e}", self.chi2, self.dof, self.p_value);
+        let saving: Vec<String> =
+            names.iter().zip(&self.saving).map(|(n, s)| format!("{n} {:.1} %", 100.0 * s)).collect();
+        if !self.disagree() {
+            let chance =
+                if self.p_value < DISAGREE_P { "differ beyond chance" } else { "are within chance of each other" };
+            out.push(format!(
+                "The conditions ({}) agree: fitted alone, each would lower its cost by less than {:.0} % ({}); \
+                 their own estimates {chance} ({test}).",
+                names.join(", "),
+                100.0 * MATERIAL_SAVING,
+                saving.join(", ")
+            ));
+            return out;
+        }
+        out.push(format!(
+            "The conditions disagree: no single coefficient set matches {} alike ({test}); the estimate is their compromise.",
+            names.join(" and ")
+        ));
+        let mut pulled: Vec<&SplitParameter> = self.parameters.iter().filter(|p| p.z > 3.0).collect();
+        pulled.sort_by(|a, b| b.z.total_cmp(&a.z));
+        for p in pulled.iter().take(5) {
+            let own: Vec<String> = p
+                .own
+                .iter()
+                .zip(&names)
+                .map(|((v, se), n)| if v.is_finite() { format!("{n} {v:.5} ± {se:.2e}") } else { format!("{n} -") })
+                .collect();
+            out.push(format!("  {}: joint {:.5}; alone {} ({:.1} σ apart)", p.label, p.joint, own.join(", "), p.z));
+        }
+        out.push(format!("  Each condition fitted alone would lower its cost by: {}.", saving.join(", ")));
+        if !self.carriers.is_empty() {
+            let c: Vec<String> = self
+                .carriers
+                .iter()
+                .map(|c| format!("{} {} ({:.0} %)", c.maneuver, c.channel.name(), 100.0 * c.share))
+                .collect();
+            out.push(format!("  Carried by: {}.", c.join(", ")));
+        }
+        out.push(format!(
+            "  To find the coefficient that must change with speed: uh1h-fit fit {record} --find-schedule"
+        ));
+        out
+    }
+}

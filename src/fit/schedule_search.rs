@@ -1,0 +1,319 @@
+//! Which coefficient must change with speed?  (`uh1h-fit fit --find-schedule`)
+//!
+//! From the one-set fit, each candidate extends the model by one thing, and is
+//! fitted again from the one-set estimate (its nuisance parameters too):
+//! - each free coefficient scheduled on airspeed, with a point at each condition
+//!   of the record (hover 0 kt, 60 kt, ...): one parameter more per extra
+//!   condition;
+//! - each structure switch of the model freed in [0, 1]
+//!   (`main_rotor.h_force_k_lm2`, the non-classical H-force term, 1 in the
+//!   report; `main_rotor.torque_rate_terms`, the shaft-torque rate terms, 0 in
+//!   the report): one parameter more.
+//!
+//! They are ranked by the likelihood-ratio test against the one-set fit
+//! ([`super::significance`], corrected for colored residuals), with the
+//! chi-squared p-value and the change of BIC.  The data *require* the best
+//! candidate when its p-value is below [`REQUIRED_P`], its BIC falls, and it
+//! lowers some condition's residual variance by more than
+//! [`super::conditions::MATERIAL_SAVING`].
+
+use super::significance::LikelihoodRatio;
+use super::{FitError, FitResult, FitSpec};
+use crate::coeffs::schedule::fmt_kt;
+use crate::record::FlightRecord;
+use crate::record::maneuver::{Condition, Maneuver};
+
+/// The model's structure switches a search frees, with the bounds of their
+/// multipliers.
+pub const STRUCTURE_SWITCHES: [&str; 2] = ["main_rotor.h_force_k_lm2", "main_rotor.torque_rate_terms"];
+
+/// The p-value a candidate must beat to be required.
+pub const REQUIRED_P: f64 = 1e-3;
+
+/// What a candidate adds to the model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CandidateKind {
+    /// A free coefficient scheduled on airspeed.
+    Schedule,
+    /// A structure switch freed.
+    Switch,
+}
+
+/// One candidate's fit and its test against the one-set fit.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    pub name: String,
+    pub kind: CandidateKind,
+    /// The test; `None` when the candidate's fit failed.
+    pub test: Option<LikelihoodRatio>,
+    /// The test's p-value adjusted for the number of candidates the search tried
+    /// (Holm-Bonferroni): with a dozen candidates, one would reach p < 0.01 by
+    /// chance in about one search in eight.
+    pub p_adjusted: f64,
+    /// The candidate's values: per schedule point (its condition's name, value,
+    /// standard error), or the switch's one value.
+    pub values: Vec<(String, f64, f64)>,
+    /// Per condition: the fall of its residual variance (geometric mean over
+    /// channels) from the one-set fit, fraction.
+    pub variance_fall: Vec<(Condition, f64)>,
+    /// Whether the candidate's fit converged, and why not.
+    pub termination: String,
+    pub converged: bool,
+    /// The candidate's whole fit (kept for the best one).
+    pub fit: Option<Box<FitResult>>,
+    /// Why the candidate could not be fitted.
+    pub error: Option<String>,
+}
+
+impl Candidate {
+    /// The p-value of one test alone (1 for a failed candidate).
+    pub fn p_single(&self) -> f64 {
+        self.test.map_or(1.0, |t| t.p_value)
+    }
+
+    /// The p-value adjusted for the search ([`Candidate::p_adjusted`]).
+    pub fn p_value(&self) -> f64 {
+        self.p_adjusted
+    }
+
+    /// The largest fall of a condition's residual variance.
+    pub fn largest_fall(&self) -> f64 {
+        self.variance_fall.iter().map(|x| x.1).fold(0.0, f64::max)
+    }
+
+    /// Whether the data require this candidate.
+    pub fn required(&self) -> bool {
+        self.converged
+            && self.test.is_some_and(|t| t.p_value < REQUIRED_P && t.delta_bic < 0.0)
+            && self.largest_fall() > super::conditions::MATERIAL_SAVING
+    }
+}
+
+/// The search's outcome: every candidate, best first.
+#[derive(Debug, Clone)]
+pub struct ScheduleSearch {
+    /// The schedule points, kt (one per condition of the record).
+    pub points_kt: Vec<f64>,
+    pub candidates: Vec<Candidate>,
+    /// The one-set model's negative log-likelihood, refitted as the candidates
+    /// are, and whether that refit converged.
+    pub null_nll: f64,
+    pub null_converged: bool,
+}
+
+impl ScheduleSearch {
+    /// The candidate the data require, if any (the best one).
+    pub fn required(&self) -> Option<&Candidate> {
+        self.candidates.first().filter(|c| c.required())
+    }
+
+    /// The search as JSON: `[{"name", "kind", "p_value", "delta_bic", "values": {condition: value}, ...}]`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+        serde_json::Value::Array(
+            self.candidates
+                .iter()
+                .map(|c| {
+                    let values: serde_json::Map<String, serde_json::Value> =
+                        c.values.iter().map(|(k, v, _)| (k.clone(), num(*v))).collect();
+                    let se: serde_json::Map<String, serde_json::Value> =
+                        c.values.iter().map(|(k, _, s)| (k.clone(), num(*s))).collect();
+                    let fall: serde_json::Map<String, serde_json::Value> =
+                        c.variance_fall.iter().map(|(k, v)| (k.to_string(), num(*v))).collect();
+                    serde_json::json!({
+                        "name": c.name,
+                        "kind": match c.kind { CandidateKind::Schedule => "schedule", CandidateKind::Switch => "switch" },
+                        "p_value": c.test.map(|_| num(c.p_adjusted)),
+                        "p_value_single": c.test.map(|t| num(t.p_value)),
+                        "delta_bic": c.test.map(|t| num(t.delta_bic)),
+                        "lr_statistic": c.test.map(|t| num(t.statistic)),
+                        "lr_correction": c.test.map(|t| num(t.correction)),
+                        "lr_corrected": c.test.map(|t| num(t.corrected)),
+                        "dof": c.test.map(|t| t.dof),
+                        "values": values,
+                        "std_errors": se,
+                        "variance_fall": fall,
+                        "converged": c.converged,
+                        "termination": c.termination,
+                        "required": c.required(),
+                        "error": c.error,
+                    })
+                })
+                .collect(),
+        )
+    }
+}
+
+/// A condition's name at a schedule point: `hover` at 0 kt, else `60kt`.
+pub fn point_name(kt: f64) -> String {
+    if kt == 0.0 { "hover".into() } else { format!("{}kt", fmt_kt(kt)) }
+}
+
+/// The variance of `a·θ` under covariance `c`, for a sparse `a`.
+fn quad(c: &nalgebra::DMatrix<f64>, a: &[(usize, f64)]) -> f64 {
+    a.iter().map(|&(i, x)| a.iter().map(|&(j, y)| x * y * c[(i, j)]).sum::<f64>()).sum()
+}
+
+/// Run the search from the one-set fit `joint` of `record` by `spec`, calling `progress(k, n, name)` before each candidate.
+pub fn find_schedule(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    spec: &FitSpec,
+    joint: &FitResult,
+    mut progress: impl FnMut(usize, usize, &str),
+) -> Result<ScheduleSearch, FitError> {
+    // The conditions of the maneuvers the joint fit took: one point each.
+    let mut points_kt: Vec<f64> = joint.maneuvers.iter().filter_map(|m| m.maneuver.condition.nominal_kt()).collect();
+    points_kt.sort_by(f64::total_cmp);
+    points_kt.dedup();
+    // Every candidate fits what the joint fit fitted: its coefficients (those it
+    // dropped as invisible stay fixed), from its estimate.
+    let dropped: Vec<String> = joint
+        .parameters
+        .iter()
+        .filter(|p| p.status == super::ParamStatus::InsensitiveFixed)
+        .map(|p| p.label.clone())
+        .collect();
+    let mut fit_spec = spec.clone();
+    fit_spec.free.retain(|f| !dropped.contains(&f.name));
+    fit_spec.options.drop_insensitive = false;
+    let start = joint.fitted.clone();
+    let warm: Vec<(String, f64)> = joint.parameters.iter().map(|p| (p.label.clone(), p.estimate)).collect();
+    // The one-set model refitted the same way as every candidate, from the same
+    // point: the test compares like with like, whatever the last few digits of
+    // the joint fit's convergence (its noise weights settle slowly).
+    progress(0, 0, "the one-set model, refitted");
+    let null = super::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
+    let nll0 = null.likelihood.nll;
+
+    let mut plans: Vec<(String, CandidateKind, FitSpec)> = Vec::new();
+    if points_kt.len() >= 2 {
+        for f in &fit_spec.free {
+            if fit_spec.schedules.iter().any(|s| s.name == f.name) || start.schedule(&f.name).is_some() {
+                continue;
+            }
+            if fit_spec.ties.iter().any(|t| t.follows == f.name) {
+                continue;
+            }
+            plans.push((f.name.clone(), CandidateKind::Schedule, fit_spec.with_schedule(&f.name, &points_kt)?));
+        }
+    }
+    for sw in STRUCTURE_SWITCHES {
+        if fit_spec.free.iter().any(|f| f.name == sw) {
+            continue;
+        }
+        let mut s = fit_spec.clone();
+        s.free.push(super::spec::Free { name: sw.to_string(), min: 0.0, max: 1.0, prior: None });
+        s.text.push_str(&format!("\n[[free]]\nname = \"{sw}\"\nmin = 0.0\nmax = 1.0\n"));
+        plans.push((sw.to_string(), CandidateKind::Switch, s));
+    }
+
+    let n = plans.len();
+    let mut candidates = Vec::with_capacity(n);
+    for (k, (name, kind, cspec)) in plans.into_iter().enumerate() {
+        crate::interrupt::check()?;
+        progress(k, n, &name);
+        let failed = |e: String| Candidate {
+            name: name.clone(),
+            kind,
+            test: None,
+            p_adjusted: 1.0,
+            values: Vec::new(),
+            variance_fall: Vec::new(),
+            termination: "failed".into(),
+            converged: false,
+            fit: None,
+            error: Some(e),
+        };
+        let res = match super::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
+            Ok(r) => r,
+            Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
+            Err(e) => {
+                candidates.push(failed(crate::io::error_chain(&e)));
+                continue;
+            }
+        };
+        // The added direction and its colored-residual inflation.
+        let index = |label: &str| res.parameters.iter().position(|p| p.label == label);
+        let mut values = Vec::new();
+        let (direction, dof): (Vec<Vec<(usize, f64)>>, usize) = match kind {
+            CandidateKind::Schedule => {
+                let mut idx = Vec::new();
+                for (pi, p) in res.parameters.iter().enumerate() {
+                    if p.label.starts_with(&format!("{name}@")) {
+                        idx.push(pi);
+                    }
+                }
+                for (&pi, &kt) in idx.iter().zip(&points_kt) {
+                    let p = &res.parameters[pi];
+                    values.push((point_name(kt), p.estimate, p.std_error));
+                }
+                let dirs: Vec<Vec<(usize, f64)>> = idx.windows(2).map(|w| vec![(w[0], -1.0), (w[1], 1.0)]).collect();
+                let dof = dirs.len();
+                (dirs, dof)
+            }
+            CandidateKind::Switch => match index(&name) {
+                Some(pi) => {
+                    let p = &res.parameters[pi];
+                    values.push(("all".into(), p.estimate, p.std_error));
+                    (vec![vec![(pi, 1.0)]], 1)
+                }
+                None => (Vec::new(), 0),
+            },
+        };
+        // The parameters' own order in the covariance is the problem's, which the
+        // result's parameter list follows after the dropped coefficients.
+        let offset = res.parameters.iter().take_while(|p| p.status == super::ParamStatus::InsensitiveFixed).count();
+        let shifted: Vec<Vec<(usize, f64)>> =
+            direction.iter().map(|d| d.iter().map(|&(i, x)| (i - offset, x)).collect()).collect();
+        let ratios: Vec<f64> = shifted
+            .iter()
+            .map(|d| quad(&res.covariance, d) / quad(&res.covariance_cr, d))
+            .filter(|r| r.is_finite())
+            .collect();
+        let correction = if ratios.is_empty() { 1.0 } else { ratios.iter().sum::<f64>() / ratios.len() as f64 };
+        let test =
+            (dof > 0).then(|| LikelihoodRatio::new(nll0, res.likelihood.nll, correction, dof, res.likelihood.n_rows));
+        let variance_fall = null
+            .likelihood
+            .by_condition
+            .iter()
+            .filter_map(|(c, nll_c, rows)| {
+                let (_, nll_1, _) = res.likelihood.by_condition.iter().find(|x| x.0 == *c)?;
+                Some((*c, 1.0 - (-2.0 * (nll_c - nll_1) / (*rows).max(1) as f64).exp()))
+            })
+            .collect();
+        candidates.push(Candidate {
+            name: name.clone(),
+            kind,
+            test,
+            p_adjusted: f64::NAN,
+            values,
+            variance_fall,
+            termination: res.termination().to_string(),
+            converged: res.converged(),
+            fit: Some(Box::new(res)),
+            error: None,
+        });
+    }
+    // Best first: the smallest p-value, ties (underflow to 0) by the larger
+    // corrected statistic.
+    candidates.sort_by(|a, b| {
+        a.p_single().total_cmp(&b.p_single()).then_with(|| {
+            let s = |c: &Candidate| c.test.map_or(0.0, |t| t.corrected);
+            s(b).total_cmp(&s(a))
+        })
+    });
+    // Holm's step-down adjustment over the candidates that were tested.
+    let m = candidates.iter().filter(|c| c.test.is_some()).count();
+    let mut running: f64 = 0.0;
+    for (i, c) in candidates.iter_mut().filter(|c| c.test.is_some()).enumerate() {
+        running = running.max(((m - i) as f64 * c.p_single()).min(1.0));
+        c.p_adjusted = running;
+    }
+    // Keep the best candidate's whole fit only.
+    for c in candidates.iter_mut().skip(1) {
+        c.fit = None;
+    }
+    Ok(ScheduleSearch { points_kt, candidates, null_nll: nll0, null_converged: null.converged() })
+}

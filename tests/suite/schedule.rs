@@ -1,0 +1,140 @@
+//! One model for hover and forward flight: a truth that differs between the
+//! conditions in one coefficient, found and answered; a truth that does not,
+//! left alone.
+//!
+//! The records are flown by `synth` through flight-test sensors with exact control
+//! positions (output error's premise; control sensors' noise biases each
+//! condition's own estimate, which the one-set fit reads as a disagreement of a
+//! few per cent, see the README) and with the report's baseline moved in the quick spec's
+//! three free coefficients (`tail_rotor.T4` 17.5, `stabilizer_bar.K_B` 0.46,
+//! `lags.tau_control_axis` 0.16), once as it is and once with `tail_rotor.T4`
+//! scheduled on airspeed (14.9 in hover, 17.5 at 60 kt: the tail rotor's damping
+//! is the coefficient TM-73254's authors tuned by hand).  The fits take the quick
+//! spec's four steps (a longitudinal and a pedal step in each condition); every
+//! coefficient they do not free is the truth's, so a disagreement between the
+//! conditions is the schedule's alone.
+
+use std::path::Path;
+
+use uh1h_fit::coeffs::loading::with_loading;
+use uh1h_fit::coeffs::{Coefficients, Schedule};
+use uh1h_fit::fit::schedule_search::find_schedule;
+use uh1h_fit::fit::{self, FitResult, FitSpec};
+use uh1h_fit::ingest::{self, Format};
+use uh1h_fit::record::FlightRecord;
+use uh1h_fit::record::export::to_mcap;
+use uh1h_fit::record::maneuver::{self, Maneuver};
+use uh1h_fit::synth::{Plan, SynthOptions, generate};
+
+const HOVER_T4: f64 = 14.9;
+const SIXTY_T4: f64 = 17.5;
+
+fn root(rel: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+fn truth(scheduled: bool) -> Coefficients {
+    let mut t = Coefficients::baseline().unwrap();
+    for (name, v) in [("tail_rotor.T4", SIXTY_T4), ("stabilizer_bar.K_B", 0.46), ("lags.tau_control_axis", 0.16)] {
+        t.set_scalar(name, v).unwrap();
+    }
+    if scheduled {
+        t.with_schedule(Schedule::new("tail_rotor.T4", vec![0.0, 60.0], vec![HOVER_T4, SIXTY_T4]).unwrap()).unwrap()
+    } else {
+        t
+    }
+}
+
+fn record(truth: &Coefficients, opts: &SynthOptions) -> (FlightRecord, Vec<Maneuver>) {
+    let path = root("flightdata/flight-test-plan.toml");
+    let plan = Plan::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path.display().to_string()).unwrap();
+    let s = generate(truth, &plan, opts).unwrap();
+    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+    let r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
+    let m = maneuver::detect(&r);
+    (r, m)
+}
+
+/// The quick spec with the default spec's sensor biases (the test day's, shared
+/// by every maneuver) and the stabilizer bar's state at each window's start
+/// estimated too (else it is flown from the measured, noisy rates): errors the
+/// conditions would share unequally.
+fn spec() -> FitSpec {
+    let biases = r#"p_rad_s = "global"
+q_rad_s = "global"
+r_rad_s = "global"
+phi_rad = "global"
+theta_rad = "global"
+psi_rad = "per_maneuver"
+ax_m_s2 = "global"
+ay_m_s2 = "global"
+az_m_s2 = "global""#;
+    let text = include_str!("../fixtures/quick-spec.toml")
+        .replace(r#""theta_rad"]"#, r#""theta_rad", "a1cb_rad", "b1cb_rad"]"#)
+        .replace(r#"psi_rad = "per_maneuver""#, biases);
+    assert!(text.contains("a1cb_rad") && text.contains(r#"az_m_s2 = "global""#));
+    FitSpec::from_toml_str(&text, "quick spec").unwrap()
+}
+
+fn start(r: &FlightRecord) -> Coefficients {
+    with_loading(&Coefficients::baseline().unwrap(), r.metadata.gross_weight_lb, r.metadata.cg_station_in).unwrap()
+}
+
+fn joint(r: &FlightRecord, m: &[Maneuver], spec: &FitSpec) -> FitResult {
+    fit::run(r, m, &start(r), spec, Vec::new()).unwrap()
+}
+
+#[test]
+fn a_coefficient_that_differs_between_conditions_is_found_and_scheduled() {
+    let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
+    let spec = spec();
+    let one = joint(&r, &m, &spec);
+    // The one-set fit ends with its compromise, between the two truths, and says
+    // that the conditions disagree, where, and what to run.
+    let t4 = one.coefficients().find(|p| p.label == "tail_rotor.T4").unwrap().estimate;
+    assert!(t4 > HOVER_T4 && t4 < SIXTY_T4, "the one set's T4 {t4} is a compromise");
+    let split = one.split.as_ref().expect("two conditions give a split");
+    assert!(split.disagree(), "{:?}", split.lines("r"));
+    let lines = split.lines("rec.mcap").join("\n");
+    assert!(lines.contains("tail_rotor.T4") && lines.contains("--find-schedule"), "{lines}");
+    assert!(
+        split.carriers.first().is_some_and(|c| c.maneuver.contains("pedal")),
+        "the pedal steps carry the disagreement: {:?}",
+        split.carriers
+    );
+
+    let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    let names: Vec<(String, f64)> = search.candidates.iter().map(|c| (c.name.clone(), c.p_value())).collect();
+    let best = &search.candidates[0];
+    assert_eq!(best.name, "tail_rotor.T4", "{names:?}");
+    assert!(best.p_value() < 1e-3 && best.required(), "{names:?}");
+    assert!(search.required().is_some());
+    // Every condition's fit improves, the forward flight's most (T4 moved most there).
+    assert!(best.variance_fall.iter().all(|(_, f)| *f > 0.0), "{:?}", best.variance_fall);
+    // The scheduled fit recovers both values within three of their standard errors.
+    for (cond, v, se) in &best.values {
+        let want = if cond == "hover" { HOVER_T4 } else { SIXTY_T4 };
+        assert!((v - want).abs() < 3.0 * se, "{cond}: T4 {v} ± {se}, truth {want}");
+    }
+    // The scheduled set written is a valid set everywhere: it carries its schedule.
+    let fitted = &best.fit.as_ref().unwrap().fitted;
+    let text = best.fit.as_ref().unwrap().fitted_toml("scheduled").unwrap();
+    let back = Coefficients::from_toml_str(&text, "scheduled.toml").unwrap();
+    assert!(back == *fitted && back.schedule("tail_rotor.T4").is_some());
+}
+
+#[test]
+fn one_truth_for_both_conditions_needs_no_schedule() {
+    let (r, m) = record(&truth(false), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
+    let spec = spec();
+    let one = joint(&r, &m, &spec);
+    assert!(one.converged(), "{}", one.termination());
+    let split = one.split.as_ref().unwrap();
+    assert!(!split.disagree(), "{:?}", split.lines("r"));
+    let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    assert!(search.required().is_none());
+    for c in &search.candidates {
+        assert!(c.test.is_some(), "{}: {:?}", c.name, c.error);
+        assert!(c.p_value() > 0.01, "{}: p {} (single test {})", c.name, c.p_value(), c.p_single());
+    }
+}
