@@ -10,6 +10,7 @@ mod fit;
 mod inspect;
 mod merge;
 mod montecarlo;
+mod pareto;
 mod sim;
 mod synth;
 mod trim;
@@ -32,6 +33,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Fit(fit::FitCommand),
+    Pareto(pareto::ParetoCommand),
     Trim(trim::TrimCommand),
     Sim(sim::SimCommand),
     Inspect(inspect::InspectCommand),
@@ -61,11 +63,15 @@ pub fn run() -> anyhow::Result<ExitCode> {
     // SIGINT and SIGTERM stop the long work at its next safe point (nothing
     // half-written is left) in the commands that poll for them; every other
     // command keeps the default disposition and stops at once.
-    if matches!(command, Command::Fit(_) | Command::Synth(_) | Command::Batch(_) | Command::Montecarlo(_)) {
+    if matches!(
+        command,
+        Command::Fit(_) | Command::Pareto(_) | Command::Synth(_) | Command::Batch(_) | Command::Montecarlo(_)
+    ) {
         uh1h_fit::interrupt::install();
     }
     match command {
         Command::Fit(c) => c.run(),
+        Command::Pareto(c) => c.run(),
         Command::Trim(c) => c.run(),
         Command::Sim(c) => c.run(),
         Command::Inspect(c) => c.run(),

@@ -12,6 +12,7 @@ pub mod maneuver_data;
 pub mod noise;
 pub mod observe;
 pub mod params;
+pub mod pareto;
 pub mod part60;
 pub mod problem;
 pub mod profile;

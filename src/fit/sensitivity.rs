@@ -62,7 +62,8 @@ fn input_shift(nominal: &SampledInputs, perturbed: &SampledInputs, eps: f64) -> 
 pub struct BlockJacobian {
     pub n_params: usize,
     pub blocks: Vec<JacBlock>,
-    /// Prior rows: (row, parameter, d(row)/d(parameter)).
+    /// Rows beyond the maneuvers' (priors, penalties): (row, parameter,
+    /// d(row)/d(parameter)), the entries of one row consecutive.
     pub priors: Vec<(usize, usize, f64)>,
 }
 
@@ -108,10 +109,17 @@ impl BlockJacobian {
                 }
             }
         }
-        for &(row, p, d) in &self.priors {
+        // Extra rows: a prior's touches one parameter; a penalty row (see
+        // `pareto`) may touch many, and adds their cross terms.
+        for (k, &(row, p, d)) in self.priors.iter().enumerate() {
             let wi = w[row];
-            h[(p, p)] += wi * wi * d * d;
             g[p] += wi * wi * d * r[row];
+            for &(_, q, d2) in self.priors[k..].iter().take_while(|x| x.0 == row) {
+                h[(p, q)] += wi * wi * d * d2;
+                if q != p {
+                    h[(q, p)] += wi * wi * d * d2;
+                }
+            }
         }
         (h, g)
     }

@@ -184,6 +184,78 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel]) -> Result<String, R
     Ok(svg)
 }
 
+/// The trade-off front as SVG: each point's hover price against its forward
+/// price (1 = that condition fitted alone), weighted-sum points joined in order,
+/// ε-constraint points hollow, the knee ringed, each labelled by its hover weight.
+pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewError> {
+    let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: "pareto front".into(), detail: e.to_string() };
+    let pts: Vec<(f64, f64)> = front.points.iter().map(|p| (p.price_hover, p.price_forward)).collect();
+    let xs: Vec<(f64, f64)> = pts.iter().map(|p| (0.0, p.0)).chain([(0.0, 1.0)]).collect();
+    let ys: Vec<(f64, f64)> = pts.iter().map(|p| (0.0, p.1)).chain([(0.0, 1.0)]).collect();
+    let (x0, x1) = range(&[&xs]);
+    let (y0, y1) = range(&[&ys]);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (760, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("hover against {} price of one model (1 = the condition fitted alone)", front.forward_name),
+                ("sans-serif", 16),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("hover price")
+            .y_desc(format!("{} price", front.forward_name))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(222, 222, 222))
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let swept: Vec<(f64, f64)> =
+            front.points.iter().filter(|p| p.epsilon.is_none()).map(|p| (p.price_hover, p.price_forward)).collect();
+        chart
+            .draw_series(LineSeries::new(swept.clone(), ShapeStyle::from(FITTED).stroke_width(2)))
+            .map_err(|e| err(&e))?;
+        chart.draw_series(swept.iter().map(|&p| Circle::new(p, 4, FITTED.filled()))).map_err(|e| err(&e))?;
+        chart
+            .draw_series(
+                front.points.iter().filter(|p| p.epsilon.is_some()).map(|p| {
+                    Circle::new((p.price_hover, p.price_forward), 5, ShapeStyle::from(BASELINE).stroke_width(2))
+                }),
+            )
+            .map_err(|e| err(&e))?;
+        if let Some(k) = front.points.get(front.knee) {
+            chart
+                .draw_series([Circle::new(
+                    (k.price_hover, k.price_forward),
+                    9,
+                    ShapeStyle::from(BLACK).stroke_width(1),
+                )])
+                .map_err(|e| err(&e))?;
+        }
+        chart
+            .draw_series([Cross::new((1.0, 1.0), 6, ShapeStyle::from(MEASURED).stroke_width(2))])
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series(front.points.iter().filter(|p| p.epsilon.is_none()).map(|p| {
+                Text::new(
+                    format!("w={:.2}", p.weight_hover),
+                    (p.price_hover, p.price_forward),
+                    ("sans-serif", 11).into_font(),
+                )
+            }))
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+    }
+    Ok(svg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -401,6 +401,93 @@ pub fn write_report(dir: &RunDir, r: &FitResult, fitted_set: Option<&Path>) -> R
     Ok(path)
 }
 
+/// The trade-off front as Markdown: how it was traced, its points (prices, Part
+/// 60 verdicts, coefficients) and the coefficients the conditions fight over.
+pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str) -> String {
+    let fwd = &front.forward_name;
+    let mut s = String::new();
+    let _ = writeln!(s, "# Hover against {fwd}: the trade-off front of `{record}`");
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Each condition fitted alone first (hover: {} in {} iterations; {fwd}: {} in {} iterations); \
+         its noise estimate measures its price from then on: the mean of (residual / its noise)², \
+         1 at its own best fit. The front minimises w·price(hover) + (1 − w)·price({fwd}) from w = 0 \
+         (all {fwd}) to w = 1 (all hover), each point warm-started from its neighbour; ε-constraint \
+         points (hover price minimised with the {fwd} price bounded) fill the gaps a weighted sum jumps.",
+        front.hover_alone.termination(),
+        front.hover_alone.iterations,
+        front.forward_alone.termination(),
+        front.forward_alone.iterations,
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(s, "![front](pareto.svg)");
+    let _ = writeln!(s);
+    let names: Vec<String> =
+        front.points.first().map(|p| p.coefficients.iter().map(|c| c.0.clone()).collect()).unwrap_or_default();
+    let _ = write!(s, "| point | w (hover) | price hover | price {fwd} | Part 60 hover | Part 60 {fwd} | converged |");
+    for n in &names {
+        let _ = write!(s, " `{n}` |");
+    }
+    let _ = writeln!(s);
+    let _ = write!(s, "|---:|---:|---:|---:|---:|---:|---|");
+    for _ in &names {
+        let _ = write!(s, "---:|");
+    }
+    let _ = writeln!(s);
+    for (k, p) in front.points.iter().enumerate() {
+        let w = match p.epsilon {
+            Some(e) => format!("ε: {fwd} ≤ {e:.3}"),
+            None => format!("{:.3}", p.weight_hover),
+        };
+        let knee = if k == front.knee { " (knee)" } else { "" };
+        let _ = write!(
+            s,
+            "| {k}{knee} | {w} | {:.4} | {:.4} | {}/{} | {}/{} | {} |",
+            p.price_hover,
+            p.price_forward,
+            p.part60_hover.0,
+            p.part60_hover.1,
+            p.part60_forward.0,
+            p.part60_forward.1,
+            if p.converged { "yes".to_string() } else { format!("no: {}", p.termination) }
+        );
+        for (_, v) in &p.coefficients {
+            let _ = write!(s, " {} |", sig(*v));
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s);
+    let contested = front.contested();
+    if contested.is_empty() {
+        let _ = writeln!(
+            s,
+            "No coefficient moves along the front by more than three standard errors: the conditions do not fight over any."
+        );
+    } else {
+        let list: Vec<String> = contested.iter().map(|(l, z)| format!("`{l}` ({z:.0} s.e.)")).collect();
+        let _ = writeln!(
+            s,
+            "Coefficients the conditions fight over (moving along the front by more than three standard errors of the separate fits): {}. \
+             A schedule on airspeed lets each condition have its own value: `uh1h-fit fit {record} --find-schedule`.",
+            list.join(", ")
+        );
+    }
+    s
+}
+
+/// Write `pareto.md` and `pareto.svg` into the run folder (each atomically).
+pub fn write_front_report(
+    dir: &RunDir,
+    front: &crate::fit::pareto::Front,
+    record: &str,
+) -> Result<PathBuf, ReviewError> {
+    crate::io::write_atomic(&dir.file("pareto.svg"), plot::front_svg(front)?.as_bytes())?;
+    let path = dir.file("pareto.md");
+    crate::io::write_atomic(&path, front_markdown(front, record).as_bytes())?;
+    Ok(path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -340,3 +340,42 @@ fn find_schedule_json_lists_the_candidates_best_first() {
     assert!(v["conditions"]["p_value"].is_number() && v["conditions"]["disagree"].is_boolean());
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "--dry-run writes nothing");
 }
+
+/// `uh1h-fit pareto --json`: the documented keys per point, from all-forward to
+/// all-hover; with a run folder, the report, its plot and the recording.
+#[test]
+fn pareto_json_has_the_documented_keys_and_writes_its_review() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/quick-spec.toml");
+    let reports = dir.path().join("reports");
+    let (code, out, err) = run(&[
+        "pareto",
+        &sample(),
+        "--spec",
+        spec,
+        "--points",
+        "3",
+        "--json",
+        "--reports-dir",
+        reports.to_str().unwrap(),
+        "--run",
+        "p",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let points = v["points"].as_array().expect("points");
+    assert!(points.len() >= 3);
+    assert_eq!(points[0]["weight_hover"].as_f64(), Some(0.0));
+    assert_eq!(points.last().unwrap()["weight_hover"].as_f64(), Some(1.0));
+    for p in points {
+        for key in ["weight_hover", "cost_hover", "cost_60kt", "price_hover", "price_60kt"] {
+            assert!(p[key].is_number(), "{key}: {p}");
+        }
+        assert!(p["coefficients"]["tail_rotor.T4"].is_number(), "{p}");
+        assert!(p["part60"]["hover"]["checks"].is_number(), "{p}");
+    }
+    for f in ["pareto.md", "pareto.svg", "pareto.rrd"] {
+        assert!(reports.join("p").join(f).is_file(), "{f}");
+    }
+    assert_clean_failure(&["pareto", &sample(), "--points", "2"], "--points");
+}

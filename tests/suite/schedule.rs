@@ -138,3 +138,38 @@ fn one_truth_for_both_conditions_needs_no_schedule() {
         assert!(c.p_value() > 0.01, "{}: p {} (single test {})", c.name, c.p_value(), c.p_single());
     }
 }
+
+/// The trade-off front of the record whose conditions disagree: more than one
+/// point, every point a converged fit, each end as good for its own condition as
+/// that condition fitted alone, the price of one model above 1 for both
+/// conditions in between, and `tail_rotor.T4` the coefficient they fight over.
+#[test]
+fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model() {
+    let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
+    let front = uh1h_fit::fit::pareto::front(&r, &m, &start(&r), &spec(), 5, |_| {}).unwrap();
+    assert!(front.points.len() >= 5);
+    for p in &front.points {
+        assert!(p.converged, "w = {}: {}", p.weight_hover, p.termination);
+    }
+    let (first, last) = (&front.points[0], front.points.last().unwrap());
+    // The ends are the separate fits: each exactly as good as its condition alone.
+    assert!((first.price_forward - 1.0).abs() < 1e-6 && first.price_hover > 1.2, "all forward: {first:?}");
+    assert!((last.price_hover - 1.0).abs() < 1e-6 && last.price_forward > 1.2, "all hover: {last:?}");
+    let knee = &front.points[front.knee];
+    assert!(knee.price_hover > 1.0 && knee.price_forward > 1.0, "{knee:?}");
+    // Along the front the hover price falls as its weight grows, the forward price rises.
+    for w in front.points.windows(2) {
+        assert!(w[1].price_hover <= w[0].price_hover * 1.001 && w[1].price_forward >= w[0].price_forward * 0.999);
+    }
+    let contested = front.contested();
+    assert_eq!(contested.first().map(|c| c.0.as_str()), Some("tail_rotor.T4"), "{contested:?}");
+    let t4 = |p: &uh1h_fit::fit::pareto::ParetoPoint| p.coefficients.iter().find(|c| c.0 == "tail_rotor.T4").unwrap().1;
+    assert!((t4(first) - SIXTY_T4).abs() < 0.2 && (t4(last) - HOVER_T4).abs() < 0.2, "{} .. {}", t4(first), t4(last));
+    // The JSON the command prints.
+    let v = front.to_json();
+    let p0 = &v["points"][0];
+    for key in ["weight_hover", "cost_hover", "cost_60kt", "price_hover", "price_60kt"] {
+        assert!(p0[key].is_number(), "{key}: {p0}");
+    }
+    assert!(p0["coefficients"]["tail_rotor.T4"].is_number());
+}

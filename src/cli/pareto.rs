@@ -1,0 +1,148 @@
+//! `uh1h-fit pareto`: the hover / forward-flight trade-off front.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::bail;
+use clap::Args;
+use uh1h_fit::fit::pareto::{Front, front};
+use uh1h_fit::review::recording::{Recording, front_layout, log_front};
+use uh1h_fit::review::report::{front_markdown, sig, write_front_report};
+
+use super::common::{RecordArgs, ReviewArgs};
+
+/// Trace the trade-off between hover and forward flight: fit each condition
+/// alone, then the default free coefficients with the two conditions' costs
+/// weighted from all-forward to all-hover (with ε-constraint points where the
+/// front is not convex), and report each point's price of one model per
+/// condition, coefficients and Part 60 verdicts (reports/<run>/pareto.md,
+/// pareto.svg, pareto.rrd).
+#[derive(Debug, Args, Clone)]
+pub struct ParetoCommand {
+    /// The flight record (.mcap or .csv).
+    pub file: PathBuf,
+    /// Points of the weight sweep (3 or more), ε-constraint points besides.
+    #[arg(long, value_name = "N", default_value_t = 9)]
+    pub points: usize,
+    /// Fit specification (TOML); default: fits/specs/default.toml.
+    #[arg(long, value_name = "SPEC")]
+    pub spec: Option<PathBuf>,
+    /// Starting coefficient set; default: the report's baseline.
+    #[arg(long, value_name = "FILE")]
+    pub coeffs: Option<PathBuf>,
+    /// Gross weight, lb (default: the record's metadata, else the set's).
+    #[arg(long, value_name = "W")]
+    pub weight_lb: Option<f64>,
+    /// c.g. station, in (default: the record's metadata, else the set's).
+    #[arg(long, value_name = "STA")]
+    pub cg_station_in: Option<f64>,
+    #[command(flatten)]
+    pub record: RecordArgs,
+    #[command(flatten)]
+    pub review: ReviewArgs,
+    /// Write nothing: no report or recording file.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Print the front as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl ParetoCommand {
+    pub fn run(&self) -> anyhow::Result<ExitCode> {
+        if !(3..=101).contains(&self.points) {
+            bail!("--points {} must be in 3..=101", self.points);
+        }
+        let record = self.record.read(&self.file)?;
+        let setup = uh1h_fit::fit::setup(
+            &record,
+            self.spec.as_deref(),
+            self.coeffs.as_deref(),
+            self.weight_lb,
+            self.cg_station_in,
+        )?;
+        for w in &setup.detection.warnings {
+            eprintln!("warning: {w}");
+        }
+        let stem = super::common::stem(&self.file);
+        let run_dir = self.review.run_dir(&format!("{stem}-pareto"))?;
+        let quiet = self.json;
+        let f = front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, self.points, |what| {
+            if !quiet {
+                eprintln!("  front: {what}");
+            }
+        })?;
+        uh1h_fit::interrupt::check()?;
+        let record_name = self.file.display().to_string();
+        let mut report = None;
+        let mut rrd = None;
+        if !self.dry_run {
+            report = Some(write_front_report(&run_dir, &f, &record_name)?);
+        }
+        let sinks = self.review.sinks(&run_dir, "pareto", !self.dry_run);
+        if sinks != Default::default() {
+            let names: Vec<String> =
+                f.points.first().map(|p| p.coefficients.iter().map(|c| c.0.clone()).collect()).unwrap_or_default();
+            let rec = Recording::start(&format!("pareto {stem}"), &sinks, front_layout(&names))?;
+            log_front(rec.stream(), &f, &front_markdown(&f, &record_name))?;
+            rrd = rec.finish()?;
+        }
+        if self.json {
+            let mut v = f.to_json();
+            v["report"] = serde_json::json!(report.as_ref().map(|p| p.display().to_string()));
+            v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            print_front(&f);
+            if let Some(p) = &report {
+                println!("report written to {}", p.display());
+            }
+            if let Some(p) = &rrd {
+                println!("Rerun recording written to {} (open it with `rerun {}`)", p.display(), p.display());
+            }
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+fn print_front(f: &Front) {
+    let fwd = &f.forward_name;
+    println!("trade-off front, hover against {fwd}: price of one model per condition (1 = the condition fitted alone)");
+    println!(
+        "  {:>5} {:>22} {:>12} {:>12} {:>10} {:>10}  converged",
+        "point",
+        "w (hover)",
+        "hover",
+        fwd,
+        "P60 hover",
+        format!("P60 {fwd}")
+    );
+    for (k, p) in f.points.iter().enumerate() {
+        let w = match p.epsilon {
+            Some(e) => format!("ε: {fwd} ≤ {e:.3}"),
+            None => format!("{:.3}", p.weight_hover),
+        };
+        println!(
+            "  {:>5} {:>22} {:>12.4} {:>12.4} {:>10} {:>10}  {}{}",
+            k,
+            w,
+            p.price_hover,
+            p.price_forward,
+            format!("{}/{}", p.part60_hover.0, p.part60_hover.1),
+            format!("{}/{}", p.part60_forward.0, p.part60_forward.1),
+            if p.converged { "yes" } else { p.termination },
+            if k == f.knee { "  (knee)" } else { "" }
+        );
+    }
+    let contested = f.contested();
+    if contested.is_empty() {
+        println!("  no coefficient moves along the front by more than three standard errors");
+    } else {
+        println!("  coefficients the conditions fight over (move along the front, in standard errors):");
+        for (l, z) in contested {
+            let vals: Vec<String> =
+                f.points.iter().filter_map(|p| p.coefficients.iter().find(|c| c.0 == l).map(|c| sig(c.1))).collect();
+            println!("    {l:<30} {z:>8.0}   {}", vals.join(" "));
+        }
+    }
+}

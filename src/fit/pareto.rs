@@ -1,0 +1,657 @@
+//! The hover / forward-flight trade-off front (`uh1h-fit pareto`).
+//!
+//! Each condition is first fitted alone: its own best fit, whose noise estimate
+//! σ*_c per channel measures that condition's cost from then on,
+//! `price_c(θ) = mean over c's rows of (r / σ*_c)²`, which is 1 at the
+//! condition's own optimum.  The price of one model for a condition is its price
+//! at a compromise.
+//!
+//! The front is traced with the fit's own bounded Levenberg-Marquardt solver on
+//! the weighted sum `w·price_hover + (1 − w)·price_forward`, `w` from 0 (all
+//! forward flight) to 1 (all hover), each point warm-started from its
+//! neighbour.  A weighted sum reaches only the convex part of a front; where two
+//! neighbouring points leave a gap (more than twice the median step along the
+//! front), ε-constraint points fill it: the hover price minimised with the
+//! forward price held at a bound ε between the two (the bound binds there: the
+//! hover optimum lies beyond it), by a quadratic penalty on the difference added
+//! to the least-squares problem as one more row, stiffened in stages.  Gauss-
+//! Newton does not see the penalty's curvature through the price (the price is
+//! itself a sum of squares), so such a point may stop short of its bound: it is
+//! then reported as not converged, with the prices it reached.  A gap where the
+//! front only bends sharply is refined by the weighted sum at the middle weight
+//! instead.  The front's ends are the two separate fits, with the other
+//! condition's own maneuver parameters (initial states, control offsets,
+//! per-maneuver biases) fitted to its maneuvers with everything else held.
+//! Every point reports whether its fit converged.
+
+use nalgebra::DVector;
+
+use super::noise::NoiseModel;
+use super::problem::OutputErrorProblem;
+use super::sensitivity::{BlockJacobian, Difference};
+use super::solver::{BoundedLm, LeastSquaresProblem, LmState, Outcome};
+use super::{FitError, FitResult, FitSpec};
+use crate::coeffs::Coefficients;
+use crate::record::FlightRecord;
+use crate::record::maneuver::Maneuver;
+
+/// The forward rows' weight in an ε-constraint point's objective (the penalty
+/// holds their price; a little weight keeps their own parameters fitted).
+const EPSILON_OTHER_WEIGHT: f64 = 0.01;
+
+/// One point of the front.
+#[derive(Debug, Clone)]
+pub struct ParetoPoint {
+    /// The hover weight of the weighted sum (for an ε-constraint point: that of
+    /// the neighbours' midpoint, for orientation).
+    pub weight_hover: f64,
+    /// The bound on the forward price, for an ε-constraint point.
+    pub epsilon: Option<f64>,
+    /// The conditions' prices at the point (1: as good as that condition fitted alone).
+    pub price_hover: f64,
+    pub price_forward: f64,
+    /// Each coefficient's value at the point (label, value).
+    pub coefficients: Vec<(String, f64)>,
+    /// Part 60 step-response checks passed / checked, per condition group.
+    pub part60_hover: (usize, usize),
+    pub part60_forward: (usize, usize),
+    pub converged: bool,
+    pub termination: &'static str,
+    pub iterations: u64,
+}
+
+/// The front, ordered from all-forward to all-hover.
+#[derive(Debug, Clone)]
+pub struct Front {
+    /// The forward-flight conditions' name (`60kt`, or `60kt+90kt`).
+    pub forward_name: String,
+    pub points: Vec<ParetoPoint>,
+    /// Each condition fitted alone.
+    pub hover_alone: Box<FitResult>,
+    pub forward_alone: Box<FitResult>,
+    /// The knee: the point nearest the utopia point (1, 1) in prices.
+    pub knee: usize,
+}
+
+impl Front {
+    /// The coefficients that move along the front by more than three of their
+    /// standard errors (the larger of the two separate fits'): those the
+    /// conditions fight over, largest move first (label, move in s.e.).
+    pub fn contested(&self) -> Vec<(String, f64)> {
+        let se = |r: &FitResult, l: &str| r.coefficients().find(|p| p.label == l).map_or(f64::NAN, |p| p.std_error);
+        let mut out = Vec::new();
+        let Some(first) = self.points.first() else { return out };
+        for (label, _) in &first.coefficients {
+            let vals: Vec<f64> =
+                self.points.iter().filter_map(|p| p.coefficients.iter().find(|c| &c.0 == label).map(|c| c.1)).collect();
+            let span = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - vals.iter().cloned().fold(f64::INFINITY, f64::min);
+            let s = se(&self.hover_alone, label).max(se(&self.forward_alone, label));
+            let z = span / s;
+            if z.is_finite() && z > 3.0 {
+                out.push((label.clone(), z));
+            }
+        }
+        out.sort_by(|a, b| b.1.total_cmp(&a.1));
+        out
+    }
+
+    /// The front as JSON (`{"points": [{"weight_hover", "cost_hover", ...}]}`).
+    pub fn to_json(&self) -> serde_json::Value {
+        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+        let fwd = &self.forward_name;
+        serde_json::json!({
+            "forward": fwd,
+            "knee": self.knee,
+            "contested": self.contested().iter().map(|(l, z)| serde_json::json!({"name": l, "move_std_errors": num(*z)})).collect::<Vec<_>>(),
+            "points": self.points.iter().map(|p| {
+                let coeffs: serde_json::Map<String, serde_json::Value> =
+                    p.coefficients.iter().map(|(l, v)| (l.clone(), num(*v))).collect();
+                serde_json::json!({
+                    "weight_hover": num(p.weight_hover),
+                    "epsilon": p.epsilon.map(num),
+                    "cost_hover": num(p.price_hover),
+                    format!("cost_{fwd}"): num(p.price_forward),
+                    "price_hover": num(p.price_hover),
+                    format!("price_{fwd}"): num(p.price_forward),
+                    "coefficients": coeffs,
+                    "part60": {
+                        "hover": {"pass": p.part60_hover.0, "checks": p.part60_hover.1},
+                        fwd.clone(): {"pass": p.part60_forward.0, "checks": p.part60_forward.1},
+                    },
+                    "converged": p.converged,
+                    "termination": p.termination,
+                    "iterations": p.iterations,
+                })
+            }).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// The trade-off problem: the fit's problem over every maneuver, with each
+/// condition's rows weighted by its own noise, and (for an ε-constraint point)
+/// one row more, the penalty on the forward price's excess over ε.
+struct Traded<'a> {
+    inner: &'a OutputErrorProblem,
+    /// Per data row: hover (0) or forward (1).
+    group: Vec<usize>,
+    /// The weights of each group's channels, 1/σ* (model units).
+    weights: [Vec<f64>; 2],
+    /// (ε, the forward price held, and √ρ of the penalty), for an ε-constraint point.
+    constraint: Option<(f64, f64)>,
+    /// Parameters held at these values (the front's ends: a condition's own fit,
+    /// with only the other condition's maneuvers' parameters free).
+    pinned: Option<(Vec<bool>, DVector<f64>)>,
+}
+
+impl Traded<'_> {
+    /// The forward price of residuals `r` (data rows).
+    fn price(&self, g: usize, r: &DVector<f64>) -> f64 {
+        let rows = self.inner.row_channels();
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (i, ch) in rows.iter().enumerate().take(self.inner.n_data_rows) {
+            if let Some(c) = ch
+                && self.group[i] == g
+            {
+                sum += (self.weights[g][*c] * r[i]).powi(2);
+                n += 1;
+            }
+        }
+        if n > 0 { sum / n as f64 } else { f64::NAN }
+    }
+
+    fn rows_of(&self, g: usize) -> usize {
+        self.group.iter().filter(|&&x| x == g).count().max(1)
+    }
+
+    /// The noise model of the weighted sum with hover weight `w` (row groups:
+    /// condition × channel; the penalty row, a prior-like row of weight 1).
+    fn noise(&self, w: f64) -> NoiseModel {
+        let n_out = self.inner.outputs.len();
+        let channels = self.inner.row_channels();
+        let mut rows: Vec<Option<usize>> = channels
+            .iter()
+            .enumerate()
+            .map(|(i, c)| c.map(|c| if i < self.group.len() { self.group[i] * n_out + c } else { c }))
+            .collect();
+        if self.constraint.is_some() {
+            rows.push(None);
+        }
+        // Weights of √(N/N_g) make each group's sum its price times the number of
+        // rows N of both, so that w trades price for price while the information
+        // keeps the scale of the record's (the solver's step test reads its steps
+        // in standard errors).
+        let (nh, nf) = (self.rows_of(0) as f64, self.rows_of(1) as f64);
+        let n = nh + nf;
+        let mut weights = Vec::with_capacity(2 * n_out);
+        weights.extend(self.weights[0].iter().map(|x| x * (w * n / nh).sqrt()));
+        weights.extend(self.weights[1].iter().map(|x| x * ((1.0 - w) * n / nf).sqrt()));
+        NoiseModel::new(rows, weights, false)
+    }
+}
+
+impl LeastSquaresProblem for Traded<'_> {
+    type Error = FitError;
+
+    fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        let (mut lo, mut hi) = self.inner.bounds();
+        if let Some((pinned, at)) = &self.pinned {
+            for (k, &p) in pinned.iter().enumerate() {
+                if p {
+                    lo[k] = at[k];
+                    hi[k] = at[k];
+                }
+            }
+        }
+        (lo, hi)
+    }
+    fn scales(&self) -> DVector<f64> {
+        self.inner.scales()
+    }
+    fn step_tested(&self) -> Vec<bool> {
+        self.inner.step_tested()
+    }
+    fn exact_params(&self) -> Vec<bool> {
+        self.inner.exact_params()
+    }
+    fn simulations(&self) -> u64 {
+        self.inner.simulations()
+    }
+
+    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        let r = self.inner.residuals(theta)?;
+        let Some((eps, sqrt_rho)) = self.constraint else { return Ok(r) };
+        // An equality penalty: a gap-filling point's bound binds (the hover
+        // optimum lies beyond it), and a two-sided penalty has no kink there for
+        // the Gauss-Newton model to stumble on.
+        let excess = self.price(1, &r) - eps;
+        let mut out = DVector::zeros(r.len() + 1);
+        out.rows_mut(0, r.len()).copy_from(&r);
+        out[r.len()] = -sqrt_rho * excess;
+        Ok(out)
+    }
+
+    fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
+        let mut j = self.inner.sensitivities(theta, difference)?;
+        let Some((_, sqrt_rho)) = self.constraint else { return Ok(j) };
+        let r = self.inner.residuals(theta)?;
+        let row = self.inner.n_rows();
+        // The penalty row is −√ρ·(price_f − ε); as a "prediction" its sensitivity
+        // is √ρ·∂price_f/∂θ = −√ρ·(2/N_f) Σ w² r dy/dθ over the forward rows.
+        let channels = self.inner.row_channels();
+        let nf = self.rows_of(1) as f64;
+        let mut grad = vec![0.0; self.inner.n_params()];
+        for blk in &j.blocks {
+            for local in 0..blk.j.nrows() {
+                let i = blk.first_row + local;
+                let (Some(c), 1) = (channels[i], self.group[i]) else { continue };
+                let wr = self.weights[1][c].powi(2) * r[i];
+                for (k, &p) in blk.cols.iter().enumerate() {
+                    grad[p] += wr * blk.j[(local, k)];
+                }
+            }
+        }
+        for (p, g) in grad.into_iter().enumerate() {
+            if g != 0.0 {
+                j.priors.push((row, p, -sqrt_rho * 2.0 / nf * g));
+            }
+        }
+        Ok(j)
+    }
+}
+
+/// Solve `problem` with fixed row weights `noise` from `theta`.
+fn solve(
+    problem: &Traded<'_>,
+    noise: NoiseModel,
+    theta: &DVector<f64>,
+    max_iters: u64,
+) -> Result<(DVector<f64>, Outcome, u64), FitError> {
+    use argmin::core::{Executor, State};
+    let mut solver = BoundedLm::new(problem, noise);
+    if problem.constraint.is_some() {
+        // A penalty row is a stiff rank-one term: let the damping grow further
+        // before a step is given up.
+        solver.tol.max_lambda_increases = 10;
+    }
+    let mut exec = Executor::new(TradedRef(problem), solver)
+        .configure(|s: LmState| s.param(theta.clone()).max_iters(max_iters))
+        .add_observer(super::StopOnSignal, argmin::core::observers::ObserverMode::Always);
+    if std::env::var_os("UH1H_DEBUG_PARETO").is_some() {
+        exec = exec.add_observer(super::observe::Log, argmin::core::observers::ObserverMode::Always);
+    }
+    let res = exec.run().map_err(|e| match e.downcast::<FitError>() {
+        Ok(fe) => fe,
+        Err(e) => FitError::Solver(e.into()),
+    })?;
+    let iterations = res.state().get_iter();
+    let theta = res.state().get_param().cloned().unwrap_or_else(|| theta.clone());
+    Ok((theta, res.solver().outcome(), iterations))
+}
+
+/// [`solve`], restarted (with the damping reset) while a restart still lowers
+/// the cost by more than 1e-5 of it, at most three times: warm-started from a
+/// neighbouring weight, the damped steps can crawl along the valley of the
+/// weight trade until each passes the step test; a fresh start takes the
+/// Gauss-Newton step there.
+fn solve_settled(
+    problem: &Traded<'_>,
+    w: f64,
+    theta: &DVector<f64>,
+    max_iters: u64,
+) -> Result<(DVector<f64>, Outcome, u64), FitError> {
+    let noise = problem.noise(w);
+    let cost = |t: &DVector<f64>| -> Result<f64, FitError> { Ok(noise.cost(&problem.residuals(t)?)) };
+    let (mut t, mut outcome, mut iterations) = solve(problem, problem.noise(w), theta, max_iters)?;
+    let mut c = cost(&t)?;
+    for _ in 0..3 {
+        if !outcome.converged() {
+            break;
+        }
+        let (t2, o2, it2) = solve(problem, problem.noise(w), &t, max_iters)?;
+        let c2 = cost(&t2)?;
+        iterations += it2;
+        let gain = (c - c2) / c.max(1e-300);
+        if c2 < c {
+            t = t2;
+            outcome = o2;
+            c = c2;
+        }
+        if gain < 1e-5 {
+            break;
+        }
+    }
+    Ok((t, outcome, iterations))
+}
+
+/// A borrowed problem for argmin's executor, which owns what it solves.
+struct TradedRef<'a, 'b>(&'a Traded<'b>);
+
+impl LeastSquaresProblem for TradedRef<'_, '_> {
+    type Error = FitError;
+    fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        self.0.bounds()
+    }
+    fn scales(&self) -> DVector<f64> {
+        self.0.scales()
+    }
+    fn step_tested(&self) -> Vec<bool> {
+        self.0.step_tested()
+    }
+    fn exact_params(&self) -> Vec<bool> {
+        self.0.exact_params()
+    }
+    fn simulations(&self) -> u64 {
+        self.0.simulations()
+    }
+    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        self.0.residuals(theta)
+    }
+    fn sensitivities(&self, theta: &DVector<f64>, d: Difference) -> Result<BlockJacobian, FitError> {
+        self.0.sensitivities(theta, d)
+    }
+}
+
+/// Relative tolerance on the forward price at an ε-constraint point.
+pub const EPSILON_TOLERANCE: f64 = 0.01;
+
+/// Minimise the hover price with the forward price held at `eps`: a quadratic
+/// penalty, ρ raised tenfold per stage from about the hover cost's own size, each
+/// stage warm-started from the last; the point's outcome is the last stage's,
+/// and `Stalled` if the bound is missed by more than [`EPSILON_TOLERANCE`].
+fn epsilon_point(
+    traded: &mut Traded<'_>,
+    from: &DVector<f64>,
+    eps: f64,
+    max_iters: u64,
+) -> Result<(DVector<f64>, Outcome, u64), FitError> {
+    let w = 1.0 - EPSILON_OTHER_WEIGHT;
+    let r0 = traded.inner.residuals(from)?;
+    let excess0 = (traded.price(1, &r0) - eps).abs().max(1e-3 * eps);
+    let mut rho = (w * traded.price(0, &r0) / (excess0 * excess0)).clamp(1e-3, 1e6);
+    let (mut theta, mut outcome, mut iterations) = (from.clone(), Outcome::Stalled, 0);
+    for _ in 0..5 {
+        traded.constraint = Some((eps, rho.sqrt()));
+        let (t, o, it) = solve(traded, traded.noise(w), &theta, max_iters)?;
+        theta = t;
+        outcome = o;
+        iterations += it;
+        let r = traded.inner.residuals(&theta)?;
+        if (traded.price(1, &r) - eps).abs() <= EPSILON_TOLERANCE * eps && o.converged() {
+            break;
+        }
+        rho *= 10.0;
+    }
+    let r = traded.inner.residuals(&theta)?;
+    traded.constraint = None;
+    if (traded.price(1, &r) - eps).abs() > EPSILON_TOLERANCE * eps {
+        outcome = Outcome::Stalled;
+    }
+    Ok((theta, outcome, iterations))
+}
+
+/// The weights 1/σ* (model units) of a separate fit's noise estimate.
+fn weights_of(r: &FitResult, outputs: &[crate::record::channels::Channel]) -> Vec<f64> {
+    outputs
+        .iter()
+        .map(|c| {
+            let k = r.outputs.iter().position(|o| o == c);
+            k.map_or(1.0, |k| c.record_per_model() / r.noise_sigma[k])
+        })
+        .collect()
+}
+
+/// Trace the front of `record`'s maneuvers by `spec` from `base` with `n_points`
+/// weights (at least 3), calling `progress(what)` before each fit.
+pub fn front(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    base: &Coefficients,
+    spec: &FitSpec,
+    n_points: usize,
+    mut progress: impl FnMut(&str),
+) -> Result<Front, FitError> {
+    let selected: Vec<Maneuver> = super::select(maneuvers, spec).into_iter().cloned().collect();
+    let mut forward: Vec<String> =
+        selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition.to_string()).collect();
+    forward.sort();
+    forward.dedup();
+    let has_hover = selected.iter().any(|m| m.condition.is_hover());
+    if !has_hover || forward.is_empty() {
+        return Err(FitError::NoManeuvers {
+            record: format!("{} (a front needs hover and forward-flight maneuvers)", record.source),
+        });
+    }
+    let alone = |conditions: Vec<String>, what: &str, progress: &mut dyn FnMut(&str)| {
+        progress(what);
+        let mut s = spec.clone();
+        s.maneuvers.conditions = conditions;
+        super::run(record, &selected, base, &s, Vec::new())
+    };
+    let hover = alone(vec!["hover".into()], "hover alone", &mut progress)?;
+    let fwd = alone(forward.clone(), &format!("{} alone", forward.join("+")), &mut progress)?;
+    // The front's coefficients: those either condition can see.
+    let dropped_by = |r: &FitResult| -> Vec<String> {
+        r.parameters
+            .iter()
+            .filter(|p| p.status == super::ParamStatus::InsensitiveFixed)
+            .map(|p| p.label.clone())
+            .collect()
+    };
+    let (dh, df) = (dropped_by(&hover), dropped_by(&fwd));
+    let mut fit_spec = spec.clone();
+    fit_spec.free.retain(|f| !(dh.contains(&f.name) && df.contains(&f.name)));
+    let problem = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
+    let mut group = vec![0usize; problem.n_data_rows];
+    for b in &problem.blocks {
+        let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
+        for i in 0..b.samples.len() {
+            group[b.first_row + i] = g;
+        }
+    }
+    let weights = [weights_of(&hover, &problem.outputs), weights_of(&fwd, &problem.outputs)];
+    // Start from the forward fit, each maneuver's nuisance from its own condition's fit.
+    let mut theta = problem.initial();
+    for (k, p) in problem.params.iter().enumerate() {
+        let from = |r: &FitResult| r.parameters.iter().find(|q| q.label == p.label).map(|q| q.estimate);
+        let own = if p.kind.is_model() { from(&fwd) } else { from(&fwd).or_else(|| from(&hover)) };
+        if let Some(v) = own.or_else(|| from(&hover)) {
+            theta[k] = v.clamp(p.lower, p.upper);
+        }
+    }
+    let max_iters = spec.options.max_iterations;
+    let mut traded = Traded { inner: &problem, group, weights, constraint: None, pinned: None };
+    let point = |traded: &Traded<'_>, theta: &DVector<f64>, w: f64, eps: Option<f64>, outcome: Outcome, it: u64| {
+        let r = traded.inner.residuals(theta)?;
+        let y = traded.inner.predict_all(theta)?;
+        let mut p60 = [(0usize, 0usize); 2];
+        for (mi, md) in traded.inner.maneuvers.iter().enumerate() {
+            let g = usize::from(!md.maneuver.condition.is_hover());
+            for (oi, ch) in traded.inner.outputs.iter().enumerate() {
+                for c in super::result::channel_fit(md, oi, *ch, &y[mi][oi]).part60 {
+                    p60[g].1 += 1;
+                    p60[g].0 += usize::from(c.pass);
+                }
+            }
+        }
+        Ok::<_, FitError>(ParetoPoint {
+            weight_hover: w,
+            epsilon: eps,
+            price_hover: traded.price(0, &r),
+            price_forward: traded.price(1, &r),
+            coefficients: super::coefficient_values(&traded.inner.params, theta),
+            part60_hover: p60[0],
+            part60_forward: p60[1],
+            converged: outcome.converged(),
+            termination: outcome.text(),
+            iterations: it,
+        })
+    };
+    let n = n_points.max(3);
+    let mut points = Vec::with_capacity(n);
+    // The ends: each condition's own fit, the other condition's maneuvers'
+    // parameters (initial states, offsets, biases of their own) fitted to them
+    // with its coefficients held, so that its price is that of the other
+    // condition's model.  In between, the weighted sums.
+    let own_of = |k: usize, g: usize| {
+        let p = &problem.params[k];
+        let m = match p.kind {
+            super::ParamKind::InitialCondition { maneuver, .. } | super::ParamKind::ControlOffset { maneuver, .. } => {
+                Some(maneuver)
+            }
+            super::ParamKind::Bias { maneuver, .. } => maneuver,
+            _ => None,
+        };
+        m.is_some_and(|m| usize::from(!problem.maneuvers[m].maneuver.condition.is_hover()) == g)
+    };
+    let theta_seed = theta.clone();
+    let seeded = |r: &FitResult, other: &FitResult| {
+        DVector::from_iterator(
+            problem.params.len(),
+            problem.params.iter().enumerate().map(|(k, p)| {
+                let from = |r: &FitResult| r.parameters.iter().find(|q| q.label == p.label).map(|q| q.estimate);
+                from(r).or_else(|| from(other)).unwrap_or(theta_seed[k]).clamp(p.lower, p.upper)
+            }),
+        )
+    };
+    for k in 0..n {
+        crate::interrupt::check()?;
+        let w = k as f64 / (n - 1) as f64;
+        progress(&format!("point {}/{n}, hover weight {w:.3}", k + 1));
+        let end = if k == 0 {
+            Some((&fwd, &hover, 0usize))
+        } else if k == n - 1 {
+            Some((&hover, &fwd, 1))
+        } else {
+            None
+        };
+        let (t, outcome, it) = match end {
+            Some((own, other, other_group)) => {
+                // The other condition's own parameters free, everything else held.
+                let at = seeded(own, other);
+                let pinned: Vec<bool> = (0..problem.params.len()).map(|k| !own_of(k, other_group)).collect();
+                traded.pinned = Some((pinned, at.clone()));
+                let solved = solve(&traded, traded.noise(0.5), &at, max_iters);
+                traded.pinned = None;
+                solved?
+            }
+            None => solve_settled(&traded, w, &theta, max_iters)?,
+        };
+        points.push(point(&traded, &t, w, None, outcome, it)?);
+        theta = t;
+    }
+    // Gaps the weighted sum jumped: fill them with ε-constraint points.
+    let dist = |a: &ParetoPoint, b: &ParetoPoint| {
+        ((a.price_hover - b.price_hover).powi(2) + (a.price_forward - b.price_forward).powi(2)).sqrt()
+    };
+    let mut steps: Vec<f64> = points.windows(2).map(|w| dist(&w[0], &w[1])).collect();
+    steps.sort_by(f64::total_cmp);
+    let median = steps.get(steps.len() / 2).copied().unwrap_or(0.0);
+    let gaps: Vec<usize> = (0..points.len() - 1).filter(|&i| dist(&points[i], &points[i + 1]) > 2.0 * median).collect();
+    let mut extra = Vec::new();
+    for i in gaps {
+        let (a, b) = (&points[i], &points[i + 1]);
+        let w = 0.5 * (a.weight_hover + b.weight_hover);
+        // A gap where the front only bends sharply is refined by the weighted sum
+        // at the middle weight; where that lands on one side (the weighted sum
+        // jumps a non-convex stretch), an ε-constraint point fills it.
+        let start = DVector::from_iterator(
+            theta.len(),
+            (0..theta.len()).map(|k| {
+                let label = &problem.params[k].label;
+                a.coefficients.iter().find(|c| &c.0 == label).map_or(theta[k], |c| c.1)
+            }),
+        );
+        progress(&format!("refining the gap between hover weights {:.3} and {:.3}", a.weight_hover, b.weight_hover));
+        let (t, outcome, it) = solve_settled(&traded, w, &start, max_iters)?;
+        let mid = point(&traded, &t, w, None, outcome, it)?;
+        let span = b.price_forward - a.price_forward;
+        let f = (mid.price_forward - a.price_forward) / span;
+        if f.is_finite() && (0.1..=0.9).contains(&f) {
+            extra.push(mid);
+            continue;
+        }
+        let eps = 0.5 * (a.price_forward + b.price_forward);
+        progress(&format!("ε-constraint point, {} price ≤ {eps:.3}", forward.join("+")));
+        let (t, outcome, it) = epsilon_point(&mut traded, &start, eps, max_iters)?;
+        extra.push(point(&traded, &t, w, Some(eps), outcome, it)?);
+    }
+    points.extend(extra);
+    points
+        .sort_by(|a, b| a.weight_hover.total_cmp(&b.weight_hover).then(a.epsilon.is_some().cmp(&b.epsilon.is_some())));
+    let knee = (0..points.len())
+        .min_by(|&a, &b| {
+            let d = |p: &ParetoPoint| (p.price_hover - 1.0).hypot(p.price_forward - 1.0);
+            d(&points[a]).total_cmp(&d(&points[b]))
+        })
+        .unwrap_or(0);
+    Ok(Front {
+        forward_name: forward.join("+"),
+        points,
+        hover_alone: Box::new(hover),
+        forward_alone: Box::new(fwd),
+        knee,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{Plan, SynthOptions, generate};
+
+    /// The penalty row's sensitivities are those of its residual: checked against
+    /// central differences of the residual itself, at a point where it binds.
+    #[test]
+    fn the_penalty_row_has_the_sensitivities_of_its_residual() {
+        // A truth whose tail-rotor damping differs between the conditions.
+        let truth = Coefficients::baseline()
+            .unwrap()
+            .with_schedule(crate::coeffs::Schedule::new("tail_rotor.T4", vec![0.0, 60.0], vec![12.0, 17.5]).unwrap())
+            .unwrap();
+        let s = generate(&truth, &Plan::default_plan().unwrap(), &SynthOptions::new(3)).unwrap();
+        let bytes = crate::record::export::to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+        let record =
+            crate::ingest::read_bytes(bytes, crate::ingest::Format::Mcap, "t.mcap", &Default::default()).unwrap();
+        let maneuvers: Vec<Maneuver> = crate::record::maneuver::detect(&record)
+            .into_iter()
+            .filter(|m| m.name.starts_with("m03-") || m.name.starts_with("m07-"))
+            .collect();
+        assert_eq!(maneuvers.len(), 2);
+        let spec = FitSpec::from_toml_str(
+            "[fit]\noutputs = [\"p_rad_s\", \"r_rad_s\", \"phi_rad\"]\n[[free]]\nname = \"tail_rotor.T4\"\nmin = 3.0\nmax = 60.0\n[initial_conditions]\nfree = [\"r_rad_s\"]\n",
+            "t",
+        )
+        .unwrap();
+        let mut base = Coefficients::baseline().unwrap();
+        base.set_scalar("tail_rotor.T4", 14.0).unwrap();
+        let problem = OutputErrorProblem::new(&record, &maneuvers, base, &spec).unwrap();
+        let mut group = vec![0usize; problem.n_data_rows];
+        for b in &problem.blocks {
+            let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
+            for i in 0..b.samples.len() {
+                group[b.first_row + i] = g;
+            }
+        }
+        let n_out = problem.outputs.len();
+        let traded = Traded {
+            inner: &problem,
+            group,
+            weights: [vec![100.0; n_out], vec![100.0; n_out]],
+            constraint: Some((0.5, 30.0)),
+            pinned: None,
+        };
+        let theta = problem.initial();
+        let row = problem.n_rows();
+        let j = traded.sensitivities(&theta, Difference::Central).unwrap();
+        for (k, p) in problem.params.iter().enumerate() {
+            let h = 10.0 * p.step.max(1e-6);
+            let (mut hi, mut lo) = (theta.clone(), theta.clone());
+            hi[k] += h;
+            lo[k] -= h;
+            // "prediction" = −residual of the penalty row
+            let fd = -(traded.residuals(&hi).unwrap()[row] - traded.residuals(&lo).unwrap()[row]) / (2.0 * h);
+            let got: f64 = j.priors.iter().filter(|e| e.0 == row && e.1 == k).map(|e| e.2).sum();
+            assert!((got - fd).abs() <= 1e-3 * fd.abs().max(1e-6), "{}: {got} vs central difference {fd}", p.label);
+        }
+    }
+}
