@@ -66,7 +66,7 @@ impl MergeCommand {
         let cov = match truths.as_slice() {
             [one] => {
                 let truth = Coefficients::load(std::path::Path::new(one))?;
-                coverage(&rows, |name| truth.scalar(name).ok())
+                coverage(&rows, |name| truth_of(&truth, name))
             }
             [] => Vec::new(),
             _ => anyhow::bail!(
@@ -141,4 +141,22 @@ impl MergeCommand {
         println!("report written to {}", report.display());
         Ok(ExitCode::SUCCESS)
     }
+}
+
+/// The truth of a coefficient's estimate labelled `name`: a scheduled truth's
+/// value at the point of a scheduled estimate (`tail_rotor.T4@60kt`), none for
+/// a one-set estimate of a coefficient the truth schedules (no single value is
+/// true), else the truth's value.
+fn truth_of(truth: &uh1h_fit::coeffs::Coefficients, name: &str) -> Option<f64> {
+    if let Some((coef, at)) = name.split_once('@') {
+        let kt: f64 = at.strip_suffix("kt")?.parse().ok()?;
+        return match truth.schedule(coef) {
+            Some(s) => Some(s.at(kt)),
+            None => truth.scalar(coef).ok(),
+        };
+    }
+    if truth.schedule(name).is_some() {
+        return None;
+    }
+    truth.scalar(name).ok()
 }

@@ -84,7 +84,13 @@ impl ParetoCommand {
             let names: Vec<String> =
                 f.points.first().map(|p| p.coefficients.iter().map(|c| c.0.clone()).collect()).unwrap_or_default();
             let rec = Recording::start(&format!("pareto {stem}"), &sinks, front_layout(&names))?;
-            log_front(rec.stream(), &f, &front_markdown(&f, &record_name))?;
+            // The report's text without its plot (an image file the viewer cannot see).
+            let text: String = front_markdown(&f, &record_name)
+                .lines()
+                .filter(|l| !l.starts_with("!["))
+                .map(|l| format!("{l}\n"))
+                .collect();
+            log_front(rec.stream(), &f, &text)?;
             rrd = rec.finish()?;
         }
         if self.json {
@@ -131,7 +137,13 @@ fn print_front(f: &Front) {
             format!("{}/{}", p.part60_hover.0, p.part60_hover.1),
             format!("{}/{}", p.part60_forward.0, p.part60_forward.1),
             if p.converged { "yes" } else { p.termination },
-            if k == f.knee { "  (knee)" } else { "" }
+            if k == f.knee {
+                "  (knee)"
+            } else if p.dominated {
+                "  (dominated: another point is as good for both)"
+            } else {
+                ""
+            }
         );
     }
     let contested = f.contested();

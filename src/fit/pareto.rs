@@ -12,9 +12,9 @@
 //! neighbour.  A weighted sum reaches only the convex part of a front; where two
 //! neighbouring points leave a gap (more than twice the median step along the
 //! front), ε-constraint points fill it: the hover price minimised with the
-//! forward price held at a bound ε between the two (the bound binds there: the
-//! hover optimum lies beyond it), by a quadratic penalty on the difference added
-//! to the least-squares problem as one more row, stiffened in stages.  Gauss-
+//! forward price at most ε, between the two, by a quadratic penalty on the
+//! excess added to the least-squares problem as one more row, stiffened in
+//! stages.  Gauss-
 //! Newton does not see the penalty's curvature through the price (the price is
 //! itself a sum of squares), so such a point may stop short of its bound: it is
 //! then reported as not converged, with the prices it reached.  A gap where the
@@ -58,6 +58,10 @@ pub struct ParetoPoint {
     pub converged: bool,
     pub termination: &'static str,
     pub iterations: u64,
+    /// Another point of the front is at least as good for both conditions and
+    /// better for one (an end whose own fit left a coefficient it cannot see
+    /// where the other condition pays for it, say).
+    pub dominated: bool,
 }
 
 /// The front, ordered from all-forward to all-hover.
@@ -120,6 +124,7 @@ impl Front {
                         fwd.clone(): {"pass": p.part60_forward.0, "checks": p.part60_forward.1},
                     },
                     "converged": p.converged,
+                    "dominated": p.dominated,
                     "termination": p.termination,
                     "iterations": p.iterations,
                 })
@@ -221,10 +226,8 @@ impl LeastSquaresProblem for Traded<'_> {
     fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
         let r = self.inner.residuals(theta)?;
         let Some((eps, sqrt_rho)) = self.constraint else { return Ok(r) };
-        // An equality penalty: a gap-filling point's bound binds (the hover
-        // optimum lies beyond it), and a two-sided penalty has no kink there for
-        // the Gauss-Newton model to stumble on.
-        let excess = self.price(1, &r) - eps;
+        // A penalty on the excess only: the bound is an upper one.
+        let excess = (self.price(1, &r) - eps).max(0.0);
         let mut out = DVector::zeros(r.len() + 1);
         out.rows_mut(0, r.len()).copy_from(&r);
         out[r.len()] = -sqrt_rho * excess;
@@ -233,9 +236,12 @@ impl LeastSquaresProblem for Traded<'_> {
 
     fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
         let mut j = self.inner.sensitivities(theta, difference)?;
-        let Some((_, sqrt_rho)) = self.constraint else { return Ok(j) };
+        let Some((eps, sqrt_rho)) = self.constraint else { return Ok(j) };
         let r = self.inner.residuals(theta)?;
         let row = self.inner.n_rows();
+        if self.price(1, &r) <= eps {
+            return Ok(j);
+        }
         // The penalty row is −√ρ·(price_f − ε); as a "prediction" its sensitivity
         // is √ρ·∂price_f/∂θ = −√ρ·(2/N_f) Σ w² r dy/dθ over the forward rows.
         let channels = self.inner.row_channels();
@@ -355,10 +361,11 @@ impl LeastSquaresProblem for TradedRef<'_, '_> {
 /// Relative tolerance on the forward price at an ε-constraint point.
 pub const EPSILON_TOLERANCE: f64 = 0.01;
 
-/// Minimise the hover price with the forward price held at `eps`: a quadratic
-/// penalty, ρ raised tenfold per stage from about the hover cost's own size, each
-/// stage warm-started from the last; the point's outcome is the last stage's,
-/// and `Stalled` if the bound is missed by more than [`EPSILON_TOLERANCE`].
+/// Minimise the hover price with the forward price at most `eps`: a quadratic
+/// penalty on the excess, ρ raised tenfold per stage from about the hover cost's
+/// own size, each stage warm-started from the last; the point's outcome is the
+/// last stage's, and `Stalled` if the bound is exceeded by more than
+/// [`EPSILON_TOLERANCE`].
 fn epsilon_point(
     traded: &mut Traded<'_>,
     from: &DVector<f64>,
@@ -377,14 +384,14 @@ fn epsilon_point(
         outcome = o;
         iterations += it;
         let r = traded.inner.residuals(&theta)?;
-        if (traded.price(1, &r) - eps).abs() <= EPSILON_TOLERANCE * eps && o.converged() {
+        if traded.price(1, &r) <= (1.0 + EPSILON_TOLERANCE) * eps && o.converged() {
             break;
         }
         rho *= 10.0;
     }
     let r = traded.inner.residuals(&theta)?;
     traded.constraint = None;
-    if (traded.price(1, &r) - eps).abs() > EPSILON_TOLERANCE * eps {
+    if traded.price(1, &r) > (1.0 + EPSILON_TOLERANCE) * eps {
         outcome = Outcome::Stalled;
     }
     Ok((theta, outcome, iterations))
@@ -485,6 +492,7 @@ pub fn front(
             converged: outcome.converged(),
             termination: outcome.text(),
             iterations: it,
+            dominated: false,
         })
     };
     let n = n_points.max(3);
@@ -579,7 +587,16 @@ pub fn front(
     points.extend(extra);
     points
         .sort_by(|a, b| a.weight_hover.total_cmp(&b.weight_hover).then(a.epsilon.is_some().cmp(&b.epsilon.is_some())));
+    let prices: Vec<(f64, f64)> = points.iter().map(|p| (p.price_hover, p.price_forward)).collect();
+    for (k, p) in points.iter_mut().enumerate() {
+        let (h, f) = prices[k];
+        p.dominated = prices
+            .iter()
+            .enumerate()
+            .any(|(j, &(h2, f2))| j != k && h2 <= h && f2 <= f && (h2 < h - 1e-9 || f2 < f - 1e-9));
+    }
     let knee = (0..points.len())
+        .filter(|&k| !points[k].dominated)
         .min_by(|&a, &b| {
             let d = |p: &ParetoPoint| (p.price_hover - 1.0).hypot(p.price_forward - 1.0);
             d(&points[a]).total_cmp(&d(&points[b]))

@@ -10,12 +10,13 @@
 //!   report; `main_rotor.torque_rate_terms`, the shaft-torque rate terms, 0 in
 //!   the report): one parameter more.
 //!
-//! They are ranked by the likelihood-ratio test against the one-set fit
-//! ([`super::significance`], corrected for colored residuals), with the
-//! chi-squared p-value and the change of BIC.  The data *require* the best
-//! candidate when its p-value is below [`REQUIRED_P`], its BIC falls, and it
-//! lowers some condition's residual variance by more than
-//! [`super::conditions::MATERIAL_SAVING`].
+//! They are ranked by the likelihood-ratio test against the one-set model
+//! refitted the same way from the same point ([`super::significance`],
+//! corrected for colored residuals), with the chi-squared p-value adjusted for
+//! the number of candidates tried (Holm) and the change of BIC.  The data
+//! *require* the best candidate when its adjusted p-value is below
+//! [`REQUIRED_P`], its BIC falls, and it lowers some condition's residual
+//! variance by more than [`super::conditions::MATERIAL_SAVING`].
 
 use super::significance::LikelihoodRatio;
 use super::{FitError, FitResult, FitSpec};

@@ -440,7 +440,13 @@ pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str) -> String
             Some(e) => format!("ε: {fwd} ≤ {e:.3}"),
             None => format!("{:.3}", p.weight_hover),
         };
-        let knee = if k == front.knee { " (knee)" } else { "" };
+        let knee = if k == front.knee {
+            " (knee)"
+        } else if p.dominated {
+            " (dominated)"
+        } else {
+            ""
+        };
         let _ = write!(
             s,
             "| {k}{knee} | {w} | {:.4} | {:.4} | {}/{} | {}/{} | {} |",

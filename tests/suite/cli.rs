@@ -287,23 +287,28 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 
 #[test]
 fn synth_reproduces_the_shipped_sample_byte_for_byte() {
-    // The README's command for flightdata/sample-flight.mcap: the same seed gives
-    // the same bytes (the maneuvers are flown in parallel, each from its own
+    // The README's commands for flightdata/sample-flight.mcap and its companion
+    // flightdata/speed-mismatch.mcap (a truth scheduled on airspeed): the same seed
+    // gives the same bytes (the maneuvers are flown in parallel, each from its own
     // random stream drawn in plan order).
     let root = env!("CARGO_MANIFEST_DIR");
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("sample.mcap");
-    let truth = format!("{root}/flightdata/sample-truth.toml");
-    let (code, _, err) = run(&["synth", "--coeffs", &truth, "--seed", "11519", "--out", out.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
-    let made = std::fs::read(&out).unwrap();
-    let shipped = std::fs::read(format!("{root}/flightdata/sample-flight.mcap")).unwrap();
-    assert!(
-        made == shipped,
-        "synth no longer reproduces flightdata/sample-flight.mcap ({} vs {} bytes)",
-        made.len(),
-        shipped.len()
-    );
+    for (truth, shipped) in
+        [("sample-truth.toml", "sample-flight.mcap"), ("speed-mismatch-truth.toml", "speed-mismatch.mcap")]
+    {
+        let out = dir.path().join(shipped);
+        let truth = format!("{root}/flightdata/{truth}");
+        let (code, _, err) = run(&["synth", "--coeffs", &truth, "--seed", "11519", "--out", out.to_str().unwrap()]);
+        assert_eq!(code, 0, "{err}");
+        let made = std::fs::read(&out).unwrap();
+        let want = std::fs::read(format!("{root}/flightdata/{shipped}")).unwrap();
+        assert!(
+            made == want,
+            "synth no longer reproduces flightdata/{shipped} ({} vs {} bytes)",
+            made.len(),
+            want.len()
+        );
+    }
 }
 
 /// `fit --find-schedule --json`: the candidates, best first, with their p-value,

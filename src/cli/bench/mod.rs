@@ -14,9 +14,9 @@ use uh1h_fit::ingest::{IngestOptions, read_file};
 use super::common::ModelArgs;
 
 /// Measure the model evaluation, a 12 s maneuver, the trim, the ingest of an hour
-/// of 100 Hz data and the default fit of the sample record, and print the
-/// figures (median of repeated batches, one thread unless said) against their
-/// targets.
+/// of 100 Hz data, the default fit of the sample record and its trade-off front,
+/// and print the figures (median of repeated batches, one thread unless said)
+/// against their targets.
 #[derive(Debug, Args)]
 pub struct BenchCommand {
     #[command(flatten)]
@@ -36,6 +36,10 @@ pub struct BenchCommand {
     /// The record of the fit benchmark.
     #[arg(long, value_name = "FILE", default_value = "flightdata/sample-flight.mcap")]
     fit_record: PathBuf,
+    /// Also trace the hover / forward-flight trade-off front of the fit record
+    /// with 9 points (`uh1h-fit pareto`), once.
+    #[arg(long)]
+    pareto: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -123,6 +127,26 @@ impl BenchCommand {
             let (f, p) = figures::fit_figures(&record, &spec, &base, self.quick)?;
             figures.extend(f);
             profile = Some(p);
+        }
+        if self.pareto {
+            let record = read_file(&self.fit_record, &IngestOptions::default())?;
+            let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+            let start = Instant::now();
+            let front =
+                uh1h_fit::fit::pareto::front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, 9, |_| {})?;
+            let s = start.elapsed().as_secs_f64();
+            let converged = front.points.iter().filter(|p| p.converged).count();
+            figures.push(Figure {
+                name: format!(
+                    "trade-off front, 9 points + {} refined ({converged} converged)",
+                    front.points.len().saturating_sub(9)
+                ),
+                median_s: s,
+                min_s: s,
+                operations_per_batch: 1,
+                batches: 1,
+                target_s: Some(60.0),
+            });
         }
         if self.ingest {
             let dir = tempfile_dir()?;
