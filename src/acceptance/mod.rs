@@ -573,9 +573,7 @@ pub fn accept(path: &Path, out: &Path, opts: &AcceptOptions) -> Result<Accepted,
     };
     // A fit that stopped short of its optimum is a finding to look at, not a
     // known-good set.
-    if !opts.check_values
-        && set.extra("provenance").and_then(|p| p.get("converged")).and_then(|v| v.as_bool()) == Some(false)
-    {
+    if set.extra("provenance").and_then(|p| p.get("converged")).and_then(|v| v.as_bool()) == Some(false) {
         return Err(AcceptanceError::Accept {
             set: path.display().to_string(),
             message:

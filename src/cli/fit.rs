@@ -54,7 +54,8 @@ pub struct FitCommand {
     /// After the fit, find the coefficient that must change with speed: refit with
     /// each free coefficient scheduled on airspeed in turn (and each structure
     /// switch freed), rank them by the likelihood-ratio test (p-value, BIC), and
-    /// write the one the data require, if any, to fits/<NAME>-scheduled.toml.
+    /// write the one the data require, if any, to fits/<NAME>-scheduled.toml (a
+    /// structure switch: fits/<NAME>-switched.toml).
     #[arg(long)]
     pub find_schedule: bool,
     /// Print the machine-readable summary (JSON) instead of the report.
@@ -158,8 +159,25 @@ impl FitCommand {
             if let Some(best) = search.required()
                 && let Some(fit) = &best.fit
             {
-                let sname = format!("{name}-scheduled");
-                scheduled = Some((self.fits_dir.join(format!("{sname}.toml")), fit.fitted_toml(&sname)?));
+                let suffix = match best.kind {
+                    uh1h_fit::fit::schedule_search::CandidateKind::Schedule => "scheduled",
+                    uh1h_fit::fit::schedule_search::CandidateKind::Switch => "switched",
+                };
+                let sname = format!("{name}-{suffix}");
+                let path = self.fits_dir.join(format!("{sname}.toml"));
+                if !self.dry_run
+                    && !self.force
+                    && let Ok(existing) = uh1h_fit::coeffs::Coefficients::load(&path)
+                    && existing.extra("acceptance").is_some()
+                {
+                    bail!(
+                        "{} is an accepted set; fit under another --name, or give --force to replace it",
+                        path.display()
+                    );
+                }
+                let mut fit = fit.as_ref().clone();
+                fit.channel_map = result.channel_map.clone();
+                scheduled = Some((path, fit.fitted_toml(&sname)?));
             }
             result.schedule_search = Some(search);
         }
@@ -213,7 +231,7 @@ pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, wri
     );
     println!(
         "  {:<30} {:>10} {:>10} {:>6}  {:<34} residual variance fall",
-        "candidate", "p-value", "dBIC", "LR/k", "values"
+        "candidate", "p-value", "dBIC", "k", "values"
     );
     for c in &search.candidates {
         let Some(t) = c.test else {
@@ -236,8 +254,12 @@ pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, wri
     match search.required() {
         Some(c) => {
             println!();
+            let what = match c.kind {
+                uh1h_fit::fit::schedule_search::CandidateKind::Schedule => "to change with speed",
+                uh1h_fit::fit::schedule_search::CandidateKind::Switch => "freed (a structure of the model)",
+            };
             println!(
-                "the data require `{}` to change with speed (p {:.1e}, BIC {:+.0})",
+                "the data require `{}` {what} (p {:.1e}, BIC {:+.0})",
                 c.name,
                 c.p_value(),
                 c.test.map_or(f64::NAN, |t| t.delta_bic)
@@ -245,6 +267,12 @@ pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, wri
             if let Some(p) = written {
                 println!("scheduled set written to {}", p.display());
             }
+        }
+        None if !search.null_converged => {
+            println!();
+            println!(
+                "no verdict: the one-set model's own refit did not converge, so the candidates' likelihood ratios are not comparable"
+            );
         }
         None => {
             println!();

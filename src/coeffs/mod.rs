@@ -178,7 +178,14 @@ impl Coefficients {
                 }
             }
         }
-        let set = Self { items, origin: origin.to_string(), source_text: text.to_string(), extras, schedules };
+        let mut set = Self { items, origin: origin.to_string(), source_text: text.to_string(), extras, schedules };
+        // A scheduled coefficient's own entry holds its first point's value
+        // (whatever the file's text says there), so that what reads the scalar
+        // (the loading's c.g. shift, a fit's bounds check) reads a flown value.
+        for k in 0..set.schedules.len() {
+            let (name, first) = (set.schedules[k].name.clone(), set.schedules[k].values[0]);
+            set.set_scalar(&name, first)?;
+        }
         set.validate()?;
         // Every point of every schedule is a valid set of its own.
         for s in &set.schedules {

@@ -17,9 +17,8 @@
 //! model stitching. The model is never built from a set with its schedules
 //! unresolved ([`super::Coefficients::at_airspeed`] resolves them), so a scheduled
 //! set cannot be flown by mistake as if it had one value.  The scalar's own entry
-//! stays in the file (the schema is complete in every set); a written set holds
-//! the schedule's first value there, and it is not used while the schedule names
-//! it.
+//! stays in the file (the schema is complete in every set); when the set is read
+//! it takes the schedule's first value, whatever the file's text says there.
 
 use serde::Deserialize;
 

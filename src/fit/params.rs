@@ -103,6 +103,14 @@ pub fn parameters(
     outputs: &[Channel],
 ) -> Result<Vec<Param>, FitError> {
     let mut params = Vec::new();
+    for t in &spec.ties {
+        if base.schedule(&t.name).is_some() {
+            return Err(FitError::Spec(super::spec::SpecError::Invalid {
+                origin: spec.origin.clone(),
+                message: format!("`{}` is tied to `{}` but the starting set schedules it", t.name, t.follows),
+            }));
+        }
+    }
     for f in &spec.free {
         let v = base.scalar(&f.name)?;
         let ties = spec
@@ -131,7 +139,17 @@ pub fn parameters(
             continue;
         };
         // Scheduled: one parameter per point, each starting from the starting set's
-        // value there (its schedule's, else its one value).
+        // value there (its schedule's, else its one value).  A tie follows one
+        // value, not a schedule.
+        if !ties.is_empty() {
+            return Err(FitError::Spec(super::spec::SpecError::Invalid {
+                origin: spec.origin.clone(),
+                message: format!(
+                    "`{}` is scheduled (by the starting set) and leads a tie, which follows one value",
+                    f.name
+                ),
+            }));
+        }
         let weights: Vec<Vec<f64>> = maneuvers.iter().map(|m| point_weights(&points_kt, m.condition_kt())).collect();
         for (k, &kt) in points_kt.iter().enumerate() {
             let initial = base.schedule(&f.name).map_or(v, |s| s.at(kt));

@@ -375,7 +375,9 @@ fn epsilon_point(
     let w = 1.0 - EPSILON_OTHER_WEIGHT;
     let r0 = traded.inner.residuals(from)?;
     let excess0 = (traded.price(1, &r0) - eps).abs().max(1e-3 * eps);
-    let mut rho = (w * traded.price(0, &r0) / (excess0 * excess0)).clamp(1e-3, 1e6);
+    // The data cost is N/2 times the weighted prices (see `Traded::noise`).
+    let n = (traded.rows_of(0) + traded.rows_of(1)) as f64;
+    let mut rho = (n * w * traded.price(0, &r0) / (excess0 * excess0)).clamp(1e-3, 1e12);
     let (mut theta, mut outcome, mut iterations) = (from.clone(), Outcome::Stalled, 0);
     for _ in 0..5 {
         traded.constraint = Some((eps, rho.sqrt()));
@@ -659,7 +661,11 @@ mod tests {
         };
         let theta = problem.initial();
         let row = problem.n_rows();
+        // The penalty binds here (else its row is empty and there is nothing to check).
+        let r = problem.residuals(&theta).unwrap();
+        assert!(traded.price(1, &r) > 0.5, "forward price {}", traded.price(1, &r));
         let j = traded.sensitivities(&theta, Difference::Central).unwrap();
+        assert!(j.priors.iter().filter(|e| e.0 == row && e.2 != 0.0).count() >= 2, "the penalty row has entries");
         for (k, p) in problem.params.iter().enumerate() {
             let h = 10.0 * p.step.max(1e-6);
             let (mut hi, mut lo) = (theta.clone(), theta.clone());

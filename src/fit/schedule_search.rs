@@ -85,7 +85,8 @@ impl Candidate {
     /// Whether the data require this candidate.
     pub fn required(&self) -> bool {
         self.converged
-            && self.test.is_some_and(|t| t.p_value < REQUIRED_P && t.delta_bic < 0.0)
+            && self.p_adjusted < REQUIRED_P
+            && self.test.is_some_and(|t| t.delta_bic < 0.0)
             && self.largest_fall() > super::conditions::MATERIAL_SAVING
     }
 }
@@ -103,9 +104,11 @@ pub struct ScheduleSearch {
 }
 
 impl ScheduleSearch {
-    /// The candidate the data require, if any (the best one).
+    /// The candidate the data require, if any (the best one); none when the
+    /// one-set refit the candidates are tested against did not converge (a
+    /// candidate that merely goes on converging would look like a better model).
     pub fn required(&self) -> Option<&Candidate> {
-        self.candidates.first().filter(|c| c.required())
+        self.candidates.first().filter(|c| self.null_converged && c.required())
     }
 
     /// The search as JSON: `[{"name", "kind", "p_value", "delta_bic", "values": {condition: value}, ...}]`.

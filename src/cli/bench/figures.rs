@@ -74,10 +74,10 @@ pub fn measure<F: FnMut()>(name: &str, batches: usize, per_batch: usize, target_
 
 /// The model benchmarks: one evaluation, one 12 s maneuver at 0.01 s.
 pub fn model_figures(c: &Coefficients, quick: bool) -> Result<Vec<Figure>, BenchError> {
-    let model = Uh1h::from_coeffs(c)?;
     let scale = if quick { 10 } else { 1 };
     let mut figures = Vec::new();
     for (label, req) in [("60 kt", TrimRequest::level(101.27)), ("hover", TrimRequest::hover())] {
+        let model = Uh1h::at_condition(c, req.airspeed_ft_s / uh1h_fit::record::channels::FT_S_PER_KT, 0.0)?;
         let t = trim(&model, &req)?;
         let lambda = t.evaluation.main_rotor.lambda;
         let env = t.environment;
@@ -113,6 +113,7 @@ pub fn model_figures(c: &Coefficients, quick: bool) -> Result<Vec<Figure>, Bench
         ));
     }
     let req = TrimRequest::level(101.27);
+    let model = Uh1h::at_condition(c, 60.0, 0.0)?;
     figures.push(measure("trim at 60 kt", 9, 20 / scale.min(2), None, || {
         black_box(trim(&model, black_box(&req)).ok());
     }));
