@@ -250,3 +250,37 @@ impl ReviewArgs {
         s
     }
 }
+
+/// What a fit of a record starts from: its spec, its starting set, the loading.
+#[derive(Debug, Args, Clone)]
+pub struct SetupArgs {
+    /// Fit specification (TOML); default: fits/specs/default.toml.
+    #[arg(long, value_name = "SPEC")]
+    pub spec: Option<PathBuf>,
+    /// Starting coefficient set; default: the report's baseline.
+    #[arg(long, value_name = "FILE")]
+    pub coeffs: Option<PathBuf>,
+    /// Gross weight, lb (default: the record's metadata, else the set's).
+    #[arg(long, value_name = "W")]
+    pub weight_lb: Option<f64>,
+    /// c.g. station, in (default: the record's metadata, else the set's).
+    #[arg(long, value_name = "STA")]
+    pub cg_station_in: Option<f64>,
+}
+
+impl SetupArgs {
+    /// The fit's setup for `record`, warnings of the maneuver detection printed.
+    pub fn setup(&self, record: &uh1h_fit::record::FlightRecord) -> anyhow::Result<uh1h_fit::fit::Setup> {
+        let setup = uh1h_fit::fit::setup(
+            record,
+            self.spec.as_deref(),
+            self.coeffs.as_deref(),
+            self.weight_lb,
+            self.cg_station_in,
+        )?;
+        for w in &setup.detection.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(setup)
+    }
+}

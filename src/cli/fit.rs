@@ -11,7 +11,7 @@ use uh1h_fit::io::write_atomic;
 use uh1h_fit::review::recording::{FitProgress, Recording, fit_layout, log_fit};
 use uh1h_fit::review::report::{sig, write_report};
 
-use super::common::{RecordArgs, ReviewArgs};
+use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 
 /// Fit the model's coefficients to every maneuver of a flight record at once, and
 /// write the fitted set to `fits/<name>.toml`.
@@ -19,24 +19,14 @@ use super::common::{RecordArgs, ReviewArgs};
 pub struct FitCommand {
     /// The flight record (.mcap or .csv).
     pub file: PathBuf,
-    /// Fit specification (TOML); default: fits/specs/default.toml.
-    #[arg(long, value_name = "SPEC")]
-    pub spec: Option<PathBuf>,
-    /// Starting coefficient set; default: the report's baseline.
-    #[arg(long, value_name = "FILE")]
-    pub coeffs: Option<PathBuf>,
+    #[command(flatten)]
+    pub setup: SetupArgs,
     /// Name of the fitted set: writes fits/<NAME>.toml (default: <record>-fit).
     #[arg(long, value_name = "NAME")]
     pub name: Option<String>,
     /// Folder the fitted set is written to.
     #[arg(long, value_name = "DIR", default_value = "fits")]
     pub fits_dir: PathBuf,
-    /// Gross weight, lb (default: the record's metadata, else the set's).
-    #[arg(long, value_name = "W")]
-    pub weight_lb: Option<f64>,
-    /// c.g. station, in (default: the record's metadata, else the set's).
-    #[arg(long, value_name = "STA")]
-    pub cg_station_in: Option<f64>,
     #[command(flatten)]
     pub record: RecordArgs,
     #[command(flatten)]
@@ -78,17 +68,8 @@ impl FitCommand {
 
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let record = self.record.read(&self.file)?;
-        let setup = uh1h_fit::fit::setup(
-            &record,
-            self.spec.as_deref(),
-            self.coeffs.as_deref(),
-            self.weight_lb,
-            self.cg_station_in,
-        )?;
+        let setup = self.setup.setup(&record)?;
         let (spec, base) = (setup.spec, setup.base);
-        for w in &setup.detection.warnings {
-            eprintln!("warning: {w}");
-        }
         let maneuvers = setup.detection.maneuvers;
         let name = match &self.name {
             Some(n) => n.clone(),
@@ -238,16 +219,14 @@ pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, wri
             println!("  {:<30} failed: {}", c.name, c.error.as_deref().unwrap_or(&c.termination));
             continue;
         };
-        let values: Vec<String> = c.values.iter().map(|(k, v, _)| format!("{k} {}", sig(*v))).collect();
-        let fall: Vec<String> = c.variance_fall.iter().map(|(k, f)| format!("{k} {:.1}%", 100.0 * f)).collect();
         println!(
             "  {:<30} {:>10.2e} {:>10.1} {:>6.1}  {:<34} {}{}",
             c.name,
             c.p_value(),
             t.delta_bic,
             t.correction,
-            values.join(", "),
-            fall.join(", "),
+            c.values_text(false),
+            c.fall_text(),
             if c.converged { "" } else { "  (not converged)" }
         );
     }

@@ -9,7 +9,7 @@ use uh1h_fit::fit::pareto::{Front, front};
 use uh1h_fit::review::recording::{Recording, front_layout, log_front};
 use uh1h_fit::review::report::{front_markdown, sig, write_front_report};
 
-use super::common::{RecordArgs, ReviewArgs};
+use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 
 /// Trace the trade-off between hover and forward flight: fit each condition
 /// alone, then the default free coefficients with the two conditions' costs
@@ -24,18 +24,8 @@ pub struct ParetoCommand {
     /// Points of the weight sweep (3 or more), ε-constraint points besides.
     #[arg(long, value_name = "N", default_value_t = 9)]
     pub points: usize,
-    /// Fit specification (TOML); default: fits/specs/default.toml.
-    #[arg(long, value_name = "SPEC")]
-    pub spec: Option<PathBuf>,
-    /// Starting coefficient set; default: the report's baseline.
-    #[arg(long, value_name = "FILE")]
-    pub coeffs: Option<PathBuf>,
-    /// Gross weight, lb (default: the record's metadata, else the set's).
-    #[arg(long, value_name = "W")]
-    pub weight_lb: Option<f64>,
-    /// c.g. station, in (default: the record's metadata, else the set's).
-    #[arg(long, value_name = "STA")]
-    pub cg_station_in: Option<f64>,
+    #[command(flatten)]
+    pub setup: SetupArgs,
     #[command(flatten)]
     pub record: RecordArgs,
     #[command(flatten)]
@@ -54,16 +44,7 @@ impl ParetoCommand {
             bail!("--points {} must be in 3..=101", self.points);
         }
         let record = self.record.read(&self.file)?;
-        let setup = uh1h_fit::fit::setup(
-            &record,
-            self.spec.as_deref(),
-            self.coeffs.as_deref(),
-            self.weight_lb,
-            self.cg_station_in,
-        )?;
-        for w in &setup.detection.warnings {
-            eprintln!("warning: {w}");
-        }
+        let setup = self.setup.setup(&record)?;
         let stem = super::common::stem(&self.file);
         let run_dir = self.review.run_dir(&format!("{stem}-pareto"))?;
         let quiet = self.json;

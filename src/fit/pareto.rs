@@ -280,16 +280,14 @@ fn solve(
         // before a step is given up.
         solver.tol.max_lambda_increases = 10;
     }
-    let mut exec = Executor::new(TradedRef(problem), solver)
+    let res = Executor::new(problem, solver)
         .configure(|s: LmState| s.param(theta.clone()).max_iters(max_iters))
-        .add_observer(super::StopOnSignal, argmin::core::observers::ObserverMode::Always);
-    if std::env::var_os("UH1H_DEBUG_PARETO").is_some() {
-        exec = exec.add_observer(super::observe::Log, argmin::core::observers::ObserverMode::Always);
-    }
-    let res = exec.run().map_err(|e| match e.downcast::<FitError>() {
-        Ok(fe) => fe,
-        Err(e) => FitError::Solver(e.into()),
-    })?;
+        .add_observer(super::StopOnSignal, argmin::core::observers::ObserverMode::Always)
+        .run()
+        .map_err(|e| match e.downcast::<FitError>() {
+            Ok(fe) => fe,
+            Err(e) => FitError::Solver(e.into()),
+        })?;
     let iterations = res.state().get_iter();
     let theta = res.state().get_param().cloned().unwrap_or_else(|| theta.clone());
     Ok((theta, res.solver().outcome(), iterations))
@@ -328,34 +326,6 @@ fn solve_settled(
         }
     }
     Ok((t, outcome, iterations))
-}
-
-/// A borrowed problem for argmin's executor, which owns what it solves.
-struct TradedRef<'a, 'b>(&'a Traded<'b>);
-
-impl LeastSquaresProblem for TradedRef<'_, '_> {
-    type Error = FitError;
-    fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
-        self.0.bounds()
-    }
-    fn scales(&self) -> DVector<f64> {
-        self.0.scales()
-    }
-    fn step_tested(&self) -> Vec<bool> {
-        self.0.step_tested()
-    }
-    fn exact_params(&self) -> Vec<bool> {
-        self.0.exact_params()
-    }
-    fn simulations(&self) -> u64 {
-        self.0.simulations()
-    }
-    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
-        self.0.residuals(theta)
-    }
-    fn sensitivities(&self, theta: &DVector<f64>, d: Difference) -> Result<BlockJacobian, FitError> {
-        self.0.sensitivities(theta, d)
-    }
 }
 
 /// Relative tolerance on the forward price at an ε-constraint point.

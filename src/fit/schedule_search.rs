@@ -77,6 +77,28 @@ impl Candidate {
         self.p_adjusted
     }
 
+    /// The values as a line says them: `hover 15.807, 60kt 17.494` (with their
+    /// standard errors, `± 0.031`, if `with_se`).
+    pub fn values_text(&self, with_se: bool) -> String {
+        let sig = crate::review::report::sig;
+        let v: Vec<String> = self
+            .values
+            .iter()
+            .map(
+                |(k, v, se)| {
+                    if with_se { format!("{k} {} ± {}", sig(*v), sig(*se)) } else { format!("{k} {}", sig(*v)) }
+                },
+            )
+            .collect();
+        v.join(", ")
+    }
+
+    /// The fall of each condition's residual variance: `hover 3.0 %, 60kt 9.8 %`.
+    pub fn fall_text(&self) -> String {
+        let v: Vec<String> = self.variance_fall.iter().map(|(k, f)| format!("{k} {:.1} %", 100.0 * f)).collect();
+        v.join(", ")
+    }
+
     /// The largest fall of a condition's residual variance.
     pub fn largest_fall(&self) -> f64 {
         self.variance_fall.iter().map(|x| x.1).fold(0.0, f64::max)

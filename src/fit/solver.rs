@@ -73,6 +73,32 @@ pub trait LeastSquaresProblem {
     }
 }
 
+/// A borrowed problem is a problem (argmin's executor owns what it solves).
+impl<T: LeastSquaresProblem + ?Sized> LeastSquaresProblem for &T {
+    type Error = T::Error;
+    fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        (**self).bounds()
+    }
+    fn scales(&self) -> DVector<f64> {
+        (**self).scales()
+    }
+    fn step_tested(&self) -> Vec<bool> {
+        (**self).step_tested()
+    }
+    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, Self::Error> {
+        (**self).residuals(theta)
+    }
+    fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, Self::Error> {
+        (**self).sensitivities(theta, difference)
+    }
+    fn exact_params(&self) -> Vec<bool> {
+        (**self).exact_params()
+    }
+    fn simulations(&self) -> u64 {
+        (**self).simulations()
+    }
+}
+
 /// Convergence tests and limits.
 #[derive(Debug, Clone, Copy)]
 pub struct Tolerances {

@@ -194,9 +194,6 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
                     writeln!(s, "| `{}` | failed: {} | | | | |", c.name, c.error.as_deref().unwrap_or(&c.termination));
                 continue;
             };
-            let values: Vec<String> =
-                c.values.iter().map(|(k, v, se)| format!("{k} {} ± {}", sig(*v), sig(*se))).collect();
-            let fall: Vec<String> = c.variance_fall.iter().map(|(k, f)| format!("{k} {:.1} %", 100.0 * f)).collect();
             let _ = writeln!(
                 s,
                 "| `{}` | {:.2e} | {:.1} | {:.1} | {} | {}{} |",
@@ -204,8 +201,8 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
                 c.p_value(),
                 t.delta_bic,
                 t.correction,
-                values.join(", "),
-                fall.join(", "),
+                c.values_text(true),
+                c.fall_text(),
                 if c.converged { "" } else { " (not converged)" }
             );
         }
