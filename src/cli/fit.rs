@@ -171,6 +171,15 @@ impl FitCommand {
             rrd = rec.finish()?;
         }
         if !self.dry_run {
+            if !result.converged()
+                && let Ok(existing) = uh1h_fit::coeffs::Coefficients::load(&out)
+                && existing.extra("provenance").and_then(|p| p.get("converged")).and_then(|v| v.as_bool()) == Some(true)
+            {
+                eprintln!(
+                    "warning: {} held a converged fit; it is replaced by this fit's best iterate, marked not converged",
+                    out.display()
+                );
+            }
             let text = result.fitted_toml(&name)?;
             write_atomic(&out, text.as_bytes())?;
             if let Some((path, text)) = &scheduled {

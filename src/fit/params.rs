@@ -152,6 +152,11 @@ pub fn parameters(
         }
         let weights: Vec<Vec<f64>> = maneuvers.iter().map(|m| point_weights(&points_kt, m.condition_kt())).collect();
         for (k, &kt) in points_kt.iter().enumerate() {
+            // A point no maneuver flies has nothing to fit: it keeps its starting
+            // value (see `OutputErrorProblem::coefficients_at`).
+            if weights.iter().all(|w| w[k] == 0.0) {
+                continue;
+            }
             let initial = base.schedule(&f.name).map_or(v, |s| s.at(kt));
             let scale = initial.abs().max(0.01 * (f.max - f.min));
             params.push(Param {

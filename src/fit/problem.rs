@@ -193,7 +193,14 @@ impl OutputErrorProblem {
                 Some(pt) => match scheduled.iter_mut().find(|(n, ..)| n == name) {
                     Some((_, _, values)) => values[pt.index] = *v,
                     None => {
-                        let mut values = vec![f64::NAN; pt.points_kt.len()];
+                        // Points without a parameter (no maneuver flies them) keep
+                        // the starting set's value there.
+                        let start = self.base.scalar(name)?;
+                        let mut values: Vec<f64> = pt
+                            .points_kt
+                            .iter()
+                            .map(|&kt| self.base.schedule(name).map_or(start, |s| s.at(kt)))
+                            .collect();
                         values[pt.index] = *v;
                         scheduled.push((name.clone(), pt.points_kt.clone(), values));
                     }

@@ -173,3 +173,22 @@ fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model(
     }
     assert!(p0["coefficients"]["tail_rotor.T4"].is_number());
 }
+
+/// A schedule point that no maneuver flies (100 kt here) has nothing to fit: it
+/// gets no parameter and keeps its starting value, while the points that are
+/// flown are estimated with finite bounds.
+#[test]
+fn a_schedule_point_no_maneuver_flies_keeps_its_starting_value() {
+    let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
+    let spec = spec().with_schedule("tail_rotor.T4", &[0.0, 60.0, 100.0]).unwrap();
+    let res = fit::run(&r, &m, &start(&r), &spec, Vec::new()).unwrap();
+    let labels: Vec<&str> = res.coefficients().map(|p| p.label.as_str()).collect();
+    assert!(labels.contains(&"tail_rotor.T4@0kt") && labels.contains(&"tail_rotor.T4@60kt"), "{labels:?}");
+    assert!(!labels.iter().any(|l| l.contains("@100kt")), "{labels:?}");
+    for p in res.coefficients() {
+        assert!(p.std_error.is_finite() && p.std_error > 0.0, "{}: {}", p.label, p.std_error);
+    }
+    let s = res.fitted.schedule("tail_rotor.T4").expect("the fitted set is scheduled");
+    assert_eq!(s.points_kt, vec![0.0, 60.0, 100.0]);
+    assert_eq!(s.values[2], start(&r).scalar("tail_rotor.T4").unwrap());
+}
