@@ -11,8 +11,9 @@ use uh1h_fit::review::report::{front_markdown, sig, write_front_report};
 
 use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 
-/// Trace the trade-off between hover and forward flight: fit each condition
-/// alone, then the default free coefficients with the two conditions' costs
+/// The trade-off front between hover and forward flight: each condition's price of one model.
+///
+/// Fit each condition alone, then the spec's free coefficients with the two conditions' costs
 /// weighted from all-forward to all-hover (with ε-constraint points where the
 /// front is not convex), and report each point's price of one model per
 /// condition, coefficients and Part 60 verdicts (reports/<run>/pareto.md,

@@ -123,6 +123,10 @@ pub fn split(
     let n = theta.len();
     let model: Vec<usize> = (0..n).filter(|&j| problem.params[j].kind.is_model()).collect();
     let nk = model.len();
+    if nk == 0 {
+        // Nothing of the model's is fitted: nothing for the conditions to disagree on.
+        return None;
+    }
     // The colored-residual inflation of each model parameter.
     let inflation: Vec<f64> = model
         .iter()

@@ -34,7 +34,8 @@
 //! [[schedule]]            # a free coefficient with its own value at each airspeed:
 //! name = "tail_rotor.T4"  # one parameter per point, linear between them, held
 //! on = "airspeed_kt"      # outside; a maneuver takes the value at its condition's
-//! points = [0, 60]        # nominal airspeed (hover 0 kt, `60kt` 60 kt)
+//! points = [0, 60]        # nominal airspeed (hover 0 kt, `60kt` 60 kt); a point
+//!                         # no maneuver flies keeps its starting value
 //!
 //! [biases]                # measurement biases: "none", "global" or "per_maneuver"
 //! psi_rad = "per_maneuver"
