@@ -200,7 +200,7 @@ pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewErro
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!("hover against {} price of one model (1 = the condition fitted alone)", front.forward_name),
+                format!("price of one model, hover against {} (1 = the condition fitted alone)", front.forward_name),
                 ("sans-serif", 16),
             )
             .margin(12)

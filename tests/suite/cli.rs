@@ -384,3 +384,82 @@ fn pareto_json_has_the_documented_keys_and_writes_its_review() {
     }
     assert_clean_failure(&["pareto", &sample(), "--points", "2"], "--points");
 }
+
+/// A scheduled set is a coefficient set everywhere: `sim` (and its trim) takes it
+/// at its condition, and a fit that schedules a coefficient writes a set that
+/// `accept` signs off and `check` re-flies.
+#[test]
+fn a_scheduled_set_is_flown_accepted_and_checked() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let truth = format!("{root}/flightdata/speed-mismatch-truth.toml");
+    // A pedal step flown at each condition: the scheduled truth flies as the set
+    // with T4 at that condition's value, and the two values fly differently.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(&truth).unwrap();
+    let at = |v: &str| {
+        let body: String = text.split("\n[[schedule]]").next().unwrap().to_string();
+        let body = body.replace(
+            "T4 = { value = 17.5, unit = \"lb/(ft/s)\"",
+            &format!("T4 = {{ value = {v}, unit = \"lb/(ft/s)\""),
+        );
+        assert!(body.contains(&format!("T4 = {{ value = {v},")), "the truth's T4 line");
+        let path = dir.path().join(format!("t4-{v}.toml"));
+        std::fs::write(&path, body).unwrap();
+        path.display().to_string()
+    };
+    let flown = |coeffs: &str, cond: &str| -> Vec<String> {
+        let out = dir.path().join("s.csv");
+        let (code, _, err) = run(&[
+            "sim",
+            "--coeffs",
+            coeffs,
+            "--condition",
+            cond,
+            "--step",
+            "pedal:0.5in@1s",
+            "--duration",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        std::fs::read_to_string(&out).unwrap().lines().filter(|l| !l.starts_with('#')).map(str::to_string).collect()
+    };
+    let (low, high) = (at("15.8"), at("17.5"));
+    for cond in ["hover", "60kt"] {
+        assert_ne!(flown(&low, cond), flown(&high, cond), "T4 moves the response at {cond}");
+    }
+    assert_eq!(flown(&truth, "hover"), flown(&low, "hover"));
+    assert_eq!(flown(&truth, "60kt"), flown(&high, "60kt"));
+    // Fit with T4 scheduled, accept, check.
+    let spec = dir.path().join("spec.toml");
+    let quick = std::fs::read_to_string(format!("{root}/tests/fixtures/quick-spec.toml")).unwrap();
+    std::fs::write(
+        &spec,
+        format!("{quick}\n[[schedule]]\nname = \"tail_rotor.T4\"\non = \"airspeed_kt\"\npoints = [0, 60]\n"),
+    )
+    .unwrap();
+    let fits = dir.path().join("fits");
+    let (code, _, err) = run(&[
+        "fit",
+        &format!("{root}/flightdata/speed-mismatch.mcap"),
+        "--spec",
+        spec.to_str().unwrap(),
+        "--name",
+        "sch",
+        "--fits-dir",
+        fits.to_str().unwrap(),
+        "--reports-dir",
+        dir.path().join("r").to_str().unwrap(),
+        "--no-recording",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let set = fits.join("sch.toml");
+    let fitted = uh1h_fit::coeffs::Coefficients::load(&set).unwrap();
+    assert!(fitted.schedule("tail_rotor.T4").is_some());
+    let (code, out, err) = run(&["accept", set.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    let (code, out, err) = run(&["check", set.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("HOLDS"), "{out}");
+}
