@@ -5,6 +5,7 @@
 //! Each module imports only from the layers below it (no cycles):
 //!
 //! 1. [`io`], [`state`]: atomic files and hashes; the states and controls;
+//!    [`freq`]: frequency responses of sampled signals;
 //! 2. [`coeffs`]: coefficient sets and the aircraft's loading;
 //! 3. [`model`]: the TM-73254 force-and-moment model;
 //! 4. [`record`]: channels, flight records, maneuvers, writing records;
@@ -27,6 +28,8 @@ pub mod coeffs;
 pub mod dynamics;
 /// The fit: output-error estimation with its statistics.
 pub mod fit;
+/// Frequency responses from time histories (composite windows, coherence).
+pub mod freq;
 /// Reading flight records (MCAP, CSV, ROS 2) onto one time base.
 pub mod ingest;
 /// SIGINT and SIGTERM as a request to stop at the next safe point.

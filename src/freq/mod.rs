@@ -1,0 +1,326 @@
+//! Frequency responses from time histories, the way rotorcraft engineers
+//! identify them (Tischler & Remple, *Aircraft and Rotorcraft System
+//! Identification*, 2nd ed., ch. 7-8; the composite-window method of CIFER).
+//!
+//! For one input `x` and one output `y` sampled every `dt_s`:
+//! - each window length `T` cuts the record into overlapped segments, removes
+//!   each segment's mean, tapers it with a Hann window and takes its Fourier
+//!   transform at the frequencies asked for (a direct transform on any grid, so
+//!   that a log grid needs no interpolation);
+//! - the segments' auto- and cross-spectra are averaged (Welch): `G_xx`, `G_yy`,
+//!   `G_xy`, as one-sided densities;
+//! - the response is `H = G_xy / G_xx`, its coherence `γ² = |G_xy|² / (G_xx G_yy)`,
+//!   and the normalised random error of its magnitude
+//!   `ε_r = √(1 − γ²) / (|γ| √(2 n_d))` (Bendat & Piersol; `n_d` the number of
+//!   averages, taken as the number of segments: with the overlap used here,
+//!   about 1.5 times fewer independent ones, which the error then understates);
+//! - a window resolves a frequency from two of its cycles per window up
+//!   (`f ≥ 2 / T`); the composite response combines, at each frequency, the
+//!   spectra of every window that resolves it, each weighted by `1 / ε_r²`,
+//!   and takes `H`, `γ²` and `ε_r` from the combined spectra: long windows
+//!   carry the low frequencies, short ones (more averages) the high.
+
+use nalgebra::Complex;
+
+/// Overlap of consecutive segments (CIFER's default for sweeps is about 80 %).
+pub const OVERLAP: f64 = 0.8;
+
+/// Averaged spectra of one input and one output over one window length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spectra {
+    pub f_hz: Vec<f64>,
+    /// One-sided auto-spectral densities of the input and the output.
+    pub gxx: Vec<f64>,
+    pub gyy: Vec<f64>,
+    /// One-sided cross-spectral density, input to output.
+    pub gxy: Vec<Complex<f64>>,
+    /// Segments averaged.
+    pub segments: usize,
+    /// Whether the window resolves each frequency (two cycles per window).
+    pub resolved: Vec<bool>,
+}
+
+/// A frequency response with its coherence and random error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Response {
+    pub f_hz: Vec<f64>,
+    /// H(f) = G_xy / G_xx (NaN where no window resolves f).
+    pub h: Vec<Complex<f64>>,
+    pub coherence: Vec<f64>,
+    /// Normalised random error of |H| (1 = as large as |H|).
+    pub random_error: Vec<f64>,
+}
+
+impl Response {
+    /// |H| in dB.
+    pub fn mag_db(&self) -> Vec<f64> {
+        self.h.iter().map(|h| 20.0 * h.norm().log10()).collect()
+    }
+
+    /// The phase in degrees, unwrapped along frequency from the first finite value.
+    pub fn phase_deg(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.h.len());
+        let mut last: Option<f64> = None;
+        for h in &self.h {
+            let p = h.arg().to_degrees();
+            if !p.is_finite() {
+                out.push(f64::NAN);
+                continue;
+            }
+            let q = match last {
+                Some(l) => p + 360.0 * ((l - p) / 360.0).round(),
+                None => p,
+            };
+            last = Some(q);
+            out.push(q);
+        }
+        out
+    }
+}
+
+/// `n` frequencies spaced evenly in log from `f0_hz` to `f1_hz`.
+pub fn log_grid(f0_hz: f64, f1_hz: f64, n: usize) -> Vec<f64> {
+    let (a, b) = (f0_hz.ln(), f1_hz.ln());
+    (0..n).map(|k| (a + (b - a) * k as f64 / (n.max(2) - 1) as f64).exp()).collect()
+}
+
+/// The averaged spectra of `x` to `y` over segments `window_s` long, at `f_hz`.
+pub fn spectra(x: &[f64], y: &[f64], dt_s: f64, window_s: f64, f_hz: &[f64]) -> Spectra {
+    let n = x.len().min(y.len());
+    let len = ((window_s / dt_s).round() as usize).clamp(2, n.max(2));
+    let step = (((1.0 - OVERLAP) * len as f64).round() as usize).max(1);
+    let taper: Vec<f64> =
+        (0..len).map(|k| 0.5 * (1.0 - (2.0 * std::f64::consts::PI * k as f64 / (len - 1) as f64).cos())).collect();
+    let energy: f64 = taper.iter().map(|w| w * w).sum();
+    // One-sided density scale: 2 dt / Σw².
+    let scale = 2.0 * dt_s / energy;
+    let nf = f_hz.len();
+    let mut gxx = vec![0.0; nf];
+    let mut gyy = vec![0.0; nf];
+    let mut gxy = vec![Complex::new(0.0, 0.0); nf];
+    let mut segments = 0;
+    let mut start = 0;
+    let mut xs = vec![0.0; len];
+    let mut ys = vec![0.0; len];
+    while n >= len && start + len <= n {
+        let (mx, my) = (
+            x[start..start + len].iter().sum::<f64>() / len as f64,
+            y[start..start + len].iter().sum::<f64>() / len as f64,
+        );
+        for k in 0..len {
+            xs[k] = (x[start + k] - mx) * taper[k];
+            ys[k] = (y[start + k] - my) * taper[k];
+        }
+        for (i, &f) in f_hz.iter().enumerate() {
+            // e^{-jωk dt} by rotation.
+            let w = -2.0 * std::f64::consts::PI * f * dt_s;
+            let rot = Complex::new(w.cos(), w.sin());
+            let mut z = Complex::new(1.0, 0.0);
+            let (mut fx, mut fy) = (Complex::new(0.0, 0.0), Complex::new(0.0, 0.0));
+            for k in 0..len {
+                fx += z * xs[k];
+                fy += z * ys[k];
+                z *= rot;
+            }
+            gxx[i] += fx.norm_sqr();
+            gyy[i] += fy.norm_sqr();
+            gxy[i] += fx.conj() * fy;
+        }
+        segments += 1;
+        start += step;
+    }
+    let m = segments.max(1) as f64;
+    for i in 0..nf {
+        gxx[i] *= scale / m;
+        gyy[i] *= scale / m;
+        gxy[i] *= scale / m;
+    }
+    let t = len as f64 * dt_s;
+    let resolved = f_hz.iter().map(|&f| segments > 0 && f * t >= 2.0).collect();
+    Spectra { f_hz: f_hz.to_vec(), gxx, gyy, gxy, segments, resolved }
+}
+
+/// The response, coherence and random error of averaged spectra (`n_d` averages).
+fn from_spectra(gxx: f64, gyy: f64, gxy: Complex<f64>, n_d: f64) -> (Complex<f64>, f64, f64) {
+    if !(gxx > 0.0 && gyy > 0.0) {
+        return (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN);
+    }
+    let h = gxy / gxx;
+    let c = (gxy.norm_sqr() / (gxx * gyy)).clamp(0.0, 1.0);
+    let e = (1.0 - c).sqrt() / (c.sqrt() * (2.0 * n_d).sqrt());
+    (h, c, e)
+}
+
+/// The response of one window length.
+pub fn response(s: &Spectra) -> Response {
+    let mut out = Response { f_hz: s.f_hz.clone(), h: vec![], coherence: vec![], random_error: vec![] };
+    for i in 0..s.f_hz.len() {
+        let (h, c, e) = if s.resolved[i] {
+            from_spectra(s.gxx[i], s.gyy[i], s.gxy[i], s.segments as f64)
+        } else {
+            (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN)
+        };
+        out.h.push(h);
+        out.coherence.push(c);
+        out.random_error.push(e);
+    }
+    out
+}
+
+/// The composite response of `x` to `y` over the window lengths `windows_s`, at
+/// `f_hz`: each window's spectra weighted by 1/ε_r² where it resolves the
+/// frequency.
+pub fn composite(x: &[f64], y: &[f64], dt_s: f64, windows_s: &[f64], f_hz: &[f64]) -> Response {
+    let all: Vec<Spectra> = windows_s.iter().map(|&w| spectra(x, y, dt_s, w, f_hz)).collect();
+    let mut out = Response { f_hz: f_hz.to_vec(), h: vec![], coherence: vec![], random_error: vec![] };
+    for i in 0..f_hz.len() {
+        let (mut wsum, mut gxx, mut gyy, mut gxy, mut n_d) = (0.0, 0.0, 0.0, Complex::new(0.0, 0.0), 0.0f64);
+        for s in &all {
+            if !s.resolved[i] {
+                continue;
+            }
+            let (_, _, e) = from_spectra(s.gxx[i], s.gyy[i], s.gxy[i], s.segments as f64);
+            // (an exact response has no random error: floored, it still weighs)
+            let w = if e.is_finite() { 1.0 / e.max(1e-6).powi(2) } else { 0.0 };
+            if w == 0.0 {
+                continue;
+            }
+            wsum += w;
+            gxx += w * s.gxx[i];
+            gyy += w * s.gyy[i];
+            gxy += s.gxy[i] * w;
+            n_d = n_d.max(s.segments as f64);
+        }
+        let (h, c, e) = if wsum > 0.0 {
+            from_spectra(gxx / wsum, gyy / wsum, gxy / wsum, n_d)
+        } else {
+            (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN)
+        };
+        out.h.push(h);
+        out.coherence.push(c);
+        out.random_error.push(e);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A piloted-style sweep: two cycles at `f0`, then a frequency rising
+    /// exponentially from `f0` to `f1`, `t_s` in all.
+    fn sweep(t_s: f64, dt: f64, f0: f64, f1: f64) -> Vec<f64> {
+        let n = (t_s / dt) as usize;
+        let hold = 2.0 / f0;
+        let k = (f1 / f0).ln() / (t_s - hold);
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * dt;
+                let phase = if t < hold {
+                    2.0 * std::f64::consts::PI * f0 * t
+                } else {
+                    2.0 * std::f64::consts::PI * (f0 * hold + f0 * ((k * (t - hold)).exp() - 1.0) / k)
+                };
+                phase.sin()
+            })
+            .collect()
+    }
+
+    /// Gaussian noise from the crate's own generator.
+    fn noise(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
+        let mut rng = crate::synth::rng::Rng::new(seed);
+        (0..n).map(|_| sigma * rng.normal()).collect()
+    }
+
+    /// Fly a linear system x' = a x + b u, y = c x + d u (one state or two) by RK4
+    /// with the input held linear between samples.
+    fn fly(
+        u: &[f64],
+        dt: f64,
+        f: impl Fn(&[f64; 2], f64) -> [f64; 2],
+        out: impl Fn(&[f64; 2], f64) -> f64,
+    ) -> Vec<f64> {
+        let mut x = [0.0; 2];
+        let mut y = Vec::with_capacity(u.len());
+        for k in 0..u.len() {
+            y.push(out(&x, u[k]));
+            let (u0, u1) = (u[k], u.get(k + 1).copied().unwrap_or(u[k]));
+            let um = 0.5 * (u0 + u1);
+            let add = |a: &[f64; 2], b: &[f64; 2], h: f64| [a[0] + h * b[0], a[1] + h * b[1]];
+            let k1 = f(&x, u0);
+            let k2 = f(&add(&x, &k1, 0.5 * dt), um);
+            let k3 = f(&add(&x, &k2, 0.5 * dt), um);
+            let k4 = f(&add(&x, &k3, dt), u1);
+            for j in 0..2 {
+                x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+            }
+        }
+        y
+    }
+
+    fn check(name: &str, u: &[f64], y: &[f64], dt: f64, exact: impl Fn(f64) -> Complex<f64>, f_noisy: f64) {
+        let grid = log_grid(0.1, 6.0, 64);
+        let r = composite(u, y, dt, &[40.0, 20.0, 10.0, 5.0], &grid);
+        let (mag, ph) = (r.mag_db(), r.phase_deg());
+        let mut checked = 0;
+        for i in 0..grid.len() {
+            if r.coherence[i].is_nan() || r.coherence[i] <= 0.8 || grid[i] > 2.5 {
+                continue;
+            }
+            let e = exact(grid[i]);
+            let (em, ep) = (20.0 * e.norm().log10(), e.arg().to_degrees());
+            let dp = (ph[i] - ep + 180.0).rem_euclid(360.0) - 180.0;
+            assert!((mag[i] - em).abs() < 1.0, "{name} at {:.3} Hz: {:.2} dB vs {em:.2}", grid[i], mag[i]);
+            assert!(dp.abs() < 5.0, "{name} at {:.3} Hz: phase off by {dp:.1} deg", grid[i]);
+            checked += 1;
+        }
+        assert!(checked >= 30, "{name}: only {checked} coherent frequencies below 2.5 Hz");
+        // Above the sweep, the output's noise dominates: the coherence says so.
+        let high: Vec<f64> = (0..grid.len()).filter(|&i| grid[i] > f_noisy).map(|i| r.coherence[i]).collect();
+        assert!(!high.is_empty() && high.iter().all(|c| *c < 0.6), "{name}: coherence above the sweep {high:?}");
+    }
+
+    #[test]
+    fn a_second_order_system_and_a_lead_lag_are_identified_where_coherent() {
+        let dt = 0.01;
+        // Swept past the band checked (to 3 Hz, checked to 2.5 Hz), as a flight
+        // test sweeps past the band of interest.
+        let u = sweep(90.0, dt, 0.1, 3.0);
+        let n = u.len();
+        // Second order: ω_n = 2π·0.8 rad/s, ζ = 0.35, unit gain.
+        let wn = 2.0 * std::f64::consts::PI * 0.8;
+        let z = 0.35;
+        let y = fly(&u, dt, |x, u| [x[1], wn * wn * (u - x[0]) - 2.0 * z * wn * x[1]], |x, _| x[0]);
+        let yn: Vec<f64> = y.iter().zip(noise(n, 0.02, 7)).map(|(a, b)| a + b).collect();
+        let exact = |f: f64| {
+            let s = Complex::new(0.0, 2.0 * std::f64::consts::PI * f);
+            Complex::new(wn * wn, 0.0) / (s * s + s * (2.0 * z * wn) + wn * wn)
+        };
+        check("second order", &u, &yn, dt, exact, 4.0);
+        // Lead-lag (τ1 s + 1) / (τ2 s + 1), τ1 = 0.5 s, τ2 = 0.1 s.
+        let (t1, t2) = (0.5, 0.1);
+        let y = fly(&u, dt, |x, u| [(u - x[0]) / t2, 0.0], |x, u| t1 / t2 * u + (1.0 - t1 / t2) * x[0]);
+        let yn: Vec<f64> = y.iter().zip(noise(n, 0.05, 8)).map(|(a, b)| a + b).collect();
+        let exact = |f: f64| {
+            let s = Complex::new(0.0, 2.0 * std::f64::consts::PI * f);
+            (s * t1 + 1.0) / (s * t2 + 1.0)
+        };
+        check("lead-lag", &u, &yn, dt, exact, 4.0);
+    }
+
+    #[test]
+    fn a_window_resolves_two_cycles_and_composite_takes_every_window() {
+        let grid = [0.02, 0.2, 1.0];
+        let x = sweep(60.0, 0.01, 0.1, 2.0);
+        let s = spectra(&x, &x, 0.01, 20.0, &grid);
+        assert_eq!(s.resolved, vec![false, true, true]);
+        // The identity: |H| = 1, coherence 1 where resolved.
+        let r = response(&s);
+        assert!(r.h[0].re.is_nan());
+        for i in 1..3 {
+            assert!((r.h[i].norm() - 1.0).abs() < 1e-9 && (r.coherence[i] - 1.0).abs() < 1e-9);
+        }
+        let c = composite(&x, &x, 0.01, &[30.0, 10.0], &grid);
+        assert!(c.h[0].re.is_nan() && (c.h[2].norm() - 1.0).abs() < 1e-9);
+    }
+}
