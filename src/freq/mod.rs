@@ -51,7 +51,20 @@ pub struct Response {
     pub random_error: Vec<f64>,
 }
 
+/// No estimate: a frequency no window resolves.
+const NONE: (Complex<f64>, f64, f64) = (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN);
+
 impl Response {
+    fn empty(f_hz: &[f64]) -> Response {
+        Response { f_hz: f_hz.to_vec(), h: vec![], coherence: vec![], random_error: vec![] }
+    }
+
+    fn push(&mut self, (h, c, e): (Complex<f64>, f64, f64)) {
+        self.h.push(h);
+        self.coherence.push(c);
+        self.random_error.push(e);
+    }
+
     /// |H| in dB.
     pub fn mag_db(&self) -> Vec<f64> {
         self.h.iter().map(|h| 20.0 * h.norm().log10()).collect()
@@ -143,7 +156,7 @@ pub fn spectra(x: &[f64], y: &[f64], dt_s: f64, window_s: f64, f_hz: &[f64]) -> 
 /// The response, coherence and random error of averaged spectra (`n_d` averages).
 fn from_spectra(gxx: f64, gyy: f64, gxy: Complex<f64>, n_d: f64) -> (Complex<f64>, f64, f64) {
     if !(gxx > 0.0 && gyy > 0.0) {
-        return (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN);
+        return NONE;
     }
     let h = gxy / gxx;
     let c = (gxy.norm_sqr() / (gxx * gyy)).clamp(0.0, 1.0);
@@ -153,16 +166,9 @@ fn from_spectra(gxx: f64, gyy: f64, gxy: Complex<f64>, n_d: f64) -> (Complex<f64
 
 /// The response of one window length.
 pub fn response(s: &Spectra) -> Response {
-    let mut out = Response { f_hz: s.f_hz.clone(), h: vec![], coherence: vec![], random_error: vec![] };
+    let mut out = Response::empty(&s.f_hz);
     for i in 0..s.f_hz.len() {
-        let (h, c, e) = if s.resolved[i] {
-            from_spectra(s.gxx[i], s.gyy[i], s.gxy[i], s.segments as f64)
-        } else {
-            (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN)
-        };
-        out.h.push(h);
-        out.coherence.push(c);
-        out.random_error.push(e);
+        out.push(if s.resolved[i] { from_spectra(s.gxx[i], s.gyy[i], s.gxy[i], s.segments as f64) } else { NONE });
     }
     out
 }
@@ -172,7 +178,7 @@ pub fn response(s: &Spectra) -> Response {
 /// frequency.
 pub fn composite(x: &[f64], y: &[f64], dt_s: f64, windows_s: &[f64], f_hz: &[f64]) -> Response {
     let all: Vec<Spectra> = windows_s.iter().map(|&w| spectra(x, y, dt_s, w, f_hz)).collect();
-    let mut out = Response { f_hz: f_hz.to_vec(), h: vec![], coherence: vec![], random_error: vec![] };
+    let mut out = Response::empty(f_hz);
     for i in 0..f_hz.len() {
         let (mut wsum, mut gxx, mut gyy, mut gxy, mut n_d) = (0.0, 0.0, 0.0, Complex::new(0.0, 0.0), 0.0f64);
         for s in &all {
@@ -191,14 +197,7 @@ pub fn composite(x: &[f64], y: &[f64], dt_s: f64, windows_s: &[f64], f_hz: &[f64
             gxy += s.gxy[i] * w;
             n_d = n_d.max(s.segments as f64);
         }
-        let (h, c, e) = if wsum > 0.0 {
-            from_spectra(gxx / wsum, gyy / wsum, gxy / wsum, n_d)
-        } else {
-            (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN)
-        };
-        out.h.push(h);
-        out.coherence.push(c);
-        out.random_error.push(e);
+        out.push(if wsum > 0.0 { from_spectra(gxx / wsum, gyy / wsum, gxy / wsum, n_d) } else { NONE });
     }
     out
 }
