@@ -223,6 +223,11 @@ pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, wri
         "  {:<30} {:>10} {:>10} {:>6}  {:<34} residual variance fall",
         "candidate", "p-value", "dBIC", "k", "values"
     );
+    if search.points_kt.len() < 2 {
+        println!(
+            "  (the record's maneuvers fly one condition: no coefficient can be scheduled; the structure switches are tried)"
+        );
+    }
     for c in &search.candidates {
         let Some(t) = c.test else {
             println!("  {:<30} failed: {}", c.name, c.error.as_deref().unwrap_or(&c.termination));

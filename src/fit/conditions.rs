@@ -139,30 +139,25 @@ pub fn split(
     let mut steps = Vec::new();
     let mut covariances = Vec::new();
     let mut ranks = 0;
+    let mut chi2 = 0.0;
     let mut savings = Vec::new();
     let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
     for c in &conditions {
-        let sub = BlockJacobian {
-            n_params: n,
-            blocks: jac
-                .blocks
-                .iter()
-                .filter(|b| problem.maneuvers[b.maneuver].maneuver.condition == *c)
-                .cloned()
-                .collect(),
-            priors: Vec::new(),
-        };
-        let (h, g) = sub.normal_equations(w, r);
+        let of_c = |b: &super::sensitivity::JacBlock| problem.maneuvers[b.maneuver].maneuver.condition == *c;
+        // (no extra rows: a prior pulls every condition alike)
+        let (h, g) = jac.normal_equations_of(w, r, of_c, false);
         let (hinv, _) = pinv(&h, 1e-12);
         let step = &hinv * &g;
         // The model parameters' covariance with the nuisance profiled out.
         let v = DMatrix::from_fn(nk, nk, |a, b| hinv[(model[a], model[b])] * inflation[a] * inflation[b]);
-        let (_, rank) = pinv(&v, 1e-10);
+        let (vinv, rank) = pinv(&v, 1e-10);
         ranks += rank;
+        let s = DVector::from_iterator(nk, model.iter().map(|&j| step[j]));
+        chi2 += (s.transpose() * &vinv * &s)[(0, 0)];
         // The cost the step would save, per maneuver and channel.
         let mut cost = 0.0;
         let mut saved = 0.0;
-        for blk in &sub.blocks {
+        for blk in jac.blocks.iter().filter(|b| of_c(b)) {
             let dy: DVector<f64> = {
                 let s = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&j| step[j]));
                 &blk.j * s
@@ -184,11 +179,6 @@ pub fn split(
         savings.push(if cost > 0.0 { saved / cost } else { 0.0 });
         steps.push(DVector::from_iterator(nk, model.iter().map(|&j| step[j])));
         covariances.push(v);
-    }
-    let mut chi2 = 0.0;
-    for (s, v) in steps.iter().zip(&covariances) {
-        let (vinv, _) = pinv(v, 1e-10);
-        chi2 += (s.transpose() * vinv * s)[(0, 0)];
     }
     let dof = ranks.saturating_sub(rank_joint);
     let parameters = model

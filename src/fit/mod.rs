@@ -54,6 +54,10 @@ pub enum FitError {
     Coefficient(#[from] CoeffError),
     #[error("no maneuver of {record} is selected for the fit")]
     NoManeuvers { record: String },
+    #[error(
+        "{record}: a trade-off front needs hover and forward-flight maneuvers; the fit's maneuvers are {found} only"
+    )]
+    OneCondition { record: String, found: String },
     #[error("no maneuvers found in {record} (see `uh1h-fit inspect`)")]
     NoManeuversFound { record: String },
     #[error("applying the record's loading")]

@@ -140,6 +140,8 @@ struct Traded<'a> {
     inner: &'a OutputErrorProblem,
     /// Per data row: hover (0) or forward (1).
     group: Vec<usize>,
+    /// Every row's output channel (the problem's, kept: the penalty asks per evaluation).
+    channels: Vec<Option<usize>>,
     /// The weights of each group's channels, 1/σ* (model units).
     weights: [Vec<f64>; 2],
     /// (ε, the forward price held, and √ρ of the penalty), for an ε-constraint point.
@@ -150,11 +152,10 @@ struct Traded<'a> {
 }
 
 impl Traded<'_> {
-    /// The forward price of residuals `r` (data rows).
+    /// The price of group `g` (0 hover, 1 forward) at residuals `r`.
     fn price(&self, g: usize, r: &DVector<f64>) -> f64 {
-        let rows = self.inner.row_channels();
         let (mut sum, mut n) = (0.0, 0usize);
-        for (i, ch) in rows.iter().enumerate().take(self.inner.n_data_rows) {
+        for (i, ch) in self.channels.iter().enumerate().take(self.inner.n_data_rows) {
             if let Some(c) = ch
                 && self.group[i] == g
             {
@@ -173,8 +174,8 @@ impl Traded<'_> {
     /// condition × channel; the penalty row, a prior-like row of weight 1).
     fn noise(&self, w: f64) -> NoiseModel {
         let n_out = self.inner.outputs.len();
-        let channels = self.inner.row_channels();
-        let mut rows: Vec<Option<usize>> = channels
+        let mut rows: Vec<Option<usize>> = self
+            .channels
             .iter()
             .enumerate()
             .map(|(i, c)| c.map(|c| if i < self.group.len() { self.group[i] * n_out + c } else { c }))
@@ -244,7 +245,7 @@ impl LeastSquaresProblem for Traded<'_> {
         }
         // The penalty row is −√ρ·(price_f − ε); as a "prediction" its sensitivity
         // is √ρ·∂price_f/∂θ = −√ρ·(2/N_f) Σ w² r dy/dθ over the forward rows.
-        let channels = self.inner.row_channels();
+        let channels = &self.channels;
         let nf = self.rows_of(1) as f64;
         let mut grad = vec![0.0; self.inner.n_params()];
         for blk in &j.blocks {
@@ -397,8 +398,9 @@ pub fn front(
     forward.dedup();
     let has_hover = selected.iter().any(|m| m.condition.is_hover());
     if !has_hover || forward.is_empty() {
-        return Err(FitError::NoManeuvers {
-            record: format!("{} (a front needs hover and forward-flight maneuvers)", record.source),
+        return Err(FitError::OneCondition {
+            record: record.source.clone(),
+            found: if has_hover { "hover".into() } else { forward.join(", ") },
         });
     }
     let alone = |conditions: Vec<String>, what: &str, progress: &mut dyn FnMut(&str)| {
@@ -439,7 +441,8 @@ pub fn front(
         }
     }
     let max_iters = spec.options.max_iterations;
-    let mut traded = Traded { inner: &problem, group, weights, constraint: None, pinned: None };
+    let mut traded =
+        Traded { inner: &problem, group, channels: problem.row_channels(), weights, constraint: None, pinned: None };
     let point = |traded: &Traded<'_>, theta: &DVector<f64>, w: f64, eps: Option<f64>, outcome: Outcome, it: u64| {
         let r = traded.inner.residuals(theta)?;
         let y = traded.inner.predict_all(theta)?;
@@ -625,6 +628,7 @@ mod tests {
         let traded = Traded {
             inner: &problem,
             group,
+            channels: problem.row_channels(),
             weights: [vec![100.0; n_out], vec![100.0; n_out]],
             constraint: Some((0.5, 30.0)),
             pinned: None,

@@ -208,8 +208,12 @@ impl OutputErrorProblem {
             }
         }
         for (name, points, values) in scheduled {
-            let s = crate::coeffs::Schedule::new(&name, points, values)
-                .map_err(|detail| FitError::Maneuver { name: format!("schedule of {name}"), detail })?;
+            let s = crate::coeffs::Schedule::new(&name, points, values).map_err(|message| {
+                FitError::Spec(super::spec::SpecError::Invalid {
+                    origin: self.spec.origin.clone(),
+                    message: format!("schedule `{name}` at the current parameters: {message}"),
+                })
+            })?;
             c = c.with_schedule(s)?;
         }
         Ok(c)
@@ -218,7 +222,11 @@ impl OutputErrorProblem {
     /// The coefficient set that flies maneuver `mi` at `theta`: the fitted set taken
     /// at the maneuver's condition.
     pub fn coefficients_for(&self, theta: &DVector<f64>, mi: usize) -> Result<Coefficients, FitError> {
-        Ok(self.coefficients_at(theta)?.at_airspeed(self.maneuvers[mi].condition_kt())?)
+        let c = self.coefficients_at(theta)?;
+        if !c.is_scheduled() {
+            return Ok(c);
+        }
+        Ok(c.at_airspeed(self.maneuvers[mi].condition_kt())?)
     }
 
     /// The model of every maneuver at `theta`: one model where no coefficient is

@@ -81,9 +81,21 @@ pub struct JacBlock {
 impl BlockJacobian {
     /// The weighted normal equations: H = JᵀW²J and b = JᵀW²r, with row weights `w`.
     pub fn normal_equations(&self, w: &DVector<f64>, r: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>) {
+        self.normal_equations_of(w, r, |_| true, true)
+    }
+
+    /// [`Self::normal_equations`] of the maneuver blocks `keep` selects, with the
+    /// extra rows (priors, penalties) or without.
+    pub fn normal_equations_of(
+        &self,
+        w: &DVector<f64>,
+        r: &DVector<f64>,
+        keep: impl Fn(&JacBlock) -> bool,
+        extra_rows: bool,
+    ) -> (DMatrix<f64>, DVector<f64>) {
         let n = self.n_params;
-        let parts: Vec<(DMatrix<f64>, DVector<f64>)> = self
-            .blocks
+        let kept: Vec<&JacBlock> = self.blocks.iter().filter(|b| keep(b)).collect();
+        let parts: Vec<(DMatrix<f64>, DVector<f64>)> = kept
             .par_iter()
             .map(|b| {
                 let nr = b.j.nrows();
@@ -101,7 +113,7 @@ impl BlockJacobian {
             .collect();
         let mut h = DMatrix::zeros(n, n);
         let mut g = DVector::zeros(n);
-        for (b, (hb, gb)) in self.blocks.iter().zip(parts) {
+        for (b, (hb, gb)) in kept.iter().zip(parts) {
             for (a, &ca) in b.cols.iter().enumerate() {
                 g[ca] += gb[a];
                 for (c, &cc) in b.cols.iter().enumerate() {
@@ -111,10 +123,11 @@ impl BlockJacobian {
         }
         // Extra rows: a prior's touches one parameter; a penalty row (see
         // `pareto`) may touch many, and adds their cross terms.
-        for (k, &(row, p, d)) in self.priors.iter().enumerate() {
+        let extra: &[(usize, usize, f64)] = if extra_rows { &self.priors } else { &[] };
+        for (k, &(row, p, d)) in extra.iter().enumerate() {
             let wi = w[row];
             g[p] += wi * wi * d * r[row];
-            for &(_, q, d2) in self.priors[k..].iter().take_while(|x| x.0 == row) {
+            for &(_, q, d2) in extra[k..].iter().take_while(|x| x.0 == row) {
                 h[(p, q)] += wi * wi * d * d2;
                 if q != p {
                     h[(q, p)] += wi * wi * d * d2;

@@ -186,6 +186,13 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
             search.candidates.len()
         );
         let _ = writeln!(s);
+        if search.points_kt.len() < 2 {
+            let _ = writeln!(
+                s,
+                "The record's maneuvers fly one condition: no coefficient can be scheduled; the structure switches are tried."
+            );
+            let _ = writeln!(s);
+        }
         let _ = writeln!(s, "| candidate | p-value | ΔBIC | k | values | residual variance fall |");
         let _ = writeln!(s, "|---|---:|---:|---:|---|---|");
         for c in &search.candidates {

@@ -383,6 +383,9 @@ fn pareto_json_has_the_documented_keys_and_writes_its_review() {
         assert!(reports.join("p").join(f).is_file(), "{f}");
     }
     assert_clean_failure(&["pareto", &sample(), "--points", "2"], "--points");
+    // A record of one condition (written by the Python mcap library) has no front.
+    let one = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/python-convention.mcap");
+    assert_clean_failure(&["pareto", one, "--dry-run"], "needs hover and forward-flight maneuvers");
 }
 
 /// A scheduled set is a coefficient set everywhere: `sim` (and its trim) takes it
