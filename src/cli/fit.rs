@@ -56,12 +56,59 @@ pub struct FitCommand {
     /// frequency responses (the sum of the on-axis cost J; the model flown through
     /// each sweep, or linearised with `frequency_model = "linearised"`; of the
     /// spec it takes the free coefficients, bounds and ties only, and writes no
-    /// recording); `both` is not built yet.
+    /// recording); `both` the two in one cost, the sweeps' responses carrying the
+    /// share `frequency_weight` of the spec (default 0.5), with the time-domain
+    /// fit's statistics, report and recording, and the Bode plots in freq.md.
     #[arg(long, value_enum)]
     pub domain: Option<uh1h_fit::fit::spec::Domain>,
+    /// With `--domain both`: the record that holds the sweeps, read with the same
+    /// channel map (default: FILE itself).
+    #[arg(long, value_name = "FILE")]
+    pub sweeps: Option<PathBuf>,
 }
 
 impl FitCommand {
+    /// The sweeps of a fit in both domains: `--sweeps`, else the record itself,
+    /// found and analysed (the flight's responses).
+    fn sweeps_of(
+        &self,
+        record: &uh1h_fit::record::FlightRecord,
+        setup: &uh1h_fit::fit::Setup,
+    ) -> anyhow::Result<uh1h_fit::fit::both::Sweeps> {
+        let record = match &self.sweeps {
+            Some(p) => self.record.read(p)?,
+            None => record.clone(),
+        };
+        let detection = uh1h_fit::record::maneuver::detect_all(&record);
+        for w in &detection.warnings {
+            eprintln!("warning: {}: {w}", record.source);
+        }
+        if !detection.maneuvers.iter().any(|m| m.shape == uh1h_fit::record::maneuver::Shape::Sweep) {
+            bail!(
+                "{} holds no frequency sweep: a fit in both domains needs some (give the record that holds them \
+                 with --sweeps)",
+                record.source
+            );
+        }
+        let md = &record.metadata;
+        let base = uh1h_fit::coeffs::loading::with_loading(
+            &setup.base,
+            self.setup.weight_lb.or(md.gross_weight_lb),
+            self.setup.cg_station_in.or(md.cg_station_in),
+        )?;
+        let analysis = uh1h_fit::freq::analysis::analyse_record(&record, &detection.maneuvers, &base)?;
+        for w in &analysis.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(uh1h_fit::fit::both::Sweeps {
+            record,
+            maneuvers: detection.maneuvers,
+            analysis,
+            weight_lb: self.setup.weight_lb,
+            cg_station_in: self.setup.cg_station_in,
+        })
+    }
+
     /// A fit of `file` with every default: the flags as clap parses them when
     /// none is given.
     pub fn defaults(file: PathBuf) -> anyhow::Result<Self> {
@@ -95,8 +142,11 @@ impl FitCommand {
         {
             bail!("{} is an accepted set; fit under another --name, or give --force to replace it", out.display());
         }
-        match domain {
-            uh1h_fit::fit::spec::Domain::Time => {}
+        if self.sweeps.is_some() && domain != uh1h_fit::fit::spec::Domain::Both {
+            bail!("--sweeps gives the sweeps of a fit in both domains; it needs --domain both");
+        }
+        let sweeps = match domain {
+            uh1h_fit::fit::spec::Domain::Time => None,
             uh1h_fit::fit::spec::Domain::Frequency => {
                 if self.find_schedule {
                     bail!("--find-schedule searches a time-domain fit; it does not combine with --domain frequency");
@@ -104,10 +154,15 @@ impl FitCommand {
                 return super::freq::fit_in_frequency(self, &record, &setup, &name, &out);
             }
             uh1h_fit::fit::spec::Domain::Both => {
-                bail!("--domain both is not built yet: fit in `time` or in `frequency`")
+                if self.find_schedule {
+                    bail!("--find-schedule searches a time-domain fit; it does not combine with --domain both");
+                }
+                Some(self.sweeps_of(&record, &setup)?)
             }
-        }
-        let (spec, base, maneuvers) = (setup.spec, setup.base, setup.detection.maneuvers);
+        };
+        let (mut spec, base, maneuvers) = (setup.spec, setup.base, setup.detection.maneuvers);
+        // (the command line's domain over the spec's)
+        spec.options.domain = domain;
         let run_dir = self.review.run_dir(&name)?;
         let sinks = self.review.sinks(&run_dir, "fit", !self.dry_run);
         let recording = if sinks == Default::default() {
@@ -125,7 +180,10 @@ impl FitCommand {
         if self.verbose {
             observers.push(Box::new(Log));
         }
-        let mut result = uh1h_fit::fit::run(&record, &maneuvers, &base, &spec, observers)?;
+        let mut result = match &sweeps {
+            Some(s) => uh1h_fit::fit::run_both(&record, &maneuvers, &base, &spec, observers, s)?,
+            None => uh1h_fit::fit::run(&record, &maneuvers, &base, &spec, observers)?,
+        };
         result.channel_map = self.record.map.as_ref().map(|p| p.display().to_string());
         // A fit that diverged has no estimate to offer; one that ran out of
         // iterations or stalled has its best iterate, which is written marked
@@ -200,6 +258,9 @@ impl FitCommand {
                 write_atomic(path, text.as_bytes())?;
             }
             report = Some(write_report(&run_dir, &result, Some(&out))?);
+            if let (Some(s), Some(f)) = (&sweeps, &result.frequency) {
+                super::freq::write_both_review(&run_dir, s, &result.start, &result.fitted, f)?;
+            }
         }
         if self.json {
             let mut v = result.to_json();

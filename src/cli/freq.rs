@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::Args;
 use uh1h_fit::freq::analysis::analyse_record;
 use uh1h_fit::io::write_atomic;
-use uh1h_fit::review::freq_report::{fit_markdown, markdown, plot_name};
+use uh1h_fit::review::freq_report::{both_markdown, fit_markdown, markdown, plot_name};
 use uh1h_fit::review::plot::bode_svg;
 
 use super::common::{RecordArgs, RunFolderArgs, ViewerArgs, stem};
@@ -116,6 +116,33 @@ impl FreqCommand {
 /// `fit FILE --domain frequency`: the spec's free coefficients fitted to the
 /// record's sweeps (the sum of the on-axis cost J), written to fits/<NAME>.toml
 /// with the frequency responses of the fitted set in reports/<NAME>/freq.md.
+/// The frequency review of a fit in both domains: each sweep response's Bode plot
+/// (flight, start and fitted set, both flown) and `freq.md` in `dir`.
+pub fn write_both_review(
+    dir: &uh1h_fit::review::RunDir,
+    sweeps: &uh1h_fit::fit::both::Sweeps,
+    start: &uh1h_fit::coeffs::Coefficients,
+    fitted: &uh1h_fit::coeffs::Coefficients,
+    rows: &uh1h_fit::fit::both::FrequencyRows,
+) -> anyhow::Result<()> {
+    let md = &sweeps.record.metadata;
+    let at = |c: &uh1h_fit::coeffs::Coefficients| {
+        uh1h_fit::coeffs::loading::with_loading(
+            c,
+            sweeps.weight_lb.or(md.gross_weight_lb),
+            sweeps.cg_station_in.or(md.cg_station_in),
+        )
+    };
+    let before = analyse_record(&sweeps.record, &sweeps.maneuvers, &at(start)?)?;
+    let after = analyse_record(&sweeps.record, &sweeps.maneuvers, &at(fitted)?)?;
+    for p in &after.pairs {
+        let s = before.pairs.iter().find(|s| s.maneuver == p.maneuver && s.output == p.output);
+        write_atomic(&dir.file(&plot_name(p)), bode_svg(p, s)?.as_bytes())?;
+    }
+    write_atomic(&dir.file("freq.md"), both_markdown(rows, start, &after).as_bytes())?;
+    Ok(())
+}
+
 pub fn fit_in_frequency(
     cmd: &super::fit::FitCommand,
     record: &uh1h_fit::record::FlightRecord,

@@ -7,6 +7,7 @@
 //! progress reaches every observer), and computes the [`stats`] and the per
 //! maneuver and channel metrics of the [`FitResult`].
 
+pub mod both;
 pub mod conditions;
 pub mod maneuver_data;
 pub mod noise;
@@ -239,10 +240,49 @@ pub fn run_warm(
     maneuvers: &[Maneuver],
     base: &Coefficients,
     spec: &FitSpec,
-    mut observers: Vec<Box<dyn observe::FitObserver>>,
+    observers: Vec<Box<dyn observe::FitObserver>>,
     warm: &[(String, f64)],
 ) -> Result<FitResult, FitError> {
+    if spec.options.domain != spec::Domain::Time {
+        return Err(FitError::Maneuver {
+            name: "time-domain fit".into(),
+            detail: format!(
+                "the spec {} asks for `domain = \"{}\"`, which this fit does not take (`uh1h-fit fit --domain` does)",
+                spec.origin,
+                spec.options.domain.name()
+            ),
+        });
+    }
+    run_inner(record, maneuvers, base, spec, observers, warm, None)
+}
+
+/// The fit of `record` in both domains ([`both`]): its maneuvers' time histories
+/// and the on-axis frequency responses of the sweeps in `sweeps`, in one cost.
+pub fn run_both(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    base: &Coefficients,
+    spec: &FitSpec,
+    observers: Vec<Box<dyn observe::FitObserver>>,
+    sweeps: &both::Sweeps,
+) -> Result<FitResult, FitError> {
+    run_inner(record, maneuvers, base, spec, observers, &[], Some(sweeps))
+}
+
+fn run_inner(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    base: &Coefficients,
+    spec: &FitSpec,
+    mut observers: Vec<Box<dyn observe::FitObserver>>,
+    warm: &[(String, f64)],
+    sweeps: Option<&both::Sweeps>,
+) -> Result<FitResult, FitError> {
     spec.check_start(base)?;
+    let with_sweeps = |p: OutputErrorProblem| match sweeps {
+        Some(s) => p.with_sweeps(s),
+        None => Ok(p),
+    };
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
     let started = std::time::Instant::now();
 
@@ -251,13 +291,20 @@ pub fn run_warm(
 
     // Before the fit: what can the record see?
     let watch = profile::Stopwatch::start(0);
-    let mut full = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
+    let mut full = with_sweeps(OutputErrorProblem::new(record, &selected, base.clone(), spec)?)?;
     apply_warm(&mut full, warm);
     let theta0 = full.initial();
     let r0 = full.residuals(&theta0)?;
     // Weights from the record's own noise: the baseline's residuals hold its error
     // (up to a hundred times the noise), and would hide what the data can see.
-    let probe = NoiseModel::from_record_noise(full.row_channels(), &full.noise_sigma, &r0);
+    // (The frequency rows have no noise of their own apart from the model's
+    // error: their RMS at the start, with their share's factor.)
+    let mut sigma = full.noise_sigma.clone();
+    if let Some(f) = &full.frequency {
+        let rf = r0.rows(full.frequency_first_row(), f.n_rows());
+        sigma.push((rf.norm_squared() / rf.len().max(1) as f64).sqrt() / f.emphasis);
+    }
+    let probe = NoiseModel::from_record_noise(full.row_channels(), &sigma, &r0);
     // Forward differences suffice to see what the record cannot see.
     let j0 = full.jacobian_with(&theta0, Difference::Forward)?;
     let before = stats::analyze(&full, &theta0, &j0, &r0, &probe);
@@ -285,7 +332,7 @@ pub fn run_warm(
     let (problem, j_start) = if dropped.is_empty() {
         (full, Some(j0))
     } else {
-        let mut p = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
+        let mut p = with_sweeps(OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?)?;
         apply_warm(&mut p, warm);
         let j = p.reuse_jacobian(&j0, &full);
         (p, j)
@@ -303,7 +350,13 @@ pub fn run_warm(
         problem.outputs.iter().map(|c| spec.weights.get(c).copied().unwrap_or(1.0) * c.record_per_model()).collect()
     };
     let theta_start = problem.initial();
-    let mut solver = BoundedLm::new(&problem, NoiseModel::new(problem.row_channels(), weights, ml));
+    let mut noise = NoiseModel::new(problem.row_channels(), weights, ml);
+    if let (Some(c), Some(f)) = (problem.frequency_channel(), &problem.frequency) {
+        let mut w = noise.channel_weights.clone();
+        w.push(1.0);
+        noise = NoiseModel::new(problem.row_channels(), w, ml).with_emphasis(c, f.emphasis);
+    }
+    let mut solver = BoundedLm::new(&problem, noise);
     if let Some(j) = j_start {
         solver = solver.with_jacobian(j, theta_start.clone());
     }
@@ -347,7 +400,7 @@ pub fn run_warm(
     // fresh sensitivities.
     let watch = profile::Stopwatch::start(sims(&problem));
     let y_fit = problem.predict_all(&theta)?;
-    let r = problem.residuals_of(&y_fit, &theta);
+    let r = problem.residuals_of(&y_fit, &theta)?;
     let j = problem.jacobian(&theta)?;
     let after = stats::analyze(&problem, &theta, &j, &r, &solver.noise);
     let split = conditions::split(&problem, &theta, &j, &r, &solver.noise.row_weights(), &after);
@@ -359,7 +412,19 @@ pub fn run_warm(
         .into_par_iter()
         .map(|m| problem.trajectory(&theta, m))
         .collect::<Result<_, _>>()?;
-    let r_start = problem.residuals_of(&y_start, &theta_start);
+    let r_start = problem.residuals_of(&y_start, &theta_start)?;
+    let frequency = match &problem.frequency {
+        Some(f) => {
+            let mut rows = f.summary(&theta_start, &theta)?;
+            // The share of the cost the frequency rows carry at the estimate,
+            // with the final weights.
+            let w = solver.noise.row_weights();
+            let part = |a: usize, b: usize| (a..b).map(|i| (w[i] * r[i]).powi(2)).sum::<f64>();
+            rows.share_at_estimate = part(problem.frequency_first_row(), r.len()) / part(0, r.len());
+            Some(rows)
+        }
+        None => None,
+    };
     let cost_before = solver.noise.cost(&r_start);
     let cost_after = solver.noise.cost(&r);
     let fitted = problem.coefficients_at(&theta)?;
@@ -369,7 +434,7 @@ pub fn run_warm(
     profile.add("outputs", (wall, cpu, n + trajectories.len() as u64));
     let seconds = started.elapsed().as_secs_f64();
     let sims = profile.simulations();
-    Ok(result::build(result::Inputs {
+    let mut result = result::build(result::Inputs {
         problem: &problem,
         spec,
         base,
@@ -395,14 +460,18 @@ pub fn run_warm(
         profile,
         likelihood,
         split,
-    }))
+    });
+    result.frequency = frequency;
+    Ok(result)
 }
 
 /// The concentrated likelihood of residuals `r` of `problem`, in all and per
 /// condition.
 pub fn likelihood_of(problem: &OutputErrorProblem, r: &DVector<f64>) -> result::Likelihood {
+    // (the data rows only: priors and frequency rows are not measurements)
     let rows = problem.row_channels();
-    let nll = significance::concentrated_nll(&rows, r.as_slice());
+    let n = problem.n_data_rows;
+    let nll = significance::concentrated_nll(&rows[..n], &r.as_slice()[..n]);
     let mut by_condition: Vec<(Condition, f64, usize)> = Vec::new();
     for md in &problem.maneuvers {
         let c = md.maneuver.condition;

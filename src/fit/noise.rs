@@ -47,13 +47,32 @@ pub struct NoiseModel {
     pub ml: bool,
     /// Output channel of each row (`None`: a prior row, weight 1).
     row_channel: Vec<Option<usize>>,
+    /// A factor on each channel's maximum-likelihood weight (1 but where a
+    /// channel is given a share of the cost other than its rows' count: the
+    /// frequency-response rows of a fit in both domains).
+    emphasis: Vec<f64>,
 }
 
 impl NoiseModel {
     /// A noise model over rows whose channels are `row_channel`, starting from
     /// `channel_weights` (1/sigma per channel).
     pub fn new(row_channel: Vec<Option<usize>>, channel_weights: Vec<f64>, ml: bool) -> Self {
-        Self { channel_weights, ml, row_channel }
+        let emphasis = vec![1.0; channel_weights.len()];
+        Self { channel_weights, ml, row_channel, emphasis }
+    }
+
+    /// This model with channel `c`'s maximum-likelihood weight multiplied by `e`:
+    /// its weight becomes e/sqrt(R_c), and its rows count e² times in the cost.
+    pub fn with_emphasis(mut self, c: usize, e: f64) -> Self {
+        if let Some(x) = self.emphasis.get_mut(c) {
+            *x = e;
+        }
+        self
+    }
+
+    /// The factor on each channel's maximum-likelihood weight.
+    pub fn emphasis(&self) -> &[f64] {
+        &self.emphasis
     }
 
     /// The noise of each channel as the record shows it (`sigma`, 1 sigma per
@@ -108,9 +127,10 @@ impl NoiseModel {
                 continue;
             }
             let var = (sum[c] / count[c] as f64).max(1e-16);
-            let old = 1.0 / (self.channel_weights[c] * self.channel_weights[c]);
+            let e = self.emphasis[c];
+            let old = (e / self.channel_weights[c]).powi(2);
             change = change.max((var / old - 1.0).abs());
-            self.channel_weights[c] = 1.0 / var.sqrt();
+            self.channel_weights[c] = e / var.sqrt();
         }
         change
     }
@@ -168,6 +188,18 @@ mod tests {
         assert_eq!(m.row_weights().as_slice(), &[0.5, 0.5, 2.0, 2.0, 1.0]);
         // At the ML weights every channel contributes half its sample count.
         assert!((m.cost(&r) - (0.5 * 4.0 + 0.5 * 9.0)).abs() < 1e-12);
+        assert!(m.estimate(&r) < 1e-15);
+    }
+
+    #[test]
+    fn an_emphasised_channel_keeps_its_factor_through_the_update() {
+        let rows = vec![Some(0), Some(0), Some(1), Some(1)];
+        let r = DVector::from_vec(vec![2.0, -2.0, 0.5, -0.5]);
+        let mut m = NoiseModel::new(rows, vec![1.0, 1.0], true).with_emphasis(1, 3.0);
+        m.estimate(&r);
+        assert!((m.channel_weights[0] - 0.5).abs() < 1e-15 && (m.channel_weights[1] - 6.0).abs() < 1e-15);
+        // The emphasised rows' weighted mean square is e² = 9, the other's 1.
+        assert!((m.cost(&r) - 0.5 * (2.0 + 2.0 * 9.0)).abs() < 1e-12);
         assert!(m.estimate(&r) < 1e-15);
     }
 }

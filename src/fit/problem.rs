@@ -67,6 +67,9 @@ pub struct OutputErrorProblem {
     pub sensor_stride: Vec<usize>,
     /// Simulations run, for the benchmark figures.
     pub simulations: AtomicU64,
+    /// In a fit of both domains, the sweeps' frequency-response rows (after the
+    /// prior rows, as channel `outputs.len()` of the noise model).
+    pub frequency: Option<super::both::FrequencyTerm>,
     /// The last predictions of every maneuver and the parameters they are for:
     /// the solver asks for the residuals at an iterate, then for the sensitivities
     /// there, whose forward differences start from the same predictions.
@@ -159,8 +162,27 @@ impl OutputErrorProblem {
             noise_sigma,
             sensor_stride,
             simulations: AtomicU64::new(0),
+            frequency: None,
             last_predictions: Mutex::new(None),
         })
+    }
+
+    /// This problem with the frequency-response rows of `sweeps` after its own
+    /// (a fit in both domains).
+    pub fn with_sweeps(mut self, sweeps: &super::both::Sweeps) -> Result<Self, FitError> {
+        let term = super::both::FrequencyTerm::new(sweeps, &self.base, &self.spec, &self.params, self.n_data_rows)?;
+        self.frequency = Some(term);
+        Ok(self)
+    }
+
+    /// The first frequency-response row (after the data and prior rows).
+    pub fn frequency_first_row(&self) -> usize {
+        self.n_data_rows + self.prior_params.len()
+    }
+
+    /// The noise-model channel of the frequency rows, if any.
+    pub fn frequency_channel(&self) -> Option<usize> {
+        self.frequency.as_ref().map(|_| self.outputs.len())
     }
 
     pub fn n_params(&self) -> usize {
@@ -168,7 +190,7 @@ impl OutputErrorProblem {
     }
 
     pub fn n_rows(&self) -> usize {
-        self.n_data_rows + self.prior_params.len()
+        self.n_data_rows + self.prior_params.len() + self.frequency.as_ref().map_or(0, |f| f.n_rows())
     }
 
     /// Starting parameter vector.
@@ -473,11 +495,12 @@ impl OutputErrorProblem {
     /// Stacked residuals z - y (model units; prior rows (mean - theta)/sigma last).
     pub fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
         let y = self.predictions(theta)?;
-        Ok(self.residuals_of(&y, theta))
+        self.residuals_of(&y, theta)
     }
 
-    /// Residuals from given predictions.
-    pub fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> DVector<f64> {
+    /// Residuals from given predictions (the frequency rows, if any, computed at
+    /// `theta`).
+    pub fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
         let mut r = DVector::zeros(self.n_rows());
         for b in &self.blocks {
             let z = &self.maneuvers[b.maneuver].measured[b.output];
@@ -491,15 +514,25 @@ impl OutputErrorProblem {
                 r[self.n_data_rows + i] = (pr.mean - theta[pi]) / pr.sigma;
             }
         }
-        r
+        if let Some(f) = &self.frequency {
+            let rf = f.residuals(theta)?;
+            r.rows_mut(self.frequency_first_row(), rf.len()).copy_from(&rf);
+        }
+        Ok(r)
     }
 
-    /// Output channel of each data row (index into `outputs`); prior rows are `None`.
+    /// Output channel of each data row (index into `outputs`); prior rows are
+    /// `None`; frequency rows `Some(outputs.len())`.
     pub fn row_channels(&self) -> Vec<Option<usize>> {
         let mut v = vec![None; self.n_rows()];
         for b in &self.blocks {
             for i in 0..b.samples.len() {
                 v[b.first_row + i] = Some(b.output);
+            }
+        }
+        if let Some(c) = self.frequency_channel() {
+            for x in v.iter_mut().skip(self.frequency_first_row()) {
+                *x = Some(c);
             }
         }
         v

@@ -166,6 +166,8 @@ pub struct FitResult {
     /// The search for a coefficient that must change with speed, where one was
     /// run (`fit --find-schedule`).
     pub schedule_search: Option<super::schedule_search::ScheduleSearch>,
+    /// In a fit of both domains, what its frequency-response rows came to.
+    pub frequency: Option<super::both::FrequencyRows>,
 }
 
 /// The likelihood of a fit's residuals, with the noise at its estimate.
@@ -413,6 +415,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         likelihood: i.likelihood,
         split: i.split,
         schedule_search: None,
+        frequency: None,
     }
 }
 
@@ -529,6 +532,16 @@ impl FitResult {
                 "carriers": sp.carriers.iter().map(|c| json!({"maneuver": c.maneuver, "channel": c.channel.name(), "share": num(c.share)})).collect::<Vec<_>>(),
             })),
             "schedule_candidates": self.schedule_search.as_ref().map(|s| s.to_json()),
+            "domain": if self.frequency.is_some() { "both" } else { "time" },
+            "frequency": self.frequency.as_ref().map(|f| {
+                let (j0, j1) = f.totals();
+                json!({
+                    "sweeps_record": f.record, "frequency_weight": f.share, "emphasis": num(f.emphasis),
+                    "share_at_estimate": num(f.share_at_estimate),
+                    "cost_j_before": num(j0), "cost_j_after": num(j1),
+                    "responses": f.costs.iter().map(|(l, b, a)| json!({"response": l, "cost_j_before": num(*b), "cost_j_after": num(*a)})).collect::<Vec<_>>(),
+                })
+            }),
         })
     }
 
@@ -545,6 +558,15 @@ impl FitResult {
         prov.insert("spec".into(), s(&self.spec_origin));
         prov.insert("spec_sha256".into(), s(&self.spec_sha256));
         prov.insert("spec_text".into(), s(&self.spec_text));
+        if let Some(f) = &self.frequency {
+            prov.insert("domain".into(), s("both"));
+            prov.insert("sweeps_record".into(), s(&f.record));
+            prov.insert("sweeps_record_sha256".into(), s(f.record_sha256.as_deref().unwrap_or("")));
+            prov.insert("frequency_weight".into(), toml::Value::Float(f.share));
+            let (j0, j1) = f.totals();
+            prov.insert("cost_j_before".into(), toml::Value::Float(j0));
+            prov.insert("cost_j_after".into(), toml::Value::Float(j1));
+        }
         prov.insert("record_rate_hz".into(), toml::Value::Float(self.record_rate_hz));
         if let Some(m) = &self.channel_map {
             prov.insert("channel_map".into(), s(m));

@@ -301,7 +301,7 @@ impl OutputErrorProblem {
             }
         }
         self.exact_bias_columns(&mut blocks);
-        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
+        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, difference)? })
     }
 
     /// Sensitivities by the variational equations
@@ -407,7 +407,7 @@ impl OutputErrorProblem {
             }
         }
         self.exact_bias_columns(&mut blocks);
-        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
+        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, Difference::Forward)? })
     }
 
     /// One zero block per maneuver, with the columns `cols[m]`.
@@ -436,6 +436,16 @@ impl OutputErrorProblem {
                 }
             }
         }
+    }
+
+    /// The rows after the maneuvers' in the sensitivities: the priors' and the
+    /// frequency responses' (a fit in both domains, by `difference`).
+    fn extra_rows(&self, theta: &DVector<f64>, difference: Difference) -> Result<Vec<(usize, usize, f64)>, FitError> {
+        let mut rows = self.prior_rows();
+        if let Some(f) = &self.frequency {
+            rows.extend(f.sensitivities(theta, difference, self.frequency_first_row())?);
+        }
+        Ok(rows)
     }
 
     /// The prior rows of the sensitivities: (row, parameter, 1/sigma).
@@ -478,6 +488,20 @@ impl OutputErrorProblem {
                 Some(JacBlock { maneuver: m, first_row, cols, j: jm })
             })
             .collect::<Option<Vec<_>>>()?;
-        Some(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
+        let mut priors = self.prior_rows();
+        // The frequency rows' entries, in this problem's rows and parameters (a
+        // dropped coefficient's go with it).
+        if self.frequency.is_some() != from.frequency.is_some() {
+            return None;
+        }
+        if self.frequency.is_some() {
+            let (old_first, new_first) = (from.frequency_first_row(), self.frequency_first_row());
+            for &(row, p, d) in j.priors.iter().filter(|e| e.0 >= old_first) {
+                if let Some(q) = old_index.iter().position(|&o| o == p) {
+                    priors.push((row - old_first + new_first, q, d));
+                }
+            }
+        }
+        Some(BlockJacobian { n_params: self.params.len(), blocks, priors })
     }
 }

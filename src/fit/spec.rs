@@ -23,7 +23,12 @@
 //! domain = "time"         # "frequency": match the model's responses to the
 //!                         # record's sweeps (cost J; see crate::freq::fit; the
 //!                         # free coefficients, bounds and ties are used, the
-//!                         # time-domain options are not); "both" is not built yet
+//!                         # time-domain options are not); "both": one fit of
+//!                         # the time histories and the sweeps' responses
+//!                         # together (`fit --domain both`)
+//! frequency_weight = 0.5  # with "both": the share of the cost the sweeps'
+//!                         # responses carry (each domain's rows weighted by
+//!                         # their own maximum-likelihood noise first)
 //! frequency_model = "flown"  # the model's responses a frequency-domain fit
 //!                         # matches: "flown" through each recorded sweep and
 //!                         # identified as the flight is, or "linearised"
@@ -150,6 +155,14 @@ pub struct FitOptions {
     /// The model's responses a frequency-domain fit matches to the flight's.
     #[serde(default = "d_frequency_model")]
     pub frequency_model: FrequencyModel,
+    /// In a fit of both domains, the share of the cost the frequency responses
+    /// carry, in (0, 1).
+    #[serde(default = "d_frequency_weight")]
+    pub frequency_weight: f64,
+}
+
+fn d_frequency_weight() -> f64 {
+    0.5
 }
 
 /// How a frequency-domain fit takes the model's responses.
@@ -178,8 +191,20 @@ pub enum Domain {
     Time,
     /// The frequency responses of the sweeps (the sum of the on-axis cost J).
     Frequency,
-    /// Both costs together (not built yet).
+    /// Both together: the time histories of the steps and multisteps, and
+    /// the sweeps' on-axis frequency responses, in one cost.
     Both,
+}
+
+impl Domain {
+    /// The name the spec and the command line give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Domain::Time => "time",
+            Domain::Frequency => "frequency",
+            Domain::Both => "both",
+        }
+    }
 }
 
 fn d_domain() -> Domain {
@@ -401,6 +426,9 @@ impl FitSpec {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(err(format!("{what} = {v} must be in [{lo}, {hi}]")));
             }
+        }
+        if !(o.frequency_weight > 0.0 && o.frequency_weight < 1.0) {
+            return Err(err(format!("fit.frequency_weight = {} must be in (0, 1)", o.frequency_weight)));
         }
         if o.max_iterations == 0 || o.max_iterations > 1000 {
             return Err(err("fit.max_iterations must be in 1..=1000".into()));

@@ -126,10 +126,27 @@ pub fn analyze(
             }
         }
     }
-    // Prior rows are white by construction.
-    for &(row, p, d) in &jac.priors {
-        let x = w[row] * d;
-        meat[(p, p)] += x * x;
+    // Rows after the maneuvers', white: a prior's by construction, taken at its
+    // information w·∂y/∂θ; a frequency row's (a fit in both domains, weighted
+    // other than by the likelihood: see `super::both`) at its score w²·r·∂y/∂θ.
+    let channels = noise.row_channels();
+    let first_frequency_row = problem.frequency.as_ref().map_or(usize::MAX, |_| problem.frequency_first_row());
+    if let Some(f) = &problem.frequency {
+        let entries: Vec<(usize, usize, f64)> =
+            jac.priors.iter().copied().filter(|e| e.0 >= first_frequency_row).collect();
+        meat += f.score_covariance(&entries, w, r, first_frequency_row, n);
+    }
+    let mut k = 0;
+    while k < jac.priors.len() && jac.priors[k].0 < first_frequency_row {
+        let row = jac.priors[k].0;
+        let end = k + jac.priors[k..].iter().take_while(|e| e.0 == row).count();
+        let scale = if channels.get(row).copied().flatten().is_some() { w[row] * w[row] * r[row] } else { w[row] };
+        for &(_, p, d) in &jac.priors[k..end] {
+            for &(_, q, d2) in &jac.priors[k..end] {
+                meat[(p, q)] += scale * d * scale * d2;
+            }
+        }
+        k = end;
     }
     let meat: DMatrix<f64> = 0.5 * (&meat + meat.transpose());
     let cov: DMatrix<f64> = &cov_cr * meat * &cov_cr;

@@ -71,8 +71,10 @@ pub struct Target {
 }
 
 /// The fit's problem.
-pub struct FrequencyProblem<'a> {
-    pub analysis: &'a Analysis,
+#[derive(Debug, Clone)]
+pub struct FrequencyProblem {
+    /// The analysis's response pairs (each target names its own).
+    pub pairs: Vec<Pair>,
     pub base: Coefficients,
     pub names: Vec<String>,
     /// Per free coefficient, the coefficients tied to it and their ratio.
@@ -90,11 +92,11 @@ fn bad(detail: String) -> FitError {
     FitError::Maneuver { name: "frequency-domain fit".into(), detail }
 }
 
-impl<'a> FrequencyProblem<'a> {
+impl FrequencyProblem {
     /// The problem of matching the on-axis responses of `analysis` by the free
     /// coefficients of `spec`, from `base`.
     pub fn new(
-        analysis: &'a Analysis,
+        analysis: &Analysis,
         record: &FlightRecord,
         maneuvers: &[Maneuver],
         base: &Coefficients,
@@ -180,7 +182,7 @@ impl<'a> FrequencyProblem<'a> {
             return Err(bad("no on-axis response has a coherent band to fit".into()));
         }
         Ok(Self {
-            analysis,
+            pairs: analysis.pairs.clone(),
             base: base.clone(),
             names,
             ties,
@@ -255,7 +257,7 @@ impl<'a> FrequencyProblem<'a> {
         self.targets
             .iter()
             .map(|t| {
-                let p: &Pair = &self.analysis.pairs[t.pair];
+                let p: &Pair = &self.pairs[t.pair];
                 let model = Uh1h::at_condition(&c, p.condition_kt, 0.0)
                     .map_err(|e| bad(format!("{}: the model: {e}", p.maneuver)))?;
                 let tr = trim(&model, &p.request)
@@ -276,12 +278,21 @@ impl<'a> FrequencyProblem<'a> {
 
     /// Each target's J at `theta`.
     pub fn costs(&self, theta: &DVector<f64>) -> Result<Vec<f64>, FitError> {
-        let r = self.residuals(theta)?;
-        Ok((0..self.targets.len()).map(|k| r.rows(2 * N_COST * k, 2 * N_COST).norm_squared()).collect())
+        Ok(self.costs_of(&self.residuals(theta)?))
+    }
+
+    /// Each target's J from the problem's residuals `r`.
+    pub fn costs_of(&self, r: &DVector<f64>) -> Vec<f64> {
+        (0..self.targets.len()).map(|k| r.rows(2 * N_COST * k, 2 * N_COST).norm_squared()).collect()
+    }
+
+    /// The number of residuals: 2 × 20 per target.
+    pub fn n_rows(&self) -> usize {
+        2 * N_COST * self.targets.len()
     }
 }
 
-impl LeastSquaresProblem for FrequencyProblem<'_> {
+impl LeastSquaresProblem for FrequencyProblem {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
@@ -320,7 +331,18 @@ impl LeastSquaresProblem for FrequencyProblem<'_> {
     }
 
     fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
-        let r0 = self.residuals(theta)?;
+        self.sensitivities_from(theta, &self.residuals(theta)?, difference)
+    }
+}
+
+impl FrequencyProblem {
+    /// The sensitivities at `theta`, whose residuals `r0` are known.
+    pub fn sensitivities_from(
+        &self,
+        theta: &DVector<f64>,
+        r0: &DVector<f64>,
+        difference: Difference,
+    ) -> Result<BlockJacobian, FitError> {
         let n = self.names.len();
         let mut j = DMatrix::zeros(r0.len(), n);
         let scales = self.scales();
@@ -336,8 +358,8 @@ impl LeastSquaresProblem for FrequencyProblem<'_> {
             };
             let col = match (difference, up, down) {
                 (Difference::Central, true, true) => (at(theta[k] + h)? - at(theta[k] - h)?) / (2.0 * h),
-                (_, true, _) => (at(theta[k] + h)? - &r0) / h,
-                _ => (&r0 - at(theta[k] - h)?) / h,
+                (_, true, _) => (at(theta[k] + h)? - r0) / h,
+                _ => (r0 - at(theta[k] - h)?) / h,
             };
             // dy/dθ = −∂r/∂θ
             j.set_column(k, &(-col));

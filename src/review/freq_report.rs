@@ -80,6 +80,40 @@ pub fn fit_markdown(
     s
 }
 
+/// The frequency part of the report of a fit in both domains: each response's J
+/// from the start to the fit, then the fitted set's responses (Bode plots of the
+/// start and the fitted set, both flown).
+pub fn both_markdown(
+    rows: &crate::fit::both::FrequencyRows,
+    start: &crate::coeffs::Coefficients,
+    after: &Analysis,
+) -> String {
+    let mut s = String::new();
+    let (j0, j1) = rows.totals();
+    let _ = writeln!(s, "# Fit in both domains: the sweeps of {}\n", after.record);
+    let _ = writeln!(
+        s,
+        "From {}: the time histories (see [report.md](report.md)) and these responses in one cost, the \
+         responses' share {:.0} %. Sum of the on-axis J {:.0} → {:.0}.\n",
+        start.origin(),
+        100.0 * rows.share,
+        j0,
+        j1
+    );
+    let _ = writeln!(
+        s,
+        "J as the fit measures it (the model's responses conditioned on the flight's inputs alone):\n\n\
+         | response | J start | J fitted |\n|---|---:|---:|"
+    );
+    for (l, b, a) in &rows.costs {
+        let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} |");
+    }
+    let _ = writeln!(s, "\n## The fitted set's responses\n");
+    let body = markdown(after);
+    s.push_str(body.split_once('\n').map_or(body.as_str(), |(_, rest)| rest));
+    s
+}
+
 /// The report's text.
 pub fn markdown(a: &Analysis) -> String {
     let mut s = String::new();

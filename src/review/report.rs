@@ -175,6 +175,34 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
             let _ = writeln!(s);
         }
     }
+    if let Some(f) = &r.frequency {
+        let (j0, j1) = f.totals();
+        let _ = writeln!(s, "## Frequency responses (a fit in both domains)");
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "The fit matched the time histories above and the on-axis frequency responses of the sweeps in \
+             `{}` (the model {}) in one cost, the responses carrying {:.0} % of it (`frequency_weight`; their \
+             rows' maximum-likelihood weight times {:.2}; {:.0} % at the estimate). Standard errors are the sandwich form for that \
+             weighting (see `crate::fit::both`). Sum of J {:.0} → {:.0}; Bode plots in [freq.md](freq.md).",
+            f.record,
+            match f.model {
+                crate::fit::spec::FrequencyModel::Flown => "flown through each sweep",
+                crate::fit::spec::FrequencyModel::Linearised => "linearised at each sweep's trim",
+            },
+            100.0 * f.share,
+            f.emphasis,
+            100.0 * f.share_at_estimate,
+            j0,
+            j1
+        );
+        let _ = writeln!(s);
+        let _ = writeln!(s, "| response | J start | J fitted |\n|---|---:|---:|");
+        for (l, b, a) in &f.costs {
+            let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} |");
+        }
+        let _ = writeln!(s);
+    }
     if let Some(search) = &r.schedule_search {
         let _ = writeln!(s, "## Schedule candidates");
         let _ = writeln!(s);

@@ -203,8 +203,73 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     let prov = set.extra("provenance").unwrap();
     assert_eq!(prov["domain"].as_str(), Some("frequency"));
     assert!(reports.join("ffit").join("freq.md").exists());
-    // `both` is refused by name, not half done.
-    let (code, _, err) = run(&["fit", &record, "--domain", "both", "--dry-run"]);
+}
+
+/// `fit --domain both`: the sample flight test's steps and multisteps and the
+/// sweep record's responses in one cost, from the report's baseline.  The
+/// estimates land within three of their (sandwich) standard errors of the
+/// truth, the responses carry the share of the cost the spec gives them, their
+/// J falls as in a frequency-domain fit, and the set, report and Bode plots are
+/// written.  Without sweeps, it is refused by name.
+#[test]
+fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
+    let dir = tempfile::tempdir().unwrap();
+    let (steps, sweeps) = (flightdata("sample-flight.mcap"), flightdata("sweep-flight.mcap"));
+    let fits = dir.path().join("fits");
+    let reports = dir.path().join("reports");
+    let (fits_s, reports_s) = (fits.to_str().unwrap(), reports.to_str().unwrap());
+    let (code, out, err) = run(&[
+        "fit",
+        &steps,
+        "--domain",
+        "both",
+        "--sweeps",
+        &sweeps,
+        "--json",
+        "--name",
+        "bfit",
+        "--fits-dir",
+        fits_s,
+        "--reports-dir",
+        reports_s,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["converged"], true);
+    assert_eq!(v["domain"], "both");
+    let f = &v["frequency"];
+    // (measured: 645 -> 67, as the frequency-domain fit alone)
+    assert!(num(&f["cost_j_after"]) < 0.2 * num(&f["cost_j_before"]), "{f}");
+    assert_eq!(f["responses"].as_array().unwrap().len(), 14);
+    // The emphasis gives the responses their share with the final weights.
+    assert!((num(&f["share_at_estimate"]) - 0.5).abs() < 0.05, "{}", f["share_at_estimate"]);
+    let truth = uh1h_fit::coeffs::Coefficients::load(std::path::Path::new(&flightdata("sample-truth.toml"))).unwrap();
+    let coefficients = v["coefficients"].as_object().unwrap();
+    assert_eq!(coefficients.len(), 13);
+    let mut z2 = 0.0;
+    for (name, c) in coefficients {
+        let z = (num(&c["estimate"]) - truth.scalar(name).unwrap()) / num(&c["std_error"]);
+        assert!(z.abs() < 3.0, "{name}: {} ± {} (z {z:.1})", c["estimate"], c["std_error"]);
+        z2 += z * z;
+    }
+    // (measured: RMS 1.65, max 2.3; the time-domain fit alone: 1.66)
+    let rms = (z2 / coefficients.len() as f64).sqrt();
+    assert!(rms < 2.2, "RMS of (estimate - truth)/s.e. {rms:.2}");
+    let set = uh1h_fit::coeffs::Coefficients::load(&fits.join("bfit.toml")).unwrap();
+    let prov = set.extra("provenance").unwrap();
+    assert_eq!(prov["domain"].as_str(), Some("both"));
+    assert_eq!(prov["sweeps_record"].as_str(), Some(sweeps.as_str()));
+    let report = std::fs::read_to_string(reports.join("bfit").join("report.md")).unwrap();
+    assert!(report.contains("## Frequency responses (a fit in both domains)"), "{report}");
+    let freq = std::fs::read_to_string(reports.join("bfit").join("freq.md")).unwrap();
+    assert!(freq.contains("bode-m01-hover-longitudinal-sweep-q_rad_s.svg"), "{freq}");
+    assert!(reports.join("bfit").join("bode-m01-hover-longitudinal-sweep-q_rad_s.svg").exists());
+
+    // A record without sweeps, and --sweeps without the domain, are refused.
+    let (code, _, err) = run(&["fit", &steps, "--domain", "both", "--dry-run"]);
     assert_ne!(code, 0);
-    assert!(err.contains("--domain both is not built yet"), "{err}");
+    assert!(err.contains("holds no frequency sweep"), "{err}");
+    let (code, _, err) = run(&["fit", &steps, "--sweeps", &sweeps, "--dry-run"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("needs --domain both"), "{err}");
 }
