@@ -46,3 +46,5 @@ pub mod review;
 pub mod state;
 /// The synthetic flight-test generator.
 pub mod synth;
+/// Atmospheric turbulence: the Dryden field and its generator.
+pub mod turbulence;

@@ -31,6 +31,19 @@ pub struct SynthCommand {
     /// Output record (.mcap or .csv).
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
+    /// Fly every maneuver in Dryden turbulence (MIL-F-8785C): `light`,
+    /// `moderate`, `severe`, `none`, or σ_w in ft/s (default: the plan's
+    /// `turbulence`, else none).
+    #[arg(long, value_name = "LEVEL", value_parser = parse_level)]
+    turbulence: Option<uh1h_fit::turbulence::Level>,
+    /// Control-position sensors without noise or bias.
+    #[arg(long)]
+    exact_inputs: bool,
+}
+
+fn parse_level(s: &str) -> Result<uh1h_fit::turbulence::Level, String> {
+    uh1h_fit::turbulence::Level::parse(s)
+        .ok_or_else(|| format!("`{s}` is not a turbulence level (light, moderate, severe, none, or σ_w in ft/s)"))
 }
 
 impl SynthCommand {
@@ -47,7 +60,13 @@ impl SynthCommand {
             }
             None => Plan::default_plan()?,
         };
-        let s = generate(&coeffs, &plan, &SynthOptions { markers: self.markers, ..SynthOptions::new(self.seed) })?;
+        let opts = SynthOptions {
+            markers: self.markers,
+            turbulence: self.turbulence,
+            exact_inputs: self.exact_inputs,
+            ..SynthOptions::new(self.seed)
+        };
+        let s = generate(&coeffs, &plan, &opts)?;
         let bytes = if ext == "mcap" {
             to_mcap(&s.streams, &s.metadata, &s.markers)?
         } else {

@@ -5,6 +5,8 @@
 pub mod integrate;
 /// Linearisation, stability derivatives and modes about a trim.
 pub mod linearize;
+/// The steady-state Kalman filter: the Riccati equation and the gain.
+pub mod riccati;
 /// Simulation of input time histories through the model.
 pub mod sim;
 /// Trim at a flight condition.

@@ -97,7 +97,7 @@ impl TrimRequest {
 
     /// The environment the trim is computed in.
     pub fn environment(&self) -> Environment {
-        Environment { ground_altitude_ft: self.hub_height_ft.map(|_| 0.0) }
+        Environment { ground_altitude_ft: self.hub_height_ft.map(|_| 0.0), ..Environment::default() }
     }
 }
 

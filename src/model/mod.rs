@@ -159,12 +159,19 @@ impl AngleBand {
     }
 }
 
-/// Where the helicopter flies: the ground plane for the ground effect (eq. 10a).
+/// Where the helicopter flies: the ground plane for the ground effect (eq. 10a),
+/// and the wind.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Environment {
     /// Altitude of the ground plane on the state's altitude scale; `None` is out of
     /// ground effect (K_G = 1).
     pub ground_altitude_ft: Option<f64>,
+    /// The air's velocity over the ground, in body axes (a gust; zero in still
+    /// air), ft/s.  Every component that sees the air (main and tail rotor,
+    /// fuselage, fin, stabilizer) takes the velocity relative to the air, u − u_g;
+    /// the rigid body's equations take the inertial velocity.  Gust rates are not
+    /// modelled (the body rates each component sees are the inertial ones).
+    pub gust_body_ft_s: [f64; 3],
 }
 
 /// Everything one evaluation of the model produces.
@@ -346,13 +353,16 @@ impl Uh1h {
         let incidence = fcs.stabilizer_incidence_rad(u.long_cyclic_in);
         let lags = x.lags();
         let command = self.lag_command(&lags, u);
+        // The velocity relative to the air (still air: the inertial one).
+        let [ug, vg, wg] = env.gust_body_ft_s;
+        let (u_air, v_air, w_air) = (x.u_ft_s - ug, x.v_ft_s - vg, x.w_ft_s - wg);
 
         // 2.-5. Main rotor: hub wind, inflow, flapping, forces, body loads.
         let k_g = self.main_rotor.ground_effect(self.hub_height_ft(x, &trig, env));
         let mr = self.main_rotor.evaluate(&MainRotorInput {
-            u_ft_s: x.u_ft_s,
-            v_ft_s: x.v_ft_s,
-            w_ft_s: x.w_ft_s,
+            u_ft_s: u_air,
+            v_ft_s: v_air,
+            w_ft_s: w_air,
             p_rad_s: x.p_rad_s,
             q_rad_s: x.q_rad_s,
             theta0_rad: x.theta0_rad,
@@ -363,10 +373,10 @@ impl Uh1h {
         })?;
 
         // 6. Tail rotor, fuselage, fin, stabilizer.
-        let tr = self.tail_rotor.evaluate(x.u_ft_s, x.v_ft_s, x.p_rad_s, x.r_rad_s, x.theta_tr_rad);
-        let fus = self.fuselage.evaluate(x.u_ft_s, x.v_ft_s, x.w_ft_s);
-        let fin = self.fin.evaluate(x.u_ft_s, x.v_ft_s, x.r_rad_s);
-        let stab = self.stabilizer.evaluate(x.u_ft_s, x.w_ft_s, x.q_rad_s, mr.lambda, mr.w_c_ft_s, incidence);
+        let tr = self.tail_rotor.evaluate(u_air, v_air, x.p_rad_s, x.r_rad_s, x.theta_tr_rad);
+        let fus = self.fuselage.evaluate(u_air, v_air, w_air);
+        let fin = self.fin.evaluate(u_air, v_air, x.r_rad_s);
+        let stab = self.stabilizer.evaluate(u_air, w_air, x.q_rad_s, mr.lambda, mr.w_c_ft_s, incidence);
 
         // 7. Totals (61)-(66), equations of motion, lag and bar derivatives.
         let total = mr.loads + tr.loads + fus + fin + stab;

@@ -53,6 +53,8 @@ pub enum SynthError {
     },
     #[error("maneuver `{name}`: condition `{condition}` is not `hover` or an airspeed like `60kt`")]
     Condition { name: String, condition: String },
+    #[error("the plan's turbulence: {0}")]
+    Turbulence(String),
 }
 
 /// One sensor group: its topic, rate, noise and bias (record units).
@@ -146,12 +148,22 @@ pub struct SynthOptions {
     /// Control-position sensors without noise or bias: output error's premise of
     /// known inputs, exactly (the fit's truth tests use it to check its bounds).
     pub exact_inputs: bool,
+    /// Turbulence instead of the plan's (`None`: the plan's).
+    pub turbulence: Option<crate::turbulence::Level>,
 }
 
 impl SynthOptions {
     /// Flight-test sensors, no markers.
     pub fn new(seed: u64) -> Self {
-        Self { seed, markers: false, clean: false, noise_scale: 1.0, noise_seed: 0, exact_inputs: false }
+        Self {
+            seed,
+            markers: false,
+            clean: false,
+            noise_scale: 1.0,
+            noise_seed: 0,
+            exact_inputs: false,
+            turbulence: None,
+        }
     }
 }
 
@@ -312,6 +324,10 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
     // A scheduled truth is taken at each maneuver's condition; refuse a set that
     // cannot be built at all before anything is flown.
     Uh1h::at_condition(coeffs, 0.0, 0.0)?;
+    let level = match opts.turbulence {
+        Some(l) => l,
+        None => plan.turbulence_level().map_err(SynthError::Turbulence)?,
+    };
     let mut rng = Rng::new(opts.seed);
     // Fixed sensor biases for the whole test day.
     let mut bias_rng = rng.fork(1);
@@ -367,13 +383,23 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 wander: [0.0; 4],
             };
 
+            // Turbulence: its own stream, drawn only when flown, so that a calm
+            // record stays what it was.
+            let mut gust = match level {
+                crate::turbulence::Level::None => None,
+                l => Some(crate::turbulence::Gust::new(
+                    crate::turbulence::Dryden::at(l, req.altitude_ft, airspeed),
+                    TRUTH_DT_S,
+                    mrng.fork(7001),
+                )),
+            };
             // Closed-loop truth simulation.
             let mut x = t.state;
             let mut hint = t.evaluation.main_rotor.lambda;
             let mut outs = Vec::with_capacity(n + 1);
             let mut ctrls = Vec::with_capacity(n + 1);
             let mut climb = 0.0;
-            let env = t.environment;
+            let mut env = t.environment;
             let sim_err =
                 |t_s: f64, source| SynthError::Sim { name: m.name.clone(), source: SimError::Model { t_s, source } };
             // The pilot's hand moves continuously: the controls are linear between the
@@ -382,6 +408,10 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             let mut u = pilot.controls(&x, climb, -plan.timing.trim_s, m, &mut mrng, TRUTH_DT_S, forward);
             for i in 0..=n {
                 let rel = i as f64 * TRUTH_DT_S - plan.timing.trim_s;
+                // (the gust held over each step)
+                if let Some(g) = &gust {
+                    env.gust_body_ft_s = g.velocity_ft_s();
+                }
                 let e = model.evaluate(&x, &u, &env, hint).map_err(|s| sim_err(rel, s))?;
                 hint = e.main_rotor.lambda;
                 climb = e.xdot.h_ft;
@@ -401,6 +431,9 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 };
                 x = Method::Rk4.advance(&e.xdot, &mut f, rel, &x, TRUTH_DT_S).map_err(|s| sim_err(rel, s))?;
                 u = next;
+                if let Some(g) = gust.as_mut() {
+                    g.step();
+                }
                 if !x.is_finite() || x.theta_rad.abs() > 1.4 {
                     return Err(SynthError::Sim {
                         name: m.name.clone(),
@@ -481,6 +514,9 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
         }
     }
     metadata.push(("generator".into(), format!("uh1h-fit {} synth, seed {}", env!("CARGO_PKG_VERSION"), opts.seed)));
+    if level != crate::turbulence::Level::None {
+        metadata.push(("turbulence".into(), format!("Dryden (MIL-F-8785C), {}", level.name())));
+    }
     let markers = if opts.markers {
         flown
             .iter()

@@ -187,10 +187,23 @@ fn d_pulse() -> f64 {
     1.0
 }
 
+/// A plan's `turbulence`: a level's name or σ_w in ft/s.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum TurbulenceSetting {
+    Named(String),
+    SigmaW(f64),
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Plan {
     pub aircraft: Option<Aircraft>,
+    /// Turbulence flown through every maneuver: `"light"`, `"moderate"`,
+    /// `"severe"` (MIL-F-8785C Dryden, [`crate::turbulence`]) or a number, σ_w in
+    /// ft/s; none when absent.
+    #[serde(default)]
+    pub turbulence: Option<TurbulenceSetting>,
     #[serde(default)]
     pub timing: Timing,
     #[serde(default)]
@@ -363,7 +376,22 @@ impl Plan {
         Ok(plan)
     }
 
+    /// The plan's turbulence level (none when it names none).
+    pub fn turbulence_level(&self) -> Result<crate::turbulence::Level, String> {
+        match &self.turbulence {
+            None => Ok(crate::turbulence::Level::None),
+            Some(TurbulenceSetting::SigmaW(s)) if s.is_finite() && (0.0..=50.0).contains(s) => {
+                Ok(crate::turbulence::Level::SigmaW(*s))
+            }
+            Some(TurbulenceSetting::SigmaW(s)) => Err(format!("turbulence = {s}: a σ_w must be in [0, 50] ft/s")),
+            Some(TurbulenceSetting::Named(n)) => crate::turbulence::Level::parse(n).ok_or_else(|| {
+                format!("turbulence = \"{n}\": not a level (light, moderate, severe, none, or σ_w in ft/s)")
+            }),
+        }
+    }
+
     fn validate(&self) -> Result<(), String> {
+        self.turbulence_level()?;
         let t = &self.timing;
         for (name, v, lo) in [("trim_s", t.trim_s, 1.0), ("record_s", t.record_s, 2.0), ("gap_s", t.gap_s, 2.0)] {
             if !(v.is_finite() && v >= lo && v <= 600.0) {
