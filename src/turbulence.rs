@@ -147,17 +147,17 @@ impl Dryden {
     }
 }
 
-/// The category whose σ_w (at `h_ft`) lies nearest `sigma_w_ft_s` (in log
-/// ratio), or `none` below a tenth of light's.
-pub fn category(sigma_w_ft_s: f64, h_ft: f64, airspeed_ft_s: f64) -> &'static str {
-    let of = |l: Level| Dryden::at(l, h_ft, airspeed_ft_s).sigma_ft_s[2];
+/// The category whose intensity on `axis` (0 u, 1 v, 2 w) at `h_ft` lies
+/// nearest `sigma_ft_s` (in log ratio), or `none` below a tenth of light's.
+pub fn category(sigma_ft_s: f64, axis: usize, h_ft: f64, airspeed_ft_s: f64) -> &'static str {
+    let of = |l: Level| Dryden::at(l, h_ft, airspeed_ft_s).sigma_ft_s[axis.min(2)];
     let light = of(Level::Light);
-    if !(sigma_w_ft_s > 0.1 * light) {
+    if sigma_ft_s.is_nan() || sigma_ft_s <= 0.1 * light {
         return "none";
     }
     [("light", light), ("moderate", of(Level::Moderate)), ("severe", of(Level::Severe))]
         .into_iter()
-        .min_by(|a, b| (sigma_w_ft_s / a.1).ln().abs().total_cmp(&(sigma_w_ft_s / b.1).ln().abs()))
+        .min_by(|a, b| (sigma_ft_s / a.1).ln().abs().total_cmp(&(sigma_ft_s / b.1).ln().abs()))
         .map_or("none", |c| c.0)
 }
 
@@ -238,9 +238,10 @@ mod tests {
         assert_eq!(Level::parse("Moderate"), Some(Level::Moderate));
         assert_eq!(Level::parse("1.5"), Some(Level::SigmaW(1.5)));
         assert_eq!(Level::parse("windy"), None);
-        assert_eq!(category(2.5, 500.0, 0.0), "light");
-        assert_eq!(category(5.2, 500.0, 0.0), "moderate");
-        assert_eq!(category(0.1, 500.0, 0.0), "none");
+        assert_eq!(category(2.5, 2, 500.0, 0.0), "light");
+        assert_eq!(category(5.2, 2, 500.0, 0.0), "moderate");
+        assert_eq!(category(6.3, 0, 500.0, 0.0), "moderate");
+        assert_eq!(category(0.1, 2, 500.0, 0.0), "none");
     }
 
     #[test]
@@ -259,9 +260,9 @@ mod tests {
             lag += v[0] * prev[0];
             prev = v;
         }
-        for i in 0..3 {
-            let sigma = (s2[i] / n as f64).sqrt();
-            assert!((sigma / field.sigma_ft_s[i] - 1.0).abs() < 0.1, "axis {i}: {sigma}");
+        for (i, (s, want)) in s2.iter().zip(field.sigma_ft_s).enumerate() {
+            let sigma = (s / n as f64).sqrt();
+            assert!((sigma / want - 1.0).abs() < 0.1, "axis {i}: {sigma}");
         }
         // u: lag-one correlation e^(−dt/T) with T = 2 s.
         let rho = lag / s2[0];

@@ -61,6 +61,12 @@ pub struct FitCommand {
     /// fit's statistics, report and recording, and the Bode plots in freq.md.
     #[arg(long, value_enum)]
     pub domain: Option<uh1h_fit::fit::spec::Domain>,
+    /// The time-domain estimator (default: the spec's `[fit] method`, else
+    /// `output-error`): `filter-error` corrects the model's prediction at every
+    /// sample with a steady-state Kalman gain and estimates the turbulence's
+    /// intensity per condition, for flight in turbulence.
+    #[arg(long, value_enum)]
+    pub method: Option<uh1h_fit::fit::spec::Method>,
     /// With `--domain both`: the record that holds the sweeps, read with the same
     /// channel map (default: FILE itself).
     #[arg(long, value_name = "FILE")]
@@ -161,8 +167,11 @@ impl FitCommand {
             }
         };
         let (mut spec, base, maneuvers) = (setup.spec, setup.base, setup.detection.maneuvers);
-        // (the command line's domain over the spec's)
+        // (the command line's domain and method over the spec's)
         spec.options.domain = domain;
+        if let Some(m) = self.method {
+            spec.options.method = m;
+        }
         let run_dir = self.review.run_dir(&name)?;
         let sinks = self.review.sinks(&run_dir, "fit", !self.dry_run);
         let recording = if sinks == Default::default() {

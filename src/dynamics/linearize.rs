@@ -61,23 +61,22 @@ pub struct LinearSystem {
 }
 
 /// Central differences of ẋ and of the outputs: `n` perturbations, the `j`-th
-/// of size `h(j)` applied by `at(j, ±h)` to give the perturbed (x, u).
+/// of size `h(j)` applied by `at(j, ±h)` to give the perturbed (x, u, env).
 fn differences(
     model: &Uh1h,
-    env: &Environment,
     lambda: f64,
     n: usize,
     h: impl Fn(usize) -> f64,
-    at: impl Fn(usize, f64) -> (State, Controls),
+    at: impl Fn(usize, f64) -> (State, Controls, Environment),
 ) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
     let mut dx = DMatrix::zeros(N_STATES, n);
     let mut dy = DMatrix::zeros(N_OUTPUTS, n);
     for j in 0..n {
         let hj = h(j);
-        let (xp, up) = at(j, hj);
-        let (xm, um) = at(j, -hj);
-        let ep = model.evaluate(&xp, &up, env, lambda)?;
-        let em = model.evaluate(&xm, &um, env, lambda)?;
+        let (xp, up, envp) = at(j, hj);
+        let (xm, um, envm) = at(j, -hj);
+        let ep = model.evaluate(&xp, &up, &envp, lambda)?;
+        let em = model.evaluate(&xm, &um, &envm, lambda)?;
         let (fp, fm) = (ep.xdot.to_array(), em.xdot.to_array());
         let (yp, ym) = (outputs(&xp, &ep), outputs(&xm, &em));
         for i in 0..N_STATES {
@@ -101,7 +100,6 @@ fn state_differences(
     let base = x.to_array();
     differences(
         model,
-        env,
         lambda,
         N_STATES,
         // (StateId::ALL is in vector order: column j is state j)
@@ -109,7 +107,7 @@ fn state_differences(
         |j, h| {
             let mut v = base;
             v[StateId::ALL[j].index()] += h;
-            (State::from_array(&v), *u)
+            (State::from_array(&v), *u, *env)
         },
     )
 }
@@ -125,14 +123,35 @@ fn control_differences(
     let base = u.to_array();
     differences(
         model,
-        env,
         lambda,
         4,
         |_| 1e-4,
         |j, h| {
             let mut v = base;
             v[j] += h;
-            (*x, Controls::from_array(v))
+            (*x, Controls::from_array(v), *env)
+        },
+    )
+}
+
+/// ∂ẋ/∂g and ∂y/∂g at (x, u) of the body-axis gust g (u_g, v_g, w_g; per ft/s):
+/// 18 × 3 and N_OUTPUTS × 3.
+pub fn gust_jacobians(
+    model: &Uh1h,
+    x: &State,
+    u: &Controls,
+    env: &Environment,
+    lambda: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
+    differences(
+        model,
+        lambda,
+        3,
+        |_| state_step(StateId::U),
+        |j, h| {
+            let mut e = *env;
+            e.gust_body_ft_s[j] += h;
+            (*x, *u, e)
         },
     )
 }

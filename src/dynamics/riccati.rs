@@ -84,6 +84,7 @@ pub fn filter_riccati(
     let mut h = q.clone();
     let eye = DMatrix::<f64>::identity(n, n);
     const MAX_STEPS: usize = 60;
+    let mut best = (f64::INFINITY, h.clone());
     for _ in 0..MAX_STEPS {
         let w = &eye + &g * &h;
         let lu = w.lu();
@@ -101,9 +102,18 @@ pub fn filter_riccati(
         if !h.iter().all(|v| v.is_finite()) {
             break;
         }
-        if change <= 1e-13 * size.max(1e-300) || size == 0.0 {
+        if size == 0.0 || change <= 1e-10 * size {
             return Ok(h);
         }
+        // A mode of modulus one that the noise does not drive (so that A does
+        // not vanish) lets rounding creep back in after convergence: keep the
+        // iterate that changed least.
+        if change < best.0 * size {
+            best = (change / size, h.clone());
+        }
+    }
+    if best.0 < 1e-8 {
+        return Ok(best.1);
     }
     Err(RiccatiError::NotConverged(MAX_STEPS))
 }

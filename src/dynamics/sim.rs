@@ -211,7 +211,7 @@ pub fn outputs(x: &State, e: &Evaluation) -> Outputs {
     y
 }
 
-fn check_state(x: &State, t_s: f64) -> Result<(), SimError> {
+pub(crate) fn check_state(x: &State, t_s: f64) -> Result<(), SimError> {
     if !x.is_finite() {
         return Err(SimError::Diverged { t_s, what: "a state is not finite".into() });
     }

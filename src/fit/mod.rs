@@ -9,6 +9,7 @@
 
 pub mod both;
 pub mod conditions;
+pub mod filter;
 pub mod maneuver_data;
 pub mod noise;
 pub mod observe;
@@ -132,6 +133,30 @@ pub(crate) fn solve_with<P: LeastSquaresProblem<Error = FitError>>(
     let iterations = res.state().get_iter();
     let theta = res.state().get_param().cloned().unwrap_or_else(|| theta.clone());
     Ok((theta, res.solver().outcome(), iterations))
+}
+
+/// [`solve_with`], the solver's profile added to `profile`.
+pub(crate) fn solve_with_profile<P: LeastSquaresProblem<Error = FitError>>(
+    problem: P,
+    solver: BoundedLm,
+    theta: &nalgebra::DVector<f64>,
+    max_iters: u64,
+    profile: &mut profile::Profile,
+) -> Result<(nalgebra::DVector<f64>, Outcome, u64, Option<sensitivity::BlockJacobian>), FitError> {
+    let res = Executor::new(problem, solver)
+        .configure(|s: LmState| s.param(theta.clone()).max_iters(max_iters))
+        .add_observer(StopOnSignal, ObserverMode::Always)
+        .run()
+        .map_err(|e| match e.downcast::<FitError>() {
+            Ok(fe) => fe,
+            Err(e) => FitError::Solver(e.into()),
+        })?;
+    let iterations = res.state().get_iter();
+    let theta = res.state().get_param().cloned().unwrap_or_else(|| theta.clone());
+    profile.extend(&res.solver().profile);
+    // (the sensitivities the run ended with, where they describe its last iterate)
+    let carried = res.solver().carried().filter(|(_, at)| **at == theta).map(|(j, _)| j.clone());
+    Ok((theta, res.solver().outcome(), iterations, carried))
 }
 
 /// The maneuvers of a record that the spec selects for a time-domain fit.
@@ -356,6 +381,35 @@ fn run_inner(
         w.push(1.0);
         noise = NoiseModel::new(problem.row_channels(), w, ml).with_emphasis(c, f.emphasis);
     }
+    if problem.filter.is_some() {
+        // The filter-error method: its own relaxation of R and the iterations
+        // (see `filter`).
+        crate::interrupt::check()?;
+        let rx = filter::relax(&problem, &theta_start, spec.options.max_iterations)?;
+        profile.extend(&rx.profile);
+        crate::interrupt::check()?;
+        let finish = Finish {
+            theta: rx.theta.clone(),
+            outcome: rx.outcome,
+            iterations: rx.iterations,
+            noise: rx.noise.clone(),
+            history: Vec::new(),
+            relaxed: Some(rx),
+        };
+        return finish_fit(
+            record,
+            spec,
+            base,
+            problem,
+            theta_start,
+            finish,
+            profile,
+            started,
+            before_directions,
+            insensitive,
+            dropped,
+        );
+    }
     let mut solver = BoundedLm::new(&problem, noise);
     if let Some(j) = j_start {
         solver = solver.with_jacobian(j, theta_start.clone());
@@ -395,22 +449,72 @@ fn run_inner(
 
     profile.extend(&solver.profile);
     crate::interrupt::check()?;
+    let finish =
+        Finish { theta, outcome, iterations, noise: solver.noise.clone(), history: history.take(), relaxed: None };
+    finish_fit(
+        record,
+        spec,
+        base,
+        problem,
+        theta_start,
+        finish,
+        profile,
+        started,
+        before_directions,
+        insensitive,
+        dropped,
+    )
+}
 
+/// How a fit's iterations ended.
+struct Finish {
+    theta: DVector<f64>,
+    outcome: Outcome,
+    iterations: u64,
+    /// The final weights.
+    noise: NoiseModel,
+    history: Vec<observe::Iteration>,
+    /// The filter-error method's relaxation.
+    relaxed: Option<filter::Relaxed>,
+}
+
+/// After the iterations: statistics, predictions, the result.
+#[allow(clippy::too_many_arguments)]
+fn finish_fit(
+    record: &FlightRecord,
+    spec: &FitSpec,
+    base: &Coefficients,
+    problem: OutputErrorProblem,
+    theta_start: DVector<f64>,
+    finish: Finish,
+    mut profile: profile::Profile,
+    started: std::time::Instant,
+    before_directions: Vec<stats::Direction>,
+    insensitive: Vec<(String, f64)>,
+    dropped: Vec<String>,
+) -> Result<FitResult, FitError> {
+    let sims = |p: &OutputErrorProblem| p.simulations.load(std::sync::atomic::Ordering::Relaxed);
+    let Finish { theta, outcome, iterations, noise, history, relaxed } = finish;
     // After the fit: statistics at the estimate, with the final weights, from
     // fresh sensitivities.
     let watch = profile::Stopwatch::start(sims(&problem));
     let y_fit = problem.predict_all(&theta)?;
     let r = problem.residuals_of(&y_fit, &theta)?;
     let j = problem.jacobian(&theta)?;
-    let after = stats::analyze(&problem, &theta, &j, &r, &solver.noise);
-    let split = conditions::split(&problem, &theta, &j, &r, &solver.noise.row_weights(), &after);
+    let after = stats::analyze(&problem, &theta, &j, &r, &noise);
+    let split = conditions::split(&problem, &theta, &j, &r, &noise.row_weights(), &after);
     let likelihood = likelihood_of(&problem, &r);
     profile.add("statistics", watch.stop(sims(&problem)));
     let watch = profile::Stopwatch::start(sims(&problem));
     let y_start = problem.predict_all(&theta_start)?;
+    // (a filter-error fit's model is corrected by its filter; flown open loop
+    // through turbulence it may leave, and then has no path to draw)
     let trajectories: Vec<crate::dynamics::sim::Trajectory> = (0..problem.maneuvers.len())
         .into_par_iter()
-        .map(|m| problem.trajectory(&theta, m))
+        .map(|m| match problem.trajectory(&theta, m) {
+            Err(_) if problem.filter.is_some() => Ok(Default::default()),
+            t => t,
+        })
         .collect::<Result<_, _>>()?;
     let r_start = problem.residuals_of(&y_start, &theta_start)?;
     let frequency = match &problem.frequency {
@@ -418,15 +522,15 @@ fn run_inner(
             let mut rows = f.summary(&theta_start, &theta)?;
             // The share of the cost the frequency rows carry at the estimate,
             // with the final weights.
-            let w = solver.noise.row_weights();
+            let w = noise.row_weights();
             let part = |a: usize, b: usize| (a..b).map(|i| (w[i] * r[i]).powi(2)).sum::<f64>();
             rows.share_at_estimate = part(problem.frequency_first_row(), r.len()) / part(0, r.len());
             Some(rows)
         }
         None => None,
     };
-    let cost_before = solver.noise.cost(&r_start);
-    let cost_after = solver.noise.cost(&r);
+    let cost_before = noise.cost(&r_start);
+    let cost_after = noise.cost(&r);
     let fitted = problem.coefficients_at(&theta)?;
     let fitted = result::with_derived(fitted, spec);
     // Trajectories are simulations too (they are not counted by the problem).
@@ -444,7 +548,7 @@ fn run_inner(
         before_directions,
         insensitive,
         dropped,
-        channel_weights: solver.noise.channel_weights.clone(),
+        channel_weights: noise.channel_weights.clone(),
         y_start: &y_start,
         y_fit: &y_fit,
         trajectories: &trajectories,
@@ -452,7 +556,7 @@ fn run_inner(
         cost_after,
         iterations,
         outcome,
-        history: history.take(),
+        history,
         fitted,
         record,
         seconds,
@@ -462,6 +566,7 @@ fn run_inner(
         split,
     });
     result.frequency = frequency;
+    result.filter = relaxed.map(|rx| filter::summary(&problem, &rx, &result));
     Ok(result)
 }
 

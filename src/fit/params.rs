@@ -28,6 +28,9 @@ pub enum ParamKind {
     /// Offset of one control over one maneuver: the record's trim segment is not
     /// exactly the aircraft's trim.
     ControlOffset { maneuver: usize, axis: Axis },
+    /// The filter-error method's turbulence intensity on one axis (0 u, 1 v,
+    /// 2 w), ft/s, shared by the maneuvers of one condition.
+    Turbulence { condition: String, maneuvers: Vec<usize>, axis: usize },
 }
 
 /// One point of a scheduled coefficient: its value there is the parameter.
@@ -50,7 +53,7 @@ impl ParamKind {
     /// A parameter of the model (coefficient, delay) rather than a nuisance
     /// parameter of the record; the convergence test judges their steps.
     pub fn is_model(&self) -> bool {
-        matches!(self, ParamKind::Coefficient { .. } | ParamKind::Delay { .. })
+        matches!(self, ParamKind::Coefficient { .. } | ParamKind::Delay { .. } | ParamKind::Turbulence { .. })
     }
 
     /// Whether the parameter moves the prediction of maneuver `mi`.
@@ -60,6 +63,7 @@ impl ParamKind {
             ParamKind::Coefficient { .. } | ParamKind::Delay { .. } => true,
             ParamKind::Bias { maneuver, .. } => maneuver.is_none_or(|m| m == mi),
             ParamKind::InitialCondition { maneuver, .. } | ParamKind::ControlOffset { maneuver, .. } => *maneuver == mi,
+            ParamKind::Turbulence { maneuvers, .. } => maneuvers.contains(&mi),
         }
     }
 
@@ -71,6 +75,7 @@ impl ParamKind {
             ParamKind::Bias { .. } => "bias",
             ParamKind::InitialCondition { .. } => "initial_condition",
             ParamKind::ControlOffset { .. } => "control_offset",
+            ParamKind::Turbulence { .. } => "turbulence",
         }
     }
 }
@@ -240,6 +245,34 @@ pub fn parameters(
                 step: 1e-4,
                 scale: 0.01,
             });
+        }
+    }
+    // The filter-error method: the turbulence's intensity on each axis, per
+    // condition (hover's recirculation is not forward flight's gusts).
+    if spec.options.method == super::spec::Method::FilterError {
+        let mut conditions: Vec<String> = Vec::new();
+        for md in maneuvers {
+            let c = md.maneuver.condition.to_string();
+            if !conditions.contains(&c) {
+                conditions.push(c);
+            }
+        }
+        for c in conditions {
+            let of: Vec<usize> =
+                (0..maneuvers.len()).filter(|&m| maneuvers[m].maneuver.condition.to_string() == c).collect();
+            for (axis, name) in ["u", "v", "w"].into_iter().enumerate() {
+                params.push(Param {
+                    kind: ParamKind::Turbulence { condition: c.clone(), maneuvers: of.clone(), axis },
+                    label: format!("turbulence.{c}.sigma_{name}_ft_s"),
+                    unit: "ft/s".into(),
+                    initial: super::filter::START_SIGMA_FT_S,
+                    lower: super::filter::MIN_SIGMA_FT_S,
+                    upper: 30.0,
+                    prior: None,
+                    step: 1e-3,
+                    scale: 1.0,
+                });
+            }
         }
     }
     Ok(params)

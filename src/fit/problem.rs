@@ -70,6 +70,8 @@ pub struct OutputErrorProblem {
     /// In a fit of both domains, the sweeps' frequency-response rows (after the
     /// prior rows, as channel `outputs.len()` of the noise model).
     pub frequency: Option<super::both::FrequencyTerm>,
+    /// The filter-error method's state (`[fit] method = "filter_error"`).
+    pub filter: Option<super::filter::FilterSetup>,
     /// The last predictions of every maneuver and the parameters they are for:
     /// the solver asks for the residuals at an iterate, then for the sensitivities
     /// there, whose forward differences start from the same predictions.
@@ -136,6 +138,7 @@ impl OutputErrorProblem {
             m.measured_trim = keep.iter().map(|&i| m.measured_trim[i]).collect();
         }
         let prior_params = params.iter().enumerate().filter(|(_, p)| p.prior.is_some()).map(|(i, _)| i).collect();
+        let n_outputs = outputs.len();
         let density_altitude_ft = record.metadata.density_altitude_ft.unwrap_or(0.0);
         let sensor_stride: Vec<usize> = outputs
             .iter()
@@ -163,6 +166,8 @@ impl OutputErrorProblem {
             sensor_stride,
             simulations: AtomicU64::new(0),
             frequency: None,
+            filter: (spec.options.method == super::spec::Method::FilterError)
+                .then(|| super::filter::FilterSetup::new(n_outputs)),
             last_predictions: Mutex::new(None),
         })
     }
@@ -382,6 +387,9 @@ impl OutputErrorProblem {
         mi: usize,
     ) -> Result<Vec<Vec<f64>>, FitError> {
         self.simulations.fetch_add(1, Ordering::Relaxed);
+        if self.filter.as_ref().is_some_and(|f| f.is_active()) {
+            return self.predict_filtered(model, t, theta, mi);
+        }
         let md = &self.maneuvers[mi];
         let (x0, inputs, opts) = self.flight(model, t, theta, mi);
         let mut out = Vec::new();
@@ -393,25 +401,36 @@ impl OutputErrorProblem {
     /// The fit's outputs of maneuver `mi` from a simulation's output rows: the
     /// chosen channels, biases added (`[output][sample]`).
     pub fn measured_outputs(&self, out: &[Outputs], theta: &DVector<f64>, mi: usize) -> Vec<Vec<f64>> {
-        let mut y: Vec<Vec<f64>> = self
-            .outputs
+        let bias = self.output_biases(theta, mi);
+        self.outputs
             .iter()
-            .map(|c| {
+            .zip(bias)
+            .map(|(c, b)| {
                 let k = c.output_index().unwrap_or(0);
-                out.iter().map(|o| o[k]).collect()
+                out.iter().map(|o| o[k] + b).collect()
             })
-            .collect();
+            .collect()
+    }
+
+    /// Each fit output's measurement bias in maneuver `mi` at `theta`.
+    pub fn output_biases(&self, theta: &DVector<f64>, mi: usize) -> Vec<f64> {
+        let mut bias = vec![0.0; self.outputs.len()];
         for (p, v) in self.params.iter().zip(theta.iter()) {
             if let ParamKind::Bias { channel, maneuver } = p.kind
                 && maneuver.is_none_or(|m| m == mi)
                 && let Some(oi) = self.outputs.iter().position(|c| *c == channel)
             {
-                for x in y[oi].iter_mut() {
-                    *x += v;
-                }
+                bias[oi] += v;
             }
         }
-        y
+        bias
+    }
+
+    /// Drop the kept predictions (what they were computed with has changed).
+    pub fn forget_predictions(&self) {
+        if let Ok(mut last) = self.last_predictions.lock() {
+            *last = None;
+        }
     }
 
     /// The lag and bar states at the window's start.

@@ -168,6 +168,9 @@ pub struct FitResult {
     pub schedule_search: Option<super::schedule_search::ScheduleSearch>,
     /// In a fit of both domains, what its frequency-response rows came to.
     pub frequency: Option<super::both::FrequencyRows>,
+    /// A filter-error fit's relaxation and turbulence estimates (`None`: output
+    /// error).
+    pub filter: Option<super::filter::FilterSummary>,
 }
 
 /// The likelihood of a fit's residuals, with the noise at its estimate.
@@ -416,6 +419,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         split: i.split,
         schedule_search: None,
         frequency: None,
+        filter: None,
     }
 }
 
@@ -533,6 +537,16 @@ impl FitResult {
             })),
             "schedule_candidates": self.schedule_search.as_ref().map(|s| s.to_json()),
             "domain": if self.frequency.is_some() { "both" } else { "time" },
+            "method": if self.filter.is_some() { "filter_error" } else { "output_error" },
+            "filter": self.filter.as_ref().map(|f| json!({
+                "noise_updates": f.updates,
+                "ln_det_r": f.ln_det_r.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+                "max_kc": num(f.max_kc), "bound_states": f.bound_states,
+                "turbulence": f.intensities.iter().map(|i| json!({
+                    "condition": i.condition, "axis": i.axis, "sigma_ft_s": num(i.sigma_ft_s),
+                    "std_error_ft_s": num(i.std_error_ft_s), "category": i.category,
+                })).collect::<Vec<_>>(),
+            })),
             "frequency": self.frequency.as_ref().map(|f| {
                 let (j0, j1) = f.totals();
                 json!({

@@ -231,7 +231,11 @@ impl OutputErrorProblem {
     /// Sensitivities by the chosen differences: forward differences (half the
     /// simulations) steer the iterations, central ones give the statistics.
     pub fn jacobian_with(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
-        if difference == Difference::Forward && self.spec.options.sensitivities == SensitivityMethod::Variational {
+        // (the filter's predictions have no variational equations here)
+        if difference == Difference::Forward
+            && self.spec.options.sensitivities == SensitivityMethod::Variational
+            && self.filter.is_none()
+        {
             return self.jacobian_variational(theta);
         }
         let nm = self.maneuvers.len();

@@ -220,6 +220,12 @@ impl BoundedLm {
         self
     }
 
+    /// The sensitivities the run ended with and the iterate they describe (fresh
+    /// or secant-updated), if it kept any.
+    pub fn carried(&self) -> Option<(&BlockJacobian, &DVector<f64>)> {
+        self.jacobian.as_ref().map(|c| (&c.jacobian, &c.at))
+    }
+
     /// How the finished run ended.  The solver decides every end but one: argmin's
     /// own stop at the iteration limit (no target cost, time limit or interrupt
     /// handler is configured).

@@ -26,6 +26,9 @@
 //!                         # time-domain options are not); "both": one fit of
 //!                         # the time histories and the sweeps' responses
 //!                         # together (`fit --domain both`)
+//! method = "output_error" # "filter_error": the filter-error method for flight
+//!                         # in turbulence (a Kalman gain per maneuver, the
+//!                         # turbulence intensity per condition estimated)
 //! frequency_weight = 0.5  # with "both": the share of the cost the sweeps'
 //!                         # responses carry (each domain's rows weighted by
 //!                         # their own maximum-likelihood noise first)
@@ -159,6 +162,36 @@ pub struct FitOptions {
     /// carry, in (0, 1).
     #[serde(default = "d_frequency_weight")]
     pub frequency_weight: f64,
+    /// The estimator: output error, or the filter-error method for flight in
+    /// turbulence ([`crate::fit::filter`]).
+    #[serde(default = "d_method")]
+    pub method: Method,
+}
+
+/// The time-domain estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Output error: the model flown open loop; every deviation is measurement
+    /// noise.
+    OutputError,
+    /// The filter-error method: the model's prediction corrected at each sample
+    /// by a steady-state Kalman gain, with the turbulence's intensity estimated;
+    /// the innovations are fitted.
+    FilterError,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::OutputError => "output_error",
+            Method::FilterError => "filter_error",
+        }
+    }
+}
+
+fn d_method() -> Method {
+    Method::OutputError
 }
 
 fn d_frequency_weight() -> f64 {
