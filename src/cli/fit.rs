@@ -362,6 +362,31 @@ pub fn print_search(search: &uh1h_fit::fit::schedule_search::ScheduleSearch, wri
     }
 }
 
+/// The estimator's lines of the summary: a filter-error fit's turbulence, or
+/// an output-error fit's colored residuals.
+fn print_method(r: &FitResult) {
+    let (white, channels) = r.white_channels();
+    if let Some(f) = &r.filter {
+        println!(
+            "  filter error: R estimated {} times; innovations white in {white} of {channels} channels; turbulence:",
+            f.updates
+        );
+        for i in &f.intensities {
+            println!(
+                "    {:<6} sigma_{} {:>6.2} ± {:.2} ft/s ({})",
+                i.condition, i.axis, i.sigma_ft_s, i.std_error_ft_s, i.category
+            );
+        }
+        println!();
+    } else if r.recommends_filter_error() {
+        println!(
+            "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics the \
+             model lacks): refit with --method filter-error"
+        );
+        println!();
+    }
+}
+
 pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition.is_hover()).count();
     let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient").count();
@@ -385,6 +410,7 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
         r.cost_after
     );
     println!();
+    print_method(r);
     println!(
         "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  status",
         "coefficient", "start", "estimate", "std.err", "CR%", "change"

@@ -85,7 +85,7 @@ pub fn filter_riccati(
     let eye = DMatrix::<f64>::identity(n, n);
     const MAX_STEPS: usize = 60;
     let mut best = (f64::INFINITY, h.clone());
-    for _ in 0..MAX_STEPS {
+    for step in 0..MAX_STEPS {
         let w = &eye + &g * &h;
         let lu = w.lu();
         let (Some(wa), Some(wg)) = (lu.solve(&a), lu.solve(&g)) else {
@@ -103,6 +103,9 @@ pub fn filter_riccati(
             break;
         }
         if size == 0.0 || change <= 1e-10 * size {
+            if std::env::var("RICCATI_STEPS").is_ok() {
+                eprintln!("riccati: {step} steps");
+            }
             return Ok(h);
         }
         // A mode of modulus one that the noise does not drive (so that A does

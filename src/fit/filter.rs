@@ -24,14 +24,20 @@
 //!   back (the horizontal position and the altitude do not) with the three gust
 //!   states, discretised (Φ = e^(AΔt), Q = diag(2σ²Δt/T) on the gusts), and the
 //!   filter's Riccati equation is solved by doubling ([`crate::dynamics::riccati`]);
-//!   K = P Cᵀ (C P Cᵀ + R)⁻¹, with R the innovations' covariance.  A state whose
-//!   diag(KC) exceeds 1 (a gain that over-corrects) has its row of K scaled to 1
-//!   (FVSysID's `kcle1` imposes the same bound as a constraint on the step).
+//!   K = P Cᵀ (C P Cᵀ + R_m)⁻¹ with R_m the measurement noise: the innovations'
+//!   covariance R less the predicted state's share diag(C P Cᵀ) (a fixed point,
+//!   since P depends on R_m; Jategaonkar's continuous-time form takes R for both,
+//!   which in discrete time counts the state's uncertainty twice and overstated
+//!   σ_w by half in moderate turbulence).  A state whose diag(KC) exceeds 1 (a
+//!   gain that over-corrects) has its row of K scaled to 1 (FVSysID's `kcle1`
+//!   imposes the same bound as a constraint on the step).
 //! - **The sensitivities** are finite differences of the filtered predictions,
 //!   each with its own gain: the gain's dependence on the parameters is in them.
-//! - **The relaxation.** R is fixed within a few Gauss-Newton (bounded
+//! - **The relaxation.** R is fixed within four Gauss-Newton (bounded
 //!   Levenberg-Marquardt) iterations, then estimated in closed form from the
-//!   innovations, R = diag(mean ν²) (the time-domain fit's channel weights).
+//!   innovations, R = diag(mean ν²) (the time-domain fit's channel weights), and
+//!   R_m with it.  The method may take [`ITERATION_FACTOR`] times the spec's
+//!   `max_iterations`.
 //!   After each new R the turbulence intensities are compensated by
 //!   Jategaonkar's heuristic (eq. 5.41): σ_i ← σ_i Σ_k C_ki²/R_k · √(R'_k/R_k) /
 //!   Σ_k C_ki²/R_k, kept only where it does not raise the cost.  The fit has
@@ -68,8 +74,16 @@ pub const MIN_SIGMA_FT_S: f64 = 0.01;
 /// turbulence record: 2 creep along the R-F valley for 60 iterations, 1 longer
 /// still; 4 settle det R in 7 estimates).
 pub const INNER_ITERATIONS: u64 = 4;
+/// The filter-error method may take this many times the spec's
+/// `max_iterations` Gauss-Newton iterations: its relaxation moves R and the
+/// intensities together along their valley (measured: 25 to 40 on light and
+/// moderate records where output error takes about 10).
+pub const ITERATION_FACTOR: u64 = 3;
 /// The relative change of det R below which the relaxation has converged.
 pub const TOL_DET_R: f64 = 1e-4;
+/// Passes of the fixed point that takes the measurement noise out of the
+/// innovations' covariance (see `relax`).
+const MEASUREMENT_FIXED_POINT: usize = 3;
 
 /// The model states the filter corrects: those that feed back, and the heading
 /// (measured); the horizontal position and the altitude are left alone.
@@ -137,7 +151,7 @@ pub struct FilterSetup {
 type KeptGain = (Vec<f64>, Gain);
 
 /// Gains kept per maneuver.
-const GAINS_KEPT: usize = 4;
+const GAINS_KEPT: usize = 32;
 
 impl FilterSetup {
     pub fn new(n_outputs: usize) -> Self {
@@ -188,6 +202,9 @@ pub struct Gain {
     /// The largest diag(KC) before the bound, and how many states it bound.
     pub max_kc: f64,
     pub bound: usize,
+    /// diag(C P Cᵀ): the predicted state's share of each output's innovation
+    /// variance.
+    pub cpc: Vec<f64>,
 }
 
 impl OutputErrorProblem {
@@ -241,7 +258,8 @@ impl OutputErrorProblem {
         Ok(g)
     }
 
-    fn solve_gain(&self, model: &Uh1h, t: &TrimResult, theta: &DVector<f64>, mi: usize) -> Result<Gain, FitError> {
+    /// [`Self::filter_gain`] solved afresh.
+    pub fn solve_gain(&self, model: &Uh1h, t: &TrimResult, theta: &DVector<f64>, mi: usize) -> Result<Gain, FitError> {
         let md = &self.maneuvers[mi];
         let bad = |detail: String| FitError::Maneuver { name: md.maneuver.name.clone(), detail };
         let lambda = t.evaluation.main_rotor.lambda;
@@ -286,9 +304,13 @@ impl OutputErrorProblem {
         for s in 0..N_GUST {
             q[(nf + s, nf + s)] = qg[s] * dt;
         }
-        let r_diag = self.filter.as_ref().map(|f| f.r()).unwrap_or_else(|| vec![1.0; n_out]);
-        let r = DMatrix::from_diagonal(&DVector::from_vec(r_diag));
+        // The measurement noise R_m (see `relax`: the innovations' covariance
+        // less the predicted state's share).
+        let r_m = self.filter.as_ref().map(|f| f.r()).unwrap_or_else(|| vec![1.0; n_out]);
+        let r = DMatrix::from_diagonal(&DVector::from_vec(r_m));
         let p = filter_riccati(&phi, &c, &q, &r).map_err(|e| bad(format!("the filter's Riccati equation: {e}")))?;
+        let cpc_m = &c * &p * c.transpose();
+        let cpc = (0..n_out).map(|o| cpc_m[(o, o)]).collect();
         let mut k = kalman_gain(&p, &c, &r).map_err(|e| bad(format!("the filter's gain: {e}")))?;
         // diag(KC) ≤ 1: a gain that over-corrects a state is scaled back to 1.
         let kc = &k * &c;
@@ -301,7 +323,7 @@ impl OutputErrorProblem {
                 bound += 1;
             }
         }
-        Ok(Gain { k, c, gust_phi: expm(&ag, dt), max_kc, bound })
+        Ok(Gain { k, c, gust_phi: expm(&ag, dt), max_kc, bound, cpc })
     }
 
     /// The filtered (one-step) predictions of maneuver `mi` at `theta` from its
@@ -413,11 +435,27 @@ fn mean_squares(problem: &OutputErrorProblem, r: &DVector<f64>) -> Vec<f64> {
 /// Gauss-Newton iterations (see the module), at most `max_iterations` of them.
 pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations: u64) -> Result<Relaxed, FitError> {
     let n_out = problem.outputs.len();
-    // R from the output-error residuals at the start.
+    // R (the innovations' covariance S, the weights) from the output-error
+    // residuals at the start.
     problem.set_filter_noise(&vec![1.0; n_out], false);
     let r0 = problem.residuals(theta0)?;
     let mut r = mean_squares(problem, &r0);
     problem.set_filter_noise(&r, true);
+    // The filter takes the measurement noise R_m = S − C P Cᵀ (per channel, the
+    // maneuvers' C P Cᵀ averaged by their rows; held above a twentieth of S where
+    // the process noise would claim more of the innovations than there is), by a
+    // fixed point, since P depends on R_m.  Taking S itself would count the
+    // predicted state's uncertainty twice and shrink the gain, which the
+    // likelihood then buys back with larger intensities (it overstated σ_w by
+    // half in moderate turbulence).
+    let measurement = |theta: &DVector<f64>, s: &[f64]| -> Result<(), FitError> {
+        for _ in 0..MEASUREMENT_FIXED_POINT {
+            let cpc = mean_cpc(problem, theta)?;
+            let r_m: Vec<f64> = (0..n_out).map(|o| (s[o] - cpc[o]).max(0.05 * s[o])).collect();
+            problem.set_filter_noise(&r_m, true);
+        }
+        Ok(())
+    };
     let weights = |r: &[f64]| r.iter().map(|v| 1.0 / v.sqrt()).collect::<Vec<f64>>();
     let ln_det = |r: &[f64]| r.iter().map(|v| v.ln()).sum::<f64>();
     let mut theta = theta0.clone();
@@ -429,7 +467,9 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
     // (one estimate of R from the filtered innovations before any step)
     let rf = problem.residuals(&theta)?;
     r = mean_squares(problem, &rf);
-    problem.set_filter_noise(&r, true);
+    measurement(&theta, &r)?;
+    let rf = problem.residuals(&theta)?;
+    r = mean_squares(problem, &rf);
     let mut last = ln_det(&r);
     history.push(last);
     let mut carried: Option<super::sensitivity::BlockJacobian> = None;
@@ -454,7 +494,7 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
         let resid = problem.residuals(&theta)?;
         let r_new = mean_squares(problem, &resid);
         let compensated = compensate(problem, &theta, &r, &r_new)?;
-        problem.set_filter_noise(&r_new, true);
+        measurement(&theta, &r_new)?;
         let cost = |th: &DVector<f64>| -> Result<f64, FitError> {
             Ok(ln_det(&mean_squares(problem, &problem.residuals(th)?)))
         };
@@ -467,7 +507,6 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
         }
         let resid = problem.residuals(&theta)?;
         r = mean_squares(problem, &resid);
-        problem.set_filter_noise(&r, true);
         updates += 1;
         let now = ln_det(&r);
         history.push(now);
@@ -550,6 +589,22 @@ pub fn summary(problem: &OutputErrorProblem, rx: &Relaxed, result: &super::FitRe
         }
     }
     FilterSummary { updates: rx.updates, ln_det_r: rx.ln_det_r.clone(), intensities, max_kc, bound_states }
+}
+
+/// diag(C P Cᵀ) of the maneuvers' gains at `theta`, averaged by their rows.
+fn mean_cpc(problem: &OutputErrorProblem, theta: &DVector<f64>) -> Result<Vec<f64>, FitError> {
+    let n_out = problem.outputs.len();
+    let models = problem.models_at(theta)?;
+    let (mut sum, mut rows) = (vec![0.0; n_out], vec![0usize; n_out]);
+    for mi in 0..problem.maneuvers.len() {
+        let t = problem.trim_maneuver(models.of(mi), mi)?;
+        let g = problem.filter_gain(models.of(mi), &t, theta, mi)?;
+        for b in problem.blocks.iter().filter(|b| b.maneuver == mi) {
+            sum[b.output] += g.cpc[b.output] * b.samples.len() as f64;
+            rows[b.output] += b.samples.len();
+        }
+    }
+    Ok((0..n_out).map(|o| if rows[o] > 0 { sum[o] / rows[o] as f64 } else { 0.0 }).collect())
 }
 
 /// Jategaonkar's F-compensation (eq. 5.41) of the turbulence intensities in

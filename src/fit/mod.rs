@@ -121,18 +121,9 @@ pub(crate) fn solve_with<P: LeastSquaresProblem<Error = FitError>>(
     theta: &nalgebra::DVector<f64>,
     max_iters: u64,
 ) -> Result<(nalgebra::DVector<f64>, Outcome, u64), FitError> {
-    use argmin::core::{Executor, State};
-    let res = Executor::new(problem, solver)
-        .configure(|s: LmState| s.param(theta.clone()).max_iters(max_iters))
-        .add_observer(StopOnSignal, ObserverMode::Always)
-        .run()
-        .map_err(|e| match e.downcast::<FitError>() {
-            Ok(fe) => fe,
-            Err(e) => FitError::Solver(e.into()),
-        })?;
-    let iterations = res.state().get_iter();
-    let theta = res.state().get_param().cloned().unwrap_or_else(|| theta.clone());
-    Ok((theta, res.solver().outcome(), iterations))
+    let (theta, outcome, iterations, _) =
+        solve_with_profile(problem, solver, theta, max_iters, &mut profile::Profile::new())?;
+    Ok((theta, outcome, iterations))
 }
 
 /// [`solve_with`], the solver's profile added to `profile`.
@@ -304,6 +295,12 @@ fn run_inner(
     sweeps: Option<&both::Sweeps>,
 ) -> Result<FitResult, FitError> {
     spec.check_start(base)?;
+    if sweeps.is_some() && spec.options.method == spec::Method::FilterError {
+        return Err(FitError::Maneuver {
+            name: "fit in both domains".into(),
+            detail: "is an output-error fit; the filter-error method does not take frequency responses".into(),
+        });
+    }
     let with_sweeps = |p: OutputErrorProblem| match sweeps {
         Some(s) => p.with_sweeps(s),
         None => Ok(p),
@@ -385,7 +382,7 @@ fn run_inner(
         // The filter-error method: its own relaxation of R and the iterations
         // (see `filter`).
         crate::interrupt::check()?;
-        let rx = filter::relax(&problem, &theta_start, spec.options.max_iterations)?;
+        let rx = filter::relax(&problem, &theta_start, filter::ITERATION_FACTOR * spec.options.max_iterations)?;
         profile.extend(&rx.profile);
         crate::interrupt::check()?;
         let finish = Finish {

@@ -380,6 +380,16 @@ pub fn front(
     n_points: usize,
     mut progress: impl FnMut(&str),
 ) -> Result<Front, FitError> {
+    if spec.options.method != super::spec::Method::OutputError {
+        return Err(FitError::Maneuver {
+            name: "trade-off front".into(),
+            detail: format!(
+                "the front is traced by output error; the spec {} asks for `method = \"{}\"`",
+                spec.origin,
+                spec.options.method.name()
+            ),
+        });
+    }
     let selected: Vec<Maneuver> = super::select(maneuvers, spec).into_iter().cloned().collect();
     let mut forward: Vec<String> =
         selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition.to_string()).collect();

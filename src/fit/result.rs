@@ -439,6 +439,26 @@ impl FitResult {
     }
 
     /// The coefficient results only.
+    /// Channels (over every maneuver) whose residuals pass the whiteness check,
+    /// and how many there are.
+    pub fn white_channels(&self) -> (usize, usize) {
+        let all = self.maneuvers.iter().flat_map(|m| m.channels.iter());
+        all.fold((0, 0), |(w, n), c| (w + usize::from(c.whiteness.white), n + 1))
+    }
+
+    /// An output-error fit whose residuals fail the whiteness check in more than
+    /// half the channels: what flight in turbulence leaves, and the filter-error
+    /// method's case.
+    pub fn recommends_filter_error(&self) -> bool {
+        let (w, n) = self.white_channels();
+        self.filter.is_none() && n > 0 && 2 * w < n
+    }
+
+    /// The estimator's name.
+    pub fn method(&self) -> &'static str {
+        if self.filter.is_some() { "filter_error" } else { "output_error" }
+    }
+
     pub fn coefficients(&self) -> impl Iterator<Item = &ParamResult> {
         self.parameters.iter().filter(|p| p.kind == "coefficient")
     }
@@ -537,7 +557,8 @@ impl FitResult {
             })),
             "schedule_candidates": self.schedule_search.as_ref().map(|s| s.to_json()),
             "domain": if self.frequency.is_some() { "both" } else { "time" },
-            "method": if self.filter.is_some() { "filter_error" } else { "output_error" },
+            "method": self.method(),
+            "recommends_filter_error": self.recommends_filter_error(),
             "filter": self.filter.as_ref().map(|f| json!({
                 "noise_updates": f.updates,
                 "ln_det_r": f.ln_det_r.iter().map(|v| num(*v)).collect::<Vec<_>>(),
@@ -572,6 +593,20 @@ impl FitResult {
         prov.insert("spec".into(), s(&self.spec_origin));
         prov.insert("spec_sha256".into(), s(&self.spec_sha256));
         prov.insert("spec_text".into(), s(&self.spec_text));
+        prov.insert("method".into(), s(self.method()));
+        if let Some(f) = &self.filter {
+            let mut t = toml::Table::new();
+            for i in &f.intensities {
+                let mut e = toml::Table::new();
+                e.insert("sigma_ft_s".into(), toml::Value::Float(i.sigma_ft_s));
+                if i.std_error_ft_s.is_finite() {
+                    e.insert("std_error_ft_s".into(), toml::Value::Float(i.std_error_ft_s));
+                }
+                e.insert("category".into(), s(i.category));
+                t.insert(format!("{}.{}", i.condition, i.axis), toml::Value::Table(e));
+            }
+            prov.insert("turbulence".into(), toml::Value::Table(t));
+        }
         if let Some(f) = &self.frequency {
             prov.insert("domain".into(), s("both"));
             prov.insert("sweeps_record".into(), s(&f.record));

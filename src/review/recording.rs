@@ -408,7 +408,7 @@ pub fn fit_layout(outputs: &[Channel], windows: &[(Maneuver, f64, f64)]) -> Layo
     tabs.extend([
         grid("responses: measured, baseline, fitted", responses),
         Grid::new(inputs).with_name("pilot inputs").with_grid_columns(2).into(),
-        grid("residuals (measured - fitted)", residuals),
+        grid("residuals (measured - fitted; a filter-error fit's: the innovations)", residuals),
         review,
     ]);
     layout.blueprint = panels(Blueprint::new(Tabs::new(tabs)));
@@ -704,8 +704,8 @@ pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> 
             rec.log("/world/flight", &rerun::Transform3D::from_translation_rotation(at, q)).map_err(log_err)?;
         }
     }
-    rec.log_static("/fit/summary", &rerun::TextDocument::from_markdown(super::report::summary_markdown(r)))
-        .map_err(log_err)?;
+    let summary = format!("{}{}", super::report::method_markdown(r), super::report::summary_markdown(r));
+    rec.log_static("/fit/summary", &rerun::TextDocument::from_markdown(summary)).map_err(log_err)?;
     // The iterations as a table, static so that it shows on any timeline (the
     // iteration timeline holds the cost and every coefficient too).
     rec.log_static("/fit/iterations", &rerun::TextDocument::from_markdown(iterations_markdown(r))).map_err(log_err)?;

@@ -102,6 +102,53 @@ pub fn summary_markdown(r: &FitResult) -> String {
     s
 }
 
+/// The estimator, and why: a filter-error fit's turbulence estimates, or an
+/// output-error fit's colored residuals and what to do about them.
+pub fn method_markdown(r: &FitResult) -> String {
+    let mut s = String::new();
+    let (white, channels) = r.white_channels();
+    if let Some(f) = &r.filter {
+        let _ = writeln!(s, "## Method: filter error\n");
+        let _ = writeln!(
+            s,
+            "The model's prediction was corrected at every sample by a steady-state Kalman gain (one per \
+             maneuver, from the model linearised at its trim with Dryden shaping states for the gusts), and the \
+             innovations were fitted (see `crate::fit::filter`). R was estimated {} times; det R settled \
+             (ln det R {:.3}). The largest diag(KC) was {:.2}{}. The model's traces in the plots below are the \
+             filter's one-step predictions: their differences from the flight are the innovations, {white} of \
+             {channels} channels of which pass the whiteness check.\n",
+            f.updates,
+            f.ln_det_r.last().copied().unwrap_or(f64::NAN),
+            f.max_kc,
+            if f.bound_states > 0 { format!(" ({} states held at 1)", f.bound_states) } else { String::new() }
+        );
+        let _ = writeln!(
+            s,
+            "Turbulence intensity (the Dryden category nearest at the condition's altitude and airspeed):\n"
+        );
+        let _ = writeln!(s, "| condition | axis | σ (ft/s) | s.e. | category |\n|---|---|---:|---:|---|");
+        for i in &f.intensities {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.2} | {:.2} | {} |",
+                i.condition, i.axis, i.sigma_ft_s, i.std_error_ft_s, i.category
+            );
+        }
+        let _ = writeln!(s);
+    } else if r.recommends_filter_error() {
+        let _ = writeln!(s, "## Method: output error, residuals not white\n");
+        let _ = writeln!(
+            s,
+            "**Only {white} of {channels} channels' residuals pass the whiteness check.** Output error takes every \
+             deviation for measurement noise; residuals correlated in time are what flight in turbulence (or \
+             dynamics the model lacks) leaves, and the estimates and bounds below are then poor. Refit with the \
+             filter-error method: `uh1h-fit fit {} --method filter-error`.\n",
+            r.record
+        );
+    }
+    s
+}
+
 /// The whole report text.
 /// A set's or spec's origin as Markdown: the path in code, a note after it.
 fn origin_md(origin: &str) -> String {
@@ -131,6 +178,15 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     if let Some(f) = fitted_set {
         let _ = writeln!(s, "| fitted set | `{}` |", f.display());
     }
+    let _ = writeln!(
+        s,
+        "| estimator | {} |",
+        if r.filter.is_some() {
+            "filter error (Kalman-corrected predictions, turbulence estimated)"
+        } else {
+            "output error"
+        }
+    );
     let _ = writeln!(s, "| tool | uh1h-fit {} |", env!("CARGO_PKG_VERSION"));
     let _ = writeln!(s, "| termination | {} |", r.termination());
     let _ = writeln!(s);
@@ -145,6 +201,7 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
         );
         let _ = writeln!(s);
     }
+    s.push_str(&method_markdown(r));
     let _ = writeln!(s, "## Coefficients");
     let _ = writeln!(s);
     s.push_str(&summary_markdown(r));

@@ -289,22 +289,27 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 fn synth_reproduces_the_shipped_sample_byte_for_byte() {
     // The README's commands for flightdata/sample-flight.mcap and its companion
     // flightdata/speed-mismatch.mcap (a truth scheduled on airspeed) and
-    // flightdata/sweep-flight.mcap (the sweep plan): the same seed gives the same
+    // flightdata/sweep-flight.mcap (the sweep plan) and
+    // flightdata/turbulent-flight.mcap (light Dryden turbulence): the same seed gives the same
     // bytes (the maneuvers are flown in parallel, each from its own random stream
     // drawn in plan order).
     let root = env!("CARGO_MANIFEST_DIR");
     let dir = tempfile::tempdir().unwrap();
     let sweep_plan = format!("{root}/flightdata/sweep-plan.toml");
-    for (truth, plan, shipped) in [
-        ("sample-truth.toml", None, "sample-flight.mcap"),
-        ("speed-mismatch-truth.toml", None, "speed-mismatch.mcap"),
-        ("sample-truth.toml", Some(sweep_plan.as_str()), "sweep-flight.mcap"),
+    for (truth, plan, turbulence, shipped) in [
+        ("sample-truth.toml", None, None, "sample-flight.mcap"),
+        ("speed-mismatch-truth.toml", None, None, "speed-mismatch.mcap"),
+        ("sample-truth.toml", Some(sweep_plan.as_str()), None, "sweep-flight.mcap"),
+        ("sample-truth.toml", None, Some("light"), "turbulent-flight.mcap"),
     ] {
         let out = dir.path().join(shipped);
         let truth = format!("{root}/flightdata/{truth}");
         let mut args = vec!["synth", "--coeffs", &truth, "--seed", "11519", "--out", out.to_str().unwrap()];
         if let Some(plan) = plan {
             args.extend(["--plan", plan]);
+        }
+        if let Some(level) = turbulence {
+            args.extend(["--turbulence", level]);
         }
         let (code, _, err) = run(&args);
         assert_eq!(code, 0, "{err}");

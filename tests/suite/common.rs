@@ -29,3 +29,23 @@ pub fn assert_digits(what: &str, actual: f64, expected: f64, decimals: i32) {
         "{what}: {actual} does not round to {expected} ({decimals} decimals)"
     );
 }
+
+/// Run the tool with `args`: its exit code, stdout and stderr.
+pub fn run_cli(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_uh1h-fit")).args(args).output().expect("the binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// A file shipped in `flightdata/`.
+pub fn flightdata(name: &str) -> String {
+    format!("{}/flightdata/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A JSON number (NaN for null or anything else).
+pub fn num(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}

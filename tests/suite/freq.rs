@@ -4,20 +4,7 @@
 //! flown model agreeing, the baseline scoring worse, and a record without
 //! sweeps refused by name.
 
-use std::process::Command;
-
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_uh1h-fit")).args(args).output().expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn flightdata(name: &str) -> String {
-    format!("{}/flightdata/{name}", env!("CARGO_MANIFEST_DIR"))
-}
+use super::common::{flightdata, num, run_cli as run};
 
 fn freq_json(coeffs: Option<&str>, reports: &std::path::Path) -> serde_json::Value {
     let record = flightdata("sweep-flight.mcap");
@@ -28,10 +15,6 @@ fn freq_json(coeffs: Option<&str>, reports: &std::path::Path) -> serde_json::Val
     let (code, out, err) = run(&args);
     assert_eq!(code, 0, "{err}");
     serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
-}
-
-fn num(v: &serde_json::Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
 }
 
 #[test]

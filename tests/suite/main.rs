@@ -16,6 +16,7 @@ mod batch;
 mod check_values;
 mod cli;
 mod common;
+mod filter;
 mod fit;
 mod freq;
 mod ingest;

@@ -429,6 +429,78 @@ pub fn fit_figures(
     Ok((out, profile))
 }
 
+/// The filter-error method on `record`: one plain simulation of its longest
+/// maneuver, the same maneuver's filtered prediction with its gain kept, the
+/// gain alone, and the default spec's filter-error fit (once).
+pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<Vec<Figure>> {
+    use uh1h_fit::fit::OutputErrorProblem;
+    let record = uh1h_fit::ingest::read_file(record, &uh1h_fit::ingest::IngestOptions::default())?;
+    let mut spec = uh1h_fit::fit::FitSpec::default_spec()?;
+    spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
+    let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+    let selected: Vec<_> = uh1h_fit::fit::select(&setup.detection.maneuvers, &spec).into_iter().cloned().collect();
+    let problem = OutputErrorProblem::new(&record, &selected, setup.base.clone(), &spec)?;
+    let theta = problem.initial();
+    let longest = (0..problem.maneuvers.len()).max_by_key(|&m| problem.maneuvers[m].n).unwrap_or(0);
+    let model = problem.model_for(&theta, longest)?;
+    let trim = problem.trim_maneuver(&model, longest)?;
+    let n = problem.maneuvers[longest].n;
+    let (batches, per) = if quick { (3, 5) } else { (9, 20) };
+    let mut err = None;
+    let mut out = Vec::new();
+    // R at the record's own noise (any positive R gives the same work).
+    let r: Vec<f64> =
+        problem.noise_sigma.iter().map(|s| if s.is_finite() && *s > 0.0 { s * s } else { 1e-4 }).collect();
+    problem.set_filter_noise(&r, false);
+    out.push(measure(&format!("plain simulation of a maneuver ({n} samples)"), batches, per, None, || {
+        if let Err(e) = problem.predict_trimmed(&model, &trim, &theta, longest) {
+            err = Some(e);
+        }
+    }));
+    problem.set_filter_noise(&r, true);
+    out.push(measure("the same, filtered (the gain kept)", batches, per, None, || {
+        if let Err(e) = problem.predict_trimmed(&model, &trim, &theta, longest) {
+            err = Some(e);
+        }
+    }));
+    out.push(measure("its steady-state gain (linearisation, Riccati by doubling)", batches, per, None, || {
+        if let Err(e) = problem.solve_gain(&model, &trim, &theta, longest) {
+            err = Some(e);
+        }
+    }));
+    if let Some(e) = err {
+        return Err(e.into());
+    }
+    // The target: twice the plain simulation.
+    let with_gain = out[1].median_s + out[2].median_s;
+    out.push(Figure {
+        name: format!("filtered prediction with its gain ({:.2} x the plain one)", with_gain / out[0].median_s),
+        median_s: with_gain,
+        min_s: out[1].min_s + out[2].min_s,
+        operations_per_batch: 1,
+        batches: 1,
+        target_s: Some(2.0 * out[0].median_s),
+    });
+    let start = Instant::now();
+    let res = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &spec, Vec::new())?;
+    let s = start.elapsed().as_secs_f64();
+    out.push(Figure {
+        name: format!(
+            "filter-error fit, {} maneuvers ({} iterations, {} estimates of R{})",
+            res.maneuvers.len(),
+            res.iterations,
+            res.filter.as_ref().map_or(0, |f| f.updates),
+            if res.converged() { "" } else { ", NOT converged" }
+        ),
+        median_s: s,
+        min_s: s,
+        operations_per_batch: 1,
+        batches: 1,
+        target_s: Some(30.0),
+    });
+    Ok(out)
+}
+
 /// The frequency responses of the first sweep of `record` (flight: spectral
 /// matrices of 4 controls and its outputs over the composite windows, the
 /// conditioned responses), and the linearised model's response at 100

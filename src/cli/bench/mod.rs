@@ -47,6 +47,14 @@ pub struct BenchCommand {
     /// The record of the frequency-response benchmark.
     #[arg(long, value_name = "FILE", default_value = "flightdata/sweep-flight.mcap")]
     freq_record: PathBuf,
+    /// Also measure the filter-error method: a filtered prediction (with and
+    /// without its gain) against a plain simulation, and the filter-error fit of
+    /// a record flown in turbulence.
+    #[arg(long)]
+    filter: bool,
+    /// The record of the filter-error benchmark.
+    #[arg(long, value_name = "FILE", default_value = "flightdata/turbulent-flight.mcap")]
+    filter_record: PathBuf,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -157,6 +165,9 @@ impl BenchCommand {
         }
         if self.freq {
             figures.extend(figures::freq_figures(&self.freq_record, self.quick)?);
+        }
+        if self.filter {
+            figures.extend(figures::filter_figures(&self.filter_record, self.quick)?);
         }
         if self.ingest {
             let dir = tempfile_dir()?;
