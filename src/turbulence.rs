@@ -176,8 +176,10 @@ pub struct Gust {
 }
 
 impl Gust {
-    /// A generator of `field` at steps of `dt_s`, started in its stationary
-    /// distribution (the first stage at its variance; the second at the first's).
+    /// A generator of `field` at steps of `dt_s`: u and the first stages of v
+    /// and w start in their stationary distributions, the second stages at the
+    /// first's value (so that v and w start with half their variance and reach
+    /// it within a time constant).
     pub fn new(field: Dryden, dt_s: f64, mut rng: Rng) -> Gust {
         let [su, sv, sw] = field.sigma_ft_s;
         // Stationary: u ~ N(0, σ_u²); a stage-1 variance of σ²/2 (see `step`).

@@ -148,6 +148,9 @@ impl FitCommand {
         {
             bail!("{} is an accepted set; fit under another --name, or give --force to replace it", out.display());
         }
+        if self.method.is_some() && domain == uh1h_fit::fit::spec::Domain::Frequency {
+            bail!("--method chooses the time-domain estimator; --domain frequency does not take it");
+        }
         if self.sweeps.is_some() && domain != uh1h_fit::fit::spec::Domain::Both {
             bail!("--sweeps gives the sweeps of a fit in both domains; it needs --domain both");
         }

@@ -113,9 +113,6 @@ impl FreqCommand {
     }
 }
 
-/// `fit FILE --domain frequency`: the spec's free coefficients fitted to the
-/// record's sweeps (the sum of the on-axis cost J), written to fits/<NAME>.toml
-/// with the frequency responses of the fitted set in reports/<NAME>/freq.md.
 /// The frequency review of a fit in both domains: each sweep response's Bode plot
 /// (flight, start and fitted set, both flown) and `freq.md` in `dir`.
 pub fn write_both_review(
@@ -143,6 +140,9 @@ pub fn write_both_review(
     Ok(())
 }
 
+/// `fit FILE --domain frequency`: the spec's free coefficients fitted to the
+/// record's sweeps (the sum of the on-axis cost J), written to fits/<NAME>.toml
+/// with the frequency responses of the fitted set in reports/<NAME>/freq.md.
 pub fn fit_in_frequency(
     cmd: &super::fit::FitCommand,
     record: &uh1h_fit::record::FlightRecord,

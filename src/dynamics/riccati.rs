@@ -36,6 +36,8 @@ pub enum RiccatiError {
     Shape(String),
     #[error("the measurement covariance is not positive definite")]
     Measurement,
+    #[error("the doubling iteration met a singular I + G H")]
+    Singular,
     #[error(
         "the doubling iteration did not converge in {0} steps (a mode the measurements cannot see is driven by the process noise, or unstable)"
     )]
@@ -85,11 +87,11 @@ pub fn filter_riccati(
     let eye = DMatrix::<f64>::identity(n, n);
     const MAX_STEPS: usize = 60;
     let mut best = (f64::INFINITY, h.clone());
-    for step in 0..MAX_STEPS {
+    for _ in 0..MAX_STEPS {
         let w = &eye + &g * &h;
         let lu = w.lu();
         let (Some(wa), Some(wg)) = (lu.solve(&a), lu.solve(&g)) else {
-            return Err(RiccatiError::NotConverged(0));
+            return Err(RiccatiError::Singular);
         };
         let a_next = &a * &wa;
         let g_next = &g + &a * &wg * a.transpose();
@@ -103,9 +105,6 @@ pub fn filter_riccati(
             break;
         }
         if size == 0.0 || change <= 1e-10 * size {
-            if std::env::var("RICCATI_STEPS").is_ok() {
-                eprintln!("riccati: {step} steps");
-            }
             return Ok(h);
         }
         // A mode of modulus one that the noise does not drive (so that A does

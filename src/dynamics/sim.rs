@@ -201,7 +201,9 @@ pub fn outputs(x: &State, e: &Evaluation) -> Outputs {
     y[6] = sf[0];
     y[7] = sf[1];
     y[8] = sf[2];
-    y[9] = x.airspeed_ft_s();
+    // (the air-data boom reads the speed through the air: the gust's too)
+    let [ua, va, wa] = e.air_velocity_ft_s;
+    y[9] = (ua * ua + va * va + wa * wa).sqrt();
     y[10] = x.h_ft;
     y[11] = climb;
     y[12] = x.u_ft_s;

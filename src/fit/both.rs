@@ -100,8 +100,8 @@ impl FrequencyTerm {
         n_time_rows: usize,
     ) -> Result<Self, FitError> {
         if spec.options.weights != super::spec::Weights::Ml {
-            return Err(FitError::Maneuver {
-                name: "fit in both domains".into(),
+            return Err(FitError::Refused {
+                what: "fit in both domains".into(),
                 detail: "needs maximum-likelihood weights (`weights = \"ml\"`): the share of the sweeps is set \
                          against the time rows' estimated noise"
                     .into(),
@@ -121,8 +121,8 @@ impl FrequencyTerm {
                 params
                     .iter()
                     .position(|p| matches!(&p.kind, ParamKind::Coefficient { name, .. } if name == n))
-                    .ok_or_else(|| FitError::Maneuver {
-                        name: "fit in both domains".into(),
+                    .ok_or_else(|| FitError::Refused {
+                        what: "fit in both domains".into(),
                         detail: format!("`{n}` is free in the frequency rows but not among the fit's parameters"),
                     })
             })

@@ -121,7 +121,14 @@ pub fn split(
     conditions
         .sort_by(|a, b| a.nominal_kt().unwrap_or(f64::INFINITY).total_cmp(&b.nominal_kt().unwrap_or(f64::INFINITY)));
     let n = theta.len();
-    let model: Vec<usize> = (0..n).filter(|&j| problem.params[j].kind.is_model()).collect();
+    // (a filter-error fit's turbulence intensities are each condition's own:
+    // nothing to disagree on)
+    let model: Vec<usize> = (0..n)
+        .filter(|&j| {
+            let k = &problem.params[j].kind;
+            k.is_model() && !matches!(k, super::params::ParamKind::Turbulence { .. })
+        })
+        .collect();
     let nk = model.len();
     if nk == 0 {
         // Nothing of the model's is fitted: nothing for the conditions to disagree on.

@@ -10,10 +10,11 @@
 //! every sample by a steady-state Kalman gain, and the innovations (measured
 //! minus predicted, before the correction) are what the fit matches.
 //!
-//! - **The turbulence model.** Each axis' gust is a first-order Markov process
-//!   with the Dryden time constant L/V of the maneuver's altitude and airspeed
-//!   ([`crate::turbulence`]): ġ = −g/T + noise, stationary σ_g.  The gusts are
-//!   three more states of the filter; the model sees them as its wind input
+//! - **The turbulence model.** Each axis' gust is the Dryden shaping filter
+//!   with the time constant L/V of the maneuver's altitude and airspeed
+//!   ([`crate::turbulence`]), as `synth` flies it: u first order, v and w second
+//!   order, five more states of the filter, driven by white noise whose density
+//!   gives each axis its stationary σ.  The model sees them as its wind input
 //!   ([`crate::model::Environment::gust_body_ft_s`]).  Their intensities σ_u,
 //!   σ_v, σ_w (ft/s, per condition: hover's recirculation is not forward
 //!   flight's gusts) are the process noise's distribution, diagonal, estimated
@@ -21,8 +22,9 @@
 //!   states the gusts do, through the same forces, and is absorbed there.
 //! - **The gain.** At each maneuver's trim the model is linearised (A, C; the
 //!   gust columns by differences of the wind input), the 15 states that feed
-//!   back (the horizontal position and the altitude do not) with the three gust
-//!   states, discretised (Φ = e^(AΔt), Q = diag(2σ²Δt/T) on the gusts), and the
+//!   back (the horizontal position and the altitude do not) with the five gust
+//!   states, discretised (Φ = e^(AΔt); Q = 2σ_u²Δt/T_u on u's state and σ²Δt/T
+//!   on v's and w's first stages), and the
 //!   filter's Riccati equation is solved by doubling ([`crate::dynamics::riccati`]);
 //!   K = P Cᵀ (C P Cᵀ + R_m)⁻¹ with R_m the measurement noise: the innovations'
 //!   covariance R less the predicted state's share diag(C P Cᵀ) (a fixed point,
@@ -40,9 +42,15 @@
 //!   `max_iterations`.
 //!   After each new R the turbulence intensities are compensated by
 //!   Jategaonkar's heuristic (eq. 5.41): σ_i ← σ_i Σ_k C_ki²/R_k · √(R'_k/R_k) /
-//!   Σ_k C_ki²/R_k, kept only where it does not raise the cost.  The fit has
-//!   converged when the last inner solve has and det R changes by less than
-//!   1e-4 of itself.
+//!   Σ_k C_ki²/R_k, kept only where it lowers the cost, and dropped for good
+//!   once det R rises from one estimate to the next (from there it only rocks
+//!   R and the intensities back and forth).  The fit has converged
+//!   when det R changes by less than 1e-4 of itself from one estimate to the
+//!   next (with R at its estimate, ln det R is the cost less a constant, so
+//!   this is the cost's change too; FVSysID's `tolR`).  The screening before
+//!   the fit (what the record can see) is output error's; the variational
+//!   sensitivities are not used; fixed weights are refused (R is the weights).
+//!   Progress reaches no observer during the relaxation (no progress bar).
 //! - **Statistics**: the Cramér-Rao bounds from the innovations' sensitivities,
 //!   with the colored-residual correction as in output error (white innovations
 //!   leave it at the Cramér-Rao bound); the innovations' whiteness per channel.
@@ -448,10 +456,16 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
     // predicted state's uncertainty twice and shrink the gain, which the
     // likelihood then buys back with larger intensities (it overstated σ_w by
     // half in moderate turbulence).
+    // (each pass moves R_m halfway, in ratio, to S − C P Cᵀ: where the predicted
+    // state claims much of the innovations, as in moderate turbulence, the
+    // undamped map overshoots and R and the estimates rock from one estimate to
+    // the next)
     let measurement = |theta: &DVector<f64>, s: &[f64]| -> Result<(), FitError> {
         for _ in 0..MEASUREMENT_FIXED_POINT {
             let cpc = mean_cpc(problem, theta)?;
-            let r_m: Vec<f64> = (0..n_out).map(|o| (s[o] - cpc[o]).max(0.05 * s[o])).collect();
+            let old = problem.filter.as_ref().map(|f| f.r()).unwrap_or_else(|| s.to_vec());
+            let r_m: Vec<f64> =
+                (0..n_out).map(|o| ((s[o] - cpc[o]).max(0.05 * s[o]) * old[o].min(s[o])).sqrt()).collect();
             problem.set_filter_noise(&r_m, true);
         }
         Ok(())
@@ -473,6 +487,10 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
     let mut last = ln_det(&r);
     history.push(last);
     let mut carried: Option<super::sensitivity::BlockJacobian> = None;
+    // The compensation speeds the early descent; once det R rises again it only
+    // rocks R and the intensities back and forth (a two-cycle that decays
+    // slowly), and is dropped.
+    let mut compensating = true;
     while iterations < max_iterations {
         let noise = NoiseModel::new(problem.row_channels(), weights(&r), false);
         let mut solver = BoundedLm::new(problem, noise);
@@ -493,7 +511,7 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
         // R in closed form from the innovations; then the intensities compensated.
         let resid = problem.residuals(&theta)?;
         let r_new = mean_squares(problem, &resid);
-        let compensated = compensate(problem, &theta, &r, &r_new)?;
+        let compensated = if compensating { compensate(problem, &theta, &r, &r_new)? } else { None };
         measurement(&theta, &r_new)?;
         let cost = |th: &DVector<f64>| -> Result<f64, FitError> {
             Ok(ln_det(&mean_squares(problem, &problem.residuals(th)?)))
@@ -513,6 +531,9 @@ pub fn relax(problem: &OutputErrorProblem, theta0: &DVector<f64>, max_iterations
         // Converged: det R (with R at its estimate, the cost less a constant)
         // has settled.
         let settled = (now - last).abs() < TOL_DET_R;
+        if now > last {
+            compensating = false;
+        }
         last = now;
         if settled {
             outcome = Outcome::Converged;

@@ -71,6 +71,9 @@ pub enum FitError {
     NoOutputs { outputs: String, record: String },
     #[error("maneuver `{name}`: {detail}")]
     Maneuver { name: String, detail: String },
+    /// A combination of options or inputs this fit does not take.
+    #[error("{what}: {detail}")]
+    Refused { what: String, detail: String },
     #[error("maneuver `{maneuver}`: the model cannot be trimmed at its condition")]
     Trim {
         maneuver: String,
@@ -260,8 +263,8 @@ pub fn run_warm(
     warm: &[(String, f64)],
 ) -> Result<FitResult, FitError> {
     if spec.options.domain != spec::Domain::Time {
-        return Err(FitError::Maneuver {
-            name: "time-domain fit".into(),
+        return Err(FitError::Refused {
+            what: "time-domain fit".into(),
             detail: format!(
                 "the spec {} asks for `domain = \"{}\"`, which this fit does not take (`uh1h-fit fit --domain` does)",
                 spec.origin,
@@ -295,10 +298,24 @@ fn run_inner(
     sweeps: Option<&both::Sweeps>,
 ) -> Result<FitResult, FitError> {
     spec.check_start(base)?;
+    if spec.options.method == spec::Method::FilterError && spec.options.weights != spec::Weights::Ml {
+        return Err(FitError::Refused {
+            what: "the filter-error method".into(),
+            detail: format!(
+                "estimates the innovations' covariance, which is its weights; the spec {} fixes them \
+                 (`weights = \"fixed\"`)",
+                spec.origin
+            ),
+        });
+    }
     if sweeps.is_some() && spec.options.method == spec::Method::FilterError {
-        return Err(FitError::Maneuver {
-            name: "fit in both domains".into(),
-            detail: "is an output-error fit; the filter-error method does not take frequency responses".into(),
+        return Err(FitError::Refused {
+            what: "fit in both domains".into(),
+            detail: format!(
+                "is an output-error fit; the filter-error method (asked for by {} or --method) does not take \
+                 frequency responses",
+                spec.origin
+            ),
         });
     }
     let with_sweeps = |p: OutputErrorProblem| match sweeps {

@@ -381,8 +381,8 @@ pub fn front(
     mut progress: impl FnMut(&str),
 ) -> Result<Front, FitError> {
     if spec.options.method != super::spec::Method::OutputError {
-        return Err(FitError::Maneuver {
-            name: "trade-off front".into(),
+        return Err(FitError::Refused {
+            what: "trade-off front".into(),
             detail: format!(
                 "the front is traced by output error; the spec {} asks for `method = \"{}\"`",
                 spec.origin,

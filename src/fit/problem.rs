@@ -605,7 +605,9 @@ impl LeastSquaresProblem for OutputErrorProblem {
     }
 
     fn exact_params(&self) -> Vec<bool> {
-        self.params.iter().map(|p| matches!(p.kind, ParamKind::Bias { .. })).collect()
+        // (through a filter a bias is not exact: see `jacobian_with`)
+        let filtered = self.filter.is_some();
+        self.params.iter().map(|p| !filtered && matches!(p.kind, ParamKind::Bias { .. })).collect()
     }
 
     fn simulations(&self) -> u64 {

@@ -438,7 +438,6 @@ impl FitResult {
         self.outcome.text()
     }
 
-    /// The coefficient results only.
     /// Channels (over every maneuver) whose residuals pass the whiteness check,
     /// and how many there are.
     pub fn white_channels(&self) -> (usize, usize) {
@@ -459,6 +458,7 @@ impl FitResult {
         if self.filter.is_some() { "filter_error" } else { "output_error" }
     }
 
+    /// The coefficient results only.
     pub fn coefficients(&self) -> impl Iterator<Item = &ParamResult> {
         self.parameters.iter().filter(|p| p.kind == "coefficient")
     }

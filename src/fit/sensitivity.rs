@@ -240,11 +240,15 @@ impl OutputErrorProblem {
         }
         let nm = self.maneuvers.len();
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
-        // Tasks: the (parameter, maneuver) pairs that need simulations.
+        // Tasks: the (parameter, maneuver) pairs that need simulations.  A bias
+        // moves its channel one for one in output error; through a filter it
+        // enters the innovations and with them every corrected state, and is
+        // differenced like the rest.
+        let filtered = self.filter.is_some();
         let mut tasks = Vec::new();
         for (m, cs) in cols.iter().enumerate() {
             for &j in cs {
-                if !matches!(self.params[j].kind, ParamKind::Bias { .. }) {
+                if filtered || !matches!(self.params[j].kind, ParamKind::Bias { .. }) {
                     tasks.push((j, m));
                 }
             }
@@ -264,9 +268,11 @@ impl OutputErrorProblem {
             .map(|&(j, m)| {
                 let p = &self.params[j];
                 let (mut lo, mut hi) = (theta.clone(), theta.clone());
+                // (a bias has no step of its own: it is exact in output error)
+                let step = if p.step > 0.0 { p.step } else { 1e-2 * p.scale };
                 // Stay inside the bounds (one-sided at a bound).
-                hi[j] = (theta[j] + p.step).min(p.upper.max(theta[j]));
-                lo[j] = (theta[j] - p.step).max(p.lower.min(theta[j]));
+                hi[j] = (theta[j] + step).min(p.upper.max(theta[j]));
+                lo[j] = (theta[j] - step).max(p.lower.min(theta[j]));
                 if base.is_some() {
                     // Forward: one side only, the one inside the bounds.
                     if hi[j] > theta[j] {
@@ -304,7 +310,9 @@ impl OutputErrorProblem {
                 }
             }
         }
-        self.exact_bias_columns(&mut blocks);
+        if !filtered {
+            self.exact_bias_columns(&mut blocks);
+        }
         Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, difference)? })
     }
 

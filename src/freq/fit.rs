@@ -89,7 +89,7 @@ pub struct FrequencyProblem {
 }
 
 fn bad(detail: String) -> FitError {
-    FitError::Maneuver { name: "frequency-domain fit".into(), detail }
+    FitError::Refused { what: "the frequency-response fit".into(), detail }
 }
 
 impl FrequencyProblem {

@@ -193,6 +193,9 @@ pub struct Evaluation {
     pub total: Loads,
     /// Specific force at the c.g., body axes (what accelerometers read), ft/s².
     pub specific_force_ft_s2: [f64; 3],
+    /// The velocity relative to the air, body axes (the inertial one less the
+    /// gust), ft/s: what an air-data boom reads.
+    pub air_velocity_ft_s: [f64; 3],
 }
 
 /// The complete UH-1H model, built from a coefficient set.
@@ -416,6 +419,7 @@ impl Uh1h {
             stabilizer: stab,
             total,
             specific_force_ft_s2: [total.x_lb * inv_m, total.y_lb * inv_m, total.z_lb * inv_m],
+            air_velocity_ft_s: [u_air, v_air, w_air],
         })
     }
 

@@ -113,11 +113,12 @@ pub fn method_markdown(r: &FitResult) -> String {
             s,
             "The model's prediction was corrected at every sample by a steady-state Kalman gain (one per \
              maneuver, from the model linearised at its trim with Dryden shaping states for the gusts), and the \
-             innovations were fitted (see `crate::fit::filter`). R was estimated {} times; det R settled \
+             innovations were fitted (see `crate::fit::filter`). R was estimated {} times; det R {} \
              (ln det R {:.3}). The largest diag(KC) was {:.2}{}. The model's traces in the plots below are the \
              filter's one-step predictions: their differences from the flight are the innovations, {white} of \
              {channels} channels of which pass the whiteness check.\n",
             f.updates,
+            if r.converged() { "settled" } else { "had not settled" },
             f.ln_det_r.last().copied().unwrap_or(f64::NAN),
             f.max_kc,
             if f.bound_states > 0 { format!(" ({} states held at 1)", f.bound_states) } else { String::new() }

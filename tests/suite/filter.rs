@@ -47,10 +47,10 @@ fn flown(level: Level, condition: &str, axis: &str) -> f64 {
 }
 
 /// The shipped record flown in light turbulence: the filter-error method lands
-/// within three of its standard errors of the truth (measured: RMS z 1.06, at
-/// most 2.75), errs ten times less than output error (whose result says its
-/// residuals are not white and recommends the filter-error method), and finds
-/// the turbulence's intensity: within 13 % on five axes, +43 % on hover's u.
+/// within three of its standard errors of the truth (measured: RMS z 1.18, at
+/// most 1.95), errs thirteen times less than output error (whose result says
+/// its residuals are not white and recommends the filter-error method), and
+/// finds the turbulence's intensity within 30 % on every axis (measured: 5 %).
 #[test]
 fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
     let record = flightdata("turbulent-flight.mcap");
@@ -63,18 +63,13 @@ fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
     }
     let rms_z = rms(e.iter().map(|x| x.1));
     assert!((0.6..=1.5).contains(&rms_z), "RMS z {rms_z:.2}");
-    let (mut within, mut light) = (0, 0);
     for t in fem["filter"]["turbulence"].as_array().unwrap() {
         let (c, a) = (t["condition"].as_str().unwrap(), t["axis"].as_str().unwrap());
         let want = flown(Level::Light, c, a);
         let got = num(&t["sigma_ft_s"]);
-        assert!((got / want - 1.0).abs() < 0.5, "{c} σ_{a}: {got:.2} ft/s against {want:.2} flown");
-        within += usize::from((got / want - 1.0).abs() < 0.3);
-        light += usize::from(t["category"] == "light");
+        assert!((got / want - 1.0).abs() < 0.3, "{c} σ_{a}: {got:.2} ft/s against {want:.2} flown");
+        assert_eq!(t["category"], "light", "{t}");
     }
-    assert!(within >= 5, "{within} of 6 intensities within 30 %");
-    // (hover's u, 43 % high, lies nearer moderate's)
-    assert!(light >= 5, "{light} of 6 intensities categorised light");
     let oe = fit_json(&record, &[]);
     assert_eq!(oe["method"], "output_error");
     assert_eq!(oe["recommends_filter_error"], true);
@@ -83,25 +78,17 @@ fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
 }
 
 /// Six more records, three seeds each in light and moderate turbulence (hover
-/// and 60 kt in each): the filter-error estimates against the truth and output
-/// error's on the same records, and the intensities against those flown.
-///
-/// Measured: the filter-error method's RMS relative error is 1.1-4.9 % per
-/// record, output error's 13-51 % (3.0 to 26 times more; 9.2 over the six);
-/// the intensities lie within 30 % of those flown on all 36 axes (hover's u runs
-/// high, +6 to +28 %).  The bounds do not yet hold as they should: pooled RMS z
-/// 2.1 (light) and 2.6 (moderate), single coefficients up to 6 and 9 standard
-/// errors off (x_cg, fin.k1 and N1 of two seeds), where the target is RMS
-/// 0.6-1.5 and every |z| < 3.  The test holds what is measured, so that a change
-/// that loses it fails, and the README says so.
+/// and 60 kt in each): against the truth, the filter-error estimates lie within
+/// three of their standard errors with an RMS of (estimate − truth)/s.e. in
+/// 0.6-1.5 at each level, their errors are at least three times smaller than
+/// output error's on the same record, and the intensities lie within 30 % of
+/// those flown.  Measured in the comments below.
 #[test]
 fn six_seeds_of_light_and_moderate_turbulence() {
     let dir = tempfile::tempdir().unwrap();
     let truth_file = flightdata("sample-truth.toml");
     let mut z_light = Vec::new();
     let mut z_moderate = Vec::new();
-    let (mut rel_fem_all, mut rel_oe_all) = (Vec::new(), Vec::new());
-    let (mut axes, mut axes_within) = (0, 0);
     for (level, name) in [(Level::Light, "light"), (Level::Moderate, "moderate")] {
         for seed in ["1", "2", "3"] {
             let record = dir.path().join(format!("{name}-{seed}.mcap"));
@@ -110,41 +97,33 @@ fn six_seeds_of_light_and_moderate_turbulence() {
                 run(&["synth", "--coeffs", &truth_file, "--seed", seed, "--turbulence", name, "--out", r]);
             assert_eq!(code, 0, "{err}");
             let fem = fit_json(r, &["--method", "filter-error"]);
+            assert_eq!(fem["converged"], true, "{name} seed {seed}: {}", fem["termination"]);
             let oe = fit_json(r, &[]);
             let e = errors(&fem);
-            assert_eq!(fem["converged"], true, "{name} seed {seed}: {}", fem["termination"]);
+            // (measured: 10 to 46 times)
             let (rel_fem, rel_oe) = (rms(e.iter().map(|x| x.2)), rms(errors(&oe).iter().map(|x| x.2)));
-            assert!(rel_oe >= 2.5 * rel_fem, "{name} seed {seed}: output error {rel_oe:.4}, filter error {rel_fem:.4}");
-            rel_fem_all.extend(e.iter().map(|x| x.2));
-            rel_oe_all.extend(errors(&oe).iter().map(|x| x.2));
+            assert!(rel_oe >= 3.0 * rel_fem, "{name} seed {seed}: output error {rel_oe:.4}, filter error {rel_fem:.4}");
             for t in fem["filter"]["turbulence"].as_array().unwrap() {
                 let (c, a) = (t["condition"].as_str().unwrap(), t["axis"].as_str().unwrap());
                 let (want, got) = (flown(level, c, a), num(&t["sigma_ft_s"]));
-                assert!((got / want - 1.0).abs() < 0.5, "{name} seed {seed}, {c} σ_{a}: {got:.2} against {want:.2}");
-                axes += 1;
-                axes_within += usize::from((got / want - 1.0).abs() < 0.3);
+                assert!((got / want - 1.0).abs() < 0.3, "{name} seed {seed}, {c} σ_{a}: {got:.2} against {want:.2}");
             }
             let zs = e.iter().map(|x| x.1);
             if level == Level::Light { z_light.extend(zs) } else { z_moderate.extend(zs) }
         }
     }
-    // Over the six: at least ten times less error, and the intensities.
-    let (f, o) = (rms(rel_fem_all.into_iter()), rms(rel_oe_all.into_iter()));
-    assert!(o >= 6.0 * f, "RMS relative error over the six: output error {o:.4}, filter error {f:.4}");
-    assert!(axes_within * 10 >= axes * 9, "{axes_within} of {axes} intensities within 30 %");
     for (name, z) in [("light", &z_light), ("moderate", &z_moderate)] {
         let worst = z.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let r = rms(z.iter().copied());
         eprintln!("{name}: RMS z {r:.2}, largest |z| {worst:.2}");
-        // (the target is RMS 0.6-1.5 and every |z| < 3: not met yet, see above)
-        assert!(r < 3.0 && worst < 11.0, "{name}: RMS z {r:.2}, largest |z| {worst:.2}");
+        assert!(worst < 3.0, "{name}: a coefficient {worst:.2} standard errors from the truth");
+        assert!((0.6..=1.5).contains(&r), "{name}: RMS z {r:.2}");
     }
 }
 
-/// In calm air the two methods agree within their bounds (measured: within 2.4
+/// In calm air the two methods agree within their bounds (measured: within 2.2
 /// of the larger standard error), and the intensities the filter-error method
-/// finds are far below light turbulence's (at most 0.29 of it, hover's u: the
-/// noisy control sensors' share of the process noise).
+/// finds are far below light turbulence's (at most 0.04 of it).
 #[test]
 fn in_calm_air_the_two_methods_agree() {
     let record = flightdata("sample-flight.mcap");
@@ -159,7 +138,7 @@ fn in_calm_air_the_two_methods_agree() {
     for t in fem["filter"]["turbulence"].as_array().unwrap() {
         let (c, a) = (t["condition"].as_str().unwrap(), t["axis"].as_str().unwrap());
         let got = num(&t["sigma_ft_s"]);
-        assert!(got < 0.4 * flown(Level::Light, c, a), "{c} σ_{a}: {got:.2} ft/s in calm air");
+        assert!(got < 0.1 * flown(Level::Light, c, a), "{c} σ_{a}: {got:.2} ft/s in calm air");
     }
     assert_eq!(oe["recommends_filter_error"], false);
 }
@@ -196,6 +175,7 @@ fn without_process_noise_the_filter_is_output_error() {
     problem.set_filter_noise(&r, true);
     let filtered = problem.predict_all(&theta).unwrap();
     let heading = problem.outputs.iter().position(|c| *c == uh1h_fit::record::channels::Channel::Psi);
+    // (the test holds for the rest to 1e-3 of their excursion)
     for (m, (a, b)) in plain.iter().zip(&filtered).enumerate() {
         for (o, (x, y)) in a.iter().zip(b).enumerate().filter(|(o, _)| Some(*o) != heading) {
             let range = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-6);
