@@ -392,15 +392,17 @@ fn print_method(r: &FitResult) {
 
 pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition.is_hover()).count();
-    let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient").count();
+    let turbulence = r.parameters.iter().filter(|p| p.kind == "turbulence").count();
+    let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient" && p.kind != "turbulence").count();
     println!(
-        "fit of {}: {} maneuvers ({} hover, {} forward flight), {} outputs, {} coefficients + {} nuisance parameters",
+        "fit of {}: {} maneuvers ({} hover, {} forward flight), {} outputs, {} coefficients + {}{} nuisance parameters",
         r.record,
         r.maneuvers.len(),
         n_hover,
         r.maneuvers.len() - n_hover,
         r.outputs.len(),
         r.coefficients().count(),
+        if turbulence > 0 { format!("{turbulence} turbulence intensities + ") } else { String::new() },
         nuisance
     );
     println!(
