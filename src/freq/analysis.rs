@@ -168,7 +168,7 @@ pub fn analyse_record(
                 pairs.extend(responses.iter().map(pair));
                 warnings.extend(missing);
             }
-            Err(e) => warnings.push(error_chain(&e)),
+            Err(e) => warnings.push(crate::io::error_chain(&e)),
         }
     }
     if pairs.is_empty() {
@@ -186,18 +186,6 @@ pub fn analyse_record(
         });
     }
     Ok(Analysis { record: record.source.clone(), coefficients: base.origin().to_string(), pairs, warnings })
-}
-
-/// An error with its sources, one line.
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut src = e.source();
-    while let Some(c) = src {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        src = c.source();
-    }
-    s
 }
 
 fn bandwidth_json(b: &Option<Bandwidth>) -> serde_json::Value {

@@ -34,7 +34,7 @@ use nalgebra::{DMatrix, DVector};
 use super::Response;
 use super::analysis::{Analysis, Pair};
 use super::metrics::{COHERENT, N_COST, W_PHASE, coherence_weight, coherent_band, interp};
-use super::sweep::{SweepData, flight_responses, flown_responses, grid, linear_response, prepare};
+use super::sweep::{SweepData, flown_responses, grid, linear_response, moving_inputs, prepare};
 use crate::coeffs::Coefficients;
 use crate::dynamics::linearize::linear_system;
 use crate::dynamics::trim::trim;
@@ -151,7 +151,7 @@ impl FrequencyProblem {
                         .find(|m| m.name == p.maneuver)
                         .ok_or_else(|| bad(format!("sweep `{}` is not among the record's maneuvers", p.maneuver)))?;
                     let data = prepare(record, m).map_err(|e| bad(e.to_string()))?;
-                    let (_, inputs) = flight_responses(&data, &[1.0]);
+                    let inputs = moving_inputs(&data.controls, data.maneuver.axis.index());
                     sweeps.push((data, inputs));
                     sweeps.len() - 1
                 }
@@ -162,9 +162,7 @@ impl FrequencyProblem {
                 .iter()
                 .position(|(c, _)| *c == p.output)
                 .ok_or_else(|| bad(format!("sweep `{}` has no {}", p.maneuver, p.output)))?;
-            let (lo_f, hi_f) = (p.f_hz[a].ln(), p.f_hz[b].ln());
-            let f: Vec<f64> =
-                (0..N_COST).map(|i| (lo_f + (hi_f - lo_f) * i as f64 / (N_COST - 1) as f64).exp()).collect();
+            let f = super::log_grid(p.f_hz[a], p.f_hz[b], N_COST);
             let at = |v: &[f64], x: f64| interp(&p.f_hz[a..=b], &v[a..=b], x);
             targets.push(Target {
                 label: format!("{} {}/{}", p.maneuver, p.output.name(), p.input.name()),

@@ -97,8 +97,7 @@ pub fn cost_j(
     let (a, b) = coherent_band(coherence)?;
     let (lo, hi) = (f_hz[a], f_hz[b]);
     let mut sum = 0.0;
-    for k in 0..N_COST {
-        let f = (lo.ln() + (hi.ln() - lo.ln()) * k as f64 / (N_COST - 1) as f64).exp();
+    for f in super::log_grid(lo, hi, N_COST) {
         let at = |v: &[f64]| interp(&f_hz[a..=b], &v[a..=b], f);
         let dg = at(model_db) - at(flight_db);
         let dp = wrap_deg(at(model_deg) - at(flight_deg));

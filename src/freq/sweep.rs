@@ -49,7 +49,8 @@ pub const GRID_HZ: (f64, f64, usize) = (0.1, 3.0, 60);
 /// A control moves (and the responses are conditioned on it) when its standard
 /// deviation over the sweep is at least this fraction of the swept control's.
 pub const MOVING_FRACTION: f64 = 0.05;
-/// The analysis base: samples are averaged in blocks to at most this rate, Hz.
+/// The analysis base: samples are averaged in blocks of a whole number of
+/// samples, to this rate or the nearest above it (100 Hz: 20 Hz; 50 Hz: 25 Hz).
 pub const ANALYSIS_RATE_HZ: f64 = 20.0;
 /// Taken before the sweep's onset, s.
 pub const PRE_ONSET_S: f64 = 2.0;
@@ -429,7 +430,9 @@ pub fn fly(
         target.theta_rad += d[4];
         target.psi_rad += d[5];
         target.h_ft += d[6];
-        let fb = crate::synth::pilot_feedback(&rel, &target, climb_ft_s - d[7], forward, Some(swept));
+        // (the model's climb from its trim's, less the flight's from its own)
+        let climb = climb_ft_s - t.request.climb_rate_ft_s - d[7];
+        let fb = crate::synth::pilot_feedback(&rel, &target, climb, forward, Some(swept));
         let hold: [f64; 4] = std::array::from_fn(|a| gain[a] * fb[a]);
         let (ua, ub) = (recorded(k), recorded(k + 1));
         let u0 = Controls::from_array(std::array::from_fn(|a| ua[a] + hold[a]));

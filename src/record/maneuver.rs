@@ -343,9 +343,11 @@ pub fn sweep_in(d: &[f64], dt: f64, hysteresis_in: f64) -> Option<SweepFound> {
     Some(SweepFound { amplitude_in: first_sign * median(&mut peaks), len })
 }
 
-/// `d` less its centred 10 s moving average: a sweep's cycles (0.1 Hz and up:
-/// a 10 s average of a 0.1 Hz cycle is nil) without the slow drift of the
-/// trim a pilot lets through in a minute of sweeping.
+/// `d` less its centred 10 s moving average: a sweep's cycles without the slow
+/// drift of the trim a pilot lets through in a minute of sweeping.  Not
+/// exactly: the average nulls multiples of 0.1 Hz only, so a cycle between
+/// them comes out up to a fifth larger, and one below 0.1 Hz smaller; the
+/// detector reads only the deviation's sign changes, which that leaves.
 fn without_drift(d: &[f64], dt: f64) -> Vec<f64> {
     let half = ((5.0 / dt).round() as usize).max(1);
     let mut prefix = Vec::with_capacity(d.len() + 1);

@@ -408,7 +408,7 @@ pub fn fit_layout(outputs: &[Channel], windows: &[(Maneuver, f64, f64)]) -> Layo
     tabs.extend([
         grid("responses: measured, baseline, fitted", responses),
         Grid::new(inputs).with_name("pilot inputs").with_grid_columns(2).into(),
-        grid("residuals (measured - fitted; a filter-error fit's: the innovations)", residuals),
+        grid("residuals (measured - fitted)", residuals),
         review,
     ]);
     layout.blueprint = panels(Blueprint::new(Tabs::new(tabs)));
@@ -628,17 +628,25 @@ pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> 
     // The iteration observer leaves its timeline set on this thread: what follows
     // lives on flight time only.
     rec.reset_time();
+    // A filter-error fit's model traces are the filter's one-step predictions
+    // (they follow the flight by construction), and its residuals innovations:
+    // the legends say so.
+    let (baseline, fitted, residual) = if r.filter.is_some() {
+        ("baseline, filtered", "fitted, filtered", "innovation")
+    } else {
+        ("baseline", "fitted", "residual")
+    };
     for c in &r.outputs {
         for m in &r.maneuvers {
             let base = format!("/responses/{}/{}", c.name(), part(&m.maneuver.name));
             // Drawn in name order: the flight first, the fitted model on top.
             series_style(rec, &format!("{base}/flight"), "measured", MEASURED_RGB, 1.5)?;
-            series_style(rec, &format!("{base}/model_baseline"), "baseline", BASELINE_RGB, 1.5)?;
-            series_style(rec, &format!("{base}/model_fitted"), "fitted", FITTED_RGB, 2.0)?;
+            series_style(rec, &format!("{base}/model_baseline"), baseline, BASELINE_RGB, 1.5)?;
+            series_style(rec, &format!("{base}/model_fitted"), fitted, FITTED_RGB, 2.0)?;
             series_style(
                 rec,
                 &format!("/residuals/{}/{}", c.name(), part(&m.maneuver.name)),
-                "residual",
+                residual,
                 FITTED_RGB,
                 1.5,
             )?;

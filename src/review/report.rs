@@ -482,7 +482,7 @@ pub fn write_report(dir: &RunDir, r: &FitResult, fitted_set: Option<&Path>) -> R
     // One figure per maneuver, drawn in parallel (the report is otherwise the
     // longest serial phase of a fit).
     r.maneuvers.par_iter().try_for_each(|m| -> Result<(), ReviewError> {
-        let svg = plot::maneuver_svg(m, &r.outputs)?;
+        let svg = plot::maneuver_svg(m, &r.outputs, r.filter.is_some())?;
         crate::io::write_atomic(&dir.file(&plot_name(m)), svg.as_bytes())?;
         Ok(())
     })?;
