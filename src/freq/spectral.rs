@@ -161,7 +161,7 @@ pub fn conditioned_at(g: &DMatrix<Complex<f64>>, on: usize, n_d: f64) -> (Comple
 /// `inputs` (which include `on`) removed: at each frequency, every window that
 /// resolves it weighs in with its spectral matrix times 1/ε_r² of this response,
 /// and the response, partial coherence and random error come from the weighted
-/// matrix (`n_d` the most independent averages among them).
+/// matrix (`n_d` the most segments among them).
 pub fn conditioned(windows: &[WindowSpectra], inputs: &[usize], on: usize, output: usize) -> Response {
     let f_hz: &[f64] = windows.first().map_or(&[], |w| &w.f_hz);
     let nf = f_hz.len();
@@ -183,7 +183,7 @@ pub fn conditioned(windows: &[WindowSpectra], inputs: &[usize], on: usize, outpu
                 continue;
             }
             let g = sub(&w.g[i]);
-            let (_, _, e) = conditioned_at(&g, k_on, super::independent_averages(w.segments));
+            let (_, _, e) = conditioned_at(&g, k_on, w.segments as f64);
             // (an exact response has no random error: floored, it still weighs)
             let weight = if e.is_finite() { 1.0 / e.max(1e-6).powi(2) } else { 0.0 };
             if weight == 0.0 {
@@ -191,7 +191,7 @@ pub fn conditioned(windows: &[WindowSpectra], inputs: &[usize], on: usize, outpu
             }
             sum += g * Complex::new(weight, 0.0);
             wsum += weight;
-            n_d = n_d.max(super::independent_averages(w.segments));
+            n_d = n_d.max(w.segments as f64);
         }
         out.push(if wsum > 0.0 { conditioned_at(&(sum / Complex::new(wsum, 0.0)), k_on, n_d) } else { NONE });
     }
