@@ -31,7 +31,7 @@
 //! y_E) feed back into nothing, so their columns of A are zero and are not
 //! evaluated (a test checks this).
 
-use nalgebra::{DMatrix, SVector};
+use nalgebra::{DMatrix, SMatrix, SVector};
 
 use super::linearize::state_step;
 use super::sim::{InputSource, SampledInputs, SimError, SimOptions, outputs, run};
@@ -70,6 +70,10 @@ pub struct Column<'a> {
     /// The model at the parameter's value plus `eps`, when the parameter is one of
     /// the model's coefficients.
     pub model: Option<&'a Uh1h>,
+    /// The model at the parameter's value less a step, for a central difference
+    /// of the coefficient's forcing: then `eps` is the span between the two
+    /// models, and the nominal model is not one of them.
+    pub lower: Option<&'a Uh1h>,
     /// The parameter's step behind `inputs` and `model` (signed, non-zero).
     pub eps: f64,
 }
@@ -103,11 +107,91 @@ impl Sensitivities {
     }
 }
 
+/// N × N, fixed in size: the propagation's matrices live on the stack.
+type StateMatrix = SMatrix<f64, N_STATES, N_STATES>;
+/// N × 4.
+type InputMatrix = SMatrix<f64, N_STATES, 4>;
+
+/// `out` (rows × n) = `a` (rows × k) `s` (k × n) + `beta` `out`, all column-major
+/// slices: the small products of the propagation, written out so that they
+/// allocate nothing and skip the zeros of sparse sensitivity columns.  They are
+/// most of a pass's arithmetic: on x86-64 with AVX2 (detected at run time) they
+/// are compiled for it, four lanes a step where the baseline has two.
+#[inline]
+fn mul_small(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+    debug_assert_eq!(a.len(), rows * k);
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (detected above), all the function asks for.
+        unsafe { mul_small_avx2(out, a, rows, s, k, beta) };
+        return;
+    }
+    mul_small_body(out, a, rows, s, k, beta);
+}
+
+/// [`mul_small`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn mul_small_avx2(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+    mul_small_body(out, a, rows, s, k, beta);
+}
+
+/// The loops of [`mul_small`], inlined into each of its compilations: a column
+/// of the state's or the default outputs' height is summed in registers.
+#[inline(always)]
+fn mul_small_body(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+    match rows {
+        N_STATES => mul_fixed::<N_STATES>(out, a, s, k, beta),
+        9 => mul_fixed::<9>(out, a, s, k, beta),
+        _ => mul_any(out, a, rows, s, k, beta),
+    }
+}
+
+/// [`mul_small_body`] for `R` rows, the column's sums held in registers.
+#[inline(always)]
+fn mul_fixed<const R: usize>(out: &mut [f64], a: &[f64], s: &[f64], k: usize, beta: f64) {
+    for (oc, sc) in out.chunks_exact_mut(R).zip(s.chunks_exact(k)) {
+        let mut acc = [0.0f64; R];
+        for (ac, &skj) in a.chunks_exact(R).zip(sc) {
+            let Ok(ac) = <&[f64; R]>::try_from(ac) else { continue };
+            for i in 0..R {
+                acc[i] += ac[i] * skj;
+            }
+        }
+        if beta == 0.0 {
+            oc.copy_from_slice(&acc);
+        } else {
+            for (o, a) in oc.iter_mut().zip(acc) {
+                *o = beta * *o + a;
+            }
+        }
+    }
+}
+
+/// [`mul_small_body`] for any number of rows.
+#[inline(always)]
+fn mul_any(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+    for (oc, sc) in out.chunks_exact_mut(rows).zip(s.chunks_exact(k)) {
+        if beta == 0.0 {
+            oc.fill(0.0);
+        } else if beta != 1.0 {
+            oc.iter_mut().for_each(|v| *v *= beta);
+        }
+        for (ac, &skj) in a.chunks_exact(rows).zip(sc) {
+            if skj != 0.0 {
+                for (o, &av) in oc.iter_mut().zip(ac) {
+                    *o += av * skj;
+                }
+            }
+        }
+    }
+}
+
 /// The model's Jacobians at one sample of the nominal flight.
 struct Jacobians {
     /// ∂f/∂x (N × N) and ∂f/∂u (N × 4).
-    a: DMatrix<f64>,
-    b: DMatrix<f64>,
+    a: StateMatrix,
+    b: InputMatrix,
     /// ∂g/∂x and ∂g/∂u of the chosen outputs.
     c: DMatrix<f64>,
     d: DMatrix<f64>,
@@ -140,21 +224,21 @@ impl Jacobians {
                 let e = m.evaluate(x, u, env, hint)?;
                 Ok((e.xdot.to_array(), outputs(x, &e)))
             };
-        let mut a = DMatrix::zeros(N_STATES, N_STATES);
-        let mut c = DMatrix::zeros(no, N_STATES);
-        let fill = |m: &mut DMatrix<f64>,
+        let fill = |m: &mut [f64],
                     g: &mut DMatrix<f64>,
                     j: usize,
                     p: (&[f64; N_STATES], &Outputs),
                     q: (&[f64; N_STATES], &Outputs),
                     h: f64| {
             for i in 0..N_STATES {
-                m[(i, j)] = (p.0[i] - q.0[i]) / h;
+                m[j * N_STATES + i] = (p.0[i] - q.0[i]) / h;
             }
             for (oi, &o) in chosen.iter().enumerate() {
                 g[(oi, j)] = (p.1[o] - q.1[o]) / h;
             }
         };
+        let mut a = StateMatrix::zeros();
+        let mut c = DMatrix::zeros(no, N_STATES);
         let base = x.to_array();
         for s in StateId::ALL.into_iter().filter(|s| feeds_back(*s)) {
             let (j, h) = (s.index(), state_step(s));
@@ -163,9 +247,9 @@ impl Jacobians {
             minus[j] -= h;
             let (fp, gp) = eval(model, &State::from_array(&plus), u)?;
             let (fm, gm) = eval(model, &State::from_array(&minus), u)?;
-            fill(&mut a, &mut c, j, (&fp, &gp), (&fm, &gm), 2.0 * h);
+            fill(a.as_mut_slice(), &mut c, j, (&fp, &gp), (&fm, &gm), 2.0 * h);
         }
-        let mut b = DMatrix::zeros(N_STATES, 4);
+        let mut b = InputMatrix::zeros();
         let mut d = DMatrix::zeros(no, 4);
         for k in 0..4 {
             let (mut plus, mut minus) = (u.to_array(), u.to_array());
@@ -173,7 +257,7 @@ impl Jacobians {
             minus[k] -= CONTROL_STEP_IN;
             let (fp, gp) = eval(model, x, &Controls::from_array(plus))?;
             let (fm, gm) = eval(model, x, &Controls::from_array(minus))?;
-            fill(&mut b, &mut d, k, (&fp, &gp), (&fm, &gm), 2.0 * CONTROL_STEP_IN);
+            fill(b.as_mut_slice(), &mut d, k, (&fp, &gp), (&fm, &gm), 2.0 * CONTROL_STEP_IN);
         }
         Ok(Self { a, b, c, d })
     }
@@ -191,19 +275,30 @@ fn coefficient_forcing(
     hint: f64,
     nominal: (&[f64; N_STATES], &Outputs),
     opts: &SimOptions,
-    models: &[(&Uh1h, f64)],
+    models: &[(&Uh1h, Option<&Uh1h>, f64)],
     chosen: &[usize],
-    f: &mut DMatrix<f64>,
-    g: &mut DMatrix<f64>,
+    f: &mut [f64],
+    g: &mut [f64],
 ) -> Result<(), crate::model::ModelError> {
-    for (j, (mj, eps)) in models.iter().enumerate() {
+    let no = chosen.len();
+    for (j, (mj, lower, eps)) in models.iter().enumerate() {
         let e = mj.evaluate(x, u, &opts.env, hint)?;
         let (fj, gj) = (e.xdot.to_array(), outputs(x, &e));
+        // From the lower model, or from the nominal evaluation.
+        let lower_eval;
+        let (f0, g0) = match lower {
+            Some(ml) => {
+                let el = ml.evaluate(x, u, &opts.env, hint)?;
+                lower_eval = (el.xdot.to_array(), outputs(x, &el));
+                (&lower_eval.0, &lower_eval.1)
+            }
+            None => nominal,
+        };
         for i in 0..N_STATES {
-            f[(i, j)] = (fj[i] - nominal.0[i]) / eps;
+            f[j * N_STATES + i] = (fj[i] - f0[i]) / eps;
         }
         for (oi, &o) in chosen.iter().enumerate() {
-            g[(oi, j)] = (gj[o] - nominal.1[o]) / eps;
+            g[j * no + oi] = (gj[o] - g0[o]) / eps;
         }
     }
     Ok(())
@@ -213,28 +308,37 @@ fn coefficient_forcing(
 /// dS/dt = A S + B du/dθ + F with its matrices held: S₁ = M S₀ + P₀ du₀ + Pₘ duₘ
 /// + P₁ du₁ + Q F, with the input changes at t, t + h/2 and t + h.
 struct Propagator {
-    m: DMatrix<f64>,
-    p0: DMatrix<f64>,
-    pm: DMatrix<f64>,
-    p1: DMatrix<f64>,
-    q: DMatrix<f64>,
+    m: StateMatrix,
+    p0: InputMatrix,
+    pm: InputMatrix,
+    p1: InputMatrix,
+    q: StateMatrix,
 }
 
 impl Propagator {
-    fn new(a: &DMatrix<f64>, b: &DMatrix<f64>, h: f64) -> Self {
+    fn new(a: &StateMatrix, b: &InputMatrix, h: f64) -> Self {
         // RK4's stages with A held: S₁ = M S₀ + h/6 (N₀ G₀ + Nₘ Gₘ + G₁), where G is
         // the forcing at t, t + h/2 and t + h.
-        let n = a.nrows();
         let ha = a * h;
-        let ha2 = &ha * &ha;
-        let ha3 = &ha2 * &ha;
-        let ha4 = &ha3 * &ha;
-        let id = DMatrix::<f64>::identity(n, n);
-        let m = &id + &ha + &ha2 * 0.5 + &ha3 * (1.0 / 6.0) + &ha4 * (1.0 / 24.0);
-        let n0 = &id + &ha + &ha2 * 0.5 + &ha3 * 0.25;
-        let nm = &id * 4.0 + &ha * 2.0 + &ha2 * 0.5;
+        let mul = |x: &StateMatrix, y: &StateMatrix| {
+            let mut out = StateMatrix::zeros();
+            mul_small(out.as_mut_slice(), x.as_slice(), N_STATES, y.as_slice(), N_STATES, 0.0);
+            out
+        };
+        let ha2 = mul(&ha, &ha);
+        let ha3 = mul(&ha2, &ha);
+        let ha4 = mul(&ha2, &ha2);
+        let id = StateMatrix::identity();
+        let m = id + ha + ha2 * 0.5 + ha3 * (1.0 / 6.0) + ha4 * (1.0 / 24.0);
+        let n0 = id + ha + ha2 * 0.5 + ha3 * 0.25;
+        let nm = id * 4.0 + ha * 2.0 + ha2 * 0.5;
         let s6 = h / 6.0;
-        Self { p0: (&n0 * b) * s6, pm: (&nm * b) * s6, p1: b * s6, q: (n0 + nm + id) * s6, m }
+        let mul_b = |x: &StateMatrix| {
+            let mut out = InputMatrix::zeros();
+            mul_small(out.as_mut_slice(), x.as_slice(), N_STATES, b.as_slice(), N_STATES, 0.0);
+            out * s6
+        };
+        Self { p0: mul_b(&n0), pm: mul_b(&nm), p1: b * s6, q: (n0 + nm + id) * s6, m }
     }
 }
 
@@ -281,14 +385,18 @@ pub fn simulate_sensitivities(
     };
     // The columns of model coefficients, and their forcing at this sample and the next.
     let model_cols: Vec<usize> = (0..nc).filter(|&j| columns[j].model.is_some()).collect();
-    let models: Vec<(&Uh1h, f64)> = columns.iter().filter_map(|c| c.model.map(|m| (m, c.eps))).collect();
+    let models: Vec<(&Uh1h, Option<&Uh1h>, f64)> =
+        columns.iter().filter_map(|c| c.model.map(|m| (m, c.lower, c.eps))).collect();
     let nmod = models.len();
-    let forcing_at = |i: usize, f: &mut DMatrix<f64>, g: &mut DMatrix<f64>| -> Result<(), SimError> {
+    let forcing_at = |i: usize, f: &mut [f64], g: &mut [f64]| -> Result<(), SimError> {
         let (t, x, u, hint, xdot) = &nominal[i];
         coefficient_forcing(x, u, *hint, (xdot, &out[i]), opts, &models, chosen, f, g)
             .map_err(|source| SimError::Model { t_s: *t, source })
     };
-    let (mut f_here, mut g_here) = (DMatrix::zeros(N_STATES, nmod), DMatrix::zeros(no, nmod));
+    const N: usize = N_STATES;
+    // Column-major buffers, allocated once: the coefficients' forcing at this
+    // sample and the next (states, outputs), its mean's effect on a step.
+    let (mut f_here, mut g_here) = (vec![0.0; N * nmod], vec![0.0; no * nmod]);
     let (mut f_next, mut g_next) = (f_here.clone(), g_here.clone());
     let mut f_mid = f_here.clone();
     let mut qf = f_here.clone();
@@ -312,13 +420,20 @@ pub fn simulate_sensitivities(
         .collect();
     let du_varying =
         |p: &SampledInputs, eps: f64, t: f64, u: &Controls| (controls_vec(&p.controls_at(t)) - controls_vec(u)) / eps;
-    let mut s = DMatrix::zeros(N_STATES, nc);
+    // S (N × columns) and the next sample's.
+    let mut s = vec![0.0; N * nc];
     for (j, c) in columns.iter().enumerate() {
-        s.set_column(j, &SVector::<f64, N_STATES>::from(c.dx0));
+        s[j * N..(j + 1) * N].copy_from_slice(&c.dx0);
     }
-    let mut s_next = DMatrix::zeros(N_STATES, nc);
-    let mut gout = DMatrix::zeros(no, nc);
-    let mut dy = Vec::with_capacity((n_steps + 1) * nc * no);
+    let mut s_next = vec![0.0; N * nc];
+    // The outputs' sensitivities at a sample (chosen × columns), and C there.
+    let mut gout = vec![0.0; no * nc];
+    let mut c_here = vec![0.0; no * N];
+    // dy/dθ as time series, `[column][output][sample]`: each sample's values are
+    // written with a stride of the series' length (the lines of a few samples
+    // stay in cache).
+    let n = out.len();
+    let mut series = vec![0.0; n * nc * no];
     let mut j0 = jacobians_at(0)?;
     let mut i0 = 0usize;
     loop {
@@ -335,13 +450,15 @@ pub fn simulate_sensitivities(
         }
         let j1 = if i1 == i0 { None } else { Some(jacobians_at(i1)?) };
         let j1r = j1.as_ref().unwrap_or(&j0);
-        let prop = Propagator::new(&((&j0.a + &j1r.a) * 0.5), &((&j0.b + &j1r.b) * 0.5), h);
+        let prop = Propagator::new(&((j0.a + j1r.a) * 0.5), &((j0.b + j1r.b) * 0.5), h);
         // The constant forcing of a step (input changes), and that of the
         // coefficients at the interval's ends, interpolated step by step.
-        let psum = &prop.p0 + &prop.pm + &prop.p1;
-        let forcing_inputs = &psum * &du_const;
-        let out_inputs0 = &j0.d * &du_const;
-        let out_inputs1 = &j1r.d * &du_const;
+        let psum = prop.p0 + prop.pm + prop.p1;
+        let mut forcing_inputs = vec![0.0; N * nc];
+        mul_small(&mut forcing_inputs, psum.as_slice(), N, du_const.as_slice(), 4, 0.0);
+        let (mut out_inputs0, mut out_inputs1) = (vec![0.0; no * nc], vec![0.0; no * nc]);
+        mul_small(&mut out_inputs0, j0.d.as_slice(), no, du_const.as_slice(), 4, 0.0);
+        mul_small(&mut out_inputs1, j1r.d.as_slice(), no, du_const.as_slice(), 4, 0.0);
         let span = (i1 - i0).max(1) as f64;
         // The samples of this interval (the last one too, when the flight ends).
         let last = if i1 == n_steps { i1 } else { i1 - 1 };
@@ -349,37 +466,47 @@ pub fn simulate_sensitivities(
             let (t, _, u, _, _) = nominal[i];
             let w = (i - i0) as f64 / span;
             // The outputs' sensitivities at this sample.
-            let c = &j0.c * (1.0 - w) + &j1r.c * w;
-            gout.gemm(1.0, &c, &s, 0.0);
-            gout += &out_inputs0 * (1.0 - w) + &out_inputs1 * w;
+            for ((c, &c0), &c1) in c_here.iter_mut().zip(j0.c.as_slice()).zip(j1r.c.as_slice()) {
+                *c = c0 * (1.0 - w) + c1 * w;
+            }
+            mul_small(&mut gout, &c_here, no, &s, N, 0.0);
+            for ((g, &a), &b) in gout.iter_mut().zip(&out_inputs0).zip(&out_inputs1) {
+                *g += a * (1.0 - w) + b * w;
+            }
             for (m, &j) in model_cols.iter().enumerate() {
-                let mut col = gout.column_mut(j);
-                col += g_here.column(m);
+                for (g, &gm) in gout[j * no..(j + 1) * no].iter_mut().zip(&g_here[m * no..(m + 1) * no]) {
+                    *g += gm;
+                }
             }
             if !varying.is_empty() {
                 let d = &j0.d * (1.0 - w) + &j1r.d * w;
                 for &(j, p, eps) in &varying {
                     let g = &d * du_varying(p, eps, t, &u);
-                    let mut col = gout.column_mut(j);
-                    col += g;
+                    for (o, v) in gout[j * no..(j + 1) * no].iter_mut().zip(g.iter()) {
+                        *o += v;
+                    }
                 }
             }
-            dy.extend_from_slice(gout.as_slice());
+            for (q, &g) in gout.iter().enumerate() {
+                series[q * n + i] = g;
+            }
             if i == n_steps {
                 break;
             }
             // On to the next sample.
-            s_next.gemm(1.0, &prop.m, &s, 0.0);
-            s_next += &forcing_inputs;
+            s_next.copy_from_slice(&forcing_inputs);
+            mul_small(&mut s_next, prop.m.as_slice(), N, &s, N, 1.0);
             if nmod > 0 {
                 // ∂f/∂θ at the step's middle, from its ends.
                 forcing_at(i + 1, &mut f_next, &mut g_next)?;
-                f_mid.copy_from(&f_here);
-                f_mid += &f_next;
-                qf.gemm(0.5, &prop.q, &f_mid, 0.0);
+                for ((m, &a), &b) in f_mid.iter_mut().zip(&f_here).zip(&f_next) {
+                    *m = 0.5 * (a + b);
+                }
+                mul_small(&mut qf, prop.q.as_slice(), N, &f_mid, N, 0.0);
                 for (m, &j) in model_cols.iter().enumerate() {
-                    let mut col = s_next.column_mut(j);
-                    col += qf.column(m);
+                    for (sv, &q) in s_next[j * N..(j + 1) * N].iter_mut().zip(&qf[m * N..(m + 1) * N]) {
+                        *sv += q;
+                    }
                 }
                 std::mem::swap(&mut f_here, &mut f_next);
                 std::mem::swap(&mut g_here, &mut g_next);
@@ -387,11 +514,12 @@ pub fn simulate_sensitivities(
             if !varying.is_empty() {
                 let (um, u1) = (inputs.controls_at(t + 0.5 * h), nominal[i + 1].2);
                 for &(j, p, eps) in &varying {
-                    let g = &prop.p0 * du_varying(p, eps, t, &u)
-                        + &prop.pm * du_varying(p, eps, t + 0.5 * h, &um)
-                        + &prop.p1 * du_varying(p, eps, t + h, &u1);
-                    let mut col = s_next.column_mut(j);
-                    col += g;
+                    let g = prop.p0 * du_varying(p, eps, t, &u)
+                        + prop.pm * du_varying(p, eps, t + 0.5 * h, &um)
+                        + prop.p1 * du_varying(p, eps, t + h, &u1);
+                    for (sv, v) in s_next[j * N..(j + 1) * N].iter_mut().zip(g.iter()) {
+                        *sv += v;
+                    }
                 }
             }
             std::mem::swap(&mut s, &mut s_next);
@@ -402,21 +530,6 @@ pub fn simulate_sensitivities(
                 i0 = i1;
             }
             _ => break,
-        }
-    }
-    // From [sample][column][output] to time series, a block of samples at a time
-    // (so that the strided reads stay in cache).
-    let n = out.len();
-    let width = nc * no;
-    let mut series = vec![0.0; n * width];
-    const BLOCK: usize = 64;
-    for k0 in (0..n).step_by(BLOCK) {
-        let k1 = (k0 + BLOCK).min(n);
-        for q in 0..width {
-            let dst = &mut series[q * n + k0..q * n + k1];
-            for (d, k) in dst.iter_mut().zip(k0..k1) {
-                *d = dy[k * width + q];
-            }
         }
     }
     Ok(Sensitivities { outputs: out, dy: series, n_columns: nc, chosen: chosen.to_vec() })
@@ -506,16 +619,34 @@ mod tests {
         let eps_n1 = 1e-3 * n1;
         c.set_scalar("fuselage.N1", n1 + eps_n1).unwrap();
         let m_n1 = Uh1h::from_coeffs(&c).unwrap();
+        let mut c_lo = Coefficients::baseline().unwrap();
+        c_lo.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
+        let m_n1_lo = Uh1h::from_coeffs(&c_lo).unwrap();
         let columns = [
-            Column { dx0: dq, inputs: InputChange::None, model: None, eps: 1e-3 },
+            Column { dx0: dq, inputs: InputChange::None, model: None, lower: None, eps: 1e-3 },
             Column {
                 dx0: [0.0; N_STATES],
                 inputs: InputChange::Constant([0.0, 0.0, 0.0, 1.0]),
                 model: None,
+                lower: None,
                 eps: 1e-3,
             },
-            Column { dx0: [0.0; N_STATES], inputs: InputChange::Perturbed(&delayed), model: None, eps: 2e-4 },
-            Column { dx0: [0.0; N_STATES], inputs: InputChange::None, model: Some(&m_n1), eps: eps_n1 },
+            Column {
+                dx0: [0.0; N_STATES],
+                inputs: InputChange::Perturbed(&delayed),
+                model: None,
+                lower: None,
+                eps: 2e-4,
+            },
+            Column { dx0: [0.0; N_STATES], inputs: InputChange::None, model: Some(&m_n1), lower: None, eps: eps_n1 },
+            // The same coefficient with its forcing by central differences.
+            Column {
+                dx0: [0.0; N_STATES],
+                inputs: InputChange::None,
+                model: Some(&m_n1),
+                lower: Some(&m_n1_lo),
+                eps: 2.0 * eps_n1,
+            },
         ];
         let chosen: Vec<usize> = (0..9).collect();
         for refresh in [1, 4] {

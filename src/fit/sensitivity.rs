@@ -18,6 +18,7 @@ use super::spec::SensitivityMethod;
 use crate::dynamics::sim::SampledInputs;
 use crate::dynamics::trim::TrimResult;
 use crate::dynamics::variational::{Column, InputChange, Sensitivities, simulate_sensitivities};
+use crate::model::Uh1h;
 use crate::state::N_STATES;
 use std::sync::atomic::Ordering;
 
@@ -98,16 +99,18 @@ impl BlockJacobian {
         let parts: Vec<(DMatrix<f64>, DVector<f64>)> = kept
             .par_iter()
             .map(|b| {
+                // W J scaled column by column (contiguous), then (WJ)ᵀ(WJ) by one
+                // blocked product and (WJ)ᵀ(W r).
                 let nr = b.j.nrows();
+                let wb = w.rows(b.first_row, nr);
+                let rw = wb.component_mul(&r.rows(b.first_row, nr));
                 let mut jw = b.j.clone();
-                let mut rw = DVector::zeros(nr);
-                for i in 0..nr {
-                    let wi = w[b.first_row + i];
-                    jw.row_mut(i).scale_mut(wi);
-                    rw[i] = wi * wi * r[b.first_row + i];
+                for mut col in jw.column_iter_mut() {
+                    col.component_mul_assign(&wb);
                 }
-                let h = jw.transpose() * &jw;
-                let g = b.j.transpose() * rw;
+                let jwt = jw.transpose();
+                let h = &jwt * &jw;
+                let g = jwt * rw;
                 (h, g)
             })
             .collect();
@@ -222,22 +225,34 @@ pub fn spd_solve(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
 }
 
 impl OutputErrorProblem {
-    /// Sensitivities of the predictions, dy/dθ, by maneuver, by central differences
-    /// (the residuals' Jacobian is the negative; prior rows hold 1/sigma).
+    /// Sensitivities of the predictions, dy/dθ, by maneuver, centred (the
+    /// statistics'; the residuals' Jacobian is the negative; prior rows hold
+    /// 1/sigma).
     pub fn jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
         self.jacobian_with(theta, Difference::Central)
     }
 
-    /// Sensitivities by the chosen differences: forward differences (half the
-    /// simulations) steer the iterations, central ones give the statistics.
+    /// Sensitivities by the spec's method ([`SensitivityMethod`]) and the chosen
+    /// differences: forward ones steer the iterations, central ones give the
+    /// statistics.  The variational equations serve both (centred, a
+    /// coefficient's forcing comes from the models on either side); the
+    /// filter-error method's filtered predictions are differenced.
     pub fn jacobian_with(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
         // (the filter's predictions have no variational equations here)
-        if difference == Difference::Forward
-            && self.spec.options.sensitivities == SensitivityMethod::Variational
-            && self.filter.is_none()
-        {
-            return self.jacobian_variational(theta);
+        if self.spec.options.sensitivities == SensitivityMethod::Variational && self.filter.is_none() {
+            return self.jacobian_variational(theta, difference);
         }
+        self.jacobian_by_differences(theta, difference)
+    }
+
+    /// Sensitivities by finite differences of whole simulations, whatever the spec
+    /// asks for: one or two perturbed simulations per parameter and maneuver (the
+    /// filter-error method's, and the check of the variational ones).
+    pub fn jacobian_by_differences(
+        &self,
+        theta: &DVector<f64>,
+        difference: Difference,
+    ) -> Result<BlockJacobian, FitError> {
         let nm = self.maneuvers.len();
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
         // Tasks: the (parameter, maneuver) pairs that need simulations.  A bias
@@ -320,28 +335,50 @@ impl OutputErrorProblem {
     /// ([`crate::dynamics::variational`]): one pass per maneuver flies its
     /// simulation and the sensitivities to every parameter that moves it.  Each
     /// parameter's effect on the flight's setup (the initial state through the trim
-    /// and the lag history, the flown controls, the model) is a forward difference
-    /// of the setup, which costs no simulation; coefficients are stepped as for
-    /// forward differences.
-    pub fn jacobian_variational(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
+    /// and the lag history, the flown controls, the model) is a difference of the
+    /// setup, which costs no simulation: forward, as for forward differences, or
+    /// central (the statistics), where a coefficient's forcing too comes from the
+    /// models on either side.  A delay is differenced forward either way.
+    pub fn jacobian_variational(
+        &self,
+        theta: &DVector<f64>,
+        difference: Difference,
+    ) -> Result<BlockJacobian, FitError> {
         let nm = self.maneuvers.len();
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
         let nominal_models = self.models_at(theta)?;
-        // Each parameter stepped forward, inside its bounds (backward at the upper one).
-        let stepped = |j: usize| -> (DVector<f64>, f64) {
+        let centred = difference == Difference::Central;
+        // The parameters a column is differenced between, (upper, lower), inside
+        // the bounds: forward (backward at the upper bound), or to either side
+        // (one-sided at a bound) when centred; a delay always forward.
+        let between = |j: usize| -> (DVector<f64>, DVector<f64>) {
             let p = &self.params[j];
-            let mut x = theta.clone();
-            let up = (theta[j] + p.step).min(p.upper.max(theta[j]));
-            x[j] = if up > theta[j] { up } else { (theta[j] - p.step).max(p.lower.min(theta[j])) };
-            let eps = x[j] - theta[j];
-            (x, eps)
+            let step = if p.step > 0.0 { p.step } else { 1e-2 * p.scale };
+            let (mut hi, mut lo) = (theta.clone(), theta.clone());
+            hi[j] = (theta[j] + step).min(p.upper.max(theta[j]));
+            lo[j] = (theta[j] - step).max(p.lower.min(theta[j]));
+            if !centred || matches!(p.kind, ParamKind::Delay { .. }) {
+                if hi[j] > theta[j] {
+                    lo[j] = theta[j];
+                } else {
+                    hi[j] = theta[j];
+                }
+            }
+            (hi, lo)
         };
-        // The models of the stepped coefficients, shared by every maneuver.
-        let coefficient_models: Vec<(usize, Models)> = (0..self.params.len())
+        // The models of the differenced coefficients, shared by every maneuver:
+        // (parameter, upper model, lower model; `None` where it is the nominal one).
+        let coefficient_models: Vec<(usize, Option<Models>, Option<Models>)> = (0..self.params.len())
             .filter(|&j| self.params[j].kind.is_coefficient())
             .collect::<Vec<_>>()
             .into_par_iter()
-            .map(|j| Ok((j, self.models_at(&stepped(j).0)?)))
+            .map(|j| {
+                let (hi, lo) = between(j);
+                let at = |x: &DVector<f64>| -> Result<Option<Models>, FitError> {
+                    if x[j] == theta[j] { Ok(None) } else { Ok(Some(self.models_at(x)?)) }
+                };
+                Ok((j, at(&hi)?, at(&lo)?))
+            })
             .collect::<Result<_, FitError>>()?;
         let chosen: Vec<usize> = self.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
         let per_maneuver: Vec<(Vec<usize>, Sensitivities)> = (0..nm)
@@ -353,37 +390,57 @@ impl OutputErrorProblem {
                 let nominal = nominal_models.of(m);
                 let trim = self.trim_maneuver(nominal, m)?;
                 let (x0, inputs, opts) = self.flight(nominal, &trim, theta, m);
-                let x0a = x0.to_array();
-                // The setup of each simulated column at its stepped value.
+                // The flight's setup at other parameters, with their model: the
+                // initial state and the inputs as flown.
+                let setup = |x: &DVector<f64>, model: &Uh1h| -> Result<([f64; N_STATES], SampledInputs), FitError> {
+                    if std::ptr::eq(model, nominal) {
+                        let (x0j, ij, _) = self.flight(nominal, &trim, x, m);
+                        return Ok((x0j.to_array(), ij));
+                    }
+                    let tj = self.trim_maneuver(model, m)?;
+                    let (x0j, ij, _) = self.flight(model, &tj, x, m);
+                    Ok((x0j.to_array(), ij))
+                };
+                // Each simulated column's setup: (parameter, dx0, input shift,
+                // perturbed inputs, upper model, lower model, span or step).
                 let mut setups = Vec::new();
                 for &j in cols[m].iter().filter(|&&j| !matches!(self.params[j].kind, ParamKind::Bias { .. })) {
-                    let (xj, eps) = stepped(j);
-                    let model_j = coefficient_models.iter().find(|(k, _)| *k == j).map(|(_, mj)| mj.of(m));
-                    let (x0j, inputs_j) = match model_j {
-                        Some(mj) => {
-                            let tj = self.trim_maneuver(mj, m)?;
-                            let (x0j, ij, _) = self.flight(mj, &tj, &xj, m);
-                            (x0j, ij)
-                        }
-                        None => {
-                            let (x0j, ij, _) = self.flight(nominal, &trim, &xj, m);
-                            (x0j, ij)
-                        }
+                    let (hi, lo) = between(j);
+                    let span = hi[j] - lo[j];
+                    if span == 0.0 {
+                        // (no room between the bounds: the column stays zero)
+                        continue;
+                    }
+                    let models = coefficient_models.iter().find(|(k, _, _)| *k == j);
+                    let upper = models.and_then(|(_, mu, _)| mu.as_ref()).map_or(nominal, |mu| mu.of(m));
+                    let lower = models.and_then(|(_, _, ml)| ml.as_ref()).map_or(nominal, |ml| ml.of(m));
+                    let (xh, ih) = setup(&hi, upper)?;
+                    let (xl, il) = if lo[j] == theta[j] { (x0.to_array(), inputs.clone()) } else { setup(&lo, lower)? };
+                    let dx0: [f64; N_STATES] = std::array::from_fn(|i| (xh[i] - xl[i]) / span);
+                    let shift = input_shift(&il, &ih, span);
+                    let is_coefficient = models.is_some();
+                    let (upper, lower) = match (is_coefficient, lo[j] == theta[j]) {
+                        (false, _) => (None, None),
+                        (true, true) => (Some(upper), None),
+                        (true, false) => (Some(upper), Some(lower)),
                     };
-                    let xa = x0j.to_array();
-                    let dx0: [f64; N_STATES] = std::array::from_fn(|i| (xa[i] - x0a[i]) / eps);
-                    setups.push((j, dx0, input_shift(&inputs, &inputs_j, eps), inputs_j, model_j, eps));
+                    // A delay's inputs vary from the nominal ones: those that
+                    // differ, with the signed step (backward at the upper bound).
+                    let (perturbed, eps) = if shift.is_none() && hi[j] == theta[j] { (il, -span) } else { (ih, span) };
+                    setups.push((j, dx0, shift, perturbed, upper, lower, eps));
                 }
                 let columns: Vec<Column> = setups
                     .iter()
-                    .map(|(_, dx0, shift, ij, mj, eps)| Column {
+                    .map(|(_, dx0, shift, perturbed, upper, lower, eps)| Column {
                         dx0: *dx0,
                         inputs: match shift {
                             Some(None) => InputChange::None,
                             Some(Some(du)) => InputChange::Constant(*du),
-                            None => InputChange::Perturbed(ij),
+                            // (a delay: differenced forward, from the nominal inputs)
+                            None => InputChange::Perturbed(perturbed),
                         },
-                        model: *mj,
+                        model: *upper,
+                        lower: *lower,
                         eps: *eps,
                     })
                     .collect();
@@ -419,7 +476,7 @@ impl OutputErrorProblem {
             }
         }
         self.exact_bias_columns(&mut blocks);
-        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, Difference::Forward)? })
+        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, difference)? })
     }
 
     /// One zero block per maneuver, with the columns `cols[m]`.

@@ -14,12 +14,13 @@
 //! drop_insensitive = true # fix coefficients the record cannot see before fitting
 //! insensitivity_limit_percent = 10.0
 //! correlation_limit = 0.9
-//! sensitivities = "differences"  # how the iterations' dy/dθ are computed:
-//!                         # "differences" (default): one forward-difference
-//!                         # simulation per parameter; "variational": one pass per
-//!                         # maneuver through the variational equations (not yet
-//!                         # the default: see the README's Speed section); the
-//!                         # statistics always take central differences
+//! sensitivities = "variational"  # how dy/dθ is computed, in the iterations
+//!                         # and the statistics: "variational" (default): one
+//!                         # pass per maneuver through the variational equations;
+//!                         # "differences": one simulation per parameter and
+//!                         # maneuver (forward in the iterations, two, central,
+//!                         # in the statistics).  The filter-error method
+//!                         # differences its filtered predictions either way
 //! domain = "time"         # "frequency": match the model's responses to the
 //!                         # record's sweeps (cost J; see crate::freq::fit; the
 //!                         # free coefficients, bounds and ties are used, the
@@ -149,7 +150,7 @@ pub struct FitOptions {
     /// Lag window of the colored-residual correction, s.
     #[serde(default = "d_lag")]
     pub colored_lag_s: f64,
-    /// How the iterations' sensitivities are computed.
+    /// How the sensitivities are computed (the iterations' and the statistics').
     #[serde(default = "d_sens")]
     pub sensitivities: SensitivityMethod,
     /// What the fit matches: time histories, or sweeps' frequency responses.
@@ -244,7 +245,7 @@ fn d_domain() -> Domain {
     Domain::Time
 }
 
-/// How the iterations' sensitivities dy/dθ are computed.
+/// How the sensitivities dy/dθ are computed (the iterations' and the statistics').
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SensitivityMethod {
@@ -256,7 +257,7 @@ pub enum SensitivityMethod {
 }
 
 fn d_sens() -> SensitivityMethod {
-    SensitivityMethod::Differences
+    SensitivityMethod::Variational
 }
 
 fn d_weights() -> Weights {

@@ -363,15 +363,15 @@ fn the_starting_lag_states_follow_the_models_own_lags() {
     assert!(!close(&sim_a, &fit_b, 1e-4));
 }
 
-/// The iterations' sensitivities by the variational equations against central
-/// differences of whole simulations, column by column, on the sample record's
-/// default fit: every column kind (coefficient, initial condition, control
-/// offset, delay) within 1 % (noise-weighted norm of a parameter's columns'
-/// difference over their own norm).
+/// The sensitivities by the variational equations, forward (the iterations') and
+/// centred (the statistics'), against central differences of whole simulations,
+/// column by column, on the sample record's default fit: every column kind
+/// (coefficient, initial condition, control offset, delay) within 1 %
+/// (noise-weighted norm of a parameter's columns' difference over their own
+/// norm), the centred ones within 0.5 %.
 #[test]
 fn variational_sensitivities_match_central_differences_on_every_column_kind() {
     use uh1h_fit::fit::OutputErrorProblem;
-    use uh1h_fit::fit::params::ParamKind;
     use uh1h_fit::fit::sensitivity::Difference;
 
     let path = root("flightdata/sample-flight.mcap");
@@ -383,8 +383,23 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
     ]));
     let problem = OutputErrorProblem::new(&r, &m, start(&r), &spec).unwrap();
     let theta = problem.initial();
-    let variational = problem.jacobian_with(&theta, Difference::Forward).unwrap();
-    let central = problem.jacobian_with(&theta, Difference::Central).unwrap();
+    let central = problem.jacobian_by_differences(&theta, Difference::Central).unwrap();
+    for (difference, tol) in [(Difference::Forward, 0.01), (Difference::Central, 0.005)] {
+        let variational = problem.jacobian_with(&theta, difference).unwrap();
+        check_columns(&problem, &variational, &central, tol, &format!("{difference:?}"));
+    }
+}
+
+/// Every parameter's columns in `variational` within `tol` of `central`
+/// (noise-weighted), and every column kind seen.
+fn check_columns(
+    problem: &uh1h_fit::fit::OutputErrorProblem,
+    variational: &uh1h_fit::fit::sensitivity::BlockJacobian,
+    central: &uh1h_fit::fit::sensitivity::BlockJacobian,
+    tol: f64,
+    what: &str,
+) {
+    use uh1h_fit::fit::params::ParamKind;
     // Rows weighted by the record's noise (1/sigma of their channel).
     let w: Vec<f64> =
         problem.row_channels().iter().map(|c| c.map_or(1.0, |c| 1.0 / problem.noise_sigma[c].max(1e-12))).collect();
@@ -411,7 +426,7 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
         }
         seen.insert(param.kind.name());
         let rel = (diff[p] / norm[p]).sqrt();
-        assert!(rel < 0.01, "{}: differs by {:.2} % (at most 1 %)", param.label, 100.0 * rel);
+        assert!(rel < tol, "{what}: {}: differs by {:.2} % (at most {} %)", param.label, 100.0 * rel, 100.0 * tol);
     }
     for kind in ["coefficient", "delay", "initial_condition", "control_offset", "bias"] {
         assert!(seen.contains(kind), "no {kind} column");
