@@ -353,13 +353,22 @@ pub fn fit_figures(
     let before = problem.simulations.load(std::sync::atomic::Ordering::Relaxed);
     let mut jac_err = None;
     let mut jac = measure("", if quick { 1 } else { 3 }, 1, None, || {
-        if let Err(e) = problem.jacobian_with(&theta, Difference::Forward) {
+        if let Err(e) = problem.jacobian_by_differences(&theta, Difference::Forward) {
             jac_err = Some(e);
         }
     });
     let sims = (problem.simulations.load(std::sync::atomic::Ordering::Relaxed) - before) / (jac.batches as u64 + 1);
     jac.name = format!("sensitivity matrix, forward ({sims} simulations, {threads} threads)");
     out.push(jac);
+    let before = problem.simulations.load(std::sync::atomic::Ordering::Relaxed);
+    let mut var = measure("", if quick { 1 } else { 3 }, 1, None, || {
+        if let Err(e) = problem.jacobian_variational(&theta, Difference::Forward) {
+            jac_err = Some(e);
+        }
+    });
+    let passes = (problem.simulations.load(std::sync::atomic::Ordering::Relaxed) - before) / (var.batches as u64 + 1);
+    var.name = format!("sensitivity matrix, variational ({passes} passes, {threads} threads)");
+    out.push(var);
     if let Some(e) = err.or(jac_err) {
         return Err(e.into());
     }
