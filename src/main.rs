@@ -13,6 +13,21 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // Keep freed memory for reuse.  A fit allocates and frees sensitivity
+    // matrices of a few MB per maneuver many times over; by default glibc hands
+    // them back to the kernel (unmapping them, or trimming its threads' arenas),
+    // which gives zeroed pages on the next allocation.  Measured (perf) on the
+    // default fit: the kernel's page clearing took a third of its CPU time with
+    // a build running beside it, and the fit's wall time falls by about 5 % on
+    // an idle machine; with these settings the kernel's share is 1.5 %.
+    // Allocations up to 32 MB come from the heap, and the heap is trimmed only
+    // beyond 1 GB of free memory at its top.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt before any thread starts; it only sets two tunables.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
     // The commands that poll for SIGINT and SIGTERM install their handler
     // (`cli::run`); after one, the process exits as if killed by it.
     match cli::run() {
