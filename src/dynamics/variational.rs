@@ -22,12 +22,13 @@
 //! S ← M S + P₀ du₀ + Pₘ duₘ + P₁ du₁ + Q ∂f/∂θ, with M = I + hA + (hA)²/2 +
 //! (hA)³/6 + (hA)⁴/24 and the input terms of the stages at t, t + h/2 and t + h;
 //! C and D are interpolated linearly.  The coefficients' forcing (∂f/∂θ, ∂g/∂θ)
-//! comes from the models at θ + ε, which the caller builds, at every sample: a lag
+//! comes from the models at θ + ε (and θ − ε for a central difference), which
+//! the caller builds, at every sample: a lag
 //! constant's follows the lag's error, which the sensor noise on the controls
 //! moves from sample to sample, and held it was 2-5 % off.
 //!
 //! A refresh costs 2 × (16 + 4) model evaluations, a sample one evaluation per
-//! coefficient column and an 18 × 18 matrix times the columns.  Positions (x_N,
+//! coefficient column (two, centred) and an 18 × 18 matrix times the columns.  Positions (x_N,
 //! y_E) feed back into nothing, so their columns of A are zero and are not
 //! evaluated (a test checks this).
 
@@ -67,12 +68,13 @@ pub struct Column<'a> {
     pub dx0: [f64; N_STATES],
     /// How the parameter moves the flown controls.
     pub inputs: InputChange<'a>,
-    /// The model at the parameter's value plus `eps`, when the parameter is one of
-    /// the model's coefficients.
+    /// When the parameter is one of the model's coefficients, the model its
+    /// forcing is differenced from: at the parameter's value plus `eps` (or the
+    /// nominal model, when the difference is taken backward from it).
     pub model: Option<&'a Uh1h>,
-    /// The model at the parameter's value less a step, for a central difference
-    /// of the coefficient's forcing: then `eps` is the span between the two
-    /// models, and the nominal model is not one of them.
+    /// The model the forcing is differenced to, when not the nominal one: then
+    /// `eps` is the span from `lower` to `model` (a central difference, or a
+    /// backward one at an upper bound).
     pub lower: Option<&'a Uh1h>,
     /// The parameter's step behind `inputs` and `model` (signed, non-zero).
     pub eps: f64,
@@ -114,12 +116,21 @@ type InputMatrix = SMatrix<f64, N_STATES, 4>;
 
 /// `out` (rows × n) = `a` (rows × k) `s` (k × n) + `beta` `out`, all column-major
 /// slices: the small products of the propagation, written out so that they
-/// allocate nothing and skip the zeros of sparse sensitivity columns.  They are
+/// allocate nothing.  They are
 /// most of a pass's arithmetic: on x86-64 with AVX2 (detected at run time) they
 /// are compiled for it, four lanes a step where the baseline has two.
 #[inline]
 fn mul_small(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
     debug_assert_eq!(a.len(), rows * k);
+    if rows == 0 || k == 0 {
+        // (no output rows, or an empty product: out = beta out)
+        if beta == 0.0 {
+            out.fill(0.0);
+        } else {
+            out.iter_mut().for_each(|v| *v *= beta);
+        }
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (detected above), all the function asks for.

@@ -2,10 +2,12 @@
 //! by maneuver; the weighted normal equations they give; and the one inverse of a
 //! symmetric positive semi-definite matrix that the solver and the statistics share.
 //!
-//! Sensitivities are finite differences of the simulation, computed in parallel
-//! over parameters and maneuvers (forward differences steer the iterations,
-//! central ones give the statistics); those of the biases are exact (a bias moves
-//! its channel one for one).
+//! Sensitivities come from the variational equations (one pass per maneuver, in
+//! parallel; [`crate::dynamics::variational`]) or, on request and for the
+//! filter-error method, from finite differences of the simulation in parallel
+//! over parameters and maneuvers.  Forward ones steer the iterations, centred
+//! ones give the statistics; those of the biases are exact (a bias moves its
+//! channel one for one).
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -357,7 +359,14 @@ impl OutputErrorProblem {
             let (mut hi, mut lo) = (theta.clone(), theta.clone());
             hi[j] = (theta[j] + step).min(p.upper.max(theta[j]));
             lo[j] = (theta[j] - step).max(p.lower.min(theta[j]));
-            if !centred || matches!(p.kind, ParamKind::Delay { .. }) {
+            // (only the kinds whose setups shift the flown controls by a constant,
+            // if at all, are centred: a delay's shift varies, and is measured from
+            // the nominal inputs)
+            let centres = matches!(
+                p.kind,
+                ParamKind::Coefficient { .. } | ParamKind::InitialCondition { .. } | ParamKind::ControlOffset { .. }
+            );
+            if !centred || !centres {
                 if hi[j] > theta[j] {
                     lo[j] = theta[j];
                 } else {

@@ -252,7 +252,8 @@ pub enum SensitivityMethod {
     /// The variational equations, flown beside each maneuver's simulation
     /// ([`crate::dynamics::variational`]).
     Variational,
-    /// Forward differences: one perturbed simulation per parameter and maneuver.
+    /// Finite differences: one perturbed simulation per parameter and maneuver
+    /// (forward, in the iterations), or two (central, in the statistics).
     Differences,
 }
 

@@ -317,8 +317,9 @@ pub fn write_ros2_hour(dir: &std::path::Path) -> Result<(std::path::PathBuf, std
 
 /// The fit benchmarks on a record (the shipped sample): the whole default fit
 /// (wall time, every thread), and its parts: one maneuver's simulation (one
-/// thread), one sensitivity matrix by forward differences as the iterations use
-/// it (every thread), and the wall time per iteration.
+/// thread), one sensitivity matrix by forward differences and one by the
+/// variational equations as the iterations use it (every thread), and the wall
+/// time per iteration.
 pub fn fit_figures(
     record: &uh1h_fit::record::FlightRecord,
     spec: &uh1h_fit::fit::FitSpec,
