@@ -68,13 +68,12 @@ pub struct Column<'a> {
     pub dx0: [f64; N_STATES],
     /// How the parameter moves the flown controls.
     pub inputs: InputChange<'a>,
-    /// When the parameter is one of the model's coefficients, the model its
-    /// forcing is differenced from: at the parameter's value plus `eps` (or the
-    /// nominal model, when the difference is taken backward from it).
+    /// When the parameter is one of the model's coefficients, the model at the
+    /// parameter's value plus `eps` (negative: a backward difference, at an
+    /// upper bound).
     pub model: Option<&'a Uh1h>,
-    /// The model the forcing is differenced to, when not the nominal one: then
-    /// `eps` is the span from `lower` to `model` (a central difference, or a
-    /// backward one at an upper bound).
+    /// The model its forcing is differenced to, when not the nominal one (a
+    /// central difference): then `eps` is the span from `lower` to `model`.
     pub lower: Option<&'a Uh1h>,
     /// The parameter's step behind `inputs` and `model` (signed, non-zero).
     pub eps: f64,

@@ -427,15 +427,22 @@ impl OutputErrorProblem {
                     let (xl, il) = if lo[j] == theta[j] { (x0.to_array(), inputs.clone()) } else { setup(&lo, lower)? };
                     let dx0: [f64; N_STATES] = std::array::from_fn(|i| (xh[i] - xl[i]) / span);
                     let shift = input_shift(&il, &ih, span);
-                    let is_coefficient = models.is_some();
-                    let (upper, lower) = match (is_coefficient, lo[j] == theta[j]) {
-                        (false, _) => (None, None),
-                        (true, true) => (Some(upper), None),
-                        (true, false) => (Some(upper), Some(lower)),
-                    };
                     // A delay's inputs vary from the nominal ones: those that
                     // differ, with the signed step (backward at the upper bound).
-                    let (perturbed, eps) = if shift.is_none() && hi[j] == theta[j] { (il, -span) } else { (ih, span) };
+                    let (perturbed, mut eps) =
+                        if shift.is_none() && hi[j] == theta[j] { (il, -span) } else { (ih, span) };
+                    // A coefficient's forcing: from the nominal model forward, or
+                    // backward at the upper bound (one model evaluated per sample,
+                    // with a negative step), or between the two sides.
+                    let (upper, lower) = match (models.is_some(), lo[j] == theta[j], hi[j] == theta[j]) {
+                        (false, _, _) => (None, None),
+                        (true, true, _) => (Some(upper), None),
+                        (true, false, true) => {
+                            eps = -span;
+                            (Some(lower), None)
+                        }
+                        (true, false, false) => (Some(upper), Some(lower)),
+                    };
                     setups.push((j, dx0, shift, perturbed, upper, lower, eps));
                 }
                 let columns: Vec<Column> = setups
