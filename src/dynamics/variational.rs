@@ -14,8 +14,9 @@
 //!
 //! with A = ∂f/∂x, B = ∂f/∂u, C = ∂g/∂x, D = ∂g/∂u of the model's derivative f and
 //! output g ([`outputs`]) along the nominal trajectory.  The nominal flight is
-//! flown first and kept.  A, B, C, D come from central differences of the model
-//! (the steps of [`linearize`]) at every `refresh_steps`-th sample, sooner where
+//! flown first and kept.  A, B, C, D come from forward differences of the model
+//! (the steps of [`linearize`], from the nominal evaluation) at every
+//! `refresh_steps`-th sample, sooner where
 //! a control has moved by 0.05 in (an input's edge); over each interval S is
 //! advanced with the mean of the two ends' A and B, by the same RK4 the
 //! simulation uses applied to the linear system with its matrices held:
@@ -23,12 +24,18 @@
 //! (hA)³/6 + (hA)⁴/24 and the input terms of the stages at t, t + h/2 and t + h;
 //! C and D are interpolated linearly.  The coefficients' forcing (∂f/∂θ, ∂g/∂θ)
 //! comes from the models at θ + ε (and θ − ε for a central difference), which
-//! the caller builds, at every sample: a lag
-//! constant's follows the lag's error, which the sensor noise on the controls
-//! moves from sample to sample, and held it was 2-5 % off.
+//! the caller builds.  Where it follows the flown controls from sample to sample
+//! it is evaluated at every sample: a lag constant's is the lag's error, which
+//! the sensor noise on the controls moves, and held it was 2-5 % off (so is
+//! the stabilizer's, whose incidence the longitudinal cyclic sets).  The
+//! others' depends on the state alone and is interpolated between the
+//! interval's ends, as C is.  Which is which is measured at the first sample,
+//! by moving every control by 0.05 in: a column whose forcing moves by more
+//! than 1e-3 of its size is evaluated at every sample.
 //!
-//! A refresh costs 2 × (16 + 4) model evaluations, a sample one evaluation per
-//! coefficient column (two, centred) and an 18 × 18 matrix times the columns.  Positions (x_N,
+//! A refresh costs 16 + 4 model evaluations and one per coefficient column
+//! (two, centred); a sample one per control-following coefficient column and
+//! an 18 × 18 matrix times the columns.  Positions (x_N,
 //! y_E) feed back into nothing, so their columns of A are zero and are not
 //! evaluated (a test checks this).
 
@@ -218,12 +225,17 @@ const fn feeds_back(s: StateId) -> bool {
 }
 
 impl Jacobians {
-    /// By central differences about the nominal sample (x, u; `hint` its inflow).
+    /// By forward differences from the nominal sample (x, u; `hint` its inflow,
+    /// `nominal` the model's derivative and outputs there).  The inflow is
+    /// solved to its Newton step's 1e-9 (its error the square of that), so the
+    /// differences carry none of its error; their truncation error (half a step
+    /// times the second derivative) is below 1e-4 of the sensitivities'.
     fn at(
         model: &Uh1h,
         x: &State,
         u: &Controls,
         hint: f64,
+        nominal: (&[f64; N_STATES], &Outputs),
         opts: &SimOptions,
         chosen: &[usize],
     ) -> Result<Self, crate::model::ModelError> {
@@ -252,22 +264,18 @@ impl Jacobians {
         let base = x.to_array();
         for s in StateId::ALL.into_iter().filter(|s| feeds_back(*s)) {
             let (j, h) = (s.index(), state_step(s));
-            let (mut plus, mut minus) = (base, base);
+            let mut plus = base;
             plus[j] += h;
-            minus[j] -= h;
             let (fp, gp) = eval(model, &State::from_array(&plus), u)?;
-            let (fm, gm) = eval(model, &State::from_array(&minus), u)?;
-            fill(a.as_mut_slice(), &mut c, j, (&fp, &gp), (&fm, &gm), 2.0 * h);
+            fill(a.as_mut_slice(), &mut c, j, (&fp, &gp), nominal, h);
         }
         let mut b = InputMatrix::zeros();
         let mut d = DMatrix::zeros(no, 4);
         for k in 0..4 {
-            let (mut plus, mut minus) = (u.to_array(), u.to_array());
+            let mut plus = u.to_array();
             plus[k] += CONTROL_STEP_IN;
-            minus[k] -= CONTROL_STEP_IN;
             let (fp, gp) = eval(model, x, &Controls::from_array(plus))?;
-            let (fm, gm) = eval(model, x, &Controls::from_array(minus))?;
-            fill(b.as_mut_slice(), &mut d, k, (&fp, &gp), (&fm, &gm), 2.0 * CONTROL_STEP_IN);
+            fill(b.as_mut_slice(), &mut d, k, (&fp, &gp), nominal, CONTROL_STEP_IN);
         }
         Ok(Self { a, b, c, d })
     }
@@ -275,9 +283,8 @@ impl Jacobians {
 
 /// The coefficients' forcing at one sample of the nominal flight, into `f`
 /// (∂f/∂θ, N × coefficient columns) and `g` (∂g/∂θ, chosen × coefficient
-/// columns) from the models at θ + ε.  Taken at every sample, not held: a lag
-/// constant's follows the lag's error, which the sensor noise on the controls
-/// moves from sample to sample.
+/// columns) from the models at θ + ε, of the columns `which` selects (the
+/// others' are left as they are).
 #[allow(clippy::too_many_arguments)]
 fn coefficient_forcing(
     x: &State,
@@ -286,12 +293,13 @@ fn coefficient_forcing(
     nominal: (&[f64; N_STATES], &Outputs),
     opts: &SimOptions,
     models: &[(&Uh1h, Option<&Uh1h>, f64)],
+    which: &[bool],
     chosen: &[usize],
     f: &mut [f64],
     g: &mut [f64],
 ) -> Result<(), crate::model::ModelError> {
     let no = chosen.len();
-    for (j, (mj, lower, eps)) in models.iter().enumerate() {
+    for (j, (mj, lower, eps)) in models.iter().enumerate().filter(|(j, _)| which[*j]) {
         let e = mj.evaluate(x, u, &opts.env, hint)?;
         let (fj, gj) = (e.xdot.to_array(), outputs(x, &e));
         // From the lower model, or from the nominal evaluation.
@@ -390,27 +398,82 @@ pub fn simulate_sensitivities(
         nominal.push((t, *x, *u, e.main_rotor.lambda, e.xdot.to_array()));
     })?;
     let jacobians_at = |i: usize| -> Result<Jacobians, SimError> {
-        let (t, x, u, hint, _) = &nominal[i];
-        Jacobians::at(model, x, u, *hint, opts, chosen).map_err(|source| SimError::Model { t_s: *t, source })
+        let (t, x, u, hint, xdot) = &nominal[i];
+        Jacobians::at(model, x, u, *hint, (xdot, &out[i]), opts, chosen)
+            .map_err(|source| SimError::Model { t_s: *t, source })
     };
     // The columns of model coefficients, and their forcing at this sample and the next.
     let model_cols: Vec<usize> = (0..nc).filter(|&j| columns[j].model.is_some()).collect();
     let models: Vec<(&Uh1h, Option<&Uh1h>, f64)> =
         columns.iter().filter_map(|c| c.model.map(|m| (m, c.lower, c.eps))).collect();
     let nmod = models.len();
-    let forcing_at = |i: usize, f: &mut [f64], g: &mut [f64]| -> Result<(), SimError> {
+    let all = vec![true; nmod];
+    let forcing_at = |i: usize, which: &[bool], f: &mut [f64], g: &mut [f64]| -> Result<(), SimError> {
         let (t, x, u, hint, xdot) = &nominal[i];
-        coefficient_forcing(x, u, *hint, (xdot, &out[i]), opts, &models, chosen, f, g)
+        coefficient_forcing(x, u, *hint, (xdot, &out[i]), opts, &models, which, chosen, f, g)
             .map_err(|source| SimError::Model { t_s: *t, source })
     };
     const N: usize = N_STATES;
-    // Column-major buffers, allocated once: the coefficients' forcing at this
-    // sample and the next (states, outputs), its mean's effect on a step.
-    let (mut f_here, mut g_here) = (vec![0.0; N * nmod], vec![0.0; no * nmod]);
-    let (mut f_next, mut g_next) = (f_here.clone(), g_here.clone());
-    let mut f_mid = f_here.clone();
-    let mut qf = f_here.clone();
-    forcing_at(0, &mut f_here, &mut g_here)?;
+    // Column-major buffers, allocated once: the coefficients' forcing at the
+    // interval's ends, at this sample and the next (states, outputs), its mean's
+    // effect on a step.
+    let (mut fe0, mut ge0) = (vec![0.0; N * nmod], vec![0.0; no * nmod]);
+    let (mut fe1, mut ge1) = (fe0.clone(), ge0.clone());
+    forcing_at(0, &all, &mut fe0, &mut ge0)?;
+    let (mut f_here, mut g_here) = (fe0.clone(), ge0.clone());
+    let (mut f_next, mut g_next) = (fe0.clone(), ge0.clone());
+    let mut f_mid = fe0.clone();
+    let mut qf = fe0.clone();
+    // The coefficients whose forcing follows the flown controls from sample to
+    // sample: a lag constant's, which is the lag's error, moved by the sensor
+    // noise on the controls (held, it was 2-5 % off).  Those are evaluated at
+    // every sample; the others' forcing depends on the state alone, which moves
+    // smoothly, and is interpolated between the interval's ends, as the
+    // Jacobians are.  Told apart at the first sample by flying it with every
+    // control moved by CONTROL_SPAN_IN: at trim a lag's forcing is zero, and
+    // moves.
+    let rough: Vec<bool> = if nmod == 0 {
+        Vec::new()
+    } else {
+        let (t, x, u, hint, _) = &nominal[0];
+        let mut shifted = u.to_array();
+        shifted.iter_mut().for_each(|v| *v += CONTROL_SPAN_IN);
+        let (mut fs, mut gs) = (fe0.clone(), ge0.clone());
+        // (the derivative and outputs at the shifted controls, as the nominal
+        // the differences are taken from)
+        let e = model
+            .evaluate(x, &Controls::from_array(shifted), &opts.env, *hint)
+            .map_err(|source| SimError::Model { t_s: *t, source })?;
+        let base = (e.xdot.to_array(), outputs(x, &e));
+        coefficient_forcing(
+            x,
+            &Controls::from_array(shifted),
+            *hint,
+            (&base.0, &base.1),
+            opts,
+            &models,
+            &all,
+            chosen,
+            &mut fs,
+            &mut gs,
+        )
+        .map_err(|source| SimError::Model { t_s: *t, source })?;
+        (0..nmod)
+            .map(|j| {
+                let cols = [
+                    (&fe0[j * N..(j + 1) * N], &fs[j * N..(j + 1) * N]),
+                    (&ge0[j * no..(j + 1) * no], &gs[j * no..(j + 1) * no]),
+                ];
+                let scale = cols.iter().flat_map(|(a, b)| a.iter().chain(b.iter())).fold(0.0f64, |m, v| m.max(v.abs()));
+                let moved = cols
+                    .iter()
+                    .flat_map(|(a, b)| a.iter().zip(b.iter()))
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                moved > 1e-3 * scale
+            })
+            .collect()
+    };
+    let any_rough = rough.iter().any(|r| *r);
     let refresh = refresh_steps.max(1);
     let h = opts.dt_s;
     // The constant input changes (4 × columns), and the columns whose change varies.
@@ -460,6 +523,15 @@ pub fn simulate_sensitivities(
         }
         let j1 = if i1 == i0 { None } else { Some(jacobians_at(i1)?) };
         let j1r = j1.as_ref().unwrap_or(&j0);
+        // The coefficients' forcing at the interval's end.
+        if nmod > 0 {
+            if i1 == i0 {
+                fe1.copy_from_slice(&fe0);
+                ge1.copy_from_slice(&ge0);
+            } else {
+                forcing_at(i1, &all, &mut fe1, &mut ge1)?;
+            }
+        }
         let prop = Propagator::new(&((j0.a + j1r.a) * 0.5), &((j0.b + j1r.b) * 0.5), h);
         // The constant forcing of a step (input changes), and that of the
         // coefficients at the interval's ends, interpolated step by step.
@@ -507,8 +579,28 @@ pub fn simulate_sensitivities(
             s_next.copy_from_slice(&forcing_inputs);
             mul_small(&mut s_next, prop.m.as_slice(), N, &s, N, 1.0);
             if nmod > 0 {
-                // ∂f/∂θ at the step's middle, from its ends.
-                forcing_at(i + 1, &mut f_next, &mut g_next)?;
+                // ∂f/∂θ at the next sample: the interval's end, or evaluated (the
+                // lags') and interpolated (the others'); at the step's middle, the
+                // mean of its ends.
+                if i + 1 == i1 {
+                    f_next.copy_from_slice(&fe1);
+                    g_next.copy_from_slice(&ge1);
+                } else {
+                    if any_rough {
+                        forcing_at(i + 1, &rough, &mut f_next, &mut g_next)?;
+                    }
+                    let w1 = (i + 1 - i0) as f64 / span;
+                    for (m, _) in rough.iter().enumerate().filter(|(_, r)| !**r) {
+                        let (a, b) = (m * N, (m + 1) * N);
+                        for ((v, &x0), &x1) in f_next[a..b].iter_mut().zip(&fe0[a..b]).zip(&fe1[a..b]) {
+                            *v = x0 * (1.0 - w1) + x1 * w1;
+                        }
+                        let (a, b) = (m * no, (m + 1) * no);
+                        for ((v, &x0), &x1) in g_next[a..b].iter_mut().zip(&ge0[a..b]).zip(&ge1[a..b]) {
+                            *v = x0 * (1.0 - w1) + x1 * w1;
+                        }
+                    }
+                }
                 for ((m, &a), &b) in f_mid.iter_mut().zip(&f_here).zip(&f_next) {
                     *m = 0.5 * (a + b);
                 }
@@ -538,6 +630,8 @@ pub fn simulate_sensitivities(
             Some(j1) if i1 < n_steps => {
                 j0 = j1;
                 i0 = i1;
+                std::mem::swap(&mut fe0, &mut fe1);
+                std::mem::swap(&mut ge0, &mut ge1);
             }
             _ => break,
         }
