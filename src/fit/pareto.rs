@@ -609,7 +609,9 @@ mod tests {
             .collect();
         assert_eq!(maneuvers.len(), 2);
         let spec = FitSpec::from_toml_str(
-            "[fit]\noutputs = [\"p_rad_s\", \"r_rad_s\", \"phi_rad\"]\n[[free]]\nname = \"tail_rotor.T4\"\nmin = 3.0\nmax = 60.0\n[initial_conditions]\nfree = [\"r_rad_s\"]\n",
+            // (finite differences of whole simulations: the check is of the
+            // penalty row's chain rule, not of the sensitivities' accuracy)
+            "[fit]\noutputs = [\"p_rad_s\", \"r_rad_s\", \"phi_rad\"]\nsensitivities = \"differences\"\n[[free]]\nname = \"tail_rotor.T4\"\nmin = 3.0\nmax = 60.0\n[initial_conditions]\nfree = [\"r_rad_s\"]\n",
             "t",
         )
         .unwrap();

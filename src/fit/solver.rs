@@ -35,9 +35,9 @@
 //!    the noise variances changed less than 5 % (all three at once); or when no
 //!    step lowers the cost and the undamped Gauss-Newton step predicts neither a
 //!    decrease nor a move beyond those tolerances (the minimum to working
-//!    precision), or, before any trial, when that step on fresh sensitivities
-//!    predicts neither with weights that changed less than 5 % at their last
-//!    estimate.  No step with a promise of one is a stall, not convergence.
+//!    precision; where that step on fresh sensitivities predicts neither, only
+//!    the full step is tried).  No step with a promise of one is a stall, not
+//!    convergence.
 //!
 //! The state's cost is the weighted cost of the iterate at the weights its step
 //! was taken with: the costs of different iterations are weighted differently,
@@ -209,9 +209,6 @@ pub struct BoundedLm {
     /// Maximum likelihood: the weights the run starts from are the caller's (the
     /// record's noise), not the estimate from the starting residuals.
     start_weights_given: bool,
-    /// The relative change of the noise variances at the last re-estimate
-    /// (infinite before the first).
-    last_weight_change: f64,
 }
 
 impl BoundedLm {
@@ -230,7 +227,6 @@ impl BoundedLm {
             jacobian: None,
             profile: Profile::new(),
             start_weights_given: false,
-            last_weight_change: f64::INFINITY,
         }
     }
 
@@ -370,45 +366,30 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         let step_in_sigmas = |d: &DVector<f64>| {
             (0..n).filter(|&i| self.step_tested[i]).map(|i| d[i].abs() / sigma(i)).fold(0.0, f64::max)
         };
-        // Converged before any trial: on fresh sensitivities, with weights that
-        // changed by less than their tolerance at the last estimate, the
-        // Gauss-Newton step predicts a decrease and a step within the
-        // convergence tests (the Newton decrement's test).  A trial there only
-        // measures the simulations' rounding: at the end of the sample record's
-        // default fit, 0.02 standard errors that took three halvings.
-        let weights_settled = !self.noise.ml || self.last_weight_change < self.tol.tol_weights;
-        if fresh && weights_settled {
-            let predicted_end = damped_step(&h, &g, &free, 0.0, n).filter(|d| {
-                let predicted = -(g.dot(d) + 0.5 * d.dot(&(&h * d)));
-                predicted <= self.tol.tol_cost * cost && step_in_sigmas(d) < self.tol.tol_step
+        // Near the end: on fresh sensitivities the Gauss-Newton step predicts a
+        // decrease and a step within the convergence tests.  Only the full step
+        // is tried then, without halvings or more damping: if it does not lower
+        // the cost, the iterate is the minimum to working precision (a trial
+        // there measures the simulations' rounding: at the end of the sample
+        // record's default fit, 0.02 standard errors that took three halvings).
+        let near_end = fresh
+            && damped_step(&h, &g, &free, 0.0, n).is_some_and(|d| {
+                let predicted = -(g.dot(&d) + 0.5 * d.dot(&(&h * &d)));
+                predicted <= self.tol.tol_cost * cost && step_in_sigmas(&d) < self.tol.tol_step
             });
-            if let Some(d) = predicted_end {
-                let mut kv = argmin::kv!(
-                    "lambda" => self.lambda;
-                    "halvings" => 0u64;
-                    "held_at_bounds" => held as u64;
-                    "relative_cost_change" => 0.0;
-                    "max_relative_step" => step_in_sigmas(&d);
-                    "weights_updated" => false;
-                );
-                kv.insert("fresh_sensitivities", true.into());
-                kv.insert("predicted_convergence", true.into());
-                self.outcome = Some(Outcome::Converged);
-                let state = state.param(theta).residuals(r).cost(cost);
-                return Ok((state.terminate_with(TerminationReason::SolverConverged), Some(kv)));
-            }
-        }
+        let (max_lambda_increases, max_halvings) =
+            if near_end { (0, 0) } else { (self.tol.max_lambda_increases, self.tol.max_halvings) };
         let mut accepted = None;
         let mut halvings = 0;
         let lambda_before = self.lambda;
         let watch = Stopwatch::start(sims(problem));
-        'lambda: for _ in 0..=self.tol.max_lambda_increases {
+        'lambda: for _ in 0..=max_lambda_increases {
             let Some(step) = damped_step(&h, &g, &free, self.lambda, n) else {
                 self.lambda *= 10.0;
                 continue;
             };
             let mut alpha = 1.0;
-            for k in 0..=self.tol.max_halvings {
+            for k in 0..=max_halvings {
                 let trial = self.clamp(&(&theta + alpha * &step));
                 // A trial the model cannot trim or fly is a failed step, not a failed fit.
                 if let Ok(rt) = problem.problem("simulation_sweeps", |p| p.residuals(&trial).map_err(Error::from)) {
@@ -486,7 +467,6 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
             let watch = Stopwatch::start(0);
             weight_change = self.noise.estimate(&r);
             self.profile.add("noise update", watch.stop(0));
-            self.last_weight_change = weight_change;
             self.start_weights_given = false;
         }
         let weights_final = !self.noise.ml || weight_change < self.tol.tol_weights || weight_change.is_nan();

@@ -391,9 +391,18 @@ pub fn fit_figures(
             uh1h_fit::review::recording::fit_layout(&outputs, &uh1h_fit::fit::windows(record, &maneuvers, spec));
         let sinks = uh1h_fit::review::recording::Sinks { save: Some(dir.join("bench.rrd")), ..Default::default() };
         let rec = uh1h_fit::review::recording::Recording::start("bench", &sinks, layout)?;
-        uh1h_fit::review::recording::log_fit(rec.stream(), &res)?;
-        rec.finish()?;
-        uh1h_fit::review::report::write_report(&run_dir, &res, None)?;
+        // (the recording on a thread of its own beside the report, as `fit` does)
+        let res_ref = &res;
+        let (logged, reported) = std::thread::scope(|scope| {
+            let job = scope.spawn(move || -> Result<_, uh1h_fit::review::ReviewError> {
+                uh1h_fit::review::recording::log_fit(rec.stream(), res_ref)?;
+                rec.finish()
+            });
+            let reported = uh1h_fit::review::report::write_report(&run_dir, res_ref, None);
+            (job.join(), reported)
+        });
+        logged.map_err(|_| BenchError::Setup("the recording's thread panicked".into()))??;
+        reported?;
         res.profile.add("report", watch.stop(0));
         let wall = start.elapsed().as_secs_f64();
         std::fs::remove_dir_all(&dir).ok();
