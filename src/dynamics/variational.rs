@@ -47,8 +47,15 @@ use crate::model::Uh1h;
 use crate::record::channels::{N_OUTPUTS, Outputs};
 use crate::state::{Controls, N_STATES, State, StateId};
 
-/// Step of the controls in the central differences of B and D, in.
-const CONTROL_STEP_IN: f64 = 1e-4;
+/// Step of the controls in the forward differences of B and D, in.
+const CONTROL_STEP_IN: f64 = 1e-6;
+
+/// The forward differences' steps of the states, as a fraction of the central
+/// ones of [`linearize`]: a forward difference's error is half its step times
+/// the curvature, and at a kink (u|u| at hover, u = 0) the step itself, so its
+/// steps are a hundredth (the hover velocity columns were 6.6 % off with the
+/// central steps); the model's rounding over them stays below 1e-9.
+const FORWARD_STEP_FRACTION: f64 = 1e-2;
 
 /// Largest change of a control over an interval of held Jacobians, in: an
 /// input's edge ends the interval.
@@ -226,10 +233,10 @@ const fn feeds_back(s: StateId) -> bool {
 
 impl Jacobians {
     /// By forward differences from the nominal sample (x, u; `hint` its inflow,
-    /// `nominal` the model's derivative and outputs there).  The inflow is
-    /// solved to its Newton step's 1e-9 (its error the square of that), so the
-    /// differences carry none of its error; their truncation error (half a step
-    /// times the second derivative) is below 1e-4 of the sensitivities'.
+    /// `nominal` the model's derivative and outputs there), over a hundredth of
+    /// the central steps ([`FORWARD_STEP_FRACTION`]).  The inflow is solved to
+    /// its Newton step's 1e-9 (its error the square of that), so the
+    /// differences carry none of its error.
     fn at(
         model: &Uh1h,
         x: &State,
@@ -263,7 +270,7 @@ impl Jacobians {
         let mut c = DMatrix::zeros(no, N_STATES);
         let base = x.to_array();
         for s in StateId::ALL.into_iter().filter(|s| feeds_back(*s)) {
-            let (j, h) = (s.index(), state_step(s));
+            let (j, h) = (s.index(), FORWARD_STEP_FRACTION * state_step(s));
             let mut plus = base;
             plus[j] += h;
             let (fp, gp) = eval(model, &State::from_array(&plus), u)?;

@@ -31,8 +31,10 @@
 //! 6. convergence is declared when the relative cost change is below `tol_cost`,
 //!    every step-tested parameter (the model's coefficients and delays) moved less
 //!    than `tol_step` of its standard error (from the pseudo-inverse of H, so that
-//!    drift along a direction the record cannot see does not hold the fit up), and
-//!    the noise variances changed less than 5 % (all three at once); or when no
+//!    drift along a direction the record cannot see does not hold the fit up),
+//!    the step extrapolated by the contraction ρ of the last two (step/(1 − ρ),
+//!    the distance left under linear convergence) included, and the noise
+//!    variances changed less than 5 % (all three at once); or when no
 //!    step lowers the cost and the undamped Gauss-Newton step predicts neither a
 //!    decrease nor a move beyond those tolerances (the minimum to working
 //!    precision; where that step on fresh sensitivities predicts neither, only
@@ -209,6 +211,9 @@ pub struct BoundedLm {
     /// Maximum likelihood: the weights the run starts from are the caller's (the
     /// record's noise), not the estimate from the starting residuals.
     start_weights_given: bool,
+    /// The last accepted step of the step-tested parameters, in standard errors
+    /// (the contraction the convergence test extrapolates).
+    last_step_se: f64,
 }
 
 impl BoundedLm {
@@ -227,6 +232,7 @@ impl BoundedLm {
             jacobian: None,
             profile: Profile::new(),
             start_weights_given: false,
+            last_step_se: f64::NAN,
         }
     }
 
@@ -257,6 +263,17 @@ impl BoundedLm {
     /// handler is configured).
     pub fn outcome(&self) -> Outcome {
         self.outcome.unwrap_or(Outcome::IterationLimit)
+    }
+
+    /// The distance still to go after a step of `step` standard errors, from the
+    /// contraction of the steps: a step ρ times the last one leaves about
+    /// step·ρ/(1 − ρ) more if the iterations converge linearly (as the noise
+    /// weights and the estimate moving each other do), so the step test is on
+    /// step/(1 − ρ), with ρ at most 0.9.  Quadratic convergence (ρ small)
+    /// leaves the test as it was.
+    fn remaining(&self, step: f64) -> f64 {
+        let rho = if self.last_step_se > 0.0 { (step / self.last_step_se).min(0.9) } else { 0.0 };
+        step / (1.0 - rho)
     }
 
     fn clamp(&self, theta: &DVector<f64>) -> DVector<f64> {
@@ -375,7 +392,7 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         let near_end = fresh
             && damped_step(&h, &g, &free, 0.0, n).is_some_and(|d| {
                 let predicted = -(g.dot(&d) + 0.5 * d.dot(&(&h * &d)));
-                predicted <= self.tol.tol_cost * cost && step_in_sigmas(&d) < self.tol.tol_step
+                predicted <= self.tol.tol_cost * cost && self.remaining(step_in_sigmas(&d)) < self.tol.tol_step
             });
         let (max_lambda_increases, max_halvings) =
             if near_end { (0, 0) } else { (self.tol.max_lambda_increases, self.tol.max_halvings) };
@@ -472,8 +489,12 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         let weights_final = !self.noise.ml || weight_change < self.tol.tol_weights || weight_change.is_nan();
         // Converged: the step and the cost change are negligible (or the cost no longer
         // moves at all) with weights that no longer change.
+        let remaining = self.remaining(max_step);
+        if !none_accepted {
+            self.last_step_se = max_step;
+        }
         let converged = weights_final
-            && ((!none_accepted && rel_cost < self.tol.tol_cost && max_step < self.tol.tol_step)
+            && ((!none_accepted && rel_cost < self.tol.tol_cost && remaining < self.tol.tol_step)
                 || (!none_accepted && rel_cost < 1e-9)
                 || at_minimum);
         let mut kv = argmin::kv!(
