@@ -28,7 +28,7 @@ use std::sync::atomic::Ordering;
 /// variational sensitivities (0.04 s at 100 Hz): on the sample record's default
 /// fit every column is within 0.3 % of central differences of whole simulations
 /// (the suite's `variational_sensitivities_match_central_differences_...`).
-pub const VARIATIONAL_REFRESH_STEPS: usize = 8;
+pub const VARIATIONAL_REFRESH_STEPS: usize = 4;
 
 /// How `perturbed` inputs differ from `nominal` ones, per unit of a parameter
 /// stepped by `eps`: `Some(None)` not at all, `Some(Some(du))` by the same amount
