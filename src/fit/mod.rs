@@ -383,9 +383,7 @@ fn run_inner(
     // The fit.
     let ml = spec.options.weights == spec::Weights::Ml;
     let weights: Vec<f64> = if ml {
-        // Maximum likelihood starts from the record's own noise, as the screening
-        // weighed it (the frequency rows' share comes with the emphasis below).
-        probe.channel_weights.iter().take(problem.outputs.len()).copied().collect()
+        vec![1.0; problem.outputs.len()]
     } else {
         // 1/record unit to 1/model unit: a residual of e model units is e·k record units.
         problem.outputs.iter().map(|c| spec.weights.get(c).copied().unwrap_or(1.0) * c.record_per_model()).collect()
@@ -394,8 +392,7 @@ fn run_inner(
     let mut noise = NoiseModel::new(problem.row_channels(), weights, ml);
     if let (Some(c), Some(f)) = (problem.frequency_channel(), &problem.frequency) {
         let mut w = noise.channel_weights.clone();
-        // (from the start's RMS of the frequency rows, for maximum likelihood)
-        w.push(if ml { probe.channel_weights.get(c).copied().unwrap_or(1.0) } else { 1.0 });
+        w.push(1.0);
         noise = NoiseModel::new(problem.row_channels(), w, ml).with_emphasis(c, f.emphasis);
     }
     if problem.filter.is_some() {
@@ -428,9 +425,6 @@ fn run_inner(
         );
     }
     let mut solver = BoundedLm::new(&problem, noise);
-    if ml {
-        solver = solver.keep_start_weights();
-    }
     if let Some(j) = j_start {
         solver = solver.with_jacobian(j, theta_start.clone());
     }

@@ -139,34 +139,6 @@ impl NoiseModel {
     pub fn cost(&self, r: &DVector<f64>) -> f64 {
         0.5 * r.iter().enumerate().map(|(i, v)| (self.row_weight(i) * v).powi(2)).sum::<f64>()
     }
-
-    /// The cost with the noise variances at their maximum-likelihood values for
-    /// `r` (concentrated out): Σ_c e_c² (N_c/2) ln(mean r_c²) + ½ Σ r² over the
-    /// prior rows, with N_c the rows of channel c and e_c its emphasis.  Up to a
-    /// constant it is the negative log-likelihood of the output error with an
-    /// unknown diagonal R (ln det R, FVSysID's cost); its gradient at the weights
-    /// [`Self::estimate`] sets is the weighted cost's.
-    pub fn concentrated_cost(&self, r: &DVector<f64>) -> f64 {
-        let n = self.channel_weights.len();
-        let (mut sum, mut count, mut prior) = (vec![0.0; n], vec![0usize; n], 0.0);
-        for (o, v) in self.row_channel.iter().zip(r.iter()) {
-            match o {
-                Some(c) => {
-                    sum[*c] += v * v;
-                    count[*c] += 1;
-                }
-                None => prior += v * v,
-            }
-        }
-        let channels: f64 = (0..n)
-            .filter(|&c| count[c] > 0)
-            .map(|c| {
-                let nc = count[c] as f64;
-                self.emphasis[c].powi(2) * 0.5 * nc * (sum[c] / nc).max(1e-16).ln()
-            })
-            .sum();
-        channels + 0.5 * prior
-    }
 }
 
 #[cfg(test)]
@@ -217,26 +189,6 @@ mod tests {
         // At the ML weights every channel contributes half its sample count.
         assert!((m.cost(&r) - (0.5 * 4.0 + 0.5 * 9.0)).abs() < 1e-12);
         assert!(m.estimate(&r) < 1e-15);
-    }
-
-    #[test]
-    fn the_concentrated_cost_has_the_weighted_costs_gradient_at_the_ml_weights() {
-        // Two channels (one emphasised) and a prior row.
-        let rows = vec![Some(0), Some(0), Some(0), Some(1), Some(1), None];
-        let r = DVector::from_vec(vec![0.3, -1.1, 0.7, 0.05, -0.02, 0.4]);
-        let d = DVector::from_vec(vec![1.0, 0.5, -2.0, 0.3, 1.0, -1.0]);
-        let mut m = NoiseModel::new(rows, vec![1.0, 1.0], true).with_emphasis(1, 2.0);
-        m.estimate(&r);
-        let h = 1e-6;
-        let numeric = (m.concentrated_cost(&(&r + h * &d)) - m.concentrated_cost(&(&r - h * &d))) / (2.0 * h);
-        let w = m.row_weights();
-        let analytic: f64 = (0..r.len()).map(|i| w[i] * w[i] * r[i] * d[i]).sum();
-        assert!((numeric - analytic).abs() < 1e-6 * analytic.abs().max(1.0), "{numeric} {analytic}");
-        // Its value: Σ e² (N/2) ln R + ½ r_prior².
-        let r0 = (0.09f64 + 1.21 + 0.49) / 3.0;
-        let r1 = (0.0025f64 + 0.0004) / 2.0;
-        let expected = 1.5 * r0.ln() + 4.0 * r1.ln() + 0.08;
-        assert!((m.concentrated_cost(&r) - expected).abs() < 1e-12);
     }
 
     #[test]

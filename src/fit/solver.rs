@@ -4,14 +4,10 @@
 //! It works on any [`LeastSquaresProblem`]: residuals, block sensitivities and
 //! bounds; the noise weights are a [`NoiseModel`] the caller hands it.  Each
 //! iteration:
-//! 1. (maximum likelihood) at every iterate the noise variance of every output
-//!    channel is estimated from its residuals, R_c = mean(r_c²), and the rows of
-//!    channel c are weighted by 1/sqrt(R_c) (the relaxation of FVSysID's output
-//!    error, with R at its estimate in every iteration); a step is judged by the
-//!    likelihood with R concentrated out, Σ_c (N_c/2) ln R_c (ln det R), whose
-//!    gradient is the weighted cost's at those weights.  The weights may start
-//!    from the record's own noise ([`BoundedLm::keep_start_weights`]) rather than
-//!    from the starting residuals, which hold the model's error;
+//! 1. (maximum likelihood, as an outer loop) once an iteration lowers the cost by
+//!    less than `tol_relax` with a step below `relax_step` standard errors, the noise variance of every output channel is
+//!    re-estimated from the residuals, R_c = mean(r_c²), and the rows of channel c
+//!    are weighted by 1/sqrt(R_c) (the relaxation of SIDPAC and FVSysID);
 //! 2. the sensitivities J = dy/dθ are computed (forward; the statistics after
 //!    the fit use centred ones), or, if asked for (off by
 //!    default), carried over a short accepted step by Schubert's sparse Broyden
@@ -25,35 +21,20 @@
 //!    and so are those whose information is below ε of the largest (in their
 //!    scales): rounding noise, not signal;
 //! 4. the damped normal equations (JᵀWJ + λ·diag(JᵀWJ)) δ = JᵀWr are solved;
-//! 5. the step is halved (up to 6 times) until the cost (for maximum
-//!    likelihood, the concentrated one) falls; if it never does,
+//! 5. the step is halved (up to 6 times) until the cost falls; if it never does,
 //!    λ grows tenfold and the step is solved again (up to 4 times);
 //! 6. convergence is declared when the relative cost change is below `tol_cost`,
 //!    every step-tested parameter (the model's coefficients and delays) moved less
 //!    than `tol_step` of its standard error (from the pseudo-inverse of H, so that
-//!    drift along a direction the record cannot see does not hold the fit up),
-//!    the step extrapolated by the contraction ρ of the last two (step/(1 − ρ),
-//!    the distance left under linear convergence) included, and the noise
-//!    variances changed less than 5 % (all three at once); or when no
+//!    drift along a direction the record cannot see does not hold the fit up), and
+//!    the noise variances changed less than 5 % (all three at once); or when no
 //!    step lowers the cost and the undamped Gauss-Newton step predicts neither a
 //!    decrease nor a move beyond those tolerances (the minimum to working
-//!    precision; where that step on fresh sensitivities predicts neither, only
-//!    the full step is tried).  No step with a promise of one is a stall, not
-//!    convergence.
+//!    precision).  No step with a promise of one is a stall, not convergence.
 //!
-//! The state's cost is the weighted cost of the iterate at the weights its step
-//! was taken with: the costs of different iterations are weighted differently,
-//! so the result is the last iterate, not argmin's "best".  How the run ended is
-//! a typed [`Outcome`].
-//!
-//! Measured on the sample record (2026-12-14): relaxing the weights only after
-//! each settled descent took 10 iterations for the default fit and 28 for the
-//! quick test fit; the weights at every iterate, from the record's noise, take 8
-//! and 18, to the same estimates.  Newton's method on the concentrated
-//! likelihood (the Gauss-Newton matrix less one rank per channel for the
-//! weights' change) was tried and dropped: ln R_c rewards fitting one channel
-//! ever closer, its steps overshoot along the trade between channels, and it
-//! failed to converge in 25 iterations of the default fit (29 for the quick).
+//! The cost of different iterations is weighted differently (the weights are
+//! re-estimated), so the result is the last iterate, not argmin's "best".  How the
+//! run ended is a typed [`Outcome`].
 
 use argmin::core::{Error, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use nalgebra::{DMatrix, DVector};
@@ -121,8 +102,10 @@ impl<T: LeastSquaresProblem + ?Sized> LeastSquaresProblem for &T {
 /// Convergence tests and limits.
 #[derive(Debug, Clone, Copy)]
 pub struct Tolerances {
-    /// The relative cost change below which (with the step and weight tests)
-    /// the fit has converged.
+    /// The weights are re-estimated when an iteration lowers the cost by less than
+    /// this, with a step below `relax_step` standard errors.
+    pub tol_relax: f64,
+    pub relax_step: f64,
     pub tol_cost: f64,
     pub tol_step: f64,
     pub tol_weights: f64,
@@ -144,6 +127,8 @@ pub struct Tolerances {
 impl Default for Tolerances {
     fn default() -> Self {
         Self {
+            tol_relax: 1e-3,
+            relax_step: 1.0,
             tol_cost: 1e-4,
             tol_step: 0.1,
             tol_weights: 0.05,
@@ -208,12 +193,6 @@ pub struct BoundedLm {
     jacobian: Option<Carried>,
     /// Where the time went, by phase.
     pub profile: Profile,
-    /// Maximum likelihood: the weights the run starts from are the caller's (the
-    /// record's noise), not the estimate from the starting residuals.
-    start_weights_given: bool,
-    /// The last accepted step of the step-tested parameters, in standard errors
-    /// (the contraction the convergence test extrapolates).
-    last_step_se: f64,
 }
 
 impl BoundedLm {
@@ -231,18 +210,7 @@ impl BoundedLm {
             outcome: None,
             jacobian: None,
             profile: Profile::new(),
-            start_weights_given: false,
-            last_step_se: f64::NAN,
         }
-    }
-
-    /// Maximum likelihood: start from the weights of the noise model handed to
-    /// [`Self::new`] (the record's own noise) rather than from the estimate of
-    /// the starting residuals, which hold the model's error: the first steps
-    /// then weigh the channels nearly as the last ones do.
-    pub fn keep_start_weights(mut self) -> Self {
-        self.start_weights_given = true;
-        self
     }
 
     /// Start from sensitivities already computed (fresh) at the starting point
@@ -263,17 +231,6 @@ impl BoundedLm {
     /// handler is configured).
     pub fn outcome(&self) -> Outcome {
         self.outcome.unwrap_or(Outcome::IterationLimit)
-    }
-
-    /// The distance still to go after a step of `step` standard errors, from the
-    /// contraction of the steps: a step ρ times the last one leaves about
-    /// step·ρ/(1 − ρ) more if the iterations converge linearly (as the noise
-    /// weights and the estimate moving each other do), so the step test is on
-    /// step/(1 − ρ), with ρ at most 0.9.  Quadratic convergence (ρ small)
-    /// leaves the test as it was.
-    fn remaining(&self, step: f64) -> f64 {
-        let rho = if self.last_step_se > 0.0 { (step / self.last_step_se).min(0.9) } else { 0.0 };
-        step / (1.0 - rho)
     }
 
     fn clamp(&self, theta: &DVector<f64>) -> DVector<f64> {
@@ -327,7 +284,7 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         let watch = Stopwatch::start(sims(problem));
         let r = problem.problem("simulation_sweeps", |p| p.residuals(&theta).map_err(Error::from))?;
         self.profile.add("steps", watch.stop(sims(problem)));
-        if self.noise.ml && !self.start_weights_given {
+        if self.noise.ml {
             self.noise.estimate(&r);
         }
         let cost = self.noise.cost(&r);
@@ -358,11 +315,6 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         self.profile.add("normal equations", watch.stop(0));
         let g = -b;
         let n = theta.len();
-        // The cost a step is judged by: for maximum likelihood the concentrated
-        // one, which the weights' own change cannot fool.
-        let ml = self.noise.ml;
-        let score = |noise: &NoiseModel, r: &DVector<f64>| if ml { noise.concentrated_cost(r) } else { noise.cost(r) };
-        let current = score(&self.noise, &r);
         // Active set: hold parameters at a bound that the gradient pushes outward.
         let eps = |i: usize| 1e-12 * self.scale[i].max(1e-300);
         let at_bound = |i: usize| {
@@ -377,41 +329,22 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         let blind = |i: usize| info(i).is_nan() || info(i) <= f64::EPSILON * most;
         let free: Vec<usize> = (0..n).filter(|&i| !at_bound(i) && !blind(i)).collect();
         let held = (0..n).filter(|&i| at_bound(i)).count();
-        let cov = spd_inverse(&h);
-        let sigma = |i: usize| if cov[(i, i)] >= 0.0 { cov[(i, i)].sqrt() } else { f64::NAN }.max(1e-300);
-        // The largest step of a step-tested parameter, in standard errors.
-        let step_in_sigmas = |d: &DVector<f64>| {
-            (0..n).filter(|&i| self.step_tested[i]).map(|i| d[i].abs() / sigma(i)).fold(0.0, f64::max)
-        };
-        // Near the end: on fresh sensitivities the Gauss-Newton step predicts a
-        // decrease and a step within the convergence tests.  Only the full step
-        // is tried then, without halvings or more damping: if it does not lower
-        // the cost, the iterate is the minimum to working precision (a trial
-        // there measures the simulations' rounding: at the end of the sample
-        // record's default fit, 0.02 standard errors that took three halvings).
-        let near_end = fresh
-            && damped_step(&h, &g, &free, 0.0, n).is_some_and(|d| {
-                let predicted = -(g.dot(&d) + 0.5 * d.dot(&(&h * &d)));
-                predicted <= self.tol.tol_cost * cost && self.remaining(step_in_sigmas(&d)) < self.tol.tol_step
-            });
-        let (max_lambda_increases, max_halvings) =
-            if near_end { (0, 0) } else { (self.tol.max_lambda_increases, self.tol.max_halvings) };
         let mut accepted = None;
         let mut halvings = 0;
         let lambda_before = self.lambda;
         let watch = Stopwatch::start(sims(problem));
-        'lambda: for _ in 0..=max_lambda_increases {
+        'lambda: for _ in 0..=self.tol.max_lambda_increases {
             let Some(step) = damped_step(&h, &g, &free, self.lambda, n) else {
                 self.lambda *= 10.0;
                 continue;
             };
             let mut alpha = 1.0;
-            for k in 0..=max_halvings {
+            for k in 0..=self.tol.max_halvings {
                 let trial = self.clamp(&(&theta + alpha * &step));
                 // A trial the model cannot trim or fly is a failed step, not a failed fit.
                 if let Ok(rt) = problem.problem("simulation_sweeps", |p| p.residuals(&trial).map_err(Error::from)) {
-                    let ct = score(&self.noise, &rt);
-                    if ct.is_finite() && ct < current {
+                    let ct = self.noise.cost(&rt);
+                    if ct.is_finite() && ct < cost {
                         accepted = Some((trial, rt, ct));
                         halvings = k;
                         break 'lambda;
@@ -438,11 +371,15 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
             );
             return Ok((state.param(theta).residuals(r).cost(cost), Some(kv)));
         }
+        let cov = spd_inverse(&h);
+        let sigma = |i: usize| if cov[(i, i)] >= 0.0 { cov[(i, i)].sqrt() } else { f64::NAN }.max(1e-300);
+        // The largest step of a step-tested parameter, in standard errors.
+        let step_in_sigmas = |d: &DVector<f64>| {
+            (0..n).filter(|&i| self.step_tested[i]).map(|i| d[i].abs() / sigma(i)).fold(0.0, f64::max)
+        };
         let (theta_new, rel_cost, max_step) = match accepted {
             Some((trial, rt, ct)) => {
-                // Relative to the weighted cost at the iterate's weights (for
-                // maximum likelihood from the residuals, half the rows' count).
-                let rel = (current - ct) / cost.max(1e-300);
+                let rel = (cost - ct) / cost.max(1e-300);
                 // The step test looks at the model's parameters (coefficients, delays):
                 // nuisance parameters may drift along a valley of no consequence.
                 let s = &trial - &theta;
@@ -474,29 +411,24 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
                 let predicted = -(g.dot(&d) + 0.5 * d.dot(&(&h * &d)));
                 predicted <= self.tol.tol_cost * cost && step_in_sigmas(&d) < self.tol.tol_step
             });
-        // The weighted cost of the new iterate at the weights its step was taken with.
-        let cost_now = self.noise.cost(&r);
-        // Maximum likelihood: the weights follow the residuals at every new iterate
-        // (or were set from them already, where no step was taken, unless they
-        // are still the record's).
+        // Relaxation: the noise weights are re-estimated once the fit has settled for
+        // the current ones (an outer loop), never in the middle of a descent.
+        let settled = rel_cost < self.tol.tol_relax && max_step < self.tol.relax_step;
         let mut weight_change = f64::NAN;
-        if self.noise.ml && (!none_accepted || self.start_weights_given) {
+        if self.noise.ml && settled {
             let watch = Stopwatch::start(0);
             weight_change = self.noise.estimate(&r);
             self.profile.add("noise update", watch.stop(0));
-            self.start_weights_given = false;
         }
-        let weights_final = !self.noise.ml || weight_change < self.tol.tol_weights || weight_change.is_nan();
+        let weights_final = !self.noise.ml || weight_change < self.tol.tol_weights;
         // Converged: the step and the cost change are negligible (or the cost no longer
         // moves at all) with weights that no longer change.
-        let remaining = self.remaining(max_step);
-        if !none_accepted {
-            self.last_step_se = max_step;
-        }
-        let converged = weights_final
-            && ((!none_accepted && rel_cost < self.tol.tol_cost && remaining < self.tol.tol_step)
+        let converged = settled
+            && weights_final
+            && ((!none_accepted && rel_cost < self.tol.tol_cost && max_step < self.tol.tol_step)
                 || (!none_accepted && rel_cost < 1e-9)
                 || at_minimum);
+        let cost_now = self.noise.cost(&r);
         let mut kv = argmin::kv!(
             "lambda" => self.lambda;
             "halvings" => halvings as u64;
