@@ -5,9 +5,9 @@
 //! Sensitivities come from the variational equations (one pass per maneuver, in
 //! parallel; [`crate::dynamics::variational`]) or, on request and for the
 //! filter-error method, from finite differences of the simulation in parallel
-//! over parameters and maneuvers.  Forward ones steer the iterations, centred
-//! ones give the statistics; those of the biases are exact (a bias moves its
-//! channel one for one).
+//! over parameters and maneuvers.  Forward ones steer the iterations; the
+//! statistics take forward variational ones, or central finite differences;
+//! those of the biases are exact (a bias moves its channel one for one).
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;

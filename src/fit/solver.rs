@@ -8,8 +8,7 @@
 //!    less than `tol_relax` with a step below `relax_step` standard errors, the noise variance of every output channel is
 //!    re-estimated from the residuals, R_c = mean(r_c²), and the rows of channel c
 //!    are weighted by 1/sqrt(R_c) (the relaxation of SIDPAC and FVSysID);
-//! 2. the sensitivities J = dy/dθ are computed (forward; the statistics after
-//!    the fit use centred ones), or, if asked for (off by
+//! 2. the sensitivities J = dy/dθ are computed (forward), or, if asked for (off by
 //!    default), carried over a short accepted step by Schubert's sparse Broyden
 //!    (secant) update: for up to
 //!    `max_jacobian_age` iterations and `max_jacobian_drift` standard errors of
