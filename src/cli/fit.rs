@@ -250,8 +250,9 @@ impl FitCommand {
         uh1h_fit::interrupt::check()?;
         let mut report = None;
         // The recording is logged and flushed on a thread of its own while the
-        // fitted set and the report are written: its logging is serial, and took
-        // 7-10 % of the default fit's wall time before the two overlapped.
+        // fitted set and the report are written: its logging is serial, and the
+        // two together took 7-10 % of the default fit's wall time one after the
+        // other.  (A recording that fails still fails the run, after the set.)
         let rrd = std::thread::scope(|scope| -> anyhow::Result<Option<PathBuf>> {
             let job = recording.map(|rec| {
                 let result = &result;
