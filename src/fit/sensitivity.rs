@@ -25,9 +25,10 @@ use crate::state::N_STATES;
 use std::sync::atomic::Ordering;
 
 /// Integration steps between refreshes of the model's Jacobians in the
-/// variational sensitivities (0.04 s at 100 Hz): on the sample record's default
-/// fit every column is within 0.3 % of central differences of whole simulations
-/// (the suite's `variational_sensitivities_match_central_differences_...`).
+/// variational sensitivities (0.04 s at 100 Hz).  The suite's
+/// `variational_sensitivities_match_central_differences_...` holds every
+/// column within 1 % of central differences of whole simulations (forward) and
+/// 0.5 % (centred); at 8 steps the centred R6 column was 0.65 % off.
 pub const VARIATIONAL_REFRESH_STEPS: usize = 4;
 
 /// How `perturbed` inputs differ from `nominal` ones, per unit of a parameter
@@ -230,9 +231,11 @@ impl OutputErrorProblem {
     /// the variational equations, forward (a coefficient's forcing and an
     /// initial condition's setup differenced over a step of the parameter, the
     /// propagation itself linear); by finite differences of whole simulations,
-    /// central.  On the sample record's default fit the forward variational
-    /// standard errors are within 0.01 % of the centred ones (2026-12-14), at
-    /// half the cost.
+    /// central.  On the sample record's default fit (2026-12-14) the forward
+    /// standard errors are within 0.04 % of those of the centred pass before
+    /// the passes' forcing was interpolated (and within 0.01 % of a centred pass
+    /// of the same passes, measured with a refresh every 8 samples), at half
+    /// the cost.
     pub fn jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
         let variational = self.spec.options.sensitivities == SensitivityMethod::Variational && self.filter.is_none();
         self.jacobian_with(theta, if variational { Difference::Forward } else { Difference::Central })
