@@ -59,6 +59,10 @@ pub struct Direction {
 /// then over a box behind, by running sums, in O(n) where the direct sum takes
 /// O(n L) (200 lags of a 2 s window at 100 Hz).
 fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64> {
+    if n == 0 || nc == 0 {
+        // (a window without samples: nothing to smooth)
+        return vec![0.0; n * nc];
+    }
     let m = lags + 1;
     // s(k) = Σ_{j<m} g(k + j) for k = −(m−1) … n−1, stored at k + m − 1.
     let len = n + m - 1;
@@ -337,6 +341,7 @@ mod tests {
     #[test]
     fn the_running_bartlett_sum_is_the_direct_one() {
         let mut rng = crate::synth::rng::Rng::new(11);
+        assert!(bartlett_smoothed(&[], 0, 3, 0).is_empty(), "no samples, no panic");
         for (n, nc, lags) in [(50, 3, 7), (40, 2, 39), (5, 1, 0), (30, 4, 1)] {
             let g: Vec<f64> = (0..n * nc).map(|_| rng.normal()).collect();
             let h = bartlett_smoothed(&g, n, nc, lags);
