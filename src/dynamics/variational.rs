@@ -35,9 +35,10 @@
 //!
 //! A refresh costs 16 + 4 model evaluations and one per coefficient column
 //! (two, centred); a sample one per control-following coefficient column and
-//! an 18 × 18 matrix times the columns.  Positions (x_N,
-//! y_E) feed back into nothing, so their columns of A are zero and are not
-//! evaluated (a test checks this).
+//! a 16 × 16 matrix times the columns.  Positions (x_N,
+//! y_E) feed back into nothing (their columns of A and C are zero, which a test
+//! checks), so they are neither evaluated nor propagated: the propagation runs
+//! on the other 16 states.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 
@@ -122,85 +123,170 @@ impl Sensitivities {
     }
 }
 
-/// N × N, fixed in size: the propagation's matrices live on the stack.
-type StateMatrix = SMatrix<f64, N_STATES, N_STATES>;
-/// N × 4.
-type InputMatrix = SMatrix<f64, N_STATES, 4>;
+/// The propagation's dimension: the states that feed back into the model's
+/// derivative or outputs, all but the two positions.
+const NF: usize = N_STATES - 2;
 
-/// `out` (rows × n) = `a` (rows × k) `s` (k × n) + `beta` `out`, all column-major
+/// Those states' indices in the state vector, in its order.
+const FEED: [usize; NF] = {
+    let mut f = [0; NF];
+    let (mut i, mut k) = (0, 0);
+    while i < N_STATES {
+        if feeds_back(StateId::ALL[i]) {
+            f[k] = i;
+            k += 1;
+        }
+        i += 1;
+    }
+    assert!(k == NF, "two states (the positions) do not feed back");
+    f
+};
+
+/// NF × NF, fixed in size: the propagation's matrices live on the stack.
+type StateMatrix = SMatrix<f64, NF, NF>;
+/// NF × 4.
+type InputMatrix = SMatrix<f64, NF, 4>;
+
+/// `out` (rows × n) = `a` (rows × k) `s` (k × n) (+ `init`, rows × n), all column-major
 /// slices: the small products of the propagation, written out so that they
-/// allocate nothing.  They are
-/// most of a pass's arithmetic: on x86-64 with AVX2 (detected at run time) they
-/// are compiled for it, four lanes a step where the baseline has two.
+/// allocate nothing.  They are most of a pass's arithmetic.  On x86-64 they are
+/// compiled (and chosen at run time) for AVX-512 with fused multiply-adds, four
+/// columns at a time, or for AVX2 with FMA, two at a time: a column of the
+/// propagation's 16 states is two or four vector registers, and the blocks keep
+/// eight sums in flight, as many as the FMA units' latency asks for.
 #[inline]
-fn mul_small(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+fn mul_small(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: Option<&[f64]>) {
     debug_assert_eq!(a.len(), rows * k);
     if rows == 0 || k == 0 {
-        // (no output rows, or an empty product: out = beta out)
-        if beta == 0.0 {
-            out.fill(0.0);
-        } else {
-            out.iter_mut().for_each(|v| *v *= beta);
+        // (no output rows, or an empty product)
+        match init {
+            Some(c) => out.copy_from_slice(c),
+            None => out.fill(0.0),
         }
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2 (detected above), all the function asks for.
-        unsafe { mul_small_avx2(out, a, rows, s, k, beta) };
-        return;
+    {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX-512F and FMA (detected above), all the
+            // function asks for.
+            unsafe { mul_small_avx512(out, a, rows, s, k, init) };
+            return;
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA (detected above).
+            unsafe { mul_small_avx2(out, a, rows, s, k, init) };
+            return;
+        }
     }
-    mul_small_body(out, a, rows, s, k, beta);
+    mul_small_body::<1, false>(out, a, rows, s, k, init);
 }
 
-/// [`mul_small`] compiled for AVX2.
+/// [`mul_small`] compiled for AVX-512 (eight lanes), four columns a block.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn mul_small_avx2(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
-    mul_small_body(out, a, rows, s, k, beta);
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn mul_small_avx512(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: Option<&[f64]>) {
+    mul_small_body::<4, true>(out, a, rows, s, k, init);
 }
 
-/// The loops of [`mul_small`], inlined into each of its compilations: a column
-/// of the state's or the default outputs' height is summed in registers.
+/// [`mul_small`] compiled for AVX2 (four lanes), two columns a block.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn mul_small_avx2(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: Option<&[f64]>) {
+    mul_small_body::<2, true>(out, a, rows, s, k, init);
+}
+
+/// The loops of [`mul_small`], inlined into each of its compilations: a block of
+/// `B` columns of the propagation's or the default outputs' height is summed in
+/// registers, with fused multiply-adds where `FMA`.
 #[inline(always)]
-fn mul_small_body(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+fn mul_small_body<const B: usize, const FMA: bool>(
+    out: &mut [f64],
+    a: &[f64],
+    rows: usize,
+    s: &[f64],
+    k: usize,
+    init: Option<&[f64]>,
+) {
     match rows {
-        N_STATES => mul_fixed::<N_STATES>(out, a, s, k, beta),
-        9 => mul_fixed::<9>(out, a, s, k, beta),
-        _ => mul_any(out, a, rows, s, k, beta),
+        NF => mul_fixed::<NF, B, FMA>(out, a, s, k, init),
+        9 => mul_fixed::<9, B, FMA>(out, a, s, k, init),
+        _ => mul_any(out, a, rows, s, k, init),
     }
 }
 
-/// [`mul_small_body`] for `R` rows, the column's sums held in registers.
+/// `acc + x y`, fused (one rounding) where `FMA`: only where the target has the
+/// instruction, as `mul_add` is a library call without it.
 #[inline(always)]
-fn mul_fixed<const R: usize>(out: &mut [f64], a: &[f64], s: &[f64], k: usize, beta: f64) {
-    for (oc, sc) in out.chunks_exact_mut(R).zip(s.chunks_exact(k)) {
-        let mut acc = [0.0f64; R];
-        for (ac, &skj) in a.chunks_exact(R).zip(sc) {
-            let Ok(ac) = <&[f64; R]>::try_from(ac) else { continue };
+fn madd<const FMA: bool>(x: f64, y: f64, acc: f64) -> f64 {
+    if FMA { x.mul_add(y, acc) } else { acc + x * y }
+}
+
+/// [`mul_small_body`] for `R` rows: blocks of `B` columns, then the rest one by
+/// one.
+#[inline(always)]
+fn mul_fixed<const R: usize, const B: usize, const FMA: bool>(
+    out: &mut [f64],
+    a: &[f64],
+    s: &[f64],
+    k: usize,
+    init: Option<&[f64]>,
+) {
+    let mut blocks = out.chunks_exact_mut(R * B);
+    let mut sources = s.chunks_exact(k * B);
+    let mut c0 = 0;
+    for (oc, sc) in (&mut blocks).zip(&mut sources) {
+        mul_block::<R, B, FMA>(oc, a, sc, k, init.map(|c| &c[c0..c0 + R * B]));
+        c0 += R * B;
+    }
+    if B > 1 {
+        let (oc, sc) = (blocks.into_remainder(), sources.remainder());
+        for (oc, sc) in oc.chunks_exact_mut(R).zip(sc.chunks_exact(k)) {
+            mul_block::<R, 1, FMA>(oc, a, sc, k, init.map(|c| &c[c0..c0 + R]));
+            c0 += R;
+        }
+    }
+}
+
+/// `B` columns of [`mul_fixed`]: each column of `a` is loaded once for the
+/// block, and the block's `B` × `R` sums stay in registers.
+#[inline(always)]
+fn mul_block<const R: usize, const B: usize, const FMA: bool>(
+    oc: &mut [f64],
+    a: &[f64],
+    sc: &[f64],
+    k: usize,
+    init: Option<&[f64]>,
+) {
+    let mut acc = [[0.0f64; R]; B];
+    if let Some(c) = init {
+        for (accb, cb) in acc.iter_mut().zip(c.chunks_exact(R)) {
+            accb.copy_from_slice(cb);
+        }
+    }
+    for (kk, ac) in a.chunks_exact(R).enumerate().take(k) {
+        let Ok(ac) = <&[f64; R]>::try_from(ac) else { continue };
+        for (bi, accb) in acc.iter_mut().enumerate() {
+            let skj = sc[bi * k + kk];
             for i in 0..R {
-                acc[i] += ac[i] * skj;
+                accb[i] = madd::<FMA>(ac[i], skj, accb[i]);
             }
         }
-        if beta == 0.0 {
-            oc.copy_from_slice(&acc);
-        } else {
-            for (o, a) in oc.iter_mut().zip(acc) {
-                *o = beta * *o + a;
-            }
-        }
+    }
+    for (oc, accb) in oc.chunks_exact_mut(R).zip(acc) {
+        oc.copy_from_slice(&accb);
     }
 }
 
 /// [`mul_small_body`] for any number of rows.
 #[inline(always)]
-fn mul_any(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, beta: f64) {
+fn mul_any(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: Option<&[f64]>) {
+    if let Some(c) = init {
+        out.copy_from_slice(c);
+    } else {
+        out.fill(0.0);
+    }
     for (oc, sc) in out.chunks_exact_mut(rows).zip(s.chunks_exact(k)) {
-        if beta == 0.0 {
-            oc.fill(0.0);
-        } else if beta != 1.0 {
-            oc.iter_mut().for_each(|v| *v *= beta);
-        }
         for (ac, &skj) in a.chunks_exact(rows).zip(sc) {
             if skj != 0.0 {
                 for (o, &av) in oc.iter_mut().zip(ac) {
@@ -259,22 +345,22 @@ impl Jacobians {
                     p: (&[f64; N_STATES], &Outputs),
                     q: (&[f64; N_STATES], &Outputs),
                     h: f64| {
-            for i in 0..N_STATES {
-                m[j * N_STATES + i] = (p.0[i] - q.0[i]) / h;
+            for (ir, &i) in FEED.iter().enumerate() {
+                m[j * NF + ir] = (p.0[i] - q.0[i]) / h;
             }
             for (oi, &o) in chosen.iter().enumerate() {
                 g[(oi, j)] = (p.1[o] - q.1[o]) / h;
             }
         };
         let mut a = StateMatrix::zeros();
-        let mut c = DMatrix::zeros(no, N_STATES);
+        let mut c = DMatrix::zeros(no, NF);
         let base = x.to_array();
-        for s in StateId::ALL.into_iter().filter(|s| feeds_back(*s)) {
-            let (j, h) = (s.index(), FORWARD_STEP_FRACTION * state_step(s));
+        for (jr, &j) in FEED.iter().enumerate() {
+            let h = FORWARD_STEP_FRACTION * state_step(StateId::ALL[j]);
             let mut plus = base;
             plus[j] += h;
             let (fp, gp) = eval(model, &State::from_array(&plus), u)?;
-            fill(a.as_mut_slice(), &mut c, j, (&fp, &gp), nominal, h);
+            fill(a.as_mut_slice(), &mut c, jr, (&fp, &gp), nominal, h);
         }
         let mut b = InputMatrix::zeros();
         let mut d = DMatrix::zeros(no, 4);
@@ -319,8 +405,8 @@ fn coefficient_forcing(
             }
             None => nominal,
         };
-        for i in 0..N_STATES {
-            f[j * N_STATES + i] = (fj[i] - f0[i]) / eps;
+        for (ir, &i) in FEED.iter().enumerate() {
+            f[j * NF + ir] = (fj[i] - f0[i]) / eps;
         }
         for (oi, &o) in chosen.iter().enumerate() {
             g[j * no + oi] = (gj[o] - g0[o]) / eps;
@@ -347,7 +433,7 @@ impl Propagator {
         let ha = a * h;
         let mul = |x: &StateMatrix, y: &StateMatrix| {
             let mut out = StateMatrix::zeros();
-            mul_small(out.as_mut_slice(), x.as_slice(), N_STATES, y.as_slice(), N_STATES, 0.0);
+            mul_small(out.as_mut_slice(), x.as_slice(), NF, y.as_slice(), NF, None);
             out
         };
         let ha2 = mul(&ha, &ha);
@@ -360,7 +446,7 @@ impl Propagator {
         let s6 = h / 6.0;
         let mul_b = |x: &StateMatrix| {
             let mut out = InputMatrix::zeros();
-            mul_small(out.as_mut_slice(), x.as_slice(), N_STATES, b.as_slice(), N_STATES, 0.0);
+            mul_small(out.as_mut_slice(), x.as_slice(), NF, b.as_slice(), NF, None);
             out * s6
         };
         Self { p0: mul_b(&n0), pm: mul_b(&nm), p1: b * s6, q: (n0 + nm + id) * s6, m }
@@ -420,7 +506,9 @@ pub fn simulate_sensitivities(
         coefficient_forcing(x, u, *hint, (xdot, &out[i]), opts, &models, which, chosen, f, g)
             .map_err(|source| SimError::Model { t_s: *t, source })
     };
-    const N: usize = N_STATES;
+    // (the propagation runs on the states that feed back: the positions' rows of
+    // S move nothing the outputs see)
+    const N: usize = NF;
     // Column-major buffers, allocated once: the coefficients' forcing at the
     // interval's ends, at this sample and the next (states, outputs), its mean's
     // effect on a step.
@@ -503,17 +591,23 @@ pub fn simulate_sensitivities(
     // S (N × columns) and the next sample's.
     let mut s = vec![0.0; N * nc];
     for (j, c) in columns.iter().enumerate() {
-        s[j * N..(j + 1) * N].copy_from_slice(&c.dx0);
+        for (sv, &i) in s[j * N..(j + 1) * N].iter_mut().zip(&FEED) {
+            *sv = c.dx0[i];
+        }
     }
     let mut s_next = vec![0.0; N * nc];
-    // The outputs' sensitivities at a sample (chosen × columns), and C there.
-    let mut gout = vec![0.0; no * nc];
+    // C at a sample.
     let mut c_here = vec![0.0; no * N];
-    // dy/dθ as time series, `[column][output][sample]`: each sample's values are
-    // written with a stride of the series' length (the lines of a few samples
-    // stay in cache).
+    // dy/dθ as time series, `[column][output][sample]`.  A sample's outputs'
+    // sensitivities (chosen × columns) go to a tile of TILE samples, which is
+    // written out series by series when full: written straight, each sample's
+    // values would land a series' length apart, each in its own page (the TLB's
+    // misses were a fifth of the pass's own time).
+    const TILE: usize = 16;
     let n = out.len();
-    let mut series = vec![0.0; n * nc * no];
+    let nq = no * nc;
+    let mut series = vec![0.0; n * nq];
+    let mut tile = vec![0.0; TILE * nq];
     let mut j0 = jacobians_at(0)?;
     let mut i0 = 0usize;
     loop {
@@ -544,21 +638,23 @@ pub fn simulate_sensitivities(
         // coefficients at the interval's ends, interpolated step by step.
         let psum = prop.p0 + prop.pm + prop.p1;
         let mut forcing_inputs = vec![0.0; N * nc];
-        mul_small(&mut forcing_inputs, psum.as_slice(), N, du_const.as_slice(), 4, 0.0);
+        mul_small(&mut forcing_inputs, psum.as_slice(), N, du_const.as_slice(), 4, None);
         let (mut out_inputs0, mut out_inputs1) = (vec![0.0; no * nc], vec![0.0; no * nc]);
-        mul_small(&mut out_inputs0, j0.d.as_slice(), no, du_const.as_slice(), 4, 0.0);
-        mul_small(&mut out_inputs1, j1r.d.as_slice(), no, du_const.as_slice(), 4, 0.0);
+        mul_small(&mut out_inputs0, j0.d.as_slice(), no, du_const.as_slice(), 4, None);
+        mul_small(&mut out_inputs1, j1r.d.as_slice(), no, du_const.as_slice(), 4, None);
         let span = (i1 - i0).max(1) as f64;
         // The samples of this interval (the last one too, when the flight ends).
         let last = if i1 == n_steps { i1 } else { i1 - 1 };
         for i in i0..=last {
             let (t, _, u, _, _) = nominal[i];
             let w = (i - i0) as f64 / span;
-            // The outputs' sensitivities at this sample.
+            // The outputs' sensitivities at this sample, into the tile.
+            let slot = i % TILE;
+            let gout = &mut tile[slot * nq..(slot + 1) * nq];
             for ((c, &c0), &c1) in c_here.iter_mut().zip(j0.c.as_slice()).zip(j1r.c.as_slice()) {
                 *c = c0 * (1.0 - w) + c1 * w;
             }
-            mul_small(&mut gout, &c_here, no, &s, N, 0.0);
+            mul_small(gout, &c_here, no, &s, N, None);
             for ((g, &a), &b) in gout.iter_mut().zip(&out_inputs0).zip(&out_inputs1) {
                 *g += a * (1.0 - w) + b * w;
             }
@@ -576,15 +672,19 @@ pub fn simulate_sensitivities(
                     }
                 }
             }
-            for (q, &g) in gout.iter().enumerate() {
-                series[q * n + i] = g;
+            if slot == TILE - 1 || i == n_steps {
+                let first = i - slot;
+                for (q, sq) in series.chunks_exact_mut(n).enumerate() {
+                    for (v, row) in sq[first..=i].iter_mut().zip(tile.chunks_exact(nq)) {
+                        *v = row[q];
+                    }
+                }
             }
             if i == n_steps {
                 break;
             }
             // On to the next sample.
-            s_next.copy_from_slice(&forcing_inputs);
-            mul_small(&mut s_next, prop.m.as_slice(), N, &s, N, 1.0);
+            mul_small(&mut s_next, prop.m.as_slice(), N, &s, N, Some(&forcing_inputs));
             if nmod > 0 {
                 // ∂f/∂θ at the next sample: the interval's end, or evaluated (the
                 // lags') and interpolated (the others'); at the step's middle, the
@@ -611,7 +711,7 @@ pub fn simulate_sensitivities(
                 for ((m, &a), &b) in f_mid.iter_mut().zip(&f_here).zip(&f_next) {
                     *m = 0.5 * (a + b);
                 }
-                mul_small(&mut qf, prop.q.as_slice(), N, &f_mid, N, 0.0);
+                mul_small(&mut qf, prop.q.as_slice(), N, &f_mid, N, None);
                 for (m, &j) in model_cols.iter().enumerate() {
                     for (sv, &q) in s_next[j * N..(j + 1) * N].iter_mut().zip(&qf[m * N..(m + 1) * N]) {
                         *sv += q;
@@ -688,8 +788,14 @@ mod tests {
             t.evaluation.main_rotor.lambda,
         )
         .unwrap();
+        let e0 = model.evaluate(&t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap();
         for s in StateId::ALL.into_iter().filter(|s| !feeds_back(*s)) {
             assert!(a.column(s.index()).iter().all(|v| *v == 0.0), "{}", s.name());
+            // ... nor into the outputs, a mile away.
+            let mut x = t.state;
+            x[s] += 5280.0;
+            let e = model.evaluate(&x, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap();
+            assert_eq!(outputs(&x, &e), outputs(&t.state, &e0), "{}", s.name());
         }
     }
 
