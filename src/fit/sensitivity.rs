@@ -209,6 +209,38 @@ pub fn spd_inverse(m: &DMatrix<f64>) -> DMatrix<f64> {
     DMatrix::from_fn(n, n, |i, j| if void[i] || void[j] { f64::NAN } else { inv[(i, j)] * s[i] * s[j] })
 }
 
+/// The diagonal of [`spd_inverse`] where `which` asks (NaN elsewhere): from the
+/// Cholesky factor L, (M⁻¹)_ii = ‖L⁻¹ e_i‖², one triangular solve per entry
+/// asked for, in place of the whole inverse (the fit's step test needs the
+/// coefficients' variances alone: 13 of 229 parameters by default).  A matrix
+/// that is not positive definite takes the pseudo-inverse's diagonal, as
+/// [`spd_inverse`] does.
+pub fn spd_inverse_diagonal(m: &DMatrix<f64>, which: &[bool]) -> Vec<f64> {
+    let n = m.nrows();
+    let s: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].abs().sqrt().max(1e-150)).collect();
+    let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * s[i] * s[j]);
+    let Some(chol) = scaled.cholesky() else {
+        let inv = spd_inverse(m);
+        return (0..n).map(|i| if which[i] { inv[(i, i)] } else { f64::NAN }).collect();
+    };
+    let l = chol.l_dirty();
+    let mut y = vec![0.0; n];
+    (0..n)
+        .map(|i| {
+            if !which[i] || m[(i, i)].is_nan() || m[(i, i)] <= 0.0 {
+                return f64::NAN;
+            }
+            // L y = e_i by forward substitution: y is zero above i.
+            y[i] = 1.0 / l[(i, i)];
+            for k in i + 1..n {
+                let acc: f64 = (i..k).map(|j| l[(k, j)] * y[j]).sum();
+                y[k] = -acc / l[(k, k)];
+            }
+            y[i..].iter().map(|v| v * v).sum::<f64>() * s[i] * s[i]
+        })
+        .collect()
+}
+
 /// Solve `a x = b` for a symmetric positive (semi-)definite `a`, scaled as
 /// [`spd_inverse`] scales it: Cholesky, else the least-squares solution through
 /// the SVD.  `None` when no finite solution comes out.
@@ -593,5 +625,45 @@ impl OutputErrorProblem {
             }
         }
         Some(BlockJacobian { n_params: self.params.len(), blocks, priors })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A symmetric positive definite matrix of badly mixed scales, and one with a
+    /// parameter the information misses.
+    fn spd(n: usize) -> DMatrix<f64> {
+        let a =
+            DMatrix::from_fn(n + 3, n, |i, j| ((i * 7 + j * 13) % 11) as f64 - 5.0 + if i == j { 9.0 } else { 0.0 });
+        let s = DMatrix::from_diagonal(&DVector::from_fn(n, |i, _| 10f64.powi(i as i32 % 5 - 2)));
+        &s * a.transpose() * a * &s
+    }
+
+    #[test]
+    fn the_inverse_diagonal_is_that_of_the_inverse() {
+        let m = spd(12);
+        let which: Vec<bool> = (0..12).map(|i| i % 3 != 1).collect();
+        let inv = spd_inverse(&m);
+        let d = spd_inverse_diagonal(&m, &which);
+        for i in 0..12 {
+            if which[i] {
+                assert!((d[i] / inv[(i, i)] - 1.0).abs() < 1e-10, "{i}: {} vs {}", d[i], inv[(i, i)]);
+            } else {
+                assert!(d[i].is_nan());
+            }
+        }
+        // Not positive definite (a parameter without information): the
+        // pseudo-inverse's, NaN for the blind one.
+        let mut blind = m.clone();
+        blind.row_mut(4).fill(0.0);
+        blind.column_mut(4).fill(0.0);
+        let all = vec![true; 12];
+        let (d, inv) = (spd_inverse_diagonal(&blind, &all), spd_inverse(&blind));
+        assert!(d[4].is_nan());
+        for i in (0..12).filter(|&i| i != 4) {
+            assert!((d[i] / inv[(i, i)] - 1.0).abs() < 1e-10, "{i}");
+        }
     }
 }

@@ -40,7 +40,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::noise::NoiseModel;
 use super::profile::{Profile, Stopwatch};
-use super::sensitivity::{BlockJacobian, Difference, spd_inverse, spd_solve};
+use super::sensitivity::{BlockJacobian, Difference, spd_inverse_diagonal, spd_solve};
 
 /// The argmin state of the fit: parameters, residuals and the last Jacobian.
 pub type LmState = IterState<DVector<f64>, (), BlockJacobian, (), DVector<f64>, f64>;
@@ -370,8 +370,9 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
             );
             return Ok((state.param(theta).residuals(r).cost(cost), Some(kv)));
         }
-        let cov = spd_inverse(&h);
-        let sigma = |i: usize| if cov[(i, i)] >= 0.0 { cov[(i, i)].sqrt() } else { f64::NAN }.max(1e-300);
+        // (the variances of the step-tested parameters alone)
+        let var = spd_inverse_diagonal(&h, &self.step_tested);
+        let sigma = |i: usize| if var[i] >= 0.0 { var[i].sqrt() } else { f64::NAN }.max(1e-300);
         // The largest step of a step-tested parameter, in standard errors.
         let step_in_sigmas = |d: &DVector<f64>| {
             (0..n).filter(|&i| self.step_tested[i]).map(|i| d[i].abs() / sigma(i)).fold(0.0, f64::max)
