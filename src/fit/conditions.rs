@@ -15,6 +15,7 @@
 //! steps would lower most are those that carry the disagreement.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use super::problem::OutputErrorProblem;
 use super::sensitivity::BlockJacobian;
@@ -142,14 +143,10 @@ pub fn split(
             if k.is_finite() { k.max(1.0) } else { 1.0 }
         })
         .collect();
-    let (_, rank_joint) = pinv(&DMatrix::from_fn(nk, nk, |a, b| stats.covariance_cr[(model[a], model[b])]), 1e-10);
-    let mut steps = Vec::new();
-    let mut covariances = Vec::new();
-    let mut ranks = 0;
-    let mut chi2 = 0.0;
-    let mut savings = Vec::new();
-    let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
-    for c in &conditions {
+    // Each condition alone (a pseudo-inverse of the whole information matrix
+    // each, the longest serial part of the fit's statistics): side by side, and
+    // beside the joint rank.
+    let alone = |c: &Condition| {
         let of_c = |b: &super::sensitivity::JacBlock| problem.maneuvers[b.maneuver].maneuver.condition == *c;
         // (no extra rows: a prior pulls every condition alike)
         let (h, g) = jac.normal_equations_of(w, r, of_c, false);
@@ -158,12 +155,12 @@ pub fn split(
         // The model parameters' covariance with the nuisance profiled out.
         let v = DMatrix::from_fn(nk, nk, |a, b| hinv[(model[a], model[b])] * inflation[a] * inflation[b]);
         let (vinv, rank) = pinv(&v, 1e-10);
-        ranks += rank;
         let s = DVector::from_iterator(nk, model.iter().map(|&j| step[j]));
-        chi2 += (s.transpose() * &vinv * &s)[(0, 0)];
+        let chi2 = (s.transpose() * &vinv * &s)[(0, 0)];
         // The cost the step would save, per maneuver and channel.
         let mut cost = 0.0;
         let mut saved = 0.0;
+        let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
         for blk in jac.blocks.iter().filter(|b| of_c(b)) {
             let dy: DVector<f64> = {
                 let s = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&j| step[j]));
@@ -183,9 +180,26 @@ pub fn split(
                 per_carrier.push((b.maneuver, b.output, fall));
             }
         }
-        savings.push(if cost > 0.0 { saved / cost } else { 0.0 });
-        steps.push(DVector::from_iterator(nk, model.iter().map(|&j| step[j])));
+        let saving = if cost > 0.0 { saved / cost } else { 0.0 };
+        (rank, chi2, saving, DVector::from_iterator(nk, model.iter().map(|&j| step[j])), v, per_carrier)
+    };
+    let ((_, rank_joint), parts) = rayon::join(
+        || pinv(&DMatrix::from_fn(nk, nk, |a, b| stats.covariance_cr[(model[a], model[b])]), 1e-10),
+        || conditions.par_iter().map(alone).collect::<Vec<_>>(),
+    );
+    let mut steps = Vec::new();
+    let mut covariances = Vec::new();
+    let mut ranks = 0;
+    let mut chi2 = 0.0;
+    let mut savings = Vec::new();
+    let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
+    for (rank, part, saving, step, v, carriers) in parts {
+        ranks += rank;
+        chi2 += part;
+        savings.push(saving);
+        steps.push(step);
         covariances.push(v);
+        per_carrier.extend(carriers);
     }
     let dof = ranks.saturating_sub(rank_joint);
     let parameters = model
