@@ -346,7 +346,7 @@ fn run_inner(
     let probe = NoiseModel::from_record_noise(full.row_channels(), &sigma, &r0);
     // Forward differences suffice to see what the record cannot see.
     let j0 = full.jacobian_with(&theta0, Difference::Forward)?;
-    let before = stats::analyze(&full, &theta0, &j0, &r0, &probe);
+    let before = stats::screen(&full, &theta0, &j0, &r0, &probe);
     let limit = spec.options.insensitivity_limit_percent;
     // (label, insensitivity %) of each coefficient (or scheduled point) the record
     // cannot see, and the coefficients they belong to.

@@ -112,7 +112,9 @@ pub fn analyze(
     let n = theta.len();
     let w = &noise.row_weights();
     let (m, _) = jac.normal_equations(w, r);
-    let cov_cr = spd_inverse(&m);
+    // The covariance, and beside it the insensitive directions: two inverses of
+    // the size of the problem, side by side.
+    let (cov_cr, (directions, sv)) = rayon::join(|| spd_inverse(&m), || directions_of(problem, theta, &m));
 
     // Colored-residual correction: the score of each sample, g(k) = Σ_c w_c² J_c(k) r_c(k)
     // (all channels of the instant together, so that correlations between channels
@@ -210,18 +212,61 @@ pub fn analyze(
             f64::NAN
         }
     });
-    let insensitivity: Vec<f64> =
-        (0..n).map(|i| if m[(i, i)] > 0.0 { 1.0 / m[(i, i)].sqrt() } else { f64::INFINITY }).collect();
+    let insensitivity = insensitivity_of(&m);
+    Statistics {
+        information: m,
+        covariance_cr: cov_cr,
+        covariance: cov,
+        std_error_cr: se_cr,
+        std_error: se,
+        correlation,
+        insensitivity,
+        directions,
+        singular_values: sv,
+    }
+}
 
-    // Insensitive directions among the coefficients: the information the record
-    // holds on them once the nuisance parameters have taken theirs (the Schur
-    // complement M_cc - M_cn M_nn⁺ M_nc), in relative units (each coefficient over
-    // its magnitude).  A direction whose relative standard error exceeds the
-    // spec's insensitivity limit is one the record cannot pin: a combination of
-    // coefficients, where a single coefficient's I% would not show it.
+/// What the record can see before a fit, from the sensitivities at its start:
+/// each parameter's insensitivity and the insensitive directions among the
+/// coefficients ([`analyze`]'s, without its covariances).
+pub struct Screening {
+    pub insensitivity: Vec<f64>,
+    pub directions: Vec<Direction>,
+}
+
+/// [`Screening`] of the sensitivities `jac` with the residuals `r` and the
+/// noise model's row weights.
+pub fn screen(
+    problem: &OutputErrorProblem,
+    theta: &DVector<f64>,
+    jac: &BlockJacobian,
+    r: &DVector<f64>,
+    noise: &NoiseModel,
+) -> Screening {
+    let (m, _) = jac.normal_equations(&noise.row_weights(), r);
+    let (directions, _) = directions_of(problem, theta, &m);
+    Screening { insensitivity: insensitivity_of(&m), directions }
+}
+
+/// Each parameter's insensitivity: the standard error it would have alone,
+/// 1/sqrt(M_ii) (infinite without information).
+fn insensitivity_of(m: &DMatrix<f64>) -> Vec<f64> {
+    (0..m.nrows()).map(|i| if m[(i, i)] > 0.0 { 1.0 / m[(i, i)].sqrt() } else { f64::INFINITY }).collect()
+}
+
+/// The insensitive directions among the coefficients of the information `m`,
+/// and the relative singular values of their scaled information, largest first.
+///
+/// The information the record holds on the coefficients once the nuisance
+/// parameters have taken theirs (the Schur complement M_cc - M_cn M_nn⁺ M_nc),
+/// in relative units (each coefficient over its magnitude).  A direction whose
+/// relative standard error exceeds the spec's insensitivity limit is one the
+/// record cannot pin: a combination of coefficients, where a single
+/// coefficient's I% would not show it.
+fn directions_of(problem: &OutputErrorProblem, theta: &DVector<f64>, m: &DMatrix<f64>) -> (Vec<Direction>, Vec<f64>) {
+    let n = theta.len();
     let coef: Vec<usize> = (0..n).filter(|&i| problem.params[i].kind.is_coefficient()).collect();
     let nuis: Vec<usize> = (0..n).filter(|i| !coef.contains(i)).collect();
-    let scales: Vec<f64> = coef.iter().map(|&i| theta[i].abs().max(problem.params[i].scale)).collect();
     let sub = |rows: &[usize], cols: &[usize]| DMatrix::from_fn(rows.len(), cols.len(), |a, b| m[(rows[a], cols[b])]);
     let m_cc = sub(&coef, &coef);
     let schur = if nuis.is_empty() {
@@ -230,6 +275,7 @@ pub fn analyze(
         let m_cn = sub(&coef, &nuis);
         &m_cc - &m_cn * spd_inverse(&sub(&nuis, &nuis)) * m_cn.transpose()
     };
+    let scales: Vec<f64> = coef.iter().map(|&i| theta[i].abs().max(problem.params[i].scale)).collect();
     let nc = coef.len();
     let scaled = DMatrix::from_fn(nc, nc, |a, b| schur[(a, b)] * scales[a] * scales[b]);
     let eig = scaled.symmetric_eigen();
@@ -250,17 +296,7 @@ pub fn analyze(
             directions.push(Direction { relative_singular_value: rel, std_error_percent, components: comps });
         }
     }
-    Statistics {
-        information: m,
-        covariance_cr: cov_cr,
-        covariance: cov,
-        std_error_cr: se_cr,
-        std_error: se,
-        correlation,
-        insensitivity,
-        directions,
-        singular_values: sv.iter().map(|s| if top > 0.0 { s / top } else { 0.0 }).collect(),
-    }
+    (directions, sv.iter().map(|s| if top > 0.0 { s / top } else { 0.0 }).collect())
 }
 
 /// The standard deviation of a variance from an inverted information matrix: NaN
