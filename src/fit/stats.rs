@@ -229,6 +229,7 @@ pub fn analyze(
 /// What the record can see before a fit, from the sensitivities at its start:
 /// each parameter's insensitivity and the insensitive directions among the
 /// coefficients ([`analyze`]'s, without its covariances).
+#[derive(Debug, Clone)]
 pub struct Screening {
     pub insensitivity: Vec<f64>,
     pub directions: Vec<Direction>,
