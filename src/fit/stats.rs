@@ -51,13 +51,12 @@ pub struct Direction {
     pub components: Vec<(String, f64)>,
 }
 
-/// Statistics at the estimate from the sensitivities `jac` (dy/dθ), the residuals
-/// `r` (z − y) and the noise model's row weights.
-/// h(k) = Σ_{|τ|≤L} (1 − |τ|/(L+1)) g(k+τ) of `n` rows of `nc` values (row
-/// major; g zero outside the rows).  The Bartlett window is a box of m = L + 1
-/// samples correlated with itself, over m: h is g summed over a box ahead and
-/// then over a box behind, by running sums, in O(n) where the direct sum takes
-/// O(n L) (200 lags of a 2 s window at 100 Hz).
+/// The scores `g` smoothed by the Bartlett window of the colored-residual
+/// correction ([`analyze`]): h(k) = Σ_{|τ|≤L} (1 − |τ|/(L+1)) g(k+τ) of `n`
+/// rows of `nc` values (row major; g zero outside the rows).  The Bartlett
+/// window is a box of m = L + 1 samples correlated with itself, over m: h is g
+/// summed over a box ahead and then over a box behind, by running sums, in O(n)
+/// where the direct sum takes O(n L) (200 lags of a 2 s window at 100 Hz).
 fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64> {
     if n == 0 || nc == 0 {
         // (a window without samples: nothing to smooth)
@@ -102,6 +101,8 @@ fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64> {
     h
 }
 
+/// Statistics at the estimate from the sensitivities `jac` (dy/dθ), the residuals
+/// `r` (z − y) and the noise model's row weights.
 pub fn analyze(
     problem: &OutputErrorProblem,
     theta: &DVector<f64>,
