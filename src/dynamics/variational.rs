@@ -760,11 +760,15 @@ mod tests {
         (model, t)
     }
 
-    /// A lateral-cyclic doublet about the trim, 3 s at 0.01 s.
+    /// A lateral-cyclic doublet about the trim, 3 s at 0.01 s, with the control
+    /// sensors' noise (0.005 in on every control): what a flown record's inputs
+    /// hold, and what makes a lag constant's forcing move from sample to sample.
     fn doublet(t: &crate::dynamics::trim::TrimResult) -> SampledInputs {
+        let mut rng = crate::synth::rng::Rng::new(7);
         let samples = (0..=300)
             .map(|k| {
-                let mut c = t.controls;
+                let trim = t.controls.to_array();
+                let mut c = Controls::from_array(std::array::from_fn(|i| trim[i] + 0.005 * rng.normal()));
                 let ts = k as f64 * 0.01;
                 if (0.5..1.0).contains(&ts) {
                     c.lat_cyclic_in += 0.5;
@@ -839,6 +843,18 @@ mod tests {
         let mut c_lo = Coefficients::baseline().unwrap();
         c_lo.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
         let m_n1_lo = Uh1h::from_coeffs(&c_lo).unwrap();
+        // A coefficient whose forcing follows the flown controls (a lag
+        // constant's is the lag's error): evaluated at every sample, not
+        // interpolated.
+        let tau = "lags.tau_control_axis";
+        let tau0 = Coefficients::baseline().unwrap().scalar(tau).unwrap();
+        let eps_tau = 1e-3 * tau0;
+        let with = |name: &str, v: f64| {
+            let mut c = Coefficients::baseline().unwrap();
+            c.set_scalar(name, v).unwrap();
+            Uh1h::from_coeffs(&c).unwrap()
+        };
+        let (m_tau, m_tau_lo) = (with(tau, tau0 + eps_tau), with(tau, tau0 - eps_tau));
         let columns = [
             Column { dx0: dq, inputs: InputChange::None, model: None, lower: None, eps: 1e-3 },
             Column {
@@ -864,6 +880,7 @@ mod tests {
                 lower: Some(&m_n1_lo),
                 eps: 2.0 * eps_n1,
             },
+            Column { dx0: [0.0; N_STATES], inputs: InputChange::None, model: Some(&m_tau), lower: None, eps: eps_tau },
         ];
         let chosen: Vec<usize> = (0..9).collect();
         for refresh in [1, 4] {
@@ -901,6 +918,7 @@ mod tests {
                                     b.delay_s[2] = 0.0;
                                     (a, b, model.clone(), model.clone(), 1e-4)
                                 }
+                                5 => (inputs.clone(), inputs.clone(), m_tau.clone(), m_tau_lo.clone(), eps_tau),
                                 _ => {
                                     let mut cm = Coefficients::baseline().unwrap();
                                     cm.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
