@@ -2,21 +2,27 @@
 //!
 //! # Layers
 //!
-//! Each module imports only from the layers below it (no cycles):
+//! Each module names only itself and the modules of the layers below it, and
+//! no files form a circle (`scripts/layers.py` checks both, in CI):
 //!
-//! 1. [`io`], [`state`]: atomic files and hashes; the states and controls;
-//!    [`freq`]: frequency responses of sampled signals;
-//! 2. [`coeffs`]: coefficient sets and the aircraft's loading;
+//! 1. [`io`], [`state`], [`interrupt`], [`rng`], [`text`]: atomic files and
+//!    hashes; the states and controls; SIGINT and SIGTERM as a request to stop
+//!    at the next safe point; a deterministic random source; number formatting;
+//! 2. [`coeffs`]: coefficient sets, the aircraft's loading, a fit's provenance;
 //! 3. [`model`]: the TM-73254 force-and-moment model;
 //! 4. [`record`]: channels, flight records, maneuvers, writing records;
-//! 5. [`dynamics`]: integration, simulation, trim, linearisation;
-//! 6. [`ingest`]: reading records; [`synth`]: the synthetic flight test;
-//! 7. [`fit`]: the estimator;
-//! 8. [`review`], [`acceptance`]: recordings and reports; known-good sets;
-//! 9. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler.
+//! 5. [`turbulence`]: the Dryden field and its generator;
+//! 6. [`dynamics`]: integration, simulation, trim, linearisation, the gust
+//!    filter, a maneuver prepared for flying;
+//! 7. [`ingest`]: reading records; [`synth`]: the synthetic flight test;
+//! 8. [`freq`]: frequency responses of sampled signals and of a record's sweeps;
+//! 9. [`fit`]: the estimators (output error, filter error, both domains,
+//!    frequency domain) and their statistics;
+//! 10. [`review`], [`acceptance`]: recordings and reports; known-good sets;
+//! 11. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler.
 //!
-//! [`interrupt`] (SIGINT, SIGTERM as a request to stop at the next safe point)
-//! sits beside [`io`] in the first layer.
+//! The binary (`src/main.rs`, `src/cli/`) sits above them all, one file or
+//! folder per verb.
 
 /// Known-good coefficient sets: acceptance and regression checks.
 pub mod acceptance;
@@ -42,9 +48,13 @@ pub mod model;
 pub mod record;
 /// Review of a run: Rerun recordings, the report and its plots.
 pub mod review;
+/// A small deterministic random source (xoshiro256**).
+pub mod rng;
 /// The integrated states and the pilot's controls.
 pub mod state;
 /// The synthetic flight-test generator.
 pub mod synth;
+/// Numbers as tables and summaries print them.
+pub mod text;
 /// Atmospheric turbulence: the Dryden field and its generator.
 pub mod turbulence;

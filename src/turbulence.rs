@@ -30,9 +30,9 @@
 //!
 //! The generator ([`Gust`]) steps the three filters exactly (u) or with the
 //! exact decay of each first-order stage (v, w), driven by the seeded normal
-//! stream of [`crate::synth::rng::Rng`]: the same seed gives the same gusts.
+//! stream of [`crate::rng::Rng`]: the same seed gives the same gusts.
 
-use crate::synth::rng::Rng;
+use crate::rng::Rng;
 
 /// The rotor's induced velocity in hover, ft/s: √(W / (2ρA)) at the report's
 /// test weight of 6,158 lb, a 24 ft radius (A = 1810 ft²) and the density at
@@ -147,10 +147,32 @@ impl Dryden {
     }
 }
 
-/// The category whose intensity on `axis` (0 u, 1 v, 2 w) at `h_ft` lies
-/// nearest `sigma_ft_s` (in log ratio), or `none` below a tenth of light's.
-pub fn category(sigma_ft_s: f64, axis: usize, h_ft: f64, airspeed_ft_s: f64) -> &'static str {
-    let of = |l: Level| Dryden::at(l, h_ft, airspeed_ft_s).sigma_ft_s[axis.min(2)];
+/// A gust axis of the field (body axes: u forward, v right, w down).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GustAxis {
+    U,
+    V,
+    W,
+}
+
+impl GustAxis {
+    pub const ALL: [GustAxis; 3] = [GustAxis::U, GustAxis::V, GustAxis::W];
+
+    /// Its index in the field's (u, v, w) arrays.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// `u`, `v` or `w`.
+    pub fn name(self) -> &'static str {
+        ["u", "v", "w"][self.index()]
+    }
+}
+
+/// The category whose intensity on `axis` at `h_ft` lies nearest
+/// `sigma_ft_s` (in log ratio), or `none` below a tenth of light's.
+pub fn category(sigma_ft_s: f64, axis: GustAxis, h_ft: f64, airspeed_ft_s: f64) -> &'static str {
+    let of = |l: Level| Dryden::at(l, h_ft, airspeed_ft_s).sigma_ft_s[axis.index()];
     let light = of(Level::Light);
     if sigma_ft_s.is_nan() || sigma_ft_s <= 0.1 * light {
         return "none";
@@ -240,10 +262,10 @@ mod tests {
         assert_eq!(Level::parse("Moderate"), Some(Level::Moderate));
         assert_eq!(Level::parse("1.5"), Some(Level::SigmaW(1.5)));
         assert_eq!(Level::parse("windy"), None);
-        assert_eq!(category(2.5, 2, 500.0, 0.0), "light");
-        assert_eq!(category(5.2, 2, 500.0, 0.0), "moderate");
-        assert_eq!(category(6.3, 0, 500.0, 0.0), "moderate");
-        assert_eq!(category(0.1, 2, 500.0, 0.0), "none");
+        assert_eq!(category(2.5, GustAxis::W, 500.0, 0.0), "light");
+        assert_eq!(category(5.2, GustAxis::W, 500.0, 0.0), "moderate");
+        assert_eq!(category(6.3, GustAxis::U, 500.0, 0.0), "moderate");
+        assert_eq!(category(0.1, GustAxis::W, 500.0, 0.0), "none");
     }
 
     #[test]

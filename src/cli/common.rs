@@ -67,15 +67,9 @@ pub struct ConditionArgs {
 
 /// Parse `hover`, `60kt`, `60 kt`, `60` into an airspeed in ft/s.
 pub fn parse_condition(s: &str) -> anyhow::Result<f64> {
-    let t = s.trim().to_ascii_lowercase();
-    if t == "hover" {
-        return Ok(0.0);
-    }
-    let number = t.strip_suffix("kt").or_else(|| t.strip_suffix("kts")).unwrap_or(&t).trim();
-    match number.parse::<f64>() {
-        Ok(kt) if kt.is_finite() && (0.0..=150.0).contains(&kt) => Ok(kt * FT_S_PER_KT),
-        Ok(kt) => bail!("condition `{s}`: airspeed {kt} kt is outside 0..150 kt"),
-        Err(_) => bail!("condition `{s}` is not `hover` or an airspeed like `60kt`"),
+    match uh1h_fit::record::maneuver::nominal_airspeed_ft_s(s) {
+        Some(v) => Ok(v),
+        None => bail!("condition `{s}` is not `hover` or an airspeed like `60kt` (0 to 150 kt)"),
     }
 }
 

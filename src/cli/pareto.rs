@@ -7,7 +7,8 @@ use anyhow::bail;
 use clap::Args;
 use uh1h_fit::fit::pareto::{Front, front};
 use uh1h_fit::review::recording::{Recording, front_layout, log_front};
-use uh1h_fit::review::report::{front_markdown, sig, write_front_report};
+use uh1h_fit::review::report::{front_markdown, write_front_report};
+use uh1h_fit::text::sig;
 
 use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 

@@ -92,9 +92,9 @@ impl SimCommand {
         record.metadata.cg_station_in = Some(cg_station_in(&coeffs)?);
         record.metadata.density_altitude_ft = Some(self.model.density_altitude_ft);
         let condition = if request.airspeed_ft_s == 0.0 {
-            "hover".to_string()
+            uh1h_fit::record::maneuver::Condition::Hover
         } else {
-            self.condition.condition.trim().to_string()
+            uh1h_fit::record::maneuver::Condition::of_label(&self.condition.condition)
         };
         for (k, s) in steps.iter().enumerate() {
             record.markers.push(ManeuverMarker {

@@ -21,12 +21,15 @@
 
 /// Gross weight and c.g. applied to a coefficient set.
 pub mod loading;
+/// Where a fitted set came from: its `[provenance]` table.
+pub mod provenance;
 /// Coefficients scheduled on airspeed (`[[schedule]]`).
 pub mod schedule;
 /// The schema: every key, its unit and kind.
 pub mod schema;
 mod write;
 
+pub use provenance::Provenance;
 pub use schedule::Schedule;
 use schema::schema_index;
 pub use schema::{Entry, Kind, SCHEMA, array_names, entry, scalar_names, unit_of};
@@ -662,10 +665,6 @@ mod tests {
         assert!(!c.at_airspeed(60.0).unwrap().is_scheduled());
         // Every other coefficient is the baseline's.
         assert_eq!(c.at_airspeed(60.0).unwrap().differences(&baseline()).len(), 1);
-        // The model is never built from the unresolved set.
-        let err = crate::model::Uh1h::from_coeffs(&c).unwrap_err();
-        assert!(err.to_string().contains("tail_rotor.T4") && err.to_string().contains("scheduled.toml"), "{err}");
-        assert!(crate::model::Uh1h::at_condition(&c, 60.0, 0.0).is_ok());
         // Written and read back: the same set, schedule and all; and replaced.
         let moved = c
             .clone()

@@ -764,7 +764,7 @@ mod tests {
     /// sensors' noise (0.005 in on every control): what a flown record's inputs
     /// hold, and what makes a lag constant's forcing move from sample to sample.
     fn doublet(t: &crate::dynamics::trim::TrimResult) -> SampledInputs {
-        let mut rng = crate::synth::rng::Rng::new(7);
+        let mut rng = crate::rng::Rng::new(7);
         let samples = (0..=300)
             .map(|k| {
                 let trim = t.controls.to_array();

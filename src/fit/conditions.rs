@@ -17,8 +17,8 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+use super::jacobian::{BlockJacobian, JacBlock};
 use super::problem::OutputErrorProblem;
-use super::sensitivity::BlockJacobian;
 use super::significance::chi2_sf;
 use super::stats::Statistics;
 use crate::record::maneuver::Condition;
@@ -147,7 +147,7 @@ pub fn split(
     // each, the longest serial part of the fit's statistics): side by side, and
     // beside the joint rank.
     let alone = |c: &Condition| {
-        let of_c = |b: &super::sensitivity::JacBlock| problem.maneuvers[b.maneuver].maneuver.condition == *c;
+        let of_c = |b: &JacBlock| problem.maneuvers[b.maneuver].maneuver.condition == *c;
         // (no extra rows: a prior pulls every condition alike)
         let (h, g) = jac.normal_equations_of(w, r, of_c, false);
         let (hinv, _) = pinv(&h, 1e-12);

@@ -3,14 +3,21 @@
 //! (global or per maneuver), and per-maneuver offsets of the initial state and of
 //! the flown controls.
 
-use super::FitError;
-use super::maneuver_data::ManeuverData;
+use super::error::FitError;
 use super::spec::{BiasMode, FitSpec, Prior};
 use crate::coeffs::Coefficients;
 use crate::coeffs::Schedule;
 use crate::coeffs::schedule::point_weights;
+use crate::dynamics::maneuver::ManeuverData;
 use crate::record::channels::Channel;
+use crate::record::maneuver::Condition;
 use crate::state::{Axis, StateId};
+use crate::turbulence::GustAxis;
+
+/// Where a turbulence intensity of the filter-error method starts, ft/s.
+pub const START_SIGMA_FT_S: f64 = 1.0;
+/// Its lower bound, ft/s (at zero the cost is flat in it: Q goes with σ²).
+pub const MIN_SIGMA_FT_S: f64 = 0.01;
 
 /// What a parameter is.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,9 +35,9 @@ pub enum ParamKind {
     /// Offset of one control over one maneuver: the record's trim segment is not
     /// exactly the aircraft's trim.
     ControlOffset { maneuver: usize, axis: Axis },
-    /// The filter-error method's turbulence intensity on one axis (0 u, 1 v,
-    /// 2 w), ft/s, shared by the maneuvers of one condition.
-    Turbulence { condition: String, maneuvers: Vec<usize>, axis: usize },
+    /// The filter-error method's turbulence intensity on one axis, ft/s,
+    /// shared by the maneuvers of one condition.
+    Turbulence { condition: Condition, maneuvers: Vec<usize>, axis: GustAxis },
 }
 
 /// One point of a scheduled coefficient: its value there is the parameter.
@@ -250,23 +257,21 @@ pub fn parameters(
     // The filter-error method: the turbulence's intensity on each axis, per
     // condition (hover's recirculation is not forward flight's gusts).
     if spec.options.method == super::spec::Method::FilterError {
-        let mut conditions: Vec<String> = Vec::new();
+        let mut conditions: Vec<Condition> = Vec::new();
         for md in maneuvers {
-            let c = md.maneuver.condition.to_string();
-            if !conditions.contains(&c) {
-                conditions.push(c);
+            if !conditions.contains(&md.maneuver.condition) {
+                conditions.push(md.maneuver.condition);
             }
         }
         for c in conditions {
-            let of: Vec<usize> =
-                (0..maneuvers.len()).filter(|&m| maneuvers[m].maneuver.condition.to_string() == c).collect();
-            for (axis, name) in ["u", "v", "w"].into_iter().enumerate() {
+            let of: Vec<usize> = (0..maneuvers.len()).filter(|&m| maneuvers[m].maneuver.condition == c).collect();
+            for axis in GustAxis::ALL {
                 params.push(Param {
-                    kind: ParamKind::Turbulence { condition: c.clone(), maneuvers: of.clone(), axis },
-                    label: format!("turbulence.{c}.sigma_{name}_ft_s"),
+                    kind: ParamKind::Turbulence { condition: c, maneuvers: of.clone(), axis },
+                    label: format!("turbulence.{c}.sigma_{}_ft_s", axis.name()),
                     unit: "ft/s".into(),
-                    initial: super::filter::START_SIGMA_FT_S,
-                    lower: super::filter::MIN_SIGMA_FT_S,
+                    initial: START_SIGMA_FT_S,
+                    lower: MIN_SIGMA_FT_S,
                     upper: 30.0,
                     prior: None,
                     step: 1e-3,

@@ -26,14 +26,17 @@
 
 use nalgebra::DVector;
 
+use super::error::FitError;
+use super::jacobian::{BlockJacobian, Difference};
 use super::noise::NoiseModel;
+use super::params::ParamKind;
 use super::problem::OutputErrorProblem;
-use super::sensitivity::{BlockJacobian, Difference};
+use super::result::FitResult;
 use super::solver::{BoundedLm, LeastSquaresProblem, Outcome};
-use super::{FitError, FitResult, FitSpec};
+use super::spec::FitSpec;
 use crate::coeffs::Coefficients;
 use crate::record::FlightRecord;
-use crate::record::maneuver::Maneuver;
+use crate::record::maneuver::{Condition, Maneuver};
 
 /// The forward rows' weight in an ε-constraint point's objective (the penalty
 /// holds their price; a little weight keeps their own parameters fitted).
@@ -280,7 +283,7 @@ fn solve(
         // before a step is given up.
         solver.tol.max_lambda_increases = 10;
     }
-    super::solve_with(problem, solver, theta, max_iters)
+    super::solve::solve_with(problem, solver, theta, max_iters)
 }
 
 /// [`solve`], restarted (with the damping reset) while a restart still lowers
@@ -390,31 +393,32 @@ pub fn front(
             ),
         });
     }
-    let selected: Vec<Maneuver> = super::select(maneuvers, spec).into_iter().cloned().collect();
-    let mut forward: Vec<String> =
-        selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition.to_string()).collect();
+    let selected: Vec<Maneuver> = super::run::select(maneuvers, spec).into_iter().cloned().collect();
+    let mut forward: Vec<Condition> =
+        selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition).collect();
     forward.sort();
     forward.dedup();
+    let names = |cs: &[Condition], sep: &str| cs.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(sep);
     let has_hover = selected.iter().any(|m| m.condition.is_hover());
     if !has_hover || forward.is_empty() {
         return Err(FitError::OneCondition {
             record: record.source.clone(),
-            found: if has_hover { "hover".into() } else { forward.join(", ") },
+            found: if has_hover { "hover".into() } else { names(&forward, ", ") },
         });
     }
-    let alone = |conditions: Vec<String>, what: &str, progress: &mut dyn FnMut(&str)| {
+    let alone = |conditions: Vec<Condition>, what: &str, progress: &mut dyn FnMut(&str)| {
         progress(what);
         let mut s = spec.clone();
         s.maneuvers.conditions = conditions;
-        super::run(record, &selected, base, &s, Vec::new())
+        super::run::run(record, &selected, base, &s, Vec::new())
     };
-    let hover = alone(vec!["hover".into()], "hover alone", &mut progress)?;
-    let fwd = alone(forward.clone(), &format!("{} alone", forward.join("+")), &mut progress)?;
+    let hover = alone(vec![Condition::Hover], "hover alone", &mut progress)?;
+    let fwd = alone(forward.clone(), &format!("{} alone", names(&forward, "+")), &mut progress)?;
     // The front's coefficients: those either condition can see.
     let dropped_by = |r: &FitResult| -> Vec<String> {
         r.parameters
             .iter()
-            .filter(|p| p.status == super::ParamStatus::InsensitiveFixed)
+            .filter(|p| p.status == super::result::ParamStatus::InsensitiveFixed)
             .map(|p| p.label.clone())
             .collect()
     };
@@ -460,7 +464,7 @@ pub fn front(
             epsilon: eps,
             price_hover: traded.price(0, &r),
             price_forward: traded.price(1, &r),
-            coefficients: super::coefficient_values(&traded.inner.params, theta),
+            coefficients: super::run::coefficient_values(&traded.inner.params, theta),
             part60_hover: p60[0],
             part60_forward: p60[1],
             converged: outcome.converged(),
@@ -478,10 +482,8 @@ pub fn front(
     let own_of = |k: usize, g: usize| {
         let p = &problem.params[k];
         let m = match p.kind {
-            super::ParamKind::InitialCondition { maneuver, .. } | super::ParamKind::ControlOffset { maneuver, .. } => {
-                Some(maneuver)
-            }
-            super::ParamKind::Bias { maneuver, .. } => maneuver,
+            ParamKind::InitialCondition { maneuver, .. } | ParamKind::ControlOffset { maneuver, .. } => Some(maneuver),
+            ParamKind::Bias { maneuver, .. } => maneuver,
             _ => None,
         };
         m.is_some_and(|m| usize::from(!problem.maneuvers[m].maneuver.condition.is_hover()) == g)
@@ -554,7 +556,7 @@ pub fn front(
             continue;
         }
         let eps = 0.5 * (a.price_forward + b.price_forward);
-        progress(&format!("ε-constraint point, {} price ≤ {eps:.3}", forward.join("+")));
+        progress(&format!("ε-constraint point, {} price ≤ {eps:.3}", names(&forward, "+")));
         let (t, outcome, it) = epsilon_point(&mut traded, &start, eps, max_iters)?;
         extra.push(point(&traded, &t, w, Some(eps), outcome, it)?);
     }
@@ -577,7 +579,7 @@ pub fn front(
         })
         .unwrap_or(0);
     Ok(Front {
-        forward_name: forward.join("+"),
+        forward_name: names(&forward, "+"),
         points,
         hover_alone: Box::new(hover),
         forward_alone: Box::new(fwd),

@@ -8,8 +8,14 @@
 //! record's own trim on top of the model's trim, so that the model starts in trim
 //! with the pilot's inputs), and every chosen output channel is compared sample
 //! for sample.  The parameters are in [`super::params`], the maneuvers' data in
-//! [`super::maneuver_data`], the sensitivities in [`super::sensitivity`], the
-//! noise weights in [`super::noise`].
+//! [`crate::dynamics::maneuver`], the sensitivities in [`super::sensitivity`],
+//! the noise weights in [`super::noise`].
+//!
+//! The other time-domain estimators wrap this problem and share its
+//! maneuvers, parameters and rows: the filter-error method
+//! ([`super::filter::FilterErrorProblem`]) flies them through a Kalman filter,
+//! the fit in both domains ([`super::joint::JointProblem`]) adds the sweeps'
+//! frequency-response rows.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -17,14 +23,14 @@ use std::sync::{Arc, Mutex};
 use nalgebra::DVector;
 use rayon::prelude::*;
 
-use super::FitError;
-use super::maneuver_data::ManeuverData;
+use super::error::FitError;
+use super::jacobian::{BlockJacobian, Difference};
 use super::noise::record_noise_sigma;
 use super::params::{Param, ParamKind, parameters};
-use super::sensitivity::{BlockJacobian, Difference};
 use super::solver::LeastSquaresProblem;
 use super::spec::{FitSpec, Inputs};
 use crate::coeffs::Coefficients;
+use crate::dynamics::maneuver::ManeuverData;
 use crate::dynamics::sim::{
     LagHistorySample, SampledInputs, SimOptions, Trajectory, fly_lags, simulate, simulate_outputs,
 };
@@ -67,15 +73,43 @@ pub struct OutputErrorProblem {
     pub sensor_stride: Vec<usize>,
     /// Simulations run, for the benchmark figures.
     pub simulations: AtomicU64,
-    /// In a fit of both domains, the sweeps' frequency-response rows (after the
-    /// prior rows, as channel `outputs.len()` of the noise model).
-    pub frequency: Option<super::both::FrequencyTerm>,
-    /// The filter-error method's state (`[fit] method = "filter_error"`).
-    pub filter: Option<super::filter::FilterSetup>,
-    /// The last predictions of every maneuver and the parameters they are for:
-    /// the solver asks for the residuals at an iterate, then for the sensitivities
-    /// there, whose forward differences start from the same predictions.
-    last_predictions: Mutex<Option<(DVector<f64>, Arc<Predictions>)>>,
+    /// The last predictions of every maneuver and the parameters they are for.
+    last_predictions: PredictionCache,
+}
+
+/// The last predictions of every maneuver and the parameters they are for: the
+/// solver asks for the residuals at an iterate, then for the sensitivities
+/// there, whose forward differences start from the same predictions.
+#[derive(Debug, Default)]
+pub struct PredictionCache(Mutex<Option<(DVector<f64>, Arc<Predictions>)>>);
+
+impl PredictionCache {
+    /// The predictions at `theta`: those kept, if they are for `theta`, else
+    /// `predict`'s (then kept).
+    pub fn get_or(
+        &self,
+        theta: &DVector<f64>,
+        predict: impl FnOnce() -> Result<Predictions, FitError>,
+    ) -> Result<Arc<Predictions>, FitError> {
+        if let Ok(last) = self.0.lock()
+            && let Some((at, y)) = last.as_ref()
+            && at == theta
+        {
+            return Ok(Arc::clone(y));
+        }
+        let y = Arc::new(predict()?);
+        if let Ok(mut last) = self.0.lock() {
+            *last = Some((theta.clone(), Arc::clone(&y)));
+        }
+        Ok(y)
+    }
+
+    /// Drop the kept predictions (what they were computed with has changed).
+    pub fn forget(&self) {
+        if let Ok(mut last) = self.0.lock() {
+            *last = None;
+        }
+    }
 }
 
 /// The models of a fit's maneuvers at one parameter vector.
@@ -105,7 +139,7 @@ impl OutputErrorProblem {
         let dt = record.dt_s;
         let mut data = Vec::new();
         for m in maneuvers {
-            data.push(ManeuverData::prepare(record, m, spec, dt)?);
+            data.push(ManeuverData::prepare(record, m, spec.window_span(), &spec.outputs, dt)?);
         }
         if data.is_empty() {
             return Err(FitError::NoManeuvers { record: record.source.clone() });
@@ -138,7 +172,6 @@ impl OutputErrorProblem {
             m.measured_trim = keep.iter().map(|&i| m.measured_trim[i]).collect();
         }
         let prior_params = params.iter().enumerate().filter(|(_, p)| p.prior.is_some()).map(|(i, _)| i).collect();
-        let n_outputs = outputs.len();
         let density_altitude_ft = record.metadata.density_altitude_ft.unwrap_or(0.0);
         let sensor_stride: Vec<usize> = outputs
             .iter()
@@ -165,37 +198,22 @@ impl OutputErrorProblem {
             noise_sigma,
             sensor_stride,
             simulations: AtomicU64::new(0),
-            frequency: None,
-            filter: (spec.options.method == super::spec::Method::FilterError)
-                .then(|| super::filter::FilterSetup::new(n_outputs)),
-            last_predictions: Mutex::new(None),
+            last_predictions: PredictionCache::default(),
         })
-    }
-
-    /// This problem with the frequency-response rows of `sweeps` after its own
-    /// (a fit in both domains).
-    pub fn with_sweeps(mut self, sweeps: &super::both::Sweeps) -> Result<Self, FitError> {
-        let term = super::both::FrequencyTerm::new(sweeps, &self.base, &self.spec, &self.params, self.n_data_rows)?;
-        self.frequency = Some(term);
-        Ok(self)
-    }
-
-    /// The first frequency-response row (after the data and prior rows).
-    pub fn frequency_first_row(&self) -> usize {
-        self.n_data_rows + self.prior_params.len()
-    }
-
-    /// The noise-model channel of the frequency rows, if any.
-    pub fn frequency_channel(&self) -> Option<usize> {
-        self.frequency.as_ref().map(|_| self.outputs.len())
     }
 
     pub fn n_params(&self) -> usize {
         self.params.len()
     }
 
+    /// The rows: the data rows, then one per prior.
     pub fn n_rows(&self) -> usize {
-        self.n_data_rows + self.prior_params.len() + self.frequency.as_ref().map_or(0, |f| f.n_rows())
+        self.n_data_rows + self.prior_params.len()
+    }
+
+    /// Count one simulation (for the benchmark figures).
+    pub fn count_simulation(&self) {
+        self.simulations.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Starting parameter vector.
@@ -322,7 +340,7 @@ impl OutputErrorProblem {
 
     /// The flight of maneuver `mi` at `theta` from its trim `t`: the initial state
     /// (trim, lag and bar history, offsets), the inputs as flown, the options.
-    pub(super) fn flight(
+    pub fn flight(
         &self,
         model: &Uh1h,
         t: &TrimResult,
@@ -386,10 +404,7 @@ impl OutputErrorProblem {
         theta: &DVector<f64>,
         mi: usize,
     ) -> Result<Vec<Vec<f64>>, FitError> {
-        self.simulations.fetch_add(1, Ordering::Relaxed);
-        if self.filter.as_ref().is_some_and(|f| f.is_active()) {
-            return self.predict_filtered(model, t, theta, mi);
-        }
+        self.count_simulation();
         let md = &self.maneuvers[mi];
         let (x0, inputs, opts) = self.flight(model, t, theta, mi);
         let mut out = Vec::new();
@@ -428,9 +443,7 @@ impl OutputErrorProblem {
 
     /// Drop the kept predictions (what they were computed with has changed).
     pub fn forget_predictions(&self) {
-        if let Ok(mut last) = self.last_predictions.lock() {
-            *last = None;
-        }
+        self.last_predictions.forget();
     }
 
     /// The lag and bar states at the window's start.
@@ -493,22 +506,25 @@ impl OutputErrorProblem {
     /// [`Self::predict_all`], shared: the last parameters' predictions are kept and
     /// not flown again.
     pub fn predictions(&self, theta: &DVector<f64>) -> Result<Arc<Predictions>, FitError> {
-        if let Ok(last) = self.last_predictions.lock()
-            && let Some((at, y)) = last.as_ref()
-            && at == theta
-        {
-            return Ok(Arc::clone(y));
-        }
+        self.last_predictions
+            .get_or(theta, || self.predictions_by(theta, |m, t, x, mi| self.predict_trimmed(m, t, x, mi)))
+    }
+
+    /// Every maneuver's predictions at `theta` by `predict` (from the maneuver's
+    /// model and its trim), in parallel.
+    pub fn predictions_by<F>(&self, theta: &DVector<f64>, predict: F) -> Result<Predictions, FitError>
+    where
+        F: Fn(&Uh1h, &TrimResult, &DVector<f64>, usize) -> Result<Vec<Vec<f64>>, FitError> + Sync,
+    {
         let models = self.models_at(theta)?;
-        let y: Predictions = (0..self.maneuvers.len())
+        (0..self.maneuvers.len())
             .into_par_iter()
-            .map(|mi| self.predict_maneuver(models.of(mi), theta, mi))
-            .collect::<Result<_, _>>()?;
-        let y = Arc::new(y);
-        if let Ok(mut last) = self.last_predictions.lock() {
-            *last = Some((theta.clone(), Arc::clone(&y)));
-        }
-        Ok(y)
+            .map(|mi| {
+                let model = models.of(mi);
+                let t = self.trim_maneuver(model, mi)?;
+                predict(model, &t, theta, mi)
+            })
+            .collect()
     }
 
     /// Stacked residuals z - y (model units; prior rows (mean - theta)/sigma last).
@@ -517,8 +533,7 @@ impl OutputErrorProblem {
         self.residuals_of(&y, theta)
     }
 
-    /// Residuals from given predictions (the frequency rows, if any, computed at
-    /// `theta`).
+    /// Residuals from given predictions, the prior rows at `theta`.
     pub fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
         let mut r = DVector::zeros(self.n_rows());
         for b in &self.blocks {
@@ -533,25 +548,16 @@ impl OutputErrorProblem {
                 r[self.n_data_rows + i] = (pr.mean - theta[pi]) / pr.sigma;
             }
         }
-        if let Some(f) = &self.frequency {
-            let rf = f.residuals(theta)?;
-            r.rows_mut(self.frequency_first_row(), rf.len()).copy_from(&rf);
-        }
         Ok(r)
     }
 
     /// Output channel of each data row (index into `outputs`); prior rows are
-    /// `None`; frequency rows `Some(outputs.len())`.
+    /// `None`.
     pub fn row_channels(&self) -> Vec<Option<usize>> {
         let mut v = vec![None; self.n_rows()];
         for b in &self.blocks {
             for i in 0..b.samples.len() {
                 v[b.first_row + i] = Some(b.output);
-            }
-        }
-        if let Some(c) = self.frequency_channel() {
-            for x in v.iter_mut().skip(self.frequency_first_row()) {
-                *x = Some(c);
             }
         }
         v
@@ -605,9 +611,7 @@ impl LeastSquaresProblem for OutputErrorProblem {
     }
 
     fn exact_params(&self) -> Vec<bool> {
-        // (through a filter a bias is not exact: see `jacobian_with`)
-        let filtered = self.filter.is_some();
-        self.params.iter().map(|p| !filtered && matches!(p.kind, ParamKind::Bias { .. })).collect()
+        self.params.iter().map(|p| matches!(p.kind, ParamKind::Bias { .. })).collect()
     }
 
     fn simulations(&self) -> u64 {

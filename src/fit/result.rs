@@ -5,7 +5,6 @@ use nalgebra::DVector;
 use serde::Serialize;
 use serde_json::json;
 
-use super::maneuver_data::ManeuverData;
 use super::observe::Iteration;
 use super::part60::{Part60Check, checks_for, evaluate};
 use super::problem::OutputErrorProblem;
@@ -13,6 +12,8 @@ use super::solver::Outcome;
 use super::spec::FitSpec;
 use super::stats::{Direction, Statistics, Whiteness, rms_error, theil, whiteness};
 use crate::coeffs::Coefficients;
+use crate::coeffs::provenance::{EstimateRecord, Provenance, TurbulenceRecord};
+use crate::dynamics::maneuver::ManeuverData;
 use crate::record::FlightRecord;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::record::maneuver::Maneuver;
@@ -163,14 +164,11 @@ pub struct FitResult {
     pub likelihood: Likelihood,
     /// How the conditions' own estimates differ from the joint one.
     pub split: Option<super::conditions::ConditionSplit>,
-    /// The search for a coefficient that must change with speed, where one was
-    /// run (`fit --find-schedule`).
-    pub schedule_search: Option<super::schedule_search::ScheduleSearch>,
     /// In a fit of both domains, what its frequency-response rows came to.
-    pub frequency: Option<super::both::FrequencyRows>,
+    pub frequency: Option<super::summary::FrequencyRows>,
     /// A filter-error fit's relaxation and turbulence estimates (`None`: output
     /// error).
-    pub filter: Option<super::filter::FilterSummary>,
+    pub filter: Option<super::summary::FilterSummary>,
 }
 
 /// The likelihood of a fit's residuals, with the noise at its estimate.
@@ -417,7 +415,6 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         covariance_cr: st.covariance_cr.clone(),
         likelihood: i.likelihood,
         split: i.split,
-        schedule_search: None,
         frequency: None,
         filter: None,
     }
@@ -555,7 +552,6 @@ impl FitResult {
                 })).collect::<Vec<_>>(),
                 "carriers": sp.carriers.iter().map(|c| json!({"maneuver": c.maneuver, "channel": c.channel.name(), "share": num(c.share)})).collect::<Vec<_>>(),
             })),
-            "schedule_candidates": self.schedule_search.as_ref().map(|s| s.to_json()),
             "domain": if self.frequency.is_some() { "both" } else { "time" },
             "method": self.method(),
             "recommends_filter_error": self.recommends_filter_error(),
@@ -580,80 +576,90 @@ impl FitResult {
         })
     }
 
-    /// The fitted coefficient set as TOML, with a `[provenance]` table.
+    /// Where the fitted set came from.
+    pub fn provenance(&self, name: &str) -> Provenance {
+        let finite = |v: f64| v.is_finite().then_some(v);
+        let (domain, sweeps_record, sweeps_record_sha256, frequency_weight, cost_j) = match &self.frequency {
+            Some(f) => (
+                Some("both".to_string()),
+                Some(f.record.clone()),
+                Some(f.record_sha256.clone().unwrap_or_default()),
+                Some(f.share),
+                Some(f.totals()),
+            ),
+            None => (None, None, None, None, None),
+        };
+        Provenance {
+            name: name.to_string(),
+            tool: Provenance::this_tool(),
+            model_version: crate::model::MODEL_VERSION.to_string(),
+            date: Some(self.date.clone()),
+            record: self.record.clone(),
+            record_sha256: Some(self.record_sha256.clone().unwrap_or_default()),
+            spec: self.spec_origin.clone(),
+            spec_sha256: Some(self.spec_sha256.clone()),
+            spec_text: Some(self.spec_text.clone()),
+            method: Some(self.method().to_string()),
+            domain,
+            frequency_model: None,
+            turbulence: self.filter.as_ref().map(|f| {
+                f.intensities
+                    .iter()
+                    .map(|i| {
+                        (
+                            format!("{}.{}", i.condition, i.axis),
+                            TurbulenceRecord {
+                                sigma_ft_s: i.sigma_ft_s,
+                                std_error_ft_s: finite(i.std_error_ft_s),
+                                category: i.category.to_string(),
+                            },
+                        )
+                    })
+                    .collect()
+            }),
+            sweeps_record,
+            sweeps_record_sha256,
+            frequency_weight,
+            cost_j_before: cost_j.map(|c| c.0),
+            cost_j_after: cost_j.map(|c| c.1),
+            record_rate_hz: Some(self.record_rate_hz),
+            channel_map: self.channel_map.clone(),
+            start: self.start.origin().to_string(),
+            cost_before: Some(self.cost_before),
+            cost_after: Some(self.cost_after),
+            iterations: self.iterations,
+            converged: self.converged(),
+            termination: Some(self.termination().to_string()),
+            maneuvers: self.maneuvers.iter().map(|m| m.maneuver.name.clone()).collect(),
+            estimates: self
+                .coefficients()
+                .map(|p| {
+                    let se = p.std_error.is_finite();
+                    (
+                        p.label.clone(),
+                        EstimateRecord {
+                            baseline: p.baseline,
+                            estimate: p.estimate,
+                            std_error: se.then_some(p.std_error),
+                            std_error_cramer_rao: se.then_some(p.std_error_cramer_rao),
+                            status: Some(p.status.text().to_string()),
+                        },
+                    )
+                })
+                .collect(),
+            nuisance: Some(
+                self.parameters
+                    .iter()
+                    .filter(|p| p.kind != "coefficient")
+                    .map(|p| (p.label.clone(), p.estimate))
+                    .collect(),
+            ),
+        }
+    }
+
+    /// The fitted coefficient set as TOML, with its `[provenance]` table.
     pub fn fitted_toml(&self, name: &str) -> Result<String, crate::coeffs::CoeffError> {
-        let mut prov = toml::Table::new();
-        let s = |v: &str| toml::Value::String(v.to_string());
-        prov.insert("name".into(), s(name));
-        prov.insert("tool".into(), s(&format!("uh1h-fit {}", env!("CARGO_PKG_VERSION"))));
-        prov.insert("model_version".into(), s(crate::model::MODEL_VERSION));
-        prov.insert("date".into(), s(&self.date));
-        prov.insert("record".into(), s(&self.record));
-        prov.insert("record_sha256".into(), s(self.record_sha256.as_deref().unwrap_or("")));
-        prov.insert("spec".into(), s(&self.spec_origin));
-        prov.insert("spec_sha256".into(), s(&self.spec_sha256));
-        prov.insert("spec_text".into(), s(&self.spec_text));
-        prov.insert("method".into(), s(self.method()));
-        if let Some(f) = &self.filter {
-            let mut t = toml::Table::new();
-            for i in &f.intensities {
-                let mut e = toml::Table::new();
-                e.insert("sigma_ft_s".into(), toml::Value::Float(i.sigma_ft_s));
-                if i.std_error_ft_s.is_finite() {
-                    e.insert("std_error_ft_s".into(), toml::Value::Float(i.std_error_ft_s));
-                }
-                e.insert("category".into(), s(i.category));
-                t.insert(format!("{}.{}", i.condition, i.axis), toml::Value::Table(e));
-            }
-            prov.insert("turbulence".into(), toml::Value::Table(t));
-        }
-        if let Some(f) = &self.frequency {
-            prov.insert("domain".into(), s("both"));
-            prov.insert("sweeps_record".into(), s(&f.record));
-            prov.insert("sweeps_record_sha256".into(), s(f.record_sha256.as_deref().unwrap_or("")));
-            prov.insert("frequency_weight".into(), toml::Value::Float(f.share));
-            let (j0, j1) = f.totals();
-            prov.insert("cost_j_before".into(), toml::Value::Float(j0));
-            prov.insert("cost_j_after".into(), toml::Value::Float(j1));
-        }
-        prov.insert("record_rate_hz".into(), toml::Value::Float(self.record_rate_hz));
-        if let Some(m) = &self.channel_map {
-            prov.insert("channel_map".into(), s(m));
-        }
-        prov.insert("start".into(), s(self.start.origin()));
-        prov.insert("cost_before".into(), toml::Value::Float(self.cost_before));
-        prov.insert("cost_after".into(), toml::Value::Float(self.cost_after));
-        prov.insert("iterations".into(), toml::Value::Integer(self.iterations as i64));
-        prov.insert("converged".into(), toml::Value::Boolean(self.converged()));
-        prov.insert("termination".into(), s(self.termination()));
-        prov.insert(
-            "maneuvers".into(),
-            toml::Value::Array(self.maneuvers.iter().map(|m| s(&m.maneuver.name)).collect()),
-        );
-        let mut est = toml::Table::new();
-        for p in self.coefficients() {
-            let mut t = toml::Table::new();
-            t.insert("baseline".into(), toml::Value::Float(p.baseline));
-            t.insert("estimate".into(), toml::Value::Float(p.estimate));
-            if p.std_error.is_finite() {
-                t.insert("std_error".into(), toml::Value::Float(p.std_error));
-                t.insert("std_error_cramer_rao".into(), toml::Value::Float(p.std_error_cramer_rao));
-            }
-            t.insert("status".into(), s(p.status.text()));
-            est.insert(p.label.clone(), toml::Value::Table(t));
-        }
-        prov.insert("estimates".into(), toml::Value::Table(est));
-        // The nuisance parameters at the estimate (initial-condition and control
-        // offsets, biases, delays): with the coefficients they reproduce the fit's
-        // responses exactly, which is what `uh1h-fit accept` and `check` re-fly.
-        let nuisance: toml::Table = self
-            .parameters
-            .iter()
-            .filter(|p| p.kind != "coefficient")
-            .map(|p| (p.label.clone(), toml::Value::Float(p.estimate)))
-            .collect();
-        prov.insert("nuisance".into(), toml::Value::Table(nuisance));
-        self.fitted.to_toml_string(&[("provenance", prov)])
+        self.provenance(name).write(&self.fitted)
     }
 }
 

@@ -18,8 +18,10 @@
 //! [`REQUIRED_P`], its BIC falls, and it lowers some condition's residual
 //! variance by more than [`super::conditions::MATERIAL_SAVING`].
 
+use super::error::FitError;
+use super::result::{FitResult, ParamStatus};
 use super::significance::LikelihoodRatio;
-use super::{FitError, FitResult, FitSpec};
+use super::spec::FitSpec;
 use crate::coeffs::schedule::fmt_kt;
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
@@ -80,7 +82,7 @@ impl Candidate {
     /// The values as a line says them: `hover 15.807, 60kt 17.494` (with their
     /// standard errors, `± 0.031`, if `with_se`).
     pub fn values_text(&self, with_se: bool) -> String {
-        let sig = crate::review::report::sig;
+        let sig = crate::text::sig;
         let v: Vec<String> = self
             .values
             .iter()
@@ -197,7 +199,7 @@ pub fn find_schedule(
     let dropped: Vec<String> = joint
         .parameters
         .iter()
-        .filter(|p| p.status == super::ParamStatus::InsensitiveFixed)
+        .filter(|p| p.status == ParamStatus::InsensitiveFixed)
         .map(|p| p.label.clone())
         .collect();
     let mut fit_spec = spec.clone();
@@ -209,7 +211,7 @@ pub fn find_schedule(
     // point: the test compares like with like, whatever the last few digits of
     // the joint fit's convergence (its noise weights settle slowly).
     progress(0, 0, "the one-set model, refitted");
-    let null = super::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
+    let null = super::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
     let nll0 = null.likelihood.nll;
 
     let mut plans: Vec<(String, CandidateKind, FitSpec)> = Vec::new();
@@ -251,7 +253,7 @@ pub fn find_schedule(
             fit: None,
             error: Some(e),
         };
-        let res = match super::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
+        let res = match super::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(e) => {
@@ -289,7 +291,7 @@ pub fn find_schedule(
         };
         // The parameters' own order in the covariance is the problem's, which the
         // result's parameter list follows after the dropped coefficients.
-        let offset = res.parameters.iter().take_while(|p| p.status == super::ParamStatus::InsensitiveFixed).count();
+        let offset = res.parameters.iter().take_while(|p| p.status == ParamStatus::InsensitiveFixed).count();
         let shifted: Vec<Vec<(usize, f64)>> =
             // (a direction on a coefficient the refit dropped has no place in its covariance)
             direction.iter().map(|d| d.iter().filter_map(|&(i, x)| Some((i.checked_sub(offset)?, x))).collect()).collect();

@@ -1,21 +1,24 @@
-//! Sensitivities of a fit's predictions to its parameters, dy/dθ, held block-sparse
-//! by maneuver; the weighted normal equations they give; and the one inverse of a
-//! symmetric positive semi-definite matrix that the solver and the statistics share.
+//! Sensitivities of the output-error problem's predictions to its parameters,
+//! dy/dθ, held block-sparse by maneuver ([`BlockJacobian`]).
 //!
 //! Sensitivities come from the variational equations (one pass per maneuver, in
-//! parallel; [`crate::dynamics::variational`]) or, on request and for the
-//! filter-error method, from finite differences of the simulation in parallel
-//! over parameters and maneuvers.  Forward ones steer the iterations; the
-//! statistics take forward variational ones, or central finite differences;
-//! those of the biases are exact (a bias moves its channel one for one).
+//! parallel; [`crate::dynamics::variational`]) or, on request, from finite
+//! differences of the simulation in parallel over parameters and maneuvers;
+//! the finite differences take any prediction of a maneuver, so that the
+//! filter-error method differences its filtered ones with them.  Forward ones
+//! steer the iterations; the statistics take forward variational ones, or
+//! central finite differences; those of the biases are exact in output error
+//! (a bias moves its channel one for one).
+
+use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-use super::FitError;
+use super::error::FitError;
+use super::jacobian::{BlockJacobian, Difference, JacBlock};
 use super::params::ParamKind;
-use super::problem::Models;
-use super::problem::OutputErrorProblem;
+use super::problem::{Models, OutputErrorProblem, Predictions};
 use super::spec::SensitivityMethod;
 use crate::dynamics::sim::SampledInputs;
 use crate::dynamics::trim::TrimResult;
@@ -59,204 +62,6 @@ fn input_shift(nominal: &SampledInputs, perturbed: &SampledInputs, eps: f64) -> 
     if first.iter().all(|v| *v == 0.0) { Some(None) } else { Some(Some(first.map(|v| v / eps))) }
 }
 
-/// Sensitivities dy/dθ held by maneuver: a maneuver's block has a column only for
-/// the parameters that move it (its own biases and initial conditions, and every
-/// shared one), so per-maneuver parameters cost no dense storage.
-#[derive(Debug, Clone)]
-pub struct BlockJacobian {
-    pub n_params: usize,
-    pub blocks: Vec<JacBlock>,
-    /// Rows beyond the maneuvers' (priors, penalties): (row, parameter,
-    /// d(row)/d(parameter)), the entries of one row consecutive.
-    pub priors: Vec<(usize, usize, f64)>,
-}
-
-/// The sensitivities of one maneuver's rows.
-#[derive(Debug, Clone)]
-pub struct JacBlock {
-    pub maneuver: usize,
-    pub first_row: usize,
-    /// Parameter index of each column.
-    pub cols: Vec<usize>,
-    /// rows × cols.
-    pub j: DMatrix<f64>,
-}
-
-impl BlockJacobian {
-    /// The weighted normal equations: H = JᵀW²J and b = JᵀW²r, with row weights `w`.
-    pub fn normal_equations(&self, w: &DVector<f64>, r: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>) {
-        self.normal_equations_of(w, r, |_| true, true)
-    }
-
-    /// [`Self::normal_equations`] of the maneuver blocks `keep` selects, with the
-    /// extra rows (priors, penalties) or without.
-    pub fn normal_equations_of(
-        &self,
-        w: &DVector<f64>,
-        r: &DVector<f64>,
-        keep: impl Fn(&JacBlock) -> bool,
-        extra_rows: bool,
-    ) -> (DMatrix<f64>, DVector<f64>) {
-        let n = self.n_params;
-        let kept: Vec<&JacBlock> = self.blocks.iter().filter(|b| keep(b)).collect();
-        let parts: Vec<(DMatrix<f64>, DVector<f64>)> = kept
-            .par_iter()
-            .map(|b| {
-                // Jᵀ (one copy), its columns (J's rows, contiguous) scaled by
-                // w², then JᵀW²J by one blocked product and JᵀW²r.
-                let nr = b.j.nrows();
-                let wb = w.rows(b.first_row, nr);
-                let mut jt = b.j.transpose();
-                for (mut col, &wi) in jt.column_iter_mut().zip(wb.iter()) {
-                    col *= wi * wi;
-                }
-                let h = &jt * &b.j;
-                let g = jt * r.rows(b.first_row, nr);
-                (h, g)
-            })
-            .collect();
-        let mut h = DMatrix::zeros(n, n);
-        let mut g = DVector::zeros(n);
-        for (b, (hb, gb)) in kept.iter().zip(parts) {
-            for (a, &ca) in b.cols.iter().enumerate() {
-                g[ca] += gb[a];
-                for (c, &cc) in b.cols.iter().enumerate() {
-                    h[(ca, cc)] += hb[(a, c)];
-                }
-            }
-        }
-        // Extra rows: a prior's touches one parameter; a penalty row (see
-        // `pareto`) may touch many, and adds their cross terms.
-        let extra: &[(usize, usize, f64)] = if extra_rows { &self.priors } else { &[] };
-        for (k, &(row, p, d)) in extra.iter().enumerate() {
-            let wi = w[row];
-            g[p] += wi * wi * d * r[row];
-            for &(_, q, d2) in extra[k..].iter().take_while(|x| x.0 == row) {
-                h[(p, q)] += wi * wi * d * d2;
-                if q != p {
-                    h[(q, p)] += wi * wi * d * d2;
-                }
-            }
-        }
-        (h, g)
-    }
-}
-
-impl BlockJacobian {
-    /// Schubert's sparse Broyden update after a step `s` that changed the
-    /// predictions by `dy` (data rows): each block's columns that are not
-    /// `exact` get the rank-one correction that makes the block reproduce the
-    /// change, J_b += (dy_b − J_b s_b) s̃_bᵀ / ‖s̃_b‖², in parameters scaled by
-    /// `scale` (so that units do not weigh in).  Exact columns (a bias moves its
-    /// channel one for one) and the prior rows are left as they are.
-    pub fn secant_update(&mut self, s: &DVector<f64>, dy: &DVector<f64>, scale: &DVector<f64>, exact: &[bool]) {
-        self.blocks.par_iter_mut().for_each(|b| {
-            let sc: Vec<f64> = b.cols.iter().map(|&c| s[c]).collect();
-            // s̃/scale: the update's direction in the unscaled parameters.
-            let dir: Vec<f64> = b
-                .cols
-                .iter()
-                .zip(&sc)
-                .map(|(&c, &sv)| if exact[c] { 0.0 } else { sv / (scale[c] * scale[c]) })
-                .collect();
-            let denom: f64 =
-                b.cols.iter().zip(&sc).filter(|(c, _)| !exact[**c]).map(|(&c, &sv)| (sv / scale[c]).powi(2)).sum();
-            if !(denom > 0.0 && denom.is_finite()) {
-                return;
-            }
-            let sv = DVector::from_vec(sc);
-            let predicted = &b.j * &sv;
-            let nr = b.j.nrows();
-            let miss = DVector::from_fn(nr, |i, _| (dy[b.first_row + i] - predicted[i]) / denom);
-            if !miss.iter().all(|m| m.is_finite()) {
-                return;
-            }
-            for (c, &d) in dir.iter().enumerate() {
-                if d != 0.0 {
-                    b.j.column_mut(c).axpy(d, &miss, 1.0);
-                }
-            }
-        });
-    }
-}
-
-/// Finite-difference scheme of the sensitivities.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Difference {
-    Forward,
-    Central,
-}
-
-/// The inverse of a symmetric positive semi-definite matrix: Cholesky of the
-/// Jacobi-scaled matrix (unit diagonal, so that parameters of different units
-/// do not spoil the conditioning), else its pseudo-inverse, which drops the
-/// directions with singular values below 1e-12 of the largest.  A matrix with a
-/// non-positive diagonal element gets that row and column as NaN.
-pub fn spd_inverse(m: &DMatrix<f64>) -> DMatrix<f64> {
-    let n = m.nrows();
-    let s: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].abs().sqrt().max(1e-150)).collect();
-    let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * s[i] * s[j]);
-    let inv = match scaled.clone().cholesky() {
-        Some(c) => c.inverse(),
-        None => {
-            let svd = scaled.svd(true, true);
-            let eps = 1e-12 * svd.singular_values.max();
-            svd.pseudo_inverse(eps).unwrap_or_else(|_| DMatrix::from_element(n, n, f64::NAN))
-        }
-    };
-    // A parameter the matrix holds no information on has no variance to give.
-    let void: Vec<bool> = (0..n).map(|i| m[(i, i)].is_nan() || m[(i, i)] <= 0.0).collect();
-    DMatrix::from_fn(n, n, |i, j| if void[i] || void[j] { f64::NAN } else { inv[(i, j)] * s[i] * s[j] })
-}
-
-/// The diagonal of [`spd_inverse`] where `which` asks (NaN elsewhere): from the
-/// Cholesky factor L, (M⁻¹)_ii = ‖L⁻¹ e_i‖², one triangular solve per entry
-/// asked for, in place of the whole inverse (the fit's step test needs the
-/// coefficients' variances alone: 13 of 229 parameters by default).  A matrix
-/// that is not positive definite takes the pseudo-inverse's diagonal, as
-/// [`spd_inverse`] does.
-pub fn spd_inverse_diagonal(m: &DMatrix<f64>, which: &[bool]) -> Vec<f64> {
-    let n = m.nrows();
-    let s: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].abs().sqrt().max(1e-150)).collect();
-    let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * s[i] * s[j]);
-    let Some(chol) = scaled.cholesky() else {
-        let inv = spd_inverse(m);
-        return (0..n).map(|i| if which[i] { inv[(i, i)] } else { f64::NAN }).collect();
-    };
-    let l = chol.l_dirty();
-    let mut y = vec![0.0; n];
-    (0..n)
-        .map(|i| {
-            if !which[i] || m[(i, i)].is_nan() || m[(i, i)] <= 0.0 {
-                return f64::NAN;
-            }
-            // L y = e_i by forward substitution: y is zero above i.
-            y[i] = 1.0 / l[(i, i)];
-            for k in i + 1..n {
-                let acc: f64 = (i..k).map(|j| l[(k, j)] * y[j]).sum();
-                y[k] = -acc / l[(k, k)];
-            }
-            y[i..].iter().map(|v| v * v).sum::<f64>() * s[i] * s[i]
-        })
-        .collect()
-}
-
-/// Solve `a x = b` for a symmetric positive (semi-)definite `a`, scaled as
-/// [`spd_inverse`] scales it: Cholesky, else the least-squares solution through
-/// the SVD.  `None` when no finite solution comes out.
-pub fn spd_solve(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
-    let n = a.nrows();
-    let s: Vec<f64> = (0..n).map(|i| 1.0 / a[(i, i)].abs().sqrt().max(1e-150)).collect();
-    let scaled = DMatrix::from_fn(n, n, |i, j| a[(i, j)] * s[i] * s[j]);
-    let bs = DVector::from_fn(n, |i, _| b[i] * s[i]);
-    let x = match scaled.clone().cholesky() {
-        Some(ch) => ch.solve(&bs),
-        None => scaled.svd(true, true).solve(&bs, 1e-12).ok()?,
-    };
-    let x = DVector::from_fn(n, |i, _| x[i] * s[i]);
-    x.iter().all(|v| v.is_finite()).then_some(x)
-}
-
 impl OutputErrorProblem {
     /// Sensitivities of the predictions, dy/dθ, by maneuver, for the statistics
     /// (the residuals' Jacobian is the negative; prior rows hold 1/sigma): by
@@ -269,18 +74,24 @@ impl OutputErrorProblem {
     /// of the same passes, measured with a refresh every 8 samples), at half
     /// the cost.
     pub fn jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
-        let variational = self.spec.options.sensitivities == SensitivityMethod::Variational && self.filter.is_none();
-        self.jacobian_with(theta, if variational { Difference::Forward } else { Difference::Central })
+        self.jacobian_with(theta, self.statistics_difference())
+    }
+
+    /// The differences of the statistics' sensitivities: forward by the
+    /// variational equations, central by finite differences.
+    pub fn statistics_difference(&self) -> Difference {
+        match self.spec.options.sensitivities {
+            SensitivityMethod::Variational => Difference::Forward,
+            SensitivityMethod::Differences => Difference::Central,
+        }
     }
 
     /// Sensitivities by the spec's method ([`SensitivityMethod`]) and the chosen
     /// differences: forward ones steer the iterations; for finite differences
     /// central ones give the statistics.  The variational equations can be
-    /// centred too (a coefficient's forcing from the models on either side);
-    /// the filter-error method's filtered predictions are differenced.
+    /// centred too (a coefficient's forcing from the models on either side).
     pub fn jacobian_with(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
-        // (the filter's predictions have no variational equations here)
-        if self.spec.options.sensitivities == SensitivityMethod::Variational && self.filter.is_none() {
+        if self.spec.options.sensitivities == SensitivityMethod::Variational {
             return self.jacobian_variational(theta, difference);
         }
         self.jacobian_by_differences(theta, difference)
@@ -288,23 +99,43 @@ impl OutputErrorProblem {
 
     /// Sensitivities by finite differences of whole simulations, whatever the spec
     /// asks for: one or two perturbed simulations per parameter and maneuver (the
-    /// filter-error method's, and the check of the variational ones).
+    /// check of the variational ones).
     pub fn jacobian_by_differences(
         &self,
         theta: &DVector<f64>,
         difference: Difference,
     ) -> Result<BlockJacobian, FitError> {
+        let base = match difference {
+            Difference::Forward => Some(self.predictions(theta)?),
+            Difference::Central => None,
+        };
+        let predict = |m: &Uh1h, t: &TrimResult, x: &DVector<f64>, mi: usize| self.predict_trimmed(m, t, x, mi);
+        self.differences_of(theta, base, predict, true)
+    }
+
+    /// Sensitivities of any prediction of the maneuvers (`predict`, from a
+    /// maneuver's model and trim) by finite differences: forward from the
+    /// predictions `base` at `theta`, else central.  A bias moves its channel
+    /// one for one where `exact_biases` (output error), and is differenced like
+    /// the rest otherwise (through a filter it enters the innovations and with
+    /// them every corrected state).
+    pub fn differences_of<F>(
+        &self,
+        theta: &DVector<f64>,
+        base: Option<Arc<Predictions>>,
+        predict: F,
+        exact_biases: bool,
+    ) -> Result<BlockJacobian, FitError>
+    where
+        F: Fn(&Uh1h, &TrimResult, &DVector<f64>, usize) -> Result<Vec<Vec<f64>>, FitError> + Sync,
+    {
         let nm = self.maneuvers.len();
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
-        // Tasks: the (parameter, maneuver) pairs that need simulations.  A bias
-        // moves its channel one for one in output error; through a filter it
-        // enters the innovations and with them every corrected state, and is
-        // differenced like the rest.
-        let filtered = self.filter.is_some();
+        // Tasks: the (parameter, maneuver) pairs that need simulations.
         let mut tasks = Vec::new();
         for (m, cs) in cols.iter().enumerate() {
             for &j in cs {
-                if filtered || !matches!(self.params[j].kind, ParamKind::Bias { .. }) {
+                if !exact_biases || !matches!(self.params[j].kind, ParamKind::Bias { .. }) {
                     tasks.push((j, m));
                 }
             }
@@ -313,10 +144,6 @@ impl OutputErrorProblem {
         // Parameters that are not coefficients leave the trim alone: trim once.
         let trims: Vec<TrimResult> =
             (0..nm).into_par_iter().map(|m| self.trim_maneuver(nominal.of(m), m)).collect::<Result<_, _>>()?;
-        let base = match difference {
-            Difference::Forward => Some(self.predictions(theta)?),
-            Difference::Central => None,
-        };
         // ((parameter, maneuver), d(outputs)/d(parameter) per output and sample)
         type Column = ((usize, usize), Vec<Vec<f64>>);
         let columns: Vec<Column> = tasks
@@ -345,9 +172,11 @@ impl OutputErrorProblem {
                         return Ok(b[m].clone());
                     }
                     if matches!(p.kind, ParamKind::Coefficient { .. }) {
-                        self.predict_maneuver(&self.model_for(x, m)?, x, m)
+                        let model = self.model_for(x, m)?;
+                        let t = self.trim_maneuver(&model, m)?;
+                        predict(&model, &t, x, m)
                     } else {
-                        self.predict_trimmed(nominal.of(m), &trims[m], x, m)
+                        predict(nominal.of(m), &trims[m], x, m)
                     }
                 };
                 let (yh, yl) = (predict(&hi)?, predict(&lo)?);
@@ -366,10 +195,10 @@ impl OutputErrorProblem {
                 }
             }
         }
-        if !filtered {
+        if exact_biases {
             self.exact_bias_columns(&mut blocks);
         }
-        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, difference)? })
+        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
     }
 
     /// Sensitivities by the variational equations
@@ -529,7 +358,7 @@ impl OutputErrorProblem {
                 Ok(blk)
             })
             .collect::<Result<_, FitError>>()?;
-        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.extra_rows(theta, difference)? })
+        Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
     }
 
     /// One zero block per maneuver, with the columns `cols[m]`.
@@ -560,18 +389,8 @@ impl OutputErrorProblem {
         }
     }
 
-    /// The rows after the maneuvers' in the sensitivities: the priors' and the
-    /// frequency responses' (a fit in both domains, by `difference`).
-    fn extra_rows(&self, theta: &DVector<f64>, difference: Difference) -> Result<Vec<(usize, usize, f64)>, FitError> {
-        let mut rows = self.prior_rows();
-        if let Some(f) = &self.frequency {
-            rows.extend(f.sensitivities(theta, difference, self.frequency_first_row())?);
-        }
-        Ok(rows)
-    }
-
     /// The prior rows of the sensitivities: (row, parameter, 1/sigma).
-    fn prior_rows(&self) -> Vec<(usize, usize, f64)> {
+    pub fn prior_rows(&self) -> Vec<(usize, usize, f64)> {
         self.prior_params
             .iter()
             .enumerate()
@@ -583,6 +402,8 @@ impl OutputErrorProblem {
     /// outputs whose parameters include all of this one's (matched by label), as
     /// this problem's: the screening's sensitivities at the start serve the first
     /// iteration of a fit that fixed some coefficients.  `None` if they do not fit.
+    /// (Rows after the priors are the wrapping problem's to carry over: see
+    /// [`Self::reused_parameter`].)
     pub fn reuse_jacobian(&self, j: &BlockJacobian, from: &OutputErrorProblem) -> Option<BlockJacobian> {
         if from.n_data_rows != self.n_data_rows || j.blocks.len() != self.maneuvers.len() {
             return None;
@@ -610,60 +431,13 @@ impl OutputErrorProblem {
                 Some(JacBlock { maneuver: m, first_row, cols, j: jm })
             })
             .collect::<Option<Vec<_>>>()?;
-        let mut priors = self.prior_rows();
-        // The frequency rows' entries, in this problem's rows and parameters (a
-        // dropped coefficient's go with it).
-        if self.frequency.is_some() != from.frequency.is_some() {
-            return None;
-        }
-        if self.frequency.is_some() {
-            let (old_first, new_first) = (from.frequency_first_row(), self.frequency_first_row());
-            for &(row, p, d) in j.priors.iter().filter(|e| e.0 >= old_first) {
-                if let Some(q) = old_index.iter().position(|&o| o == p) {
-                    priors.push((row - old_first + new_first, q, d));
-                }
-            }
-        }
-        Some(BlockJacobian { n_params: self.params.len(), blocks, priors })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A symmetric positive definite matrix of badly mixed scales, and one with a
-    /// parameter the information misses.
-    fn spd(n: usize) -> DMatrix<f64> {
-        let a =
-            DMatrix::from_fn(n + 3, n, |i, j| ((i * 7 + j * 13) % 11) as f64 - 5.0 + if i == j { 9.0 } else { 0.0 });
-        let s = DMatrix::from_diagonal(&DVector::from_fn(n, |i, _| 10f64.powi(i as i32 % 5 - 2)));
-        &s * a.transpose() * a * &s
+        Some(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
     }
 
-    #[test]
-    fn the_inverse_diagonal_is_that_of_the_inverse() {
-        let m = spd(12);
-        let which: Vec<bool> = (0..12).map(|i| i % 3 != 1).collect();
-        let inv = spd_inverse(&m);
-        let d = spd_inverse_diagonal(&m, &which);
-        for i in 0..12 {
-            if which[i] {
-                assert!((d[i] / inv[(i, i)] - 1.0).abs() < 1e-10, "{i}: {} vs {}", d[i], inv[(i, i)]);
-            } else {
-                assert!(d[i].is_nan());
-            }
-        }
-        // Not positive definite (a parameter without information): the
-        // pseudo-inverse's, NaN for the blind one.
-        let mut blind = m.clone();
-        blind.row_mut(4).fill(0.0);
-        blind.column_mut(4).fill(0.0);
-        let all = vec![true; 12];
-        let (d, inv) = (spd_inverse_diagonal(&blind, &all), spd_inverse(&blind));
-        assert!(d[4].is_nan());
-        for i in (0..12).filter(|&i| i != 4) {
-            assert!((d[i] / inv[(i, i)] - 1.0).abs() < 1e-10, "{i}");
-        }
+    /// This problem's index of parameter `p` of `from` (matched by label and
+    /// kind), if it has it.
+    pub fn reused_parameter(&self, p: usize, from: &OutputErrorProblem) -> Option<usize> {
+        let q = from.params.get(p)?;
+        self.params.iter().position(|x| x.label == q.label && x.kind == q.kind)
     }
 }

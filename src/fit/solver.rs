@@ -38,9 +38,9 @@
 use argmin::core::{Error, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use nalgebra::{DMatrix, DVector};
 
+use super::jacobian::{BlockJacobian, Difference, spd_inverse_diagonal, spd_solve};
 use super::noise::NoiseModel;
 use super::profile::{Profile, Stopwatch};
-use super::sensitivity::{BlockJacobian, Difference, spd_inverse_diagonal, spd_solve};
 
 /// The argmin state of the fit: parameters, residuals and the last Jacobian.
 pub type LmState = IterState<DVector<f64>, (), BlockJacobian, (), DVector<f64>, f64>;
@@ -481,7 +481,7 @@ mod tests {
     use nalgebra::{DMatrix, DVector};
 
     use super::*;
-    use crate::fit::sensitivity::JacBlock;
+    use crate::fit::jacobian::JacBlock;
 
     /// A problem given by its residual function and its residual Jacobian.
     struct Analytic {

@@ -213,6 +213,16 @@ pub enum FrequencyModel {
     Linearised,
 }
 
+impl FrequencyModel {
+    /// The name the spec gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            FrequencyModel::Flown => "flown",
+            FrequencyModel::Linearised => "linearised",
+        }
+    }
+}
+
 fn d_frequency_model() -> FrequencyModel {
     FrequencyModel::Flown
 }
@@ -358,7 +368,7 @@ pub struct ManeuverSelection {
     #[serde(default)]
     pub exclude: Vec<String>,
     #[serde(default)]
-    pub conditions: Vec<String>,
+    pub conditions: Vec<crate::record::maneuver::Condition>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -424,6 +434,14 @@ pub const IC_STATES: [StateId; 10] = [
 ];
 
 impl FitSpec {
+    /// The window the fit cuts each maneuver by.
+    pub fn window_span(&self) -> crate::dynamics::maneuver::WindowSpan {
+        crate::dynamics::maneuver::WindowSpan {
+            pre_input_s: self.options.pre_input_s,
+            max_window_s: self.options.max_window_s,
+        }
+    }
+
     pub fn default_spec() -> Result<FitSpec, SpecError> {
         Self::from_toml_str(DEFAULT_SPEC, "fits/specs/default.toml (built in)")
     }
@@ -560,11 +578,6 @@ impl FitSpec {
                 return Err(err(format!("delays.{k}: need 0 <= initial <= max, 0 < max <= 2 s")));
             }
             delays.insert(ch, *d);
-        }
-        for c in &raw.maneuvers.conditions {
-            if crate::record::maneuver::Condition::parse(c).is_none() {
-                return Err(err(format!("maneuvers.conditions: `{c}` is not `hover` or an airspeed like `60kt`")));
-            }
         }
         Ok(FitSpec {
             options: raw.fit.clone(),

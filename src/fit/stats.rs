@@ -21,9 +21,10 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::estimator::ExtraScores;
+use super::jacobian::{BlockJacobian, spd_inverse};
 use super::noise::NoiseModel;
 use super::problem::OutputErrorProblem;
-use super::sensitivity::{BlockJacobian, spd_inverse};
 
 /// Covariances and what derives from them.
 #[derive(Debug, Clone)]
@@ -101,14 +102,17 @@ fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64> {
     h
 }
 
-/// Statistics at the estimate from the sensitivities `jac` (dy/dθ), the residuals
-/// `r` (z − y) and the noise model's row weights.
+/// Statistics at the estimate of a fit on `problem`'s maneuvers from the
+/// sensitivities `jac` (dy/dθ), the residuals `r` (z − y) and the noise model's
+/// row weights; `extra` the rows an estimator adds after the data and prior
+/// rows, with their scores' part of the sandwich.
 pub fn analyze(
     problem: &OutputErrorProblem,
     theta: &DVector<f64>,
     jac: &BlockJacobian,
     r: &DVector<f64>,
     noise: &NoiseModel,
+    extra: Option<ExtraScores>,
 ) -> Statistics {
     let n = theta.len();
     let w = &noise.row_weights();
@@ -168,18 +172,17 @@ pub fn analyze(
             }
         }
     }
-    // Rows after the maneuvers', white: a prior's by construction, taken at its
-    // information w·∂y/∂θ; a frequency row's (a fit in both domains, weighted
-    // other than by the likelihood: see `super::both`) at its score w²·r·∂y/∂θ.
+    // Rows after the maneuvers': a prior's, white by construction, taken at its
+    // information w·∂y/∂θ; those an estimator adds (a fit in both domains'
+    // frequency rows, weighted other than by the likelihood: see
+    // `super::joint`) at their scores.
     let channels = noise.row_channels();
-    let first_frequency_row = problem.frequency.as_ref().map_or(usize::MAX, |_| problem.frequency_first_row());
-    if let Some(f) = &problem.frequency {
-        let entries: Vec<(usize, usize, f64)> =
-            jac.priors.iter().copied().filter(|e| e.0 >= first_frequency_row).collect();
-        meat += f.score_covariance(&entries, w, r, first_frequency_row, n);
+    let first_extra_row = extra.as_ref().map_or(usize::MAX, |e| e.first_row);
+    if let Some(e) = extra {
+        meat += e.meat;
     }
     let mut k = 0;
-    while k < jac.priors.len() && jac.priors[k].0 < first_frequency_row {
+    while k < jac.priors.len() && jac.priors[k].0 < first_extra_row {
         let row = jac.priors[k].0;
         let end = k + jac.priors[k..].iter().take_while(|e| e.0 == row).count();
         let scale = if channels.get(row).copied().flatten().is_some() { w[row] * w[row] * r[row] } else { w[row] };
@@ -378,7 +381,7 @@ mod tests {
 
     #[test]
     fn the_running_bartlett_sum_is_the_direct_one() {
-        let mut rng = crate::synth::rng::Rng::new(11);
+        let mut rng = crate::rng::Rng::new(11);
         assert!(bartlett_smoothed(&[], 0, 3, 0).is_empty(), "no samples, no panic");
         for (n, nc, lags) in [(50, 3, 7), (40, 2, 39), (5, 1, 0), (30, 4, 1)] {
             let g: Vec<f64> = (0..n * nc).map(|_| rng.normal()).collect();
@@ -413,7 +416,7 @@ mod tests {
 
     #[test]
     fn white_noise_is_white_and_a_sine_is_not() {
-        let mut rng = crate::synth::rng::Rng::new(3);
+        let mut rng = crate::rng::Rng::new(3);
         let noise: Vec<f64> = (0..2000).map(|_| rng.normal()).collect();
         assert!(whiteness(&noise).white);
         let sine: Vec<f64> = (0..2000).map(|k| (k as f64 * 0.05).sin()).collect();

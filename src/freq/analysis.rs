@@ -13,7 +13,6 @@ use crate::model::Uh1h;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::record::maneuver::{Condition, Maneuver, Shape};
-use crate::review::display;
 
 /// One response pair, flight and model, with its metrics.
 #[derive(Debug, Clone)]
@@ -66,7 +65,7 @@ fn db_of(r: &Response, gain: f64) -> Vec<f64> {
 
 /// The pair of one response, in display units.
 pub fn pair(r: &SweepResponse) -> Pair {
-    let gain = display(r.output, 1.0);
+    let gain = r.output.display_of_model(1.0);
     let mag_db = db_of(&r.flight, gain);
     let phase_deg = r.flight.phase_deg();
     let coherence = r.flight.coherence.clone();
@@ -173,17 +172,13 @@ pub fn analyse_record(
     }
     if pairs.is_empty() {
         let shapes: Vec<String> = maneuvers.iter().map(|m| format!("{} ({})", m.name, m.shape.name())).collect();
-        return Err(FreqError::Sweep {
-            name: record.source.clone(),
-            detail: if sweeps.is_empty() {
-                format!(
-                    "no frequency sweep in the record to analyse (its maneuvers: {})",
-                    if shapes.is_empty() { "none".to_string() } else { shapes.join(", ") }
-                )
-            } else {
-                format!("no sweep could be analysed: {}", warnings.join("; "))
-            },
-        });
+        if sweeps.is_empty() {
+            return Err(FreqError::NoSweeps {
+                record: record.source.clone(),
+                maneuvers: if shapes.is_empty() { "none".to_string() } else { shapes.join(", ") },
+            });
+        }
+        return Err(FreqError::NoneAnalysed { record: record.source.clone(), why: warnings.join("; ") });
     }
     Ok(Analysis { record: record.source.clone(), coefficients: base.origin().to_string(), pairs, warnings })
 }

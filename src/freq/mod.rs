@@ -35,7 +35,6 @@
 use nalgebra::{Complex, DMatrix};
 
 pub mod analysis;
-pub mod fit;
 pub mod metrics;
 pub mod spectral;
 pub mod sweep;
@@ -181,7 +180,7 @@ mod tests {
 
     /// Gaussian noise from the crate's own generator.
     fn noise(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
-        let mut rng = crate::synth::rng::Rng::new(seed);
+        let mut rng = crate::rng::Rng::new(seed);
         (0..n).map(|_| sigma * rng.normal()).collect()
     }
 

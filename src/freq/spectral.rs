@@ -209,7 +209,7 @@ mod tests {
     fn conditioning_removes_a_correlated_second_input() {
         let dt = 0.02;
         let n: usize = 6000;
-        let mut rng = crate::synth::rng::Rng::new(3);
+        let mut rng = crate::rng::Rng::new(3);
         // x1 broadband; x2 = 0.6 x1 (one step late) + its own noise.
         let x1: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
         let x2: Vec<f64> = (0..n).map(|k| 0.6 * x1[k.saturating_sub(1)] + 0.5 * rng.normal()).collect();

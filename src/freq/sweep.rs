@@ -31,10 +31,9 @@ use thiserror::Error;
 use super::{Response, WindowSpectra, conditioned, log_grid, window_spectra};
 use crate::dynamics::integrate::Method;
 use crate::dynamics::linearize::{LinearSystem, linear_system};
+use crate::dynamics::maneuver::{ManeuverData, ManeuverError, WindowSpan};
 use crate::dynamics::sim::{SimError, outputs};
 use crate::dynamics::trim::{TrimError, TrimRequest, trim};
-use crate::fit::maneuver_data::ManeuverData;
-use crate::fit::spec::FitSpec;
 use crate::model::{ModelError, Uh1h};
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
@@ -63,8 +62,16 @@ pub fn grid() -> Vec<f64> {
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum FreqError {
-    #[error("sweep `{name}`: {detail}")]
-    Sweep { name: String, detail: String },
+    #[error("sweep `{record}`: no frequency sweep in the record to analyse (its maneuvers: {maneuvers})")]
+    NoSweeps { record: String, maneuvers: String },
+    #[error("sweep `{record}`: no sweep could be analysed: {why}")]
+    NoneAnalysed { record: String, why: String },
+    #[error("sweep `{name}`: is a {shape}, not a sweep")]
+    NotASweep { name: String, shape: &'static str },
+    #[error("sweep `{name}`: the {axis} control does not move in the sweep's window")]
+    Still { name: String, axis: &'static str },
+    #[error("sweep: its window of the record")]
+    Window(#[from] ManeuverError),
     #[error("sweep `{name}`: trim at its condition")]
     Trim {
         name: String,
@@ -169,17 +176,14 @@ fn decimate(v: &[f64], k: usize) -> Vec<f64> {
 
 /// The sweep `m` of `record`, on the analysis base.
 pub fn prepare(record: &FlightRecord, m: &Maneuver) -> Result<SweepData, FreqError> {
-    let bad = |detail: String| FreqError::Sweep { name: m.name.clone(), detail };
     if m.shape != Shape::Sweep {
-        return Err(bad(format!("is a {}, not a sweep", m.shape.name())));
+        return Err(FreqError::NotASweep { name: m.name.clone(), shape: m.shape.name() });
     }
-    let mut spec = FitSpec::default_spec().map_err(|e| bad(e.to_string()))?;
     let analysed = outputs_of(m.axis);
-    spec.outputs = analysed.to_vec();
-    spec.outputs.extend(TRACKED.iter().filter(|c| !analysed.contains(c)));
-    spec.options.pre_input_s = PRE_ONSET_S;
-    spec.options.max_window_s = SWEEP_MAX_S + PRE_ONSET_S;
-    let data = ManeuverData::prepare(record, m, &spec, record.dt_s).map_err(|e| bad(e.to_string()))?;
+    let mut measured = analysed.to_vec();
+    measured.extend(TRACKED.iter().filter(|c| !analysed.contains(c)));
+    let span = WindowSpan { pre_input_s: PRE_ONSET_S, max_window_s: SWEEP_MAX_S + PRE_ONSET_S };
+    let data = ManeuverData::prepare(record, m, span, &measured, record.dt_s)?;
     // (1e-9: a record at exactly 100 Hz averages blocks of 5, not 4)
     let k = ((1.0 / (ANALYSIS_RATE_HZ * record.dt_s) + 1e-9).floor() as usize).max(1);
     let controls: [Vec<f64>; 4] = std::array::from_fn(|a| {
@@ -189,16 +193,16 @@ pub fn prepare(record: &FlightRecord, m: &Maneuver) -> Result<SweepData, FreqErr
     let mut outputs = Vec::new();
     let mut missing = Vec::new();
     if std_dev(&controls[m.axis.index()]) < 1e-6 {
-        return Err(bad(format!("the {} control does not move in the sweep's window", m.axis.name())));
+        return Err(FreqError::Still { name: m.name.clone(), axis: m.axis.name() });
     }
-    let column = |c: Channel| spec.outputs.iter().position(|x| *x == c);
+    let column = |c: Channel| measured.iter().position(|x| *x == c);
     let track = Track {
         samples: (0..data.inputs.len())
             .map(|k| std::array::from_fn(|i| column(TRACKED[i]).map_or(f64::NAN, |j| data.measured[j][k])))
             .collect(),
         trim: std::array::from_fn(|i| column(TRACKED[i]).map_or(f64::NAN, |j| data.measured_trim[j])),
     };
-    for (c, v) in spec.outputs.iter().zip(&data.measured).take(analysed.len()) {
+    for (c, v) in measured.iter().zip(&data.measured).take(analysed.len()) {
         if v.iter().all(|x| x.is_finite()) {
             outputs.push((*c, decimate(v, k)));
         } else {

@@ -492,5 +492,6 @@ pub fn parse_marker_fields(
     if !(start_s.is_finite() && end_s.is_finite() && end_s > start_s) {
         return Err(err(format!("maneuver `{name}`: end_s {end_s} must be after start_s {start_s}")));
     }
-    Ok(ManeuverMarker { name: name.trim().to_string(), condition: condition.trim().to_string(), axis, start_s, end_s })
+    let condition = crate::record::maneuver::Condition::of_label(condition);
+    Ok(ManeuverMarker { name: name.trim().to_string(), condition, axis, start_s, end_s })
 }

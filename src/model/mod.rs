@@ -494,6 +494,19 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_model_is_never_built_from_an_unresolved_schedule() {
+        let text = format!(
+            "{}\n[[schedule]]\nname = \"tail_rotor.T4\"\non = \"airspeed_kt\"\npoints = [0, 60]\nvalues = [13.5, 17.5]\n",
+            crate::coeffs::BASELINE_TOML
+        );
+        let c = Coefficients::from_toml_str(&text, "scheduled.toml").unwrap();
+        let err = Uh1h::from_coeffs(&c).unwrap_err();
+        assert!(err.to_string().contains("tail_rotor.T4") && err.to_string().contains("scheduled.toml"), "{err}");
+        let at_60 = Uh1h::at_condition(&c, 60.0, 0.0).unwrap();
+        assert_eq!(at_60, Uh1h::from_coeffs(&c.at_airspeed(60.0).unwrap()).unwrap());
+    }
+
+    #[test]
     fn every_density_scaled_name_exists() {
         let c = Coefficients::baseline().unwrap();
         for (name, _) in DENSITY_SCALED {

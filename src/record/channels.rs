@@ -280,6 +280,16 @@ impl Channel {
         }
     }
 
+    /// A model-unit value of this channel in its display unit ([`Channel::label`]).
+    pub fn display_of_model(self, model_value: f64) -> f64 {
+        model_value * self.record_per_model() * self.display_per_record()
+    }
+
+    /// A record-unit value of this channel in its display unit.
+    pub fn display_of_record(self, record_value: f64) -> f64 {
+        record_value * self.display_per_record()
+    }
+
     /// Factor from the record unit to the display unit of [`Channel::label`].
     pub fn display_per_record(self) -> f64 {
         match self {

@@ -89,8 +89,15 @@ impl Condition {
         }
     }
 
+    /// The condition of a label a record gives (a marker's): its condition
+    /// where [`Condition::parse`] reads it, else unknown (to be read off the
+    /// airspeed).
+    pub fn of_label(label: &str) -> Condition {
+        Condition::parse(label).unwrap_or(Condition::Unknown)
+    }
+
     /// The condition of its name as records write it: `hover`, `60kt` (also
-    /// `60 kt`, `60KT`).
+    /// `60 kt`, `60KT`, `60 kts`, `60`).
     pub fn parse(name: &str) -> Option<Condition> {
         let kt = nominal_airspeed_ft_s(name)? / FT_S_PER_KT;
         Some(if kt < HOVER_BELOW_KT { Condition::Hover } else { Condition::Forward { kt: kt.round() as u32 } })
@@ -114,14 +121,16 @@ impl Condition {
     }
 }
 
-/// The nominal airspeed a condition name gives: 0 for `hover`, N kt for `Nkt`
-/// (0-150 kt).
+/// The nominal airspeed a condition name gives, ft/s: 0 for `hover`, N kt for
+/// `Nkt` (`N kt`, `N kts`, `N`; 0-150 kt).  The one reader of condition names:
+/// [`Condition::parse`] and the command line's `--condition` take it.
 pub fn nominal_airspeed_ft_s(name: &str) -> Option<f64> {
     let c = name.trim().to_ascii_lowercase();
     if c == "hover" {
         return Some(0.0);
     }
-    let kt: f64 = c.strip_suffix("kt")?.trim().parse().ok()?;
+    let number = c.strip_suffix("kts").or_else(|| c.strip_suffix("kt")).unwrap_or(&c);
+    let kt: f64 = number.trim().parse().ok()?;
     (kt.is_finite() && (0.0..=150.0).contains(&kt)).then_some(kt * FT_S_PER_KT)
 }
 
@@ -138,6 +147,19 @@ impl std::fmt::Display for Condition {
 impl Serialize for Condition {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         s.collect_str(self)
+    }
+}
+
+/// A condition in a spec or a plan: `hover`, `60kt` (as [`Condition::parse`]
+/// reads it) or `unknown`; anything else is an error that names it.
+impl<'de> serde::Deserialize<'de> for Condition {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        if name.trim().eq_ignore_ascii_case("unknown") {
+            return Ok(Condition::Unknown);
+        }
+        Condition::parse(&name)
+            .ok_or_else(|| serde::de::Error::custom(format!("`{name}` is not `hover` or an airspeed like `60kt`")))
     }
 }
 
@@ -608,7 +630,7 @@ fn from_markers(r: &FlightRecord) -> Detection {
             axis,
             shape,
             // A condition the marker names in other words is read off the airspeed.
-            condition: Condition::parse(&m.condition).unwrap_or_else(|| Condition::of_airspeed(airspeed)),
+            condition: if m.condition == Condition::Unknown { Condition::of_airspeed(airspeed) } else { m.condition },
             airspeed_ft_s: airspeed,
             start_s: r.t_s[onset],
             end_s: r.t_s[i1 - 1],

@@ -71,7 +71,9 @@ impl Metadata {
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ManeuverMarker {
     pub name: String,
-    pub condition: String,
+    /// The condition its label names (unknown where the label is not one:
+    /// then the maneuver's measured airspeed tells).
+    pub condition: crate::record::maneuver::Condition,
     pub axis: Axis,
     pub start_s: f64,
     pub end_s: f64,
@@ -214,7 +216,7 @@ mod tests {
         r.metadata.gross_weight_lb = Some(6158.0);
         r.markers.push(ManeuverMarker {
             name: "m1".into(),
-            condition: "hover".into(),
+            condition: crate::record::maneuver::Condition::Hover,
             axis: Axis::Pedal,
             start_s: 0.0,
             end_s: 0.5,

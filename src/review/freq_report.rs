@@ -27,7 +27,7 @@ fn bw(b: &Option<Bandwidth>) -> (String, String) {
 /// the start to the fit (both flown), then the fitted set's responses.  Its Bode
 /// plots draw the start and the fitted set, both flown.
 pub fn fit_markdown(
-    fit: &crate::freq::fit::FrequencyFit,
+    fit: &crate::fit::frequency::FrequencyFit,
     start: &crate::coeffs::Coefficients,
     after: &Analysis,
 ) -> String {
@@ -84,7 +84,7 @@ pub fn fit_markdown(
 /// from the start to the fit, then the fitted set's responses (Bode plots of the
 /// start and the fitted set, both flown).
 pub fn both_markdown(
-    rows: &crate::fit::both::FrequencyRows,
+    rows: &crate::fit::summary::FrequencyRows,
     start: &crate::coeffs::Coefficients,
     after: &Analysis,
 ) -> String {
@@ -195,4 +195,50 @@ pub fn markdown(a: &Analysis) -> String {
         let _ = writeln!(s, "![{} {} / {}]({})\n", p.maneuver, p.output.name(), p.input.name(), plot_name(p));
     }
     s
+}
+
+/// Each response's Bode plot (`after`, with `before` drawn beside it where it
+/// has the same response) into `dir`, each file atomically.
+fn write_plots(dir: &super::RunDir, before: &Analysis, after: &Analysis) -> Result<(), super::ReviewError> {
+    for p in &after.pairs {
+        let s = before.pairs.iter().find(|s| s.maneuver == p.maneuver && s.output == p.output);
+        crate::io::write_atomic(&dir.file(&plot_name(p)), super::plot::bode_svg(p, s)?.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The frequency review of a fit in both domains: each sweep response's Bode
+/// plot (flight, start and fitted set, both flown) and `freq.md` in `dir`.
+pub fn write_both_review(
+    dir: &super::RunDir,
+    sweeps: &crate::fit::joint::Sweeps,
+    start: &crate::coeffs::Coefficients,
+    fitted: &crate::coeffs::Coefficients,
+    rows: &crate::fit::summary::FrequencyRows,
+) -> Result<std::path::PathBuf, super::ReviewError> {
+    let analyse = |c: &crate::coeffs::Coefficients| -> Result<Analysis, super::ReviewError> {
+        let at = sweeps.at_loading(c).map_err(|e| super::ReviewError::Fit(Box::new(e)))?;
+        crate::freq::analysis::analyse_record(&sweeps.record, &sweeps.maneuvers, &at)
+            .map_err(|e| super::ReviewError::Fit(Box::new(e.into())))
+    };
+    let (before, after) = (analyse(start)?, analyse(fitted)?);
+    write_plots(dir, &before, &after)?;
+    let path = dir.file("freq.md");
+    crate::io::write_atomic(&path, both_markdown(rows, start, &after).as_bytes())?;
+    Ok(path)
+}
+
+/// The review of a frequency-domain fit: each response's Bode plot (flight,
+/// start `before` and fitted set `after`, both flown) and `freq.md` in `dir`.
+pub fn write_fit_review(
+    dir: &super::RunDir,
+    fit: &crate::fit::frequency::FrequencyFit,
+    start: &crate::coeffs::Coefficients,
+    before: &Analysis,
+    after: &Analysis,
+) -> Result<std::path::PathBuf, super::ReviewError> {
+    write_plots(dir, before, after)?;
+    let path = dir.file("freq.md");
+    crate::io::write_atomic(&path, fit_markdown(fit, start, after).as_bytes())?;
+    Ok(path)
 }

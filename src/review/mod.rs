@@ -21,8 +21,6 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-use crate::record::channels::Channel;
-
 /// Errors of writing a review.
 #[derive(Debug, Error)]
 #[non_exhaustive]
@@ -35,6 +33,9 @@ pub enum ReviewError {
     Write(#[from] crate::io::WriteError),
     #[error("run name `{0}` must be a plain name (letters, digits, `-`, `_`, `.`)")]
     RunName(String),
+    /// The analysis a review draws failed (the frequency responses of a set).
+    #[error("the review's analysis")]
+    Fit(#[source] Box<crate::fit::FitError>),
 }
 
 /// A run's folder, `reports/<run>/`.
@@ -69,14 +70,4 @@ impl RunDir {
     pub fn file(&self, name: &str) -> PathBuf {
         self.path.join(name)
     }
-}
-
-/// A model-unit value of `ch` in its display unit ([`Channel::label`]).
-pub fn display(ch: Channel, model_value: f64) -> f64 {
-    model_value * ch.record_per_model() * ch.display_per_record()
-}
-
-/// A record-unit value of `ch` in its display unit.
-pub fn display_record(ch: Channel, record_value: f64) -> f64 {
-    record_value * ch.display_per_record()
 }

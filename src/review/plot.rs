@@ -9,7 +9,7 @@
 
 use plotters::prelude::*;
 
-use super::{ReviewError, display};
+use super::ReviewError;
 use crate::fit::result::ManeuverResult;
 use crate::record::channels::Channel;
 use crate::state::Axis;
@@ -126,7 +126,7 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel], filtered: bool) -> 
                 ("pilot inputs, change from trim (in)", lines)
             } else {
                 let (oi, c) = (i - 1, outputs[i - 1]);
-                let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| display(c, *x)).collect() };
+                let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| c.display_of_model(*x)).collect() };
                 (
                     c.label(),
                     vec![

@@ -40,7 +40,7 @@ use rerun::blueprint::{
 use rerun::log::LogMsg;
 use rerun::{RecordingStream, RecordingStreamBuilder, StoreKind};
 
-use super::{ReviewError, display};
+use super::ReviewError;
 use crate::fit::observe::{FitObserver, ParamInfo};
 use crate::fit::{FitResult, LmState};
 use crate::record::channels::Channel;
@@ -670,7 +670,7 @@ pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> 
         let name = part(&m.maneuver.name);
         let tr = &m.trace;
         for (oi, c) in r.outputs.iter().enumerate() {
-            let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| display(*c, *x)).collect() };
+            let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| c.display_of_model(*x)).collect() };
             let base = format!("/responses/{}/{name}", c.name());
             let (z, ys, yf) = (show(&tr.measured[oi]), show(&tr.start[oi]), show(&tr.fitted[oi]));
             send_series(rec, &format!("{base}/flight"), &tr.t_s, &z)?;
@@ -744,8 +744,8 @@ fn iterations_markdown(r: &FitResult) -> String {
             s,
             "| {} | {} | {} | {} | {most} |",
             it.iteration,
-            super::report::sig(it.cost),
-            super::report::sig(it.lambda),
+            crate::text::sig(it.cost),
+            crate::text::sig(it.lambda),
             it.halvings
         );
     }
@@ -814,7 +814,7 @@ pub fn log_record(
     maneuvers: &[crate::record::maneuver::Maneuver],
 ) -> Result<(), ReviewError> {
     for (ch, v) in &record.channels {
-        let shown: Vec<f64> = v.iter().map(|x| display(*ch, *x)).collect();
+        let shown: Vec<f64> = v.iter().map(|x| ch.display_of_model(*x)).collect();
         // One series per data run, so that gaps between runs are not drawn over.
         for (k, run) in record.runs.iter().enumerate() {
             let p = format!("/record/{}/run{k}", ch.name());

@@ -15,22 +15,8 @@ use std::path::{Path, PathBuf};
 use super::{ReviewError, RunDir, plot};
 use crate::fit::FitResult;
 use crate::fit::result::ManeuverResult;
-
-/// Five significant digits for tables: plain decimals in a readable range, else exponent.
-pub fn sig(v: f64) -> String {
-    if !v.is_finite() {
-        return "-".into();
-    }
-    let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if (1e-3..1e5).contains(&a) {
-        let digits = (4 - a.log10().floor() as i32).clamp(0, 7) as usize;
-        format!("{v:.digits$}")
-    } else {
-        format!("{v:.3e}")
-    }
-}
+use crate::fit::schedule_search::ScheduleSearch;
+use crate::text::sig;
 
 fn pct(v: f64) -> String {
     if v.is_finite() { format!("{v:+.1} %") } else { "-".into() }
@@ -159,7 +145,7 @@ fn origin_md(origin: &str) -> String {
     }
 }
 
-pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
+pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_set: Option<&Path>) -> String {
     let mut s = String::new();
     let record = Path::new(&r.record).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(r.record.clone());
     let _ = writeln!(s, "# Fit of `{record}`");
@@ -261,54 +247,8 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
         }
         let _ = writeln!(s);
     }
-    if let Some(search) = &r.schedule_search {
-        let _ = writeln!(s, "## Schedule candidates");
-        let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "Each candidate refitted from the one-set estimate; likelihood ratio against the one-set model \
-             refitted the same way, divided by the colored-residual variance ratio of the added direction \
-             (k), p-value adjusted for the {} candidates tried (Holm).",
-            search.candidates.len()
-        );
-        let _ = writeln!(s);
-        if search.points_kt.len() < 2 {
-            let _ = writeln!(
-                s,
-                "The record's maneuvers fly one condition: no coefficient can be scheduled; the structure switches are tried."
-            );
-            let _ = writeln!(s);
-        }
-        let _ = writeln!(s, "| candidate | p-value | ΔBIC | k | values | residual variance fall |");
-        let _ = writeln!(s, "|---|---:|---:|---:|---|---|");
-        for c in &search.candidates {
-            let Some(t) = c.test else {
-                let _ =
-                    writeln!(s, "| `{}` | failed: {} | | | | |", c.name, c.error.as_deref().unwrap_or(&c.termination));
-                continue;
-            };
-            let _ = writeln!(
-                s,
-                "| `{}` | {:.2e} | {:.1} | {:.1} | {} | {}{} |",
-                c.name,
-                c.p_value(),
-                t.delta_bic,
-                t.correction,
-                c.values_text(true),
-                c.fall_text(),
-                if c.converged { "" } else { " (not converged)" }
-            );
-        }
-        let _ = writeln!(s);
-        match search.required() {
-            Some(c) => {
-                let _ = writeln!(s, "The data require `{}` to change with speed.", c.name);
-            }
-            None => {
-                let _ = writeln!(s, "No candidate is required: one set serves every condition.");
-            }
-        }
-        let _ = writeln!(s);
+    if let Some(search) = search {
+        s.push_str(&search_markdown(search));
     }
     let _ = writeln!(s, "## Correlations above {} that involve coefficients", r.correlation_limit);
     let _ = writeln!(s);
@@ -359,7 +299,7 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
     let _ = writeln!(s, "| channel | 1 sigma |");
     let _ = writeln!(s, "|---|---:|");
     for (c, n) in r.outputs.iter().zip(&r.noise_sigma) {
-        let _ = writeln!(s, "| {} | {} |", c.label(), sig(super::display_record(*c, *n)));
+        let _ = writeln!(s, "| {} | {} |", c.label(), sig(c.display_of_record(*n)));
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "## Maneuvers");
@@ -381,8 +321,8 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
             Some(c) => (
                 format!(
                     "{} → {}",
-                    sig(super::display_record(c.channel, c.rms_before)),
-                    sig(super::display_record(c.channel, c.rms_after))
+                    sig(c.channel.display_of_record(c.rms_before)),
+                    sig(c.channel.display_of_record(c.rms_after))
                 ),
                 format!("{:.3} → {:.3}", c.theil_before, c.theil_after),
             ),
@@ -433,8 +373,8 @@ pub fn report_markdown(r: &FitResult, fitted_set: Option<&Path>) -> String {
                 s,
                 "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {} of {} | {} |",
                 c.channel.label(),
-                sig(super::display_record(c.channel, c.rms_before)),
-                sig(super::display_record(c.channel, c.rms_after)),
+                sig(c.channel.display_of_record(c.rms_before)),
+                sig(c.channel.display_of_record(c.rms_after)),
                 c.theil_before,
                 c.theil_after,
                 w.lag1,
@@ -476,8 +416,67 @@ pub fn primary_channel(m: &ManeuverResult) -> crate::record::channels::Channel {
     crate::record::maneuver::defining_output(m.maneuver.axis)
 }
 
-/// Write `report.md` and its plots into the run folder (each file atomically).
-pub fn write_report(dir: &RunDir, r: &FitResult, fitted_set: Option<&Path>) -> Result<PathBuf, ReviewError> {
+/// The search for a coefficient that must change with speed (`fit
+/// --find-schedule`): its candidates, best first, and its verdict.
+pub fn search_markdown(search: &ScheduleSearch) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Schedule candidates");
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Each candidate refitted from the one-set estimate; likelihood ratio against the one-set model \
+         refitted the same way, divided by the colored-residual variance ratio of the added direction \
+         (k), p-value adjusted for the {} candidates tried (Holm).",
+        search.candidates.len()
+    );
+    let _ = writeln!(s);
+    if search.points_kt.len() < 2 {
+        let _ = writeln!(
+            s,
+            "The record's maneuvers fly one condition: no coefficient can be scheduled; the structure switches are tried."
+        );
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "| candidate | p-value | ΔBIC | k | values | residual variance fall |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---|---|");
+    for c in &search.candidates {
+        let Some(t) = c.test else {
+            let _ = writeln!(s, "| `{}` | failed: {} | | | | |", c.name, c.error.as_deref().unwrap_or(&c.termination));
+            continue;
+        };
+        let _ = writeln!(
+            s,
+            "| `{}` | {:.2e} | {:.1} | {:.1} | {} | {}{} |",
+            c.name,
+            c.p_value(),
+            t.delta_bic,
+            t.correction,
+            c.values_text(true),
+            c.fall_text(),
+            if c.converged { "" } else { " (not converged)" }
+        );
+    }
+    let _ = writeln!(s);
+    match search.required() {
+        Some(c) => {
+            let _ = writeln!(s, "The data require `{}` to change with speed.", c.name);
+        }
+        None => {
+            let _ = writeln!(s, "No candidate is required: one set serves every condition.");
+        }
+    }
+    let _ = writeln!(s);
+    s
+}
+
+/// Write `report.md` and its plots into the run folder (each file atomically),
+/// with the schedule search where one was run.
+pub fn write_report(
+    dir: &RunDir,
+    r: &FitResult,
+    search: Option<&ScheduleSearch>,
+    fitted_set: Option<&Path>,
+) -> Result<PathBuf, ReviewError> {
     use rayon::prelude::*;
     // One figure per maneuver, drawn in parallel (the report is otherwise the
     // longest serial phase of a fit).
@@ -487,7 +486,7 @@ pub fn write_report(dir: &RunDir, r: &FitResult, fitted_set: Option<&Path>) -> R
         Ok(())
     })?;
     let path = dir.file("report.md");
-    crate::io::write_atomic(&path, report_markdown(r, fitted_set).as_bytes())?;
+    crate::io::write_atomic(&path, report_markdown(r, search, fitted_set).as_bytes())?;
     Ok(path)
 }
 
@@ -582,19 +581,4 @@ pub fn write_front_report(
     let path = dir.file("pareto.md");
     crate::io::write_atomic(&path, front_markdown(front, record).as_bytes())?;
     Ok(path)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn significant_digits() {
-        assert_eq!(sig(17.50469), "17.505");
-        assert_eq!(sig(0.0334412), "0.033441");
-        assert_eq!(sig(9.09e-5), "9.090e-5");
-        assert_eq!(sig(-0.47174), "-0.47174");
-        assert_eq!(sig(1.4663e8), "1.466e8");
-        assert_eq!(sig(f64::NAN), "-");
-    }
 }

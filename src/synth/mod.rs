@@ -15,7 +15,6 @@
 //! The same seed gives the same record, byte for byte.
 
 pub mod plan;
-pub mod rng;
 
 use thiserror::Error;
 
@@ -30,9 +29,9 @@ use crate::model::{ModelError, Uh1h};
 use crate::record::ManeuverMarker;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::record::export::TopicStream;
+use crate::rng::Rng;
 use crate::state::{Axis, Controls, State, StateDot};
 pub use plan::{Kind, Plan, PlannedManeuver};
-use rng::Rng;
 
 #[derive(Debug, Error)]
 #[non_exhaustive]
@@ -360,8 +359,11 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
         .map(|(m, (mut mrng, clock))| -> Result<Run, SynthError> {
             let mut samples: Vec<(Vec<u64>, Vec<Vec<f64>>)> = vec![(Vec::new(), Vec::new()); SENSORS.len()];
             let n = steps(m);
-            let nominal = crate::record::maneuver::nominal_airspeed_ft_s(&m.condition)
-                .ok_or_else(|| SynthError::Condition { name: m.name.clone(), condition: m.condition.clone() })?;
+            let nominal = m
+                .condition
+                .nominal_kt()
+                .map(|kt| kt * FT_S_PER_KT)
+                .ok_or_else(|| SynthError::Condition { name: m.name.clone(), condition: m.condition.to_string() })?;
             let forward = nominal > 0.0;
             // The truth at this condition (a scheduled truth differs between them).
             let model = Uh1h::at_condition(coeffs, nominal / FT_S_PER_KT, 0.0)?;
@@ -522,7 +524,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             .iter()
             .map(|f| ManeuverMarker {
                 name: f.maneuver.name.clone(),
-                condition: f.maneuver.condition.clone(),
+                condition: f.maneuver.condition,
                 axis: f.maneuver.axis,
                 start_s: f.input_start_s,
                 end_s: f.run_end_s,

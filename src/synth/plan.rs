@@ -149,7 +149,7 @@ impl Default for PilotSpec {
 #[serde(deny_unknown_fields)]
 pub struct PlannedManeuver {
     pub name: String,
-    pub condition: String,
+    pub condition: crate::record::maneuver::Condition,
     pub axis: Axis,
     pub kind: Kind,
     pub amplitude_in: f64,
@@ -546,7 +546,7 @@ mod tests {
     fn default_plan_has_sixteen_maneuvers_at_two_conditions() {
         let p = Plan::default_plan().unwrap();
         assert_eq!(p.maneuver.len(), 16);
-        assert_eq!(p.maneuver.iter().filter(|m| m.condition == "hover").count(), 8);
+        assert_eq!(p.maneuver.iter().filter(|m| m.condition.is_hover()).count(), 8);
         for axis in Axis::ALL {
             assert_eq!(p.maneuver.iter().filter(|m| m.axis == axis).count(), 4);
         }

@@ -4,6 +4,7 @@
 
 use super::common::{flightdata, num, run_cli as run};
 
+use uh1h_fit::fit::{Estimator, LeastSquaresProblem};
 use uh1h_fit::turbulence::{Dryden, Level};
 
 fn truth() -> uh1h_fit::coeffs::Coefficients {
@@ -162,19 +163,20 @@ fn without_process_noise_the_filter_is_output_error() {
     spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
     let setup = uh1h_fit::fit::setup(&record, None, None, None, None).unwrap();
     let selected: Vec<_> = uh1h_fit::fit::select(&setup.detection.maneuvers, &spec).into_iter().cloned().collect();
-    let problem = uh1h_fit::fit::OutputErrorProblem::new(&record, &selected[..2], setup.base.clone(), &spec).unwrap();
-    let mut theta = problem.initial();
-    for (j, p) in problem.params.iter().enumerate() {
+    let oe = uh1h_fit::fit::OutputErrorProblem::new(&record, &selected[..2], setup.base.clone(), &spec).unwrap();
+    let problem = uh1h_fit::fit::FilterErrorProblem::new(oe).unwrap();
+    let mut theta = problem.oe.initial();
+    for (j, p) in problem.oe.params.iter().enumerate() {
         if matches!(p.kind, ParamKind::Turbulence { .. }) {
             theta[j] = p.lower;
         }
     }
-    let r = vec![1e6; problem.outputs.len()];
+    let r = vec![1e6; problem.oe.outputs.len()];
     problem.set_filter_noise(&r, false);
     let plain = problem.predict_all(&theta).unwrap();
     problem.set_filter_noise(&r, true);
     let filtered = problem.predict_all(&theta).unwrap();
-    let heading = problem.outputs.iter().position(|c| *c == uh1h_fit::record::channels::Channel::Psi);
+    let heading = problem.oe.outputs.iter().position(|c| *c == uh1h_fit::record::channels::Channel::Psi);
     // (the test holds for the rest to 1e-3 of their excursion)
     for (m, (a, b)) in plain.iter().zip(&filtered).enumerate() {
         for (o, (x, y)) in a.iter().zip(b).enumerate().filter(|(o, _)| Some(*o) != heading) {
@@ -186,14 +188,14 @@ fn without_process_noise_the_filter_is_output_error() {
     // And with turbulence and a small R it corrects: the innovations are
     // smaller than output error's residuals (at the baseline's coefficients,
     // whose error the gusts' states take only in part: measured 0.78 of them).
-    for (j, p) in problem.params.iter().enumerate() {
+    for (j, p) in problem.oe.params.iter().enumerate() {
         if matches!(p.kind, ParamKind::Turbulence { .. }) {
             theta[j] = 3.0;
         }
     }
-    problem.set_filter_noise(&vec![1e-4; problem.outputs.len()], false);
+    problem.set_filter_noise(&vec![1e-4; problem.oe.outputs.len()], false);
     let oe = problem.residuals(&theta).unwrap().norm();
-    problem.set_filter_noise(&vec![1e-4; problem.outputs.len()], true);
+    problem.set_filter_noise(&vec![1e-4; problem.oe.outputs.len()], true);
     let fem = problem.residuals(&theta).unwrap().norm();
     assert!(fem < 0.9 * oe, "innovations {fem:e} against output error's residuals {oe:e}");
 }

@@ -372,7 +372,7 @@ fn the_starting_lag_states_follow_the_models_own_lags() {
 #[test]
 fn variational_sensitivities_match_central_differences_on_every_column_kind() {
     use uh1h_fit::fit::OutputErrorProblem;
-    use uh1h_fit::fit::sensitivity::Difference;
+    use uh1h_fit::fit::jacobian::Difference;
 
     let path = root("flightdata/sample-flight.mcap");
     let r = ingest::read_file(&path, &Default::default()).unwrap();
@@ -394,8 +394,8 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
 /// (noise-weighted), and every column kind seen.
 fn check_columns(
     problem: &uh1h_fit::fit::OutputErrorProblem,
-    variational: &uh1h_fit::fit::sensitivity::BlockJacobian,
-    central: &uh1h_fit::fit::sensitivity::BlockJacobian,
+    variational: &uh1h_fit::fit::jacobian::BlockJacobian,
+    central: &uh1h_fit::fit::jacobian::BlockJacobian,
     tol: f64,
     what: &str,
 ) {

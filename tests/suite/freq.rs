@@ -163,11 +163,12 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     assert_eq!(v["converged"], true);
     assert!(num(&v["cost_j_after"]) < 0.2 * num(&v["cost_j_before"]), "{}", v["cost_j_after"]);
     let truth = uh1h_fit::coeffs::Coefficients::load(std::path::Path::new(&flightdata("sample-truth.toml"))).unwrap();
-    let coefficients = v["coefficients"].as_array().unwrap();
+    // (keyed by name, as every fit's JSON gives them)
+    let coefficients = v["coefficients"].as_object().unwrap();
     assert_eq!(coefficients.len(), 13);
     let mut z2 = 0.0;
-    for c in coefficients {
-        let name = c["name"].as_str().unwrap();
+    for (name, c) in coefficients {
+        let name = name.as_str();
         let z = (num(&c["estimate"]) - truth.scalar(name).unwrap()) / num(&c["std_error"]);
         assert!(
             z.abs() < 3.0,

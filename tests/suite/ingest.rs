@@ -148,7 +148,7 @@ fn python_flight_streams() -> (Vec<TopicStream>, Vec<(String, String)>, Vec<uh1h
             .collect();
     let markers = vec![uh1h_fit::record::ManeuverMarker {
         name: "py-lat-step".into(),
-        condition: "hover".into(),
+        condition: uh1h_fit::record::maneuver::Condition::Hover,
         axis: Axis::Lateral,
         start_s: 5001.0,
         end_s: 5003.0,
@@ -356,7 +356,7 @@ fn corrupted_records_never_panic() {
     let (streams, metadata, markers) = python_flight_streams();
     let mcap = to_mcap(&streams, &metadata, &markers).unwrap();
     let csv = to_csv(&streams, &metadata, &markers).unwrap().into_bytes();
-    let mut rng = uh1h_fit::synth::rng::Rng::new(42);
+    let mut rng = uh1h_fit::rng::Rng::new(42);
     for (bytes, format) in [(mcap, Format::Mcap), (csv, Format::Csv)] {
         for _ in 0..150 {
             let mut b = bytes.clone();
@@ -403,7 +403,7 @@ fn detection_finds_every_planned_maneuver() {
             Kind::Sweep => Shape::Sweep,
         };
         assert_eq!(m.shape, shape, "{}", p.name);
-        assert_eq!(m.condition.to_string(), p.condition, "{}", p.name);
+        assert_eq!(m.condition, p.condition, "{}", p.name);
         assert!((m.start_s - f.input_start_s).abs() < 0.08, "{}: start {} vs {}", p.name, m.start_s, f.input_start_s);
         assert!(
             (m.amplitude_in / p.amplitude_in - 1.0).abs() < 0.12,
@@ -433,7 +433,7 @@ fn sweeps_are_found_with_and_without_markers() {
         for (m, f) in found.iter().zip(&s.flown) {
             let p = &f.maneuver;
             assert_eq!((m.axis, m.shape, m.marked), (p.axis, Shape::Sweep, markers), "{}", p.name);
-            assert_eq!(m.condition.to_string(), p.condition, "{}", p.name);
+            assert_eq!(m.condition, p.condition, "{}", p.name);
             // A sweep fades in over a quarter of its first cycle (2.5 s): the control
             // leaves its trim's scatter some 0.7 s after the input starts.
             assert!(

@@ -11,7 +11,7 @@ use uh1h_fit::record::FlightRecord;
 use uh1h_fit::record::channels::Channel;
 use uh1h_fit::record::maneuver::detect;
 use uh1h_fit::review::recording::{self, FitProgress, Recording, Sinks, read_rrd};
-use uh1h_fit::review::{RunDir, display, report};
+use uh1h_fit::review::{RunDir, report};
 
 const SAMPLE: &str = "flightdata/sample-flight.mcap";
 
@@ -78,7 +78,7 @@ fn the_fit_recording_reads_back_with_every_entity_timeline_and_value() {
             // In display units, at the record's clock.
             let (t0, v0) = e.scalars[0];
             assert!((t0 - m.trace.t_s[0]).abs() < 1e-6, "{t0} vs {}", m.trace.t_s[0]);
-            assert!((v0 - display(*c, finite[0])).abs() < 1e-9 * v0.abs().max(1.0), "{kind} {c}: {v0}");
+            assert!((v0 - c.display_of_model(finite[0])).abs() < 1e-9 * v0.abs().max(1.0), "{kind} {c}: {v0}");
         }
         assert!(got.entities.contains_key(&format!("/residuals/{}/{name}", c.name())));
     }
@@ -147,7 +147,7 @@ fn the_report_matches_its_snapshot() {
     let r = sample();
     let spec = FitSpec::default_spec().unwrap();
     let res = fit::run(&r, &detect(&r), &start(&r), &spec, Vec::new()).unwrap();
-    let text = report::report_markdown(&res, Some(Path::new("fits/sample-flight-fit.toml")));
+    let text = report::report_markdown(&res, None, Some(Path::new("fits/sample-flight-fit.toml")));
     let snapshot = Path::new("tests/snapshots/sample-flight-fit.report.md");
     if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
         std::fs::create_dir_all(snapshot.parent().unwrap()).unwrap();
@@ -167,8 +167,8 @@ fn the_report_matches_its_snapshot() {
     // Plots and report into a run folder.
     let dir = tempfile::tempdir().unwrap();
     let run = RunDir::new(dir.path(), "t").unwrap();
-    let written = report::write_report(&run, &res, None).unwrap();
-    assert_eq!(std::fs::read_to_string(written).unwrap(), report::report_markdown(&res, None));
+    let written = report::write_report(&run, &res, None, None).unwrap();
+    assert_eq!(std::fs::read_to_string(written).unwrap(), report::report_markdown(&res, None, None));
     for m in &res.maneuvers {
         let svg = std::fs::read_to_string(run.file(&report::plot_name(m))).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{}", m.maneuver.name);

@@ -398,7 +398,7 @@ pub fn fit_figures(
                 uh1h_fit::review::recording::log_fit(rec.stream(), res_ref)?;
                 rec.finish()
             });
-            let reported = uh1h_fit::review::report::write_report(&run_dir, res_ref, None);
+            let reported = uh1h_fit::review::report::write_report(&run_dir, res_ref, None, None);
             (job.join(), reported)
         });
         logged.map_err(|_| BenchError::Setup("the recording's thread panicked".into()))??;
@@ -452,24 +452,24 @@ pub fn fit_figures(
 /// maneuver, the same maneuver's filtered prediction with its gain kept, the
 /// gain alone, and the default spec's filter-error fit (once).
 pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<Vec<Figure>> {
-    use uh1h_fit::fit::OutputErrorProblem;
+    use uh1h_fit::fit::{FilterErrorProblem, OutputErrorProblem};
     let record = uh1h_fit::ingest::read_file(record, &uh1h_fit::ingest::IngestOptions::default())?;
     let mut spec = uh1h_fit::fit::FitSpec::default_spec()?;
     spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
     let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
     let selected: Vec<_> = uh1h_fit::fit::select(&setup.detection.maneuvers, &spec).into_iter().cloned().collect();
-    let problem = OutputErrorProblem::new(&record, &selected, setup.base.clone(), &spec)?;
-    let theta = problem.initial();
-    let longest = (0..problem.maneuvers.len()).max_by_key(|&m| problem.maneuvers[m].n).unwrap_or(0);
-    let model = problem.model_for(&theta, longest)?;
-    let trim = problem.trim_maneuver(&model, longest)?;
-    let n = problem.maneuvers[longest].n;
+    let problem = FilterErrorProblem::new(OutputErrorProblem::new(&record, &selected, setup.base.clone(), &spec)?)?;
+    let oe = &problem.oe;
+    let theta = oe.initial();
+    let longest = (0..oe.maneuvers.len()).max_by_key(|&m| oe.maneuvers[m].n).unwrap_or(0);
+    let model = oe.model_for(&theta, longest)?;
+    let trim = oe.trim_maneuver(&model, longest)?;
+    let n = oe.maneuvers[longest].n;
     let (batches, per) = if quick { (3, 5) } else { (9, 20) };
     let mut err = None;
     let mut out = Vec::new();
     // R at the record's own noise (any positive R gives the same work).
-    let r: Vec<f64> =
-        problem.noise_sigma.iter().map(|s| if s.is_finite() && *s > 0.0 { s * s } else { 1e-4 }).collect();
+    let r: Vec<f64> = oe.noise_sigma.iter().map(|s| if s.is_finite() && *s > 0.0 { s * s } else { 1e-4 }).collect();
     problem.set_filter_noise(&r, false);
     out.push(measure(&format!("plain simulation of a maneuver ({n} samples)"), batches, per, None, || {
         if let Err(e) = problem.predict_trimmed(&model, &trim, &theta, longest) {

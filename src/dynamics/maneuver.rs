@@ -1,16 +1,47 @@
-//! One maneuver prepared for a fit: its window of the record, the measured
+//! One maneuver prepared for flying: its window of the record, the measured
 //! inputs and outputs over it, the trim condition the record shows, and the
 //! measured history that carries the lags and the stabilizer bar into the window.
+//!
+//! The time-domain fit cuts its maneuvers by its spec's window
+//! (`pre_input_s`, `max_window_s`), the frequency analysis its sweeps by its own;
+//! both take the [`WindowSpan`] they need and the outputs they compare.
 
-use super::FitError;
-use super::spec::FitSpec;
+use thiserror::Error;
+
 use crate::dynamics::trim::TrimRequest;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
-use crate::record::maneuver::Maneuver;
+use crate::record::maneuver::{Condition, Maneuver};
 use crate::state::Controls;
 
-/// One maneuver prepared for the fit.
+/// Why a maneuver cannot be prepared.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ManeuverError {
+    #[error("maneuver `{maneuver}`: no data run")]
+    NoRun { maneuver: String },
+    #[error("maneuver `{maneuver}`: window {start_s:.2}-{end_s:.2} s is too short")]
+    TooShort { maneuver: String, start_s: f64, end_s: f64 },
+    #[error("maneuver `{maneuver}`: no {channel} channel")]
+    NoControl { maneuver: String, channel: Channel },
+    #[error("maneuver `{maneuver}`: controls are missing at t = {t_s:.3} s; an input gap cannot be flown")]
+    ControlGap { maneuver: String, t_s: f64 },
+    #[error("maneuver `{maneuver}`: no control samples in the trim segment")]
+    NoTrimControls { maneuver: String },
+    #[error("maneuver `{maneuver}`: no airspeed for the {condition} condition")]
+    NoAirspeed { maneuver: String, condition: Condition },
+}
+
+/// How much of the record around a maneuver's input a window takes, s: from
+/// `pre_input_s` before the input to the maneuver's end, at most
+/// `max_window_s` after the input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowSpan {
+    pub pre_input_s: f64,
+    pub max_window_s: f64,
+}
+
+/// One maneuver prepared for flying.
 #[derive(Debug, Clone)]
 pub struct ManeuverData {
     pub maneuver: Maneuver,
@@ -26,7 +57,7 @@ pub struct ManeuverData {
     pub trim_inputs: Controls,
     /// The trim condition the record shows.
     pub request: TrimRequest,
-    /// Measured outputs over the window, per spec output (NaN = missing).
+    /// Measured outputs over the window, per output asked for (NaN = missing).
     pub measured: Vec<Vec<f64>>,
     /// Mean measured outputs over the trim segment (for perturbation metrics).
     pub measured_trim: Vec<f64>,
@@ -35,7 +66,7 @@ pub struct ManeuverData {
     /// Measured roll and pitch rates and controls from the start of the data run up
     /// to and including the window's first sample (empty when the window starts
     /// the run): the memory of the lags and the bar (see
-    /// [`super::OutputErrorProblem::lag_states`]).
+    /// `OutputErrorProblem::lag_states` in the fit).
     pub history_pq: Vec<(f64, f64)>,
     pub history_controls: Vec<Controls>,
 }
@@ -52,8 +83,8 @@ impl ManeuverData {
     }
 }
 
-/// The samples of a maneuver's window in its record, as a spec takes them: the
-/// first, the input's onset, and one past the last.
+/// The samples of a maneuver's window in its record: the first, the input's
+/// onset, and one past the last.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Window {
     pub start: usize,
@@ -62,18 +93,16 @@ pub struct Window {
 }
 
 impl Window {
-    /// The window of maneuver `m` of `record`: from `pre_input_s` before the
-    /// input (within its data run) to the maneuver's end, at most `max_window_s`
-    /// after the input.
-    pub fn of(record: &FlightRecord, m: &Maneuver, spec: &FitSpec) -> Result<Window, FitError> {
-        let bad = |detail: String| FitError::Maneuver { name: m.name.clone(), detail };
-        let run = record.runs.get(m.run).ok_or_else(|| bad("no data run".into()))?;
+    /// The window of maneuver `m` of `record` that `span` takes (within the
+    /// maneuver's data run).
+    pub fn of(record: &FlightRecord, m: &Maneuver, span: WindowSpan) -> Result<Window, ManeuverError> {
+        let run = record.runs.get(m.run).ok_or_else(|| ManeuverError::NoRun { maneuver: m.name.clone() })?;
         let idx = |t: f64| record.t_s.partition_point(|&x| x < t - 1e-9);
         let onset = idx(m.start_s);
-        let start = idx(m.start_s - spec.options.pre_input_s).max(run.start);
-        let end = idx(m.end_s + 1e-9).min(idx(m.start_s + spec.options.max_window_s)).min(run.end);
+        let start = idx(m.start_s - span.pre_input_s).max(run.start);
+        let end = idx(m.end_s + 1e-9).min(idx(m.start_s + span.max_window_s)).min(run.end);
         if end <= onset + 10 || onset < start {
-            return Err(bad(format!("window {:.2}-{:.2} s is too short", m.start_s, m.end_s)));
+            return Err(ManeuverError::TooShort { maneuver: m.name.clone(), start_s: m.start_s, end_s: m.end_s });
         }
         Ok(Window { start, onset, end })
     }
@@ -85,35 +114,42 @@ impl Window {
 }
 
 impl ManeuverData {
-    /// The maneuver `m` of `record` on its time base (step `dt`), as `spec` windows it.
-    pub fn prepare(record: &FlightRecord, m: &Maneuver, spec: &FitSpec, dt: f64) -> Result<ManeuverData, FitError> {
-        let bad = |detail: String| FitError::Maneuver { name: m.name.clone(), detail };
-        let run = record.runs.get(m.run).ok_or_else(|| bad("no data run".into()))?;
+    /// The maneuver `m` of `record` on its time base (step `dt`), in the window
+    /// `span` takes, with the measured `outputs`.
+    pub fn prepare(
+        record: &FlightRecord,
+        m: &Maneuver,
+        span: WindowSpan,
+        outputs: &[Channel],
+        dt: f64,
+    ) -> Result<ManeuverData, ManeuverError> {
+        let name = || m.name.clone();
+        let run = record.runs.get(m.run).ok_or_else(|| ManeuverError::NoRun { maneuver: name() })?;
         let idx = |t: f64| record.t_s.partition_point(|&x| x < t - 1e-9);
-        let Window { start, onset, end } = Window::of(record, m, spec)?;
+        let Window { start, onset, end } = Window::of(record, m, span)?;
         // Trim segment: one second before the window (or what the run has).
         let trim_from = idx(record.t_s[start] - 1.0).max(run.start);
         let trim_range = if start > trim_from { trim_from..start } else { start..onset.max(start + 1) };
         let controls: Vec<&[f64]> = Channel::CONTROLS
             .iter()
-            .map(|c| record.channel(*c).ok_or_else(|| bad(format!("no {c} channel"))))
+            .map(|c| record.channel(*c).ok_or(ManeuverError::NoControl { maneuver: name(), channel: *c }))
             .collect::<Result<_, _>>()?;
         let mut inputs = Vec::with_capacity(end - start);
         for (k, t) in record.t_s.iter().enumerate().take(end).skip(start) {
             let a = [controls[0][k], controls[1][k], controls[2][k], controls[3][k]];
             if a.iter().any(|v| !v.is_finite()) {
-                return Err(bad(format!("controls are missing at t = {t:.3} s; an input gap cannot be flown")));
+                return Err(ManeuverError::ControlGap { maneuver: name(), t_s: *t });
             }
             inputs.push(Controls::from_array(a));
         }
         let trim_inputs = Controls::from_array(std::array::from_fn(|i| mean_finite(&controls[i][trim_range.clone()])));
         if trim_inputs.to_array().iter().any(|v| !v.is_finite()) {
-            return Err(bad("no control samples in the trim segment".into()));
+            return Err(ManeuverError::NoTrimControls { maneuver: name() });
         }
         let mean_of = |c: Channel| record.channel(c).map(|v| mean_finite(&v[trim_range.clone()])).unwrap_or(f64::NAN);
         let airspeed = if m.condition.is_hover() { 0.0 } else { m.airspeed_ft_s };
         if !airspeed.is_finite() {
-            return Err(bad(format!("no airspeed for the {} condition", m.condition)));
+            return Err(ManeuverError::NoAirspeed { maneuver: name(), condition: m.condition });
         }
         let climb = mean_of(Channel::ClimbRate);
         let climb = if climb.is_finite() && climb.abs() < 0.5 * airspeed.max(10.0) { climb } else { 0.0 };
@@ -127,12 +163,11 @@ impl ManeuverData {
             altitude_ft: if altitude.is_finite() { altitude } else { 0.0 },
             track_rad: if heading.is_finite() { heading } else { 0.0 },
         };
-        let measured: Vec<Vec<f64>> = spec
-            .outputs
+        let measured: Vec<Vec<f64>> = outputs
             .iter()
             .map(|c| record.channel(*c).map(|v| v[start..end].to_vec()).unwrap_or_else(|| vec![f64::NAN; end - start]))
             .collect();
-        let measured_trim = spec.outputs.iter().map(|c| mean_of(*c)).collect();
+        let measured_trim = outputs.iter().map(|c| mean_of(*c)).collect();
         let history = if start > run.start { run.start..start + 1 } else { start..start };
         Ok(ManeuverData {
             maneuver: m.clone(),

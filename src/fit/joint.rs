@@ -2,7 +2,7 @@
 //! and multisteps and the sweeps' on-axis frequency responses in one cost.
 //!
 //! The frequency rows are those of the frequency-domain fit
-//! ([`crate::freq::fit::FrequencyProblem`]: per on-axis response with a coherent
+//! ([`super::frequency::FrequencyProblem`]: per on-axis response with a coherent
 //! band, √W_γ·Δ|H|_dB and √(W_γ W_p)·Δ∠H_deg at 20 frequencies, so that their
 //! sum of squares is the sum of the responses' cost J).  They follow the time
 //! rows (and the prior rows) of the output-error problem as one more channel of
@@ -12,6 +12,10 @@
 //! their weight carries a factor e, with e² = w/(1 − w) · N_t/N_f (N_t time rows,
 //! N_f frequency rows): the frequency rows then make up the share w of the cost
 //! (`[fit] frequency_weight`, 0.5 by default), the time rows the rest.
+//!
+//! [`JointProblem`] is its own problem beside the output-error one: it wraps an
+//! [`OutputErrorProblem`] (the time rows) and a [`FrequencyTerm`] (the
+//! frequency rows after them).
 //!
 //! A weight other than the likelihood's is not an efficient estimator, and the
 //! inverse of its information matrix understates the spread.  The statistics
@@ -25,16 +29,20 @@
 
 use std::sync::Mutex;
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
-use super::FitError;
+use super::error::FitError;
+use super::estimator::{Estimator, ExtraScores};
+use super::frequency::FrequencyProblem;
+use super::jacobian::{BlockJacobian, Difference};
+use super::noise::NoiseModel;
 use super::params::{Param, ParamKind};
-use super::sensitivity::Difference;
+use super::problem::{OutputErrorProblem, Predictions};
 use super::solver::LeastSquaresProblem;
 use super::spec::FitSpec;
+use super::summary::{FrequencyRows, MethodSummary};
 use crate::coeffs::Coefficients;
 use crate::freq::analysis::Analysis;
-use crate::freq::fit::FrequencyProblem;
 use crate::record::FlightRecord;
 use crate::record::maneuver::Maneuver;
 
@@ -50,6 +58,52 @@ pub struct Sweeps {
     /// the sweep record's metadata, else the starting set's.
     pub weight_lb: Option<f64>,
     pub cg_station_in: Option<f64>,
+}
+
+impl Sweeps {
+    /// The sweeps of `record` for a fit from `start`: the maneuvers found in it
+    /// and the flight's responses, the record's loading (the gross weight
+    /// `weight_lb` and c.g. `cg_station_in` given, else its metadata's); and
+    /// what detection and analysis had to say.  An error when the record holds
+    /// no sweep.
+    pub fn of(
+        record: FlightRecord,
+        start: &Coefficients,
+        weight_lb: Option<f64>,
+        cg_station_in: Option<f64>,
+    ) -> Result<(Sweeps, Vec<String>), FitError> {
+        let detection = crate::record::maneuver::detect_all(&record);
+        let mut warnings: Vec<String> = detection.warnings.iter().map(|w| format!("{}: {w}", record.source)).collect();
+        if !detection.maneuvers.iter().any(|m| m.shape == crate::record::maneuver::Shape::Sweep) {
+            return Err(FitError::Refused {
+                what: "fit in both domains".into(),
+                detail: format!(
+                    "{} holds no frequency sweep: a fit in both domains needs some (give the record that holds \
+                     them with --sweeps)",
+                    record.source
+                ),
+            });
+        }
+        let md = &record.metadata;
+        let base = crate::coeffs::loading::with_loading(
+            start,
+            weight_lb.or(md.gross_weight_lb),
+            cg_station_in.or(md.cg_station_in),
+        )?;
+        let analysis = crate::freq::analysis::analyse_record(&record, &detection.maneuvers, &base)?;
+        warnings.extend(analysis.warnings.iter().cloned());
+        Ok((Sweeps { record, maneuvers: detection.maneuvers, analysis, weight_lb, cg_station_in }, warnings))
+    }
+
+    /// `set` at the sweeps' loading.
+    pub fn at_loading(&self, set: &Coefficients) -> Result<Coefficients, FitError> {
+        let md = &self.record.metadata;
+        Ok(crate::coeffs::loading::with_loading(
+            set,
+            self.weight_lb.or(md.gross_weight_lb),
+            self.cg_station_in.or(md.cg_station_in),
+        )?)
+    }
 }
 
 /// Neighbouring frequencies of a response whose scores the sandwich's B
@@ -107,12 +161,7 @@ impl FrequencyTerm {
                     .into(),
             });
         }
-        let md = &sweeps.record.metadata;
-        let at_loading = crate::coeffs::loading::with_loading(
-            base,
-            sweeps.weight_lb.or(md.gross_weight_lb),
-            sweeps.cg_station_in.or(md.cg_station_in),
-        )?;
+        let at_loading = sweeps.at_loading(base)?;
         let problem = FrequencyProblem::new(&sweeps.analysis, &sweeps.record, &sweeps.maneuvers, &at_loading, spec)?;
         let cols = problem
             .names
@@ -211,7 +260,7 @@ impl FrequencyTerm {
         r: &DVector<f64>,
         first_row: usize,
         n_params: usize,
-    ) -> nalgebra::DMatrix<f64> {
+    ) -> DMatrix<f64> {
         let n_points = crate::freq::metrics::N_COST;
         let n_targets = self.problem.targets.len();
         // g[target][point] as a dense vector over the parameters.
@@ -224,7 +273,7 @@ impl FrequencyTerm {
             }
             g[t * n_points + within % n_points][p] += w[row] * w[row] * r[row] * d;
         }
-        let mut b = nalgebra::DMatrix::<f64>::zeros(n_params, n_params);
+        let mut b = DMatrix::<f64>::zeros(n_params, n_params);
         for t in 0..n_targets {
             let pts = &g[t * n_points..(t + 1) * n_points];
             for i in 0..n_points {
@@ -260,25 +309,184 @@ impl FrequencyTerm {
     }
 }
 
-/// What the frequency rows of a fit in both domains came to.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrequencyRows {
-    /// The sweeps' record, and its SHA-256.
-    pub record: String,
-    pub record_sha256: Option<String>,
-    /// The share of the cost they carry, and their weight's factor.
-    pub share: f64,
-    pub emphasis: f64,
-    /// The share they carry at the estimate, with the final weights.
-    pub share_at_estimate: f64,
-    pub model: super::spec::FrequencyModel,
-    /// Each response: label, J at the start, J at the estimate.
-    pub costs: Vec<(String, f64, f64)>,
+/// The fit in both domains: the output-error problem's time rows, then the
+/// sweeps' frequency-response rows (after the prior rows, as channel
+/// `outputs.len()` of the noise model).
+pub struct JointProblem {
+    pub time: OutputErrorProblem,
+    pub frequency: FrequencyTerm,
 }
 
-impl FrequencyRows {
-    /// The sums of J at the start and at the estimate.
-    pub fn totals(&self) -> (f64, f64) {
-        self.costs.iter().fold((0.0, 0.0), |(a, b), c| (a + c.1, b + c.2))
+impl JointProblem {
+    /// The time rows of `time` and the frequency rows of `sweeps` for its free
+    /// coefficients.
+    pub fn new(time: OutputErrorProblem, sweeps: &Sweeps) -> Result<Self, FitError> {
+        if time.spec.options.method == super::spec::Method::FilterError {
+            return Err(FitError::Refused {
+                what: "fit in both domains".into(),
+                detail: format!(
+                    "is an output-error fit; the filter-error method (asked for by {} or --method) does not take \
+                     frequency responses",
+                    time.spec.origin
+                ),
+            });
+        }
+        let frequency = FrequencyTerm::new(sweeps, &time.base, &time.spec, &time.params, time.n_data_rows)?;
+        Ok(Self { time, frequency })
+    }
+
+    /// The first frequency-response row (after the data and prior rows).
+    pub fn frequency_first_row(&self) -> usize {
+        self.time.n_rows()
+    }
+
+    /// The noise-model channel of the frequency rows.
+    pub fn frequency_channel(&self) -> usize {
+        self.time.outputs.len()
+    }
+
+    /// The time and prior rows `r`, then the frequency rows at `theta`.
+    fn with_frequency_rows(&self, r: DVector<f64>, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        let rf = self.frequency.residuals(theta)?;
+        let n = r.len();
+        let mut out = DVector::zeros(n + rf.len());
+        out.rows_mut(0, n).copy_from(&r);
+        out.rows_mut(n, rf.len()).copy_from(&rf);
+        Ok(out)
+    }
+
+    /// The time rows' sensitivities `j` with the frequency rows' entries after
+    /// their priors, by `difference`.
+    fn with_frequency_sensitivities(
+        &self,
+        mut j: BlockJacobian,
+        theta: &DVector<f64>,
+        difference: Difference,
+    ) -> Result<BlockJacobian, FitError> {
+        j.priors.extend(self.frequency.sensitivities(theta, difference, self.frequency_first_row())?);
+        Ok(j)
+    }
+}
+
+impl LeastSquaresProblem for JointProblem {
+    type Error = FitError;
+
+    fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        self.time.bounds()
+    }
+
+    fn scales(&self) -> DVector<f64> {
+        self.time.scales()
+    }
+
+    fn step_tested(&self) -> Vec<bool> {
+        self.time.step_tested()
+    }
+
+    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        self.with_frequency_rows(self.time.residuals(theta)?, theta)
+    }
+
+    fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
+        self.with_frequency_sensitivities(self.time.jacobian_with(theta, difference)?, theta, difference)
+    }
+
+    fn exact_params(&self) -> Vec<bool> {
+        self.time.exact_params()
+    }
+
+    fn simulations(&self) -> u64 {
+        self.time.simulations()
+    }
+}
+
+impl Estimator for JointProblem {
+    fn output_error(&self) -> &OutputErrorProblem {
+        &self.time
+    }
+
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+        &mut self.time
+    }
+
+    fn n_rows(&self) -> usize {
+        self.time.n_rows() + self.frequency.n_rows()
+    }
+
+    /// The time rows' channels, then the frequency rows' one.
+    fn row_channels(&self) -> Vec<Option<usize>> {
+        let mut v = self.time.row_channels();
+        v.extend(std::iter::repeat_n(Some(self.frequency_channel()), self.frequency.n_rows()));
+        v
+    }
+
+    /// The record's noise per output channel; the frequency rows have no noise
+    /// of their own apart from the model's error: their RMS at the start, with
+    /// their share's factor.
+    fn probe_sigma(&self, r0: &DVector<f64>) -> Vec<f64> {
+        let mut sigma = self.time.noise_sigma.clone();
+        let rf = r0.rows(self.frequency_first_row(), self.frequency.n_rows());
+        sigma.push((rf.norm_squared() / rf.len().max(1) as f64).sqrt() / self.frequency.emphasis);
+        sigma
+    }
+
+    /// The frequency rows as one more channel, its weight's factor the
+    /// emphasis that gives them their share.
+    fn noise_model(&self, weights: Vec<f64>, ml: bool) -> NoiseModel {
+        let mut w = weights;
+        w.push(1.0);
+        NoiseModel::new(self.row_channels(), w, ml).with_emphasis(self.frequency_channel(), self.frequency.emphasis)
+    }
+
+    fn predict_all(&self, theta: &DVector<f64>) -> Result<Predictions, FitError> {
+        self.time.predict_all(theta)
+    }
+
+    fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        self.with_frequency_rows(self.time.residuals_of(y, theta)?, theta)
+    }
+
+    fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
+        let difference = self.time.statistics_difference();
+        self.with_frequency_sensitivities(self.time.jacobian_with(theta, difference)?, theta, difference)
+    }
+
+    /// The frequency rows' scores (see the module).
+    fn extra_scores(&self, jac: &BlockJacobian, w: &DVector<f64>, r: &DVector<f64>) -> Option<ExtraScores> {
+        let first_row = self.frequency_first_row();
+        let entries: Vec<(usize, usize, f64)> = jac.priors.iter().copied().filter(|e| e.0 >= first_row).collect();
+        let meat = self.frequency.score_covariance(&entries, w, r, first_row, jac.n_params);
+        Some(ExtraScores { first_row, meat })
+    }
+
+    /// The time rows' sensitivities by [`OutputErrorProblem::reuse_jacobian`],
+    /// and the frequency rows' entries in this problem's rows and parameters (a
+    /// dropped coefficient's go with it).
+    fn reuse_jacobian(&self, j: &BlockJacobian, from: &Self) -> Option<BlockJacobian> {
+        let mut out = self.time.reuse_jacobian(j, &from.time)?;
+        let (old_first, new_first) = (from.frequency_first_row(), self.frequency_first_row());
+        for &(row, p, d) in j.priors.iter().filter(|e| e.0 >= old_first) {
+            if let Some(q) = self.time.reused_parameter(p, &from.time) {
+                out.priors.push((row - old_first + new_first, q, d));
+            }
+        }
+        Some(out)
+    }
+
+    fn summary(
+        &self,
+        theta_start: &DVector<f64>,
+        theta: &DVector<f64>,
+        r: &DVector<f64>,
+        noise: &NoiseModel,
+        _std_errors: &[f64],
+    ) -> Result<MethodSummary, FitError> {
+        let mut rows = self.frequency.summary(theta_start, theta)?;
+        // The share of the cost the frequency rows carry at the estimate, with
+        // the final weights.
+        let w = noise.row_weights();
+        let part = |a: usize, b: usize| (a..b).map(|i| (w[i] * r[i]).powi(2)).sum::<f64>();
+        rows.share_at_estimate = part(self.frequency_first_row(), r.len()) / part(0, r.len());
+        Ok(MethodSummary::Joint(rows))
     }
 }

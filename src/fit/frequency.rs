@@ -31,23 +31,23 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::Response;
-use super::analysis::{Analysis, Pair};
-use super::metrics::{COHERENT, N_COST, W_PHASE, coherence_weight, coherent_band, interp};
-use super::sweep::{SweepData, flown_responses, grid, linear_response, moving_inputs, prepare};
+use super::error::FitError;
+use super::jacobian::{BlockJacobian, Difference, JacBlock, spd_inverse};
+use super::noise::NoiseModel;
+use super::solve::solve_with;
+use super::solver::{BoundedLm, LeastSquaresProblem, Outcome};
+use super::spec::{FitSpec, FrequencyModel};
 use crate::coeffs::Coefficients;
+use crate::coeffs::provenance::{EstimateRecord, Provenance};
 use crate::dynamics::linearize::linear_system;
 use crate::dynamics::trim::trim;
-use crate::fit::FitError;
-use crate::fit::noise::NoiseModel;
-use crate::fit::sensitivity::{BlockJacobian, Difference, JacBlock, spd_inverse};
-use crate::fit::solver::{BoundedLm, LeastSquaresProblem, Outcome};
-use crate::fit::spec::FitSpec;
-use crate::fit::spec::FrequencyModel;
+use crate::freq::Response;
+use crate::freq::analysis::{Analysis, Pair};
+use crate::freq::metrics::{COHERENT, N_COST, W_PHASE, coherence_weight, coherent_band, interp, wrap_deg};
+use crate::freq::sweep::{FreqError, SweepData, flown_responses, grid, linear_response, moving_inputs, prepare};
 use crate::model::Uh1h;
 use crate::record::FlightRecord;
 use crate::record::maneuver::Maneuver;
-use crate::review::display;
 use rayon::prelude::*;
 
 /// A model's response at a target's frequencies: magnitude (dB), phase (deg).
@@ -150,7 +150,7 @@ impl FrequencyProblem {
                         .iter()
                         .find(|m| m.name == p.maneuver)
                         .ok_or_else(|| bad(format!("sweep `{}` is not among the record's maneuvers", p.maneuver)))?;
-                    let data = prepare(record, m).map_err(|e| bad(e.to_string()))?;
+                    let data = prepare(record, m)?;
                     let inputs = moving_inputs(&data.controls, data.maneuver.axis.index());
                     sweeps.push((data, inputs));
                     sweeps.len() - 1
@@ -162,7 +162,7 @@ impl FrequencyProblem {
                 .iter()
                 .position(|(c, _)| *c == p.output)
                 .ok_or_else(|| bad(format!("sweep `{}` has no {}", p.maneuver, p.output)))?;
-            let f = super::log_grid(p.f_hz[a], p.f_hz[b], N_COST);
+            let f = crate::freq::log_grid(p.f_hz[a], p.f_hz[b], N_COST);
             let at = |v: &[f64], x: f64| interp(&p.f_hz[a..=b], &v[a..=b], x);
             targets.push(Target {
                 label: format!("{} {}/{}", p.maneuver, p.output.name(), p.input.name()),
@@ -224,13 +224,13 @@ impl FrequencyProblem {
             .map(|(d, inputs)| -> Result<Vec<Response>, FitError> {
                 let name = &d.maneuver.name;
                 let model = Uh1h::at_condition(&c, d.condition_kt(), 0.0)
-                    .map_err(|e| bad(format!("{name}: the model: {e}")))?;
-                let tr =
-                    trim(&model, &d.request).map_err(|e| bad(format!("{name}: trim at the sweep's condition: {e}")))?;
+                    .map_err(|source| FreqError::Model { name: name.clone(), source })?;
+                let tr = trim(&model, &d.request)
+                    .map_err(|source| FreqError::Trim { name: name.clone(), source: Box::new(source) })?;
                 // (conditioned on the flight's own inputs, fixed for the whole fit:
                 // a conditioning set that changed between two evaluations would
                 // make the residuals jump)
-                flown_responses(&model, &tr, d, inputs, false, &grid).map_err(|e| bad(e.to_string()))
+                Ok(flown_responses(&model, &tr, d, inputs, false, &grid)?)
             })
             .collect::<Result<_, _>>()?;
         Ok(self
@@ -239,7 +239,7 @@ impl FrequencyProblem {
             .map(|t| {
                 let r = &per_sweep[t.sweep][t.output];
                 let output = self.sweeps[t.sweep].0.outputs[t.output].0;
-                let gain = 20.0 * display(output, 1.0).abs().log10();
+                let gain = 20.0 * output.display_of_model(1.0).abs().log10();
                 let db: Vec<f64> = r.mag_db().iter().map(|m| m + gain).collect();
                 let deg = r.phase_deg();
                 let (a, b) = t.band;
@@ -256,16 +256,17 @@ impl FrequencyProblem {
             .iter()
             .map(|t| {
                 let p: &Pair = &self.pairs[t.pair];
+                let name = || p.maneuver.clone();
                 let model = Uh1h::at_condition(&c, p.condition_kt, 0.0)
-                    .map_err(|e| bad(format!("{}: the model: {e}", p.maneuver)))?;
+                    .map_err(|source| FreqError::Model { name: name(), source })?;
                 let tr = trim(&model, &p.request)
-                    .map_err(|e| bad(format!("{}: trim at the sweep's condition: {e}", p.maneuver)))?;
+                    .map_err(|source| FreqError::Trim { name: name(), source: Box::new(source) })?;
                 let ls =
                     linear_system(&model, &tr.state, &tr.controls, &tr.environment, tr.evaluation.main_rotor.lambda)
-                        .map_err(|e| bad(format!("{}: linearisation: {e}", p.maneuver)))?;
+                        .map_err(|source| FreqError::Model { name: name(), source })?;
                 let axis = p.input.control_axis().unwrap_or(crate::state::Axis::Collective);
                 let h = linear_response(&ls, p.output, axis, &t.f_hz);
-                let gain = 20.0 * display(p.output, 1.0).abs().log10();
+                let gain = 20.0 * p.output.display_of_model(1.0).abs().log10();
                 Ok((
                     h.iter().map(|h| 20.0 * h.norm().log10() + gain).collect(),
                     h.iter().map(|h| h.arg().to_degrees()).collect(),
@@ -317,7 +318,7 @@ impl LeastSquaresProblem for FrequencyProblem {
                 r.push(w * (flight - model));
             }
             for ((w, flight), model) in t.weight.iter().zip(&t.phase_deg).zip(deg) {
-                let d = super::metrics::wrap_deg(flight - model);
+                let d = wrap_deg(flight - model);
                 r.push(w * W_PHASE.sqrt() * d);
             }
         }
@@ -385,11 +386,98 @@ pub struct FrequencyFit {
     pub coefficients: Coefficients,
     /// The model's responses it matched.
     pub model: FrequencyModel,
+    /// The record of the sweeps, the spec's origin and the starting set's.
+    pub record: String,
+    pub spec_origin: String,
+    pub start_origin: String,
+    /// When the fit was made (RFC 3339, UTC).
+    pub date: String,
 }
 
 impl FrequencyFit {
     pub fn converged(&self) -> bool {
         self.outcome.converged()
+    }
+
+    /// The sums of J over the responses at the start and at the estimate.
+    pub fn totals(&self) -> (f64, f64) {
+        self.costs.iter().fold((0.0, 0.0), |(a, b), c| (a + c.1, b + c.2))
+    }
+
+    /// Where the fitted set came from.
+    pub fn provenance(&self, name: &str) -> Provenance {
+        let (j0, j1) = self.totals();
+        Provenance {
+            name: name.to_string(),
+            tool: Provenance::this_tool(),
+            model_version: crate::model::MODEL_VERSION.to_string(),
+            date: Some(self.date.clone()),
+            record: self.record.clone(),
+            spec: self.spec_origin.clone(),
+            domain: Some("frequency".into()),
+            frequency_model: Some(self.model.name().into()),
+            cost_j_before: Some(j0),
+            cost_j_after: Some(j1),
+            start: self.start_origin.clone(),
+            iterations: self.iterations,
+            converged: self.converged(),
+            estimates: (0..self.names.len())
+                .map(|k| {
+                    let se = self.std_error[k];
+                    (
+                        self.names[k].clone(),
+                        EstimateRecord {
+                            baseline: self.initial[k],
+                            estimate: self.estimate[k],
+                            std_error: se.is_finite().then_some(se),
+                            std_error_cramer_rao: None,
+                            status: None,
+                        },
+                    )
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    /// The fitted coefficient set as TOML, with its `[provenance]` table.
+    pub fn fitted_toml(&self, name: &str) -> Result<String, crate::coeffs::CoeffError> {
+        self.provenance(name).write(&self.coefficients)
+    }
+
+    /// The fit as JSON: `coefficients` keyed by name (as every fit gives them,
+    /// with the same fields where it has them), each response's J.
+    pub fn to_json(&self) -> serde_json::Value {
+        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+        let (j0, j1) = self.totals();
+        let coefficients: serde_json::Map<String, serde_json::Value> = (0..self.names.len())
+            .map(|k| {
+                let change = 100.0 * (self.estimate[k] / self.initial[k] - 1.0);
+                (
+                    self.names[k].clone(),
+                    serde_json::json!({
+                        "baseline": num(self.initial[k]),
+                        "estimate": num(self.estimate[k]),
+                        "std_error": num(self.std_error[k]),
+                        "percent_change": num(change),
+                        "unit": crate::coeffs::unit_of(&self.names[k]).unwrap_or(""),
+                    }),
+                )
+            })
+            .collect();
+        serde_json::json!({
+            "domain": "frequency",
+            "model": self.model.name(),
+            "converged": self.converged(),
+            "termination": self.outcome.text(),
+            "iterations": self.iterations,
+            "cost_j_before": num(j0),
+            "cost_j_after": num(j1),
+            "coefficients": coefficients,
+            "responses": self.costs.iter().map(|(l, b, a)| serde_json::json!({
+                "response": l, "cost_j_before": num(*b), "cost_j_after": num(*a),
+            })).collect::<Vec<_>>(),
+        })
     }
 }
 
@@ -409,7 +497,7 @@ pub fn fit_frequency(
     // that its step test is in standard errors of the fit as it stands.
     let noise = NoiseModel::new(vec![Some(0); rows], vec![1.0], true);
     let solver = BoundedLm::new(&problem, noise);
-    let (theta, outcome, iterations) = crate::fit::solve_with(&problem, solver, &theta0, spec.options.max_iterations)?;
+    let (theta, outcome, iterations) = solve_with(&problem, solver, &theta0, spec.options.max_iterations)?;
     let after = problem.costs(&theta)?;
     let s = problem.sensitivities(&theta, Difference::Central)?;
     let jm = &s.blocks[0].j;
@@ -436,5 +524,9 @@ pub fn fit_frequency(
         iterations,
         coefficients: problem.coefficients_at(&theta)?,
         model: problem.path,
+        record: record.source.clone(),
+        spec_origin: spec.origin.clone(),
+        start_origin: base.origin().to_string(),
+        date: crate::io::utc_now_rfc3339(),
     })
 }

@@ -1,0 +1,231 @@
+//! What `fit` prints: the summary of a time-domain fit and the schedule
+//! search's table.
+
+use std::path::Path;
+
+use uh1h_fit::fit::FitResult;
+use uh1h_fit::fit::schedule_search::{CandidateKind, REQUIRED_P, ScheduleSearch};
+use uh1h_fit::text::sig;
+
+/// The schedule search's table, best first, and its verdict.
+pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
+    println!();
+    println!(
+        "schedule candidates (each refitted from the one-set fit; likelihood ratio corrected for colored residuals, \
+         p-value adjusted for the {} candidates tried):",
+        search.candidates.len()
+    );
+    println!(
+        "  {:<30} {:>10} {:>10} {:>6}  {:<34} residual variance fall",
+        "candidate", "p-value", "dBIC", "k", "values"
+    );
+    if search.points_kt.len() < 2 {
+        println!(
+            "  (the record's maneuvers fly one condition: no coefficient can be scheduled; the structure switches are tried)"
+        );
+    }
+    for c in &search.candidates {
+        let Some(t) = c.test else {
+            println!("  {:<30} failed: {}", c.name, c.error.as_deref().unwrap_or(&c.termination));
+            continue;
+        };
+        println!(
+            "  {:<30} {:>10.2e} {:>10.1} {:>6.1}  {:<34} {}{}",
+            c.name,
+            c.p_value(),
+            t.delta_bic,
+            t.correction,
+            c.values_text(false),
+            c.fall_text(),
+            if c.converged { "" } else { "  (not converged)" }
+        );
+    }
+    match search.required() {
+        Some(c) => {
+            println!();
+            let what = match c.kind {
+                CandidateKind::Schedule => "to change with speed",
+                CandidateKind::Switch => "freed (a structure of the model)",
+            };
+            println!(
+                "the data require `{}` {what} (p {:.1e}, BIC {:+.0})",
+                c.name,
+                c.p_value(),
+                c.test.map_or(f64::NAN, |t| t.delta_bic)
+            );
+            if let Some(p) = written {
+                println!("scheduled set written to {}", p.display());
+            }
+        }
+        None if !search.null_converged => {
+            println!();
+            println!(
+                "no verdict: the one-set model's own refit did not converge, so the candidates' likelihood ratios are not comparable"
+            );
+        }
+        None => {
+            println!();
+            println!(
+                "no candidate is required (p < {:.0e}, a lower BIC and a condition's residual variance {:.0} % lower): one set serves every condition",
+                REQUIRED_P,
+                100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING
+            );
+        }
+    }
+}
+
+/// The estimator's lines of the summary: a filter-error fit's turbulence, or
+/// an output-error fit's colored residuals.
+fn print_method(r: &FitResult) {
+    let (white, channels) = r.white_channels();
+    if let Some(f) = &r.filter {
+        println!(
+            "  filter error: R estimated {} times; innovations white in {white} of {channels} channels; turbulence:",
+            f.updates
+        );
+        for i in &f.intensities {
+            println!(
+                "    {:<6} sigma_{} {:>6.2} ± {:.2} ft/s ({})",
+                i.condition, i.axis, i.sigma_ft_s, i.std_error_ft_s, i.category
+            );
+        }
+        println!();
+    } else if r.recommends_filter_error() {
+        println!(
+            "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics the \
+             model lacks): refit with --method filter-error"
+        );
+        println!();
+    }
+}
+
+pub fn print_summary(r: &FitResult, written: Option<&Path>) {
+    let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition.is_hover()).count();
+    let turbulence = r.parameters.iter().filter(|p| p.kind == "turbulence").count();
+    let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient" && p.kind != "turbulence").count();
+    println!(
+        "fit of {}: {} maneuvers ({} hover, {} forward flight), {} outputs, {} coefficients + {}{} nuisance parameters",
+        r.record,
+        r.maneuvers.len(),
+        n_hover,
+        r.maneuvers.len() - n_hover,
+        r.outputs.len(),
+        r.coefficients().count(),
+        if turbulence > 0 { format!("{turbulence} turbulence intensities + ") } else { String::new() },
+        nuisance
+    );
+    println!(
+        "{} in {} iterations ({:.1} s, {} simulations); cost {:.4e} -> {:.4e}",
+        r.termination(),
+        r.iterations,
+        r.seconds,
+        r.simulations,
+        r.cost_before,
+        r.cost_after
+    );
+    println!();
+    print_method(r);
+    println!(
+        "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  status",
+        "coefficient", "start", "estimate", "std.err", "CR%", "change"
+    );
+    for p in r.coefficients() {
+        println!(
+            "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  {}{}",
+            p.label,
+            sig(p.baseline),
+            sig(p.estimate),
+            sig(p.std_error),
+            if p.cr_percent().is_finite() { format!("{:.1}", p.cr_percent()) } else { "-".into() },
+            if p.percent_change().is_finite() { format!("{:+.1}%", p.percent_change()) } else { "-".into() },
+            p.status.text(),
+            p.at_bound.map(|b| format!(" ({b} bound)")).unwrap_or_default()
+        );
+    }
+    // Pairs with a coefficient in them; those among nuisance parameters only (an
+    // initial velocity against a control offset, say) are counted, not listed.
+    let is_coef = |label: &str| r.coefficients().any(|p| p.label == label);
+    let (mine, nuisance): (Vec<_>, Vec<_>) = r.high_correlations.iter().partition(|(a, b, _)| is_coef(a) || is_coef(b));
+    if !mine.is_empty() || !nuisance.is_empty() {
+        println!();
+        println!("  correlations above {} involving coefficients:", r.correlation_limit);
+        for (a, b, rho) in &mine {
+            println!("    {a} ~ {b}: {rho:+.3}");
+        }
+        if mine.is_empty() {
+            println!("    none");
+        }
+        if !nuisance.is_empty() {
+            println!("    (and {} among nuisance parameters only: see --json)", nuisance.len());
+        }
+    }
+    for (label, dirs) in [("before the fit", &r.directions_before), ("after the fit", &r.directions_after)] {
+        println!();
+        if dirs.is_empty() {
+            println!(
+                "  insensitive directions {label}: none (every combination of coefficients pinned to better than {}%)",
+                r.insensitivity_limit_percent
+            );
+            continue;
+        }
+        println!("  insensitive directions {label} (combinations of coefficients the record cannot pin):");
+        for d in dirs {
+            let parts: Vec<String> = d.components.iter().take(4).map(|(n, c)| format!("{c:+.2} {n}")).collect();
+            let se = if d.std_error_percent.is_finite() {
+                format!("{:.0}%", d.std_error_percent)
+            } else {
+                "unbounded".into()
+            };
+            println!("    std. error {se}: {}", parts.join(", "));
+        }
+    }
+    if let Some(split) = &r.split {
+        println!();
+        for line in split.lines(&r.record) {
+            println!("  {line}");
+        }
+    }
+    println!();
+    println!(
+        "  noise (ML): {}",
+        r.outputs
+            .iter()
+            .zip(&r.noise_sigma)
+            .map(|(c, s)| format!("{}={}", c.name(), sig(*s)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    println!();
+    println!("  {:<32} {:>22} {:>22}  Part 60", "maneuver", "primary RMS start/fit", "Theil start/fit");
+    for m in &r.maneuvers {
+        let primary = uh1h_fit::review::report::primary_channel(m);
+        let c = m.channels.iter().find(|c| c.channel == primary).or(m.channels.first());
+        let p60 = if m.part60.is_empty() {
+            "n/a".to_string()
+        } else {
+            let pass = m.part60.iter().filter(|c| c.pass).count();
+            let before = m.part60_before.iter().filter(|c| c.pass).count();
+            format!("{pass}/{} pass (start {before}/{})", m.part60.len(), m.part60_before.len())
+        };
+        if let Some(c) = c {
+            let d = c.channel.display_per_record();
+            println!(
+                "  {:<32} {:>10.3} / {:<9.3} {:>10.3} / {:<9.3}  {p60}   [{}]",
+                m.maneuver.name,
+                c.rms_before * d,
+                c.rms_after * d,
+                c.theil_before,
+                c.theil_after,
+                c.channel.label()
+            );
+        }
+    }
+    if let Some(p) = written {
+        println!();
+        if r.converged() {
+            println!("fitted set written to {}", p.display());
+        } else {
+            println!("best iterate written, marked not converged, to {}", p.display());
+        }
+    }
+}

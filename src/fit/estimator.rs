@@ -1,0 +1,217 @@
+//! What the run ([`super::run`]), the statistics and the result take of a
+//! time-domain estimator: the [`Estimator`] trait, which output error, the
+//! filter-error method and the fit in both domains each implement on their own
+//! problem type.
+//!
+//! Each estimator's problem is built on the output-error problem (its
+//! maneuvers, parameters, data and prior rows: [`Estimator::output_error`]) and
+//! says how it predicts, which rows it adds, which sensitivities its statistics
+//! take, how it iterates and what it reports beyond the fit.  The run is one
+//! generic function over the trait; nothing in it asks which estimator it runs.
+
+use argmin::core::observers::ObserverMode;
+use argmin::core::{Executor, State};
+use nalgebra::{DMatrix, DVector};
+
+use super::error::FitError;
+use super::jacobian::BlockJacobian;
+use super::noise::NoiseModel;
+use super::observe::{FitObserver, History, Iteration, ParamInfo};
+use super::problem::{OutputErrorProblem, Predictions};
+use super::profile::Profile;
+use super::solve::StopOnSignal;
+use super::solver::{BoundedLm, LeastSquaresProblem};
+use super::spec::FitSpec;
+use super::summary::MethodSummary;
+use crate::dynamics::sim::Trajectory;
+
+/// How an estimator's iterations ended.
+#[derive(Debug, Clone)]
+pub struct Iterated {
+    pub theta: DVector<f64>,
+    pub outcome: super::solver::Outcome,
+    pub iterations: u64,
+    /// The final weights.
+    pub noise: NoiseModel,
+    /// Every iteration as the observers saw it (empty where none saw them).
+    pub history: Vec<Iteration>,
+    pub profile: Profile,
+}
+
+/// The rows an estimator adds after the output-error problem's data and prior
+/// rows, weighted other than by the likelihood: the first of them, and their
+/// part of the sandwich's B (the products of their scores; see
+/// [`super::stats::analyze`]).
+#[derive(Debug, Clone)]
+pub struct ExtraScores {
+    pub first_row: usize,
+    pub meat: DMatrix<f64>,
+}
+
+/// A time-domain estimator's problem.
+pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
+    /// The output-error problem it is built on: maneuvers, parameters, data and
+    /// prior rows.
+    fn output_error(&self) -> &OutputErrorProblem;
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem;
+
+    /// Its rows: the output-error problem's, and any it adds after them.
+    fn n_rows(&self) -> usize {
+        self.output_error().n_rows()
+    }
+
+    /// The noise-model channel of every row (`None`: a prior's).
+    fn row_channels(&self) -> Vec<Option<usize>> {
+        self.output_error().row_channels()
+    }
+
+    /// Each channel's noise, 1 sigma (residual units), before the fit, with the
+    /// residuals `r0` at the start: the weights of the screening.
+    fn probe_sigma(&self, _r0: &DVector<f64>) -> Vec<f64> {
+        self.output_error().noise_sigma.clone()
+    }
+
+    /// The noise model of the fit with the output channels' weights `weights`
+    /// (re-estimated where `ml`).
+    fn noise_model(&self, weights: Vec<f64>, ml: bool) -> NoiseModel {
+        NoiseModel::new(self.row_channels(), weights, ml)
+    }
+
+    /// Every maneuver's predictions at `theta` (`[maneuver][output][sample]`).
+    fn predict_all(&self, theta: &DVector<f64>) -> Result<Predictions, FitError>;
+
+    /// The residuals of predictions `y`, with the rows computed at `theta`.
+    fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError>;
+
+    /// The sensitivities the statistics at the estimate take.
+    fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError>;
+
+    /// The rows after the data and prior ones, if any, and their scores' part
+    /// of the sandwich (`jac` the sensitivities, `w` the row weights, `r` the
+    /// residuals).
+    fn extra_scores(&self, _jac: &BlockJacobian, _w: &DVector<f64>, _r: &DVector<f64>) -> Option<ExtraScores> {
+        None
+    }
+
+    /// Sensitivities computed for `from`, a problem of the same estimator on
+    /// the same maneuvers whose parameters include all of this one's, as this
+    /// problem's (see [`OutputErrorProblem::reuse_jacobian`]).
+    fn reuse_jacobian(&self, j: &BlockJacobian, from: &Self) -> Option<BlockJacobian> {
+        self.output_error().reuse_jacobian(j, from.output_error())
+    }
+
+    /// The model's whole flight of maneuver `mi` at `theta`, for the 3-D view.
+    fn trajectory(&self, theta: &DVector<f64>, mi: usize) -> Result<Trajectory, FitError> {
+        self.output_error().trajectory(theta, mi)
+    }
+
+    /// The iterations from `theta_start` with the noise model `noise`, and the
+    /// sensitivities at the start `j_start` where they are known: by default
+    /// the bounded Levenberg-Marquardt solver through argmin's executor, every
+    /// observer told of every iteration.  The problem comes back with the
+    /// iterations' outcome.
+    fn iterate(
+        self,
+        spec: &FitSpec,
+        theta_start: &DVector<f64>,
+        noise: NoiseModel,
+        j_start: Option<BlockJacobian>,
+        observers: Vec<Box<dyn FitObserver>>,
+    ) -> Result<(Self, Iterated), FitError> {
+        iterate_lm(self, spec, theta_start, noise, j_start, observers)
+    }
+
+    /// What the estimator reports beyond the fit, at the estimate `theta` from
+    /// `theta_start`, with the residuals `r`, the final noise model and the
+    /// parameters' standard errors.
+    fn summary(
+        &self,
+        _theta_start: &DVector<f64>,
+        _theta: &DVector<f64>,
+        _r: &DVector<f64>,
+        _noise: &NoiseModel,
+        _std_errors: &[f64],
+    ) -> Result<MethodSummary, FitError> {
+        Ok(MethodSummary::OutputError)
+    }
+}
+
+/// [`Estimator::iterate`]'s default: the bounded Levenberg-Marquardt solver
+/// through argmin's executor, with the observers.
+pub fn iterate_lm<E: Estimator>(
+    problem: E,
+    spec: &FitSpec,
+    theta_start: &DVector<f64>,
+    noise: NoiseModel,
+    j_start: Option<BlockJacobian>,
+    mut observers: Vec<Box<dyn FitObserver>>,
+) -> Result<(E, Iterated), FitError> {
+    let mut solver = BoundedLm::new(&problem, noise);
+    if let Some(j) = j_start {
+        solver = solver.with_jacobian(j, theta_start.clone());
+    }
+    let history = History::default();
+    let infos: Vec<ParamInfo> = problem
+        .output_error()
+        .params
+        .iter()
+        .map(|p| ParamInfo {
+            label: p.label.clone(),
+            unit: p.unit.clone(),
+            coefficient: p.kind.is_coefficient(),
+            start: p.initial,
+        })
+        .collect();
+    for o in observers.iter_mut() {
+        o.parameters(&infos);
+    }
+    crate::interrupt::check()?;
+    let mut exec = Executor::new(problem, solver)
+        .configure(|s| s.param(theta_start.clone()).max_iters(spec.options.max_iterations).counting(true))
+        .add_observer(StopOnSignal, ObserverMode::Always)
+        .add_observer(history.clone(), ObserverMode::Always);
+    for o in observers {
+        exec = exec.add_observer(o, ObserverMode::Always);
+    }
+    let res = exec.run().map_err(|e| match e.downcast::<FitError>() {
+        Ok(fe) => fe,
+        Err(e) => FitError::Solver(e.into()),
+    })?;
+    let iterations = res.state().get_iter();
+    // The last iterate: costs of different iterations carry different weights.
+    let theta = res.state().get_param().cloned().unwrap_or_else(|| theta_start.clone());
+    let solver = res.solver().clone();
+    let problem = res.problem.problem.ok_or_else(|| FitError::Solver("the executor lost the problem".into()))?;
+    let iterated = Iterated {
+        theta,
+        outcome: solver.outcome(),
+        iterations,
+        noise: solver.noise.clone(),
+        history: history.take(),
+        profile: solver.profile.clone(),
+    };
+    Ok((problem, iterated))
+}
+
+/// Output error: the model flown open loop, every deviation measurement noise.
+impl Estimator for OutputErrorProblem {
+    fn output_error(&self) -> &OutputErrorProblem {
+        self
+    }
+
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+        self
+    }
+
+    fn predict_all(&self, theta: &DVector<f64>) -> Result<Predictions, FitError> {
+        OutputErrorProblem::predict_all(self, theta)
+    }
+
+    fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        OutputErrorProblem::residuals_of(self, y, theta)
+    }
+
+    fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
+        self.jacobian(theta)
+    }
+}
