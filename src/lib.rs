@@ -5,9 +5,10 @@
 //! Each module names only itself and the modules of the layers below it, and
 //! no files form a circle (`scripts/layers.py` checks both, in CI):
 //!
-//! 1. [`io`], [`state`], [`interrupt`], [`rng`], [`text`]: atomic files and
-//!    hashes; the states and controls; SIGINT and SIGTERM as a request to stop
-//!    at the next safe point; a deterministic random source; number formatting;
+//! 1. [`io`], [`state`], [`frames`], [`interrupt`], [`rng`], [`text`]: atomic
+//!    files and hashes; the states and controls; attitude representations;
+//!    SIGINT and SIGTERM as a request to stop at the next safe point; a
+//!    deterministic random source; number formatting;
 //! 2. [`coeffs`]: coefficient sets, the aircraft's loading, a fit's provenance;
 //! 3. [`model`]: the TM-73254 force-and-moment model;
 //! 4. [`record`]: channels, flight records, maneuvers, writing records;
@@ -34,6 +35,8 @@ pub mod coeffs;
 pub mod dynamics;
 /// The fit: output-error estimation with its statistics.
 pub mod fit;
+/// Attitude as ZYX Euler angles and as a unit quaternion.
+pub mod frames;
 /// Frequency responses from time histories (composite windows, coherence).
 pub mod freq;
 /// Reading flight records (MCAP, CSV, ROS 2) onto one time base.

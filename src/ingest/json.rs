@@ -17,9 +17,30 @@ pub enum Field {
     NotNumber(String),
 }
 
+/// Why a message is not the JSON object the scanner reads.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum JsonError {
+    #[error("trailing characters after the JSON object at byte {at}")]
+    Trailing { at: usize },
+    #[error("expected `{expected}` at byte {at}")]
+    Expected { expected: &'static str, at: usize },
+    #[error("unterminated string")]
+    Unterminated,
+    #[error("JSON nested too deeply")]
+    TooDeep,
+    #[error("missing value at byte {at}")]
+    Missing { at: usize },
+    #[error("invalid UTF-8 at byte {at}")]
+    Utf8 { at: usize },
+    #[error("invalid value `{text}` at byte {at}")]
+    Invalid { text: String, at: usize },
+    #[error("unexpected end of message")]
+    End,
+}
+
 /// Scan `bytes` (one JSON object) for `paths` (each a list of keys); fills `out`
 /// (same length as `paths`).
-pub fn extract(bytes: &[u8], paths: &[Vec<String>], out: &mut [Field]) -> Result<(), String> {
+pub fn extract(bytes: &[u8], paths: &[Vec<String>], out: &mut [Field]) -> Result<(), JsonError> {
     for f in out.iter_mut() {
         *f = Field::Absent;
     }
@@ -29,7 +50,7 @@ pub fn extract(bytes: &[u8], paths: &[Vec<String>], out: &mut [Field]) -> Result
     s.object(&mut stack, paths, out, 0)?;
     s.ws();
     if s.i != s.b.len() {
-        return Err(format!("trailing characters after the JSON object at byte {}", s.i));
+        return Err(JsonError::Trailing { at: s.i });
     }
     Ok(())
 }
@@ -52,18 +73,18 @@ impl<'a> Scanner<'a> {
         self.b.get(self.i).copied()
     }
 
-    fn expect(&mut self, c: u8) -> Result<(), String> {
+    fn expect(&mut self, c: u8, expected: &'static str) -> Result<(), JsonError> {
         if self.peek() == Some(c) {
             self.i += 1;
             Ok(())
         } else {
-            Err(format!("expected `{}` at byte {}", c as char, self.i))
+            Err(JsonError::Expected { expected, at: self.i })
         }
     }
 
     /// A string; returns its raw bytes (escapes left in place).
-    fn string(&mut self) -> Result<&'a [u8], String> {
-        self.expect(b'"')?;
+    fn string(&mut self) -> Result<&'a [u8], JsonError> {
+        self.expect(b'"', "\"")?;
         let start = self.i;
         while let Some(c) = self.peek() {
             match c {
@@ -76,7 +97,7 @@ impl<'a> Scanner<'a> {
                 _ => self.i += 1,
             }
         }
-        Err("unterminated string".into())
+        Err(JsonError::Unterminated)
     }
 
     fn object(
@@ -85,11 +106,11 @@ impl<'a> Scanner<'a> {
         paths: &[Vec<String>],
         out: &mut [Field],
         depth: usize,
-    ) -> Result<(), String> {
+    ) -> Result<(), JsonError> {
         if depth > MAX_DEPTH {
-            return Err("JSON nested too deeply".into());
+            return Err(JsonError::TooDeep);
         }
-        self.expect(b'{')?;
+        self.expect(b'{', "{")?;
         self.ws();
         if self.peek() == Some(b'}') {
             self.i += 1;
@@ -99,7 +120,7 @@ impl<'a> Scanner<'a> {
             self.ws();
             let key = self.string()?;
             self.ws();
-            self.expect(b':')?;
+            self.expect(b':', ":")?;
             self.ws();
             stack.push(key);
             self.value(stack, paths, out, depth + 1)?;
@@ -111,7 +132,7 @@ impl<'a> Scanner<'a> {
                     self.i += 1;
                     return Ok(());
                 }
-                _ => return Err(format!("expected `,` or `}}` at byte {}", self.i)),
+                _ => return Err(JsonError::Expected { expected: ",` or `}", at: self.i }),
             }
         }
     }
@@ -131,7 +152,7 @@ impl<'a> Scanner<'a> {
         paths: &[Vec<String>],
         out: &mut [Field],
         depth: usize,
-    ) -> Result<(), String> {
+    ) -> Result<(), JsonError> {
         let want = Self::wanted(stack, paths);
         match self.peek() {
             Some(b'{') => {
@@ -163,16 +184,16 @@ impl<'a> Scanner<'a> {
                 }
                 let tok = &self.b[start..self.i];
                 if tok.is_empty() {
-                    return Err(format!("missing value at byte {start}"));
+                    return Err(JsonError::Missing { at: start });
                 }
-                let text = std::str::from_utf8(tok).map_err(|_| format!("invalid UTF-8 at byte {start}"))?;
+                let text = std::str::from_utf8(tok).map_err(|_| JsonError::Utf8 { at: start })?;
                 let parsed = match text {
                     "true" | "false" | "null" => None,
                     // Python's json module writes these; they are not numbers a sensor gives.
                     "NaN" | "Infinity" | "-Infinity" => None,
                     _ => match text.parse::<f64>() {
                         Ok(v) if is_json_number(tok) => Some(v),
-                        _ => return Err(format!("invalid value `{text}` at byte {start}")),
+                        _ => return Err(JsonError::Invalid { text: text.to_string(), at: start }),
                     },
                 };
                 if let Some(k) = want {
@@ -183,14 +204,14 @@ impl<'a> Scanner<'a> {
                 }
                 Ok(())
             }
-            None => Err("unexpected end of message".into()),
+            None => Err(JsonError::End),
         }
     }
 
     /// Skip any value (used for arrays and objects nobody asked for).
-    fn skip(&mut self, depth: usize) -> Result<(), String> {
+    fn skip(&mut self, depth: usize) -> Result<(), JsonError> {
         if depth > MAX_DEPTH {
-            return Err("JSON nested too deeply".into());
+            return Err(JsonError::TooDeep);
         }
         match self.peek() {
             Some(b'{') => {
@@ -214,7 +235,7 @@ impl<'a> Scanner<'a> {
                             self.i += 1;
                             return Ok(());
                         }
-                        _ => return Err(format!("expected `,` or `]` at byte {}", self.i)),
+                        _ => return Err(JsonError::Expected { expected: ",` or `]", at: self.i }),
                     }
                 }
             }

@@ -28,7 +28,7 @@ use mcap::records::{ChunkHeader, Record, op};
 
 use super::channel_map::Stamp;
 use super::json::{self, Field};
-use super::ros::{Extractor, RosSchema};
+use super::ros::{Extractor, RosError, RosSchema};
 use super::units::{Conversion, conversion};
 use super::{IngestError, IngestOptions, RawChannel, RawRecord, check_times, clock_origin_ns, parse_marker_fields};
 use crate::record::channels::Channel;
@@ -94,7 +94,7 @@ struct ChannelInfo {
     schema_id: u16,
     route: Route,
     /// Parsed at the channel's first message (the error, if it cannot be).
-    ros: Option<Result<Arc<RosChannel>, String>>,
+    ros: Option<Result<Arc<RosChannel>, RosError>>,
 }
 
 struct Reader<'o> {
@@ -210,32 +210,41 @@ struct Lengths<'a> {
     pos: usize,
 }
 
+/// A length prefix that does not fit its record.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum LengthError {
+    #[error("{what} runs past the end of the record")]
+    PastEnd { what: String },
+    #[error("{what} is too long")]
+    TooLong { what: String },
+}
+
 impl Lengths<'_> {
-    fn skip(&mut self, n: usize, what: &str) -> Result<(), String> {
+    fn skip(&mut self, n: usize, what: &str) -> Result<(), LengthError> {
         if self.body.len() - self.pos < n {
-            return Err(format!("{what} runs past the end of the record"));
+            return Err(LengthError::PastEnd { what: what.to_string() });
         }
         self.pos += n;
         Ok(())
     }
 
-    fn prefixed(&mut self, prefix: usize, what: &str) -> Result<usize, String> {
+    fn prefixed(&mut self, prefix: usize, what: &str) -> Result<usize, LengthError> {
         let at = self.pos;
         self.skip(prefix, what)?;
         let mut b = [0u8; 8];
         b[..prefix].copy_from_slice(&self.body[at..at + prefix]);
-        let n = usize::try_from(u64::from_le_bytes(b)).map_err(|_| format!("{what} is too long"))?;
+        let n = usize::try_from(u64::from_le_bytes(b)).map_err(|_| LengthError::TooLong { what: what.to_string() })?;
         let start = self.pos;
         self.skip(n, &format!("{what} ({n} bytes)"))?;
         Ok(start)
     }
 
-    fn string(&mut self, what: &str) -> Result<(), String> {
+    fn string(&mut self, what: &str) -> Result<(), LengthError> {
         self.prefixed(4, what).map(|_| ())
     }
 
     /// A string-to-string map: a u32 byte length, then key and value strings.
-    fn map(&mut self, what: &str) -> Result<(), String> {
+    fn map(&mut self, what: &str) -> Result<(), LengthError> {
         let start = self.prefixed(4, what)?;
         let mut inner = Lengths { body: &self.body[start..self.pos], pos: 0 };
         while inner.pos < inner.body.len() {
@@ -247,7 +256,7 @@ impl Lengths<'_> {
 }
 
 /// Check the length prefixes of the records we parse (see [`Lengths`]).
-fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
+fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), LengthError> {
     let mut c = Lengths { body, pos: 0 };
     match opcode {
         op::SCHEMA => {
@@ -348,8 +357,8 @@ impl Reader<'_> {
 
     /// The parsed schema of a ROS 2 channel, with its topic's paths compiled
     /// against it (once, at the channel's first message).
-    fn ros_channel(&mut self, channel_id: u16) -> Result<Arc<RosChannel>, String> {
-        let info = self.channels.get_mut(&channel_id).ok_or("unknown channel")?;
+    fn ros_channel(&mut self, channel_id: u16) -> Result<Arc<RosChannel>, RosError> {
+        let info = self.channels.get_mut(&channel_id).ok_or_else(|| RosError::Schema("unknown channel".into()))?;
         if let Some(done) = &info.ros {
             return done.clone();
         }
@@ -362,17 +371,21 @@ impl Reader<'_> {
         };
         let parsed = (|| {
             let sr = self.schemas.get(&info.schema_id).ok_or_else(|| {
-                format!("its schema (id {}) is not in the file, so its messages cannot be decoded", info.schema_id)
+                RosError::Schema(format!(
+                    "its schema (id {}) is not in the file, so its messages cannot be decoded",
+                    info.schema_id
+                ))
             })?;
             if sr.encoding != "ros2msg" {
-                return Err(format!(
+                return Err(RosError::Schema(format!(
                     "its schema `{}` is encoded as `{}`; CDR messages are read from `ros2msg` schemas",
                     sr.name, sr.encoding
-                ));
+                )));
             }
-            let text = std::str::from_utf8(&sr.data).map_err(|_| format!("schema `{}` is not UTF-8 text", sr.name))?;
+            let text = std::str::from_utf8(&sr.data)
+                .map_err(|_| RosError::Schema(format!("schema `{}` is not UTF-8 text", sr.name)))?;
             let schema = RosSchema::parse(&sr.name, text)?;
-            let extractor = schema.extractor(&paths, stamp)?;
+            let extractor = Extractor::new(&schema, &paths, stamp)?;
             Ok(Arc::new(RosChannel { schema, extractor }))
         })();
         info.ros = Some(parsed.clone());
@@ -435,23 +448,24 @@ impl Reader<'_> {
                         ),
                     ));
                 };
-                json::extract(data, paths, &mut topic.fields).map_err(|d| bad(&self.path, &topic.name, d))?;
+                json::extract(data, paths, &mut topic.fields)
+                    .map_err(|d| bad(&self.path, &topic.name, d.to_string()))?;
             }
             _ => {
                 let ros = match self.channels.get(&channel_id).and_then(|c| c.ros.clone()) {
                     Some(done) => done,
                     None => self.ros_channel(channel_id),
                 }
-                .map_err(|detail| IngestError::UnsupportedSchema {
+                .map_err(|e| IngestError::UnsupportedSchema {
                     path: self.path.clone(),
                     topic: self.topics[ti].name.clone(),
-                    detail,
+                    detail: e.to_string(),
                 })?;
                 let topic = &mut self.topics[ti];
                 let stamp = ros
                     .extractor
                     .read(&ros.schema, data, &mut topic.numbers)
-                    .map_err(|d| bad(&self.path, &topic.name, d))?;
+                    .map_err(|d| bad(&self.path, &topic.name, d.to_string()))?;
                 if topic.stamp == Stamp::Header {
                     stamp_ns =
                         stamp.ok_or_else(|| bad(&self.path, &topic.name, "the message has no header.stamp".into()))?;
@@ -498,9 +512,9 @@ impl Reader<'_> {
                 let ros = self.ros_channel(channel_id).map_err(|e| IngestError::UnsupportedSchema {
                     path: self.path.clone(),
                     topic: topic.clone(),
-                    detail: e,
+                    detail: e.to_string(),
                 })?;
-                let value = ros.schema.decode(data).map_err(&bad)?;
+                let value = ros.schema.decode(data).map_err(|e| bad(e.to_string()))?;
                 let field = &self.opts.channel_map.markers.field;
                 super::ros::string_field(&value, field)
                     .ok_or_else(|| bad(format!("the marker message has no string field `{field}`")))?

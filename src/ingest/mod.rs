@@ -87,13 +87,28 @@ pub struct ControlThrows {
 }
 
 impl Default for ControlThrows {
-    /// Table 2 of the report (`controls.*_travel` of the baseline).
+    /// The report's baseline set's (its Table 2).
     fn default() -> Self {
-        Self { collective_in: 11.0, long_in: 12.9, lat_in: 12.6, pedal_in: 6.9 }
+        static BASELINE: std::sync::OnceLock<ControlThrows> = std::sync::OnceLock::new();
+        *BASELINE.get_or_init(|| {
+            crate::coeffs::Coefficients::baseline()
+                .and_then(|c| Self::of_set(&c))
+                .expect("the compiled-in baseline set holds every control's travel")
+        })
     }
 }
 
 impl ControlThrows {
+    /// The full throws of a coefficient set's controls (`controls.*_travel`).
+    pub fn of_set(c: &crate::coeffs::Coefficients) -> Result<Self, crate::coeffs::CoeffError> {
+        Ok(Self {
+            collective_in: c.scalar("controls.collective_travel")?,
+            long_in: c.scalar("controls.long_stick_travel")?,
+            lat_in: c.scalar("controls.lat_stick_travel")?,
+            pedal_in: c.scalar("controls.pedal_travel")?,
+        })
+    }
+
     pub fn of(&self, ch: Channel) -> f64 {
         match ch {
             Channel::CollectiveIn => self.collective_in,
@@ -494,4 +509,20 @@ pub fn parse_marker_fields(
     }
     let condition = crate::record::maneuver::Condition::of_label(condition);
     Ok(ManeuverMarker { name: name.trim().to_string(), condition, axis, start_s, end_s })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_throws_are_the_sets() {
+        // The baseline's are the report's Table 2.
+        let t = ControlThrows::default();
+        assert_eq!((t.collective_in, t.long_in, t.lat_in, t.pedal_in), (11.0, 12.9, 12.6, 6.9));
+        let mut c = crate::coeffs::Coefficients::baseline().unwrap();
+        c.set_scalar("controls.pedal_travel", 7.5).unwrap();
+        assert_eq!(ControlThrows::of_set(&c).unwrap().of(Channel::PedalIn), 7.5);
+        assert_eq!(t.of(Channel::P), 1.0);
+    }
 }

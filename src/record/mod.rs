@@ -7,6 +7,8 @@
 
 /// Flight-record channels, units and the one SI/English conversion.
 pub mod channels;
+/// The flight condition of a maneuver, and condition names.
+pub mod condition;
 /// Writing records in the convention (MCAP, CSV).
 pub mod export;
 /// Maneuver detection in a flight record.
@@ -73,7 +75,7 @@ pub struct ManeuverMarker {
     pub name: String,
     /// The condition its label names (unknown where the label is not one:
     /// then the maneuver's measured airspeed tells).
-    pub condition: crate::record::maneuver::Condition,
+    pub condition: crate::record::condition::Condition,
     pub axis: Axis,
     pub start_s: f64,
     pub end_s: f64,
@@ -216,7 +218,7 @@ mod tests {
         r.metadata.gross_weight_lb = Some(6158.0);
         r.markers.push(ManeuverMarker {
             name: "m1".into(),
-            condition: crate::record::maneuver::Condition::Hover,
+            condition: crate::record::condition::Condition::Hover,
             axis: Axis::Pedal,
             start_s: 0.0,
             end_s: 0.5,

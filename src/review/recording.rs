@@ -467,14 +467,8 @@ impl Observe<LmState> for FitProgress {
 
 /// Rotation body -> NED of Euler angles (3-2-1), as a rerun quaternion.
 fn quaternion(phi: f64, theta: f64, psi: f64) -> rerun::Quaternion {
-    let (sr, cr) = (0.5 * phi).sin_cos();
-    let (sp, cp) = (0.5 * theta).sin_cos();
-    let (sy, cy) = (0.5 * psi).sin_cos();
-    let w = cr * cp * cy + sr * sp * sy;
-    let x = sr * cp * cy - cr * sp * sy;
-    let y = cr * sp * cy + sr * cp * sy;
-    let z = cr * cp * sy - sr * sp * cy;
-    rerun::Quaternion::from_xyzw([x as f32, y as f32, z as f32, w as f32])
+    let q = crate::frames::Quaternion::from_euler_zyx(phi, theta, psi);
+    rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
 }
 
 /// A simple UH-1H in body axes (x forward, y right, z down; ft): cabin, tail
