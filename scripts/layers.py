@@ -156,10 +156,45 @@ def inline_depths(code):
     return spans
 
 
-def references(path, code, files):
-    """(line, target file module, text) of every path the file names."""
+def reexports(files, codes):
+    """{(module file, name): child file} of every `pub use child::...::name` in a
+    module's face (its mod.rs or lib.rs): a path through the face to a name it
+    re-exports reaches the child's file, not the face."""
+    out = {}
+    for key, path in files.items():
+        if path.name not in ("mod.rs", "lib.rs"):
+            continue
+        code = codes[key]
+        for m in re.finditer(r"\bpub\s+use\s+", code):
+            j = m.end()
+            mm = re.match(IDENT, code[j:])
+            if not mm or mm.group(0) in ("crate", "super", "self"):
+                continue
+            first = mm.group(0)
+            for p in use_paths(code, j + mm.end()):
+                child = file_of(list(key) + [first] + p, files)
+                if child is not None and p:
+                    out[(key, p[-1])] = child
+    return out
+
+
+def resolve(full, files, faces):
+    """The file module a full path reaches (through any face's re-export)."""
+    target = file_of(full, files)
+    if target is None:
+        return None
+    rest = full[len(target):]
+    if rest and (target, rest[0]) in faces:
+        return faces[(target, rest[0])]
+    return target
+
+
+def references(path, code, files, faces):
+    """(line, target file module, text) of every path the file names: through
+    `crate::`, `super::` and, in a module's face, its own children."""
     me = module_of(path)
     in_bin = (bool(me) and me[0] in BIN_ROOTS) or path.name == "main.rs"
+    is_face = path.name in ("mod.rs", "lib.rs")
     spans = inline_depths(code)
     refs = []
     for m in re.finditer(r"\b(crate|super|uh1h_fit)\b(?=\s*::)", code):
@@ -190,9 +225,28 @@ def references(path, code, files):
             if in_bin:
                 continue  # the binary's own modules
             full = base + p if root == "super" else p
-            target = file_of(full, files)
+            target = resolve(full, files, faces)
             if target is not None:
                 refs.append((line, target, f"{root}::" + "::".join(p)))
+    if is_face and not in_bin and me:
+        # A face's own paths into its children (`record::accept(..)`), not its
+        # re-exports and declarations.
+        children = {k[len(me)] for k in files if len(k) == len(me) + 1 and k[: len(me)] == tuple(me)}
+        for m in re.finditer(r"(?<![:\w])(" + IDENT + r")\s*::", code):
+            name = m.group(1)
+            if name not in children:
+                continue
+            before = code[max(0, code.rfind("\n", 0, m.start())) : m.start()]
+            if re.search(r"\bpub\s+use\s*$", before) or re.search(r"\bpub\s+use\b", before):
+                continue
+            # (the inline test module's own paths count as the file's: a test may
+            # use any of the module's children)
+            if any(a < m.start() < b for a, b in spans):
+                continue
+            line = code.count("\n", 0, m.start()) + 1
+            target = file_of(list(me) + [name], files)
+            if target is not None:
+                refs.append((line, target, f"{name}::..."))
     return refs
 
 
@@ -254,11 +308,13 @@ def main():
     file_graph = defaultdict(set)
     top_graph = defaultdict(set)
     arrows = defaultdict(int)
+    codes = {key: strip_comments_and_strings(path.read_text()) for key, path in files.items()}
+    faces = reexports(files, codes)
     for key, path in files.items():
-        code = strip_comments_and_strings(path.read_text())
+        code = codes[key]
         rel = path.relative_to(ROOT)
         in_bin = (key and key[0] in BIN_ROOTS) or path.name == "main.rs"
-        for line, target, text in references(path, code, files):
+        for line, target, text in references(path, code, files, faces):
             if target[0] == "uh1h_fit":
                 continue  # the binary may name any of the library
             if in_bin or not key:

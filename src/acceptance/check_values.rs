@@ -12,7 +12,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::golden::{Golden, GoldenTrace};
-use super::{AcceptOptions, Acceptance, AcceptanceError, AcceptedValue, CheckRow, Kind};
+use super::table::{
+    AcceptOptions, Acceptance, AcceptanceError, AcceptedValue, CheckRow, GoldenRef, Kind, coefficients_sha256,
+};
 use crate::coeffs::Coefficients;
 use crate::dynamics::sim::{SimOptions, Step, StepInputs, simulate};
 use crate::dynamics::trim::{TrimRequest, TrimResult, trim};
@@ -230,9 +232,9 @@ pub(super) fn accept(
         tool: format!("uh1h-fit {}", env!("CARGO_PKG_VERSION")),
         date: crate::io::utc_now_rfc3339(),
         against: "the check values of uh1h-model.md §14 (6158 lb, sea level, OGE)".into(),
-        coefficients_sha256: super::coefficients_sha256(set),
+        coefficients_sha256: coefficients_sha256(set),
         tolerances: opts.tolerances,
-        golden: super::GoldenRef { path: String::new(), sha256: String::new(), rate_hz: opts.golden_rate_hz },
+        golden: GoldenRef { path: String::new(), sha256: String::new(), rate_hz: opts.golden_rate_hz },
         record: None,
         metrics: BTreeMap::new(),
         values,

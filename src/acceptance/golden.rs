@@ -9,7 +9,40 @@
 
 use std::fmt::Write as _;
 
-use super::CheckRow;
+use super::table::CheckRow;
+
+/// Why a golden trace file cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GoldenError {
+    #[error("no header line")]
+    NoHeader,
+    #[error("the header `{0}` is not `maneuver,t_s,<channels>`")]
+    Header(String),
+    #[error("line {line}: {found} fields, the header has {header}")]
+    Fields { line: usize, found: usize, header: usize },
+    #[error("line {line}: column {column} is `{text}`, not a finite number")]
+    Number { line: usize, column: String, text: String },
+    #[error("line {line}: time {t_s} s does not advance")]
+    Time { line: usize, t_s: f64 },
+}
+
+/// Read and verify a set's golden trace `g` (its path relative to the set's
+/// folder, its SHA-256).
+pub fn read(set_path: &std::path::Path, g: &super::table::GoldenRef) -> Result<Golden, super::table::AcceptanceError> {
+    let path = super::table::set_dir(set_path).join(&g.path);
+    let err = |message: String| super::table::AcceptanceError::Golden {
+        set: set_path.display().to_string(),
+        path: path.display().to_string(),
+        message,
+    };
+    let bytes = std::fs::read(&path).map_err(|e| err(format!("cannot be read: {e}")))?;
+    let sha = crate::io::sha256_hex(&bytes);
+    if sha != g.sha256 {
+        return Err(err(format!("has changed since acceptance (SHA-256 now {sha}, accepted {})", g.sha256)));
+    }
+    let text = String::from_utf8(bytes).map_err(|_| err("is not UTF-8 text".into()))?;
+    Golden::parse(&text).map_err(|e| err(e.to_string()))
+}
 
 /// Traces of every maneuver of one set.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,12 +86,12 @@ impl Golden {
         s
     }
 
-    /// Read the CSV text of [`Self::to_csv`]; `origin` names it in errors.
-    pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
+    /// Read the CSV text of [`Self::to_csv`].
+    pub fn parse(text: &str) -> Result<Self, GoldenError> {
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         let mut units = Vec::new();
         let header = loop {
-            let Some((_, line)) = lines.next() else { return Err(format!("{origin}: no header line")) };
+            let Some((_, line)) = lines.next() else { return Err(GoldenError::NoHeader) };
             if let Some(rest) = line.strip_prefix("# units:") {
                 units =
                     rest.split_whitespace().skip(1).map(|kv| kv.split('=').nth(1).unwrap_or("").to_string()).collect();
@@ -68,7 +101,7 @@ impl Golden {
         };
         let cols: Vec<&str> = header.split(',').collect();
         if cols.len() < 3 || cols[0] != "maneuver" || cols[1] != "t_s" {
-            return Err(format!("{origin}: the header `{header}` is not `maneuver,t_s,<channels>`"));
+            return Err(GoldenError::Header(header.to_string()));
         }
         let channels: Vec<String> = cols[2..].iter().map(|c| c.to_string()).collect();
         units.resize(channels.len(), String::new());
@@ -79,11 +112,13 @@ impl Golden {
             }
             let fields: Vec<&str> = line.split(',').collect();
             if fields.len() != cols.len() {
-                return Err(format!("{origin} line {}: {} fields, the header has {}", i + 1, fields.len(), cols.len()));
+                return Err(GoldenError::Fields { line: i + 1, found: fields.len(), header: cols.len() });
             }
-            let num = |k: usize| -> Result<f64, String> {
-                fields[k].trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                    format!("{origin} line {}: column {} is `{}`, not a finite number", i + 1, cols[k], fields[k])
+            let num = |k: usize| -> Result<f64, GoldenError> {
+                fields[k].trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| GoldenError::Number {
+                    line: i + 1,
+                    column: cols[k].to_string(),
+                    text: fields[k].to_string(),
                 })
             };
             let t = num(1)?;
@@ -96,7 +131,7 @@ impl Golden {
             }
             let Some(tr) = traces.last_mut() else { continue };
             if tr.t_s.last().is_some_and(|&last| t <= last) {
-                return Err(format!("{origin} line {}: time {t} s does not advance", i + 1));
+                return Err(GoldenError::Time { line: i + 1, t_s: t });
             }
             tr.t_s.push(t);
             for c in 0..channels.len() {
@@ -203,7 +238,7 @@ mod tests {
     #[test]
     fn csv_round_trip_keeps_seven_digits() {
         let g = sample();
-        let back = Golden::parse(&g.to_csv("test"), "mem").unwrap();
+        let back = Golden::parse(&g.to_csv("test")).unwrap();
         assert_eq!(back.channels, g.channels);
         assert_eq!(back.units, g.units);
         assert_eq!(back.traces.len(), 2);
@@ -224,10 +259,11 @@ mod tests {
         let bad: Vec<_> = rows.iter().filter(|r| !r.pass).collect();
         assert_eq!(bad.len(), 1);
         assert_eq!((bad[0].maneuver.as_str(), bad[0].channel.as_str()), ("a", "p"));
-        let err = Golden::parse("maneuver,t_s,p\na,0.0,x\n", "g.csv").unwrap_err();
-        assert!(err.contains("g.csv line 2") && err.contains("not a finite number"), "{err}");
-        let err = Golden::parse("maneuver,t_s,p\na,0.0,nan\n", "g.csv").unwrap_err();
-        assert!(err.contains("not a finite number"), "{err}");
+        let err = Golden::parse("maneuver,t_s,p\na,0.0,x\n").unwrap_err();
+        assert_eq!(err, GoldenError::Number { line: 2, column: "p".into(), text: "x".into() });
+        assert!(err.to_string().contains("line 2") && err.to_string().contains("not a finite number"), "{err}");
+        let err = Golden::parse("maneuver,t_s,p\na,0.0,nan\n").unwrap_err();
+        assert!(err.to_string().contains("not a finite number"), "{err}");
         // A trace cut down (a maneuver or a channel removed) fails against what is flown.
         let mut cut = g.clone();
         cut.traces.pop();
@@ -239,7 +275,7 @@ mod tests {
             t.values.pop();
         }
         assert!(compare(&narrow, &g, 0.01).iter().any(|r| !r.pass && r.detail.contains("channel q")));
-        let err = Golden::parse("maneuver,t_s,p\na,0.1,1\na,0.1,2\n", "g.csv").unwrap_err();
-        assert!(err.contains("does not advance"), "{err}");
+        let err = Golden::parse("maneuver,t_s,p\na,0.1,1\na,0.1,2\n").unwrap_err();
+        assert!(matches!(err, GoldenError::Time { line: 3, .. }), "{err}");
     }
 }

@@ -6,8 +6,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::golden::{Golden, GoldenTrace};
-use super::{AcceptOptions, Acceptance, AcceptanceError, CheckRow, Kind, ManeuverMetrics, RecordRef};
-use crate::coeffs::Coefficients;
+use super::table::{
+    AcceptOptions, Acceptance, AcceptanceError, CheckRow, GoldenRef, Kind, ManeuverMetrics, RecordRef,
+    coefficients_sha256, set_dir,
+};
+use crate::coeffs::{Coefficients, Provenance};
 use crate::fit::result::channel_fit;
 use crate::fit::{FitSpec, OutputErrorProblem};
 
@@ -29,7 +32,7 @@ fn candidates(set_path: &Path, record: &str) -> Vec<PathBuf> {
     if p.is_absolute() {
         return vec![p].into_iter().filter(|q| q.is_file()).collect();
     }
-    let dir = super::set_dir(set_path);
+    let dir = set_dir(set_path);
     let mut v: Vec<PathBuf> = [Some(dir.join(&p)), dir.parent().map(|d| d.join(&p)), Some(p.clone())]
         .into_iter()
         .flatten()
@@ -70,12 +73,10 @@ fn find_record(set_path: &Path, r: &RecordRef) -> Result<(PathBuf, Vec<u8>), Acc
 
 /// The fit spec's text, from the set's `[provenance]`.
 fn spec_text(set_path: &Path, set: &Coefficients) -> Result<String, AcceptanceError> {
-    set.extra("provenance").and_then(|p| p.get("spec_text")).and_then(|v| v.as_str()).map(str::to_string).ok_or_else(
-        || AcceptanceError::Malformed {
-            set: set_path.display().to_string(),
-            message: "[provenance] has no spec_text: the fit spec the set was accepted with is unknown".into(),
-        },
-    )
+    Provenance::of(set).transpose()?.and_then(|p| p.spec_text).ok_or_else(|| AcceptanceError::Malformed {
+        set: set_path.display().to_string(),
+        message: "[provenance] has no spec_text: the fit spec the set was accepted with is unknown".into(),
+    })
 }
 
 fn fly(set_path: &Path, set: &Coefficients, r: &RecordRef, golden_rate_hz: f64) -> Result<Flown, AcceptanceError> {
@@ -256,40 +257,33 @@ pub(super) fn accept(
 ) -> Result<(Acceptance, Golden), AcceptanceError> {
     let name = set_path.display().to_string();
     let bad = |message: String| AcceptanceError::Accept { set: name.clone(), message };
-    let prov = set.extra("provenance").and_then(|p| p.as_table()).ok_or_else(|| bad("no [provenance] table".into()))?;
-    let text = |key: &str| -> Result<String, AcceptanceError> {
-        prov.get(key).and_then(|v| v.as_str()).map(str::to_string).ok_or_else(|| {
-            bad(format!("[provenance] has no `{key}` (the set was written by an older uh1h-fit: fit it again)"))
-        })
+    let prov = Provenance::of(set).transpose()?.ok_or_else(|| bad("no [provenance] table".into()))?;
+    let older = |key: &str| {
+        bad(format!("[provenance] has no `{key}` (the set was written by an older uh1h-fit: fit it again)"))
     };
-    let sha = text("record_sha256")?;
+    let sha = prov.record_sha256.clone().ok_or_else(|| older("record_sha256"))?;
     if sha.is_empty() {
         return Err(bad("[provenance] record_sha256 is empty: the record's content is unknown".into()));
     }
-    let nuisance: BTreeMap<String, f64> = prov
-        .get("nuisance")
-        .and_then(|v| v.as_table())
-        .ok_or_else(|| bad("[provenance] has no `nuisance` table (fit it again)".into()))?
-        .iter()
-        .map(|(k, v)| {
-            v.as_float()
-                .map(|f| (k.clone(), f))
-                .ok_or_else(|| bad(format!("[provenance.nuisance] `{k}` is not a number")))
-        })
-        .collect::<Result<_, _>>()?;
-    let maneuvers: Vec<String> = prov
-        .get("maneuvers")
-        .and_then(|v| v.as_array())
-        .map(|a| a.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
-        .ok_or_else(|| bad("[provenance] has no `maneuvers` list".into()))?;
+    let nuisance: BTreeMap<String, f64> =
+        prov.nuisance.clone().ok_or_else(|| bad("[provenance] has no `nuisance` table (fit it again)".into()))?;
+    if prov.maneuvers.is_empty() {
+        return Err(bad("[provenance] has no `maneuvers` list".into()));
+    }
+    if prov.record.is_empty() {
+        return Err(older("record"));
+    }
+    if prov.spec.is_empty() {
+        return Err(older("spec"));
+    }
     let record = RecordRef {
-        path: text("record")?,
+        path: prov.record.clone(),
         sha256: sha,
-        rate_hz: prov.get("record_rate_hz").and_then(|v| v.as_float()).unwrap_or(100.0),
-        channel_map: prov.get("channel_map").and_then(|v| v.as_str()).map(str::to_string),
-        spec: text("spec")?,
+        rate_hz: prov.record_rate_hz.unwrap_or(100.0),
+        channel_map: prov.channel_map.clone(),
+        spec: prov.spec.clone(),
         spec_sha256: crate::io::sha256_hex(spec_text(set_path, set)?.as_bytes()),
-        maneuvers,
+        maneuvers: prov.maneuvers.clone(),
         nuisance,
     };
     let flown = fly(set_path, set, &record, opts.golden_rate_hz)?;
@@ -302,9 +296,9 @@ pub(super) fn accept(
         tool: format!("uh1h-fit {}", env!("CARGO_PKG_VERSION")),
         date: crate::io::utc_now_rfc3339(),
         against: format!("flight record {} ({} maneuvers)", record.path, record.maneuvers.len()),
-        coefficients_sha256: super::coefficients_sha256(set),
+        coefficients_sha256: coefficients_sha256(set),
         tolerances: opts.tolerances,
-        golden: super::GoldenRef { path: String::new(), sha256: String::new(), rate_hz: opts.golden_rate_hz },
+        golden: GoldenRef { path: String::new(), sha256: String::new(), rate_hz: opts.golden_rate_hz },
         record: Some(record),
         metrics: flown
             .metrics

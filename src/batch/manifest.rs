@@ -228,7 +228,7 @@ impl Manifest {
             (None, false) => {
                 let mut records = Vec::new();
                 for pattern in &file.records {
-                    let found = glob_files(&base_dir, pattern).map_err(bad)?;
+                    let found = glob_files(&base_dir, pattern).map_err(|e| bad(crate::io::error_chain(&e)))?;
                     if found.is_empty() {
                         return Err(bad(format!("`{pattern}` matches no file")));
                     }
@@ -341,19 +341,37 @@ fn unique_names(paths: &[PathBuf]) -> Vec<String> {
     }
 }
 
+/// Why a manifest's file pattern names no files it can list.
+#[derive(Debug, thiserror::Error)]
+enum GlobError {
+    #[error("`{0}`: wildcards only in the file name, not in folders")]
+    WildFolder(String),
+    #[error("`{pattern}`: cannot list {dir}")]
+    List {
+        pattern: String,
+        dir: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
 /// The files a pattern names: a path, or a glob with `*` and `?` in its last
 /// component (`fleet/*.mcap`), relative to `base`; sorted.
-fn glob_files(base: &Path, pattern: &str) -> Result<Vec<PathBuf>, String> {
+fn glob_files(base: &Path, pattern: &str) -> Result<Vec<PathBuf>, GlobError> {
     let full = base.join(pattern);
     let name = full.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let dir = full.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
     if dir.to_string_lossy().contains(['*', '?']) {
-        return Err(format!("`{pattern}`: wildcards only in the file name, not in folders"));
+        return Err(GlobError::WildFolder(pattern.to_string()));
     }
     if !name.contains(['*', '?']) {
         return Ok(if full.is_file() { vec![full] } else { Vec::new() });
     }
-    let entries = std::fs::read_dir(&dir).map_err(|e| format!("`{pattern}`: cannot list {}: {e}", dir.display()))?;
+    let entries = std::fs::read_dir(&dir).map_err(|source| GlobError::List {
+        pattern: pattern.to_string(),
+        dir: dir.display().to_string(),
+        source,
+    })?;
     let mut out: Vec<PathBuf> = entries
         .filter_map(|e| e.ok())
         .map(|e| e.path())

@@ -481,7 +481,7 @@ pub fn write_fleet_report(
     let one_spec = specs(rows).len() <= 1;
     for f in fleet {
         let svg = fleet_svg(rows, f)
-            .map_err(|e| BatchError::Write { path: plots.clone(), source: std::io::Error::other(e) })?;
+            .map_err(|e| BatchError::Write { path: plots.clone(), source: std::io::Error::other(e.to_string()) })?;
         let stem = if one_spec { f.name.clone() } else { format!("{}.{}", f.spec, f.name) };
         let file = plots.join(format!("{stem}.svg"));
         crate::io::write_atomic(&file, svg.as_bytes())
@@ -494,9 +494,21 @@ pub fn write_fleet_report(
     Ok(path)
 }
 
+/// A plot that plotters could not draw.
+#[derive(Debug, thiserror::Error)]
+#[error("drawing the plot: {0}")]
+struct PlotError(String);
+
+impl PlotError {
+    /// plotters' drawing errors are generic over the backend: kept as their text.
+    fn of(e: impl std::fmt::Display) -> PlotError {
+        PlotError(e.to_string())
+    }
+}
+
 /// One coefficient against weight, c.g., test date and tail number: the
 /// estimates with ±1 s.e., outliers in red, the median dashed.
-fn fleet_svg(rows: &[Row], f: &FleetCoefficient) -> Result<String, String> {
+fn fleet_svg(rows: &[Row], f: &FleetCoefficient) -> Result<String, PlotError> {
     use plotters::prelude::*;
     let pts: Vec<(&Row, f64, f64)> = rows
         .iter()
@@ -532,7 +544,7 @@ fn fleet_svg(rows: &[Row], f: &FleetCoefficient) -> Result<String, String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (1100, 320)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(PlotError::of)?;
         let areas = root.split_evenly((1, 4));
         for (area, (label, key)) in areas.iter().zip(panels) {
             let xs: Vec<(f64, f64, f64, bool)> =
@@ -549,22 +561,20 @@ fn fleet_svg(rows: &[Row], f: &FleetCoefficient) -> Result<String, String> {
                 .x_label_area_size(28)
                 .y_label_area_size(60)
                 .build_cartesian_2d(xlo..xhi, lo..hi)
-                .map_err(|e| e.to_string())?;
-            chart.configure_mesh().x_labels(5).y_labels(6).draw().map_err(|e| e.to_string())?;
+                .map_err(PlotError::of)?;
+            chart.configure_mesh().x_labels(5).y_labels(6).draw().map_err(PlotError::of)?;
             chart
                 .draw_series(DashedLineSeries::new([(xlo, f.median), (xhi, f.median)], 4, 3, BLACK.stroke_width(1)))
-                .map_err(|e| e.to_string())?;
+                .map_err(PlotError::of)?;
             for (x, y, se, out) in xs {
                 let color = if out { RGBColor(220, 30, 30) } else { RGBColor(25, 100, 220) };
                 chart
                     .draw_series(LineSeries::new([(x, y - se), (x, y + se)], color.stroke_width(1)))
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .draw_series(std::iter::once(Circle::new((x, y), 3, color.filled())))
-                    .map_err(|e| e.to_string())?;
+                    .map_err(PlotError::of)?;
+                chart.draw_series(std::iter::once(Circle::new((x, y), 3, color.filled()))).map_err(PlotError::of)?;
             }
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(PlotError::of)?;
     }
     Ok(svg)
 }

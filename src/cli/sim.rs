@@ -99,7 +99,7 @@ impl SimCommand {
         for (k, s) in steps.iter().enumerate() {
             record.markers.push(ManeuverMarker {
                 name: format!("step{}-{}", k + 1, s.axis.name()),
-                condition: condition.clone(),
+                condition,
                 axis: s.axis,
                 start_s: s.t_s,
                 end_s: self.duration,

@@ -19,6 +19,8 @@
 //! own values at several airspeeds ([`schedule`]); such a set is taken at a
 //! flight condition ([`Coefficients::at_airspeed`]) before a model is built.
 
+/// The errors of coefficient sets.
+pub mod error;
 /// Gross weight and c.g. applied to a coefficient set.
 pub mod loading;
 /// Where a fitted set came from: its `[provenance]` table.
@@ -29,16 +31,16 @@ pub mod schedule;
 pub mod schema;
 mod write;
 
+pub use error::CoeffError;
 pub use provenance::Provenance;
 pub use schedule::Schedule;
 use schema::schema_index;
 pub use schema::{Entry, Kind, SCHEMA, array_names, entry, scalar_names, unit_of};
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
-use thiserror::Error;
 
 /// The baseline coefficient set of the report, as committed in `fits/`.
 pub const BASELINE_TOML: &str = include_str!("../../fits/tm73254-baseline.toml");
@@ -47,43 +49,6 @@ pub const BASELINE_ORIGIN: &str = "fits/tm73254-baseline.toml (built in)";
 
 /// Top-level tables that other modules own; the coefficient loader keeps them as they are.
 pub const EXTRA_TABLES: [&str; 2] = ["provenance", "acceptance"];
-
-/// Errors of loading, querying and writing coefficient sets.
-#[derive(Debug, Error)]
-#[non_exhaustive]
-pub enum CoeffError {
-    #[error("cannot read coefficient file {path}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("coefficient file {origin} is not valid TOML: {message}")]
-    Parse { origin: String, message: String },
-    #[error("unknown key `{key}` in coefficient file {origin}")]
-    UnknownKey { key: String, origin: String },
-    #[error("missing key `{key}` in coefficient file {origin}")]
-    MissingKey { key: String, origin: String },
-    #[error("key `{key}` in coefficient file {origin}: unit is \"{found}\", expected \"{expected}\"")]
-    UnitMismatch { key: String, origin: String, found: String, expected: String },
-    #[error("key `{key}` in coefficient file {origin}: value {value} is not finite")]
-    NonFinite { key: String, origin: String, value: f64 },
-    #[error("key `{key}` in coefficient file {origin}: {message}")]
-    Malformed { key: String, origin: String, message: String },
-    #[error("key `{key}` in coefficient file {origin}: {message}")]
-    Invalid { key: String, origin: String, message: String },
-    #[error("`{name}` is not a scalar coefficient (see `uh1h-fit coeffs` for the list)")]
-    NotAScalar { name: String },
-    #[error("`{name}` is not an array coefficient")]
-    NotAnArray { name: String },
-    #[error("cannot set `{name}` to {value}: not finite")]
-    SetNonFinite { name: String, value: f64 },
-    #[error(
-        "coefficient set {origin} schedules {names} on airspeed: it is flown at a flight condition, \
-         which selects the scheduled values"
-    )]
-    Scheduled { origin: String, names: String },
-}
 
 /// A numeric quantity as the file carries it.
 #[derive(Debug, Clone, PartialEq)]

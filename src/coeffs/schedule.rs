@@ -72,24 +72,39 @@ pub fn point_weights(points_kt: &[f64], kt: f64) -> Vec<f64> {
     w
 }
 
+/// Why a schedule's shape is not one.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScheduleError {
+    #[error("needs two or more points, has {0}")]
+    TooFewPoints(usize),
+    #[error("has {points} points and {values} values")]
+    Mismatch { points: usize, values: usize },
+    #[error("{0} is not finite")]
+    NotFinite(f64),
+    #[error("points {0:?} must increase strictly")]
+    NotIncreasing(Vec<f64>),
+    #[error("airspeed {0} kt is negative")]
+    Negative(f64),
+}
+
 impl Schedule {
     /// Check a schedule's shape: two or more strictly increasing finite points,
     /// one finite value per point.
-    pub fn new(name: &str, points_kt: Vec<f64>, values: Vec<f64>) -> Result<Schedule, String> {
+    pub fn new(name: &str, points_kt: Vec<f64>, values: Vec<f64>) -> Result<Schedule, ScheduleError> {
         if points_kt.len() < 2 {
-            return Err(format!("needs two or more points, has {}", points_kt.len()));
+            return Err(ScheduleError::TooFewPoints(points_kt.len()));
         }
         if points_kt.len() != values.len() {
-            return Err(format!("has {} points and {} values", points_kt.len(), values.len()));
+            return Err(ScheduleError::Mismatch { points: points_kt.len(), values: values.len() });
         }
         if let Some(v) = points_kt.iter().chain(&values).find(|v| !v.is_finite()) {
-            return Err(format!("{v} is not finite"));
+            return Err(ScheduleError::NotFinite(*v));
         }
         if points_kt.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(format!("points {points_kt:?} must increase strictly"));
+            return Err(ScheduleError::NotIncreasing(points_kt));
         }
         if points_kt[0] < 0.0 {
-            return Err(format!("airspeed {} kt is negative", points_kt[0]));
+            return Err(ScheduleError::Negative(points_kt[0]));
         }
         Ok(Schedule { name: name.to_string(), points_kt, values })
     }
@@ -158,7 +173,7 @@ pub(super) fn parse(value: &toml::Value, origin: &str) -> Result<Vec<Schedule>, 
         if out.iter().any(|s| s.name == raw.name) {
             return Err(malformed(key, "is scheduled twice".into()));
         }
-        out.push(Schedule::new(&raw.name, raw.points, raw.values).map_err(|m| malformed(key, m))?);
+        out.push(Schedule::new(&raw.name, raw.points, raw.values).map_err(|m| malformed(key, m.to_string()))?);
     }
     Ok(out)
 }

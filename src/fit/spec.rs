@@ -95,6 +95,8 @@ pub enum SpecError {
     },
     #[error("fit spec {origin}: {message}")]
     Invalid { origin: String, message: String },
+    #[error("fit spec {origin}: {cause}")]
+    Schedule { origin: String, cause: ScheduleSpecError },
     #[error("fit spec {origin}: `{name}` starts at {value}, outside its bounds [{min}, {max}]")]
     StartOutOfBounds { origin: String, name: String, value: f64, min: f64, max: f64 },
     #[error("fit spec {origin}")]
@@ -520,7 +522,8 @@ impl FitSpec {
         }
         let mut scheduled = std::collections::BTreeSet::new();
         for sc in &raw.schedule {
-            check_schedule(sc, &raw.free, &raw.tie).map_err(err)?;
+            check_schedule(sc, &raw.free, &raw.tie)
+                .map_err(|cause| SpecError::Schedule { origin: origin.to_string(), cause })?;
             if !scheduled.insert(sc.name.clone()) {
                 return Err(err(format!("schedule `{}` is given twice", sc.name)));
             }
@@ -605,7 +608,7 @@ impl FitSpec {
             points: points_kt.to_vec(),
         };
         check_schedule(&sc, &self.free, &self.ties)
-            .map_err(|message| SpecError::Invalid { origin: self.origin.clone(), message })?;
+            .map_err(|cause| SpecError::Schedule { origin: self.origin.clone(), cause })?;
         let mut s = self.clone();
         s.schedules.retain(|o| o.name != name);
         s.text.push_str(&sc.to_toml());
@@ -652,26 +655,41 @@ impl FitSpec {
     }
 }
 
+/// Why a schedule of a spec is not one.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ScheduleSpecError {
+    #[error("schedule `{0}`: only a free coefficient can be scheduled")]
+    NotFree(String),
+    #[error("schedule `{0}`: it leads a tie, which follows one value")]
+    LeadsTie(String),
+    #[error(
+        "schedule `{name}`: `on = \"{on}\"`: the only schedule variable is \"{}\"",
+        crate::coeffs::schedule::SCHEDULE_ON
+    )]
+    Variable { name: String, on: String },
+    #[error("schedule `{name}`: {source}")]
+    Shape {
+        name: String,
+        #[source]
+        source: crate::coeffs::schedule::ScheduleError,
+    },
+}
+
 /// Check a schedule of the spec: a free coefficient, not the leader of a tie, on
 /// airspeed, at two or more increasing airspeeds.
-fn check_schedule(sc: &ScheduleSpec, free: &[Free], ties: &[Tie]) -> Result<(), String> {
+fn check_schedule(sc: &ScheduleSpec, free: &[Free], ties: &[Tie]) -> Result<(), ScheduleSpecError> {
     if !free.iter().any(|f| f.name == sc.name) {
-        return Err(format!("schedule `{}`: only a free coefficient can be scheduled", sc.name));
+        return Err(ScheduleSpecError::NotFree(sc.name.clone()));
     }
     if ties.iter().any(|t| t.follows == sc.name) {
-        return Err(format!("schedule `{}`: it leads a tie, which follows one value", sc.name));
+        return Err(ScheduleSpecError::LeadsTie(sc.name.clone()));
     }
     if sc.on != crate::coeffs::schedule::SCHEDULE_ON {
-        return Err(format!(
-            "schedule `{}`: `on = \"{}\"`: the only schedule variable is \"{}\"",
-            sc.name,
-            sc.on,
-            crate::coeffs::schedule::SCHEDULE_ON
-        ));
+        return Err(ScheduleSpecError::Variable { name: sc.name.clone(), on: sc.on.clone() });
     }
     crate::coeffs::Schedule::new(&sc.name, sc.points.clone(), vec![0.0; sc.points.len()])
         .map(|_| ())
-        .map_err(|m| format!("schedule `{}`: {m}", sc.name))
+        .map_err(|source| ScheduleSpecError::Shape { name: sc.name.clone(), source })
 }
 
 /// Glob match of a name (a maneuver's, a file's): `*` any run of characters,

@@ -79,28 +79,39 @@ impl Conversion {
     }
 }
 
+/// Why a channel map's unit does not convert into a channel's.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UnitError {
+    #[error("unknown unit `{unit}` (known: {known})")]
+    Unknown { unit: String, known: String },
+    #[error("unit `{unit}` (percent of control travel) is only for control channels, not {channel}")]
+    PercentOfNoControl { unit: String, channel: Channel },
+    #[error("unit `{unit}` is a {dim:?}, but {channel} is a {want:?}")]
+    Dimension { unit: String, dim: Dimension, channel: Channel, want: Dimension },
+}
+
 /// Build the conversion of `unit` into the model unit of `ch`.  For control
 /// percentages, `travel_in` is the control's full throw and `centred` tells whether
 /// the channel is measured from the centre (cyclic, pedal) or from the low stop
 /// (collective).
-pub fn conversion(unit: &str, ch: Channel, travel_in: f64) -> Result<Conversion, String> {
+pub fn conversion(unit: &str, ch: Channel, travel_in: f64) -> Result<Conversion, UnitError> {
     let unit_norm = unit.trim();
     let Some(&(_, dim, si)) =
         UNITS.iter().find(|(names, _, _)| names.iter().any(|n| n.eq_ignore_ascii_case(unit_norm)))
     else {
         let known: Vec<&str> = UNITS.iter().map(|(n, _, _)| n[0]).collect();
-        return Err(format!("unknown unit `{unit}` (known: {})", known.join(", ")));
+        return Err(UnitError::Unknown { unit: unit.to_string(), known: known.join(", ") });
     };
     let want = channel_dimension(ch);
     if dim == Dimension::ControlPercent {
         if !ch.is_control() {
-            return Err(format!("unit `{unit}` (percent of control travel) is only for control channels, not {ch}"));
+            return Err(UnitError::PercentOfNoControl { unit: unit.to_string(), channel: ch });
         }
         let centred = ch != Channel::CollectiveIn;
         return Ok(Conversion { factor: si * travel_in, bias: if centred { -0.5 * travel_in } else { 0.0 } });
     }
     if dim != want {
-        return Err(format!("unit `{unit}` is a {dim:?}, but {ch} is a {want:?}"));
+        return Err(UnitError::Dimension { unit: unit.to_string(), dim, channel: ch, want });
     }
     Ok(Conversion { factor: si / si_per_model(ch), bias: 0.0 })
 }
@@ -137,7 +148,7 @@ mod tests {
 
     #[test]
     fn wrong_dimension_and_unknown_units_are_refused() {
-        assert!(conversion("deg/s", Channel::Ax, 0.0).unwrap_err().contains("AngularRate"));
-        assert!(conversion("furlong", Channel::Ax, 0.0).unwrap_err().contains("unknown unit"));
+        assert!(conversion("deg/s", Channel::Ax, 0.0).unwrap_err().to_string().contains("AngularRate"));
+        assert!(conversion("furlong", Channel::Ax, 0.0).unwrap_err().to_string().contains("unknown unit"));
     }
 }

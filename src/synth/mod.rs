@@ -53,7 +53,7 @@ pub enum SynthError {
     #[error("maneuver `{name}`: condition `{condition}` is not `hover` or an airspeed like `60kt`")]
     Condition { name: String, condition: String },
     #[error("the plan's turbulence: {0}")]
-    Turbulence(String),
+    Turbulence(#[from] plan::PlanRule),
 }
 
 /// One sensor group: its topic, rate, noise and bias (record units).

@@ -372,91 +372,98 @@ impl Plan {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Plan, PlanError> {
         let err = |message: String| PlanError { origin: origin.to_string(), message };
         let plan: Plan = toml::from_str(text).map_err(|e| err(crate::io::toml_message(text, &e)))?;
-        plan.validate().map_err(err)?;
+        plan.validate().map_err(|rule| err(rule.to_string()))?;
         Ok(plan)
     }
 
     /// The plan's turbulence level (none when it names none).
-    pub fn turbulence_level(&self) -> Result<crate::turbulence::Level, String> {
+    pub fn turbulence_level(&self) -> Result<crate::turbulence::Level, PlanRule> {
         match &self.turbulence {
             None => Ok(crate::turbulence::Level::None),
             Some(TurbulenceSetting::SigmaW(s)) if s.is_finite() && (0.0..=50.0).contains(s) => {
                 Ok(crate::turbulence::Level::SigmaW(*s))
             }
-            Some(TurbulenceSetting::SigmaW(s)) => Err(format!("turbulence = {s}: a σ_w must be in [0, 50] ft/s")),
-            Some(TurbulenceSetting::Named(n)) => crate::turbulence::Level::parse(n).ok_or_else(|| {
-                format!("turbulence = \"{n}\": not a level (light, moderate, severe, none, or σ_w in ft/s)")
-            }),
+            Some(TurbulenceSetting::SigmaW(s)) => Err(PlanRule::SigmaW(*s)),
+            Some(TurbulenceSetting::Named(n)) => {
+                crate::turbulence::Level::parse(n).ok_or_else(|| PlanRule::Level(n.clone()))
+            }
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), PlanRule> {
         self.turbulence_level()?;
+        let range = |field: &str, value: f64, lo: f64, hi: f64, unit: &'static str| -> Result<(), PlanRule> {
+            if value.is_finite() && (lo..=hi).contains(&value) {
+                Ok(())
+            } else {
+                Err(PlanRule::Range { field: field.to_string(), value, lo, hi, unit })
+            }
+        };
         let t = &self.timing;
         for (name, v, lo) in [("trim_s", t.trim_s, 1.0), ("record_s", t.record_s, 2.0), ("gap_s", t.gap_s, 2.0)] {
-            if !(v.is_finite() && v >= lo && v <= 600.0) {
-                return Err(format!("timing.{name} = {v} must be in [{lo}, 600] s"));
-            }
+            range(&format!("timing.{name}"), v, lo, 600.0, "s")?;
         }
         if !(t.start_s.is_finite() && t.start_s >= 0.0 && t.start_s < 1e9) {
-            return Err(format!("timing.start_s = {} must be in [0, 1e9) s", t.start_s));
+            return Err(PlanRule::Range {
+                field: "timing.start_s".into(),
+                value: t.start_s,
+                lo: 0.0,
+                hi: 1e9,
+                unit: "s",
+            });
         }
-        if !(t.airspeed_scatter_kt.is_finite() && (0.0..=10.0).contains(&t.airspeed_scatter_kt)) {
-            return Err("timing.airspeed_scatter_kt must be in [0, 10]".into());
-        }
+        range("timing.airspeed_scatter_kt", t.airspeed_scatter_kt, 0.0, 10.0, "kt")?;
         if self.maneuver.is_empty() {
-            return Err("no [[maneuver]]".into());
+            return Err(PlanRule::NoManeuver);
         }
-        if !(self.pilot.wander_in.is_finite() && (0.0..=0.5).contains(&self.pilot.wander_in)) {
-            return Err("pilot.wander_in must be in [0, 0.5] in".into());
-        }
-        if !(self.pilot.trim_feedback.is_finite() && (0.0..=2.0).contains(&self.pilot.trim_feedback)) {
-            return Err("pilot.trim_feedback must be in [0, 2]".into());
-        }
+        range("pilot.wander_in", self.pilot.wander_in, 0.0, 0.5, "in")?;
+        range("pilot.trim_feedback", self.pilot.trim_feedback, 0.0, 2.0, "")?;
         for m in &self.maneuver {
+            let of = |e: PlanRule| PlanRule::Maneuver { name: m.name.clone(), rule: Box::new(e) };
             if !(m.amplitude_in.is_finite() && m.amplitude_in != 0.0 && m.amplitude_in.abs() <= 3.0) {
-                return Err(format!(
-                    "maneuver `{}`: amplitude_in {} must be non-zero and within 3 in",
-                    m.name, m.amplitude_in
-                ));
+                return Err(of(PlanRule::Amplitude(m.amplitude_in)));
             }
-            if !(m.pulse_s.is_finite() && (0.2..=5.0).contains(&m.pulse_s)) {
-                return Err(format!("maneuver `{}`: pulse_s {} must be in [0.2, 5] s", m.name, m.pulse_s));
-            }
-            if !(m.hold_s.is_finite() && (0.5..=t.record_s).contains(&m.hold_s)) {
-                return Err(format!("maneuver `{}`: hold_s {} must be in [0.5, record_s]", m.name, m.hold_s));
-            }
+            range("pulse_s", m.pulse_s, 0.2, 5.0, "s").map_err(of)?;
+            range("hold_s", m.hold_s, 0.5, t.record_s, "s (record_s)").map_err(of)?;
             if m.kind == Kind::Sweep {
-                if !(m.duration_s.is_finite() && (20.0..=300.0).contains(&m.duration_s)) {
-                    return Err(format!("maneuver `{}`: duration_s {} must be in [20, 300] s", m.name, m.duration_s));
-                }
+                range("duration_s", m.duration_s, 20.0, 300.0, "s").map_err(of)?;
                 // (the detector knows a sweep by its start below 0.33 Hz and its end
                 // above 1 Hz)
-                if !(m.f_min_hz.is_finite() && (0.02..=0.3).contains(&m.f_min_hz)) {
-                    return Err(format!("maneuver `{}`: f_min_hz {} must be in [0.02, 0.3] Hz", m.name, m.f_min_hz));
-                }
-                if !(m.f_max_hz.is_finite() && (1.2..=10.0).contains(&m.f_max_hz)) {
-                    return Err(format!("maneuver `{}`: f_max_hz {} must be in [1.2, 10] Hz", m.name, m.f_max_hz));
-                }
+                range("f_min_hz", m.f_min_hz, 0.02, 0.3, "Hz").map_err(of)?;
+                range("f_max_hz", m.f_max_hz, 1.2, 10.0, "Hz").map_err(of)?;
                 if 2.0 / m.f_min_hz > 0.6 * m.duration_s {
-                    return Err(format!(
-                        "maneuver `{}`: two cycles at f_min_hz {} take {:.0} s, more than 60 % of duration_s {}",
-                        m.name,
-                        m.f_min_hz,
-                        2.0 / m.f_min_hz,
-                        m.duration_s
-                    ));
+                    return Err(of(PlanRule::SweepTooShort { f_min_hz: m.f_min_hz, duration_s: m.duration_s }));
                 }
             } else if m.input_duration_s() > t.record_s {
-                return Err(format!(
-                    "maneuver `{}`: the input ({:.1} s) is longer than record_s",
-                    m.name,
-                    m.input_duration_s()
-                ));
+                return Err(of(PlanRule::InputTooLong { input_s: m.input_duration_s() }));
             }
         }
         Ok(())
     }
+}
+
+/// A rule of a test plan that it breaks.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanRule {
+    #[error("turbulence = {0}: a σ_w must be in [0, 50] ft/s")]
+    SigmaW(f64),
+    #[error("turbulence = \"{0}\": not a level (light, moderate, severe, none, or σ_w in ft/s)")]
+    Level(String),
+    #[error("{field} = {value} must be in [{lo}, {hi}] {unit}")]
+    Range { field: String, value: f64, lo: f64, hi: f64, unit: &'static str },
+    #[error("no [[maneuver]]")]
+    NoManeuver,
+    #[error("maneuver `{name}`: {rule}")]
+    Maneuver { name: String, rule: Box<PlanRule> },
+    #[error("amplitude_in {0} must be non-zero and within 3 in")]
+    Amplitude(f64),
+    #[error(
+        "two cycles at f_min_hz {f_min_hz} take {:.0} s, more than 60 % of duration_s {duration_s}",
+        2.0 / f_min_hz
+    )]
+    SweepTooShort { f_min_hz: f64, duration_s: f64 },
+    #[error("the input ({input_s:.1} s) is longer than record_s")]
+    InputTooLong { input_s: f64 },
 }
 
 impl PlannedManeuver {
