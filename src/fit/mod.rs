@@ -16,10 +16,10 @@
 //! iterates, and computes the [`stats`] and the per maneuver and channel metrics
 //! of the [`FitResult`].
 //!
-//! The files' layers, each importing only from those above it in this list:
-//! `spec`, `noise`, `profile`, `part60`, `significance` (ground); `error`;
-//! `jacobian`; `solver`; `observe`, `solve`; `params`; `problem`,
-//! `sensitivity`; `summary`; `estimator`; `stats`, `conditions`; `filter`,
+//! The files' layers, each naming only those before it in this list (see
+//! `docs/layout.md`): `spec/`, `noise`, `profile`, `part60`, `significance`;
+//! `error`; `jacobian`; `solver`, `observe`, `solve`; `params`; `problem`,
+//! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `filter/`,
 //! `frequency`, `joint`; `result`; `run`; `schedule_search`, `pareto`.
 
 pub mod conditions;

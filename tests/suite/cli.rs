@@ -287,7 +287,7 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 
 #[test]
 fn synth_reproduces_the_shipped_sample_byte_for_byte() {
-    // The README's commands for flightdata/sample-flight.mcap and its companion
+    // The commands that made flightdata/sample-flight.mcap and its companion
     // flightdata/speed-mismatch.mcap (a truth scheduled on airspeed) and
     // flightdata/sweep-flight.mcap (the sweep plan) and
     // flightdata/turbulent-flight.mcap (light Dryden turbulence): the same seed gives the same

@@ -6,9 +6,15 @@
 //! - `batch`: batches of fits, shards, merging, and interrupts;
 //! - `check_values`: regression against the spec's §14 check values;
 //! - `cli`: the command line, including its errors on bad input;
-//! - `ingest`: flight records in, round trips and defects;
+//! - `common`: the helpers the others share (paths, the CLI, quick specs);
+//! - `filter`: the filter-error method against output error and against truth;
 //! - `fit`: the estimator against truth (synthetic records of known coefficients);
-//! - `review`: the Rerun recording read back, the report against its snapshot.
+//! - `freq`: frequency responses, the frequency-domain fit and the fit in both
+//!   domains against truth;
+//! - `ingest`: flight records in, round trips and defects;
+//! - `review`: the Rerun recording read back, the report against its snapshot;
+//! - `schedule`: the conditions' split, the schedule search and the trade-off
+//!   front.
 
 mod acceptance;
 mod analytic;

@@ -5,7 +5,7 @@
 //! The records are flown by `synth` through flight-test sensors with exact control
 //! positions (output error's premise; control sensors' noise biases each
 //! condition's own estimate, which the one-set fit reads as a disagreement of a
-//! few per cent, see the README) and with the report's baseline moved in the quick spec's
+//! few per cent, see docs/estimation.md) and with the report's baseline moved in the quick spec's
 //! three free coefficients (`tail_rotor.T4` 17.5, `stabilizer_bar.K_B` 0.46,
 //! `lags.tau_control_axis` 0.16), once as it is and once with `tail_rotor.T4`
 //! scheduled on airspeed (14.9 in hover, 17.5 at 60 kt: the tail rotor's damping
