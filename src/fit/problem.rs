@@ -166,8 +166,8 @@ impl OutputErrorProblem {
         }
         // Measured outputs in `outputs` order only.
         for m in data.iter_mut() {
-            let keep: Vec<usize> =
-                outputs.iter().map(|c| spec.outputs.iter().position(|s| s == c).unwrap_or(0)).collect();
+            // (`outputs` are the spec's outputs that the record has, in its order)
+            let keep: Vec<usize> = outputs.iter().filter_map(|c| spec.outputs.iter().position(|s| s == c)).collect();
             m.measured = keep.iter().map(|&i| m.measured[i].clone()).collect();
             m.measured_trim = keep.iter().map(|&i| m.measured_trim[i]).collect();
         }

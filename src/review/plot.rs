@@ -12,7 +12,6 @@ use plotters::prelude::*;
 use super::ReviewError;
 use crate::fit::result::ManeuverResult;
 use crate::record::channels::Channel;
-use crate::state::Axis;
 
 /// Points per series at most.
 pub const MAX_POINTS: usize = 400;
@@ -23,15 +22,6 @@ pub const ROW_PX: u32 = 210;
 const MEASURED: RGBColor = RGBColor(110, 110, 110);
 const BASELINE: RGBColor = RGBColor(230, 120, 20);
 const FITTED: RGBColor = RGBColor(25, 100, 220);
-
-fn control_of(axis: Axis) -> Channel {
-    match axis {
-        Axis::Collective => Channel::CollectiveIn,
-        Axis::Longitudinal => Channel::LongCyclicIn,
-        Axis::Lateral => Channel::LatCyclicIn,
-        Axis::Pedal => Channel::PedalIn,
-    }
-}
 
 /// One line of a panel.
 struct Line {
@@ -80,8 +70,7 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel], filtered: bool) -> 
     let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: m.maneuver.name.clone(), detail: e.to_string() };
     let tr = &m.trace;
     let t: Vec<f64> = tr.t_s.iter().map(|t| t - m.maneuver.start_s).collect();
-    let control = control_of(m.maneuver.axis);
-    let k_control = Channel::CONTROLS.iter().position(|c| *c == control).unwrap_or(0);
+    let k_control = m.maneuver.axis.index();
     // Changes from the mean over the window's part before the onset.
     let pre = t.iter().take_while(|x| **x < 0.0).count().max(1).min(tr.inputs.len().max(1));
     let inputs: Vec<Vec<f64>> = (0..4)

@@ -30,7 +30,7 @@ use crate::record::ManeuverMarker;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::record::export::TopicStream;
 use crate::rng::Rng;
-use crate::state::{Axis, Controls, State, StateDot};
+use crate::state::{Controls, State, StateDot};
 pub use plan::{Kind, Plan, PlannedManeuver};
 
 #[derive(Debug, Error)]
@@ -450,9 +450,10 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 let pos = ((ts - run_start) / TRUTH_DT_S).clamp(0.0, n as f64);
                 let i = (pos.floor() as usize).min(n.saturating_sub(1));
                 let f = pos - i as f64;
-                let get = |j: usize| match ch.output_index() {
-                    Some(o) => outs[j][o],
-                    None => ctrls[j].get(Axis::ALL[Channel::CONTROLS.iter().position(|c| *c == ch).unwrap_or(0)]),
+                let get = |j: usize| match (ch.output_index(), ch.control_axis()) {
+                    (Some(o), _) => outs[j][o],
+                    (None, Some(axis)) => ctrls[j].get(axis),
+                    (None, None) => f64::NAN,
                 };
                 (get(i) + f * (get(i + 1) - get(i))) * ch.record_per_model()
             };
