@@ -189,7 +189,8 @@ pub struct RotorSample {
 /// The record's output channels from a state and its evaluation (model units).
 #[inline]
 pub fn outputs(x: &State, e: &Evaluation) -> Outputs {
-    let sf = e.specific_force_ft_s2;
+    // (what the accelerometers read, where they are)
+    let sf = e.accelerometer_ft_s2;
     let climb = e.xdot.h_ft;
     let mut y = [0.0; N_OUTPUTS];
     y[0] = x.p_rad_s;

@@ -73,6 +73,9 @@ pub struct OutputErrorProblem {
     pub sensor_stride: Vec<usize>,
     /// Simulations run, for the benchmark figures.
     pub simulations: AtomicU64,
+    /// Where the record's accelerometers are (station, butt line, waterline;
+    /// in), if its metadata says: `None` at the c.g.
+    pub accelerometer_in: Option<[f64; 3]>,
     /// The last predictions of every maneuver and the parameters they are for.
     last_predictions: PredictionCache,
 }
@@ -198,6 +201,7 @@ impl OutputErrorProblem {
             noise_sigma,
             sensor_stride,
             simulations: AtomicU64::new(0),
+            accelerometer_in: record.metadata.accelerometer_in,
             last_predictions: PredictionCache::default(),
         })
     }
@@ -314,10 +318,16 @@ impl OutputErrorProblem {
         self.predict_trimmed(model, &t, theta, mi)
     }
 
-    /// The model's trim at maneuver `mi`'s condition.
+    /// The model's trim at maneuver `mi`'s condition.  Its environment (which
+    /// every flight from it carries) holds the record's accelerometer position
+    /// (station, butt line, waterline; in): the model's specific force is
+    /// compared there, its lever arm from the model's own c.g.
     pub fn trim_maneuver(&self, model: &Uh1h, mi: usize) -> Result<TrimResult, FitError> {
         let md = &self.maneuvers[mi];
-        trim(model, &md.request).map_err(|source| FitError::Trim { maneuver: md.maneuver.name.clone(), source })
+        let mut t =
+            trim(model, &md.request).map_err(|source| FitError::Trim { maneuver: md.maneuver.name.clone(), source })?;
+        t.environment.accelerometer_in = self.accelerometer_in;
+        Ok(t)
     }
 
     /// The controls of maneuver `mi` as the model flies them: the measured sample

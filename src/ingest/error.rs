@@ -46,6 +46,11 @@ pub enum IngestError {
     Csv { path: String, detail: String },
     #[error("channel map {path}: {detail}")]
     ChannelMap { path: String, detail: String },
+    #[error(
+        "{path}: the metadata gives the accelerometers' position without {missing} (station, butt line and \
+         waterline, in: all three or none)"
+    )]
+    AccelerometerIncomplete { path: String, missing: String },
     #[error("{path}: metadata `{key}` = `{value}` is not a number")]
     Metadata { path: String, key: String, value: String },
     #[error("{path}: maneuver marker: {detail}")]

@@ -93,8 +93,12 @@ fn parse_metadata(raw: &BTreeMap<String, String>, path: &str) -> Result<Metadata
             value: value.to_string(),
         })
     };
+    let mut accel = [None; 3];
     for (k, v) in raw {
         match k.as_str() {
+            "accel_station_in" => accel[0] = Some(number(k, v)?),
+            "accel_butt_line_in" => accel[1] = Some(number(k, v)?),
+            "accel_waterline_in" => accel[2] = Some(number(k, v)?),
             "type" => m.aircraft_type = Some(v.clone()),
             "gross_weight_lb" => m.gross_weight_lb = Some(number(k, v)?),
             "cg_station_in" => m.cg_station_in = Some(number(k, v)?),
@@ -107,6 +111,19 @@ fn parse_metadata(raw: &BTreeMap<String, String>, path: &str) -> Result<Metadata
             }
         }
     }
+    m.accelerometer_in = match accel {
+        [Some(a), Some(b), Some(c)] => Some([a, b, c]),
+        [None, None, None] => None,
+        _ => {
+            let missing: Vec<&str> = ["accel_station_in", "accel_butt_line_in", "accel_waterline_in"]
+                .into_iter()
+                .zip(accel)
+                .filter(|(_, v)| v.is_none())
+                .map(|(k, _)| k)
+                .collect();
+            return Err(IngestError::AccelerometerIncomplete { path: path.to_string(), missing: missing.join(", ") });
+        }
+    };
     Ok(m)
 }
 
@@ -254,4 +271,30 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
             warnings,
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
+        pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect()
+    }
+
+    #[test]
+    fn the_accelerometers_position_takes_all_three_keys_and_round_trips() {
+        let keys = [("accel_station_in", "150.5"), ("accel_butt_line_in", "-10"), ("accel_waterline_in", "60")];
+        let m = parse_metadata(&raw(&keys), "r.mcap").unwrap();
+        assert_eq!(m.accelerometer_in, Some([150.5, -10.0, 60.0]));
+        let back: BTreeMap<String, String> = m.to_pairs().into_iter().collect();
+        assert_eq!(parse_metadata(&back, "r.mcap").unwrap().accelerometer_in, m.accelerometer_in);
+        assert_eq!(parse_metadata(&raw(&[]), "r.mcap").unwrap().accelerometer_in, None);
+        let err = parse_metadata(&raw(&keys[..1]), "r.mcap").unwrap_err().to_string();
+        assert!(
+            err.contains("r.mcap") && err.contains("accel_butt_line_in") && err.contains("accel_waterline_in"),
+            "{err}"
+        );
+        let err = parse_metadata(&raw(&[("accel_station_in", "aft")]), "r.mcap").unwrap_err().to_string();
+        assert!(err.contains("accel_station_in") && err.contains("aft"), "{err}");
+    }
 }

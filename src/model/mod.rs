@@ -172,6 +172,9 @@ pub struct Environment {
     /// the rigid body's equations take the inertial velocity.  Gust rates are not
     /// modelled (the body rates each component sees are the inertial ones).
     pub gust_body_ft_s: [f64; 3],
+    /// Where the accelerometers are, as an instrumentation sheet gives it:
+    /// station, butt line (right positive) and waterline, in; `None` at the c.g.
+    pub accelerometer_in: Option<[f64; 3]>,
 }
 
 /// Everything one evaluation of the model produces.
@@ -191,8 +194,11 @@ pub struct Evaluation {
     pub stabilizer: Loads,
     /// Totals, eqs. 61-66 (aerodynamic and rotor loads; gravity is not included).
     pub total: Loads,
-    /// Specific force at the c.g., body axes (what accelerometers read), ft/s².
+    /// Specific force at the c.g., body axes, ft/s².
     pub specific_force_ft_s2: [f64; 3],
+    /// Specific force where the accelerometers are ([`Environment::accelerometer_in`]),
+    /// body axes: what they read, f_cg + ω̇ × r + ω × (ω × r), ft/s².
+    pub accelerometer_ft_s2: [f64; 3],
     /// The velocity relative to the air, body axes (the inertial one less the
     /// gust), ft/s: what an air-data boom reads.
     pub air_velocity_ft_s: [f64; 3],
@@ -215,6 +221,19 @@ pub struct Uh1h {
     pub teeter_stop_rad: f64,
     /// Mast tilt relative to the waterline (body x is this much nose-down), rad.
     pub mast_tilt_rad: f64,
+    /// The hub's station and waterline, in (the fuselage reference the c.g.
+    /// is placed in: x_cg forward of the hub, ℓ_H below it).
+    pub hub_station_in: f64,
+    pub hub_waterline_in: f64,
+}
+
+/// The body-axis position (ft) of a point `d_station_in` aft of the c.g.,
+/// `butt_line_in` right of it and `d_waterline_in` above it, the body x axis
+/// `tilt_rad` nose-down of the waterline: x forward, y right, z down.
+pub fn body_position_ft(d_station_in: f64, butt_line_in: f64, d_waterline_in: f64, tilt_rad: f64) -> [f64; 3] {
+    let (x_r, y, z_r) = (-d_station_in / 12.0, butt_line_in / 12.0, -d_waterline_in / 12.0);
+    let (s, c) = tilt_rad.sin_cos();
+    [x_r * c + z_r * s, y, -x_r * s + z_r * c]
 }
 
 /// Travel of the pilot's controls, from the coefficient set's full throws.
@@ -286,7 +305,23 @@ impl Uh1h {
             },
             teeter_stop_rad: c.scalar("main_rotor.teeter_stop")?.to_radians(),
             mast_tilt_rad: c.scalar("geometry.mast_tilt")?.to_radians(),
+            hub_station_in: c.scalar("geometry.hub_station")?,
+            hub_waterline_in: c.scalar("geometry.hub_waterline")?,
         })
+    }
+
+    /// The c.g.'s station and waterline, in: x_cg forward of the hub and ℓ_H
+    /// below it, so that a fit that estimates them moves the c.g. with them.
+    pub fn cg_station_waterline_in(&self) -> (f64, f64) {
+        (self.hub_station_in - 12.0 * self.main_rotor.x_cg_ft, self.hub_waterline_in - 12.0 * self.main_rotor.l_h_ft)
+    }
+
+    /// The body-axis position (ft, from the c.g.) of a point of the fuselage at
+    /// station `station_in`, butt line `butt_line_in` (right positive) and
+    /// waterline `waterline_in`.
+    pub fn body_position_ft(&self, station_in: f64, butt_line_in: f64, waterline_in: f64) -> [f64; 3] {
+        let (cg_sta, cg_wl) = self.cg_station_waterline_in();
+        body_position_ft(station_in - cg_sta, butt_line_in, waterline_in - cg_wl, self.mast_tilt_rad)
     }
 
     /// Build the model of a (possibly scheduled) set at a flight condition of
@@ -407,6 +442,20 @@ impl Uh1h {
         };
 
         let inv_m = 1.0 / self.rigid_body.mass_slug;
+        let specific_force = [total.x_lb * inv_m, total.y_lb * inv_m, total.z_lb * inv_m];
+        let accelerometer = match env.accelerometer_in {
+            None => specific_force,
+            Some([sta, bl, wl]) => {
+                let r = self.body_position_ft(sta, bl, wl);
+                let w = [x.p_rad_s, x.q_rad_s, x.r_rad_s];
+                let w_dot = [xdot.p_rad_s, xdot.q_rad_s, xdot.r_rad_s];
+                let cross = |a: [f64; 3], b: [f64; 3]| {
+                    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+                };
+                let (t, c) = (cross(w_dot, r), cross(w, cross(w, r)));
+                std::array::from_fn(|i| specific_force[i] + t[i] + c[i])
+            }
+        };
         Ok(Evaluation {
             xdot,
             a1c_rad: command.a1c_rad,
@@ -418,7 +467,8 @@ impl Uh1h {
             fin,
             stabilizer: stab,
             total,
-            specific_force_ft_s2: [total.x_lb * inv_m, total.y_lb * inv_m, total.z_lb * inv_m],
+            specific_force_ft_s2: specific_force,
+            accelerometer_ft_s2: accelerometer,
             air_velocity_ft_s: [u_air, v_air, w_air],
         })
     }
@@ -535,6 +585,39 @@ mod tests {
         assert_eq!(e.xdot.b1cb_rad, d.b1cb_rad);
         assert_eq!(e.xdot.theta0_rad, d.theta0_rad);
         assert_eq!(e.xdot.theta_tr_rad, d.theta_tr_rad);
+    }
+
+    /// The accelerometers read the c.g.'s specific force at the c.g., and away
+    /// from it the tangential and centripetal terms of the rates.
+    #[test]
+    fn an_accelerometer_away_from_the_cg_reads_the_rotation() {
+        // (without the mast's tilt the stations and waterlines are body axes)
+        assert_eq!(body_position_ft(-120.0, 6.0, 24.0, 0.0), [10.0, 0.5, -2.0]);
+        let model = Uh1h::from_coeffs(&Coefficients::baseline().unwrap()).unwrap();
+        let u = Controls { collective_in: 4.5, long_cyclic_in: 0.7, lat_cyclic_in: -0.4, pedal_in: 0.3 };
+        let x = State { u_ft_s: 60.0, p_rad_s: 0.2, q_rad_s: -0.1, r_rad_s: 0.3, ..State::default() };
+        let (sta, wl) = model.cg_station_waterline_in();
+        let at = |station: f64, butt_line: f64, waterline: f64| {
+            let env = Environment { accelerometer_in: Some([station, butt_line, waterline]), ..Environment::default() };
+            model.evaluate(&x, &u, &env, f64::NAN).unwrap()
+        };
+        let e = at(sta, 0.0, wl);
+        for i in 0..3 {
+            assert!((e.accelerometer_ft_s2[i] - e.specific_force_ft_s2[i]).abs() < 1e-12);
+        }
+        // 10 ft ahead of the c.g. along the body x axis (nose-down of the waterline).
+        let (s, c) = model.mast_tilt_rad.sin_cos();
+        let e = at(sta - 120.0 * c, 0.0, wl - 120.0 * s);
+        let r = model.body_position_ft(sta - 120.0 * c, 0.0, wl - 120.0 * s);
+        assert!((r[0] - 10.0).abs() < 1e-12 && r[1] == 0.0 && r[2].abs() < 1e-12, "{r:?}");
+        let (p, q, rr) = (x.p_rad_s, x.q_rad_s, x.r_rad_s);
+        let (q_dot, r_dot) = (e.xdot.q_rad_s, e.xdot.r_rad_s);
+        // ω̇ × r + ω × (ω × r) for r = (10, 0, 0)
+        let want = [-(q * q + rr * rr) * 10.0, (r_dot + p * q) * 10.0, (-q_dot + p * rr) * 10.0];
+        for (i, want) in want.iter().enumerate() {
+            let got = e.accelerometer_ft_s2[i] - e.specific_force_ft_s2[i];
+            assert!((got - want).abs() < 1e-9, "axis {i}: {got} vs {want}");
+        }
     }
 
     #[test]

@@ -33,6 +33,10 @@ pub struct Metadata {
     pub density_altitude_ft: Option<f64>,
     pub test_date: Option<String>,
     pub tail_number: Option<String>,
+    /// Where the accelerometers are, as an instrumentation sheet gives it:
+    /// station, butt line (right positive) and waterline, in
+    /// (`accel_station_in`, `accel_butt_line_in`, `accel_waterline_in`).
+    pub accelerometer_in: Option<[f64; 3]>,
     /// Any other key, kept verbatim.
     pub extra: BTreeMap<String, String>,
 }
@@ -61,6 +65,11 @@ impl Metadata {
         }
         if let Some(v) = &self.tail_number {
             out.push(("tail_number".to_string(), v.clone()));
+        }
+        if let Some([sta, bl, wl]) = self.accelerometer_in {
+            out.push(("accel_station_in".to_string(), format!("{sta}")));
+            out.push(("accel_butt_line_in".to_string(), format!("{bl}")));
+            out.push(("accel_waterline_in".to_string(), format!("{wl}")));
         }
         for (k, v) in &self.extra {
             out.push((k.clone(), v.clone()));
