@@ -402,6 +402,8 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             let mut ctrls = Vec::with_capacity(n + 1);
             let mut climb = 0.0;
             let mut env = t.environment;
+            // (the accelerometers read the specific force where they are)
+            env.accelerometer_in = plan.sensors.accelerometer_in();
             let sim_err =
                 |t_s: f64, source| SynthError::Sim { name: m.name.clone(), source: SimError::Model { t_s, source } };
             // The pilot's hand moves continuously: the controls are linear between the
@@ -459,6 +461,9 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             };
             for (si, sensor) in SENSORS.iter().enumerate() {
                 let mut srng = mrng.fork(1000 + si as u64 + 7919 * opts.noise_seed);
+                // The plan's instrument errors: the topic's delay, each channel's
+                // scale factor and sign.
+                let delay_s = plan.sensors.delay_of(sensor.topic);
                 for ts in stamps(run_start, run_end, sensor.rate_hz, if opts.clean { 0.0 } else { JITTER_S }, &mut srng)
                 {
                     let row: Vec<f64> = sensor
@@ -468,7 +473,8 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                         .map(|(&(ch, sigma, _), bias)| {
                             let exact = opts.exact_inputs && Channel::CONTROLS.contains(&ch);
                             let e = bias + sigma * srng.normal();
-                            let mut v = value_at(ts, ch) + if exact { 0.0 } else { noise_scale * e };
+                            let truth = plan.sensors.factor(ch) * value_at(ts - delay_s, ch);
+                            let mut v = truth + if exact { 0.0 } else { noise_scale * e };
                             if ch == Channel::Psi {
                                 // Headings are recorded wrapped to (-pi, pi].
                                 v = (v + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
@@ -508,6 +514,11 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
     let cg = ac.as_ref().and_then(|a| a.cg_station_in).unwrap_or(cg_station_in(coeffs).map_err(ModelError::from)?);
     metadata.push(("gross_weight_lb".into(), format!("{weight}")));
     metadata.push(("cg_station_in".into(), format!("{cg}")));
+    if let Some([sta, bl, wl]) = plan.sensors.accelerometer_in() {
+        metadata.push(("accel_station_in".into(), format!("{sta}")));
+        metadata.push(("accel_butt_line_in".into(), format!("{bl}")));
+        metadata.push(("accel_waterline_in".into(), format!("{wl}")));
+    }
     if let Some(a) = &ac {
         if let Some(v) = &a.tail_number {
             metadata.push(("tail_number".into(), v.clone()));

@@ -208,7 +208,89 @@ pub struct Plan {
     pub timing: Timing,
     #[serde(default)]
     pub pilot: PilotSpec,
+    /// The instruments' errors beyond noise and bias (none by default).
+    #[serde(default)]
+    pub sensors: SensorErrors,
     pub maneuver: Vec<PlannedManeuver>,
+}
+
+/// Instrument errors a plan measures its flight with, beyond each sensor's
+/// noise and bias: measured(t) = ±scale · true(t − delay) + bias + noise.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorErrors {
+    /// Scale factor per channel, by its name (`q_rad_s = 1.03`).
+    #[serde(default)]
+    pub scale: std::collections::BTreeMap<String, f64>,
+    /// Delay of a topic's samples, by the topic (`"/attitude" = 0.08`), s.
+    #[serde(default)]
+    pub delay_s: std::collections::BTreeMap<String, f64>,
+    /// Channels whose sign the data system flips (`["q_rad_s"]`).
+    #[serde(default)]
+    pub flip: Vec<String>,
+    /// Where the accelerometers are (station, butt line right positive,
+    /// waterline; in): their readings are the specific force there, and the
+    /// record's metadata says so.
+    pub accel_station_in: Option<f64>,
+    pub accel_butt_line_in: Option<f64>,
+    pub accel_waterline_in: Option<f64>,
+}
+
+impl SensorErrors {
+    /// The scale factor of `ch` (1 unless given), negative where its sign is flipped.
+    pub fn factor(&self, ch: crate::record::channels::Channel) -> f64 {
+        let s = self.scale.get(ch.name()).copied().unwrap_or(1.0);
+        if self.flip.iter().any(|f| f == ch.name()) { -s } else { s }
+    }
+
+    /// The delay of `topic`'s samples, s.
+    pub fn delay_of(&self, topic: &str) -> f64 {
+        self.delay_s.get(topic).copied().unwrap_or(0.0)
+    }
+
+    /// The accelerometers' position, in (all three given).
+    pub fn accelerometer_in(&self) -> Option<[f64; 3]> {
+        Some([self.accel_station_in?, self.accel_butt_line_in?, self.accel_waterline_in?])
+    }
+
+    fn validate(&self) -> Result<(), PlanRule> {
+        use crate::record::channels::Channel;
+        for name in self.scale.keys().chain(&self.flip) {
+            if Channel::from_name(name).is_none() {
+                return Err(PlanRule::UnknownChannel(name.clone()));
+            }
+        }
+        for (name, &v) in &self.scale {
+            if !(v.is_finite() && (0.5..=2.0).contains(&v)) {
+                return Err(PlanRule::Range {
+                    field: format!("sensors.scale.{name}"),
+                    value: v,
+                    lo: 0.5,
+                    hi: 2.0,
+                    unit: "",
+                });
+            }
+        }
+        for (topic, &v) in &self.delay_s {
+            if !crate::record::channels::Channel::TOPICS.contains(&topic.as_str()) {
+                return Err(PlanRule::UnknownTopic(topic.clone()));
+            }
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(PlanRule::Range {
+                    field: format!("sensors.delay_s.\"{topic}\""),
+                    value: v,
+                    lo: 0.0,
+                    hi: 1.0,
+                    unit: "s",
+                });
+            }
+        }
+        let given = [self.accel_station_in, self.accel_butt_line_in, self.accel_waterline_in];
+        if given.iter().any(|v| v.is_some()) && given.iter().any(|v| v.is_none()) {
+            return Err(PlanRule::AccelerometerIncomplete);
+        }
+        Ok(())
+    }
 }
 
 /// The report's flight test (figures 2-9) plus multistep inputs: steps in all four
@@ -392,6 +474,7 @@ impl Plan {
 
     fn validate(&self) -> Result<(), PlanRule> {
         self.turbulence_level()?;
+        self.sensors.validate()?;
         let range = |field: &str, value: f64, lo: f64, hi: f64, unit: &'static str| -> Result<(), PlanRule> {
             if value.is_finite() && (lo..=hi).contains(&value) {
                 Ok(())
@@ -464,6 +547,12 @@ pub enum PlanRule {
     SweepTooShort { f_min_hz: f64, duration_s: f64 },
     #[error("the input ({input_s:.1} s) is longer than record_s")]
     InputTooLong { input_s: f64 },
+    #[error("sensors: `{0}` is not a channel of the record convention")]
+    UnknownChannel(String),
+    #[error("sensors: `{0}` is not a topic of the record convention")]
+    UnknownTopic(String),
+    #[error("sensors: the accelerometers' position needs its station, butt line and waterline")]
+    AccelerometerIncomplete,
 }
 
 impl PlannedManeuver {
@@ -556,6 +645,28 @@ mod tests {
         assert_eq!(p.maneuver.iter().filter(|m| m.condition.is_hover()).count(), 8);
         for axis in Axis::ALL {
             assert_eq!(p.maneuver.iter().filter(|m| m.axis == axis).count(), 4);
+        }
+    }
+
+    #[test]
+    fn a_sensors_table_is_checked_against_the_convention() {
+        let plan = |sensors: &str| Plan::from_toml_str(&format!("{DEFAULT_PLAN}\n[sensors]\n{sensors}"), "plan.toml");
+        let p = plan("scale = { q_rad_s = 1.03 }\nflip = [\"az_m_s2\"]\ndelay_s = { \"/attitude\" = 0.08 }").unwrap();
+        use crate::record::channels::Channel;
+        assert_eq!(p.sensors.factor(Channel::Q), 1.03);
+        assert_eq!(p.sensors.factor(Channel::Az), -1.0);
+        assert_eq!(p.sensors.factor(Channel::P), 1.0);
+        assert_eq!(p.sensors.delay_of("/attitude"), 0.08);
+        for (bad, says) in [
+            ("scale = { q_rad = 1.0 }", "q_rad"),
+            ("flip = [\"yaw\"]", "yaw"),
+            ("delay_s = { \"/ahrs\" = 0.1 }", "/ahrs"),
+            ("scale = { q_rad_s = 3.0 }", "sensors.scale.q_rad_s"),
+            ("delay_s = { \"/attitude\" = -0.1 }", "/attitude"),
+            ("accel_station_in = 150.0", "station, butt line and waterline"),
+        ] {
+            let err = plan(bad).unwrap_err().to_string();
+            assert!(err.contains(says), "{bad}: {err}");
         }
     }
 
