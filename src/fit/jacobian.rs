@@ -142,6 +142,18 @@ pub enum Difference {
 /// non-positive diagonal element gets that row and column as NaN.
 pub fn spd_inverse(m: &DMatrix<f64>) -> DMatrix<f64> {
     let n = m.nrows();
+    // (parameters with no information, held ones, are left out before the
+    // factorisation: their zero rows would send every inverse to the SVD)
+    if let Some(keep) = informed(m) {
+        let inv = spd_inverse(&m.select_rows(&keep).select_columns(&keep));
+        let mut out = DMatrix::from_element(n, n, f64::NAN);
+        for (a, &i) in keep.iter().enumerate() {
+            for (b, &j) in keep.iter().enumerate() {
+                out[(i, j)] = inv[(a, b)];
+            }
+        }
+        return out;
+    }
     let s: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].abs().sqrt().max(1e-150)).collect();
     let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * s[i] * s[j]);
     let inv = match scaled.clone().cholesky() {
@@ -165,6 +177,15 @@ pub fn spd_inverse(m: &DMatrix<f64>) -> DMatrix<f64> {
 /// [`spd_inverse`] does.
 pub fn spd_inverse_diagonal(m: &DMatrix<f64>, which: &[bool]) -> Vec<f64> {
     let n = m.nrows();
+    if let Some(keep) = informed(m) {
+        let sub = m.select_rows(&keep).select_columns(&keep);
+        let d = spd_inverse_diagonal(&sub, &keep.iter().map(|&i| which[i]).collect::<Vec<_>>());
+        let mut out = vec![f64::NAN; n];
+        for (a, &i) in keep.iter().enumerate() {
+            out[i] = d[a];
+        }
+        return out;
+    }
     let s: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].abs().sqrt().max(1e-150)).collect();
     let scaled = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * s[i] * s[j]);
     let Some(chol) = scaled.cholesky() else {
@@ -187,6 +208,13 @@ pub fn spd_inverse_diagonal(m: &DMatrix<f64>, which: &[bool]) -> Vec<f64> {
             y[i..].iter().map(|v| v * v).sum::<f64>() * s[i] * s[i]
         })
         .collect()
+}
+
+/// The indices of the parameters `m` holds information on (a positive
+/// diagonal), where some have none; `None` where all have.
+fn informed(m: &DMatrix<f64>) -> Option<Vec<usize>> {
+    let keep: Vec<usize> = (0..m.nrows()).filter(|&i| m[(i, i)] > 0.0).collect();
+    (keep.len() < m.nrows()).then_some(keep)
 }
 
 /// Solve `a x = b` for a symmetric positive (semi-)definite `a`, scaled as
