@@ -6,6 +6,7 @@ mod bench;
 mod check;
 mod coeffs;
 mod common;
+mod compat;
 mod fit;
 mod freq;
 mod inspect;
@@ -36,6 +37,7 @@ enum Command {
     Fit(fit::FitCommand),
     Pareto(pareto::ParetoCommand),
     Freq(freq::FreqCommand),
+    Compat(compat::CompatCommand),
     Trim(trim::TrimCommand),
     Sim(sim::SimCommand),
     Inspect(inspect::InspectCommand),
@@ -75,6 +77,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Fit(c) => c.run(),
         Command::Pareto(c) => c.run(),
         Command::Freq(c) => c.run(),
+        Command::Compat(c) => c.run(),
         Command::Trim(c) => c.run(),
         Command::Sim(c) => c.run(),
         Command::Inspect(c) => c.run(),

@@ -36,6 +36,17 @@ pub struct TurbulenceRecord {
     pub category: String,
 }
 
+/// A correction the data compatibility check applied to the record before the
+/// fit (in the channel's record units; `kind` is `bias`, `scale` or `delay_s`):
+/// whoever re-flies the fit applies it again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CorrectionRecord {
+    pub channel: String,
+    pub kind: String,
+    pub value: f64,
+}
+
 /// The `[provenance]` table of a fitted set.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Provenance {
@@ -88,6 +99,12 @@ pub struct Provenance {
     pub record_rate_hz: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub channel_map: Option<String>,
+    /// Whether the data compatibility check ran before the fit, and the
+    /// corrections it applied to the record.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub compat_checked: bool,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub compat_corrections: Vec<CorrectionRecord>,
     /// The starting set.
     #[serde(default)]
     pub start: String,

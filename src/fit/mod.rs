@@ -19,9 +19,11 @@
 //! The files' layers, each naming only those before it in this list (see
 //! `docs/layout.md`): `spec/`, `noise`, `profile`, `part60`, `significance`;
 //! `error`; `jacobian`; `solver`, `observe`, `solve`; `params`; `problem`,
-//! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `filter/`,
-//! `frequency`, `joint`; `result`; `run`; `schedule_search`, `pareto`.
+//! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `compat/`,
+//! `filter/`, `frequency`, `joint`; `result`; `run`; `schedule_search`,
+//! `pareto`.
 
+pub mod compat;
 pub mod conditions;
 pub mod error;
 pub mod estimator;

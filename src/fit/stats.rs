@@ -58,7 +58,7 @@ pub struct Direction {
 /// window is a box of m = L + 1 samples correlated with itself, over m: h is g
 /// summed over a box ahead and then over a box behind, by running sums, in O(n)
 /// where the direct sum takes O(n L) (200 lags of a 2 s window at 100 Hz).
-fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64> {
+pub fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64> {
     if n == 0 || nc == 0 {
         // (a window without samples: nothing to smooth)
         return vec![0.0; n * nc];

@@ -66,6 +66,41 @@ impl TopicStream {
     }
 }
 
+/// Streams of a record in the convention's layout as it was recorded: each
+/// topic at the rate its channels were read at (the record's provenance; its
+/// own rate where that is not known), within the data runs, on the record's own
+/// clock, without the samples where a channel has no value (a delay taken back
+/// leaves none at a run's end).
+pub fn streams_in_layout(r: &FlightRecord) -> Vec<TopicStream> {
+    let base_hz = 1.0 / r.dt_s;
+    let mut out = Vec::new();
+    for topic in Channel::TOPICS {
+        let fields: Vec<Channel> =
+            Channel::ALL.iter().copied().filter(|c| c.topic() == topic && r.channels.contains_key(c)).collect();
+        if fields.is_empty() {
+            continue;
+        }
+        let rate_hz = fields
+            .iter()
+            .filter_map(|c| r.provenance.channels.get(c).map(|p| p.rate_hz))
+            .filter(|h| h.is_finite() && *h > 0.0)
+            .fold(base_hz, f64::min);
+        let stride = (base_hz / rate_hz).round().max(1.0) as usize;
+        let (mut t_ns, mut values) = (Vec::new(), Vec::new());
+        for run in &r.runs {
+            for k in run.clone().step_by(stride) {
+                let row: Vec<f64> = fields.iter().map(|c| r.channels[c][k] * c.record_per_model()).collect();
+                if row.iter().all(|v| v.is_finite()) {
+                    t_ns.push((r.clock_origin_ns as f64 + r.t_s[k] * 1e9).round().max(0.0) as u64);
+                    values.push(row);
+                }
+            }
+        }
+        out.push(TopicStream { topic: topic.to_string(), fields, t_ns, values });
+    }
+    out
+}
+
 /// Streams of a uniformly sampled record: every channel group at every sample.
 pub fn streams_of_record(r: &FlightRecord) -> Vec<TopicStream> {
     let mut out = Vec::new();

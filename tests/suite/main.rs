@@ -7,6 +7,8 @@
 //! - `check_values`: regression against the spec's §14 check values;
 //! - `cli`: the command line, including its errors on bad input;
 //! - `common`: the helpers the others share (paths, the CLI, quick specs);
+//! - `compat`: the data compatibility check against known instrument errors,
+//!   and the fit with and without its corrections;
 //! - `filter`: the filter-error method against output error and against truth;
 //! - `fit`: the estimator against truth (synthetic records of known coefficients);
 //! - `freq`: frequency responses, the frequency-domain fit and the fit in both
@@ -22,6 +24,7 @@ mod batch;
 mod check_values;
 mod cli;
 mod common;
+mod compat;
 mod filter;
 mod fit;
 mod freq;
