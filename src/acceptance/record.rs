@@ -95,6 +95,22 @@ fn fly(set_path: &Path, set: &Coefficients, r: &RecordRef, golden_rate_hz: f64) 
     }
     let format = crate::ingest::Format::of_path(&path).map_err(unreadable)?;
     let record = crate::ingest::read_bytes(bytes, format, &path.display().to_string(), &opts).map_err(unreadable)?;
+    // (the record as the fit saw it: with the data compatibility corrections
+    // it applied)
+    let corrections = r
+        .compat_corrections
+        .iter()
+        .map(|c| {
+            crate::fit::compat::Correction::from_record(c).ok_or_else(|| AcceptanceError::Malformed {
+                set: name.clone(),
+                message: format!(
+                    "compat correction `{} {}` names no channel or kind this tool knows",
+                    c.channel, c.kind
+                ),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let record = crate::fit::compat::apply(&record, &corrections);
     if crate::io::sha256_hex(spec_text.as_bytes()) != r.spec_sha256 {
         return Err(AcceptanceError::Malformed {
             set: name.clone(),
@@ -281,6 +297,7 @@ pub(super) fn accept(
         sha256: sha,
         rate_hz: prov.record_rate_hz.unwrap_or(100.0),
         channel_map: prov.channel_map.clone(),
+        compat_corrections: prov.compat_corrections.clone(),
         spec: prov.spec.clone(),
         spec_sha256: crate::io::sha256_hex(spec_text(set_path, set)?.as_bytes()),
         maneuvers: prov.maneuvers.clone(),

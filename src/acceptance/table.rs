@@ -201,6 +201,10 @@ pub struct RecordRef {
     pub rate_hz: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub channel_map: Option<String>,
+    /// The data compatibility corrections the fit applied to the record (the
+    /// set's `provenance.compat_corrections`): applied again before it is flown.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub compat_corrections: Vec<crate::coeffs::CorrectionRecord>,
     /// Where the fit spec came from and the SHA-256 of its text (the text is the
     /// set's `provenance.spec_text`).
     pub spec: String,

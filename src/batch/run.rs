@@ -341,6 +341,9 @@ fn fit_job(manifest: &Manifest, job: &Job) -> Result<(crate::fit::FitResult, ser
             read_bytes(bytes, Format::Mcap, &format!("synth seed {seed}"), &IngestOptions::default())?
         }
     };
+    // (the data compatibility check a fit runs by default: a flipped sign
+    // fails the job, scale factors and delays are corrected)
+    let (record, compat) = crate::fit::compat::prepare(record)?;
     let crate::fit::Setup { spec, base, detection } =
         crate::fit::setup(&record, job.spec.as_deref(), manifest.coefficients.as_deref(), None, None)?;
     let record_seconds = started.elapsed().as_secs_f64();
@@ -354,7 +357,8 @@ fn fit_job(manifest: &Manifest, job: &Job) -> Result<(crate::fit::FitResult, ser
         "density_altitude_ft": m.density_altitude_ft,
         "detection_warnings": detection.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
     });
-    let res = crate::fit::run(&record, &detection.maneuvers, &base, &spec, Vec::new())?;
+    let mut res = crate::fit::run(&record, &detection.maneuvers, &base, &spec, Vec::new())?;
+    res.compat = Some(compat);
     Ok((res, meta))
 }
 

@@ -392,6 +392,8 @@ pub struct FrequencyFit {
     pub start_origin: String,
     /// When the fit was made (RFC 3339, UTC).
     pub date: String,
+    /// The data compatibility check run before the fit (`None`: not run).
+    pub compat: Option<super::compat::CompatApplied>,
 }
 
 impl FrequencyFit {
@@ -421,6 +423,11 @@ impl FrequencyFit {
             start: self.start_origin.clone(),
             iterations: self.iterations,
             converged: self.converged(),
+            compat_checked: self.compat.is_some(),
+            compat_corrections: self
+                .compat
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.applied.iter().map(|x| x.to_record()).collect()),
             estimates: (0..self.names.len())
                 .map(|k| {
                     let se = self.std_error[k];
@@ -474,6 +481,7 @@ impl FrequencyFit {
             "cost_j_before": num(j0),
             "cost_j_after": num(j1),
             "coefficients": coefficients,
+            "compat": self.compat.as_ref().map(|c| c.to_json()),
             "responses": self.costs.iter().map(|(l, b, a)| serde_json::json!({
                 "response": l, "cost_j_before": num(*b), "cost_j_after": num(*a),
             })).collect::<Vec<_>>(),
@@ -528,5 +536,6 @@ pub fn fit_frequency(
         spec_origin: spec.origin.clone(),
         start_origin: base.origin().to_string(),
         date: crate::io::utc_now_rfc3339(),
+        compat: None,
     })
 }

@@ -33,6 +33,12 @@ pub struct Phase {
 }
 
 impl Phase {
+    /// A phase measured once as `span`.
+    pub fn of(name: &'static str, span: Span) -> Self {
+        let (wall_s, cpu_s, simulations) = span;
+        Self { name, wall_s, cpu_s, simulations, count: 1 }
+    }
+
     /// CPU time over (threads × wall time): 1 when every thread is busy throughout.
     pub fn efficiency(&self, threads: usize) -> f64 {
         self.cpu_s / (threads.max(1) as f64 * self.wall_s)

@@ -126,6 +126,9 @@ pub struct FitResult {
     pub record_rate_hz: f64,
     /// The channel map the record was read with (set by the caller).
     pub channel_map: Option<String>,
+    /// The data compatibility check run before the fit and the corrections it
+    /// applied to the record (`None`: not run).
+    pub compat: Option<super::compat::CompatApplied>,
     pub spec_sha256: String,
     pub outputs: Vec<Channel>,
     pub parameters: Vec<ParamResult>,
@@ -387,6 +390,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         spec_text: i.spec.text.clone(),
         record_rate_hz: 1.0 / i.record.dt_s,
         channel_map: None,
+        compat: None,
         spec_sha256: crate::io::sha256_hex(i.spec.text.as_bytes()),
         outputs: p.outputs.clone(),
         parameters,
@@ -552,6 +556,7 @@ impl FitResult {
                 })).collect::<Vec<_>>(),
                 "carriers": sp.carriers.iter().map(|c| json!({"maneuver": c.maneuver, "channel": c.channel.name(), "share": num(c.share)})).collect::<Vec<_>>(),
             })),
+            "compat": self.compat.as_ref().map(|c| c.to_json()),
             "domain": if self.frequency.is_some() { "both" } else { "time" },
             "method": self.method(),
             "recommends_filter_error": self.recommends_filter_error(),
@@ -624,6 +629,11 @@ impl FitResult {
             cost_j_after: cost_j.map(|c| c.1),
             record_rate_hz: Some(self.record_rate_hz),
             channel_map: self.channel_map.clone(),
+            compat_checked: self.compat.is_some(),
+            compat_corrections: self
+                .compat
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.applied.iter().map(|x| x.to_record()).collect()),
             start: self.start.origin().to_string(),
             cost_before: Some(self.cost_before),
             cost_after: Some(self.cost_after),

@@ -5,6 +5,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use uh1h_fit::fit::compat::CompatApplied;
 use uh1h_fit::fit::frequency::fit_frequency;
 use uh1h_fit::fit::{Outcome, Setup};
 use uh1h_fit::freq::analysis::analyse_record;
@@ -14,12 +15,20 @@ use uh1h_fit::review::freq_report::write_fit_review;
 
 use super::FitCommand;
 
-pub fn run(cmd: &FitCommand, record: &FlightRecord, setup: &Setup, name: &str, out: &Path) -> anyhow::Result<ExitCode> {
+pub fn run(
+    cmd: &FitCommand,
+    record: &FlightRecord,
+    setup: &Setup,
+    name: &str,
+    out: &Path,
+    compat: Option<CompatApplied>,
+) -> anyhow::Result<ExitCode> {
     let start = analyse_record(record, &setup.detection.maneuvers, &setup.base)?;
     for w in &start.warnings {
         eprintln!("warning: {w}");
     }
-    let fit = fit_frequency(&start, record, &setup.detection.maneuvers, &setup.base, &setup.spec)?;
+    let mut fit = fit_frequency(&start, record, &setup.detection.maneuvers, &setup.base, &setup.spec)?;
+    fit.compat = compat;
     if fit.outcome == Outcome::Diverged {
         anyhow::bail!(
             "the frequency-domain fit of {} did not converge ({} after {} iterations); nothing was written",
@@ -57,6 +66,9 @@ pub fn run(cmd: &FitCommand, record: &FlightRecord, setup: &Setup, name: &str, o
         fit.outcome.text(),
         fit.iterations
     );
+    if let Some(c) = &fit.compat {
+        println!("  {}", c.line());
+    }
     println!("  {:<34} {:>12} {:>12} {:>10}", "coefficient", "start", "estimate", "s.e.");
     for k in 0..fit.names.len() {
         println!(

@@ -14,7 +14,9 @@ use std::process::ExitCode;
 use anyhow::bail;
 use clap::Args;
 use uh1h_fit::coeffs::{Coefficients, Provenance};
+use uh1h_fit::fit::compat::{CompatApplied, CompatError, prepare};
 use uh1h_fit::fit::spec::Domain;
+use uh1h_fit::record::FlightRecord;
 
 use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 
@@ -72,6 +74,12 @@ pub struct FitCommand {
     /// intensity per condition, for flight in turbulence.
     #[arg(long, value_enum)]
     pub method: Option<uh1h_fit::fit::spec::Method>,
+    /// Fit the record as recorded, without the data compatibility check that
+    /// otherwise runs first (`uh1h-fit compat`: a record whose channel signs
+    /// disagree with the kinematics is refused, and the significant scale
+    /// factors and delays are corrected; the biases stay the fit's own).
+    #[arg(long)]
+    pub no_compat: bool,
     /// With `--domain both`: the record that holds the sweeps, read with the same
     /// channel map (default: FILE itself).
     #[arg(long, value_name = "FILE")]
@@ -92,7 +100,7 @@ impl FitCommand {
     }
 
     pub fn run(&self) -> anyhow::Result<ExitCode> {
-        let record = self.record.read(&self.file)?;
+        let (record, compat) = self.checked(self.record.read(&self.file)?)?;
         let setup = self.setup.setup(&record)?;
         let domain = self.domain.unwrap_or(setup.spec.options.domain);
         let name = match &self.name {
@@ -114,9 +122,46 @@ impl FitCommand {
         if self.find_schedule && domain != Domain::Time {
             bail!("--find-schedule searches a time-domain fit; it does not combine with --domain {}", domain.name());
         }
+        // (a fit with nothing to fit says only that, before the check's notes)
+        if domain != Domain::Frequency && uh1h_fit::fit::select(&setup.detection.maneuvers, &setup.spec).is_empty() {
+            return Err(uh1h_fit::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
+        }
+        Self::say_compat(&record, compat.as_ref());
         match domain {
-            Domain::Frequency => frequency::run(self, &record, &setup, &name, &out),
-            Domain::Time | Domain::Both => time::run(self, &record, setup, domain, &name, &out),
+            Domain::Frequency => frequency::run(self, &record, &setup, &name, &out, compat),
+            Domain::Time | Domain::Both => time::run(self, &record, setup, domain, &name, &out, compat),
+        }
+    }
+
+    /// `record` after the data compatibility check (unless `--no-compat`): an
+    /// error where a channel's sign disagrees, the scale factors and delays
+    /// corrected.
+    fn checked(&self, record: FlightRecord) -> anyhow::Result<(FlightRecord, Option<CompatApplied>)> {
+        if self.no_compat {
+            return Ok((record, None));
+        }
+        match prepare(record) {
+            Ok((r, c)) => Ok((r, Some(c))),
+            Err(e @ CompatError::Signs { .. }) => {
+                bail!("{e}; the fit is refused (--no-compat fits the record as recorded)")
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    /// What the check said beyond its corrections (once the fit is set up, so
+    /// that a fit that cannot start says only why): its warnings, and the note
+    /// that the accelerometers are taken at the c.g. (said with or without the
+    /// check).
+    fn say_compat(record: &FlightRecord, compat: Option<&CompatApplied>) {
+        let note = uh1h_fit::fit::compat::accelerometer_note(record);
+        let warnings = compat.map_or(&[][..], |c| c.check.warnings.as_slice());
+        if let Some(n) = note.as_ref().filter(|n| !warnings.contains(n)) {
+            eprintln!("note: {}: {n}", record.source);
+        }
+        for w in warnings {
+            let kind = if note.as_ref() == Some(w) { "note" } else { "warning" };
+            eprintln!("{kind}: {}: data compatibility: {w}", record.source);
         }
     }
 

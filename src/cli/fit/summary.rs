@@ -123,6 +123,9 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
         r.cost_before,
         r.cost_after
     );
+    if let Some(c) = &r.compat {
+        println!("{}", c.line());
+    }
     println!();
     print_method(r);
     println!(

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::bail;
+use uh1h_fit::fit::compat::CompatApplied;
 use uh1h_fit::fit::joint::Sweeps;
 use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
 use uh1h_fit::fit::schedule_search::{CandidateKind, ScheduleSearch, find_schedule};
@@ -28,11 +29,19 @@ pub fn run(
     domain: Domain,
     name: &str,
     out: &Path,
+    compat: Option<CompatApplied>,
 ) -> anyhow::Result<ExitCode> {
     let sweeps = match domain {
         Domain::Both => {
             let sweeps_record = match &cmd.sweeps {
-                Some(p) => cmd.record.read(p)?,
+                Some(p) => {
+                    let (r, c) = cmd.checked(cmd.record.read(p)?)?;
+                    FitCommand::say_compat(&r, c.as_ref());
+                    if let Some(c) = c.filter(|_| !cmd.json) {
+                        println!("sweeps: {}", c.line());
+                    }
+                    r
+                }
                 None => record.clone(),
             };
             let (sweeps, warnings) =
@@ -72,6 +81,7 @@ pub fn run(
         None => uh1h_fit::fit::run(record, &maneuvers, &base, &spec, observers)?,
     };
     result.channel_map = cmd.record.map.as_ref().map(|p| p.display().to_string());
+    result.compat = compat;
     // A fit that diverged has no estimate to offer; one that ran out of
     // iterations or stalled has its best iterate, which is written marked
     // "not converged" (provenance, report, summary): conditions that no one
