@@ -6,12 +6,14 @@
 //!   connected viewer);
 //! - [`report`]: `report.md` with the coefficient table, correlations, metrics
 //!   and Part 60 verdicts, and its plots;
+//! - [`compat`]: the report's section on the data compatibility check;
 //! - [`plot`]: the SVG plots (plotters): each maneuver's measured, baseline and
 //!   fitted time histories.
 //!
 //! Values are shown in the units engineers plot in ([`Channel::label`]): angles
 //! and rates in degrees, specific force in m/s², controls in inches.
 
+pub mod compat;
 pub mod freq_report;
 pub mod plot;
 pub mod recording;

@@ -175,6 +175,64 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel], filtered: bool) -> 
     Ok(svg)
 }
 
+/// A data compatibility correction's figure: the output it shows in, measured
+/// (gray), reconstructed without the correction (orange, dashed) and with it
+/// (blue), against time from the segment's start.
+pub fn compat_svg(t: &crate::fit::compat::Trace) -> Result<String, ReviewError> {
+    let name = t.correction.describe();
+    let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: format!("compat {name}"), detail: e.to_string() };
+    let t0 = t.t_s.first().copied().unwrap_or(0.0);
+    let x: Vec<f64> = t.t_s.iter().map(|v| v - t0).collect();
+    let c = t.shown;
+    let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| c.display_of_model(*x)).collect() };
+    let measured = show(&t.measured);
+    let lines = [
+        Line::new(thin(&x, &measured), MEASURED, false),
+        Line::new(thin(&x, &show(&t.uncorrected)), BASELINE, true),
+        Line::new(thin(&x, &show(&t.corrected)), FITTED, false),
+    ];
+    let refs: Vec<&[(f64, f64)]> = lines.iter().map(|l| l.points.as_slice()).collect();
+    let (y0, y1) = range(&refs);
+    let (x0, x1) = (0.0, x.last().copied().unwrap_or(1.0).max(1e-3));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH_PX, 360)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{name}: {} measured (gray), reconstructed from the record as recorded (orange, dashed) and corrected (blue)",
+                    c.label()
+                ),
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(34)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time from the segment's start (s)")
+            .y_desc(c.label())
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(222, 222, 222))
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for l in lines {
+            let style = ShapeStyle { color: l.color.to_rgba(), filled: false, stroke_width: l.width };
+            if l.dashed {
+                chart.draw_series(DashedLineSeries::new(l.points, 6, 4, style)).map_err(|e| err(&e))?;
+            } else {
+                chart.draw_series(LineSeries::new(l.points, style)).map_err(|e| err(&e))?;
+            }
+        }
+        root.present().map_err(|e| err(&e))?;
+    }
+    Ok(svg)
+}
+
 /// The trade-off front as SVG: each point's hover price against its forward
 /// price (1 = that condition fitted alone), weighted-sum points joined in order,
 /// ε-constraint points hollow, the knee ringed, each labelled by its hover weight.

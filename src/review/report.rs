@@ -189,6 +189,9 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
         let _ = writeln!(s);
     }
     s.push_str(&method_markdown(r));
+    if let Some(c) = &r.compat {
+        s.push_str(&super::compat::compat_markdown(c));
+    }
     let _ = writeln!(s, "## Coefficients");
     let _ = writeln!(s);
     s.push_str(&summary_markdown(r));
@@ -485,6 +488,9 @@ pub fn write_report(
         crate::io::write_atomic(&dir.file(&plot_name(m)), svg.as_bytes())?;
         Ok(())
     })?;
+    if let Some(c) = &r.compat {
+        super::compat::write_compat_plots(dir, c)?;
+    }
     let path = dir.file("report.md");
     crate::io::write_atomic(&path, report_markdown(r, search, fitted_set).as_bytes())?;
     Ok(path)
