@@ -25,6 +25,8 @@ pub enum BenchError {
     Fit(#[from] uh1h_fit::fit::FitError),
     #[error(transparent)]
     Review(#[from] uh1h_fit::review::ReviewError),
+    #[error(transparent)]
+    Compat(#[from] uh1h_fit::fit::compat::CompatError),
     #[error("{0}")]
     Setup(String),
 }
@@ -319,13 +321,14 @@ pub fn write_ros2_hour(dir: &std::path::Path) -> Result<(std::path::PathBuf, std
 /// (wall time, every thread), and its parts: one maneuver's simulation (one
 /// thread), one sensitivity matrix by forward differences and one by the
 /// variational equations as the iterations use it (every thread), and the wall
-/// time per iteration.
+/// time per iteration; the data compatibility check before it, and its share
+/// (the check's time over the rest of the fit's).
 pub fn fit_figures(
     record: &uh1h_fit::record::FlightRecord,
     spec: &uh1h_fit::fit::FitSpec,
     base: &Coefficients,
     quick: bool,
-) -> Result<(Vec<Figure>, uh1h_fit::fit::profile::Profile), BenchError> {
+) -> Result<(Vec<Figure>, uh1h_fit::fit::profile::Profile, f64), BenchError> {
     use uh1h_fit::fit::{Difference, OutputErrorProblem};
     let maneuvers = uh1h_fit::record::maneuver::detect(record);
     let selected: Vec<_> = uh1h_fit::fit::select(&maneuvers, spec).into_iter().cloned().collect();
@@ -380,9 +383,22 @@ pub fn fit_figures(
     let mut label = String::new();
     let mut profiles = Vec::new();
     let dir = std::env::temp_dir().join(format!("uh1h-fit-bench-report-{}", std::process::id()));
+    let mut checks = Vec::new();
+    let mut shares = Vec::new();
+    let mut check_label = String::new();
     for _ in 0..runs {
         let start = Instant::now();
+        // The data compatibility check first, as `fit` runs it.
+        let watch = uh1h_fit::fit::profile::Stopwatch::start(0);
+        let (checked, compat) = uh1h_fit::fit::compat::prepare(record.clone())?;
+        let check_span = watch.stop(0);
+        check_label = format!(
+            "data compatibility check ({} segments, {} iterations, {threads} threads)",
+            compat.check.segments, compat.check.iterations
+        );
+        let record = &checked;
         let mut res = uh1h_fit::fit::run(record, &maneuvers, base, spec, Vec::new())?;
+        res.profile.phases.insert(0, uh1h_fit::fit::profile::Phase::of("data compatibility", check_span));
         // The review as `uh1h-fit FILE` writes it: the report and the recording.
         let watch = uh1h_fit::fit::profile::Stopwatch::start(0);
         let run_dir = uh1h_fit::review::RunDir::new(&dir, "bench")?;
@@ -415,6 +431,8 @@ pub fn fit_figures(
             )));
         }
         walls.push(wall);
+        checks.push(check_span.0);
+        shares.push(check_span.0 / (wall - check_span.0));
         profiles.push((wall, res.profile.clone()));
         // The iterations' own phases over their number.
         let iterating: f64 = res
@@ -426,7 +444,7 @@ pub fn fit_figures(
             .sum();
         per_iteration.push(iterating / res.iterations.max(1) as f64);
         label = format!(
-            "default fit, {} maneuvers x {} coefficients ({} iterations, {threads} threads)",
+            "default fit with the check, {} maneuvers x {} coefficients ({} iterations, {threads} threads)",
             res.maneuvers.len(),
             res.coefficients().count(),
             res.iterations
@@ -441,11 +459,13 @@ pub fn fit_figures(
         per_iteration,
         Some(0.15),
     ));
+    out.push(fig(check_label, checks, Some(1.0)));
     out.push(fig(label, walls, Some(2.0)));
     // The phases of the median run.
     profiles.sort_by(|a, b| a.0.total_cmp(&b.0));
     let profile = profiles.swap_remove(profiles.len() / 2).1;
-    Ok((out, profile))
+    shares.sort_by(f64::total_cmp);
+    Ok((out, profile, shares[shares.len() / 2]))
 }
 
 /// The filter-error method on `record`: one plain simulation of its longest

@@ -131,6 +131,8 @@ impl BenchCommand {
         let mut figures: Vec<Figure> = model_figures(&c, self.quick)?;
         let mut memory = Vec::new();
         let mut profile = None;
+        // (the data compatibility check's time over the rest of the default fit's)
+        let mut compat_share = None;
         if self.fit {
             let record = read_file(&self.fit_record, &IngestOptions::default())?;
             let spec = uh1h_fit::fit::FitSpec::default_spec()?;
@@ -139,9 +141,10 @@ impl BenchCommand {
                 record.metadata.gross_weight_lb,
                 record.metadata.cg_station_in,
             )?;
-            let (f, p) = figures::fit_figures(&record, &spec, &base, self.quick)?;
+            let (f, p, share) = figures::fit_figures(&record, &spec, &base, self.quick)?;
             figures.extend(f);
             profile = Some(p);
+            compat_share = Some(share);
         }
         if self.pareto {
             let record = read_file(&self.fit_record, &IngestOptions::default())?;
@@ -203,13 +206,14 @@ impl BenchCommand {
                 .collect();
             println!(
                 "{}",
-                serde_json::to_string_pretty(
-                    &serde_json::json!({"figures": figures, "ingest_memory": mem, "fit_phases": profile})
-                )?
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "figures": figures, "ingest_memory": mem, "fit_phases": profile,
+                    "compat_share_of_fit": compat_share, "compat_share_target": COMPAT_SHARE_TARGET,
+                }))?
             );
             return Ok(ExitCode::SUCCESS);
         }
-        println!("uh1h-fit {} bench ({} build)", env!("CARGO_PKG_VERSION"), build_profile());
+        println!("uh1h-fit {} bench ({})", env!("CARGO_PKG_VERSION"), build_profile());
         for f in &figures {
             let verdict = match (f.target_s, f.meets_target()) {
                 (Some(t), Some(true)) => format!("  target < {}: met", human(t)),
@@ -217,6 +221,15 @@ impl BenchCommand {
                 _ => String::new(),
             };
             println!("  {:<62} {:>10}  (min {}){verdict}", f.name, human(f.median_s), human(f.min_s));
+        }
+        if let Some(share) = compat_share {
+            println!(
+                "  {:<62} {:>9.1}%  target <= {:.0} %: {}",
+                "the fit's time added by the data compatibility check",
+                100.0 * share,
+                100.0 * COMPAT_SHARE_TARGET,
+                if share <= COMPAT_SHARE_TARGET { "met" } else { "MISSED" }
+            );
         }
         if let Some(p) = &profile {
             print_profile(p);
@@ -233,6 +246,9 @@ impl BenchCommand {
         Ok(ExitCode::SUCCESS)
     }
 }
+
+/// The data compatibility check may slow the default fit by this much at most.
+const COMPAT_SHARE_TARGET: f64 = 0.2;
 
 /// The phases of one default fit: wall and CPU time, simulations and parallel
 /// efficiency, and each phase's share of the wall time.
@@ -269,9 +285,9 @@ fn print_profile(p: &uh1h_fit::fit::profile::Profile) {
 fn build_profile() -> &'static str {
     let exe = std::env::current_exe().unwrap_or_default();
     if exe.components().any(|c| c.as_os_str() == "release") {
-        "release"
+        "release build"
     } else {
-        "dev-profile: this crate optimised, its dependencies not"
+        "dev build: this crate optimised, its dependencies not; figures from `cargo build --release` are the ones to compare"
     }
 }
 
