@@ -36,6 +36,19 @@ pub fn with_loading(
     weight_lb: Option<f64>,
     cg_station: Option<f64>,
 ) -> Result<Coefficients, LoadingError> {
+    moved_loading(c, cg_station_in(c)?, weight_lb, cg_station)
+}
+
+/// A copy of `c` moved from the loading at c.g. station `from_station_in` to a
+/// gross weight `weight_lb` and c.g. station `cg_station`: the c.g. and the tail
+/// arms shift by the change of station, so that what a fit moved the c.g. by
+/// (`c`'s own `geometry.x_cg` against `from_station_in`) is kept.
+pub fn moved_loading(
+    c: &Coefficients,
+    from_station_in: f64,
+    weight_lb: Option<f64>,
+    cg_station: Option<f64>,
+) -> Result<Coefficients, LoadingError> {
     let mut out = c.clone();
     if let Some(w) = weight_lb {
         if !(w > 0.0 && w.is_finite()) {
@@ -54,7 +67,7 @@ pub fn with_loading(
         if station < fwd || station > aft {
             return Err(LoadingError::CgOutOfLimits { station_in: station, fwd_in: fwd, aft_in: aft });
         }
-        let shift_aft_ft = (station - cg_station_in(&out)?) / 12.0;
+        let shift_aft_ft = (station - from_station_in) / 12.0;
         // A scheduled c.g. or arm moves at every point alike (the shift is taken
         // from the scalar, which a scheduled set holds at its first point).
         for key in ["geometry.x_cg", "geometry.l_TR", "geometry.l_HS", "geometry.l_VF"] {
@@ -84,5 +97,23 @@ mod tests {
         assert!((moved.scalar("mass.mass").unwrap() - 8700.0 / 32.174).abs() < 1e-9);
         assert!(with_loading(&c, None, Some(150.0)).is_err());
         assert!(with_loading(&c, Some(-1.0), None).is_err());
+    }
+
+    /// A fitted set moved to another record's loading keeps what its fit moved
+    /// the c.g. by; moved to its own loading, it is unchanged.
+    #[test]
+    fn a_moved_set_keeps_its_fitted_cg_offset() {
+        let start = with_loading(&Coefficients::baseline().unwrap(), Some(6158.0), Some(139.74)).unwrap();
+        let mut fitted = start.clone();
+        fitted.shift("geometry.x_cg", 0.05).unwrap();
+        let same = moved_loading(&fitted, 139.74, Some(6158.0), Some(139.74)).unwrap();
+        assert_eq!(same.scalar("geometry.x_cg").unwrap(), fitted.scalar("geometry.x_cg").unwrap());
+        let other = moved_loading(&fitted, 139.74, Some(7000.0), Some(141.74)).unwrap();
+        let x0 = start.scalar("geometry.x_cg").unwrap();
+        assert!((other.scalar("geometry.x_cg").unwrap() - (x0 + 0.05 - 2.0 / 12.0)).abs() < 1e-12);
+        assert_eq!(other.scalar("mass.weight").unwrap(), 7000.0);
+        // (with_loading would have put the c.g. at the station, losing the offset)
+        let lost = with_loading(&fitted, Some(7000.0), Some(141.74)).unwrap();
+        assert!((lost.scalar("geometry.x_cg").unwrap() - (x0 - 2.0 / 12.0)).abs() < 1e-12);
     }
 }

@@ -32,7 +32,7 @@ pub mod schema;
 mod write;
 
 pub use error::CoeffError;
-pub use provenance::{CorrectionRecord, Provenance};
+pub use provenance::{CorrectionRecord, LoadingRecord, Provenance};
 pub use schedule::Schedule;
 use schema::schema_index;
 pub use schema::{Entry, Kind, SCHEMA, array_names, entry, scalar_names, unit_of};

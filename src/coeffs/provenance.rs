@@ -47,6 +47,26 @@ pub struct CorrectionRecord {
     pub value: f64,
 }
 
+/// The loading a fit started from (the record's, where its metadata gives it,
+/// else the starting set's): the fitted c.g. is this plus what the fit moved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadingRecord {
+    pub gross_weight_lb: f64,
+    pub cg_station_in: f64,
+}
+
+impl LoadingRecord {
+    /// The loading `set` is at: its gross weight and the c.g. station its
+    /// `geometry.x_cg` implies.
+    pub fn of(set: &Coefficients) -> Result<Self, CoeffError> {
+        Ok(Self {
+            gross_weight_lb: set.scalar("mass.weight")?,
+            cg_station_in: crate::coeffs::loading::cg_station_in(set)?,
+        })
+    }
+}
+
 /// The `[provenance]` table of a fitted set.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Provenance {
@@ -105,6 +125,10 @@ pub struct Provenance {
     pub compat_checked: bool,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub compat_corrections: Vec<CorrectionRecord>,
+    /// The loading the fit started from: `validate` moves the set from it to
+    /// another record's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loading: Option<LoadingRecord>,
     /// The starting set.
     #[serde(default)]
     pub start: String,

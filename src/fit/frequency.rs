@@ -423,6 +423,14 @@ impl FrequencyFit {
             start: self.start_origin.clone(),
             iterations: self.iterations,
             converged: self.converged(),
+            loading: {
+                // (the start: the fitted set with its estimates taken back)
+                let mut start = self.coefficients.clone();
+                for (name, v) in self.names.iter().zip(&self.initial) {
+                    let _ = start.set_scalar(name, *v);
+                }
+                crate::coeffs::LoadingRecord::of(&start).ok()
+            },
             compat_checked: self.compat.is_some(),
             compat_corrections: self
                 .compat

@@ -634,6 +634,7 @@ impl FitResult {
                 .compat
                 .as_ref()
                 .map_or_else(Vec::new, |c| c.applied.iter().map(|x| x.to_record()).collect()),
+            loading: crate::coeffs::LoadingRecord::of(&self.start).ok(),
             start: self.start.origin().to_string(),
             cost_before: Some(self.cost_before),
             cost_after: Some(self.cost_after),

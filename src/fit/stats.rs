@@ -282,6 +282,10 @@ fn directions_of(problem: &OutputErrorProblem, theta: &DVector<f64>, m: &DMatrix
     };
     let scales: Vec<f64> = coef.iter().map(|&i| theta[i].abs().max(problem.params[i].scale)).collect();
     let nc = coef.len();
+    if nc == 0 {
+        // (no coefficient is free: a validation's flight of a set)
+        return (Vec::new(), Vec::new());
+    }
     let scaled = DMatrix::from_fn(nc, nc, |a, b| schur[(a, b)] * scales[a] * scales[b]);
     let eig = scaled.symmetric_eigen();
     let mut order: Vec<usize> = (0..nc).collect();
