@@ -278,3 +278,39 @@ impl SetupArgs {
         Ok(setup)
     }
 }
+
+/// `record` after the data compatibility check (unless `skip`): an error where
+/// a channel's sign disagrees (`what` is refused), the scale factors and delays
+/// corrected.
+pub fn compat_checked(
+    record: uh1h_fit::record::FlightRecord,
+    skip: bool,
+    what: &str,
+) -> anyhow::Result<(uh1h_fit::record::FlightRecord, Option<uh1h_fit::fit::compat::CompatApplied>)> {
+    use uh1h_fit::fit::compat::{CompatError, prepare};
+    if skip {
+        return Ok((record, None));
+    }
+    match prepare(record) {
+        Ok((r, c)) => Ok((r, Some(c))),
+        Err(e @ CompatError::Signs { .. }) => {
+            anyhow::bail!("{e}; {what} is refused (--no-compat takes the record as recorded)")
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// What the check said beyond its corrections (once a run is set up, so that
+/// one that cannot start says only why): its warnings, and the note that the
+/// accelerometers are taken at the c.g. (said with or without the check).
+pub fn say_compat(record: &uh1h_fit::record::FlightRecord, compat: Option<&uh1h_fit::fit::compat::CompatApplied>) {
+    let note = uh1h_fit::fit::compat::accelerometer_note(record);
+    let warnings = compat.map_or(&[][..], |c| c.check.warnings.as_slice());
+    if let Some(n) = note.as_ref().filter(|n| !warnings.contains(n)) {
+        eprintln!("note: {}: {n}", record.source);
+    }
+    for w in warnings {
+        let kind = if note.as_ref() == Some(w) { "note" } else { "warning" };
+        eprintln!("{kind}: {}: data compatibility: {w}", record.source);
+    }
+}

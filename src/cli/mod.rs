@@ -16,6 +16,7 @@ mod pareto;
 mod sim;
 mod synth;
 mod trim;
+mod validate;
 
 use std::process::ExitCode;
 
@@ -38,6 +39,7 @@ enum Command {
     Pareto(pareto::ParetoCommand),
     Freq(freq::FreqCommand),
     Compat(compat::CompatCommand),
+    Validate(validate::ValidateCommand),
     Trim(trim::TrimCommand),
     Sim(sim::SimCommand),
     Inspect(inspect::InspectCommand),
@@ -78,6 +80,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Pareto(c) => c.run(),
         Command::Freq(c) => c.run(),
         Command::Compat(c) => c.run(),
+        Command::Validate(c) => c.run(),
         Command::Trim(c) => c.run(),
         Command::Sim(c) => c.run(),
         Command::Inspect(c) => c.run(),

@@ -20,8 +20,8 @@
 //! `docs/layout.md`): `spec/`, `noise`, `profile`, `part60`, `significance`;
 //! `error`; `jacobian`; `solver`, `observe`, `solve`; `params`; `problem`,
 //! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `compat/`,
-//! `filter/`, `frequency`, `joint`; `result`; `run`; `schedule_search`,
-//! `pareto`.
+//! `filter/`, `frequency`, `joint`; `result`; `run`; `validate`;
+//! `schedule_search`, `pareto`.
 
 pub mod compat;
 pub mod conditions;
@@ -48,6 +48,7 @@ pub mod solver;
 pub mod spec;
 pub mod stats;
 pub mod summary;
+pub mod validate;
 
 pub use error::FitError;
 pub use estimator::Estimator;

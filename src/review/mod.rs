@@ -7,6 +7,7 @@
 //! - [`report`]: `report.md` with the coefficient table, correlations, metrics
 //!   and Part 60 verdicts, and its plots;
 //! - [`compat`]: the report's section on the data compatibility check;
+//! - [`validate`]: a validation's report (`uh1h-fit validate`);
 //! - [`plot`]: the SVG plots (plotters): each maneuver's measured, baseline and
 //!   fitted time histories.
 //!
@@ -18,6 +19,7 @@ pub mod freq_report;
 pub mod plot;
 pub mod recording;
 pub mod report;
+pub mod validate;
 
 use std::path::{Path, PathBuf};
 

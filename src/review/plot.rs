@@ -67,6 +67,17 @@ fn range(series: &[&[(f64, f64)]]) -> (f64, f64) {
 /// The figure of one maneuver (`outputs` in the fit's order), as SVG text.
 /// `filtered`: the model traces are a filter-error fit's one-step predictions.
 pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel], filtered: bool) -> Result<String, ReviewError> {
+    maneuver_svg_as(m, outputs, filtered, ["baseline", "fitted"])
+}
+
+/// [`maneuver_svg`] with the model traces named `names` (the start's, the
+/// end's: "baseline" and "fitted" for a fit).
+pub fn maneuver_svg_as(
+    m: &ManeuverResult,
+    outputs: &[Channel],
+    filtered: bool,
+    names: [&str; 2],
+) -> Result<String, ReviewError> {
     let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: m.maneuver.name.clone(), detail: e.to_string() };
     let tr = &m.trace;
     let t: Vec<f64> = tr.t_s.iter().map(|t| t - m.maneuver.start_s).collect();
@@ -87,7 +98,7 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel], filtered: bool) -> 
         let root = SVGBackend::with_string(&mut svg, (WIDTH_PX, 40 + rows as u32 * ROW_PX)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let title = format!(
-            "{}: {} {} {}; measured (gray), baseline (orange, dashed), fitted (blue){} against time from the input (s)",
+            "{}: {} {} {}; measured (gray), {} (orange, dashed), {} (blue){} against time from the input (s)",
             m.maneuver.name,
             m.maneuver.axis.name(),
             m.maneuver.shape.name(),
@@ -96,6 +107,8 @@ pub fn maneuver_svg(m: &ManeuverResult, outputs: &[Channel], filtered: bool) -> 
             } else {
                 format!("at {:.1} kt", m.maneuver.airspeed_ft_s / crate::record::channels::FT_S_PER_KT)
             },
+            names[0],
+            names[1],
             if filtered { ", the model filtered (one-step predictions)" } else { "" },
         );
         let (top, body) = root.split_vertically(40);

@@ -480,6 +480,17 @@ pub fn write_report(
     search: Option<&ScheduleSearch>,
     fitted_set: Option<&Path>,
 ) -> Result<PathBuf, ReviewError> {
+    write_report_with(dir, r, search, fitted_set, "")
+}
+
+/// [`write_report`] with the Markdown `extra` (a holdout's section) at the end.
+pub fn write_report_with(
+    dir: &RunDir,
+    r: &FitResult,
+    search: Option<&ScheduleSearch>,
+    fitted_set: Option<&Path>,
+    extra: &str,
+) -> Result<PathBuf, ReviewError> {
     use rayon::prelude::*;
     // One figure per maneuver, drawn in parallel (the report is otherwise the
     // longest serial phase of a fit).
@@ -492,7 +503,8 @@ pub fn write_report(
         super::compat::write_compat_plots(dir, c)?;
     }
     let path = dir.file("report.md");
-    crate::io::write_atomic(&path, report_markdown(r, search, fitted_set).as_bytes())?;
+    let text = format!("{}{extra}", report_markdown(r, search, fitted_set));
+    crate::io::write_atomic(&path, text.as_bytes())?;
     Ok(path)
 }
 

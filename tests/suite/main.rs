@@ -16,7 +16,8 @@
 //! - `ingest`: flight records in, round trips and defects;
 //! - `review`: the Rerun recording read back, the report against its snapshot;
 //! - `schedule`: the conditions' split, the schedule search and the trade-off
-//!   front.
+//!   front;
+//! - `validate`: proof of match, a set flown against a record.
 
 mod acceptance;
 mod analytic;
@@ -31,3 +32,4 @@ mod freq;
 mod ingest;
 mod review;
 mod schedule;
+mod validate;

@@ -14,9 +14,10 @@ use std::process::ExitCode;
 use anyhow::bail;
 use clap::Args;
 use uh1h_fit::coeffs::{Coefficients, Provenance};
-use uh1h_fit::fit::compat::{CompatApplied, CompatError, prepare};
+use uh1h_fit::fit::compat::CompatApplied;
 use uh1h_fit::fit::spec::Domain;
 use uh1h_fit::record::FlightRecord;
+use uh1h_fit::record::maneuver::Shape;
 
 use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 
@@ -84,6 +85,21 @@ pub struct FitCommand {
     /// channel map (default: FILE itself).
     #[arg(long, value_name = "FILE")]
     pub sweeps: Option<PathBuf>,
+    /// Cross-validation: fit without the maneuvers of this shape (`step`,
+    /// `doublet`, `3211`, `other`), then validate the fitted set on them as
+    /// `uh1h-fit validate` does, and report their figures beside the fitted
+    /// ones (a held-out error much larger than the fitted one, or residuals
+    /// that stay colored, say the model's structure limits the match).
+    #[arg(long, value_name = "SHAPE", value_parser = parse_shape)]
+    pub holdout: Option<Shape>,
+}
+
+/// A maneuver shape as `--holdout` takes it.
+fn parse_shape(s: &str) -> Result<Shape, String> {
+    [Shape::Step, Shape::Doublet, Shape::Multistep3211, Shape::Other]
+        .into_iter()
+        .find(|k| k.name().eq_ignore_ascii_case(s.trim()))
+        .ok_or_else(|| format!("`{s}` is not a maneuver shape a time-domain fit takes (step, doublet, 3211, other)"))
 }
 
 impl FitCommand {
@@ -101,8 +117,22 @@ impl FitCommand {
 
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let (record, compat) = self.checked(self.record.read(&self.file)?)?;
-        let setup = self.setup.setup(&record)?;
+        let mut setup = self.setup.setup(&record)?;
         let domain = self.domain.unwrap_or(setup.spec.options.domain);
+        // (the maneuvers held out of the fit, to validate the fitted set on)
+        let mut held = Vec::new();
+        if let Some(shape) = self.holdout {
+            if domain == Domain::Frequency {
+                bail!(
+                    "--holdout validates a time-domain fit on the maneuvers it leaves out; --domain frequency fits sweeps"
+                );
+            }
+            let all = std::mem::take(&mut setup.detection.maneuvers);
+            (held, setup.detection.maneuvers) = all.into_iter().partition(|m| m.shape == shape);
+            if held.is_empty() {
+                bail!("--holdout {}: {} has no {} maneuver to hold out", shape.name(), record.source, shape.name());
+            }
+        }
         let name = match &self.name {
             Some(n) => n.clone(),
             // The record's stem, with anything but letters, digits, `-`, `_`, `.` as `_`.
@@ -129,40 +159,19 @@ impl FitCommand {
         Self::say_compat(&record, compat.as_ref());
         match domain {
             Domain::Frequency => frequency::run(self, &record, &setup, &name, &out, compat),
-            Domain::Time | Domain::Both => time::run(self, &record, setup, domain, &name, &out, compat),
+            Domain::Time | Domain::Both => time::run(self, &record, setup, domain, &name, &out, compat, held),
         }
     }
 
-    /// `record` after the data compatibility check (unless `--no-compat`): an
-    /// error where a channel's sign disagrees, the scale factors and delays
-    /// corrected.
+    /// `record` after the data compatibility check (unless `--no-compat`):
+    /// [`super::common::compat_checked`].
     fn checked(&self, record: FlightRecord) -> anyhow::Result<(FlightRecord, Option<CompatApplied>)> {
-        if self.no_compat {
-            return Ok((record, None));
-        }
-        match prepare(record) {
-            Ok((r, c)) => Ok((r, Some(c))),
-            Err(e @ CompatError::Signs { .. }) => {
-                bail!("{e}; the fit is refused (--no-compat fits the record as recorded)")
-            }
-            Err(e) => Err(e.into()),
-        }
+        super::common::compat_checked(record, self.no_compat, "the fit")
     }
 
-    /// What the check said beyond its corrections (once the fit is set up, so
-    /// that a fit that cannot start says only why): its warnings, and the note
-    /// that the accelerometers are taken at the c.g. (said with or without the
-    /// check).
+    /// [`super::common::say_compat`].
     fn say_compat(record: &FlightRecord, compat: Option<&CompatApplied>) {
-        let note = uh1h_fit::fit::compat::accelerometer_note(record);
-        let warnings = compat.map_or(&[][..], |c| c.check.warnings.as_slice());
-        if let Some(n) = note.as_ref().filter(|n| !warnings.contains(n)) {
-            eprintln!("note: {}: {n}", record.source);
-        }
-        for w in warnings {
-            let kind = if note.as_ref() == Some(w) { "note" } else { "warning" };
-            eprintln!("{kind}: {}: data compatibility: {w}", record.source);
-        }
+        super::common::say_compat(record, compat)
     }
 
     /// An accepted set is signed off: a new fit does not replace it unasked.

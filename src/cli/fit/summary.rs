@@ -5,6 +5,7 @@ use std::path::Path;
 
 use uh1h_fit::fit::FitResult;
 use uh1h_fit::fit::schedule_search::{CandidateKind, REQUIRED_P, ScheduleSearch};
+use uh1h_fit::fit::validate::Holdout;
 use uh1h_fit::text::sig;
 
 /// The schedule search's table, best first, and its verdict.
@@ -230,5 +231,37 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
         } else {
             println!("best iterate written, marked not converged, to {}", p.display());
         }
+    }
+}
+
+/// The held-out maneuvers' figures beside the fitted ones, and what they say.
+pub fn print_holdout(h: &Holdout) {
+    let v = &h.validation;
+    let (pass, of) = v.passed();
+    println!();
+    println!(
+        "held out: {of} {} maneuvers, mean Theil {:.3} against {:.3} fitted ({:.1} times); {pass} of {of} pass",
+        h.shape.name(),
+        v.mean_theil(),
+        h.fitted_mean_theil,
+        h.ratio()
+    );
+    for m in &v.maneuvers {
+        let p60 = match m.part60_pass() {
+            None => "-".to_string(),
+            Some(_) => format!("{}/{}", m.part60_passed, m.part60_checks),
+        };
+        println!(
+            "  {:<32} {:<8} Theil {:.3}  RMS {}  Part 60 {p60}  residuals {}  {}",
+            m.name,
+            m.primary.name(),
+            m.theil,
+            uh1h_fit::review::validate::rms_display(m),
+            if m.whiteness.white { "white" } else { "colored" },
+            if m.pass() { "pass" } else { "FAIL" }
+        );
+    }
+    for f in h.findings() {
+        println!("  warning: {f}");
     }
 }

@@ -10,18 +10,23 @@ use uh1h_fit::fit::joint::Sweeps;
 use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
 use uh1h_fit::fit::schedule_search::{CandidateKind, ScheduleSearch, find_schedule};
 use uh1h_fit::fit::spec::Domain;
+use uh1h_fit::fit::validate::{Holdout, validate};
 use uh1h_fit::fit::{FitResult, Outcome, Setup};
 use uh1h_fit::io::write_atomic;
 use uh1h_fit::record::FlightRecord;
+use uh1h_fit::record::maneuver::Maneuver;
 use uh1h_fit::review::freq_report::write_both_review;
 use uh1h_fit::review::recording::{FitProgress, Recording, fit_layout, log_fit};
-use uh1h_fit::review::report::write_report;
+use uh1h_fit::review::report::write_report_with;
+use uh1h_fit::review::validate::{holdout_markdown, write_holdout_plots};
 
 use super::FitCommand;
-use super::summary::{print_search, print_summary};
+use super::summary::{print_holdout, print_search, print_summary};
 
 /// The time-domain fit of `record` (with the sweeps' responses when `domain`
-/// is both) from `setup`, written to `out` as the set `name`.
+/// is both) from `setup`, written to `out` as the set `name`; with `held`
+/// (`--holdout`), the fitted set validated on those maneuvers.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     cmd: &FitCommand,
     record: &FlightRecord,
@@ -30,6 +35,7 @@ pub fn run(
     name: &str,
     out: &Path,
     compat: Option<CompatApplied>,
+    held: Vec<Maneuver>,
 ) -> anyhow::Result<ExitCode> {
     let sweeps = match domain {
         Domain::Both => {
@@ -100,6 +106,16 @@ pub fn run(
     } else {
         (None, None)
     };
+    // Cross-validation: the fitted set on the maneuvers the fit left out.
+    let holdout = match (cmd.holdout, held.is_empty()) {
+        (Some(shape), false) => {
+            let mut v = validate(record, &held, &result.fitted, &spec, Vec::new())?;
+            v.set = format!("{} (fitted without its {} maneuvers)", out.display(), shape.name());
+            Some(Holdout::of(&result, shape, v))
+        }
+        _ => None,
+    };
+    let holdout_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
     // A signal during the fit's last phase: stop before anything is written.
     uh1h_fit::interrupt::check()?;
     let mut report = None;
@@ -125,7 +141,10 @@ pub fn run(
             if let Some((path, text)) = &scheduled {
                 write_atomic(path, text.as_bytes())?;
             }
-            report = Some(write_report(&run_dir, &result, search.as_ref(), Some(out))?);
+            report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(out), &holdout_md)?);
+            if let Some(h) = &holdout {
+                write_holdout_plots(&run_dir, &h.validation)?;
+            }
             if let (Some(s), Some(f)) = (&sweeps, &result.frequency) {
                 write_both_review(&run_dir, s, &result.start, &result.fitted, f)?;
             }
@@ -146,11 +165,15 @@ pub fn run(
         v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
         v["schedule_candidates"] = search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
         v["scheduled_set"] = serde_json::json!(scheduled_path.map(|p| p.display().to_string()));
+        v["holdout"] = holdout.as_ref().map_or(serde_json::Value::Null, |h| h.to_json());
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_summary(&result, if cmd.dry_run { None } else { Some(out) });
         if let Some(search) = &search {
             print_search(search, scheduled_path);
+        }
+        if let Some(h) = &holdout {
+            print_holdout(h);
         }
         if let Some(p) = &report {
             println!("report written to {}", p.display());

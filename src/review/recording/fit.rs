@@ -140,17 +140,30 @@ impl Observe<LmState> for FitProgress {
 /// Every maneuver of a fit: responses, inputs, residuals, the 3-D view, and the
 /// summary document.
 pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> {
-    // The iteration observer leaves its timeline set on this thread: what follows
-    // lives on flight time only.
-    rec.reset_time();
     // A filter-error fit's model traces are the filter's one-step predictions
     // (they follow the flight by construction), and its residuals innovations:
     // the legends say so.
-    let (baseline, fitted, residual) = if r.filter.is_some() {
-        ("baseline, filtered", "fitted, filtered", "innovation")
+    let names = if r.filter.is_some() {
+        ["baseline, filtered", "fitted, filtered", "innovation"]
     } else {
-        ("baseline", "fitted", "residual")
+        ["baseline", "fitted", "residual"]
     };
+    log_fit_as(rec, r, names, None)
+}
+
+/// [`log_fit`] with the legends `names` (the start's model, the end's, the
+/// residual) and, where given, `summary` (Markdown) in place of the fit's: a
+/// validation's flight of a set is logged as a fit's.
+pub fn log_fit_as(
+    rec: &RecordingStream,
+    r: &FitResult,
+    names: [&str; 3],
+    summary: Option<String>,
+) -> Result<(), ReviewError> {
+    // The iteration observer leaves its timeline set on this thread: what follows
+    // lives on flight time only.
+    rec.reset_time();
+    let [baseline, fitted, residual] = names;
     for c in &r.outputs {
         for m in &r.maneuvers {
             let base = format!("/responses/{}/{}", c.name(), part(&m.maneuver.name));
@@ -227,8 +240,9 @@ pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> 
             rec.log("/world/flight", &rerun::Transform3D::from_translation_rotation(at, q)).map_err(log_err)?;
         }
     }
-    let summary =
-        format!("{}{}", crate::review::report::method_markdown(r), crate::review::report::summary_markdown(r));
+    let summary = summary.unwrap_or_else(|| {
+        format!("{}{}", crate::review::report::method_markdown(r), crate::review::report::summary_markdown(r))
+    });
     rec.log_static("/fit/summary", &rerun::TextDocument::from_markdown(summary)).map_err(log_err)?;
     // The iterations as a table, static so that it shows on any timeline (the
     // iteration timeline holds the cost and every coefficient too).

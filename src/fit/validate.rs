@@ -1,0 +1,325 @@
+//! Proof of match: a coefficient set flown against a record it was not fitted
+//! to (the verification step of Tischler & Remple ch. 12; the Part 60 tests).
+//!
+//! The set's coefficients are held; only what differs from one flight to the
+//! next is estimated, as in verification practice: each maneuver's initial
+//! conditions, control offsets and the measurement biases the spec names
+//! (Tischler & Remple: "bias and reference shifts").  Each maneuver is then
+//! judged on its primary output (the response to its input, [`defining_output`]):
+//! the Theil inequality coefficient of its changes from trim, its RMS error, its
+//! Part 60 verdict (steps only) and the whiteness of its residuals.
+//!
+//! A fitted set carries the loading its fit started from (its provenance's
+//! `loading`); the set is moved from it to the record's loading, so that what
+//! the fit moved the c.g. by is kept and a set validated on its own record
+//! reproduces its fit.
+
+use serde::Serialize;
+
+use super::error::FitError;
+use super::observe::FitObserver;
+use super::result::FitResult;
+use super::run::run;
+use super::spec::{Domain, FitSpec, ManeuverSelection, Method};
+use super::stats::Whiteness;
+use crate::coeffs::Coefficients;
+use crate::coeffs::loading::{moved_loading, with_loading};
+use crate::coeffs::provenance::Provenance;
+use crate::record::FlightRecord;
+use crate::record::channels::Channel;
+use crate::record::maneuver::{Condition, Maneuver, Shape, defining_output};
+use crate::state::Axis;
+
+/// A maneuver's primary output matches when its Theil inequality coefficient
+/// is at most this: Jategaonkar (2015, sec. 11.3) reads values below 0.25-0.3
+/// as good agreement; the stricter end is taken.
+pub const THEIL_LIMIT: f64 = 0.25;
+
+/// One maneuver's verdict.
+#[derive(Debug, Clone, Serialize)]
+pub struct ManeuverValidation {
+    pub name: String,
+    pub condition: Condition,
+    pub axis: Axis,
+    pub shape: Shape,
+    /// The output it is judged on.
+    pub primary: Channel,
+    /// Theil inequality coefficient of the primary output's changes from trim.
+    pub theil: f64,
+    /// RMS error of the primary output, record units.
+    pub rms: f64,
+    /// The Part 60 checks that apply (steps only): passed, of.
+    pub part60_passed: usize,
+    pub part60_checks: usize,
+    pub whiteness: Whiteness,
+}
+
+impl ManeuverValidation {
+    /// The Part 60 verdict, where a test applies.
+    pub fn part60_pass(&self) -> Option<bool> {
+        (self.part60_checks > 0).then_some(self.part60_passed == self.part60_checks)
+    }
+
+    /// Whether the set matches this maneuver: its primary output's Theil
+    /// coefficient within [`THEIL_LIMIT`] and its Part 60 checks (where a test
+    /// applies) passed.
+    pub fn pass(&self) -> bool {
+        self.theil.is_finite() && self.theil <= THEIL_LIMIT && self.part60_pass() != Some(false)
+    }
+}
+
+/// The validation of a set on a record.
+#[derive(Debug, Clone)]
+pub struct Validation {
+    pub record: String,
+    /// Where the set came from (its file).
+    pub set: String,
+    pub maneuvers: Vec<ManeuverValidation>,
+    /// The flight of the set: its coefficients held, the nuisance parameters
+    /// estimated (its traces, metrics and Part 60 checks are the plots' and the
+    /// recording's).
+    pub flown: FitResult,
+    /// The gross weight (lb) and c.g. station (in) the set was flown at.
+    pub loading: (f64, f64),
+    pub warnings: Vec<String>,
+}
+
+impl Validation {
+    /// (maneuvers that pass, maneuvers).
+    pub fn passed(&self) -> (usize, usize) {
+        (self.maneuvers.iter().filter(|m| m.pass()).count(), self.maneuvers.len())
+    }
+
+    /// Mean Theil coefficient of the primary outputs.
+    pub fn mean_theil(&self) -> f64 {
+        let v: Vec<f64> = self.maneuvers.iter().map(|m| m.theil).filter(|t| t.is_finite()).collect();
+        if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+    }
+
+    /// The JSON object of `validate --json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+        let maneuvers: Vec<serde_json::Value> = self
+            .maneuvers
+            .iter()
+            .map(|m| {
+                serde_json::json!({
+                    "name": m.name,
+                    "condition": m.condition.to_string(),
+                    "axis": m.axis.name(),
+                    "shape": m.shape.name(),
+                    "primary": m.primary.name(),
+                    "theil": num(m.theil),
+                    "rms": num(m.rms),
+                    "rms_unit": m.primary.unit(),
+                    "part60_pass": m.part60_pass(),
+                    "part60_checks": m.part60_checks,
+                    "part60_passed": m.part60_passed,
+                    "residuals_white": m.whiteness.white,
+                    "residual_lag1": num(m.whiteness.lag1),
+                    "pass": m.pass(),
+                })
+            })
+            .collect();
+        let (pass, of) = self.passed();
+        let steps: Vec<&ManeuverValidation> = self.maneuvers.iter().filter(|m| m.part60_checks > 0).collect();
+        serde_json::json!({
+            "record": self.record,
+            "set": self.set,
+            "loading": {"gross_weight_lb": self.loading.0, "cg_station_in": self.loading.1},
+            "maneuvers": maneuvers,
+            "summary": {
+                "maneuvers": of,
+                "passed": pass,
+                "all_pass": pass == of,
+                "mean_theil": num(self.mean_theil()),
+                "theil_limit": THEIL_LIMIT,
+                "part60_steps": steps.len(),
+                "part60_steps_passed": steps.iter().filter(|m| m.part60_pass() == Some(true)).count(),
+                "white_residuals": self.maneuvers.iter().filter(|m| m.whiteness.white).count(),
+            },
+            "warnings": self.warnings,
+        })
+    }
+}
+
+/// `set` at `record`'s loading (`weight_lb`, `cg_station_in` over the record's
+/// metadata): moved from the loading its fit started from where its provenance
+/// records one, else loaded as a fit's start is.
+pub fn set_at_loading(
+    set: &Coefficients,
+    record: &FlightRecord,
+    weight_lb: Option<f64>,
+    cg_station_in: Option<f64>,
+) -> Result<Coefficients, FitError> {
+    let weight = weight_lb.or(record.metadata.gross_weight_lb);
+    let cg = cg_station_in.or(record.metadata.cg_station_in);
+    let from = match Provenance::of(set) {
+        Some(p) => p?.loading,
+        None => None,
+    };
+    Ok(match from {
+        Some(l) => moved_loading(set, l.cg_station_in, weight.or(Some(l.gross_weight_lb)), cg)?,
+        None => with_loading(set, weight, cg)?,
+    })
+}
+
+/// The spec a validation flies by: `spec`'s outputs, weights, biases, initial
+/// conditions and control offsets, with every coefficient, tie, schedule and
+/// input delay held, every maneuver taken, output error in the time domain.
+pub fn validation_spec(spec: &FitSpec) -> FitSpec {
+    let mut s = spec.clone();
+    s.free.clear();
+    s.ties.clear();
+    s.schedules.clear();
+    s.delays.clear();
+    s.maneuvers = ManeuverSelection::default();
+    s.options.method = Method::OutputError;
+    s.options.domain = Domain::Time;
+    s
+}
+
+/// Validate `set` (already at the record's loading: [`set_at_loading`]) on the
+/// `maneuvers` of `record` (sweeps are left out, as by the fit), flown by
+/// [`validation_spec`] of `spec`.
+pub fn validate(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    set: &Coefficients,
+    spec: &FitSpec,
+    observers: Vec<Box<dyn FitObserver>>,
+) -> Result<Validation, FitError> {
+    let vspec = validation_spec(spec);
+    let mut warnings = Vec::new();
+    if !spec.delays.is_empty() {
+        warnings.push(format!(
+            "the spec's input delays ({}) are fit parameters, not coefficients of the set: the set is flown without them",
+            spec.delays.keys().map(|a| format!("delay.{}", a.channel())).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    let flown = run(record, maneuvers, set, &vspec, observers)?;
+    if !flown.converged() {
+        warnings.push(format!(
+            "the estimate of the initial conditions and biases did not converge ({}): the figures are its last iterate",
+            flown.termination()
+        ));
+    }
+    let mut out = Vec::new();
+    for m in &flown.maneuvers {
+        let wanted = defining_output(m.maneuver.axis);
+        let Some(c) = m.channels.iter().find(|c| c.channel == wanted).or_else(|| m.channels.first()) else {
+            continue;
+        };
+        out.push(ManeuverValidation {
+            name: m.maneuver.name.clone(),
+            condition: m.maneuver.condition,
+            axis: m.maneuver.axis,
+            shape: m.maneuver.shape,
+            primary: c.channel,
+            theil: c.theil_after,
+            rms: c.rms_after,
+            part60_passed: m.part60.iter().filter(|p| p.pass).count(),
+            part60_checks: m.part60.len(),
+            whiteness: c.whiteness,
+        });
+    }
+    let loading =
+        (set.scalar("mass.weight").unwrap_or(f64::NAN), crate::coeffs::loading::cg_station_in(set).unwrap_or(f64::NAN));
+    Ok(Validation {
+        record: record.source.clone(),
+        set: set.origin().to_string(),
+        maneuvers: out,
+        flown,
+        loading,
+        warnings,
+    })
+}
+
+/// A held-out maneuver's error counts as much larger than the fitted ones' when
+/// the mean Theil coefficient of the held-out primary outputs exceeds the
+/// fitted ones' by this factor.
+pub const HOLDOUT_RATIO: f64 = 2.0;
+
+/// Cross-validation in the fit (`fit --holdout SHAPE`): the fit made without
+/// the maneuvers of one shape, and the fitted set validated on them.
+#[derive(Debug, Clone)]
+pub struct Holdout {
+    pub shape: Shape,
+    pub validation: Validation,
+    /// The fitted maneuvers' mean Theil coefficient of their primary outputs,
+    /// and how many of them have white residuals, of how many.
+    pub fitted_mean_theil: f64,
+    pub fitted_white: usize,
+    pub fitted: usize,
+}
+
+impl Holdout {
+    /// The holdout of `fit` (made without the `shape` maneuvers) by their
+    /// `validation`.
+    pub fn of(fit: &FitResult, shape: Shape, validation: Validation) -> Self {
+        let primary: Vec<&super::result::ChannelMetrics> = fit
+            .maneuvers
+            .iter()
+            .filter_map(|m| m.channels.iter().find(|c| c.channel == defining_output(m.maneuver.axis)))
+            .collect();
+        let theils: Vec<f64> = primary.iter().map(|c| c.theil_after).filter(|t| t.is_finite()).collect();
+        let fitted_mean_theil =
+            if theils.is_empty() { f64::NAN } else { theils.iter().sum::<f64>() / theils.len() as f64 };
+        Self {
+            shape,
+            fitted_white: primary.iter().filter(|c| c.whiteness.white).count(),
+            fitted: primary.len(),
+            fitted_mean_theil,
+            validation,
+        }
+    }
+
+    /// The held-out mean Theil coefficient over the fitted one.
+    pub fn ratio(&self) -> f64 {
+        self.validation.mean_theil() / self.fitted_mean_theil
+    }
+
+    /// What the holdout says of the model's structure, in plain words: where
+    /// the held-out error is much larger than the fitted one, or the residuals
+    /// stay colored, the structure, not noise, limits the match.
+    pub fn findings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let shape = self.shape.name();
+        if self.ratio() > HOLDOUT_RATIO {
+            out.push(format!(
+                "the held-out {shape} maneuvers' error is {:.1} times the fitted maneuvers' (mean Theil {:.3} against \
+                 {:.3}): the fit does not carry over to inputs it did not see; the model structure, not noise, limits \
+                 the match",
+                self.ratio(),
+                self.validation.mean_theil(),
+                self.fitted_mean_theil
+            ));
+        }
+        let held = &self.validation.maneuvers;
+        let colored = held.iter().filter(|m| m.whiteness.lag1.is_finite() && !m.whiteness.white).count();
+        if colored * 2 > held.len() {
+            out.push(format!(
+                "the residuals of {colored} of {} held-out {shape} maneuvers stay colored: what the fitted model \
+                 leaves unexplained is not noise but a response its structure (or a coefficient it holds) does not \
+                 reproduce, or turbulence",
+                held.len()
+            ));
+        }
+        out
+    }
+
+    /// The JSON object `fit --json` gives under `holdout`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+        let mut v = self.validation.to_json();
+        v["shape"] = serde_json::json!(self.shape.name());
+        v["fitted"] = serde_json::json!({
+            "maneuvers": self.fitted,
+            "mean_theil": num(self.fitted_mean_theil),
+            "white_residuals": self.fitted_white,
+        });
+        v["theil_ratio"] = num(self.ratio());
+        v["findings"] = serde_json::json!(self.findings());
+        v
+    }
+}
