@@ -103,6 +103,7 @@ impl SimCommand {
                 axis: s.axis,
                 start_s: s.t_s,
                 end_s: self.duration,
+                airspeed_kt: None,
             });
         }
         let extra = vec![

@@ -41,13 +41,16 @@ fn preamble(bytes: &[u8], path: &str) -> Result<Preamble, IngestError> {
             let (k, v) = (k.trim(), v.trim());
             if k == "maneuver" {
                 let f: Vec<&str> = v.split(',').map(str::trim).collect();
-                if f.len() != 5 {
+                if !(5..=6).contains(&f.len()) {
                     return Err(IngestError::Marker {
                         path: path.to_string(),
-                        detail: format!("`# maneuver = {v}` needs 5 fields: name, condition, axis, start_s, end_s"),
+                        detail: format!(
+                            "`# maneuver = {v}` needs 5 fields: name, condition, axis, start_s, end_s (and \
+                             optionally airspeed_kt)"
+                        ),
                     });
                 }
-                markers.push(parse_marker_fields(f[0], f[1], f[2], f[3], f[4], path)?);
+                markers.push(parse_marker_fields(f[0], f[1], f[2], f[3], f[4], f.get(5).copied(), path)?);
             } else if !k.is_empty() {
                 metadata.insert(k.to_string(), v.to_string());
             }

@@ -538,12 +538,17 @@ impl Reader<'_> {
                 _ => Err(bad(format!("missing `{k}`"))),
             }
         };
+        let airspeed = v.get("airspeed_kt").map(|a| match a {
+            serde_json::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        });
         let m = parse_marker_fields(
             &text("name")?,
             &text("condition")?,
             &text("axis")?,
             &text("start_s")?,
             &text("end_s")?,
+            airspeed.as_deref(),
             &self.path,
         )?;
         self.markers.push(m);

@@ -197,13 +197,15 @@ pub fn check_order(t_s: &[f64], source: &str, path: &str) -> Result<(), IngestEr
     Ok(())
 }
 
-/// Parse a `/maneuver` JSON message or a CSV `# maneuver = ...` line into a marker.
+/// Parse a `/maneuver` JSON message or a CSV `# maneuver = ...` line into a
+/// marker; `airspeed` is its optional nominal airspeed, kt.
 pub fn parse_marker_fields(
     name: &str,
     condition: &str,
     axis: &str,
     start: &str,
     end: &str,
+    airspeed: Option<&str>,
     path: &str,
 ) -> Result<ManeuverMarker, IngestError> {
     let err = |detail: String| IngestError::Marker { path: path.to_string(), detail };
@@ -216,7 +218,16 @@ pub fn parse_marker_fields(
         return Err(err(format!("maneuver `{name}`: end_s {end_s} must be after start_s {start_s}")));
     }
     let condition = crate::record::maneuver::Condition::of_label(condition);
-    Ok(ManeuverMarker { name: name.trim().to_string(), condition, axis, start_s, end_s })
+    let airspeed_kt = match airspeed.map(str::trim).filter(|s| !s.is_empty()) {
+        None => None,
+        Some(a) => Some(
+            a.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && (0.0..=250.0).contains(v))
+                .ok_or_else(|| err(format!("airspeed_kt `{a}` of `{name}` is not an airspeed in kt (0-250)")))?,
+        ),
+    };
+    Ok(ManeuverMarker { name: name.trim().to_string(), condition, axis, start_s, end_s, airspeed_kt })
 }
 
 #[cfg(test)]
@@ -232,5 +243,17 @@ mod tests {
         c.set_scalar("controls.pedal_travel", 7.5).unwrap();
         assert_eq!(ControlThrows::of_set(&c).unwrap().of(Channel::PedalIn), 7.5);
         assert_eq!(t.of(Channel::P), 1.0);
+    }
+
+    #[test]
+    fn a_marker_may_give_its_nominal_airspeed() {
+        let m = parse_marker_fields("tp1", "60kt", "lateral", "1.0", "9.0", Some(" 58.5 "), "r.csv").unwrap();
+        assert_eq!(m.airspeed_kt, Some(58.5));
+        let m = parse_marker_fields("tp1", "60kt", "lateral", "1.0", "9.0", None, "r.csv").unwrap();
+        assert_eq!(m.airspeed_kt, None);
+        for bad in ["fast", "-3", "nan"] {
+            let e = parse_marker_fields("tp1", "60kt", "lateral", "1.0", "9.0", Some(bad), "r.csv").unwrap_err();
+            assert!(e.to_string().contains("airspeed_kt") && e.to_string().contains("r.csv"), "{e}");
+        }
     }
 }

@@ -211,9 +211,12 @@ pub fn to_mcap(
         }
         if let Some(id) = marker_channel {
             for (i, m) in markers.iter().enumerate() {
-                let body = serde_json::json!({
+                let mut body = serde_json::json!({
                     "name": m.name, "condition": m.condition, "axis": m.axis.name(), "start_s": m.start_s, "end_s": m.end_s,
                 });
+                if let Some(kt) = m.airspeed_kt {
+                    body["airspeed_kt"] = serde_json::json!(kt);
+                }
                 let t = (m.start_s * 1e9).round().max(0.0) as u64;
                 w.write_to_known_channel(
                     &mcap::records::MessageHeader { channel_id: id, sequence: i as u32, log_time: t, publish_time: t },
@@ -246,8 +249,16 @@ pub fn to_csv(
         let _ = writeln!(out, "# {k} = {v}");
     }
     for m in markers {
-        let _ =
-            writeln!(out, "# maneuver = {}, {}, {}, {}, {}", m.name, m.condition, m.axis.name(), m.start_s, m.end_s);
+        let airspeed = m.airspeed_kt.map(|kt| format!(", {kt}")).unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "# maneuver = {}, {}, {}, {}, {}{airspeed}",
+            m.name,
+            m.condition,
+            m.axis.name(),
+            m.start_s,
+            m.end_s
+        );
     }
     let columns: Vec<(usize, usize, Channel)> = Channel::ALL
         .iter()

@@ -465,6 +465,7 @@ pub fn detect_all(r: &FlightRecord) -> Detection {
 /// start to the onset (at least the second before the onset).
 fn from_markers(r: &FlightRecord) -> Detection {
     let mut out = Detection::default();
+    let mut unmeasured = Vec::new();
     let dt = r.dt_s;
     let settle = (1.0 / dt).round() as usize;
     let half = ((0.5 / dt).round() as usize).max(1);
@@ -517,10 +518,20 @@ fn from_markers(r: &FlightRecord) -> Detection {
         }
         let trim_from = if onset >= i0 + half { i0 } else { onset.saturating_sub(settle).max(run.start) };
         let (shape, amplitude, hold) = measure(r, axis, onset, i1, reference);
-        let airspeed = r
+        let measured = r
             .channel(Channel::Airspeed)
             .map(|a| mean_finite(&a[trim_from..onset.max(trim_from + 1)]))
             .unwrap_or(f64::NAN);
+        // Without air data a forward-flight test point trims at its nominal
+        // airspeed: the marker's, else its condition's.
+        let nominal = m.airspeed_kt.or(m.condition.nominal_kt()).map(|kt| kt * crate::record::channels::FT_S_PER_KT);
+        let airspeed = match nominal {
+            Some(v) if !measured.is_finite() && !m.condition.is_hover() => {
+                unmeasured.push(m.name.clone());
+                v
+            }
+            _ => measured,
+        };
         out.maneuvers.push(Maneuver {
             name: m.name.clone(),
             axis,
@@ -537,6 +548,15 @@ fn from_markers(r: &FlightRecord) -> Detection {
             run: run_index,
             marked: true,
         });
+    }
+    if !unmeasured.is_empty() {
+        out.warnings.push(format!(
+            "{}: no airspeed is measured at {} forward-flight test point(s) ({}): each trims at its nominal airspeed \
+             (the marker's airspeed_kt, else its condition's), and the fit has no airspeed output there",
+            r.source,
+            unmeasured.len(),
+            unmeasured.join(", ")
+        ));
     }
     out
 }

@@ -88,6 +88,10 @@ pub struct ManeuverMarker {
     pub axis: Axis,
     pub start_s: f64,
     pub end_s: f64,
+    /// The test point's nominal airspeed, kt, where the marker gives it (for
+    /// records without air data).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub airspeed_kt: Option<f64>,
 }
 
 /// Where a channel came from and how it was sampled before resampling.
@@ -183,9 +187,10 @@ impl FlightRecord {
             let _ = writeln!(out, "# {k} = {v}");
         }
         for m in &self.markers {
+            let airspeed = m.airspeed_kt.map(|kt| format!(", {kt}")).unwrap_or_default();
             let _ = writeln!(
                 out,
-                "# maneuver = {}, {}, {}, {}, {}",
+                "# maneuver = {}, {}, {}, {}, {}{airspeed}",
                 m.name,
                 m.condition,
                 m.axis.name(),
@@ -231,6 +236,7 @@ mod tests {
             axis: Axis::Pedal,
             start_s: 0.0,
             end_s: 0.5,
+            airspeed_kt: None,
         });
         let csv = r.to_csv(&[]);
         let lines: Vec<&str> = csv.lines().collect();

@@ -540,6 +540,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 axis: f.maneuver.axis,
                 start_s: f.input_start_s,
                 end_s: f.run_end_s,
+                airspeed_kt: None,
             })
             .collect()
     } else {

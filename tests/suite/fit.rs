@@ -432,3 +432,39 @@ fn check_columns(
         assert!(seen.contains(kind), "no {kind} column");
     }
 }
+
+/// A record without air data whose markers name each test point's condition (an
+/// IMU and the controls, as a ROS 2 bag often holds): the forward-flight test
+/// points trim at their nominal airspeed, said once, the fit has no airspeed
+/// output and recovers the truth (the initial forward speed of each maneuver,
+/// free, takes up the test points' scatter about the nominal 60 kt).
+#[test]
+fn a_record_without_air_data_trims_at_the_nominal_airspeed_and_fits() {
+    use uh1h_fit::record::channels::{Channel, FT_S_PER_KT};
+    let s = generate(&truth(), &plan(), &SynthOptions { markers: true, ..SynthOptions::new(11519) }).unwrap();
+    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+    let mut r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
+    r.channels.remove(&Channel::Airspeed);
+    r.provenance.channels.remove(&Channel::Airspeed);
+    // (through the CSV layout, markers and all)
+    let csv = r.to_csv(&[]);
+    let r = ingest::read_bytes(csv.into_bytes(), Format::Csv, "no-air-data.csv", &Default::default()).unwrap();
+    assert!(r.channel(Channel::Airspeed).is_none());
+    let d = maneuver::detect_all(&r);
+    assert_eq!(d.maneuvers.len(), 16, "{:?}", d.warnings);
+    let said: Vec<&String> = d.warnings.iter().filter(|w| w.contains("no airspeed is measured")).collect();
+    assert_eq!(said.len(), 1, "said once: {:?}", d.warnings);
+    assert!(said[0].contains("8 forward-flight"), "{}", said[0]);
+    for m in d.maneuvers.iter().filter(|m| !m.condition.is_hover()) {
+        assert!((m.airspeed_ft_s - 60.0 * FT_S_PER_KT).abs() < 1e-9, "{}: {}", m.name, m.airspeed_ft_s);
+    }
+    let c = uh1h_fit::fit::compat::check(&r).unwrap();
+    assert!(c.corrections(false).is_empty(), "{:?}", c.corrections(false));
+    assert!(c.warnings.iter().any(|w| w.contains("no airspeed")), "{:?}", c.warnings);
+    let res = run(&r, &d.maneuvers, &start(&r), &FitSpec::default_spec().unwrap());
+    assert!(!res.outputs.contains(&Channel::Airspeed));
+    let z = z_values(&res, &truth());
+    eprintln!("without air data: {z:?}");
+    let rms = (z.iter().map(|(_, z)| z * z).sum::<f64>() / z.len() as f64).sqrt();
+    assert!(z.iter().all(|(_, z)| z.abs() < 4.5) && rms < 2.5, "{z:?}");
+}

@@ -152,6 +152,7 @@ fn python_flight_streams() -> (Vec<TopicStream>, Vec<(String, String)>, Vec<uh1h
         axis: Axis::Lateral,
         start_s: 5001.0,
         end_s: 5003.0,
+        airspeed_kt: None,
     }];
     (streams, metadata, markers)
 }

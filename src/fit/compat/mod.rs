@@ -531,6 +531,16 @@ pub fn check(record: &FlightRecord) -> Result<Compat, CompatError> {
         }
         _ => first,
     };
+    let mut compat = compat;
+    if !record.channels.contains_key(&Channel::Airspeed)
+        && [Channel::ClimbRate, Channel::Altitude].iter().any(|c| record.channels.contains_key(c))
+    {
+        compat.warnings.push(
+            "the record has no airspeed: the climb rate and height are not compared (their reconstruction needs the \
+             forward speed), so the specific forces' errors are not identifiable"
+                .into(),
+        );
+    }
     // Delays: refused beyond ±1 s.
     for c in &compat.channels {
         if c.delay.status == Status::Estimated && c.delay.value.abs() > PLAUSIBLE_DELAY_S {

@@ -299,6 +299,10 @@ impl<'a> CompatProblem<'a> {
             .iter()
             .copied()
             .filter(|&c| record.channels.contains_key(&c) && (compare_airspeed || c != Channel::Airspeed))
+            // (without air data the forward speed is unknown, and the climb
+            // rate's and height's reconstruction needs it: in forward flight a
+            // pitch change tilts the speed into the climb)
+            .filter(|&c| airspeed.is_some() || !matches!(c, Channel::ClimbRate | Channel::Altitude))
             .collect();
         // Topics: the rates' first (the reference), then the others' in order.
         let mut topics: Vec<Topic> = Vec::new();
