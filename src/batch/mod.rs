@@ -6,8 +6,10 @@
 //! × seeds); [`run::run_shard`] runs one shard of them, each into its own
 //! result folder, atomically, skipping those already done with the same inputs;
 //! [`merge`] gathers every result into one table, the fleet report and the
-//! coverage of the error bounds.
+//! coverage of the error bounds.  Workers that share a folder claim each job
+//! ([`claim`]) so that none runs twice.
 
+pub mod claim;
 pub mod manifest;
 pub mod merge;
 pub mod run;

@@ -4,9 +4,11 @@
 //!
 //! A job's folder is `OUT/jobs/<job>/`: `summary.json` (the job, its status, its
 //! inputs' hash and, when it ran, the fit's summary) and, when the fit
-//! converged, `fitted.toml`.  It is built as `OUT/jobs/.<job>.tmp-<pid>/` and
-//! renamed into place when complete, so that a folder without its summary
-//! never exists; an interrupted job leaves nothing.
+//! converged, `fitted.toml`.  It is built as `OUT/jobs/.<job>.tmp-<host>-<pid>/`
+//! and renamed into place when complete, so that a folder without its summary
+//! never exists; an interrupted job leaves nothing.  Workers sharing the folder
+//! claim each job before they run it ([`super::claim`]), and a killed worker's
+//! temporaries are cleared by the next run.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -117,6 +119,8 @@ pub enum JobRun {
     Skipped(Status),
     /// Run now.
     Ran { status: Status, seconds: f64, detail: String },
+    /// Claimed by another live worker (its `<host>-<pid>`): not run here.
+    Claimed(String),
 }
 
 /// Options of a batch run.
@@ -166,23 +170,41 @@ pub fn run_shard(
 ) -> Result<Vec<(Job, JobRun)>, BatchError> {
     let dir = jobs_dir(out);
     std::fs::create_dir_all(&dir).map_err(|source| BatchError::Write { path: dir.clone(), source })?;
+    // (what workers killed on this host left: their folders under
+    // construction and their claims)
+    super::claim::clear_stale(&dir);
     write_expected(manifest, out)?;
     let mut results = Vec::new();
+    let skip = |job: &Job| -> Option<Status> {
+        let (status, hash) = done(out, job)?;
+        (hash == job.inputs_sha256 && (status == Status::Converged || !opts.retry_failed)).then_some(status)
+    };
     for (k, job) in manifest.jobs.iter().enumerate() {
         if !shard.takes(k) {
             continue;
         }
         interrupt::check()?;
-        if let Some((status, hash)) = done(out, job)
-            && hash == job.inputs_sha256
-            && (status == Status::Converged || !opts.retry_failed)
-        {
+        if let Some(status) = skip(job) {
             let r = JobRun::Skipped(status);
             report(job, &r);
             results.push((job.clone(), r));
             continue;
         }
-        let r = run_job(manifest, job, &dir)?;
+        let claim = match super::claim::Claim::take(&dir, &job.name)? {
+            super::claim::Taken::Ours(c) => c,
+            super::claim::Taken::Theirs(by) => {
+                let r = JobRun::Claimed(by);
+                report(job, &r);
+                results.push((job.clone(), r));
+                continue;
+            }
+        };
+        // (another worker may have finished it since the look above)
+        let r = match skip(job) {
+            Some(status) => JobRun::Skipped(status),
+            None => run_job(manifest, job, &dir)?,
+        };
+        drop(claim);
         report(job, &r);
         results.push((job.clone(), r));
     }
@@ -212,7 +234,7 @@ fn write_expected(manifest: &Manifest, out: &Path) -> Result<(), BatchError> {
 /// `failed`); only an interrupt or a folder that cannot be written is an error.
 pub fn run_job(manifest: &Manifest, job: &Job, dir: &Path) -> Result<JobRun, BatchError> {
     let final_dir = dir.join(&job.name);
-    let tmp = dir.join(format!(".{}.tmp-{}", job.name, std::process::id()));
+    let tmp = dir.join(format!(".{}.tmp-{}", job.name, super::claim::owner_tag()));
     let werr = |path: &Path| {
         let path = path.to_path_buf();
         move |source| BatchError::Write { path, source }
@@ -280,7 +302,7 @@ pub fn run_job(manifest: &Manifest, job: &Job, dir: &Path) -> Result<JobRun, Bat
     }
     // Replace an earlier result (other inputs, or a retried failure) in two
     // renames: the old one aside, the new one in.
-    let old = dir.join(format!(".{}.old-{}", job.name, std::process::id()));
+    let old = dir.join(format!(".{}.old-{}", job.name, super::claim::owner_tag()));
     let had_old = final_dir.exists();
     if had_old {
         std::fs::rename(&final_dir, &old).map_err(werr(&final_dir))?;

@@ -73,6 +73,7 @@ pub fn run_and_print(
         n += 1;
         let line = match r {
             JobRun::Skipped(s) => format!("done before ({})", status_text(*s)),
+            JobRun::Claimed(by) => format!("run by another worker ({by})"),
             JobRun::Ran { status, seconds, detail } => {
                 if detail.is_empty() {
                     format!("{} in {seconds:.1} s", status_text(*status))
@@ -81,10 +82,10 @@ pub fn run_and_print(
                 }
             }
         };
-        let status = match r {
-            JobRun::Skipped(s) | JobRun::Ran { status: s, .. } => *s,
-        };
-        all_ok &= status == Status::Converged;
+        // (a job another worker runs is that worker's to report)
+        if let JobRun::Skipped(s) | JobRun::Ran { status: s, .. } = r {
+            all_ok &= *s == Status::Converged;
+        }
         println!("  [{n}/{total}] {}: {line}", job.name);
     })
     .with_context(|| format!("batch {}", manifest.path.display()))?;
