@@ -9,8 +9,21 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_uh1h-fit");
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// A command that does not see a scheduler's array variables the suite may run under.
+/// A command that does not see a scheduler's array variables the suite may run
+/// under, with SIGINT and SIGTERM at their default dispositions: a suite started
+/// with them ignored (under `nohup`, as a non-interactive background job, as
+/// some schedulers and CI runners start processes) would pass the ignored
+/// disposition on, and the signal tests would test nothing.
 fn scheduler_free(c: &mut Command) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: between fork and exec only async-signal-safe calls (signal(2)).
+    unsafe {
+        c.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            libc::signal(libc::SIGTERM, libc::SIG_DFL);
+            Ok(())
+        });
+    }
     for k in [
         "SLURM_ARRAY_TASK_ID",
         "SLURM_ARRAY_TASK_COUNT",
@@ -72,7 +85,11 @@ fn merged_without_timing(dir: &Path) -> Vec<Vec<String>> {
 fn no_temporaries(dir: &Path) {
     for e in walk(dir) {
         let name = e.file_name().unwrap().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp-") && !name.contains(".old-"), "left behind: {}", e.display());
+        assert!(
+            !name.contains(".tmp-") && !name.contains(".old-") && !name.ends_with(".lock"),
+            "left behind: {}",
+            e.display()
+        );
     }
 }
 
@@ -301,4 +318,74 @@ fn a_monte_carlo_flies_each_seed_and_reports_the_coverage_of_the_bounds() {
     );
     assert_eq!(code, 2);
     assert!(stderr.contains("montecarlo.toml") && stderr.contains("another study"), "{stderr}");
+}
+
+/// A worker killed with SIGKILL (a scheduler's hard limit) leaves its job's
+/// folder under construction and its claim; the next run clears them and does
+/// the job.
+#[test]
+fn a_killed_workers_temporaries_are_cleared_by_the_next_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = fleet(tmp.path());
+    let out = tmp.path().join("out");
+    let jobs = out.join("jobs");
+    let j = jobs.clone();
+    let ready = move || walk(&j).iter().any(|p| p.to_string_lossy().contains(".tmp-"));
+    let got = interrupt(
+        &["batch", manifest.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        tmp.path(),
+        ready,
+        libc::SIGKILL,
+    );
+    assert_eq!(got, -1, "killed: no exit code");
+    let left: Vec<PathBuf> =
+        walk(&jobs).into_iter().filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.')).collect();
+    assert!(left.iter().any(|p| p.to_string_lossy().contains(".tmp-")), "SIGKILL leaves its temporaries: {left:?}");
+    assert!(left.iter().any(|p| p.to_string_lossy().ends_with(".lock")), "and its claim: {left:?}");
+    let (_, stdout, _) = run(&["batch", manifest.to_str().unwrap(), "--out", out.to_str().unwrap()], tmp.path());
+    assert!(!stdout.contains("another worker"), "a dead worker's claim is taken over: {stdout}");
+    no_temporaries(tmp.path());
+    let summaries = std::fs::read_dir(&jobs).unwrap().flatten().filter(|e| e.path().join("summary.json").is_file());
+    assert_eq!(summaries.count(), 6, "every job done");
+}
+
+/// Two workers started on the same batch at once share its jobs: each job is
+/// run by one of them, the other says so, and nothing is left behind.
+#[test]
+fn two_workers_on_one_batch_run_each_job_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = fleet(tmp.path());
+    let out = tmp.path().join("out");
+    let args = ["batch", manifest.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let spawn = || {
+        scheduler_free(Command::new(BIN).args(args).current_dir(tmp.path()))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let outs: Vec<String> = [a, b]
+        .into_iter()
+        .map(|c| String::from_utf8_lossy(&c.wait_with_output().unwrap().stdout).into_owned())
+        .collect();
+    // A job line: `  [k/n] <job>: <what happened>`.
+    let ran = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| l.trim_start().starts_with('[') && l.contains(" in ") && !l.contains("another worker"))
+            .filter_map(|l| l.split_once("] ").and_then(|(_, rest)| rest.split_once(':')).map(|(j, _)| j.to_string()))
+            .collect()
+    };
+    let (ra, rb) = (ran(&outs[0]), ran(&outs[1]));
+    eprintln!("worker a ran {ra:?}, worker b ran {rb:?}");
+    let mut all: Vec<&String> = ra.iter().chain(&rb).collect();
+    all.sort();
+    let n = all.len();
+    all.dedup();
+    assert_eq!(all.len(), n, "a job ran twice: {ra:?} {rb:?}\n{}\n{}", outs[0], outs[1]);
+    let seen_done_or_claimed =
+        outs.iter().map(|o| o.matches("done before").count() + o.matches("another worker").count());
+    assert_eq!(n + seen_done_or_claimed.sum::<usize>(), 12, "each worker saw every job:\n{}\n{}", outs[0], outs[1]);
+    assert_eq!(n, 6, "every job ran once: {ra:?} {rb:?}");
+    no_temporaries(tmp.path());
 }
