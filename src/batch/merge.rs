@@ -491,6 +491,11 @@ pub fn write_fleet_report(
     let path = out.join("report.md");
     crate::io::write_atomic(&path, md.as_bytes())
         .map_err(|e| BatchError::Write { path: path.clone(), source: e.source })?;
+    let html = out.join("report.html");
+    crate::review::html::write_page(out, "report.html", "Fleet report", &md).map_err(|e| BatchError::Write {
+        path: html.clone(),
+        source: std::io::Error::other(crate::io::error_chain(&e)),
+    })?;
     Ok(path)
 }
 

@@ -78,7 +78,10 @@ impl FreqCommand {
                 write_atomic(&dir.file(&plot_name(p)), bode_svg(p, None)?.as_bytes())?;
             }
             let report = dir.file("freq.md");
-            write_atomic(&report, markdown(&analysis).as_bytes())?;
+            let text = markdown(&analysis);
+            write_atomic(&report, text.as_bytes())?;
+            let title = format!("Frequency responses of {}", analysis.record);
+            uh1h_fit::review::html::write_page(&dir.path, "report.html", &title, &text)?;
             eprintln!("report: {}", report.display());
         }
         if self.json {

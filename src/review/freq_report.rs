@@ -224,7 +224,9 @@ pub fn write_both_review(
     let (before, after) = (analyse(start)?, analyse(fitted)?);
     write_plots(dir, &before, &after)?;
     let path = dir.file("freq.md");
-    crate::io::write_atomic(&path, both_markdown(rows, start, &after).as_bytes())?;
+    let text = both_markdown(rows, start, &after);
+    crate::io::write_atomic(&path, text.as_bytes())?;
+    super::html::write_page(&dir.path, "freq.html", "Frequency responses of the fit", &text)?;
     Ok(path)
 }
 
@@ -239,6 +241,8 @@ pub fn write_fit_review(
 ) -> Result<std::path::PathBuf, super::ReviewError> {
     write_plots(dir, before, after)?;
     let path = dir.file("freq.md");
-    crate::io::write_atomic(&path, fit_markdown(fit, start, after).as_bytes())?;
+    let text = fit_markdown(fit, start, after);
+    crate::io::write_atomic(&path, text.as_bytes())?;
+    super::html::write_page(&dir.path, "report.html", &format!("Frequency-domain fit of {}", fit.record), &text)?;
     Ok(path)
 }

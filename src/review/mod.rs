@@ -7,6 +7,7 @@
 //! - [`report`]: `report.md` with the coefficient table, correlations, metrics
 //!   and Part 60 verdicts, and its plots;
 //! - [`compat`]: the report's section on the data compatibility check;
+//! - [`html`]: every report also as one self-contained HTML page;
 //! - [`validate`]: a validation's report (`uh1h-fit validate`);
 //! - [`plot`]: the SVG plots (plotters): each maneuver's measured, baseline and
 //!   fitted time histories.
@@ -16,6 +17,7 @@
 
 pub mod compat;
 pub mod freq_report;
+pub mod html;
 pub mod plot;
 pub mod recording;
 pub mod report;

@@ -505,6 +505,7 @@ pub fn write_report_with(
     let path = dir.file("report.md");
     let text = format!("{}{extra}", report_markdown(r, search, fitted_set));
     crate::io::write_atomic(&path, text.as_bytes())?;
+    super::html::write_page(&dir.path, "report.html", &format!("Fit of {}", r.record), &text)?;
     Ok(path)
 }
 
@@ -597,6 +598,8 @@ pub fn write_front_report(
 ) -> Result<PathBuf, ReviewError> {
     crate::io::write_atomic(&dir.file("pareto.svg"), plot::front_svg(front)?.as_bytes())?;
     let path = dir.file("pareto.md");
-    crate::io::write_atomic(&path, front_markdown(front, record).as_bytes())?;
+    let text = front_markdown(front, record);
+    crate::io::write_atomic(&path, text.as_bytes())?;
+    super::html::write_page(&dir.path, "report.html", &format!("Trade-off front of {record}"), &text)?;
     Ok(path)
 }

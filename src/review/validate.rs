@@ -115,7 +115,9 @@ pub fn report_markdown(v: &Validation) -> String {
 pub fn write_validation_report(dir: &RunDir, v: &Validation) -> Result<PathBuf, ReviewError> {
     write_holdout_plots(dir, v)?;
     let path = dir.file("report.md");
-    crate::io::write_atomic(&path, report_markdown(v).as_bytes())?;
+    let text = report_markdown(v);
+    crate::io::write_atomic(&path, text.as_bytes())?;
+    super::html::write_page(&dir.path, "report.html", &format!("Validation of {}", v.set), &text)?;
     Ok(path)
 }
 

@@ -120,6 +120,7 @@ fn a_sharded_batch_merges_to_the_unsharded_table_and_a_rerun_does_only_what_is_m
     let (code, out, err) = run(&["merge", whole.to_str().unwrap()], tmp.path());
     assert_eq!(code, 0, "{out}{err}");
     assert!(whole.join("merged.parquet").is_file() && whole.join("report.md").is_file());
+    assert!(std::fs::read_to_string(whole.join("report.html")).unwrap().contains("<svg"), "the fleet's plots inline");
     // Two shards, the second from a Slurm array's environment.
     let sharded = tmp.path().join("sharded");
     let s = sharded.to_str().unwrap();

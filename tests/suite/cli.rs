@@ -392,7 +392,7 @@ fn pareto_json_has_the_documented_keys_and_writes_its_review() {
         assert!(p["coefficients"]["tail_rotor.T4"].is_number(), "{p}");
         assert!(p["part60"]["hover"]["checks"].is_number(), "{p}");
     }
-    for f in ["pareto.md", "pareto.svg", "pareto.rrd"] {
+    for f in ["pareto.md", "pareto.svg", "pareto.rrd", "report.html"] {
         assert!(reports.join("p").join(f).is_file(), "{f}");
     }
     assert_clean_failure(&["pareto", &sample(), "--points", "2"], "--points");

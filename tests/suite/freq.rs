@@ -75,6 +75,8 @@ fn the_truth_matches_its_own_sweeps_and_the_baseline_does_not() {
     let run_dir = dir.path().join("sweep-flight-freq");
     let report = std::fs::read_to_string(run_dir.join("freq.md")).unwrap();
     assert!(report.contains("| sweep | condition | response |") && report.contains("bode-"));
+    let html = std::fs::read_to_string(run_dir.join("report.html")).unwrap();
+    assert!(html.contains("<figure") && html.contains("<table>"), "the Bode plots and the table inline");
     let plots = std::fs::read_dir(&run_dir)
         .unwrap()
         .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "svg"));
@@ -187,6 +189,7 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     let prov = set.extra("provenance").unwrap();
     assert_eq!(prov["domain"].as_str(), Some("frequency"));
     assert!(reports.join("ffit").join("freq.md").exists());
+    assert!(reports.join("ffit").join("report.html").exists());
 }
 
 /// `fit --domain both`: the sample flight test's steps and multisteps and the

@@ -169,6 +169,11 @@ fn the_report_matches_its_snapshot() {
     let run = RunDir::new(dir.path(), "t").unwrap();
     let written = report::write_report(&run, &res, None, None).unwrap();
     assert_eq!(std::fs::read_to_string(written).unwrap(), report::report_markdown(&res, None, None));
+    // Beside it, the same as one self-contained page: every plot inline.
+    let html = std::fs::read_to_string(run.file("report.html")).unwrap();
+    assert_eq!(html.matches("<figure").count(), res.maneuvers.len());
+    assert!(html.contains("<table>") && html.contains("tail_rotor.T4"));
+    assert!(!html.contains("<img") && !html.contains("<script") && !html.contains("src="), "self-contained");
     for m in &res.maneuvers {
         let svg = std::fs::read_to_string(run.file(&report::plot_name(m))).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{}", m.maneuver.name);

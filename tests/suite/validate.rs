@@ -40,6 +40,8 @@ fn the_truth_passes_its_record_and_the_baseline_does_not() {
     assert!(text.contains("16 of 16 maneuvers pass"), "{text}");
     let run = std::path::Path::new(report).parent().unwrap();
     assert!(run.join("validate.rrd").exists());
+    let html = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert_eq!(html.matches("<figure").count(), 16, "every maneuver's plot inline");
     assert!(std::fs::read_dir(run.join("plots")).unwrap().count() >= 16);
 
     let baseline = format!("{}/fits/tm73254-baseline.toml", env!("CARGO_MANIFEST_DIR"));
