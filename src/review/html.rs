@@ -63,6 +63,9 @@ pub fn page(title: &str, markdown: &str, dir: &Path) -> String {
                 };
                 events.push(Event::Html(CowStr::from(html)));
             }
+            // (raw HTML in the Markdown is shown as text: a name read from a
+            // record cannot put markup or a script into the page)
+            Event::Html(t) | Event::InlineHtml(t) => events.push(Event::Text(t)),
             other => events.push(other),
         }
     }
@@ -97,7 +100,7 @@ mod tests {
             "<?xml version=\"1.0\"?>\n<svg width=\"10\" height=\"5\" xmlns=\"http://www.w3.org/2000/svg\"><rect/></svg>",
         )
         .unwrap();
-        let md = "# Fit <of> x\n\n| a | b |\n|---|---:|\n| `T4` | 1.0 |\n\n![m01 & plot](plots/a.svg)\n\n\
+        let md = "# Fit <of> x <script>alert(1)</script>\n\n| a | b |\n|---|---:|\n| `T4` | 1.0 |\n\n![m01 & plot](plots/a.svg)\n\n\
                   ![missing](plots/none.svg)\n\n![far](https://example.com/x.svg)\n";
         let html = page("t", md, dir.path());
         assert!(html.contains("<table>") && html.contains("<code>T4</code>"), "{html}");
