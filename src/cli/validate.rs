@@ -8,7 +8,7 @@ use clap::Args;
 use uh1h_fit::coeffs::{Coefficients, Provenance};
 use uh1h_fit::fit::spec::FitSpec;
 use uh1h_fit::fit::validate::{THEIL_LIMIT, Validation, set_at_loading, validate};
-use uh1h_fit::review::recording::{Recording, fit_layout, log_fit_as};
+use uh1h_fit::review::recording::{Recording, VALIDATION_WORDS, fit_layout_as, log_fit_as};
 use uh1h_fit::review::validate::{TRACE_NAMES, rms_display, summary_markdown, write_validation_report};
 
 use super::common::{RecordArgs, ReviewArgs, compat_checked, say_compat, stem};
@@ -82,7 +82,8 @@ impl ValidateCommand {
             None
         } else {
             let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
-            let layout = fit_layout(&outputs, &uh1h_fit::fit::windows(&record, &detection.maneuvers, &vspec));
+            let windows = uh1h_fit::fit::windows(&record, &detection.maneuvers, &vspec);
+            let layout = fit_layout_as(&outputs, &windows, &VALIDATION_WORDS);
             Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
         };
         let v = validate(&record, &detection.maneuvers, &set, &spec, Vec::new())?;

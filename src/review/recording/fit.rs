@@ -27,6 +27,39 @@ use crate::review::ReviewError;
 /// `outputs` are the fit's outputs, `windows` its maneuvers with their windows
 /// ([`crate::fit::windows`]): the layout is written before the fit runs.
 pub fn fit_layout(outputs: &[Channel], windows: &[(Maneuver, f64, f64)]) -> Layout {
+    fit_layout_as(outputs, windows, &FIT_WORDS)
+}
+
+/// The names a fit-shaped recording gives its tabs and views.
+#[derive(Debug, Clone, Copy)]
+pub struct LayoutWords {
+    pub responses: &'static str,
+    pub residuals: &'static str,
+    pub helicopter: &'static str,
+    pub review: &'static str,
+    pub summary: &'static str,
+}
+
+/// A fit's.
+pub const FIT_WORDS: LayoutWords = LayoutWords {
+    responses: "responses: measured, baseline, fitted",
+    residuals: "residuals (measured - fitted)",
+    helicopter: "helicopter: fitted model (blue), recorded attitude (gray)",
+    review: "3-D and fit",
+    summary: "fit summary",
+};
+
+/// A validation's (`uh1h-fit validate`): the set flown, nothing fitted.
+pub const VALIDATION_WORDS: LayoutWords = LayoutWords {
+    responses: "responses: measured, the set",
+    residuals: "residuals (measured - the set)",
+    helicopter: "helicopter: the set (blue), recorded attitude (gray)",
+    review: "3-D and validation",
+    summary: "validation summary",
+};
+
+/// [`fit_layout`] with the tabs and views named by `words`.
+pub fn fit_layout_as(outputs: &[Channel], windows: &[(Maneuver, f64, f64)], words: &LayoutWords) -> Layout {
     let mut layout = Layout::new(Blueprint::new(Tabs::new(Vec::<ContainerLike>::new())));
     let panes: Vec<ManeuverPane> = windows
         .iter()
@@ -64,23 +97,21 @@ pub fn fit_layout(outputs: &[Channel], windows: &[(Maneuver, f64, f64)]) -> Layo
         .iter()
         .map(|c| TimeSeriesView::new(c.label()).with_origin(format!("/inputs/{}", c.name())).into())
         .collect();
-    let helicopter = layout.following(
-        Spatial3DView::new("helicopter: fitted model (blue), recorded attitude (gray)").with_origin("/world"),
-    );
+    let helicopter = layout.following(Spatial3DView::new(words.helicopter).with_origin("/world"));
     let review: ContainerLike = Horizontal::new([
         helicopter,
         Vertical::new([
-            TextDocumentView::new("fit summary").with_origin("/fit/summary").into(),
+            TextDocumentView::new(words.summary).with_origin("/fit/summary").into(),
             TextDocumentView::new("iterations").with_origin("/fit/iterations").into(),
         ])
         .into(),
     ])
-    .with_name("3-D and fit")
+    .with_name(words.review)
     .into();
     tabs.extend([
-        grid("responses: measured, baseline, fitted", responses),
+        grid(words.responses, responses),
         Grid::new(inputs).with_name("pilot inputs").with_grid_columns(2).into(),
-        grid("residuals (measured - fitted)", residuals),
+        grid(words.residuals, residuals),
         review,
     ]);
     layout.blueprint = panels(Blueprint::new(Tabs::new(tabs)));

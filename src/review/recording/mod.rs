@@ -45,7 +45,7 @@ pub mod layout;
 pub mod read;
 pub mod sink;
 
-pub use fit::{FitProgress, fit_layout, log_fit, log_fit_as};
+pub use fit::{FIT_WORDS, FitProgress, LayoutWords, VALIDATION_WORDS, fit_layout, fit_layout_as, log_fit, log_fit_as};
 pub use flight::{log_record, log_trajectory, record_layout};
 pub use freq::{LOG_FREQ, freq_layout, log_freq};
 pub use front::{FRONT_POINT, front_layout, log_front};
