@@ -124,8 +124,8 @@ fn print_table(v: &Validation) {
         v.set, v.record, v.loading.0, v.loading.1
     );
     println!(
-        "  {:<32} {:<9} {:<22} {:<8} {:>7} {:>17} {:<10} {:<9} verdict",
-        "maneuver", "condition", "input", "primary", "Theil", "RMS error", "Part 60", "residuals"
+        "  {:<32} {:<9} {:<22} {:<8} {:>7} {:>17} {:>7} {:<10} {:<9} verdict",
+        "maneuver", "condition", "input", "primary", "Theil", "RMS error", "/noise", "Part 60", "residuals"
     );
     for m in &v.maneuvers {
         let p60 = match m.part60_pass() {
@@ -133,13 +133,14 @@ fn print_table(v: &Validation) {
             Some(_) => format!("{}/{}", m.part60_passed, m.part60_checks),
         };
         println!(
-            "  {:<32} {:<9} {:<22} {:<8} {:>7.3} {:>17} {:<10} {:<9} {}",
+            "  {:<32} {:<9} {:<22} {:<8} {:>7.3} {:>17} {:>7.1} {:<10} {:<9} {}",
             m.name,
             m.condition.to_string(),
             format!("{} {}", m.axis.name(), m.shape.name()),
             m.primary.name(),
             m.theil,
             rms_display(m),
+            m.rms_over_noise,
             p60,
             if m.whiteness.white { "white" } else { "colored" },
             if m.pass() { "pass" } else { "FAIL" }

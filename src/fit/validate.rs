@@ -48,6 +48,10 @@ pub struct ManeuverValidation {
     pub theil: f64,
     /// RMS error of the primary output, record units.
     pub rms: f64,
+    /// That RMS error over the output's sensor noise as the record shows it
+    /// ([`super::noise::record_noise_sigma`]): about 1 where the set explains
+    /// the flight to the noise.
+    pub rms_over_noise: f64,
     /// The Part 60 checks that apply (steps only): passed, of.
     pub part60_passed: usize,
     pub part60_checks: usize,
@@ -112,6 +116,7 @@ impl Validation {
                     "theil": num(m.theil),
                     "rms": num(m.rms),
                     "rms_unit": m.primary.unit(),
+                    "rms_over_noise": num(m.rms_over_noise),
                     "part60_pass": m.part60_pass(),
                     "part60_checks": m.part60_checks,
                     "part60_passed": m.part60_passed,
@@ -204,6 +209,18 @@ pub fn validate(
             flown.termination()
         ));
     }
+    // Each output's sensor noise, from the flown maneuvers' measurements alone.
+    let noise: Vec<f64> = flown
+        .outputs
+        .iter()
+        .enumerate()
+        .map(|(oi, c)| {
+            let rate = record.provenance.channels.get(c).map_or(0.0, |p| p.rate_hz);
+            let stride = if rate > 0.0 { ((1.0 / record.dt_s) / rate).round().max(1.0) as usize } else { 1 };
+            let pieces = flown.maneuvers.iter().map(|m| m.trace.measured[oi].as_slice());
+            super::noise::record_noise_sigma(pieces, stride) * c.record_per_model()
+        })
+        .collect();
     let mut out = Vec::new();
     for m in &flown.maneuvers {
         let wanted = defining_output(m.maneuver.axis);
@@ -218,6 +235,11 @@ pub fn validate(
             primary: c.channel,
             theil: c.theil_after,
             rms: c.rms_after,
+            rms_over_noise: flown
+                .outputs
+                .iter()
+                .position(|o| *o == c.channel)
+                .map_or(f64::NAN, |oi| c.rms_after / noise[oi]),
             part60_passed: m.part60.iter().filter(|p| p.pass).count(),
             part60_checks: m.part60.len(),
             whiteness: c.whiteness,

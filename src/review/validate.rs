@@ -43,9 +43,9 @@ pub fn summary_markdown(v: &Validation) -> String {
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "| maneuver | condition | input | primary output | Theil | RMS error | Part 60 | residuals | verdict |"
+        "| maneuver | condition | input | primary output | Theil | RMS error | RMS / noise | Part 60 | residuals | verdict |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---:|---:|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---:|---:|---:|---|---|---|");
     for m in &v.maneuvers {
         let p60 = match m.part60_pass() {
             None => "(no test)".to_string(),
@@ -60,7 +60,7 @@ pub fn summary_markdown(v: &Validation) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} {} | {} | {:.3} | {} | {p60} | {white} | {} |",
+            "| {} | {} | {} {} | {} | {:.3} | {} | {:.1} | {p60} | {white} | {} |",
             m.name,
             m.condition,
             m.axis.name(),
@@ -68,9 +68,15 @@ pub fn summary_markdown(v: &Validation) -> String {
             m.primary.name(),
             m.theil,
             rms_display(m),
+            m.rms_over_noise,
             if m.pass() { "pass" } else { "**fail**" }
         );
     }
+    let _ = writeln!(
+        s,
+        "RMS / noise: the primary output's RMS error over its sensor noise as the record shows it (about 1 where \
+         the set explains the flight to the noise)."
+    );
     let _ = writeln!(s);
     let colored = v.maneuvers.iter().filter(|m| m.whiteness.lag1.is_finite() && !m.whiteness.white).count();
     if colored * 2 > v.maneuvers.len() {

@@ -28,6 +28,8 @@ fn the_truth_passes_its_record_and_the_baseline_does_not() {
             assert!(m.get(key).is_some(), "maneuver without `{key}`: {m}");
         }
         assert!(num(&m["theil"]) < 0.25, "{m}");
+        // The truth explains the flight to the sensor noise.
+        assert!((0.7..1.4).contains(&num(&m["rms_over_noise"])), "{m}");
         assert_ne!(m["part60_pass"], serde_json::json!(false), "{m}");
     }
     // Steps carry a Part 60 verdict, multisteps none.
@@ -48,6 +50,8 @@ fn the_truth_passes_its_record_and_the_baseline_does_not() {
     let (code, j, _) = validate_json(&["validate", &sample, "--coeffs", &baseline, "--json", "--reports-dir", reports]);
     assert_eq!(code, 1, "the baseline fails some maneuver: {j:#}");
     let passed = j["summary"]["passed"].as_u64().unwrap();
+    let worst = j["maneuvers"].as_array().unwrap().iter().map(|m| num(&m["rms_over_noise"])).fold(0.0, f64::max);
+    assert!(worst > 3.0, "the baseline's worst RMS error is {worst:.1} times the noise");
     assert!(passed < 16, "{passed} of 16 pass with the baseline");
     eprintln!("baseline: {passed} of 16 maneuvers pass, mean Theil {}", j["summary"]["mean_theil"]);
 }
