@@ -44,6 +44,7 @@ impl InspectCommand {
             }
         }
         if self.json {
+            let finite = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
             let channels: serde_json::Map<String, serde_json::Value> = r
                 .provenance
                 .channels
@@ -51,7 +52,8 @@ impl InspectCommand {
                 .map(|(ch, p)| {
                     (
                         ch.name().to_string(),
-                        json!({"source": p.source, "samples": p.samples, "rate_hz": p.rate_hz, "gaps": p.gaps, "dropouts": p.dropouts, "unit": ch.unit()}),
+                        json!({"source": p.source, "samples": p.samples, "rate_hz": p.rate_hz, "gaps": p.gaps, "dropouts": p.dropouts, "unit": ch.unit(),
+                            "noise_sigma": finite(p.noise_sigma * ch.record_per_model()), "noise_sigma_std_error": finite(p.noise_sigma_std_error * ch.record_per_model())}),
                     )
                 })
                 .collect();

@@ -7,34 +7,41 @@
 //! screening starts it from the record's own noise ([`record_noise_sigma`]).
 
 use nalgebra::DVector;
+use serde::Serialize;
 
-/// Noise of a measured signal, 1 sigma, from the signal alone: the robust spread
-/// (median absolute value / 0.6745) of x[k] - (x[k-s] + x[k+s]) / 2, divided by
-/// sqrt(1.5) (its variance for white noise).  A smooth signal contributes only its
-/// curvature, s² dt² x'' / 2, and the median ignores the few samples at input
-/// edges.  `stride` is the resampling ratio (time-base rate over the sensor's
-/// own): the differences then span independent samples, and of the `stride`
-/// phases the one that falls on the sensor's own samples (the largest spread;
-/// the others are interpolated and read low) is taken.
-pub fn record_noise_sigma<'a>(pieces: impl Iterator<Item = &'a [f64]>, stride: usize) -> f64 {
-    let s = stride.max(1);
-    let mut d: Vec<Vec<f64>> = vec![Vec::new(); s];
-    for x in pieces {
-        for k in s..x.len().saturating_sub(s) {
-            let v = x[k] - 0.5 * (x[k - s] + x[k + s]);
-            if v.is_finite() {
-                d[k % s].push(v.abs());
+use crate::record::FlightRecord;
+use crate::record::channels::Channel;
+
+pub use crate::record::noise::record_noise_sigma;
+
+/// One control sensor's noise as the record shows it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ControlNoise {
+    pub channel: Channel,
+    /// 1 σ, in.
+    pub sigma_in: f64,
+    /// Its standard error, in.
+    pub std_error_in: f64,
+}
+
+/// Each control sensor's noise, from its samples as read (the ingest's
+/// [`crate::record::ChannelProvenance::noise_sigma`]): output error takes the
+/// measured controls as exact; this says how far they are not.  A record read
+/// without provenance (none from a reader) gives NaN.
+pub fn control_noise(record: &FlightRecord) -> Vec<ControlNoise> {
+    Channel::CONTROLS
+        .iter()
+        .filter(|c| record.channels.contains_key(c))
+        .map(|&channel| {
+            let p = record.provenance.channels.get(&channel);
+            let k = channel.record_per_model();
+            ControlNoise {
+                channel,
+                sigma_in: p.map_or(f64::NAN, |p| p.noise_sigma * k),
+                std_error_in: p.map_or(f64::NAN, |p| p.noise_sigma_std_error * k),
             }
-        }
-    }
-    d.into_iter()
-        .filter(|p| !p.is_empty())
-        .map(|mut p| {
-            let mid = p.len() / 2;
-            let (_, median, _) = p.select_nth_unstable_by(mid, f64::total_cmp);
-            *median / 0.6745 / 1.5f64.sqrt()
         })
-        .fold(f64::NAN, f64::max)
+        .collect()
 }
 
 /// Per-channel measurement noise, as row weights.

@@ -172,6 +172,9 @@ pub struct FitResult {
     /// A filter-error fit's relaxation and turbulence estimates (`None`: output
     /// error).
     pub filter: Option<super::summary::FilterSummary>,
+    /// Each control sensor's noise as the record shows it (output error takes
+    /// the measured controls as exact).
+    pub control_noise: Vec<super::noise::ControlNoise>,
 }
 
 /// The likelihood of a fit's residuals, with the noise at its estimate.
@@ -384,6 +387,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         });
     }
     FitResult {
+        control_noise: super::noise::control_noise(i.record),
         record: i.record.source.clone(),
         record_sha256: i.record.provenance.file_sha256.clone(),
         spec_origin: i.spec.origin.clone(),
@@ -539,6 +543,9 @@ impl FitResult {
             "insensitive_directions_before": self.directions_before,
             "insensitive_directions_after": self.directions_after,
             "noise_sigma": noise,
+            "control_noise": self.control_noise.iter().map(|n| (n.channel.name().to_string(), json!({
+                "sigma_in": num(n.sigma_in), "std_error_in": num(n.std_error_in),
+            }))).collect::<serde_json::Map<_, _>>(),
             "maneuvers": maneuvers,
             "log_likelihood": {
                 "negative_concentrated": num(self.likelihood.nll),

@@ -212,6 +212,9 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
         if ch.wraps() {
             unwrap_angle(&mut v);
         }
+        // (the sensor's noise from its own samples: resampling averages
+        // neighbours, and a channel read between its samples reads low)
+        let (noise_sigma, noise_sigma_std_error) = crate::record::noise::noise_sigma_with_error(&v, 1, 16);
         let mut resampler = Resampler::new(Series { t_s: &c.t_s, v: &v });
         let mut values = Vec::with_capacity(t_s.len());
         let mut gaps = Vec::new();
@@ -244,6 +247,8 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
                 rate_hz: if period.is_finite() { 1.0 / period } else { 0.0 },
                 gaps,
                 dropouts: c.dropouts,
+                noise_sigma,
+                noise_sigma_std_error,
             },
         );
         channels.insert(ch, values);

@@ -13,6 +13,8 @@ pub mod condition;
 pub mod export;
 /// Maneuver detection in a flight record.
 pub mod maneuver;
+/// A signal's noise from the signal alone.
+pub mod noise;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -107,6 +109,12 @@ pub struct ChannelProvenance {
     pub gaps: Vec<(f64, f64)>,
     /// Samples that were missing or dropped (empty cells, non-finite values).
     pub dropouts: usize,
+    /// The sensor's noise, 1 σ in the model's unit, from the samples as read
+    /// (before resampling, which averages neighbours and reads low), and its
+    /// standard error ([`noise::noise_sigma_with_error`]); NaN where the
+    /// channel has too few samples.
+    pub noise_sigma: f64,
+    pub noise_sigma_std_error: f64,
 }
 
 /// How the record was read and put on its time base.

@@ -305,6 +305,19 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
         let _ = writeln!(s, "| {} | {} |", c.label(), sig(c.display_of_record(*n)));
     }
     let _ = writeln!(s);
+    if !r.control_noise.is_empty() {
+        let _ = writeln!(
+            s,
+            "The control sensors' noise, from their samples as read (output error takes the measured controls as \
+             exact): {}.",
+            r.control_noise
+                .iter()
+                .map(|n| format!("{} {} ± {} in", n.channel.name(), sig(n.sigma_in), sig(n.std_error_in)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let _ = writeln!(s);
+    }
     let _ = writeln!(s, "## Maneuvers");
     let _ = writeln!(s);
     let _ = writeln!(

@@ -68,6 +68,14 @@ fn synth_to_mcap_to_ingest_returns_the_flight_within_the_written_noise() {
                 "{ch}: mean difference {mean} > bias bound {bias_bound}"
             );
             assert!(sd > 0.55 * sigma && sd < 1.3 * sigma, "{ch}: scatter {sd} vs written noise {sigma}");
+            // The reader's own estimate of the sensor's noise, from its samples
+            // as read (the resampled grid reads the 50 Hz controls ~30 % low).
+            let p = &noisy.provenance.channels[&ch];
+            let (est, se) = (p.noise_sigma * ch.record_per_model(), p.noise_sigma_std_error * ch.record_per_model());
+            assert!(
+                (est - sigma).abs() < 4.0 * se + 0.03 * sigma && se < 0.1 * sigma,
+                "{ch}: noise {est} ± {se} read, {sigma} written"
+            );
         }
     }
 }

@@ -199,6 +199,14 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
             .collect::<Vec<_>>()
             .join(" ")
     );
+    println!(
+        "  control sensor noise (from its samples, 1 sigma): {}",
+        r.control_noise
+            .iter()
+            .map(|n| format!("{}={} ± {} in", n.channel.name(), sig(n.sigma_in), sig(n.std_error_in)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
     println!();
     println!("  {:<32} {:>22} {:>22}  Part 60", "maneuver", "primary RMS start/fit", "Theil start/fit");
     for m in &r.maneuvers {

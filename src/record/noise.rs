@@ -1,0 +1,67 @@
+//! A measured signal's noise from the signal alone (no model): the estimator
+//! the fit's screening, the data compatibility check and the ingest's raw
+//! channels share.
+
+/// Noise of a measured signal, 1 sigma, from the signal alone: the robust spread
+/// (median absolute value / 0.6745) of x[k] - (x[k-s] + x[k+s]) / 2, divided by
+/// sqrt(1.5) (its variance for white noise).  A smooth signal contributes only its
+/// curvature, s² dt² x'' / 2, and the median ignores the few samples at input
+/// edges.  `stride` is the resampling ratio (time-base rate over the sensor's
+/// own): the differences then span independent samples, and of the `stride`
+/// phases the one that falls on the sensor's own samples (the largest spread;
+/// the others are interpolated and read low) is taken.
+pub fn record_noise_sigma<'a>(pieces: impl Iterator<Item = &'a [f64]>, stride: usize) -> f64 {
+    let s = stride.max(1);
+    let mut d: Vec<Vec<f64>> = vec![Vec::new(); s];
+    for x in pieces {
+        for k in s..x.len().saturating_sub(s) {
+            let v = x[k] - 0.5 * (x[k - s] + x[k + s]);
+            if v.is_finite() {
+                d[k % s].push(v.abs());
+            }
+        }
+    }
+    d.into_iter()
+        .filter(|p| !p.is_empty())
+        .map(|mut p| {
+            let mid = p.len() / 2;
+            let (_, median, _) = p.select_nth_unstable_by(mid, f64::total_cmp);
+            *median / 0.6745 / 1.5f64.sqrt()
+        })
+        .fold(f64::NAN, f64::max)
+}
+
+/// [`record_noise_sigma`] of `x` and its standard error: the scatter of the
+/// estimates of `blocks` consecutive pieces over √blocks (NaN where fewer than
+/// two pieces give one).
+pub fn noise_sigma_with_error(x: &[f64], stride: usize, blocks: usize) -> (f64, f64) {
+    let sigma = record_noise_sigma(std::iter::once(x), stride);
+    let len = x.len() / blocks.max(1);
+    let each: Vec<f64> = if len > 4 * stride.max(1) {
+        x.chunks(len).map(|c| record_noise_sigma(std::iter::once(c), stride)).filter(|s| s.is_finite()).collect()
+    } else {
+        Vec::new()
+    };
+    let m = each.len();
+    let se = if m >= 2 {
+        let mean = each.iter().sum::<f64>() / m as f64;
+        (each.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / (m - 1) as f64 / m as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    (sigma, se)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// White noise on a smooth signal: its σ comes back, within its own bound.
+    #[test]
+    fn white_noise_on_a_smooth_signal_is_measured() {
+        let mut rng = crate::rng::Rng::new(7);
+        let x: Vec<f64> = (0..20_000).map(|k| (k as f64 * 0.002).sin() * 3.0 + 0.01 * rng.normal()).collect();
+        let (s, se) = noise_sigma_with_error(&x, 1, 16);
+        assert!((s - 0.01).abs() < 4.0 * se && se < 5e-4, "{s} ± {se}");
+    }
+}
