@@ -97,14 +97,10 @@ fn print_table(c: &Compat) {
         }
     );
     println!("  {:<16} {:<16} {:>24} {:>20} {:>22}", "channel", "topic", "bias (record units)", "scale", "delay (s)");
-    let cell = |e: compat::Estimate, k: f64, digits: usize| match e.status {
-        Status::Estimated => format!(
-            "{:.digits$} ± {:.digits$}{}",
-            e.value * k,
-            e.std_error * k,
-            if e.significant { " *" } else { "  " }
-        ),
-        s => s.name().replace('_', " "),
+    // (the unmarked padded as the marked, so that the column stays aligned)
+    let cell = |e: compat::Estimate, k: f64, digits: usize| {
+        let t = e.cell(k, digits, " *");
+        if e.status == Status::Estimated && !e.significant { format!("{t}  ") } else { t }
     };
     for ch in &c.channels {
         println!(
@@ -123,8 +119,11 @@ fn print_table(c: &Compat) {
         println!("  accelerometer position, m from the c.g. (body axes): {}", axes.join(", "));
     }
     let corrections = c.corrections(true);
-    if corrections.is_empty() {
-        println!("  no significant correction: the instruments agree with each other");
+    let pinned = c.channels.iter().filter(|e| e.identifiable()).count();
+    if corrections.is_empty() && pinned == 0 {
+        println!("  nothing checked: the record pins no channel's errors (too short or too quiet)");
+    } else if corrections.is_empty() {
+        println!("  no significant correction: the instruments agree with each other where the record pins them");
     } else {
         println!("  significant corrections (*): {}", compat::describe_all(&corrections));
     }

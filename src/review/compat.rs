@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use super::ReviewError;
-use crate::fit::compat::{CompatApplied, Estimate, LeverSource, Status, Trace, describe_all};
+use crate::fit::compat::{CompatApplied, Estimate, LeverSource, Trace, describe_all};
 use crate::record::channels::M_PER_FT;
 
 /// The figure of a correction's trace, relative to the run folder.
@@ -20,15 +20,7 @@ pub fn plot_name(t: &Trace) -> String {
 
 /// One estimate as a table cell (record units by `k`).
 fn cell(e: Estimate, k: f64, digits: usize) -> String {
-    match e.status {
-        Status::Estimated => format!(
-            "{:.digits$} ± {:.digits$}{}",
-            e.value * k,
-            e.std_error * k,
-            if e.significant { " **(significant)**" } else { "" }
-        ),
-        s => s.name().replace('_', " "),
-    }
+    e.cell(k, digits, " **(significant)**")
 }
 
 /// The report's section on the check.

@@ -141,6 +141,20 @@ impl Estimate {
     fn fixed(value: f64, status: Status) -> Self {
         Self { value, std_error: f64::NAN, status, significant: false }
     }
+
+    /// As a table cell: `value ± std_error` (times `k`, to `digits` places)
+    /// followed by `mark` where significant, else the status in words.
+    pub fn cell(&self, k: f64, digits: usize, mark: &str) -> String {
+        match self.status {
+            Status::Estimated => format!(
+                "{:.digits$} ± {:.digits$}{}",
+                self.value * k,
+                self.std_error * k,
+                if self.significant { mark } else { "" }
+            ),
+            s => s.name().replace('_', " "),
+        }
+    }
 }
 
 /// One channel's error model as the check found it.
@@ -174,16 +188,24 @@ pub struct SignError {
 
 impl std::fmt::Display for SignError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{}: sign disagrees with {}: the kinematics fit {} × −1 (slope {:.2}, correlation {:.2}); flip it in a \
-             channel map (`scale = -1`)",
-            self.channel.name(),
-            self.against,
-            self.channel.name(),
-            self.slope,
-            self.correlation
-        )
+        let ch = self.channel.name();
+        // (a flip reads a slope near −1; one far from it is more than a sign:
+        // a scale, a unit or another channel mapped in its place)
+        if !self.slope.is_finite() || (self.slope + 1.0).abs() <= 0.5 {
+            write!(
+                f,
+                "{ch}: sign disagrees with {}: the kinematics fit {ch} × −1 (slope {:.2}, correlation {:.2}); flip it \
+                 in a channel map (`scale = -1`)",
+                self.against, self.slope, self.correlation
+            )
+        } else {
+            write!(
+                f,
+                "{ch}: sign disagrees with {}: the kinematics fit {ch} × {:.2} (correlation {:.2}), more than a \
+                 flipped sign: check the channel's sign, unit and mapping",
+                self.against, self.slope, self.correlation
+            )
+        }
     }
 }
 
@@ -673,7 +695,10 @@ fn check_with(record: &FlightRecord, compare_airspeed: bool) -> Result<Compat, C
         .collect();
     let estimate_of = |kind: CompatParam, nominal: f64| -> Option<Estimate> {
         let i = problem.params.iter().position(|p| p.kind == kind)?;
-        if held[i] || !se[i].is_finite() {
+        // (the screening judged the bound at the start; one that came out
+        // wider than what matters at the estimate, the colored residuals
+        // counted, is not identifiable either)
+        if held[i] || !se[i].is_finite() || se[i] >= identifiable_below(kind) {
             return Some(Estimate::fixed(nominal, Status::NotIdentifiable));
         }
         let z = (theta[i] - nominal).abs() / se[i];
