@@ -133,14 +133,14 @@ fn print_table(v: &Validation) {
             Some(_) => format!("{}/{}", m.part60_passed, m.part60_checks),
         };
         println!(
-            "  {:<32} {:<9} {:<22} {:<8} {:>7.3} {:>17} {:>7.1} {:<10} {:<9} {}",
+            "  {:<32} {:<9} {:<22} {:<8} {:>7.3} {:>17} {:>7} {:<10} {:<9} {}",
             m.name,
             m.condition.to_string(),
             format!("{} {}", m.axis.name(), m.shape.name()),
             m.primary.name(),
             m.theil,
             rms_display(m),
-            m.rms_over_noise,
+            if m.rms_over_noise.is_finite() { format!("{:.1}", m.rms_over_noise) } else { "-".into() },
             p60,
             if m.whiteness.white { "white" } else { "colored" },
             if m.pass() { "pass" } else { "FAIL" }

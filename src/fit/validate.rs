@@ -50,7 +50,7 @@ pub struct ManeuverValidation {
     pub rms: f64,
     /// That RMS error over the output's sensor noise as the record shows it
     /// ([`super::noise::record_noise_sigma`]): about 1 where the set explains
-    /// the flight to the noise.
+    /// the flight to the noise; NaN where the record shows no noise.
     pub rms_over_noise: f64,
     /// The Part 60 checks that apply (steps only): passed, of.
     pub part60_passed: usize,
@@ -209,16 +209,33 @@ pub fn validate(
             flown.termination()
         ));
     }
-    // Each output's sensor noise, from the flown maneuvers' measurements alone.
+    // Each output's sensor noise: the reader's, from the samples as read (the
+    // resampled grid reads a channel slower than it low); else from the flown
+    // maneuvers' measurements.
     let noise: Vec<f64> = flown
         .outputs
         .iter()
         .enumerate()
         .map(|(oi, c)| {
-            let rate = record.provenance.channels.get(c).map_or(0.0, |p| p.rate_hz);
-            let stride = if rate > 0.0 { ((1.0 / record.dt_s) / rate).round().max(1.0) as usize } else { 1 };
-            let pieces = flown.maneuvers.iter().map(|m| m.trace.measured[oi].as_slice());
-            super::noise::record_noise_sigma(pieces, stride) * c.record_per_model()
+            let p = record.provenance.channels.get(c);
+            let sigma = match p.map(|p| p.noise_sigma).filter(|s| s.is_finite() && *s > 0.0) {
+                Some(s) => s,
+                None => {
+                    let rate = p.map_or(0.0, |p| p.rate_hz);
+                    let stride = if rate > 0.0 { ((1.0 / record.dt_s) / rate).round().max(1.0) as usize } else { 1 };
+                    let pieces = flown.maneuvers.iter().map(|m| m.trace.measured[oi].as_slice());
+                    super::noise::record_noise_sigma(pieces, stride)
+                }
+            };
+            // (a signal with no noise to speak of, rounded or simulated, has
+            // no noise to compare with: below a billionth of its size)
+            let size = flown
+                .maneuvers
+                .iter()
+                .flat_map(|m| m.trace.measured[oi].iter())
+                .filter(|v| v.is_finite())
+                .fold(0.0_f64, |a, v| a.max(v.abs()));
+            if sigma > 1e-9 * size.max(1e-3) { sigma * c.record_per_model() } else { f64::NAN }
         })
         .collect();
     let mut out = Vec::new();

@@ -60,7 +60,7 @@ pub fn summary_markdown(v: &Validation) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} {} | {} | {:.3} | {} | {:.1} | {p60} | {white} | {} |",
+            "| {} | {} | {} {} | {} | {:.3} | {} | {} | {p60} | {white} | {} |",
             m.name,
             m.condition,
             m.axis.name(),
@@ -68,7 +68,7 @@ pub fn summary_markdown(v: &Validation) -> String {
             m.primary.name(),
             m.theil,
             rms_display(m),
-            m.rms_over_noise,
+            if m.rms_over_noise.is_finite() { format!("{:.1}", m.rms_over_noise) } else { "-".into() },
             if m.pass() { "pass" } else { "**fail**" }
         );
     }

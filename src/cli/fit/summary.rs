@@ -260,12 +260,12 @@ pub fn print_holdout(h: &Holdout) {
             Some(_) => format!("{}/{}", m.part60_passed, m.part60_checks),
         };
         println!(
-            "  {:<32} {:<8} Theil {:.3}  RMS {} ({:.1} x noise)  Part 60 {p60}  residuals {}  {}",
+            "  {:<32} {:<8} Theil {:.3}  RMS {} ({} x noise)  Part 60 {p60}  residuals {}  {}",
             m.name,
             m.primary.name(),
             m.theil,
             uh1h_fit::review::validate::rms_display(m),
-            m.rms_over_noise,
+            if m.rms_over_noise.is_finite() { format!("{:.1}", m.rms_over_noise) } else { "-".into() },
             if m.whiteness.white { "white" } else { "colored" },
             if m.pass() { "pass" } else { "FAIL" }
         );
