@@ -2,8 +2,9 @@
 //! and the temporaries of workers that were killed cleared away.
 //!
 //! A worker claims a job by creating `jobs/.<job>.lock` exclusively (`O_EXCL`:
-//! of two workers that try at once, one succeeds), with its host and process
-//! id inside; it removes the lock when the job ends, however it ends short of
+//! of two workers that try at once, one succeeds), with its host, process id
+//! and identity (boot id and start time: a later process given the same id,
+//! or one after a reboot, is not the holder) inside; it removes the lock when the job ends, however it ends short of
 //! SIGKILL.  A lock, a job folder under construction (`.<job>.tmp-<host>-<pid>`)
 //! or one set aside (`.<job>.old-<host>-<pid>`) whose process is gone is stale:
 //! the next worker on that host removes it, and takes a stale lock over.  A
@@ -35,6 +36,18 @@ pub fn alive(pid: u32) -> bool {
     r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
+/// What tells process `pid` from a later one given the same id (after it
+/// ended, or after a reboot): this boot's id and the process's start time, in
+/// clock ticks since boot (`/proc/<pid>/stat`, field 22).  `None` off Linux.
+pub fn identity(pid: u32) -> Option<String> {
+    let boot = std::fs::read_to_string("/proc/sys/kernel/random/boot_id").ok()?;
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // (after the command name, which may hold spaces and parentheses, field 3 on)
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let start = rest.split_whitespace().nth(19)?;
+    Some(format!("{}:{start}", boot.trim()))
+}
+
 /// The `<host>-<pid>` suffix of this process's temporaries.
 pub fn owner_tag() -> String {
     format!("{}-{}", host(), std::process::id())
@@ -49,6 +62,21 @@ fn parse_tag(tag: &str) -> Option<(&str, u32)> {
 /// Whether the process a tag names is gone (only judged on this host).
 fn gone(tag: &str, here: &str) -> bool {
     matches!(parse_tag(tag), Some((h, pid)) if h == here && !alive(pid))
+}
+
+/// Whether the holder of a lock (`<host>-<pid> [<identity>]`) is gone: its
+/// process is dead, or its id now names another process (ids are reused, and
+/// a folder outlives a reboot).
+fn holder_gone(holder: &str, here: &str) -> bool {
+    let mut words = holder.split_whitespace();
+    let Some(tag) = words.next() else { return false };
+    if gone(tag, here) {
+        return true;
+    }
+    match (parse_tag(tag), words.next()) {
+        (Some((h, pid)), Some(recorded)) if h == here => identity(pid).is_some_and(|now| now != recorded),
+        _ => false,
+    }
 }
 
 /// Remove the temporaries and locks under `dir` whose process is gone: what a
@@ -66,7 +94,7 @@ pub fn clear_stale(dir: &Path) -> Vec<PathBuf> {
         let stale = if let Some((_, tag)) = name.split_once(".tmp-").or_else(|| name.split_once(".old-")) {
             gone(tag, &here)
         } else if name.ends_with(".lock") {
-            std::fs::read_to_string(&path).ok().is_some_and(|t| gone(t.trim(), &here))
+            std::fs::read_to_string(&path).ok().is_some_and(|t| holder_gone(t.trim(), &here))
         } else {
             false
         };
@@ -106,7 +134,10 @@ impl Claim {
     /// process is gone.
     pub fn take(dir: &Path, name: &str) -> Result<Taken, BatchError> {
         let path = Self::path_of(dir, name);
-        let tag = owner_tag();
+        let tag = match identity(std::process::id()) {
+            Some(id) => format!("{} {id}", owner_tag()),
+            None => owner_tag(),
+        };
         let here = host();
         for _ in 0..2 {
             match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
@@ -118,8 +149,9 @@ impl Claim {
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                     let holder = std::fs::read_to_string(&path).unwrap_or_default().trim().to_string();
                     // (a lock being written reads empty: its writer is alive)
-                    if holder.is_empty() || !gone(&holder, &here) {
-                        return Ok(Taken::Theirs(if holder.is_empty() { "another worker".into() } else { holder }));
+                    if holder.is_empty() || !holder_gone(&holder, &here) {
+                        let by = holder.split_whitespace().next().unwrap_or("another worker").to_string();
+                        return Ok(Taken::Theirs(by));
                     }
                     // A dead worker's lock: removed, then claimed as any other
                     // (of two that find it at once, one wins the creation).
@@ -150,11 +182,19 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let Taken::Ours(first) = Claim::take(dir.path(), "j1").unwrap() else { panic!("free job") };
         assert!(matches!(Claim::take(dir.path(), "j1").unwrap(), Taken::Theirs(t) if t == owner_tag()));
+        let held = std::fs::read_to_string(Claim::path_of(dir.path(), "j1")).unwrap();
+        assert_eq!(held.split_whitespace().nth(1), identity(std::process::id()).as_deref(), "{held}");
         drop(first);
         assert!(!Claim::path_of(dir.path(), "j1").exists(), "released on drop");
         // A lock of a process that is gone (pid 0 is no process's).
         std::fs::write(Claim::path_of(dir.path(), "j2"), format!("{}-0\n", host())).unwrap();
         assert!(matches!(Claim::take(dir.path(), "j2").unwrap(), Taken::Ours(_)));
+        // A lock whose id names a live process that is not its holder (the id
+        // reused): ours, the identity differing, is taken over.
+        std::fs::write(Claim::path_of(dir.path(), "j5"), format!("{} not-this-process\n", owner_tag())).unwrap();
+        if identity(std::process::id()).is_some() {
+            assert!(matches!(Claim::take(dir.path(), "j5").unwrap(), Taken::Ours(_)));
+        }
         // Another host's lock is left alone.
         std::fs::write(Claim::path_of(dir.path(), "j3"), "elsewhere-1\n").unwrap();
         assert!(matches!(Claim::take(dir.path(), "j3").unwrap(), Taken::Theirs(t) if t == "elsewhere-1"));
