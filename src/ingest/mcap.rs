@@ -538,7 +538,8 @@ impl Reader<'_> {
                 _ => Err(bad(format!("missing `{k}`"))),
             }
         };
-        let airspeed = v.get("airspeed_kt").map(|a| match a {
+        // (optional: absent or null is none)
+        let airspeed = v.get("airspeed_kt").filter(|a| !a.is_null()).map(|a| match a {
             serde_json::Value::String(s) => s.clone(),
             other => other.to_string(),
         });

@@ -75,8 +75,7 @@ pub fn streams_in_layout(r: &FlightRecord) -> Vec<TopicStream> {
     let base_hz = 1.0 / r.dt_s;
     let mut out = Vec::new();
     for topic in Channel::TOPICS {
-        let fields: Vec<Channel> =
-            Channel::ALL.iter().copied().filter(|c| c.topic() == topic && r.channels.contains_key(c)).collect();
+        let fields = topic_fields(r, topic);
         if fields.is_empty() {
             continue;
         }
@@ -91,7 +90,9 @@ pub fn streams_in_layout(r: &FlightRecord) -> Vec<TopicStream> {
             for k in run.clone().step_by(stride) {
                 let row: Vec<f64> = fields.iter().map(|c| r.channels[c][k] * c.record_per_model()).collect();
                 if row.iter().all(|v| v.is_finite()) {
-                    t_ns.push((r.clock_origin_ns as f64 + r.t_s[k] * 1e9).round().max(0.0) as u64);
+                    // (in integers: an epoch in ns is past f64's exact range)
+                    let since_origin_ns = (r.t_s[k] * 1e9).round() as i64;
+                    t_ns.push(u64::try_from(r.clock_origin_ns.saturating_add(since_origin_ns)).unwrap_or(0));
                     values.push(row);
                 }
             }
@@ -101,12 +102,16 @@ pub fn streams_in_layout(r: &FlightRecord) -> Vec<TopicStream> {
     out
 }
 
+/// The channels of `topic` that `r` holds, in the convention's order.
+fn topic_fields(r: &FlightRecord, topic: &str) -> Vec<Channel> {
+    Channel::ALL.iter().copied().filter(|c| c.topic() == topic && r.channels.contains_key(c)).collect()
+}
+
 /// Streams of a uniformly sampled record: every channel group at every sample.
 pub fn streams_of_record(r: &FlightRecord) -> Vec<TopicStream> {
     let mut out = Vec::new();
     for topic in Channel::TOPICS {
-        let fields: Vec<Channel> =
-            Channel::ALL.iter().copied().filter(|c| c.topic() == topic && r.channels.contains_key(c)).collect();
+        let fields = topic_fields(r, topic);
         if fields.is_empty() {
             continue;
         }
@@ -249,16 +254,7 @@ pub fn to_csv(
         let _ = writeln!(out, "# {k} = {v}");
     }
     for m in markers {
-        let airspeed = m.airspeed_kt.map(|kt| format!(", {kt}")).unwrap_or_default();
-        let _ = writeln!(
-            out,
-            "# maneuver = {}, {}, {}, {}, {}{airspeed}",
-            m.name,
-            m.condition,
-            m.axis.name(),
-            m.start_s,
-            m.end_s
-        );
+        out.push_str(&m.csv_line());
     }
     let columns: Vec<(usize, usize, Channel)> = Channel::ALL
         .iter()

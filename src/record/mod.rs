@@ -96,6 +96,22 @@ pub struct ManeuverMarker {
     pub airspeed_kt: Option<f64>,
 }
 
+impl ManeuverMarker {
+    /// The marker as the CSV layout's metadata line, `# maneuver = name,
+    /// condition, axis, start_s, end_s[, airspeed_kt]` (with its newline).
+    pub fn csv_line(&self) -> String {
+        let airspeed = self.airspeed_kt.map(|kt| format!(", {kt}")).unwrap_or_default();
+        format!(
+            "# maneuver = {}, {}, {}, {}, {}{airspeed}\n",
+            self.name,
+            self.condition,
+            self.axis.name(),
+            self.start_s,
+            self.end_s
+        )
+    }
+}
+
 /// Where a channel came from and how it was sampled before resampling.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ChannelProvenance {
@@ -195,16 +211,7 @@ impl FlightRecord {
             let _ = writeln!(out, "# {k} = {v}");
         }
         for m in &self.markers {
-            let airspeed = m.airspeed_kt.map(|kt| format!(", {kt}")).unwrap_or_default();
-            let _ = writeln!(
-                out,
-                "# maneuver = {}, {}, {}, {}, {}{airspeed}",
-                m.name,
-                m.condition,
-                m.axis.name(),
-                m.start_s,
-                m.end_s
-            );
+            out.push_str(&m.csv_line());
         }
         let cols: Vec<Channel> = Channel::ALL.iter().copied().filter(|c| self.channels.contains_key(c)).collect();
         out.push_str("time_s");
