@@ -697,11 +697,12 @@ fn check_with(record: &FlightRecord, compare_airspeed: bool) -> Result<Compat, C
         let i = problem.params.iter().position(|p| p.kind == kind)?;
         // (the screening judged the bound at the start; one that came out
         // wider than what matters at the estimate, the colored residuals
-        // counted, is not identifiable either)
-        if held[i] || !se[i].is_finite() || se[i] >= identifiable_below(kind) {
+        // counted, around an estimate it cannot tell from nominal, is not
+        // identifiable either; a large error pinned loosely still is one)
+        let z = (theta[i] - nominal).abs() / se[i];
+        if held[i] || !se[i].is_finite() || (se[i] >= identifiable_below(kind) && z <= SIGNIFICANT_Z) {
             return Some(Estimate::fixed(nominal, Status::NotIdentifiable));
         }
-        let z = (theta[i] - nominal).abs() / se[i];
         let significant = z > SIGNIFICANT_Z && (theta[i] - nominal).abs() > negligible_below(kind);
         Some(Estimate { value: theta[i], std_error: se[i], status: Status::Estimated, significant })
     };
