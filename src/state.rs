@@ -1,5 +1,5 @@
-//! The simulation state (18 integrated states, TM-73254 model, spec §13.1) and the
-//! pilot's controls.
+//! The simulation state (the 18 integrated states of the TM-73254 model, spec §13.1,
+//! and the 3 of the structure extensions) and the pilot's controls.
 //!
 //! Units are the model's: ft, s, slug, lb, rad.  Body axes are the report's: origin
 //! at the c.g., x forward, y right, z down along the main-rotor shaft.
@@ -161,6 +161,18 @@ states! {
     Theta0 => theta0_rad,
     /// Lagged tail-rotor collective thetaTR, eq. 26.
     ThetaTr => theta_tr_rad,
+    /// The flapping of eqs. 6-7 as a tilt of the tip-path plane in control
+    /// axes, x component: a1·u_C/V_C − b1·v_C/V_C (the wind-axis a1, b1 turned
+    /// by the hub wind's direction), reached through the lag of the `flapping`
+    /// structure extension ([`crate::coeffs::Structure`]); held and unused
+    /// without it.
+    A1f => a1f_rad,
+    /// Its y component, a1·v_C/V_C + b1·u_C/V_C (see [`StateId::A1f`]).
+    B1f => b1f_rad,
+    /// Induced part of the inflow ratio (eq. 10's −R8·K_G·T/√(μ²+λ²)) reached
+    /// through the lag of the `inflow` structure extension; held and unused
+    /// without it.
+    LambdaI => lambda_i,
 }
 
 /// The control-system lag and stabilizer-bar states (eqs. 25-28, 32-33): the part

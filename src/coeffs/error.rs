@@ -31,6 +31,10 @@ pub enum CoeffError {
     Invalid { key: String, origin: String, message: String },
     #[error("`{name}` is not a scalar coefficient (see `uh1h-fit coeffs` for the list)")]
     NotAScalar { name: String },
+    #[error(
+        "`{name}` is a parameter of the `{extension}` structure extension, which the set does not carry ([structure] {extension} = {{ ... }}, or fit --structure {extension})"
+    )]
+    StructureOff { name: String, extension: &'static str },
     #[error("`{name}` is not an array coefficient")]
     NotAnArray { name: String },
     #[error("cannot set `{name}` to {value}: not finite")]

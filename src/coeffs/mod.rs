@@ -29,6 +29,8 @@ pub mod provenance;
 pub mod schedule;
 /// The schema: every key, its unit and kind.
 pub mod schema;
+/// The model's structure extensions (`[structure]`).
+pub mod structure;
 mod write;
 
 pub use error::CoeffError;
@@ -36,6 +38,7 @@ pub use provenance::{CorrectionRecord, LoadingRecord, Provenance};
 pub use schedule::Schedule;
 use schema::schema_index;
 pub use schema::{Entry, Kind, SCHEMA, array_names, entry, scalar_names, unit_of};
+pub use structure::{Extension, Structure};
 
 use std::fmt;
 use std::path::Path;
@@ -96,11 +99,13 @@ pub struct Coefficients {
     extras: toml::Table,
     /// `[[schedule]]`: coefficients with their own values at several airspeeds.
     schedules: Vec<Schedule>,
+    /// `[structure]`: the model's structure extensions (none: the report's).
+    structure: Structure,
 }
 
 impl PartialEq for Coefficients {
     fn eq(&self, other: &Self) -> bool {
-        self.items == other.items && self.schedules == other.schedules
+        self.items == other.items && self.schedules == other.schedules && self.structure == other.structure
     }
 }
 
@@ -126,7 +131,12 @@ impl Coefficients {
         let mut found: Vec<Option<Item>> = vec![None; SCHEMA.len()];
         let mut extras = toml::Table::new();
         let mut schedules = Vec::new();
+        let mut structure = Structure::default();
         for (key, value) in &table {
+            if key == "structure" {
+                structure = Structure::parse(value, origin)?;
+                continue;
+            }
             if EXTRA_TABLES.contains(&key.as_str()) {
                 extras.insert(key.clone(), value.clone());
                 continue;
@@ -146,7 +156,8 @@ impl Coefficients {
                 }
             }
         }
-        let mut set = Self { items, origin: origin.to_string(), source_text: text.to_string(), extras, schedules };
+        let mut set =
+            Self { items, origin: origin.to_string(), source_text: text.to_string(), extras, schedules, structure };
         // A scheduled coefficient's own entry holds its first point's value
         // (whatever the file's text says there), so that what reads the scalar
         // (the loading's c.g. shift, a fit's bounds check) reads a flown value.
@@ -253,11 +264,27 @@ impl Coefficients {
         self
     }
 
-    /// The value of a scalar coefficient, in the file's unit.
+    /// The set's structure extensions.
+    pub fn structure(&self) -> &Structure {
+        &self.structure
+    }
+
+    /// The set with other structure extensions (their parameters checked
+    /// against their physical bounds).
+    pub fn with_structure(mut self, structure: Structure) -> Result<Self, CoeffError> {
+        if let Some(t) = structure.to_table() {
+            Structure::parse(&toml::Value::Table(t), &self.origin)?;
+        }
+        self.structure = structure;
+        Ok(self)
+    }
+
+    /// The value of a scalar coefficient, in the file's unit (a structure
+    /// extension's parameter too, when the set carries the extension).
     pub fn scalar(&self, name: &str) -> Result<f64, CoeffError> {
         match schema_index().get(name).map(|&i| &self.items[i]) {
             Some(Item::Scalar(q)) => Ok(q.value),
-            _ => Err(CoeffError::NotAScalar { name: name.to_string() }),
+            _ => self.structure.get(name)?.ok_or_else(|| CoeffError::NotAScalar { name: name.to_string() }),
         }
     }
 
@@ -280,6 +307,7 @@ impl Coefficients {
                 q.value = value;
                 Ok(())
             }
+            _ if self.structure.set(name, value)? => Ok(()),
             _ => Err(CoeffError::NotAScalar { name: name.to_string() }),
         }
     }

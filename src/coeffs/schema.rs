@@ -176,9 +176,20 @@ pub(crate) fn schema_index() -> &'static HashMap<&'static str, usize> {
     INDEX.get_or_init(|| SCHEMA.iter().enumerate().map(|(i, e)| (e.name, i)).collect())
 }
 
-/// The schema entry of a dotted name, if there is one.
+/// The structure extensions' parameters ([`super::structure`]): scalars of a
+/// set that carries their extension, absent from one that does not.
+pub static STRUCTURE_SCHEMA: &[Entry] = schema![
+    s "structure.flapping.tau_flap_s" "s",
+    s "structure.inflow.tau_inflow_s" "s",
+    s "structure.delay.collective_s" "s",
+    s "structure.delay.longitudinal_s" "s",
+    s "structure.delay.lateral_s" "s",
+    s "structure.delay.pedal_s" "s",
+];
+
+/// The schema entry of a dotted name (a structure parameter's too), if there is one.
 pub fn entry(name: &str) -> Option<&'static Entry> {
-    schema_index().get(name).map(|&i| &SCHEMA[i])
+    schema_index().get(name).map(|&i| &SCHEMA[i]).or_else(|| STRUCTURE_SCHEMA.iter().find(|e| e.name == name))
 }
 
 /// The unit of a scalar or array coefficient, as the files carry it.

@@ -98,6 +98,22 @@ impl Coefficients {
                 doc.remove(name);
             }
         }
+        // The structure as the set holds it.
+        doc.remove("structure");
+        if let Some(t) = self.structure.to_table() {
+            let text = toml::to_string(&toml::Value::Table(t)).map_err(|e| malformed("structure", e.to_string()))?;
+            let sub: toml_edit::DocumentMut =
+                text.parse().map_err(|e: toml_edit::TomlError| malformed("structure", e.to_string()))?;
+            let mut table = sub.as_table().clone();
+            inline_leaf_tables(&mut table, 1);
+            let mut next = max_position(doc.as_table()) + 1;
+            renumber(&mut table, &mut next);
+            let mut item = toml_edit::Item::Table(table);
+            if let Some(t) = item.as_table_mut() {
+                t.set_implicit(false);
+            }
+            doc.insert("structure", item);
+        }
         // The schedules as the set holds them, after the coefficients' tables.
         doc.remove("schedule");
         if !self.schedules.is_empty() {

@@ -18,6 +18,9 @@ pub const fn in_reduced(s: StateId) -> bool {
         StateId::Phi | StateId::Theta => true,
         StateId::Psi | StateId::XNorth | StateId::YEast | StateId::H => false,
         StateId::A1s | StateId::B1s | StateId::A1cb | StateId::B1cb | StateId::Theta0 | StateId::ThetaTr => true,
+        // (the structure extensions' rotor states; without them their rows and
+        // columns of A are zero, and [`reduced_eigenvalues`] leaves them out)
+        StateId::A1f | StateId::B1f | StateId::LambdaI => true,
     }
 }
 
@@ -41,6 +44,7 @@ pub(crate) fn state_step(s: StateId) -> f64 {
         StateId::Phi | StateId::Theta | StateId::Psi => 1e-4,
         StateId::XNorth | StateId::YEast | StateId::H => 1e-2,
         StateId::A1s | StateId::B1s | StateId::A1cb | StateId::B1cb | StateId::Theta0 | StateId::ThetaTr => 1e-5,
+        StateId::A1f | StateId::B1f | StateId::LambdaI => 1e-5,
     }
 }
 
@@ -58,6 +62,9 @@ pub struct LinearSystem {
     pub c: DMatrix<f64>,
     /// N_OUTPUTS × 4.
     pub d: DMatrix<f64>,
+    /// The `delay` structure extension's delay of each control, s: the
+    /// responses carry e^(−jωτ).
+    pub input_delay_s: [f64; 4],
 }
 
 /// Central differences of ẋ and of the outputs: `n` perturbations, the `j`-th
@@ -188,7 +195,7 @@ pub fn linear_system(
 ) -> Result<LinearSystem, ModelError> {
     let (a, c) = state_differences(model, x, u, env, lambda)?;
     let (b, d) = control_differences(model, x, u, env, lambda)?;
-    Ok(LinearSystem { a, b, c, d })
+    Ok(LinearSystem { a, b, c, d, input_delay_s: model.input_delay_s })
 }
 
 impl LinearSystem {
@@ -209,7 +216,8 @@ impl LinearSystem {
                 match m.lu().solve(&b) {
                     Some(x) => {
                         let cx: Complex<f64> = (0..n).map(|i| x[(i, 0)] * self.c[(out, i)]).sum::<Complex<f64>>();
-                        cx + self.d[(out, input)]
+                        let delay = Complex::from_polar(1.0, -w * self.input_delay_s[input]);
+                        (cx + self.d[(out, input)]) * delay
                     }
                     None => Complex::new(f64::NAN, f64::NAN),
                 }
@@ -220,7 +228,10 @@ impl LinearSystem {
 
 /// Eigenvalues of the 14-state system matrix, sorted by real part (largest first).
 pub fn reduced_eigenvalues(a: &DMatrix<f64>) -> Vec<Complex<f64>> {
-    let keep = reduced();
+    // (a state whose row and column are both zero is not in the model: an
+    // extension's, switched off)
+    let absent = |i: usize| a.row(i).iter().all(|v| *v == 0.0) && a.column(i).iter().all(|v| *v == 0.0);
+    let keep: Vec<StateId> = reduced().into_iter().filter(|s| !absent(s.index())).collect();
     let reduced = DMatrix::from_fn(keep.len(), keep.len(), |i, j| a[(keep[i].index(), keep[j].index())]);
     let mut ev: Vec<Complex<f64>> = reduced.complex_eigenvalues().iter().copied().collect();
     ev.sort_by(|x, y| y.re.total_cmp(&x.re).then(y.im.total_cmp(&x.im)));

@@ -119,6 +119,22 @@ impl InputSource for SampledInputs {
     }
 }
 
+/// Inputs delayed by the model's `delay` extension, per control.
+struct Delayed<'a, I> {
+    inner: &'a I,
+    delay_s: [f64; 4],
+}
+
+impl<I: InputSource> InputSource for Delayed<'_, I> {
+    #[inline]
+    fn controls_at(&self, t_s: f64) -> Controls {
+        if self.delay_s == [0.0; 4] {
+            return self.inner.controls_at(t_s);
+        }
+        Controls::from_array(std::array::from_fn(|k| self.inner.controls_at(t_s - self.delay_s[k]).to_array()[k]))
+    }
+}
+
 /// How to simulate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
@@ -250,6 +266,10 @@ pub(crate) fn run<I: InputSource, S: FnMut(f64, &State, &Controls, &Evaluation)>
     check_state(x0, t0_s)?;
     let env = opts.env;
     let model_err = |t_s: f64| move |source| SimError::Model { t_s, source };
+    // The `delay` structure extension: the model flies each control this long
+    // after the source gives it.
+    let delayed = Delayed { inner: inputs, delay_s: model.input_delay_s };
+    let inputs = &delayed;
     // The inflow root of the last evaluation starts the next one (spec §2).
     let mut hint = lambda0;
     let mut x = *x0;

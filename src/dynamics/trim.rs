@@ -175,12 +175,17 @@ impl TrimProblem<'_> {
             b1cb_rad: lags.b1cb_rad,
             theta0_rad: lags.theta0_rad,
             theta_tr_rad: lags.theta_tr_rad,
+            // (settled by the residual, see `Uh1h::settle_rotor`)
+            a1f_rad: 0.0,
+            b1f_rad: 0.0,
+            lambda_i: 0.0,
         };
         (state, controls)
     }
 
     fn residual(&self, z: &[f64], hint: f64) -> Result<(DVector<f64>, Evaluation), ModelError> {
         let (x, u) = self.state(z);
+        let x = self.model.settle_rotor(&x, &u, &self.env, hint)?;
         let e = self.model.evaluate(&x, &u, &self.env, hint)?;
         let d = &e.xdot;
         let mut r = DVector::zeros(self.n());
@@ -273,6 +278,9 @@ pub fn trim(model: &Uh1h, req: &TrimRequest) -> Result<TrimResult, TrimError> {
         }
     }
     let (state, controls) = p.state(&z);
+    let state = model
+        .settle_rotor(&state, &controls, &p.env, hint)
+        .map_err(|source| TrimError::Model { condition: condition.clone(), source })?;
     for axis in Axis::ALL {
         let (lo, hi) = model.travel.range(axis);
         let v = controls.get(axis);

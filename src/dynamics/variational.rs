@@ -124,28 +124,38 @@ impl Sensitivities {
 }
 
 /// The propagation's dimension: the states that feed back into the model's
-/// derivative or outputs, all but the two positions.
-const NF: usize = N_STATES - 2;
+/// derivative or outputs, all but the two positions and, for the report's
+/// structure, the extensions' rotor states (held, unused).
+const NF: usize = N_STATES - 5;
+/// With the `flapping` or `inflow` extension: all but the positions.
+const NF_EXT: usize = N_STATES - 2;
 
-/// Those states' indices in the state vector, in its order.
-const FEED: [usize; NF] = {
-    let mut f = [0; NF];
+/// The indices of the states that [`feeds_back`] says feed back (the rotor
+/// states with `extended`), in vector order.
+const fn feed<const N: usize>(extended: bool) -> [usize; N] {
+    let mut f = [0; N];
     let (mut i, mut k) = (0, 0);
     while i < N_STATES {
-        if feeds_back(StateId::ALL[i]) {
+        let s = StateId::ALL[i];
+        if feeds_back(s) && (extended || !is_rotor_extension(s)) {
             f[k] = i;
             k += 1;
         }
         i += 1;
     }
-    assert!(k == NF, "two states (the positions) do not feed back");
+    assert!(k == N, "the positions do not feed back, nor the rotor states without their extensions");
     f
-};
+}
 
-/// NF × NF, fixed in size: the propagation's matrices live on the stack.
-type StateMatrix = SMatrix<f64, NF, NF>;
-/// NF × 4.
-type InputMatrix = SMatrix<f64, NF, 4>;
+/// The report structure's propagated states.
+const FEED: [usize; NF] = feed::<NF>(false);
+/// With the rotor extensions.
+const FEED_EXT: [usize; NF_EXT] = feed::<NF_EXT>(true);
+
+/// A state of the `flapping` or `inflow` structure extension.
+const fn is_rotor_extension(s: StateId) -> bool {
+    matches!(s, StateId::A1f | StateId::B1f | StateId::LambdaI)
+}
 
 /// `out` (rows × n) = `a` (rows × k) `s` (k × n) (+ `init`, rows × n), all column-major
 /// slices: the small products of the propagation, written out so that they
@@ -210,6 +220,7 @@ fn mul_small_body<const B: usize, const FMA: bool>(
 ) {
     match rows {
         NF => mul_fixed::<NF, B, FMA>(out, a, s, k, init),
+        NF_EXT => mul_fixed::<NF_EXT, B, FMA>(out, a, s, k, init),
         9 => mul_fixed::<9, B, FMA>(out, a, s, k, init),
         _ => mul_any(out, a, rows, s, k, init),
     }
@@ -298,10 +309,10 @@ fn mul_any(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: O
 }
 
 /// The model's Jacobians at one sample of the nominal flight.
-struct Jacobians {
+struct Jacobians<const N: usize> {
     /// ∂f/∂x (N × N) and ∂f/∂u (N × 4).
-    a: StateMatrix,
-    b: InputMatrix,
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, 4>,
     /// ∂g/∂x and ∂g/∂u of the chosen outputs.
     c: DMatrix<f64>,
     d: DMatrix<f64>,
@@ -317,13 +328,15 @@ const fn feeds_back(s: StateId) -> bool {
     !matches!(s, StateId::XNorth | StateId::YEast)
 }
 
-impl Jacobians {
+impl<const N: usize> Jacobians<N> {
     /// By forward differences from the nominal sample (x, u; `hint` its inflow,
     /// `nominal` the model's derivative and outputs there), over a hundredth of
     /// the central steps ([`FORWARD_STEP_FRACTION`]).  The inflow is solved to
     /// its Newton step's 1e-9 (its error the square of that), so the
     /// differences carry none of its error.
+    #[allow(clippy::too_many_arguments)]
     fn at(
+        feed: &[usize; N],
         model: &Uh1h,
         x: &State,
         u: &Controls,
@@ -345,24 +358,24 @@ impl Jacobians {
                     p: (&[f64; N_STATES], &Outputs),
                     q: (&[f64; N_STATES], &Outputs),
                     h: f64| {
-            for (ir, &i) in FEED.iter().enumerate() {
-                m[j * NF + ir] = (p.0[i] - q.0[i]) / h;
+            for (ir, &i) in feed.iter().enumerate() {
+                m[j * N + ir] = (p.0[i] - q.0[i]) / h;
             }
             for (oi, &o) in chosen.iter().enumerate() {
                 g[(oi, j)] = (p.1[o] - q.1[o]) / h;
             }
         };
-        let mut a = StateMatrix::zeros();
-        let mut c = DMatrix::zeros(no, NF);
+        let mut a = SMatrix::<f64, N, N>::zeros();
+        let mut c = DMatrix::zeros(no, N);
         let base = x.to_array();
-        for (jr, &j) in FEED.iter().enumerate() {
+        for (jr, &j) in feed.iter().enumerate() {
             let h = FORWARD_STEP_FRACTION * state_step(StateId::ALL[j]);
             let mut plus = base;
             plus[j] += h;
             let (fp, gp) = eval(model, &State::from_array(&plus), u)?;
             fill(a.as_mut_slice(), &mut c, jr, (&fp, &gp), nominal, h);
         }
-        let mut b = InputMatrix::zeros();
+        let mut b = SMatrix::<f64, N, 4>::zeros();
         let mut d = DMatrix::zeros(no, 4);
         for k in 0..4 {
             let mut plus = u.to_array();
@@ -379,7 +392,8 @@ impl Jacobians {
 /// columns) from the models at θ + ε, of the columns `which` selects (the
 /// others' are left as they are).
 #[allow(clippy::too_many_arguments)]
-fn coefficient_forcing(
+fn coefficient_forcing<const N: usize>(
+    feed: &[usize; N],
     x: &State,
     u: &Controls,
     hint: f64,
@@ -405,8 +419,8 @@ fn coefficient_forcing(
             }
             None => nominal,
         };
-        for (ir, &i) in FEED.iter().enumerate() {
-            f[j * NF + ir] = (fj[i] - f0[i]) / eps;
+        for (ir, &i) in feed.iter().enumerate() {
+            f[j * N + ir] = (fj[i] - f0[i]) / eps;
         }
         for (oi, &o) in chosen.iter().enumerate() {
             g[j * no + oi] = (gj[o] - g0[o]) / eps;
@@ -418,35 +432,35 @@ fn coefficient_forcing(
 /// The discrete propagators of RK4 over one step of `h` on the linear system
 /// dS/dt = A S + B du/dθ + F with its matrices held: S₁ = M S₀ + P₀ du₀ + Pₘ duₘ
 /// + P₁ du₁ + Q F, with the input changes at t, t + h/2 and t + h.
-struct Propagator {
-    m: StateMatrix,
-    p0: InputMatrix,
-    pm: InputMatrix,
-    p1: InputMatrix,
-    q: StateMatrix,
+struct Propagator<const N: usize> {
+    m: SMatrix<f64, N, N>,
+    p0: SMatrix<f64, N, 4>,
+    pm: SMatrix<f64, N, 4>,
+    p1: SMatrix<f64, N, 4>,
+    q: SMatrix<f64, N, N>,
 }
 
-impl Propagator {
-    fn new(a: &StateMatrix, b: &InputMatrix, h: f64) -> Self {
+impl<const N: usize> Propagator<N> {
+    fn new(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, 4>, h: f64) -> Self {
         // RK4's stages with A held: S₁ = M S₀ + h/6 (N₀ G₀ + Nₘ Gₘ + G₁), where G is
         // the forcing at t, t + h/2 and t + h.
         let ha = a * h;
-        let mul = |x: &StateMatrix, y: &StateMatrix| {
-            let mut out = StateMatrix::zeros();
-            mul_small(out.as_mut_slice(), x.as_slice(), NF, y.as_slice(), NF, None);
+        let mul = |x: &SMatrix<f64, N, N>, y: &SMatrix<f64, N, N>| {
+            let mut out = SMatrix::<f64, N, N>::zeros();
+            mul_small(out.as_mut_slice(), x.as_slice(), N, y.as_slice(), N, None);
             out
         };
         let ha2 = mul(&ha, &ha);
         let ha3 = mul(&ha2, &ha);
         let ha4 = mul(&ha2, &ha2);
-        let id = StateMatrix::identity();
+        let id = SMatrix::<f64, N, N>::identity();
         let m = id + ha + ha2 * 0.5 + ha3 * (1.0 / 6.0) + ha4 * (1.0 / 24.0);
         let n0 = id + ha + ha2 * 0.5 + ha3 * 0.25;
         let nm = id * 4.0 + ha * 2.0 + ha2 * 0.5;
         let s6 = h / 6.0;
-        let mul_b = |x: &StateMatrix| {
-            let mut out = InputMatrix::zeros();
-            mul_small(out.as_mut_slice(), x.as_slice(), NF, b.as_slice(), NF, None);
+        let mul_b = |x: &SMatrix<f64, N, N>| {
+            let mut out = SMatrix::<f64, N, 4>::zeros();
+            mul_small(out.as_mut_slice(), x.as_slice(), N, b.as_slice(), N, None);
             out * s6
         };
         Self { p0: mul_b(&n0), pm: mul_b(&nm), p1: b * s6, q: (n0 + nm + id) * s6, m }
@@ -475,6 +489,37 @@ pub fn simulate_sensitivities(
     chosen: &[usize],
     refresh_steps: usize,
 ) -> Result<Sensitivities, SimError> {
+    if model.input_delay_s != [0.0; 4] {
+        // (a fit flies the `delay` extension as its input delays, whose columns
+        // move the sampled inputs)
+        return Err(SimError::Setup(
+            "the variational pass flies input delays in the sampled inputs, not the model".into(),
+        ));
+    }
+    // (the rotor states are propagated only where the model integrates them:
+    // the report's structure keeps its 16 × 16 propagation)
+    if model.has_rotor_states() {
+        propagate::<NF_EXT>(&FEED_EXT, model, x0, lambda0, inputs, t0_s, n_steps, opts, columns, chosen, refresh_steps)
+    } else {
+        propagate::<NF>(&FEED, model, x0, lambda0, inputs, t0_s, n_steps, opts, columns, chosen, refresh_steps)
+    }
+}
+
+/// [`simulate_sensitivities`] on the `N` states of `feed`.
+#[allow(clippy::too_many_arguments)]
+fn propagate<const N: usize>(
+    feed: &[usize; N],
+    model: &Uh1h,
+    x0: &State,
+    lambda0: f64,
+    inputs: &SampledInputs,
+    t0_s: f64,
+    n_steps: usize,
+    opts: &SimOptions,
+    columns: &[Column],
+    chosen: &[usize],
+    refresh_steps: usize,
+) -> Result<Sensitivities, SimError> {
     let nc = columns.len();
     let no = chosen.len();
     if let Some(&bad) = chosen.iter().find(|&&o| o >= N_OUTPUTS) {
@@ -490,9 +535,9 @@ pub fn simulate_sensitivities(
         out.push(outputs(x, e));
         nominal.push((t, *x, *u, e.main_rotor.lambda, e.xdot.to_array()));
     })?;
-    let jacobians_at = |i: usize| -> Result<Jacobians, SimError> {
+    let jacobians_at = |i: usize| -> Result<Jacobians<N>, SimError> {
         let (t, x, u, hint, xdot) = &nominal[i];
-        Jacobians::at(model, x, u, *hint, (xdot, &out[i]), opts, chosen)
+        Jacobians::at(feed, model, x, u, *hint, (xdot, &out[i]), opts, chosen)
             .map_err(|source| SimError::Model { t_s: *t, source })
     };
     // The columns of model coefficients, and their forcing at this sample and the next.
@@ -503,12 +548,11 @@ pub fn simulate_sensitivities(
     let all = vec![true; nmod];
     let forcing_at = |i: usize, which: &[bool], f: &mut [f64], g: &mut [f64]| -> Result<(), SimError> {
         let (t, x, u, hint, xdot) = &nominal[i];
-        coefficient_forcing(x, u, *hint, (xdot, &out[i]), opts, &models, which, chosen, f, g)
+        coefficient_forcing(feed, x, u, *hint, (xdot, &out[i]), opts, &models, which, chosen, f, g)
             .map_err(|source| SimError::Model { t_s: *t, source })
     };
     // (the propagation runs on the states that feed back: the positions' rows of
     // S move nothing the outputs see)
-    const N: usize = NF;
     // Column-major buffers, allocated once: the coefficients' forcing at the
     // interval's ends, at this sample and the next (states, outputs), its mean's
     // effect on a step.
@@ -541,6 +585,7 @@ pub fn simulate_sensitivities(
             .map_err(|source| SimError::Model { t_s: *t, source })?;
         let base = (e.xdot.to_array(), outputs(x, &e));
         coefficient_forcing(
+            feed,
             x,
             &Controls::from_array(shifted),
             *hint,
@@ -591,7 +636,7 @@ pub fn simulate_sensitivities(
     // S (N × columns) and the next sample's.
     let mut s = vec![0.0; N * nc];
     for (j, c) in columns.iter().enumerate() {
-        for (sv, &i) in s[j * N..(j + 1) * N].iter_mut().zip(&FEED) {
+        for (sv, &i) in s[j * N..(j + 1) * N].iter_mut().zip(feed) {
             *sv = c.dx0[i];
         }
     }

@@ -47,6 +47,7 @@ pub mod solve;
 pub mod solver;
 pub mod spec;
 pub mod stats;
+pub mod structure_search;
 pub mod summary;
 pub mod validate;
 

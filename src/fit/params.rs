@@ -193,11 +193,13 @@ pub fn parameters(
         }
     }
     for (axis, d) in &spec.delays {
+        // (the `delay` extension's delays start at the set's)
+        let initial = base.structure().delay_s.map_or(d.initial, |s| s[axis.index()].min(d.max));
         params.push(Param {
             kind: ParamKind::Delay { axis: *axis },
             label: format!("delay.{}", axis.channel()),
             unit: "s".into(),
-            initial: d.initial,
+            initial,
             lower: 0.0,
             upper: d.max,
             prior: None,

@@ -256,6 +256,14 @@ impl OutputErrorProblem {
                 },
             }
         }
+        // The `delay` extension's delays are the fit's delay parameters.
+        if c.structure().delay_s.is_some() {
+            for (p, v) in self.params.iter().zip(theta.iter()) {
+                if let ParamKind::Delay { axis } = p.kind {
+                    c.set_scalar(crate::coeffs::structure::DELAY_NAMES[axis.index()], *v)?;
+                }
+            }
+        }
         for (name, points, values) in scheduled {
             let s = crate::coeffs::Schedule::new(&name, points, values).map_err(|message| {
                 FitError::Spec(super::spec::SpecError::Invalid {
@@ -283,7 +291,7 @@ impl OutputErrorProblem {
     pub fn models_at(&self, theta: &DVector<f64>) -> Result<Models, FitError> {
         let c = self.coefficients_at(theta)?;
         let build = |kt: f64| -> Result<Uh1h, FitError> {
-            Uh1h::at_condition(&c, kt, self.density_altitude_ft).map_err(FitError::Model)
+            Uh1h::at_condition(&c, kt, self.density_altitude_ft).map(without_input_delay).map_err(FitError::Model)
         };
         if !c.is_scheduled() {
             return Ok(Models { models: vec![build(0.0)?], of_maneuver: vec![0; self.maneuvers.len()] });
@@ -308,7 +316,13 @@ impl OutputErrorProblem {
     /// The model that flies maneuver `mi` at `theta`.
     pub fn model_for(&self, theta: &DVector<f64>, mi: usize) -> Result<Uh1h, FitError> {
         let c = self.coefficients_for(theta, mi)?;
-        Uh1h::from_coeffs_at(&c, self.density_altitude_ft).map_err(FitError::Model)
+        Uh1h::from_coeffs_at(&c, self.density_altitude_ft).map(without_input_delay).map_err(FitError::Model)
+    }
+
+    /// The input delays a flight starts from: the set's `delay` extension's
+    /// (the fit's delay parameters replace them).
+    fn set_delays(&self) -> [f64; 4] {
+        self.base.structure().delay_s.unwrap_or([0.0; 4])
     }
 
     /// Simulated outputs of one maneuver at `theta` (model units, `outputs` order,
@@ -358,7 +372,7 @@ impl OutputErrorProblem {
         mi: usize,
     ) -> (State, SampledInputs, SimOptions) {
         let md = &self.maneuvers[mi];
-        let mut delay = [0.0; 4];
+        let mut delay = self.set_delays();
         let mut offset = Controls::default();
         for (p, v) in self.params.iter().zip(theta.iter()) {
             if let ParamKind::ControlOffset { maneuver, axis } = p.kind
@@ -374,6 +388,14 @@ impl OutputErrorProblem {
                 ParamKind::Delay { axis } => delay[axis.index()] = *v,
                 ParamKind::InitialCondition { maneuver, state } if maneuver == mi => x0[state] += v,
                 _ => {}
+            }
+        }
+        // The rotor's extension states start settled on the flight's first state
+        // (its lags flown through the history, its offsets).
+        if let Some(first) = md.inputs.first() {
+            let u0 = self.flown(mi, &t.controls, &offset, first);
+            if let Ok(settled) = model.settle_rotor(&x0, &u0, &t.environment, t.evaluation.main_rotor.lambda) {
+                x0 = settled;
             }
         }
         let samples: Vec<Controls> = match self.spec.options.inputs {
@@ -627,4 +649,11 @@ impl LeastSquaresProblem for OutputErrorProblem {
     fn simulations(&self) -> u64 {
         self.simulations.load(Ordering::Relaxed)
     }
+}
+
+/// A model whose `delay` extension a fit flies as its input delays instead
+/// (the sampled inputs carry them, the variational pass differentiates them).
+fn without_input_delay(mut m: Uh1h) -> Uh1h {
+    m.input_delay_s = [0.0; 4];
+    m
 }

@@ -149,6 +149,7 @@ pub fn run_warm(
         });
     }
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
+    let base = &spec.structured_start(base)?;
     let time = |s: &FitSpec| OutputErrorProblem::new(record, &selected, base.clone(), s);
     match spec.options.method {
         Method::OutputError => run_estimator(record, base, spec, observers, warm, time),
@@ -170,6 +171,7 @@ pub fn run_both(
     sweeps: &Sweeps,
 ) -> Result<FitResult, FitError> {
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
+    let base = &spec.structured_start(base)?;
     let joint = |s: &FitSpec| JointProblem::new(OutputErrorProblem::new(record, &selected, base.clone(), s)?, sweeps);
     run_estimator(record, base, spec, observers, &[], joint)
 }

@@ -178,6 +178,9 @@ pub fn validation_spec(spec: &FitSpec) -> FitSpec {
     s.ties.clear();
     s.schedules.clear();
     s.delays.clear();
+    // (the set's own structure extensions are flown as the set has them, the
+    // `delay` extension's delays too)
+    s.structure = None;
     s.maneuvers = ManeuverSelection::default();
     s.options.method = Method::OutputError;
     s.options.domain = Domain::Time;
@@ -196,7 +199,7 @@ pub fn validate(
 ) -> Result<Validation, FitError> {
     let vspec = validation_spec(spec);
     let mut warnings = Vec::new();
-    if !spec.delays.is_empty() {
+    if !spec.delays.is_empty() && !set.structure().has(crate::coeffs::Extension::Delay) {
         warnings.push(format!(
             "the spec's input delays ({}) are fit parameters, not coefficients of the set: the set is flown without them",
             spec.delays.keys().map(|a| format!("delay.{}", a.channel())).collect::<Vec<_>>().join(", ")

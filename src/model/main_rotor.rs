@@ -79,6 +79,12 @@ pub struct MainRotorInput {
     pub k_g: f64,
     /// Starting value for the inflow root (the previous λ; NaN when there is none).
     pub lambda_hint: f64,
+    /// The `flapping` extension's tip-path-plane tilt in control axes (states
+    /// a1f, b1f): the flapping the forces take, instead of eqs. 6-7's.
+    pub flapping_state_rad: Option<[f64; 2]>,
+    /// The `inflow` extension's induced inflow ratio (state λ_i): the inflow
+    /// the forces take is −R7·w_C + λ_i, instead of eq. 10's root.
+    pub induced_inflow_state: Option<f64>,
 }
 
 /// The main rotor's state of work at one instant.
@@ -111,6 +117,12 @@ pub struct MainRotorOutput {
     /// Longitudinal and lateral flapping relative to the control axis, eqs. 6-7.
     pub a1_rad: f64,
     pub b1_rad: f64,
+    /// The quasi-static flapping of eqs. 6-7 (with the inflow the forces
+    /// take) as a tilt in control axes, what the `flapping` lag follows.
+    pub flapping_quasi_static_rad: [f64; 2],
+    /// The induced part of eq. 10's root, λ + R7·w_C: what the `inflow` lag
+    /// follows.
+    pub induced_inflow_quasi_static: f64,
     /// Mean blade drag coefficient, eq. 9.
     pub delta: f64,
     /// Ground-effect factor used.
@@ -169,6 +181,8 @@ impl MainRotor {
             b1s_rad: b1s,
             k_g,
             lambda_hint,
+            flapping_state_rad,
+            induced_inflow_state,
         } = *inp;
         let l_h = self.l_h_ft;
 
@@ -196,7 +210,14 @@ impl MainRotor {
             a: a_term,
             theta0_rad: theta0,
         };
-        let lambda = inflow.solve(lambda_hint)?;
+        let lambda_root = inflow.solve(lambda_hint)?;
+        let induced_qs = lambda_root + self.r7_s_ft * w_c;
+        // The `inflow` extension: the induced part through its lag (the hub's own
+        // motion through the disc, −R7·w_C, stays instantaneous).
+        let lambda = match induced_inflow_state {
+            Some(li) => -self.r7_s_ft * w_c + li,
+            None => lambda_root,
+        };
         let thrust = self.r1_lb * (a_term + 0.5 * lambda); // eq. 1
 
         // Flapping relative to the control axis, eqs. 5-7.
@@ -204,6 +225,13 @@ impl MainRotor {
         let (r4, r6) = (self.r4_s, self.r6_s);
         let a1 = (mu * (8.0 * theta0 / 3.0 + 2.0 * lambda) + r4 * p_c - r6 * q_c) / (1.0 - 0.5 * mu2); // eq. 6
         let b1 = ((4.0 / 3.0) * mu * a0 - r4 * q_c - r6 * p_c) / (1.0 + 0.5 * mu2); // eq. 7
+        // As a tilt in control axes (turned by the wind direction), and the
+        // `flapping` extension's lagged tilt turned back into wind axes.
+        let flap_qs = [a1 * cx - b1 * cy, a1 * cy + b1 * cx];
+        let (a1, b1) = match flapping_state_rad {
+            Some([fx, fy]) => (fx * cx + fy * cy, -fx * cy + fy * cx),
+            None => (a1, b1),
+        };
 
         let delta = self.delta0 + self.delta2_per_lb2 * thrust * thrust; // eq. 9
 
@@ -275,6 +303,8 @@ impl MainRotor {
             torque_ft_lb: torque,
             a1_rad: a1,
             b1_rad: b1,
+            flapping_quasi_static_rad: flap_qs,
+            induced_inflow_quasi_static: induced_qs,
             delta,
             k_g,
             loads,
@@ -302,6 +332,8 @@ mod tests {
             b1s_rad: 0.0,
             k_g: 1.0,
             lambda_hint: f64::NAN,
+            flapping_state_rad: None,
+            induced_inflow_state: None,
         }
     }
 

@@ -25,6 +25,7 @@ pub mod fuselage;
 pub mod inflow;
 pub mod main_rotor;
 pub mod rigid_body;
+pub mod rotor_lags;
 pub mod stabilizer;
 pub mod stabilizer_bar;
 pub mod tail_rotor;
@@ -43,6 +44,7 @@ pub use fuselage::Fuselage;
 pub use inflow::InflowError;
 pub use main_rotor::{MainRotor, MainRotorInput, MainRotorOutput};
 pub use rigid_body::{EulerTrig, RigidBody, RigidBodyRates};
+pub use rotor_lags::RotorLags;
 pub use stabilizer::Stabilizer;
 pub use stabilizer_bar::StabilizerBar;
 pub use tail_rotor::{TailRotor, TailRotorOutput};
@@ -215,6 +217,13 @@ pub struct Uh1h {
     pub fin: Fin,
     pub stabilizer: Stabilizer,
     pub rigid_body: RigidBody,
+    /// The `flapping` and `inflow` structure extensions (off: the report's).
+    pub rotor_lags: RotorLags,
+    /// The `delay` structure extension: an equivalent time delay on each
+    /// control (collective, longitudinal, lateral, pedal), s; zero is the
+    /// report's.  The flown controls are the pilot's this long before
+    /// ([`crate::dynamics::sim`] applies it).
+    pub input_delay_s: [f64; 4],
     /// Travel limits of the four controls (collective from 0), in.
     pub travel: ControlTravel,
     /// Teeter stop for the flapping monitor (eq. 73), rad.
@@ -297,6 +306,8 @@ impl Uh1h {
             fin: Fin::from_coeffs(c)?,
             stabilizer: Stabilizer::from_coeffs(c)?,
             rigid_body: RigidBody::from_coeffs(c)?,
+            rotor_lags: RotorLags::from_coeffs(c)?,
+            input_delay_s: c.structure().delay_s.unwrap_or([0.0; 4]),
             travel: ControlTravel {
                 collective_max_in: c.scalar("controls.collective_travel")?,
                 long_half_in: 0.5 * c.scalar("controls.long_stick_travel")?,
@@ -408,6 +419,8 @@ impl Uh1h {
             b1s_rad: x.b1s_rad,
             k_g,
             lambda_hint,
+            flapping_state_rad: self.rotor_lags.flapping().then_some([x.a1f_rad, x.b1f_rad]),
+            induced_inflow_state: self.rotor_lags.inflow().then_some(x.lambda_i),
         })?;
 
         // 6. Tail rotor, fuselage, fin, stabilizer.
@@ -420,6 +433,12 @@ impl Uh1h {
         let total = mr.loads + tr.loads + fus + fin + stab;
         let body = self.rigid_body.derivatives(x, &trig, &total);
         let lag = self.lag_rates(&lags, &command, x.p_rad_s, x.q_rad_s);
+        let [da1f, db1f, dlambda_i] = self.rotor_lags.derivatives(
+            [x.a1f_rad, x.b1f_rad],
+            mr.flapping_quasi_static_rad,
+            x.lambda_i,
+            mr.induced_inflow_quasi_static,
+        );
         let xdot = StateDot {
             u_ft_s: body.u_dot_ft_s2,
             v_ft_s: body.v_dot_ft_s2,
@@ -439,6 +458,9 @@ impl Uh1h {
             b1cb_rad: lag.b1cb_rad,
             theta0_rad: lag.theta0_rad,
             theta_tr_rad: lag.theta_tr_rad,
+            a1f_rad: da1f,
+            b1f_rad: db1f,
+            lambda_i: dlambda_i,
         };
 
         let inv_m = 1.0 / self.rigid_body.mass_slug;
@@ -519,6 +541,32 @@ impl Uh1h {
             theta0_rad: c.theta0_rad,
             theta_tr_rad: c.theta_tr_rad,
         }
+    }
+
+    /// The state with the rotor's extension states (a1f, b1f, λ_i) at their
+    /// quasi-static values: where a flight starts from a trim or a history,
+    /// the fast rotor modes settled.  The state itself without the extensions.
+    pub fn settle_rotor(&self, x: &State, u: &Controls, env: &Environment, hint: f64) -> Result<State, ModelError> {
+        if !self.rotor_lags.any() {
+            return Ok(*x);
+        }
+        let mut s = *x;
+        // The inflow first (the quasi-static flapping follows the inflow the
+        // forces take), then the flapping.
+        for _ in 0..2 {
+            let e = self.evaluate(&s, u, env, hint)?;
+            let mr = &e.main_rotor;
+            s.a1f_rad = mr.flapping_quasi_static_rad[0];
+            s.b1f_rad = mr.flapping_quasi_static_rad[1];
+            s.lambda_i = mr.induced_inflow_quasi_static;
+        }
+        Ok(s)
+    }
+
+    /// Whether the model integrates any state the report's does not (the
+    /// `flapping` and `inflow` extensions).
+    pub fn has_rotor_states(&self) -> bool {
+        self.rotor_lags.any()
     }
 
     /// Shaft-relative flapping (eqs. 67-73) of an evaluation.

@@ -410,30 +410,53 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             // pilot's samples, each computed from the state one step earlier (a 5 ms
             // reaction), so the truth has no staircase inputs for a fit to mistake for lag.
             let mut u = pilot.controls(&x, climb, -plan.timing.trim_s, m, &mut mrng, TRUTH_DT_S, forward);
+            // The `delay` structure extension: the aircraft flies the pilot's
+            // controls (as recorded) this long after they were moved.
+            let delay_s = model.input_delay_s;
+            let delayed = delay_s.iter().any(|d| *d > 0.0);
+            let trim_s = plan.timing.trim_s;
+            let controls_at = |hist: &[Controls], ts: f64| -> Controls {
+                Controls::from_array(std::array::from_fn(|k| {
+                    let pos = ((ts - delay_s[k] + trim_s) / TRUTH_DT_S).max(0.0);
+                    let j = (pos.floor() as usize).min(hist.len() - 1);
+                    let f = (pos - j as f64).min(1.0);
+                    let (a, b) = (hist[j].to_array()[k], hist[(j + 1).min(hist.len() - 1)].to_array()[k]);
+                    a + f * (b - a)
+                }))
+            };
             for i in 0..=n {
                 let rel = i as f64 * TRUTH_DT_S - plan.timing.trim_s;
                 // (the gust held over each step)
                 if let Some(g) = &gust {
                     env.gust_body_ft_s = g.velocity_ft_s();
                 }
-                let e = model.evaluate(&x, &u, &env, hint).map_err(|s| sim_err(rel, s))?;
+                ctrls.push(u);
+                let flown = if delayed { controls_at(&ctrls, rel) } else { u };
+                let e = model.evaluate(&x, &flown, &env, hint).map_err(|s| sim_err(rel, s))?;
                 hint = e.main_rotor.lambda;
                 climb = e.xdot.h_ft;
                 outs.push(outputs(&x, &e));
-                ctrls.push(u);
                 if i == n {
                     break;
                 }
                 let next = pilot.controls(&x, climb, rel + TRUTH_DT_S, m, &mut mrng, TRUTH_DT_S, forward);
                 let (ua, ub) = (u.to_array(), next.to_array());
+                ctrls.push(next);
+                let hist = &ctrls;
                 let mut f = |ts: f64, xs: &State| -> Result<StateDot, ModelError> {
-                    let a = ((ts - rel) / TRUTH_DT_S).clamp(0.0, 1.0);
-                    let us = Controls::from_array(std::array::from_fn(|k| ua[k] + a * (ub[k] - ua[k])));
+                    let us = if delayed {
+                        controls_at(hist, ts)
+                    } else {
+                        let a = ((ts - rel) / TRUTH_DT_S).clamp(0.0, 1.0);
+                        Controls::from_array(std::array::from_fn(|k| ua[k] + a * (ub[k] - ua[k])))
+                    };
                     let (d, l) = model.derivatives(xs, &us, &env, hint)?;
                     hint = l;
                     Ok(d)
                 };
-                x = Method::Rk4.advance(&e.xdot, &mut f, rel, &x, TRUTH_DT_S).map_err(|s| sim_err(rel, s))?;
+                let advanced = Method::Rk4.advance(&e.xdot, &mut f, rel, &x, TRUTH_DT_S);
+                ctrls.pop();
+                x = advanced.map_err(|s| sim_err(rel, s))?;
                 u = next;
                 if let Some(g) = gust.as_mut() {
                     g.step();

@@ -55,6 +55,10 @@ pub struct BenchCommand {
     /// The record of the filter-error benchmark.
     #[arg(long, value_name = "FILE", default_value = "flightdata/turbulent-flight.mcap")]
     filter_record: PathBuf,
+    /// Also measure the structure search (`fit --find-structure`) of the fit
+    /// record against its plain fit, one after the other, once each.
+    #[arg(long)]
+    structure: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -166,6 +170,43 @@ impl BenchCommand {
                 target_s: Some(60.0),
             });
         }
+        let mut structure_ratio = None;
+        if self.structure {
+            let record = read_file(&self.fit_record, &IngestOptions::default())?;
+            let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+            let maneuvers = &setup.detection.maneuvers;
+            let start = Instant::now();
+            let fit = uh1h_fit::fit::run(&record, maneuvers, &setup.base, &setup.spec, Vec::new())?;
+            let plain_s = start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            let search = uh1h_fit::fit::structure_search::find_structure(
+                &record,
+                maneuvers,
+                &setup.spec,
+                &fit,
+                &[],
+                |_, _, _| {},
+            )?;
+            let search_s = start.elapsed().as_secs_f64();
+            let required = search.required().map_or("none".to_string(), |c| c.extension.name().to_string());
+            figures.push(Figure {
+                name: "plain fit of the fit record (the search's reference)".into(),
+                median_s: plain_s,
+                min_s: plain_s,
+                operations_per_batch: 1,
+                batches: 1,
+                target_s: None,
+            });
+            figures.push(Figure {
+                name: format!("structure search, {} candidates (required: {required})", search.candidates.len()),
+                median_s: search_s,
+                min_s: search_s,
+                operations_per_batch: 1,
+                batches: 1,
+                target_s: Some(STRUCTURE_RATIO_TARGET * plain_s),
+            });
+            structure_ratio = Some(search_s / plain_s);
+        }
         if self.freq {
             figures.extend(figures::freq_figures(&self.freq_record, self.quick)?);
         }
@@ -209,6 +250,7 @@ impl BenchCommand {
                 serde_json::to_string_pretty(&serde_json::json!({
                     "figures": figures, "ingest_memory": mem, "fit_phases": profile,
                     "compat_share_of_fit": compat_share, "compat_share_target": COMPAT_SHARE_TARGET,
+                    "structure_search_over_fit": structure_ratio, "structure_search_target": STRUCTURE_RATIO_TARGET,
                 }))?
             );
             return Ok(ExitCode::SUCCESS);
@@ -231,6 +273,15 @@ impl BenchCommand {
                 if share <= COMPAT_SHARE_TARGET { "met" } else { "MISSED" }
             );
         }
+        if let Some(r) = structure_ratio {
+            println!(
+                "  {:<62} {:>9.2}x  target <= {:.0}x: {}",
+                "the structure search's time over the plain fit's",
+                r,
+                STRUCTURE_RATIO_TARGET,
+                if r <= STRUCTURE_RATIO_TARGET { "met" } else { "MISSED" }
+            );
+        }
         if let Some(p) = &profile {
             print_profile(p);
         }
@@ -246,6 +297,9 @@ impl BenchCommand {
         Ok(ExitCode::SUCCESS)
     }
 }
+
+/// The structure search may take this many times the plain fit at most.
+const STRUCTURE_RATIO_TARGET: f64 = 4.0;
 
 /// The data compatibility check may slow the default fit by this much at most.
 const COMPAT_SHARE_TARGET: f64 = 0.2;

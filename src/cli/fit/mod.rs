@@ -56,6 +56,20 @@ pub struct FitCommand {
     /// structure switch: fits/<NAME>-switched.toml).
     #[arg(long)]
     pub find_schedule: bool,
+    /// The model's structure extensions the fit takes, each switched on in the
+    /// starting set and its parameters freed: `flapping` (the tip-path plane
+    /// through a lag, tau_flap_s), `inflow` (the induced inflow through a lag,
+    /// tau_inflow_s), `delay` (an equivalent time delay on each control);
+    /// comma-separated.  Replaces the spec's `[structure]`.
+    #[arg(long, value_name = "NAME[,NAME]", value_parser = parse_structure)]
+    pub structure: Option<Vec<uh1h_fit::coeffs::Extension>>,
+    /// After the fit, find the dynamics the model's structure leaves out: refit
+    /// with each structure extension the fit does not take, rank them by the
+    /// likelihood-ratio test (p-value, BIC), with --holdout validate each on the
+    /// held-out maneuvers, and write the one the data require, if any, to
+    /// fits/<NAME>-structure.toml.
+    #[arg(long)]
+    pub find_structure: bool,
     /// Print the machine-readable summary (JSON) instead of the report.
     #[arg(long)]
     pub json: bool,
@@ -92,6 +106,11 @@ pub struct FitCommand {
     /// that stay colored, say the model's structure limits the match).
     #[arg(long, value_name = "SHAPE", value_parser = parse_shape)]
     pub holdout: Option<Shape>,
+}
+
+/// A list of structure extensions as `--structure` takes it.
+fn parse_structure(s: &str) -> Result<Vec<uh1h_fit::coeffs::Extension>, String> {
+    uh1h_fit::coeffs::Structure::parse_names(s)
 }
 
 /// A maneuver shape as `--holdout` takes it.
@@ -151,6 +170,12 @@ impl FitCommand {
         }
         if self.find_schedule && domain != Domain::Time {
             bail!("--find-schedule searches a time-domain fit; it does not combine with --domain {}", domain.name());
+        }
+        if self.find_structure && domain != Domain::Time {
+            bail!("--find-structure searches a time-domain fit; it does not combine with --domain {}", domain.name());
+        }
+        if let Some(list) = &self.structure {
+            setup.spec = setup.spec.with_structure(list);
         }
         // (a fit with nothing to fit says only that, before the check's notes)
         if domain != Domain::Frequency && uh1h_fit::fit::select(&setup.detection.maneuvers, &setup.spec).is_empty() {

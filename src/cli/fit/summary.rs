@@ -1,10 +1,11 @@
-//! What `fit` prints: the summary of a time-domain fit and the schedule
-//! search's table.
+//! What `fit` prints: the summary of a time-domain fit and the schedule and
+//! structure searches' tables.
 
 use std::path::Path;
 
 use uh1h_fit::fit::FitResult;
 use uh1h_fit::fit::schedule_search::{CandidateKind, REQUIRED_P, ScheduleSearch};
+use uh1h_fit::fit::structure_search::StructureSearch;
 use uh1h_fit::fit::validate::Holdout;
 use uh1h_fit::text::sig;
 
@@ -72,6 +73,86 @@ pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
                 100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING
             );
         }
+    }
+}
+
+/// The structure search's table, best first, and its verdict.
+pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) {
+    println!();
+    let base = if search.base.is_empty() {
+        "the report's structure".to_string()
+    } else {
+        search.base.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ")
+    };
+    println!(
+        "structure candidates (each refitted from the fit ({base}) with one extension more; likelihood ratio \
+         corrected for colored residuals, p-value adjusted for the {} candidates tried):",
+        search.candidates.len()
+    );
+    let held = search.null_holdout_theil.is_some();
+    println!(
+        "  {:<10} {:>10} {:>10} {:>6}  {:<46} {}residual variance fall",
+        "candidate",
+        "p-value",
+        "dBIC",
+        "k",
+        "parameters",
+        if held { "held-out Theil  " } else { "" }
+    );
+    if search.candidates.is_empty() {
+        println!("  (the fit takes every extension already)");
+    }
+    for c in &search.candidates {
+        let Some(t) = c.test else {
+            println!("  {:<10} failed: {}", c.extension.name(), c.error.as_deref().unwrap_or(&c.termination));
+            continue;
+        };
+        let holdout = match (c.holdout_theil, search.null_holdout_theil) {
+            (Some(a), Some(b)) => format!("{:.4} ({:.4}) ", a, b),
+            _ if held => "-               ".into(),
+            _ => String::new(),
+        };
+        println!(
+            "  {:<10} {:>10.2e} {:>10.1} {:>6.1}  {:<46} {holdout}{}{}{}",
+            c.extension.name(),
+            c.p_adjusted,
+            t.delta_bic,
+            t.correction,
+            c.parameters_text(),
+            c.fall_text(),
+            if c.converged { "" } else { "  (not converged)" },
+            if search.overfits(c) { "  (flies the held-out maneuvers worse: overfits)" } else { "" }
+        );
+    }
+    println!();
+    match search.required() {
+        Some(c) => {
+            println!(
+                "the data require the `{}` extension (p {:.1e}, BIC {:+.0}): {}",
+                c.extension.name(),
+                c.p_adjusted,
+                c.test.map_or(f64::NAN, |t| t.delta_bic),
+                c.parameters_text()
+            );
+            if search.overfits(c) {
+                println!("  but its set flies the held-out maneuvers worse than the fit's: check it on other data");
+            }
+            if let Some(p) = written {
+                println!("extended set written to {}", p.display());
+            }
+        }
+        None if !search.null_converged => println!(
+            "no verdict: the refit of the fit's own structure did not converge, so the candidates' likelihood ratios are not comparable"
+        ),
+        None => println!(
+            "no extension is required (p < {:.0e}, a lower BIC and a condition's residual variance {:.0} % lower): the \
+             fit's structure explains the record",
+            REQUIRED_P,
+            100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING
+        ),
+    }
+    if !held {
+        println!("  (give --holdout SHAPE to validate each candidate on maneuvers its fit leaves out)");
     }
 }
 

@@ -10,6 +10,7 @@ use uh1h_fit::fit::joint::Sweeps;
 use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
 use uh1h_fit::fit::schedule_search::{CandidateKind, ScheduleSearch, find_schedule};
 use uh1h_fit::fit::spec::Domain;
+use uh1h_fit::fit::structure_search::{StructureSearch, find_structure};
 use uh1h_fit::fit::validate::{Holdout, validate};
 use uh1h_fit::fit::{FitResult, Outcome, Setup};
 use uh1h_fit::io::write_atomic;
@@ -21,7 +22,7 @@ use uh1h_fit::review::report::write_report_with;
 use uh1h_fit::review::validate::{holdout_markdown, write_holdout_plots};
 
 use super::FitCommand;
-use super::summary::{print_holdout, print_search, print_summary};
+use super::summary::{print_holdout, print_search, print_structure_search, print_summary};
 
 /// The time-domain fit of `record` (with the sweeps' responses when `domain`
 /// is both) from `setup`, written to `out` as the set `name`; with `held`
@@ -106,6 +107,12 @@ pub fn run(
     } else {
         (None, None)
     };
+    let (structure_search, extended) = if cmd.find_structure {
+        let (search, extended) = search_structure(cmd, record, &maneuvers, &spec, &result, name, &held)?;
+        (Some(search), extended)
+    } else {
+        (None, None)
+    };
     // Cross-validation: the fitted set on the maneuvers the fit left out.
     let holdout = match (cmd.holdout, held.is_empty()) {
         (Some(shape), false) => {
@@ -141,6 +148,9 @@ pub fn run(
             if let Some((path, text)) = &scheduled {
                 write_atomic(path, text.as_bytes())?;
             }
+            if let Some((path, text)) = &extended {
+                write_atomic(path, text.as_bytes())?;
+            }
             report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(out), &holdout_md)?);
             if let Some(h) = &holdout {
                 write_holdout_plots(&run_dir, &h.validation)?;
@@ -158,6 +168,7 @@ pub fn run(
         Ok(rrd)
     })?;
     let scheduled_path = scheduled.as_ref().filter(|_| !cmd.dry_run).map(|(p, _)| p.as_path());
+    let extended_path = extended.as_ref().filter(|_| !cmd.dry_run).map(|(p, _)| p.as_path());
     if cmd.json {
         let mut v = result.to_json();
         v["fitted_set"] = serde_json::json!(if cmd.dry_run { None } else { Some(out.display().to_string()) });
@@ -165,12 +176,17 @@ pub fn run(
         v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
         v["schedule_candidates"] = search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
         v["scheduled_set"] = serde_json::json!(scheduled_path.map(|p| p.display().to_string()));
+        v["structure_candidates"] = structure_search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
+        v["structure_set"] = serde_json::json!(extended_path.map(|p| p.display().to_string()));
         v["holdout"] = holdout.as_ref().map_or(serde_json::Value::Null, |h| h.to_json());
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_summary(&result, if cmd.dry_run { None } else { Some(out) });
         if let Some(search) = &search {
             print_search(search, scheduled_path);
+        }
+        if let Some(search) = &structure_search {
+            print_structure_search(search, extended_path);
         }
         if let Some(h) = &holdout {
             print_holdout(h);
@@ -220,4 +236,39 @@ fn search_schedule(
         scheduled = Some((path, fit.fitted_toml(&sname)?));
     }
     Ok((search, scheduled))
+}
+
+/// The search for the dynamics the fit's structure leaves out after the fit
+/// `result` (each candidate validated on `held`), and the set it requires
+/// (its path and text), if any.
+fn search_structure(
+    cmd: &FitCommand,
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    spec: &uh1h_fit::fit::FitSpec,
+    result: &FitResult,
+    name: &str,
+    held: &[Maneuver],
+) -> anyhow::Result<(StructureSearch, Option<(PathBuf, String)>)> {
+    let quiet = cmd.json;
+    let search = find_structure(record, maneuvers, spec, result, held, |k, n, name| {
+        if quiet {
+        } else if n == 0 {
+            eprintln!("  structure search: {name}");
+        } else {
+            eprintln!("  structure candidate {}/{n}: {name}", k + 1);
+        }
+    })?;
+    let mut extended = None;
+    if let Some(best) = search.required()
+        && let Some(fit) = &best.fit
+    {
+        let sname = format!("{name}-structure");
+        let path = cmd.fits_dir.join(format!("{sname}.toml"));
+        cmd.replaceable(&path)?;
+        let mut fit = fit.as_ref().clone();
+        fit.channel_map = result.channel_map.clone();
+        extended = Some((path, fit.fitted_toml(&sname)?));
+    }
+    Ok((search, extended))
 }

@@ -65,6 +65,12 @@
 //! [delays]                # input time delays, s, estimated (shared by all maneuvers)
 //! # lat_cyclic_in = { initial = 0.0, max = 0.2 }
 //!
+//! [structure]             # the model's structure extensions the fit takes (see
+//! extensions = []         # crate::coeffs::structure): "flapping", "inflow",
+//!                         # "delay"; each switched on in the starting set if it
+//!                         # is not, its parameters freed; a starting set that
+//!                         # carries one the list leaves out is an error
+//!
 //! [maneuvers]             # which maneuvers: names may use `*`; empty = all
 //! include = []
 //! exclude = []
@@ -76,7 +82,7 @@ use std::collections::BTreeMap;
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::coeffs::{CoeffError, Coefficients, Kind, entry};
+use crate::coeffs::{CoeffError, Coefficients, Extension, Kind, entry};
 use crate::record::channels::Channel;
 use crate::state::{Axis, StateId};
 
@@ -203,7 +209,15 @@ struct RawSpec {
     #[serde(default)]
     delays: BTreeMap<String, Delay>,
     #[serde(default)]
+    structure: Option<RawStructure>,
+    #[serde(default)]
     maneuvers: ManeuverSelection,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStructure {
+    extensions: Vec<String>,
 }
 
 /// A validated fit specification.
@@ -224,6 +238,9 @@ pub struct FitSpec {
     pub control_offsets: Vec<Axis>,
     /// Controls whose input time delay is estimated.
     pub delays: BTreeMap<Axis, Delay>,
+    /// The structure extensions the fit takes (`[structure]`; `None`: the
+    /// starting set's, parameters held).
+    pub structure: Option<Vec<Extension>>,
     pub maneuvers: ManeuverSelection,
     /// Where it came from, and its text (for provenance).
     pub origin: String,
@@ -391,6 +408,19 @@ impl FitSpec {
             }
             delays.insert(ch, *d);
         }
+        let mut structure = None;
+        if let Some(rs) = &raw.structure {
+            let mut list = Vec::new();
+            for name in &rs.extensions {
+                let e = Extension::from_name(name).ok_or_else(|| {
+                    err(format!("structure: `{name}` is not a structure extension (they are {})", Extension::names()))
+                })?;
+                if !list.contains(&e) {
+                    list.push(e);
+                }
+            }
+            structure = Some(list);
+        }
         Ok(FitSpec {
             options: raw.fit.clone(),
             outputs,
@@ -402,10 +432,91 @@ impl FitSpec {
             initial_conditions: ics,
             control_offsets,
             delays,
+            structure: None,
             maneuvers: raw.maneuvers,
             origin: origin.to_string(),
             text: text.to_string(),
-        })
+        }
+        .with_structure_list(structure))
+    }
+
+    /// The spec with the structure extensions `list` (its `[structure]`
+    /// replaced; its text says so): their parameters freed within their fit
+    /// bounds (the delays as input delays of every control).
+    pub fn with_structure(&self, list: &[Extension]) -> FitSpec {
+        let mut s = self.clone();
+        let names: Vec<&str> = list.iter().map(|e| e.name()).collect();
+        s.text = match s.text.parse::<toml_edit::DocumentMut>() {
+            Ok(mut doc) => {
+                let mut t = toml_edit::Table::new();
+                t.insert("extensions", toml_edit::value(toml_edit::Array::from_iter(names.iter().copied())));
+                doc.insert("structure", toml_edit::Item::Table(t));
+                doc.to_string()
+            }
+            Err(_) => s.text.clone(),
+        };
+        s.with_structure_list(Some(list.to_vec()))
+    }
+
+    fn with_structure_list(mut self, list: Option<Vec<Extension>>) -> FitSpec {
+        use crate::coeffs::structure::{TAU_FLAP, TAU_INFLOW};
+        if let Some(list) = &list {
+            for e in list {
+                let (min, max) = e.fit_bounds_s();
+                match e {
+                    Extension::Flapping | Extension::Inflow => {
+                        let name = if *e == Extension::Flapping { TAU_FLAP } else { TAU_INFLOW };
+                        if !self.free.iter().any(|f| f.name == name) {
+                            self.free.push(Free { name: name.to_string(), min, max, prior: None });
+                        }
+                    }
+                    Extension::Delay => {
+                        for axis in Axis::ALL {
+                            self.delays.entry(axis).or_insert(Delay { initial: 0.0, max });
+                        }
+                    }
+                }
+            }
+        }
+        self.structure = list;
+        self
+    }
+
+    /// The starting set of a fit by this spec from `base`: the spec's
+    /// structure extensions switched on (at their starting values) where the
+    /// set does not carry them.  A set carrying an extension that the spec's
+    /// `[structure]` leaves out contradicts it: an error naming both.
+    pub fn structured_start(&self, base: &Coefficients) -> Result<Coefficients, SpecError> {
+        let Some(list) = &self.structure else { return Ok(base.clone()) };
+        let have = base.structure();
+        if let Some(e) = have.extensions().into_iter().find(|e| !list.contains(e)) {
+            return Err(SpecError::Invalid {
+                origin: self.origin.clone(),
+                message: format!(
+                    "the starting set {} carries the `{e}` structure extension, which the spec's [structure] \
+                     extensions ({}) leave out: list it, or start from a set without it",
+                    base.origin(),
+                    if list.is_empty() {
+                        "none".to_string()
+                    } else {
+                        list.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ")
+                    }
+                ),
+            });
+        }
+        let mut s = *have;
+        for e in list {
+            s = s.with(*e);
+        }
+        // (a time constant below what a fit can integrate starts at the extension's start)
+        for (tau, e) in [(&mut s.tau_flap_s, Extension::Flapping), (&mut s.tau_inflow_s, Extension::Inflow)] {
+            if let Some(t) = tau.as_mut()
+                && *t < e.fit_bounds_s().0
+            {
+                *t = e.start_s();
+            }
+        }
+        base.clone().with_structure(s).map_err(|source| SpecError::Coefficient { origin: self.origin.clone(), source })
     }
 
     /// The spec with free coefficient `name` scheduled on airspeed at `points_kt`
