@@ -162,12 +162,12 @@ states! {
     /// Lagged tail-rotor collective thetaTR, eq. 26.
     ThetaTr => theta_tr_rad,
     /// The flapping of eqs. 6-7 as a tilt of the tip-path plane in control
-    /// axes, x component: a1·u_C/V_C − b1·v_C/V_C (the wind-axis a1, b1 turned
-    /// by the hub wind's direction), reached through the lag of the `flapping`
-    /// structure extension ([`crate::coeffs::Structure`]); held and unused
-    /// without it.
+    /// axes, x component: a1·u_C/V_C + b1·v_C/V_C (the wind-axis a1, b1 taken
+    /// to control axes as eqs. 14-15 take the H and Y forces), reached through
+    /// the lag of the `flapping` structure extension
+    /// ([`crate::coeffs::Structure`]); held and unused without it.
     A1f => a1f_rad,
-    /// Its y component, a1·v_C/V_C + b1·u_C/V_C (see [`StateId::A1f`]).
+    /// Its y component, a1·v_C/V_C − b1·u_C/V_C (see [`StateId::A1f`]).
     B1f => b1f_rad,
     /// Induced part of the inflow ratio (eq. 10's −R8·K_G·T/√(μ²+λ²)) reached
     /// through the lag of the `inflow` structure extension; held and unused

@@ -62,6 +62,17 @@ const FORWARD_STEP_FRACTION: f64 = 1e-2;
 /// input's edge ends the interval.
 const CONTROL_SPAN_IN: f64 = 0.05;
 
+/// Integration steps between refreshes of the model's Jacobians in a fit's
+/// variational sensitivities (0.04 s at 100 Hz).  The unit test
+/// `columns_match_central_differences_of_the_simulation` holds every column
+/// within 1 % of central differences of whole simulations; at 8 steps the
+/// centred R6 column was 0.65 % off.  With the rotor's structure extensions
+/// (lags of 0.1 s in the coupled body-rotor modes) a refresh every 4 steps
+/// put the vertical specific force's column 1.5 % off; every 2 it is within 1 %.
+pub fn refresh_steps(model: &Uh1h) -> usize {
+    if model.has_rotor_states() { 2 } else { 4 }
+}
+
 /// How a parameter moves the flown controls.
 #[derive(Debug, Clone, Copy)]
 pub enum InputChange<'a> {
@@ -853,12 +864,25 @@ mod tests {
     #[test]
     fn columns_match_central_differences_of_the_simulation() {
         for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
-            columns_match_at(&req);
+            columns_match_at(&req, &Coefficients::baseline().unwrap(), "lags.tau_control_axis");
         }
     }
 
-    fn columns_match_at(req: &TrimRequest) {
-        let (model, t) = trimmed(req);
+    /// The same with the rotor's structure extensions on: their states are
+    /// propagated (the 19-state pass), and a time constant's column is right.
+    #[test]
+    fn columns_match_with_the_rotor_extensions() {
+        let s = crate::coeffs::Structure { tau_flap_s: Some(0.1), tau_inflow_s: Some(0.08), delay_s: None };
+        let base = Coefficients::baseline().unwrap().with_structure(s).unwrap();
+        assert!(Uh1h::from_coeffs(&base).unwrap().has_rotor_states());
+        for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
+            columns_match_at(&req, &base, crate::coeffs::structure::TAU_FLAP);
+        }
+    }
+
+    fn columns_match_at(req: &TrimRequest, base: &Coefficients, tau: &str) {
+        let model = Uh1h::from_coeffs(base).unwrap();
+        let t = crate::dynamics::trim::trim(&model, req).unwrap();
         let inputs = doublet(&t);
         let opts = SimOptions { dt_s: 0.01, env: t.environment, ..SimOptions::default() };
         let lambda = t.evaluation.main_rotor.lambda;
@@ -880,22 +904,21 @@ mod tests {
         let mut delayed = inputs.clone();
         delayed.delay_s[2] = 2e-4;
         // Coefficient: the fuselage yaw moment.
-        let mut c = Coefficients::baseline().unwrap();
+        let mut c = base.clone();
         let n1 = c.scalar("fuselage.N1").unwrap();
         let eps_n1 = 1e-3 * n1;
         c.set_scalar("fuselage.N1", n1 + eps_n1).unwrap();
         let m_n1 = Uh1h::from_coeffs(&c).unwrap();
-        let mut c_lo = Coefficients::baseline().unwrap();
+        let mut c_lo = base.clone();
         c_lo.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
         let m_n1_lo = Uh1h::from_coeffs(&c_lo).unwrap();
         // A coefficient whose forcing follows the flown controls (a lag
         // constant's is the lag's error): evaluated at every sample, not
         // interpolated.
-        let tau = "lags.tau_control_axis";
-        let tau0 = Coefficients::baseline().unwrap().scalar(tau).unwrap();
+        let tau0 = base.clone().scalar(tau).unwrap();
         let eps_tau = 1e-3 * tau0;
         let with = |name: &str, v: f64| {
-            let mut c = Coefficients::baseline().unwrap();
+            let mut c = base.clone();
             c.set_scalar(name, v).unwrap();
             Uh1h::from_coeffs(&c).unwrap()
         };
@@ -928,7 +951,7 @@ mod tests {
             Column { dx0: [0.0; N_STATES], inputs: InputChange::None, model: Some(&m_tau), lower: None, eps: eps_tau },
         ];
         let chosen: Vec<usize> = (0..9).collect();
-        for refresh in [1, 4] {
+        for refresh in [1, refresh_steps(&model)] {
             let sens =
                 simulate_sensitivities(&model, &t.state, lambda, &inputs, 0.0, n, &opts, &columns, &chosen, refresh)
                     .unwrap();
@@ -965,7 +988,7 @@ mod tests {
                                 }
                                 5 => (inputs.clone(), inputs.clone(), m_tau.clone(), m_tau_lo.clone(), eps_tau),
                                 _ => {
-                                    let mut cm = Coefficients::baseline().unwrap();
+                                    let mut cm = base.clone();
                                     cm.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
                                     (
                                         inputs.clone(),

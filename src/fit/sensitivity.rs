@@ -22,17 +22,10 @@ use super::problem::{Models, OutputErrorProblem, Predictions};
 use super::spec::SensitivityMethod;
 use crate::dynamics::sim::SampledInputs;
 use crate::dynamics::trim::TrimResult;
-use crate::dynamics::variational::{Column, InputChange, simulate_sensitivities};
+use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
 use crate::model::Uh1h;
 use crate::state::N_STATES;
 use std::sync::atomic::Ordering;
-
-/// Integration steps between refreshes of the model's Jacobians in the
-/// variational sensitivities (0.04 s at 100 Hz).  The suite's
-/// `variational_sensitivities_match_central_differences_...` holds every
-/// column within 1 % of central differences of whole simulations (forward) and
-/// 0.5 % (centred); at 8 steps the centred R6 column was 0.65 % off.
-pub const VARIATIONAL_REFRESH_STEPS: usize = 4;
 
 /// How `perturbed` inputs differ from `nominal` ones, per unit of a parameter
 /// stepped by `eps`: `Some(None)` not at all, `Some(Some(du))` by the same amount
@@ -338,7 +331,7 @@ impl OutputErrorProblem {
                     &opts,
                     &columns,
                     &chosen,
-                    VARIATIONAL_REFRESH_STEPS,
+                    refresh_steps(nominal),
                 )
                 .map_err(sim_err)?;
                 // The maneuver's block, filled here, beside its pass.

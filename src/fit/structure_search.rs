@@ -103,6 +103,12 @@ pub struct StructureSearch {
     /// log-likelihood, whether it converged, and its held-out Theil.
     pub null_nll: f64,
     pub null_converged: bool,
+    /// What the refit that did not converge could still gain, as a
+    /// likelihood-ratio statistic: ten more iterations at its last one's fall
+    /// of cost (zero for a converged refit).  On a record the fit's structure
+    /// cannot explain, its refit often runs out of iterations; a candidate whose
+    /// statistic is far beyond this is required all the same.
+    pub null_slack: f64,
     pub null_holdout_theil: Option<f64>,
 }
 
@@ -110,7 +116,14 @@ impl StructureSearch {
     /// The candidate the data require, if any (the best one; none when the
     /// refit of the fit's own structure did not converge).
     pub fn required(&self) -> Option<&StructureCandidate> {
-        self.candidates.first().filter(|c| self.null_converged && c.required())
+        self.candidates.first().filter(|c| self.comparable(c) && c.required())
+    }
+
+    /// Whether a candidate's test stands against the refit it is compared
+    /// with: a converged one, or one whose remaining fall ([`Self::null_slack`])
+    /// is small beside the candidate's statistic.
+    pub fn comparable(&self, c: &StructureCandidate) -> bool {
+        self.null_converged || c.test.is_some_and(|t| t.statistic > self.null_slack)
     }
 
     /// Whether a candidate flies the held-out maneuvers worse than the fit it
@@ -150,7 +163,7 @@ impl StructureSearch {
                         "overfits": self.overfits(c),
                         "converged": c.converged,
                         "termination": c.termination,
-                        "required": self.null_converged && c.required(),
+                        "required": self.comparable(c) && c.required(),
                         "error": c.error,
                     })
                 })
@@ -219,6 +232,16 @@ pub fn find_structure(
     progress(0, 0, "the fit's structure, refitted");
     let null = super::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
     let nll0 = null.likelihood.nll;
+    let null_slack = if null.converged() {
+        0.0
+    } else {
+        let h = &null.history;
+        let fall = match h.len() {
+            n if n >= 2 => ((h[n - 2].cost - h[n - 1].cost) / h[n - 1].cost).max(0.0),
+            _ => f64::INFINITY,
+        };
+        10.0 * fall * null.likelihood.n_rows as f64
+    };
     let null_holdout_theil = holdout_theil(&null.fitted)?;
 
     let plans: Vec<Extension> = Extension::ALL.into_iter().filter(|e| !base.contains(e)).collect();
@@ -324,7 +347,14 @@ pub fn find_structure(
     for c in candidates.iter_mut().skip(1) {
         c.fit = None;
     }
-    Ok(StructureSearch { base, candidates, null_nll: nll0, null_converged: null.converged(), null_holdout_theil })
+    Ok(StructureSearch {
+        base,
+        candidates,
+        null_nll: nll0,
+        null_converged: null.converged(),
+        null_slack,
+        null_holdout_theil,
+    })
 }
 
 #[cfg(test)]

@@ -27,6 +27,11 @@
 //! | `h_force_k_lm2` | multiplier of −(3/8)λμ²(1+3.33μ) in eq. 2 (1 = report) | - | spec §18 S1 |
 //! | `torque_rate_terms` | adds the shaft-torque rate terms to eq. 4 (0 = report) | - | spec §18 S2 |
 //!
+//! The `flapping` and `inflow` structure extensions ([`super::rotor_lags`])
+//! replace eqs. 6-7's flapping and eq. 10's induced inflow with lagged states
+//! (`flapping_state_rad`, `induced_inflow_state`); the quasi-static values
+//! they follow are outputs.
+//!
 //! Ambiguity A3: the H-force follows HeliSim's grouping −(μλθ0/2)(1 − 2μ/(3π)) and
 //! the derivation's placement of μa1/16 inside the p_C group; no fudge factors, no
 //! twist.  A14: below `hover_guard_ft_s` the wind direction cosines are (−1, 0) in
@@ -225,11 +230,14 @@ impl MainRotor {
         let (r4, r6) = (self.r4_s, self.r6_s);
         let a1 = (mu * (8.0 * theta0 / 3.0 + 2.0 * lambda) + r4 * p_c - r6 * q_c) / (1.0 - 0.5 * mu2); // eq. 6
         let b1 = ((4.0 / 3.0) * mu * a0 - r4 * q_c - r6 * p_c) / (1.0 + 0.5 * mu2); // eq. 7
-        // As a tilt in control axes (turned by the wind direction), and the
-        // `flapping` extension's lagged tilt turned back into wind axes.
-        let flap_qs = [a1 * cx - b1 * cy, a1 * cy + b1 * cx];
+        // As a tilt in control axes, taken from the wind axes as the forces are
+        // (eqs. 14-15: a1 along the wind, b1 as the Y force; the map is its own
+        // inverse), and the `flapping` extension's lagged tilt taken back.  (A
+        // proper rotation instead would turn the state with twice the wind's
+        // direction: a hover with yaw then flew spurious flapping.)
+        let flap_qs = [a1 * cx + b1 * cy, a1 * cy - b1 * cx];
         let (a1, b1) = match flapping_state_rad {
-            Some([fx, fy]) => (fx * cx + fy * cy, -fx * cy + fy * cx),
+            Some([fx, fy]) => (fx * cx + fy * cy, fx * cy - fy * cx),
             None => (a1, b1),
         };
 
@@ -346,6 +354,43 @@ mod tests {
         // The only in-plane force at hover is the coning term -a0*(b1/6 - mu a0/4) = 0.
         assert!(out.h_force_lb.abs() < 1e-9 && out.y_force_lb.abs() < 1e-9);
         assert!(out.thrust_lb > 5000.0 && out.torque_ft_lb > 0.0);
+    }
+
+    /// The `flapping` extension's state is a tilt in the control axes, which do
+    /// not turn with the hub wind: in hover, the quasi-static tilt that body
+    /// rates give is the same whatever way a light wind blows through the
+    /// hub, and a state equal to it gives back eqs. 6-7's flapping.
+    #[test]
+    fn the_flapping_state_does_not_turn_with_the_wind() {
+        let r = rotor();
+        let at = |deg: f64, state: Option<[f64; 2]>| {
+            let (s, c) = deg.to_radians().sin_cos();
+            r.evaluate(&MainRotorInput {
+                u_ft_s: 0.01 * c,
+                v_ft_s: 0.01 * s,
+                p_rad_s: 0.1,
+                q_rad_s: -0.05,
+                flapping_state_rad: state,
+                ..hover_input(0.0963)
+            })
+            .unwrap()
+        };
+        let reference = at(0.0, None).flapping_quasi_static_rad;
+        assert!(reference[0].abs() > 1e-3 && reference[1].abs() > 1e-3, "{reference:?}");
+        for deg in [37.0, 90.0, 200.0, 300.0] {
+            let e = at(deg, None);
+            for k in 0..2 {
+                assert!(
+                    (e.flapping_quasi_static_rad[k] - reference[k]).abs() < 2e-5,
+                    "{deg}°: {:?} vs {reference:?}",
+                    e.flapping_quasi_static_rad
+                );
+            }
+            let lagged = at(deg, Some(e.flapping_quasi_static_rad));
+            assert!((lagged.a1_rad - e.a1_rad).abs() < 1e-14 && (lagged.b1_rad - e.b1_rad).abs() < 1e-14);
+            assert!((lagged.loads.l_ft_lb - e.loads.l_ft_lb).abs() < 1e-9 * e.loads.l_ft_lb.abs().max(1.0));
+            assert!((lagged.loads.m_ft_lb - e.loads.m_ft_lb).abs() < 1e-9 * e.loads.m_ft_lb.abs().max(1.0));
+        }
     }
 
     #[test]

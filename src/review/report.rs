@@ -129,8 +129,9 @@ pub fn method_markdown(r: &FitResult) -> String {
             "**Only {white} of {channels} channels' residuals pass the whiteness check.** Output error takes every \
              deviation for measurement noise; residuals correlated in time are what flight in turbulence (or \
              dynamics the model lacks) leaves, and the estimates and bounds below are then poor. Refit with the \
-             filter-error method: `uh1h-fit fit {} --method filter-error`.\n",
-            r.record
+             filter-error method: `uh1h-fit fit {} --method filter-error`; if the air was still, find the \
+             dynamics the model's structure lacks: `uh1h-fit fit {} --find-structure`.\n",
+            r.record, r.record
         );
     }
     s
@@ -165,6 +166,21 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     if let Some(f) = fitted_set {
         let _ = writeln!(s, "| fitted set | `{}` |", f.display());
     }
+    let structure = r.fitted.structure();
+    let _ = writeln!(
+        s,
+        "| model structure | {} |",
+        if structure.is_report() {
+            "TM-73254's (no extension)".to_string()
+        } else {
+            structure
+                .parameters()
+                .iter()
+                .map(|(n, v)| format!("`{n}` {}", crate::text::sig(*v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    );
     let _ = writeln!(
         s,
         "| estimator | {} |",
@@ -479,6 +495,85 @@ pub fn search_markdown(search: &ScheduleSearch) -> String {
         }
         None => {
             let _ = writeln!(s, "No candidate is required: one set serves every condition.");
+        }
+    }
+    let _ = writeln!(s);
+    s
+}
+
+/// The search for the structure extension the data need (`fit
+/// --find-structure`): its candidates, best first, and its verdict.
+pub fn structure_markdown(search: &crate::fit::structure_search::StructureSearch) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Structure candidates");
+    let _ = writeln!(s);
+    let base = if search.base.is_empty() {
+        "TM-73254's structure".to_string()
+    } else {
+        search.base.iter().map(|e| format!("`{}`", e.name())).collect::<Vec<_>>().join(", ")
+    };
+    let _ = writeln!(
+        s,
+        "Each candidate adds one structure extension to the fit's ({base}), its parameters freed, refitted \
+         from the fit's estimate; likelihood ratio against the fit's structure refitted the same way, divided \
+         by the colored-residual variance ratio of the added parameters (k), p-value adjusted for the {} \
+         candidates tried (Holm).",
+        search.candidates.len()
+    );
+    let _ = writeln!(s);
+    let held = search.null_holdout_theil.is_some();
+    if held {
+        let _ = writeln!(
+            s,
+            "| candidate | p-value | ΔBIC | k | parameters | held-out Theil (without) | residual variance fall |"
+        );
+        let _ = writeln!(s, "|---|---:|---:|---:|---|---:|---|");
+    } else {
+        let _ = writeln!(s, "| candidate | p-value | ΔBIC | k | parameters | residual variance fall |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---|---|");
+    }
+    for c in &search.candidates {
+        let Some(t) = c.test else {
+            let _ = writeln!(
+                s,
+                "| `{}` | failed: {} | | | |{} |",
+                c.extension.name(),
+                c.error.as_deref().unwrap_or(&c.termination),
+                if held { " |" } else { "" }
+            );
+            continue;
+        };
+        let holdout = match (c.holdout_theil, search.null_holdout_theil) {
+            (Some(a), Some(b)) => format!(" {a:.4} ({b:.4}){} |", if search.overfits(c) { ", overfits" } else { "" }),
+            _ if held => " |".into(),
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "| `{}` | {:.2e} | {:.1} | {:.1} | {} |{holdout} {}{} |",
+            c.extension.name(),
+            c.p_adjusted,
+            t.delta_bic,
+            t.correction,
+            c.parameters_text(),
+            c.fall_text(),
+            if c.converged { "" } else { " (not converged)" }
+        );
+    }
+    let _ = writeln!(s);
+    match search.required() {
+        Some(c) => {
+            let _ = writeln!(s, "The data require the `{}` extension: {}.", c.extension.name(), c.parameters_text());
+        }
+        None if !search.candidates.first().is_some_and(|c| search.comparable(c)) => {
+            let _ = writeln!(
+                s,
+                "No verdict: the refit of the fit's own structure did not converge and could still fall as far as \
+                 the best candidate's likelihood ratio."
+            );
+        }
+        None => {
+            let _ = writeln!(s, "No extension is required: the fit's structure explains the record.");
         }
     }
     let _ = writeln!(s);

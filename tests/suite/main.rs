@@ -17,6 +17,8 @@
 //! - `review`: the Rerun recording read back, the report against its snapshot;
 //! - `schedule`: the conditions' split, the schedule search and the trade-off
 //!   front;
+//! - `structure`: the model's structure extensions and the search for the one
+//!   a record needs;
 //! - `validate`: proof of match, a set flown against a record.
 
 mod acceptance;
@@ -32,4 +34,5 @@ mod freq;
 mod ingest;
 mod review;
 mod schedule;
+mod structure;
 mod validate;

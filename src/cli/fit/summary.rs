@@ -137,12 +137,21 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
             if search.overfits(c) {
                 println!("  but its set flies the held-out maneuvers worse than the fit's: check it on other data");
             }
+            if !search.null_converged {
+                println!(
+                    "  (the refit of the fit's own structure did not converge: ten more of its last iterations would gain a \
+                     likelihood ratio of {:.0}, against the candidate's {:.0})",
+                    search.null_slack,
+                    c.test.map_or(f64::NAN, |t| t.statistic)
+                );
+            }
             if let Some(p) = written {
                 println!("extended set written to {}", p.display());
             }
         }
-        None if !search.null_converged => println!(
-            "no verdict: the refit of the fit's own structure did not converge, so the candidates' likelihood ratios are not comparable"
+        None if !search.candidates.first().is_some_and(|c| search.comparable(c)) => println!(
+            "no verdict: the refit of the fit's own structure did not converge and could still fall by as much as the \
+             best candidate's likelihood ratio, so the two are not comparable"
         ),
         None => println!(
             "no extension is required (p < {:.0e}, a lower BIC and a condition's residual variance {:.0} % lower): the \
@@ -175,7 +184,7 @@ fn print_method(r: &FitResult) {
     } else if r.recommends_filter_error() {
         println!(
             "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics the \
-             model lacks): refit with --method filter-error"
+             model lacks): refit with --method filter-error, or find the structure the data need with --find-structure"
         );
         println!();
     }

@@ -122,7 +122,10 @@ pub fn run(
         }
         _ => None,
     };
-    let holdout_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
+    let mut extra_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
+    if let Some(s) = &structure_search {
+        extra_md.push_str(&uh1h_fit::review::report::structure_markdown(s));
+    }
     // A signal during the fit's last phase: stop before anything is written.
     uh1h_fit::interrupt::check()?;
     let mut report = None;
@@ -151,7 +154,7 @@ pub fn run(
             if let Some((path, text)) = &extended {
                 write_atomic(path, text.as_bytes())?;
             }
-            report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(out), &holdout_md)?);
+            report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(out), &extra_md)?);
             if let Some(h) = &holdout {
                 write_holdout_plots(&run_dir, &h.validation)?;
             }
