@@ -271,7 +271,10 @@ fn insensitivity_of(m: &DMatrix<f64>) -> Vec<f64> {
 fn directions_of(problem: &OutputErrorProblem, theta: &DVector<f64>, m: &DMatrix<f64>) -> (Vec<Direction>, Vec<f64>) {
     let n = theta.len();
     let coef: Vec<usize> = (0..n).filter(|&i| problem.params[i].kind.is_coefficient()).collect();
-    let nuis: Vec<usize> = (0..n).filter(|i| !coef.contains(i)).collect();
+    // (a nuisance parameter without information, as a filter-error fit's can
+    // be at its start, has none to take: with it the nuisance block would be
+    // singular and every direction NaN)
+    let nuis: Vec<usize> = (0..n).filter(|i| !coef.contains(i) && m[(*i, *i)] > 0.0).collect();
     let sub = |rows: &[usize], cols: &[usize]| DMatrix::from_fn(rows.len(), cols.len(), |a, b| m[(rows[a], cols[b])]);
     let m_cc = sub(&coef, &coef);
     let schur = if nuis.is_empty() {

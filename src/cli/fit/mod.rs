@@ -62,7 +62,7 @@ pub struct FitCommand {
     /// tau_inflow_s), `delay` (an equivalent time delay on each control);
     /// comma-separated.  Replaces the spec's `[structure]`.
     #[arg(long, value_name = "NAME[,NAME]", value_parser = parse_structure)]
-    pub structure: Option<Vec<uh1h_fit::coeffs::Extension>>,
+    pub structure: Option<Extensions>,
     /// After the fit, find the dynamics the model's structure leaves out: refit
     /// with each structure extension the fit does not take, rank them by the
     /// likelihood-ratio test (p-value, BIC), with --holdout validate each on the
@@ -108,9 +108,13 @@ pub struct FitCommand {
     pub holdout: Option<Shape>,
 }
 
+/// The structure extensions `--structure` names (one value: a list).
+#[derive(Debug, Clone)]
+pub struct Extensions(pub Vec<uh1h_fit::coeffs::Extension>);
+
 /// A list of structure extensions as `--structure` takes it.
-fn parse_structure(s: &str) -> Result<Vec<uh1h_fit::coeffs::Extension>, String> {
-    uh1h_fit::coeffs::Structure::parse_names(s)
+fn parse_structure(s: &str) -> Result<Extensions, String> {
+    uh1h_fit::coeffs::Structure::parse_names(s).map(Extensions)
 }
 
 /// A maneuver shape as `--holdout` takes it.
@@ -174,7 +178,7 @@ impl FitCommand {
         if self.find_structure && domain != Domain::Time {
             bail!("--find-structure searches a time-domain fit; it does not combine with --domain {}", domain.name());
         }
-        if let Some(list) = &self.structure {
+        if let Some(Extensions(list)) = &self.structure {
             setup.spec = setup.spec.with_structure(list);
         }
         // (a fit with nothing to fit says only that, before the check's notes)
