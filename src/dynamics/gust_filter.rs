@@ -36,8 +36,15 @@ pub const FILTER_STATES: [StateId; 15] = [
 /// The Dryden shaping filters' states: u's one, v's and w's two each (as
 /// [`crate::turbulence::Gust`] flies them).
 pub const N_GUST: usize = 5;
-/// The filter's states: [`FILTER_STATES`] and the gusts' shaping states.
-pub const N_FILTER: usize = FILTER_STATES.len() + N_GUST;
+/// The model states a filter of `model` corrects: [`FILTER_STATES`], and the
+/// rotor states of the structure extensions where the model integrates them.
+pub fn filter_states(model: &Uh1h) -> Vec<StateId> {
+    let mut v = FILTER_STATES.to_vec();
+    if model.has_rotor_states() {
+        v.extend([StateId::A1f, StateId::B1f, StateId::LambdaI]);
+    }
+    v
+}
 
 /// The gust velocities (u, v, w) of the shaping states: u = x_u;
 /// v = √3 x_v1 + (1 − √3) x_v2, and w alike.
@@ -65,9 +72,12 @@ fn gust_dynamics(tc: [f64; 3], sigma: [f64; 3]) -> (DMatrix<f64>, [f64; N_GUST])
 /// A maneuver's steady-state filter.
 #[derive(Debug, Clone)]
 pub struct Gain {
-    /// N_FILTER × outputs.
+    /// The model states it corrects ([`filter_states`]), in its rows' order;
+    /// the gusts' shaping states follow them.
+    pub states: Vec<StateId>,
+    /// (states + N_GUST) × outputs.
     pub k: DMatrix<f64>,
-    /// outputs × N_FILTER (the linearised outputs).
+    /// outputs × (states + N_GUST) (the linearised outputs).
     pub c: DMatrix<f64>,
     /// The shaping states' transition over one sample (N_GUST × N_GUST).
     pub gust_phi: DMatrix<f64>,
@@ -109,12 +119,14 @@ pub fn steady_gain(
     let env = t.environment;
     let ls = linear_system(model, &t.state, &t.controls, &env, lambda).map_err(GainError::Linearisation)?;
     let (bg, dg) = gust_jacobians(model, &t.state, &t.controls, &env, lambda).map_err(GainError::Linearisation)?;
-    let nf = FILTER_STATES.len();
-    let mut a = DMatrix::<f64>::zeros(N_FILTER, N_FILTER);
+    let states = filter_states(model);
+    let nf = states.len();
+    let n_filter = nf + N_GUST;
+    let mut a = DMatrix::<f64>::zeros(n_filter, n_filter);
     let mix = gust_mix();
     let (ag, qg) = gust_dynamics(tc, sigma);
-    for (i, si) in FILTER_STATES.iter().enumerate() {
-        for (j, sj) in FILTER_STATES.iter().enumerate() {
+    for (i, si) in states.iter().enumerate() {
+        for (j, sj) in states.iter().enumerate() {
             a[(i, j)] = ls.a[(si.index(), sj.index())];
         }
         for s in 0..N_GUST {
@@ -127,10 +139,10 @@ pub fn steady_gain(
         }
     }
     let n_out = outputs.len();
-    let mut c = DMatrix::<f64>::zeros(n_out, N_FILTER);
+    let mut c = DMatrix::<f64>::zeros(n_out, n_filter);
     for (o, ch) in outputs.iter().enumerate() {
         let Some(k) = ch.output_index() else { continue };
-        for (j, sj) in FILTER_STATES.iter().enumerate() {
+        for (j, sj) in states.iter().enumerate() {
             c[(o, j)] = ls.c[(k, sj.index())];
         }
         for s in 0..N_GUST {
@@ -139,7 +151,7 @@ pub fn steady_gain(
     }
     let dt = dt_s;
     let phi = expm(&a, dt);
-    let mut q = DMatrix::<f64>::zeros(N_FILTER, N_FILTER);
+    let mut q = DMatrix::<f64>::zeros(n_filter, n_filter);
     for s in 0..N_GUST {
         q[(nf + s, nf + s)] = qg[s] * dt;
     }
@@ -152,7 +164,7 @@ pub fn steady_gain(
     // diag(KC) ≤ 1: a gain that over-corrects a state is scaled back to 1.
     let kc = &k * &c;
     let (mut max_kc, mut bound) = (0.0f64, 0);
-    for i in 0..N_FILTER {
+    for i in 0..n_filter {
         let d = kc[(i, i)];
         max_kc = max_kc.max(d);
         if d > 1.0 {
@@ -160,5 +172,5 @@ pub fn steady_gain(
             bound += 1;
         }
     }
-    Ok(Gain { k, c, gust_phi: expm(&ag, dt), max_kc, bound, cpc })
+    Ok(Gain { states, k, c, gust_phi: expm(&ag, dt), max_kc, bound, cpc })
 }

@@ -280,3 +280,49 @@ fn validate_tells_the_extended_truth_from_the_report_structure() {
     let (_, w_report) = worst(&flightdata("sample-truth.toml"));
     assert!(w_report > 3.0, "without flapping the worst RMS error is only {w_report:.2} times the noise");
 }
+
+/// The filter-error method takes the extensions (its gain corrects the rotor
+/// states too): a record flown with flapping in light turbulence gives the
+/// lag back within its bounds.
+#[test]
+fn the_filter_error_method_fits_an_extension_in_turbulence() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = truth_with(dir.path(), "flapping", "flapping = { tau_flap_s = 0.12 }");
+    let out = dir.path().join("turbulent.mcap");
+    let (code, _, err) = run_cli(&[
+        "synth",
+        "--coeffs",
+        &truth,
+        "--plan",
+        &flightdata("flight-test-plan.toml"),
+        "--seed",
+        "4",
+        "--turbulence",
+        "light",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let d = dir.path().to_str().unwrap();
+    let (code, json, err) = run_cli(&[
+        "fit",
+        out.to_str().unwrap(),
+        "--method",
+        "filter-error",
+        "--structure",
+        "flapping",
+        "--fits-dir",
+        d,
+        "--reports-dir",
+        d,
+        "--no-recording",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let p = &j["coefficients"][uh1h_fit::coeffs::structure::TAU_FLAP];
+    assert_eq!(p["unit"], serde_json::json!("s"), "{}", j["coefficients"]);
+    let (got, se) = (num(&p["estimate"]), num(&p["std_error"]));
+    eprintln!("filter error in light turbulence: tau_flap_s {got:.5} ± {se:.5} (truth 0.12)");
+    assert!(((got - 0.12) / se).abs() < 3.0, "tau_flap_s {got} ± {se}");
+}

@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex, RwLock};
 
 use nalgebra::DVector;
 
-use crate::dynamics::gust_filter::{FILTER_STATES, Gain, N_GUST, gust_mix, steady_gain};
+use crate::dynamics::gust_filter::{Gain, N_GUST, gust_mix, steady_gain};
 use crate::dynamics::integrate::Method;
 use crate::dynamics::sim::{InputSource, SimError, outputs};
 use crate::dynamics::trim::TrimResult;
@@ -237,12 +237,12 @@ impl FilterErrorProblem {
                 break;
             }
             // The correction.
-            for (i, s) in FILTER_STATES.iter().enumerate() {
+            for (i, s) in gain.states.iter().enumerate() {
                 let d: f64 = (0..n_out).map(|o| gain.k[(i, o)] * nu[o]).sum();
                 x[*s] += d;
             }
             for (s, v) in shaping.iter_mut().enumerate() {
-                *v += (0..n_out).map(|o| gain.k[(FILTER_STATES.len() + s, o)] * nu[o]).sum::<f64>();
+                *v += (0..n_out).map(|o| gain.k[(gain.states.len() + s, o)] * nu[o]).sum::<f64>();
             }
             env.gust_body_ft_s = gust_of(&shaping);
             let e1 =

@@ -6,7 +6,6 @@
 use nalgebra::DVector;
 
 use super::problem::FilterErrorProblem;
-use crate::dynamics::gust_filter::FILTER_STATES;
 use crate::fit::error::FitError;
 use crate::fit::jacobian::BlockJacobian;
 use crate::fit::noise::NoiseModel;
@@ -208,7 +207,7 @@ fn compensate(
         let gain = problem.filter_gain(models.of(mi), &t, theta, mi)?;
         // (the outputs' column of the axis' first shaping state: a multiple of
         // the gust's own, which the ratio below does not see)
-        let col = FILTER_STATES.len() + [0, 1, 3][axis.index()];
+        let col = gain.states.len() + [0, 1, 3][axis.index()];
         let (mut num, mut den) = (0.0, 0.0);
         for o in 0..oe.outputs.len() {
             let w = gain.c[(o, col)].powi(2) / r_old[o];
