@@ -276,3 +276,41 @@ impl QuasiStatic {
 pub fn reduced_names() -> Vec<&'static str> {
     reduced().into_iter().map(StateId::name).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coeffs::{Coefficients, Structure};
+    use crate::dynamics::trim::{TrimRequest, trim};
+
+    /// The `delay` extension multiplies a control's responses by e^(−jωτ) and
+    /// leaves the others; the rotor extensions switched off leave the
+    /// eigenvalues the report's, switched on add their modes.
+    #[test]
+    fn the_extensions_reach_the_linear_system() {
+        let base = Coefficients::baseline().unwrap();
+        let at = |c: &Coefficients| {
+            let m = Uh1h::from_coeffs(c).unwrap();
+            let t = trim(&m, &TrimRequest::level(101.0)).unwrap();
+            linear_system(&m, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap()
+        };
+        let plain = at(&base);
+        let delays = [0.0, 0.0, 0.1, 0.0];
+        let delayed =
+            at(&base.clone().with_structure(Structure { delay_s: Some(delays), ..Structure::default() }).unwrap());
+        let f = [0.3, 1.0, 2.5];
+        let p = N_OUTPUTS.min(3);
+        for input in 0..4 {
+            let (a, b) = (plain.response(p, input, &f), delayed.response(p, input, &f));
+            for (k, &fk) in f.iter().enumerate() {
+                let want = a[k] * Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * fk * delays[input]);
+                assert!((b[k] - want).norm() < 1e-9 * a[k].norm().max(1e-12), "input {input} at {fk} Hz");
+            }
+        }
+        let n_plain = reduced_eigenvalues(&plain.a).len();
+        let rotor = Structure { tau_flap_s: Some(0.1), tau_inflow_s: Some(0.1), ..Structure::default() };
+        let extended = at(&base.clone().with_structure(rotor).unwrap());
+        assert_eq!(reduced_eigenvalues(&extended.a).len(), n_plain + 3, "the rotor states add three modes");
+        assert_eq!(n_plain, 14, "the report's reduced system");
+    }
+}

@@ -260,7 +260,8 @@ fn a_record_the_report_structure_explains_needs_no_extension() {
 
 /// `validate`: the truth with flapping passes every maneuver of its record to
 /// the sensor noise; the report's structure (the sample's truth, without
-/// flapping) leaves hover's residuals several times the noise.
+/// flapping) leaves residuals several times the noise; the report's baseline
+/// fails.
 #[test]
 fn validate_tells_the_extended_truth_from_the_report_structure() {
     let dir = tempfile::tempdir().unwrap();
@@ -279,6 +280,9 @@ fn validate_tells_the_extended_truth_from_the_report_structure() {
     assert!(w < 1.4, "the extended truth's worst RMS error is {w:.2} times the noise");
     let (_, w_report) = worst(&flightdata("sample-truth.toml"));
     assert!(w_report > 3.0, "without flapping the worst RMS error is only {w_report:.2} times the noise");
+    let baseline = format!("{}/fits/tm73254-baseline.toml", env!("CARGO_MANIFEST_DIR"));
+    let (code, w_baseline) = worst(&baseline);
+    assert_eq!(code, 1, "the report's baseline fails some maneuver (worst RMS {w_baseline:.1} times the noise)");
 }
 
 /// The filter-error method takes the extensions (its gain corrects the rotor
