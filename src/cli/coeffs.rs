@@ -21,7 +21,8 @@ impl CoeffsCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let c = self.model.coefficients()?;
         println!("# {}", c.origin());
-        for (name, value) in c.scalars() {
+        // (the structure extensions' parameters, where the set carries them, after the schema's)
+        for (name, value) in c.scalars().chain(c.structure().parameters()) {
             if self.filter.as_deref().is_some_and(|f| !name.contains(f)) {
                 continue;
             }

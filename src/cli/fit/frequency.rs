@@ -23,11 +23,19 @@ pub fn run(
     out: &Path,
     compat: Option<CompatApplied>,
 ) -> anyhow::Result<ExitCode> {
-    let start = analyse_record(record, &setup.detection.maneuvers, &setup.base)?;
+    if setup.spec.structure.as_ref().is_some_and(|l| l.contains(&uh1h_fit::coeffs::Extension::Delay)) {
+        anyhow::bail!(
+            "the frequency-domain fit estimates coefficients, not input delays: the `delay` structure extension is fitted \
+             in the time domain (--domain time or both)"
+        );
+    }
+    // (the spec's structure extensions switched on in the starting set)
+    let base = setup.spec.structured_start(&setup.base)?;
+    let start = analyse_record(record, &setup.detection.maneuvers, &base)?;
     for w in &start.warnings {
         eprintln!("warning: {w}");
     }
-    let mut fit = fit_frequency(&start, record, &setup.detection.maneuvers, &setup.base, &setup.spec)?;
+    let mut fit = fit_frequency(&start, record, &setup.detection.maneuvers, &base, &setup.spec)?;
     fit.compat = compat;
     if fit.outcome == Outcome::Diverged {
         anyhow::bail!(
@@ -48,7 +56,7 @@ pub fn run(
         super::warn_if_replacing_converged(out, fit.converged());
         write_atomic(out, text.as_bytes())?;
         let dir = cmd.review.run_dir(name)?;
-        report = Some(write_fit_review(&dir, &fit, &setup.base, &start, &after)?);
+        report = Some(write_fit_review(&dir, &fit, &base, &start, &after)?);
     }
     if cmd.json {
         let mut v = fit.to_json();
