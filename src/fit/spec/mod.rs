@@ -461,6 +461,12 @@ impl FitSpec {
     fn with_structure_list(mut self, list: Option<Vec<Extension>>) -> FitSpec {
         use crate::coeffs::structure::{TAU_FLAP, TAU_INFLOW};
         if let Some(list) = &list {
+            // (a lag a replaced list no longer takes is no longer free)
+            for (e, name) in [(Extension::Flapping, TAU_FLAP), (Extension::Inflow, TAU_INFLOW)] {
+                if !list.contains(&e) {
+                    self.free.retain(|f| f.name != name);
+                }
+            }
             for e in list {
                 let (min, max) = e.fit_bounds_s();
                 match e {
@@ -680,5 +686,34 @@ mod tests {
         assert!(glob("tail-?.mcap", "tail-a.mcap"));
         assert!(!glob("tail-?.mcap", "tail-ab.mcap") && !glob("tail-?.mcap", "tail-.mcap"));
         assert!(glob("tail-?.mcap", "tail-é.mcap"), "one character, not one byte");
+    }
+
+    #[test]
+    fn a_structure_frees_its_parameters_and_is_checked_against_the_set() {
+        use crate::coeffs::structure::{TAU_FLAP, TAU_INFLOW};
+        let text = format!("{DEFAULT_SPEC}\n[structure]\nextensions = [\"flapping\", \"delay\"]\n");
+        let s = FitSpec::from_toml_str(&text, "s.toml").unwrap();
+        assert_eq!(s.structure, Some(vec![Extension::Flapping, Extension::Delay]));
+        let f = s.free.iter().find(|f| f.name == TAU_FLAP).unwrap();
+        assert_eq!((f.min, f.max), Extension::Flapping.fit_bounds_s());
+        assert_eq!(s.delays.len(), 4);
+        // Replaced: the lag of the extension left out is no longer free, and the
+        // text (the provenance) says the new list.
+        let r = s.with_structure(&[Extension::Inflow]);
+        assert!(!r.free.iter().any(|f| f.name == TAU_FLAP) && r.free.iter().any(|f| f.name == TAU_INFLOW));
+        assert_eq!(FitSpec::from_toml_str(&r.text, "r").unwrap().structure, Some(vec![Extension::Inflow]));
+        // The starting set gets the extensions; one that carries another is refused.
+        let start = r.structured_start(&Coefficients::baseline().unwrap()).unwrap();
+        assert_eq!(start.structure().tau_inflow_s, Some(Extension::Inflow.start_s()));
+        let flapping = Coefficients::baseline()
+            .unwrap()
+            .with_structure(crate::coeffs::Structure { tau_flap_s: Some(0.1), ..Default::default() })
+            .unwrap();
+        let e = r.structured_start(&flapping).unwrap_err().to_string();
+        assert!(e.contains("`flapping`") && e.contains("inflow"), "{e}");
+        let e = FitSpec::from_toml_str(&format!("{DEFAULT_SPEC}\n[structure]\nextensions = [\"wake\"]\n"), "w.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("wake") && e.contains("w.toml"), "{e}");
     }
 }
