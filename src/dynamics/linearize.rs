@@ -300,10 +300,10 @@ mod tests {
             at(&base.clone().with_structure(Structure { delay_s: Some(delays), ..Structure::default() }).unwrap());
         let f = [0.3, 1.0, 2.5];
         let p = N_OUTPUTS.min(3);
-        for input in 0..4 {
+        for (input, delay) in delays.iter().enumerate() {
             let (a, b) = (plain.response(p, input, &f), delayed.response(p, input, &f));
             for (k, &fk) in f.iter().enumerate() {
-                let want = a[k] * Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * fk * delays[input]);
+                let want = a[k] * Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * fk * delay);
                 assert!((b[k] - want).norm() < 1e-9 * a[k].norm().max(1e-12), "input {input} at {fk} Hz");
             }
         }
