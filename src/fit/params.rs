@@ -105,6 +105,9 @@ pub struct Param {
     pub scale: f64,
 }
 
+/// The shortest structure-extension lag a fit frees, in simulation steps.
+pub const LAG_STEPS_MIN: f64 = 0.8;
+
 /// The parameters of a fit of `maneuvers` with `outputs` by `spec`, from the
 /// starting set `base`, in their vector order: coefficients, delays, biases,
 /// initial-condition offsets, control offsets.
@@ -135,14 +138,25 @@ pub fn parameters(
             })
             .collect::<Result<Vec<_>, FitError>>()?;
         let unit = crate::coeffs::unit_of(&f.name).unwrap_or("").to_string();
+        // A structure extension's lag no shorter than the simulation's step can
+        // integrate (RK4 on a lag of τ is stable to τ ≈ dt/2.8; the coupled
+        // rotor-body modes are faster than the lag alone).
+        let lower = if [crate::coeffs::structure::TAU_FLAP, crate::coeffs::structure::TAU_INFLOW]
+            .contains(&f.name.as_str())
+        {
+            let dt = maneuvers.iter().map(|m| m.dt_s).fold(0.0, f64::max);
+            f.min.max(LAG_STEPS_MIN * dt)
+        } else {
+            f.min
+        };
         let Some(points_kt) = spec.schedule_points(&f.name, base) else {
             let scale = v.abs().max(0.01 * (f.max - f.min));
             params.push(Param {
                 kind: ParamKind::Coefficient { name: f.name.clone(), ties, point: None },
                 label: f.name.clone(),
                 unit,
-                initial: v,
-                lower: f.min,
+                initial: v.max(lower),
+                lower,
                 upper: f.max,
                 prior: f.prior,
                 step: 1e-4 * scale,
