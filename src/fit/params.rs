@@ -141,14 +141,13 @@ pub fn parameters(
         // A structure extension's lag no shorter than the simulation's step can
         // integrate (RK4 on a lag of τ is stable to τ ≈ dt/2.8; the coupled
         // rotor-body modes are faster than the lag alone).
-        let lower = if [crate::coeffs::structure::TAU_FLAP, crate::coeffs::structure::TAU_INFLOW]
-            .contains(&f.name.as_str())
-        {
-            let dt = maneuvers.iter().map(|m| m.dt_s).fold(0.0, f64::max);
-            f.min.max(LAG_STEPS_MIN * dt)
-        } else {
-            f.min
-        };
+        let lower =
+            if [crate::coeffs::structure::TAU_FLAP, crate::coeffs::structure::TAU_INFLOW].contains(&f.name.as_str()) {
+                let dt = maneuvers.iter().map(|m| m.dt_s).fold(0.0, f64::max);
+                f.min.max(LAG_STEPS_MIN * dt)
+            } else {
+                f.min
+            };
         let Some(points_kt) = spec.schedule_points(&f.name, base) else {
             let scale = v.abs().max(0.01 * (f.max - f.min));
             params.push(Param {
