@@ -96,6 +96,8 @@ impl StructureCandidate {
 /// The search's outcome: every candidate, best first.
 #[derive(Debug, Clone)]
 pub struct StructureSearch {
+    /// The record searched.
+    pub record: String,
     /// The structure the candidates extend (the fit's).
     pub base: Vec<Extension>,
     pub candidates: Vec<StructureCandidate>,
@@ -348,6 +350,7 @@ pub fn find_structure(
         c.fit = None;
     }
     Ok(StructureSearch {
+        record: record.source.clone(),
         base,
         candidates,
         null_nll: nll0,

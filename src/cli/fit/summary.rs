@@ -148,6 +148,15 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
             if let Some(p) = written {
                 println!("extended set written to {}", p.display());
             }
+            if search.candidates.len() > 1 {
+                let mut with: Vec<&str> = search.base.iter().map(|e| e.name()).collect();
+                with.push(c.extension.name());
+                println!(
+                    "  (the search adds one extension; to look for another beside it: fit {} --structure {} --find-structure)",
+                    search.record,
+                    with.join(",")
+                );
+            }
         }
         None if !search.candidates.first().is_some_and(|c| search.comparable(c)) => println!(
             "no verdict: the refit of the fit's own structure did not converge and could still fall by as much as the \
