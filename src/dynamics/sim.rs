@@ -119,6 +119,29 @@ impl InputSource for SampledInputs {
     }
 }
 
+/// The shortest structure-extension lag a simulation flies, in time steps.
+pub const MIN_LAG_STEPS: f64 = 0.8;
+
+/// A structure extension's lag that a step of `dt_s` cannot integrate (RK4 on
+/// a lag of τ is stable to τ ≈ dt/2.8, the coupled rotor-body modes sooner) is
+/// an error naming it, rather than a divergence that names nothing.
+pub fn check_lags(model: &Uh1h, dt_s: f64) -> Result<(), SimError> {
+    let lags = [
+        (crate::coeffs::structure::TAU_FLAP, model.rotor_lags.tau_flap_s),
+        (crate::coeffs::structure::TAU_INFLOW, model.rotor_lags.tau_inflow_s),
+    ];
+    for (name, tau) in lags {
+        if tau > 0.0 && tau < MIN_LAG_STEPS * dt_s {
+            return Err(SimError::Setup(format!(
+                "{name} = {tau} s is too short for the time step {dt_s} s (at least {MIN_LAG_STEPS} steps, {:.4} s; \
+                 or 0, the report's instantaneous rotor)",
+                MIN_LAG_STEPS * dt_s
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Inputs delayed by the model's `delay` extension, per control.
 struct Delayed<'a, I> {
     inner: &'a I,
@@ -264,6 +287,7 @@ pub(crate) fn run<I: InputSource, S: FnMut(f64, &State, &Controls, &Evaluation)>
         return Err(SimError::Setup(format!("time step {} s must be positive", opts.dt_s)));
     }
     check_state(x0, t0_s)?;
+    check_lags(model, opts.dt_s)?;
     let env = opts.env;
     let model_err = |t_s: f64| move |source| SimError::Model { t_s, source };
     // The `delay` structure extension: the model flies each control this long

@@ -105,9 +105,6 @@ pub struct Param {
     pub scale: f64,
 }
 
-/// The shortest structure-extension lag a fit frees, in simulation steps.
-pub const LAG_STEPS_MIN: f64 = 0.8;
-
 /// The parameters of a fit of `maneuvers` with `outputs` by `spec`, from the
 /// starting set `base`, in their vector order: coefficients, delays, biases,
 /// initial-condition offsets, control offsets.
@@ -144,7 +141,7 @@ pub fn parameters(
         let lower =
             if [crate::coeffs::structure::TAU_FLAP, crate::coeffs::structure::TAU_INFLOW].contains(&f.name.as_str()) {
                 let dt = maneuvers.iter().map(|m| m.dt_s).fold(0.0, f64::max);
-                f.min.max(LAG_STEPS_MIN * dt)
+                f.min.max(crate::dynamics::sim::MIN_LAG_STEPS * dt)
             } else {
                 f.min
             };

@@ -396,6 +396,8 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 )),
             };
             // Closed-loop truth simulation.
+            crate::dynamics::sim::check_lags(&model, TRUTH_DT_S)
+                .map_err(|source| SynthError::Sim { name: m.name.clone(), source })?;
             let mut x = t.state;
             let mut hint = t.evaluation.main_rotor.lambda;
             let mut outs = Vec::with_capacity(n + 1);
