@@ -188,6 +188,21 @@ pub struct Likelihood {
     pub by_condition: Vec<(crate::record::maneuver::Condition, f64, usize)>,
 }
 
+impl Likelihood {
+    /// Per condition: the fall of its residual variance (geometric mean over
+    /// channels) from this fit's to that of `extended`, a fit of the same data
+    /// with more parameters, fraction.
+    pub fn variance_fall(&self, extended: &Likelihood) -> Vec<(crate::record::maneuver::Condition, f64)> {
+        self.by_condition
+            .iter()
+            .filter_map(|(c, nll_c, rows)| {
+                let (_, nll_1, _) = extended.by_condition.iter().find(|x| x.0 == *c)?;
+                Some((*c, 1.0 - (-2.0 * (nll_c - nll_1) / (*rows).max(1) as f64).exp()))
+            })
+            .collect()
+    }
+}
+
 /// What [`build`] needs.
 pub struct Inputs<'a> {
     pub problem: &'a OutputErrorProblem,

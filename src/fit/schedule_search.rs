@@ -20,7 +20,7 @@
 
 use super::error::FitError;
 use super::result::{FitResult, ParamStatus};
-use super::significance::LikelihoodRatio;
+use super::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use super::spec::FitSpec;
 use crate::coeffs::schedule::fmt_kt;
 use crate::record::FlightRecord;
@@ -177,11 +177,6 @@ pub fn point_name(kt: f64) -> String {
     if kt == 0.0 { "hover".into() } else { format!("{}kt", fmt_kt(kt)) }
 }
 
-/// The variance of `a·θ` under covariance `c`, for a sparse `a`.
-fn quad(c: &nalgebra::DMatrix<f64>, a: &[(usize, f64)]) -> f64 {
-    a.iter().map(|&(i, x)| a.iter().map(|&(j, y)| x * y * c[(i, j)]).sum::<f64>()).sum()
-}
-
 /// Run the search from the one-set fit `joint` of `record` by `spec`, calling `progress(k, n, name)` before each candidate.
 pub fn find_schedule(
     record: &FlightRecord,
@@ -297,21 +292,13 @@ pub fn find_schedule(
             direction.iter().map(|d| d.iter().filter_map(|&(i, x)| Some((i.checked_sub(offset)?, x))).collect()).collect();
         let ratios: Vec<f64> = shifted
             .iter()
-            .map(|d| quad(&res.covariance, d) / quad(&res.covariance_cr, d))
+            .map(|d| quad_form(&res.covariance, d) / quad_form(&res.covariance_cr, d))
             .filter(|r| r.is_finite())
             .collect();
         let correction = if ratios.is_empty() { 1.0 } else { ratios.iter().sum::<f64>() / ratios.len() as f64 };
         let test =
             (dof > 0).then(|| LikelihoodRatio::new(nll0, res.likelihood.nll, correction, dof, res.likelihood.n_rows));
-        let variance_fall = null
-            .likelihood
-            .by_condition
-            .iter()
-            .filter_map(|(c, nll_c, rows)| {
-                let (_, nll_1, _) = res.likelihood.by_condition.iter().find(|x| x.0 == *c)?;
-                Some((*c, 1.0 - (-2.0 * (nll_c - nll_1) / (*rows).max(1) as f64).exp()))
-            })
-            .collect();
+        let variance_fall = null.likelihood.variance_fall(&res.likelihood);
         candidates.push(Candidate {
             name: name.clone(),
             kind,
@@ -334,11 +321,9 @@ pub fn find_schedule(
         })
     });
     // Holm's step-down adjustment over the candidates that were tested.
-    let m = candidates.iter().filter(|c| c.test.is_some()).count();
-    let mut running: f64 = 0.0;
-    for (i, c) in candidates.iter_mut().filter(|c| c.test.is_some()).enumerate() {
-        running = running.max(((m - i) as f64 * c.p_single()).min(1.0));
-        c.p_adjusted = running;
+    let tested: Vec<f64> = candidates.iter().filter(|c| c.test.is_some()).map(|c| c.p_single()).collect();
+    for (c, p) in candidates.iter_mut().filter(|c| c.test.is_some()).zip(holm_adjusted(&tested)) {
+        c.p_adjusted = p;
     }
     // Keep the best candidate's whole fit only.
     for c in candidates.iter_mut().skip(1) {

@@ -140,6 +140,26 @@ impl LikelihoodRatio {
     }
 }
 
+/// The variance of `a·θ` under covariance `c`, for a sparse `a` (index, weight).
+pub fn quad_form(c: &nalgebra::DMatrix<f64>, a: &[(usize, f64)]) -> f64 {
+    a.iter().map(|&(i, x)| a.iter().map(|&(j, y)| x * y * c[(i, j)]).sum::<f64>()).sum()
+}
+
+/// Holm's step-down adjustment of `p` (single-test p-values, any order) for
+/// the number of tests: the adjusted values, in the same order.
+pub fn holm_adjusted(p: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_by(|&a, &b| p[a].total_cmp(&p[b]));
+    let m = p.len();
+    let mut out = vec![f64::NAN; m];
+    let mut running: f64 = 0.0;
+    for (rank, &i) in order.iter().enumerate() {
+        running = running.max(((m - rank) as f64 * p[i]).min(1.0));
+        out[i] = running;
+    }
+    out
+}
+
 /// The concentrated negative log-likelihood of residuals `r` whose rows belong
 /// to the channels `row_channel` (`None`: a prior row, which adds ½ r²):
 /// `½ Σ_c N_c ln(mean of r² over c)`.
@@ -203,6 +223,11 @@ mod tests {
         assert_eq!((lr.statistic, lr.corrected), (20.0, 10.0));
         assert!((lr.delta_bic - (1000f64.ln() - 10.0)).abs() < 1e-12);
         assert!((lr.p_value - chi2_sf(10.0, 1)).abs() < 1e-15);
+        // Holm: 3 × the smallest, 2 × the next, never below a smaller one's.
+        let h = holm_adjusted(&[0.04, 0.001, 0.03]);
+        for (got, want) in h.iter().zip([0.06, 0.003, 0.06]) {
+            assert!((got - want).abs() < 1e-15, "{h:?}");
+        }
         // A correction below one (residuals whiter than white) is not taken.
         assert_eq!(LikelihoodRatio::new(100.0, 90.0, 0.5, 1, 10).corrected, 20.0);
     }

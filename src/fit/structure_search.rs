@@ -28,7 +28,7 @@
 use super::error::FitError;
 use super::result::{FitResult, ParamStatus};
 use super::schedule_search::REQUIRED_P;
-use super::significance::LikelihoodRatio;
+use super::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use super::spec::FitSpec;
 use crate::coeffs::Extension;
 use crate::record::FlightRecord;
@@ -51,6 +51,8 @@ pub struct StructureCandidate {
     pub holdout_theil: Option<f64>,
     pub termination: String,
     pub converged: bool,
+    /// Whether the fit has an estimate (it did not diverge).
+    pub has_estimate: bool,
     /// The candidate's whole fit (kept for the best one).
     pub fit: Option<Box<FitResult>>,
     /// Why the candidate could not be fitted.
@@ -68,9 +70,16 @@ impl StructureCandidate {
         self.variance_fall.iter().map(|x| x.1).fold(0.0, f64::max)
     }
 
-    /// Whether the data require this candidate (as a schedule search's rule).
+    /// Whether the data require this candidate (as a schedule search's rule,
+    /// but for convergence: a candidate's fit that ran out of iterations or
+    /// stalled has a best iterate whose cost only falls with more, so its
+    /// likelihood ratio understates the converged one's, and a test it passes
+    /// the converged fit passes too.  On a record that needs two extensions,
+    /// each alone runs out of iterations; requiring convergence made the search
+    /// say the report's structure explained a record that 48 % of its hover
+    /// residual variance said otherwise of).
     pub fn required(&self) -> bool {
-        self.converged
+        self.has_estimate
             && self.p_adjusted < REQUIRED_P
             && self.test.is_some_and(|t| t.delta_bic < 0.0)
             && self.largest_fall() > super::conditions::MATERIAL_SAVING
@@ -174,11 +183,6 @@ impl StructureSearch {
     }
 }
 
-/// The variance of `a·θ` under covariance `c`, for a sparse `a`.
-fn quad(c: &nalgebra::DMatrix<f64>, a: &[(usize, f64)]) -> f64 {
-    a.iter().map(|&(i, x)| a.iter().map(|&(j, y)| x * y * c[(i, j)]).sum::<f64>()).sum()
-}
-
 /// The short name of a structure parameter in a search's report: the
 /// coefficient's last segment (`tau_flap_s`), or `delay.<axis>_s`.
 fn short_name(label: &str) -> String {
@@ -264,6 +268,7 @@ pub fn find_structure(
             holdout_theil: None,
             termination: "failed".into(),
             converged: false,
+            has_estimate: false,
             fit: None,
             error: Some(message),
         };
@@ -302,22 +307,14 @@ pub fn find_structure(
         let ratios: Vec<f64> = added
             .iter()
             .filter_map(|&i| i.checked_sub(offset))
-            .map(|i| quad(&res.covariance, &[(i, 1.0)]) / quad(&res.covariance_cr, &[(i, 1.0)]))
+            .map(|i| quad_form(&res.covariance, &[(i, 1.0)]) / quad_form(&res.covariance_cr, &[(i, 1.0)]))
             .filter(|r| r.is_finite())
             .collect();
         let correction = if ratios.is_empty() { 1.0 } else { ratios.iter().sum::<f64>() / ratios.len() as f64 };
         let dof = added.len();
         let test =
             (dof > 0).then(|| LikelihoodRatio::new(nll0, res.likelihood.nll, correction, dof, res.likelihood.n_rows));
-        let variance_fall = null
-            .likelihood
-            .by_condition
-            .iter()
-            .filter_map(|(c, nll_c, rows)| {
-                let (_, nll_1, _) = res.likelihood.by_condition.iter().find(|x| x.0 == *c)?;
-                Some((*c, 1.0 - (-2.0 * (nll_c - nll_1) / (*rows).max(1) as f64).exp()))
-            })
-            .collect();
+        let variance_fall = null.likelihood.variance_fall(&res.likelihood);
         let holdout = holdout_theil(&res.fitted)?;
         candidates.push(StructureCandidate {
             extension: e,
@@ -328,6 +325,7 @@ pub fn find_structure(
             holdout_theil: holdout,
             termination: res.termination().to_string(),
             converged: res.converged(),
+            has_estimate: res.outcome != super::solver::Outcome::Diverged,
             fit: Some(Box::new(res)),
             error: None,
         });
@@ -340,11 +338,9 @@ pub fn find_structure(
             s(b).total_cmp(&s(a))
         })
     });
-    let m = candidates.iter().filter(|c| c.test.is_some()).count();
-    let mut running: f64 = 0.0;
-    for (i, c) in candidates.iter_mut().filter(|c| c.test.is_some()).enumerate() {
-        running = running.max(((m - i) as f64 * c.p_single()).min(1.0));
-        c.p_adjusted = running;
+    let tested: Vec<f64> = candidates.iter().filter(|c| c.test.is_some()).map(|c| c.p_single()).collect();
+    for (c, p) in candidates.iter_mut().filter(|c| c.test.is_some()).zip(holm_adjusted(&tested)) {
+        c.p_adjusted = p;
     }
     for c in candidates.iter_mut().skip(1) {
         c.fit = None;

@@ -564,6 +564,14 @@ pub fn structure_markdown(search: &crate::fit::structure_search::StructureSearch
     match search.required() {
         Some(c) => {
             let _ = writeln!(s, "The data require the `{}` extension: {}.", c.extension.name(), c.parameters_text());
+            if !c.converged {
+                let _ = writeln!(
+                    s,
+                    "\nIts fit did not converge ({}): the parameters are its best iterate's, and a structure still \
+                     short of the record (another extension beside it) is the likely cause.",
+                    c.termination
+                );
+            }
         }
         None if !search.candidates.first().is_some_and(|c| search.comparable(c)) => {
             let _ = writeln!(

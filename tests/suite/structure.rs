@@ -98,6 +98,26 @@ fn bad_structures_are_named() {
     let (code, _, err) = run_cli(&["fit", &sample, "--coeffs", bad.to_str().unwrap(), "--dry-run", "--no-recording"]);
     assert_ne!(code, 0);
     assert!(err.contains("tau_flap_s") && !err.contains("panicked"), "{err}");
+    // A lag the time step cannot integrate is named before anything is flown.
+    let short = dir.path().join("short.toml");
+    std::fs::write(&short, format!("{baseline_text}\n[structure]\nflapping = {{ tau_flap_s = 0.005 }}\n")).unwrap();
+    let out = dir.path().join("short.csv");
+    let (code, _, err) = run_cli(&[
+        "sim",
+        "--coeffs",
+        short.to_str().unwrap(),
+        "--step",
+        "pedal:0.5@1",
+        "--duration",
+        "2",
+        "--dt",
+        "0.01",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("tau_flap_s = 0.005 s is too short for the time step 0.01 s"), "{err}");
+    assert!(!out.exists(), "nothing is written");
     // A set that carries `inflow`, fitted by a spec whose structure leaves it out.
     let inflow = dir.path().join("inflow.toml");
     std::fs::write(&inflow, format!("{baseline_text}\n[structure]\ninflow = {{ tau_inflow_s = 0.1 }}\n")).unwrap();
@@ -329,4 +349,46 @@ fn the_filter_error_method_fits_an_extension_in_turbulence() {
     let (got, se) = (num(&p["estimate"]), num(&p["std_error"]));
     eprintln!("filter error in light turbulence: tau_flap_s {got:.5} ± {se:.5} (truth 0.12)");
     assert!(((got - 0.12) / se).abs() < 3.0, "tau_flap_s {got} ± {se}");
+}
+
+/// A record that needs two extensions (flapping and inflow): each alone leaves
+/// the structure short, so its fit runs out of iterations, and the search
+/// still requires the larger (its likelihood ratio is a lower bound on the
+/// converged one's); searched again from it, the second is found.
+#[test]
+fn a_record_that_needs_two_extensions_gets_them_one_search_at_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = truth_with(dir.path(), "both", "flapping = { tau_flap_s = 0.12 }\ninflow = { tau_inflow_s = 0.15 }");
+    let record = synth(dir.path(), &truth, 8, "both");
+    let (j, set) = search(dir.path(), &record, "first");
+    let first = &j["structure_candidates"][0];
+    assert_eq!(first["name"], serde_json::json!("flapping"), "{:#}", j["structure_candidates"]);
+    assert_eq!(first["required"], serde_json::json!(true), "{first:#}");
+    assert!(set.is_some());
+    let d = dir.path().to_str().unwrap();
+    let (code, out, err) = run_cli(&[
+        "fit",
+        &record,
+        "--name",
+        "second",
+        "--fits-dir",
+        d,
+        "--reports-dir",
+        d,
+        "--no-recording",
+        "--structure",
+        "flapping",
+        "--find-structure",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let best = &j["structure_candidates"][0];
+    assert_eq!(best["name"], serde_json::json!("inflow"), "{:#}", j["structure_candidates"]);
+    assert_eq!(best["required"], serde_json::json!(true), "{best:#}");
+    let (got, se) = (num(&best["parameters"]["tau_inflow_s"]), num(&best["std_errors"]["tau_inflow_s"]));
+    eprintln!("second search: tau_inflow_s {got:.5} ± {se:.5} (truth 0.15)");
+    assert!(((got - 0.15) / se).abs() < 3.5, "tau_inflow_s {got} ± {se}");
+    let flap = num(&j["coefficients"][uh1h_fit::coeffs::structure::TAU_FLAP]["estimate"]);
+    assert!((flap - 0.12).abs() < 0.01, "the first extension's lag in the second fit: {flap}");
 }

@@ -137,6 +137,13 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
             if search.overfits(c) {
                 println!("  but its set flies the held-out maneuvers worse than the fit's: check it on other data");
             }
+            if !c.converged {
+                println!(
+                    "  its fit did not converge ({}): the parameters are its best iterate's, and a structure still short \
+                     of the record (another extension beside it) is the likely cause",
+                    c.termination
+                );
+            }
             if !search.null_converged {
                 println!(
                     "  (the refit of the fit's own structure did not converge: ten more of its last iterations would gain a \
