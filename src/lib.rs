@@ -20,7 +20,10 @@
 //! 9. [`fit`]: the estimators (output error, filter error, both domains,
 //!    frequency domain) and their statistics;
 //! 10. [`review`], [`acceptance`]: recordings and reports; known-good sets;
-//! 11. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler.
+//! 11. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
+//! 12. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
+//!     calls, from a request to what was found and written: what the CLI and
+//!     the Python package share.
 //!
 //! The binary (`src/main.rs`, `src/cli/`) sits above them all, one file or
 //! folder per verb.
@@ -61,3 +64,5 @@ pub mod synth;
 pub mod text;
 /// Atmospheric turbulence: the Dryden field and its generator.
 pub mod turbulence;
+/// The verbs as library calls, shared by the CLI and the Python package.
+pub mod verbs;

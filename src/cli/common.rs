@@ -2,13 +2,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use uh1h_fit::coeffs::Coefficients;
-use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::dynamics::trim::TrimRequest;
 use uh1h_fit::model::Uh1h;
-use uh1h_fit::record::channels::FT_S_PER_KT;
 
 /// The coefficient set and the aircraft's loading.
 #[derive(Debug, Args, Clone)]
@@ -28,23 +26,25 @@ pub struct ModelArgs {
 }
 
 impl ModelArgs {
+    /// The library's choice of set and loading.
+    pub fn choice(&self) -> uh1h_fit::verbs::simulate::ModelChoice {
+        uh1h_fit::verbs::simulate::ModelChoice {
+            coeffs: self.coeffs.clone(),
+            weight_lb: self.weight_lb,
+            cg_station_in: self.cg_station_in,
+            density_altitude_ft: self.density_altitude_ft,
+        }
+    }
+
     /// The coefficient set with the loading applied.
     pub fn coefficients(&self) -> anyhow::Result<Coefficients> {
-        let base = match &self.coeffs {
-            Some(path) => Coefficients::load(path)?,
-            None => Coefficients::baseline().context("the built-in baseline coefficient set")?,
-        };
-        Ok(with_loading(&base, self.weight_lb, self.cg_station_in)?)
+        Ok(self.choice().coefficients().context("the coefficient set")?)
     }
 
     /// The model of set `c` at the condition of `request` (a scheduled set takes
     /// its values at the request's airspeed).
     pub fn model(&self, c: &Coefficients, request: &TrimRequest) -> anyhow::Result<Uh1h> {
-        if !self.density_altitude_ft.is_finite() || self.density_altitude_ft.abs() > 20_000.0 {
-            bail!("density altitude {} ft is outside -20000..20000 ft", self.density_altitude_ft);
-        }
-        Uh1h::at_condition(c, request.airspeed_ft_s / FT_S_PER_KT, self.density_altitude_ft)
-            .with_context(|| format!("building the model from {}", c.origin()))
+        Ok(self.choice().model(c, request).with_context(|| format!("building the model from {}", c.origin()))?)
     }
 }
 
@@ -65,39 +65,19 @@ pub struct ConditionArgs {
     pub hub_height_ft: Option<f64>,
 }
 
-/// Parse `hover`, `60kt`, `60 kt`, `60` into an airspeed in ft/s.
-pub fn parse_condition(s: &str) -> anyhow::Result<f64> {
-    match uh1h_fit::record::maneuver::nominal_airspeed_ft_s(s) {
-        Some(v) => Ok(v),
-        None => bail!("condition `{s}` is not `hover` or an airspeed like `60kt` (0 to 150 kt)"),
-    }
-}
-
 impl ConditionArgs {
-    pub fn request(&self) -> anyhow::Result<TrimRequest> {
-        let airspeed = parse_condition(&self.condition)?;
-        Ok(TrimRequest {
-            airspeed_ft_s: airspeed,
-            climb_rate_ft_s: self.climb_fpm / 60.0,
-            sideslip_rad: self.sideslip_deg.to_radians(),
+    /// The library's condition.
+    pub fn choice(&self) -> uh1h_fit::verbs::simulate::ConditionChoice {
+        uh1h_fit::verbs::simulate::ConditionChoice {
+            condition: self.condition.clone(),
+            climb_fpm: self.climb_fpm,
+            sideslip_deg: self.sideslip_deg,
             hub_height_ft: self.hub_height_ft,
-            ..TrimRequest::hover()
-        })
+        }
     }
-}
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn conditions_parse() {
-        assert_eq!(parse_condition("hover").unwrap(), 0.0);
-        assert!((parse_condition("60kt").unwrap() - 101.2685).abs() < 1e-3);
-        assert!((parse_condition(" 60 kt").unwrap() - 101.2685).abs() < 1e-3);
-        assert!(parse_condition("fast").is_err());
-        assert!(parse_condition("900kt").is_err());
-        assert!(parse_condition("nankt").is_err());
+    pub fn request(&self) -> anyhow::Result<TrimRequest> {
+        Ok(self.choice().request()?)
     }
 }
 
@@ -116,20 +96,13 @@ pub struct RecordArgs {
 }
 
 impl RecordArgs {
-    pub fn options(&self) -> anyhow::Result<uh1h_fit::ingest::IngestOptions> {
-        let mut o = uh1h_fit::ingest::IngestOptions {
-            rate_hz: self.rate_hz,
-            salvage_truncated: self.salvage,
-            ..Default::default()
-        };
-        if let Some(m) = &self.map {
-            o.channel_map = uh1h_fit::ingest::ChannelMap::load(m)?;
-        }
-        Ok(o)
+    /// The library's read request.
+    pub fn request(&self) -> anyhow::Result<uh1h_fit::verbs::ReadRequest> {
+        Ok(uh1h_fit::verbs::ReadRequest::new(self.map.clone(), self.rate_hz, self.salvage)?)
     }
 
     pub fn read(&self, path: &std::path::Path) -> anyhow::Result<uh1h_fit::record::FlightRecord> {
-        Ok(uh1h_fit::ingest::read_file(path, &self.options()?)?)
+        Ok(self.request()?.read(path)?)
     }
 }
 
@@ -203,14 +176,7 @@ impl RunRecordingArgs {
     }
 }
 
-/// The stem of a file name, for a default run name.
-pub fn stem(path: &std::path::Path) -> String {
-    path.file_stem()
-        .and_then(|s| s.to_str())
-        .filter(|s| !s.is_empty() && !s.starts_with('.'))
-        .unwrap_or("run")
-        .to_string()
-}
+pub use uh1h_fit::verbs::stem;
 
 /// Where a fit's review goes: `reports/<run>/` (report, plots, `fit.rrd`).
 #[derive(Debug, Args, Clone)]
@@ -226,6 +192,18 @@ pub struct ReviewArgs {
 }
 
 impl ReviewArgs {
+    /// The library's review place.
+    pub fn place(&self) -> uh1h_fit::verbs::ReviewPlace {
+        uh1h_fit::verbs::ReviewPlace {
+            reports_dir: self.folder.reports_dir.clone(),
+            run: self.folder.run.clone(),
+            save: self.viewer.save.clone(),
+            spawn: self.viewer.spawn,
+            connect: self.viewer.connect.clone(),
+            no_recording: self.no_recording,
+        }
+    }
+
     pub fn run_dir(&self, default_run: &str) -> anyhow::Result<uh1h_fit::review::RunDir> {
         self.folder.dir(default_run)
     }
@@ -276,41 +254,5 @@ impl SetupArgs {
             eprintln!("warning: {w}");
         }
         Ok(setup)
-    }
-}
-
-/// `record` after the data compatibility check (unless `skip`): an error where
-/// a channel's sign disagrees (`what` is refused), the scale factors and delays
-/// corrected.
-pub fn compat_checked(
-    record: uh1h_fit::record::FlightRecord,
-    skip: bool,
-    what: &str,
-) -> anyhow::Result<(uh1h_fit::record::FlightRecord, Option<uh1h_fit::fit::compat::CompatApplied>)> {
-    use uh1h_fit::fit::compat::{CompatError, prepare};
-    if skip {
-        return Ok((record, None));
-    }
-    match prepare(record) {
-        Ok((r, c)) => Ok((r, Some(c))),
-        Err(e @ CompatError::Signs { .. }) => {
-            anyhow::bail!("{e}; {what} is refused (--no-compat takes the record as recorded)")
-        }
-        Err(e) => Err(e.into()),
-    }
-}
-
-/// What the check said beyond its corrections (once a run is set up, so that
-/// one that cannot start says only why): its warnings, and the note that the
-/// accelerometers are taken at the c.g. (said with or without the check).
-pub fn say_compat(record: &uh1h_fit::record::FlightRecord, compat: Option<&uh1h_fit::fit::compat::CompatApplied>) {
-    let note = uh1h_fit::fit::compat::accelerometer_note(record);
-    let warnings = compat.map_or(&[][..], |c| c.check.warnings.as_slice());
-    if let Some(n) = note.as_ref().filter(|n| !warnings.contains(n)) {
-        eprintln!("note: {}: {n}", record.source);
-    }
-    for w in warnings {
-        let kind = if note.as_ref() == Some(w) { "note" } else { "warning" };
-        eprintln!("{kind}: {}: data compatibility: {w}", record.source);
     }
 }

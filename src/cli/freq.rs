@@ -4,12 +4,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use uh1h_fit::freq::analysis::analyse_record;
-use uh1h_fit::io::write_atomic;
-use uh1h_fit::review::freq_report::{markdown, plot_name};
-use uh1h_fit::review::plot::bode_svg;
+use uh1h_fit::verbs::ReviewPlace;
+use uh1h_fit::verbs::freq::FreqRequest;
 
-use super::common::{RecordArgs, RunFolderArgs, ViewerArgs, stem};
+use super::common::{RecordArgs, RunFolderArgs, ViewerArgs};
 
 /// Frequency responses of the sweeps in a flight record, CIFER-style
 /// (conditioned on the other controls that moved, composite of several windows,
@@ -49,43 +47,33 @@ pub struct FreqCommand {
 
 impl FreqCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
-        let record = self.record.read(&self.file)?;
-        let setup = uh1h_fit::fit::setup(&record, None, self.coeffs.as_deref(), self.weight_lb, self.cg_station_in)?;
-        for w in &setup.detection.warnings {
-            eprintln!("warning: {w}");
+        let req = FreqRequest {
+            file: self.file.clone(),
+            read: self.record.request()?,
+            coeffs: self.coeffs.clone(),
+            weight_lb: self.weight_lb,
+            cg_station_in: self.cg_station_in,
+            review: ReviewPlace {
+                reports_dir: self.folder.reports_dir.clone(),
+                run: self.folder.run.clone(),
+                save: self.viewer.save.clone(),
+                spawn: self.viewer.spawn,
+                connect: self.viewer.connect.clone(),
+                no_recording: false,
+            },
+            report: !self.no_report,
+            rrd: self.rrd,
+        };
+        let run = uh1h_fit::verbs::freq::run(&req, &mut |s| eprintln!("{}", s.line()))?;
+        if let Some(p) = &run.recording {
+            eprintln!("recording: {}", p.display());
         }
-        let analysis = analyse_record(&record, &setup.detection.maneuvers, &setup.base)?;
-        for w in &analysis.warnings {
-            eprintln!("warning: {w}");
+        if let Some(p) = &run.report {
+            eprintln!("report: {}", p.display());
         }
-        let run = format!("{}-freq", stem(&self.file));
-        let dir = || self.folder.dir(&run);
-        let sinks = self.viewer.sinks(if self.rrd { Some(dir()?.file("freq.rrd")) } else { None });
-        if sinks.save.is_some() || sinks.spawn || sinks.connect.is_some() {
-            use uh1h_fit::review::recording::{Recording, freq_layout, log_freq};
-            let rec = Recording::start(&format!("freq {}", analysis.record), &sinks, freq_layout(&analysis))?;
-            let table = markdown(&analysis);
-            // (the recording's document: the report without its plots)
-            let table = table.split("\n## Bode plots").next().unwrap_or(&table);
-            log_freq(rec.stream(), &analysis, table)?;
-            if let Some(path) = rec.finish()? {
-                eprintln!("recording: {}", path.display());
-            }
-        }
-        if !self.no_report {
-            let dir = dir()?;
-            for p in &analysis.pairs {
-                write_atomic(&dir.file(&plot_name(p)), bode_svg(p, None)?.as_bytes())?;
-            }
-            let report = dir.file("freq.md");
-            let text = markdown(&analysis);
-            write_atomic(&report, text.as_bytes())?;
-            let title = format!("Frequency responses of {}", analysis.record);
-            uh1h_fit::review::html::write_page(&dir.path, "report.html", &title, &text)?;
-            eprintln!("report: {}", report.display());
-        }
+        let analysis = &run.analysis;
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&analysis.to_json())?);
+            println!("{}", serde_json::to_string_pretty(&run.to_json())?);
             return Ok(ExitCode::SUCCESS);
         }
         println!("{} responses of {} against {}", analysis.pairs.len(), analysis.record, analysis.coefficients);

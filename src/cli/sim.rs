@@ -3,17 +3,12 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
 use clap::Args;
-use uh1h_fit::coeffs::loading::cg_station_in;
 use uh1h_fit::dynamics::integrate::Method;
-use uh1h_fit::dynamics::sim::{SimOptions, Step, StepInputs, simulate};
-use uh1h_fit::dynamics::trim::trim;
-use uh1h_fit::io::write_atomic;
-use uh1h_fit::record::ManeuverMarker;
+use uh1h_fit::dynamics::sim::Step;
 use uh1h_fit::record::channels::Channel;
-use uh1h_fit::record::export::{streams_of_record, to_mcap};
 use uh1h_fit::state::Axis;
+use uh1h_fit::verbs::simulate::SimRequest;
 
 use super::common::{ConditionArgs, ModelArgs, RunRecordingArgs, stem};
 
@@ -45,105 +40,30 @@ pub struct SimCommand {
     recording: RunRecordingArgs,
 }
 
-/// Parse `long:1in@1s` into a step.
+/// Parse `long:1in@1s` into a step: [`uh1h_fit::verbs::simulate::parse_step`].
 pub fn parse_step(s: &str) -> anyhow::Result<Step> {
-    let bad = || format!("step `{s}` is not `<control>:<amount>in@<time>s` (e.g. `long:1in@1s`)");
-    let (control, rest) = s.split_once(':').with_context(bad)?;
-    let (amount, time) = rest.split_once('@').with_context(bad)?;
-    let axis = Axis::parse(control)
-        .with_context(|| format!("step `{s}`: unknown control `{control}` (collective, long, lat, pedal)"))?;
-    let amount = amount.trim().strip_suffix("in").unwrap_or(amount.trim());
-    let time = time.trim().strip_suffix('s').unwrap_or(time.trim());
-    let amount_in: f64 = amount.trim().parse().with_context(bad)?;
-    let t_s: f64 = time.trim().parse().with_context(bad)?;
-    if !amount_in.is_finite() || !t_s.is_finite() || t_s < 0.0 {
-        bail!("step `{s}`: amount and time must be finite and the time non-negative");
-    }
-    Ok(Step { axis, amount_in, t_s })
+    Ok(uh1h_fit::verbs::simulate::parse_step(s)?)
 }
 
 impl SimCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
         let steps = self.step.iter().map(|s| parse_step(s)).collect::<anyhow::Result<Vec<_>>>()?;
-        if steps.len() > 4 {
-            bail!("at most four steps (one per control) can be flown at once");
-        }
-        if !(self.dt > 0.0 && self.dt <= 0.1) {
-            bail!("--dt {} s must be in (0, 0.1]", self.dt);
-        }
-        if !(self.duration > 0.0 && self.duration <= 3600.0) {
-            bail!("--duration {} s must be in (0, 3600]", self.duration);
-        }
-        let coeffs = self.model.coefficients()?;
-        let request = self.condition.request()?;
-        let model = self.model.model(&coeffs, &request)?;
-        let trimmed = trim(&model, &request)?;
-        let mut inputs = StepInputs::hold(trimmed.controls);
-        for s in &steps {
-            inputs = inputs.with_step(*s);
-        }
-        let n = (self.duration / self.dt).round() as usize;
-        let opts = SimOptions { dt_s: self.dt, method: self.method, env: trimmed.environment };
-        let traj = simulate(&model, &trimmed.state, trimmed.evaluation.main_rotor.lambda, &inputs, 0.0, n, &opts)?;
-
-        let mut record = traj.to_record(self.dt, "uh1h-fit sim");
-        record.metadata.aircraft_type = Some("UH-1H".into());
-        record.metadata.gross_weight_lb = Some(coeffs.scalar("mass.weight")?);
-        record.metadata.cg_station_in = Some(cg_station_in(&coeffs)?);
-        record.metadata.density_altitude_ft = Some(self.model.density_altitude_ft);
-        let condition = if request.airspeed_ft_s == 0.0 {
-            uh1h_fit::record::maneuver::Condition::Hover
-        } else {
-            uh1h_fit::record::maneuver::Condition::of_label(&self.condition.condition)
+        let req = SimRequest {
+            condition: self.condition.choice(),
+            model: self.model.choice(),
+            steps: steps.clone(),
+            duration_s: self.duration,
+            dt_s: self.dt,
+            method: self.method,
+            out: Some(self.out.clone()),
+            sinks: self.recording.sinks("sim", &stem(&self.out))?,
         };
-        for (k, s) in steps.iter().enumerate() {
-            record.markers.push(ManeuverMarker {
-                name: format!("step{}-{}", k + 1, s.axis.name()),
-                condition,
-                axis: s.axis,
-                start_s: s.t_s,
-                end_s: self.duration,
-                airspeed_kt: None,
-            });
+        let run = uh1h_fit::verbs::simulate::run(&req)?;
+        let traj = &run.trajectory;
+        if let Some(p) = &run.recording {
+            println!("Rerun recording written to {}", p.display());
         }
-        let extra = vec![
-            ("generator".to_string(), format!("uh1h-fit {} sim", env!("CARGO_PKG_VERSION"))),
-            ("coefficients".to_string(), coeffs.origin().to_string()),
-            ("trim".to_string(), request.describe()),
-        ];
-        let ext = self.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-        match ext.as_str() {
-            "csv" => write_atomic(&self.out, record.to_csv(&extra).as_bytes())?,
-            "mcap" => {
-                let mut metadata = record.metadata.to_pairs();
-                metadata.extend(extra);
-                let bytes = to_mcap(&streams_of_record(&record), &metadata, &record.markers)?;
-                write_atomic(&self.out, &bytes)?
-            }
-            other => bail!("cannot write {}: unknown extension `.{other}` (use .csv or .mcap)", self.out.display()),
-        }
-
-        let sinks = self.recording.sinks("sim", &stem(&self.out))?;
-        if sinks != Default::default() {
-            let maneuvers = uh1h_fit::record::maneuver::detect(&record);
-            let rec = uh1h_fit::review::recording::Recording::start(
-                &format!("sim {}", self.out.display()),
-                &sinks,
-                uh1h_fit::review::recording::record_layout(&record, &maneuvers, true),
-            )?;
-            uh1h_fit::review::recording::log_record(rec.stream(), &record, &maneuvers)?;
-            uh1h_fit::review::recording::log_trajectory(rec.stream(), &traj)?;
-            if let Some(p) = rec.finish()? {
-                println!("Rerun recording written to {}", p.display());
-            }
-        }
-        println!(
-            "trim: {}; {} samples at {} s written to {}",
-            request.describe(),
-            traj.t_s.len(),
-            self.dt,
-            self.out.display()
-        );
+        println!("trim: {}; {} samples at {} s written to {}", run.trim, traj.t_s.len(), self.dt, self.out.display());
         for s in &steps {
             let (ch, label) = match s.axis {
                 Axis::Longitudinal => (Channel::Q, "q"),
@@ -167,23 +87,5 @@ impl SimCommand {
             );
         }
         Ok(ExitCode::SUCCESS)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn steps_parse() {
-        let s = parse_step("long:1in@1s").unwrap();
-        assert_eq!((s.axis, s.amount_in, s.t_s), (Axis::Longitudinal, 1.0, 1.0));
-        let s = parse_step("pedal:-0.5in@2.5s").unwrap();
-        assert_eq!((s.axis, s.amount_in, s.t_s), (Axis::Pedal, -0.5, 2.5));
-        assert!(parse_step("long1in@1s").is_err());
-        assert!(parse_step("yaw:1in@1s").is_err());
-        assert!(parse_step("long:xin@1s").is_err());
-        assert!(parse_step("long:1in@-1s").is_err());
-        assert!(parse_step("long:nanin@1s").is_err());
     }
 }

@@ -5,13 +5,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use uh1h_fit::coeffs::{Coefficients, Provenance};
-use uh1h_fit::fit::spec::FitSpec;
-use uh1h_fit::fit::validate::{THEIL_LIMIT, Validation, set_at_loading, validate};
-use uh1h_fit::review::recording::{Recording, VALIDATION_WORDS, fit_layout_as, log_fit_as};
-use uh1h_fit::review::validate::{TRACE_NAMES, rms_display, summary_markdown, write_validation_report};
+use uh1h_fit::fit::validate::{THEIL_LIMIT, Validation};
+use uh1h_fit::review::validate::rms_display;
+use uh1h_fit::verbs::validate::ValidateRequest;
 
-use super::common::{RecordArgs, ReviewArgs, compat_checked, say_compat, stem};
+use super::common::{RecordArgs, ReviewArgs};
 
 /// Fly a coefficient set against a record it was not fitted to (proof of match):
 /// the set's coefficients held, each maneuver's initial conditions, control
@@ -54,65 +52,27 @@ pub struct ValidateCommand {
 
 impl ValidateCommand {
     pub fn run(&self) -> anyhow::Result<ExitCode> {
-        let set = Coefficients::load(&self.coeffs)?;
-        let spec = match &self.spec {
-            Some(p) => FitSpec::load(p)?,
-            None => match Provenance::of(&set).transpose()?.and_then(|p| p.spec_text.map(|t| (p.spec, t))) {
-                Some((origin, text)) => {
-                    FitSpec::from_toml_str(&text, &format!("{origin} (as kept in {})", self.coeffs.display()))?
-                }
-                None => FitSpec::default_spec()?,
-            },
+        let req = ValidateRequest {
+            file: self.file.clone(),
+            read: self.record.request()?,
+            coeffs: self.coeffs.clone(),
+            spec: self.spec.clone(),
+            weight_lb: self.weight_lb,
+            cg_station_in: self.cg_station_in,
+            review: self.review.place(),
+            no_compat: self.no_compat,
         };
-        let (record, compat) = compat_checked(self.record.read(&self.file)?, self.no_compat, "the validation")?;
-        let set = set_at_loading(&set, &record, self.weight_lb, self.cg_station_in)?;
-        let detection = uh1h_fit::record::maneuver::detect_all(&record);
-        for w in &detection.warnings {
-            eprintln!("warning: {w}");
-        }
-        let vspec = uh1h_fit::fit::validate::validation_spec(&spec);
-        if uh1h_fit::fit::select(&detection.maneuvers, &vspec).is_empty() {
-            return Err(uh1h_fit::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
-        }
-        say_compat(&record, compat.as_ref());
-        let run = format!("{}-validate-{}", stem(&self.file), stem(&self.coeffs));
-        let run_dir = self.review.run_dir(&uh1h_fit::review::plain_of(&run))?;
-        let sinks = self.review.sinks(&run_dir, "validate", true);
-        let recording = if sinks == Default::default() {
-            None
-        } else {
-            let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
-            let windows = uh1h_fit::fit::windows(&record, &detection.maneuvers, &vspec);
-            let layout = fit_layout_as(&outputs, &windows, &VALIDATION_WORDS);
-            Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
-        };
-        let v = validate(&record, &detection.maneuvers, &set, &spec, Vec::new())?;
-        for w in &v.warnings {
-            eprintln!("warning: {}: {w}", record.source);
-        }
-        let report = write_validation_report(&run_dir, &v)?;
-        let rrd = match recording {
-            Some(rec) => {
-                let names = [TRACE_NAMES[0], TRACE_NAMES[1], "residual"];
-                log_fit_as(rec.stream(), &v.flown, names, Some(summary_markdown(&v)))?;
-                rec.finish()?
-            }
-            None => None,
-        };
+        let run = uh1h_fit::verbs::validate::run(&req, &mut |s| eprintln!("{}", s.line()))?;
         if self.json {
-            let mut j = v.to_json();
-            j["report"] = serde_json::json!(report.display().to_string());
-            j["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
-            println!("{}", serde_json::to_string_pretty(&j)?);
+            println!("{}", serde_json::to_string_pretty(&run.to_json())?);
         } else {
-            print_table(&v);
-            println!("report: {}", report.display());
-            if let Some(p) = &rrd {
+            print_table(&run.validation);
+            println!("report: {}", run.report.display());
+            if let Some(p) = &run.recording {
                 println!("recording: {}", p.display());
             }
         }
-        let (pass, of) = v.passed();
-        Ok(if pass == of { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        Ok(if run.passed() { ExitCode::SUCCESS } else { ExitCode::from(1) })
     }
 }
 

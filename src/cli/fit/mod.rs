@@ -8,16 +8,14 @@ mod frequency;
 mod summary;
 mod time;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::bail;
 use clap::Args;
-use uh1h_fit::coeffs::{Coefficients, Provenance};
-use uh1h_fit::fit::compat::CompatApplied;
-use uh1h_fit::fit::spec::Domain;
-use uh1h_fit::record::FlightRecord;
+use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
 use uh1h_fit::record::maneuver::Shape;
+use uh1h_fit::verbs::Said;
+use uh1h_fit::verbs::fit::{FitRequest, Fitted};
 
 use super::common::{RecordArgs, ReviewArgs, SetupArgs};
 
@@ -138,91 +136,67 @@ impl FitCommand {
         Ok(Bare::try_parse_from([std::ffi::OsString::from("fit"), "--".into(), file.into_os_string()])?.fit)
     }
 
+    /// The library's request for this fit.
+    pub fn request(&self) -> anyhow::Result<FitRequest> {
+        Ok(FitRequest {
+            file: self.file.clone(),
+            read: self.record.request()?,
+            spec: self.setup.spec.clone(),
+            coeffs: self.setup.coeffs.clone(),
+            weight_lb: self.setup.weight_lb,
+            cg_station_in: self.setup.cg_station_in,
+            name: self.name.clone(),
+            fits_dir: self.fits_dir.clone(),
+            review: self.review.place(),
+            write: !self.dry_run,
+            force: self.force,
+            domain: self.domain,
+            method: self.method,
+            no_compat: self.no_compat,
+            structure: self.structure.as_ref().map(|Extensions(l)| l.clone()),
+            sweeps: self.sweeps.clone(),
+            holdout: self.holdout,
+            find_schedule: self.find_schedule,
+            find_structure: self.find_structure,
+        })
+    }
+
     pub fn run(&self) -> anyhow::Result<ExitCode> {
-        let (record, compat) = self.checked(self.record.read(&self.file)?)?;
-        let mut setup = self.setup.setup(&record)?;
-        let domain = self.domain.unwrap_or(setup.spec.options.domain);
-        // (the maneuvers held out of the fit, to validate the fitted set on)
-        let mut held = Vec::new();
-        if let Some(shape) = self.holdout {
-            if domain == Domain::Frequency {
-                bail!(
-                    "--holdout validates a time-domain fit on the maneuvers it leaves out; --domain frequency fits sweeps"
-                );
+        let req = self.request()?;
+        let (json, verbose) = (self.json, self.verbose);
+        // (the bar and the log watch a time-domain fit's iterations)
+        let observers = |spec: &uh1h_fit::fit::FitSpec| {
+            let mut o: Vec<Box<dyn FitObserver>> =
+                vec![Box::new(Progress::new(spec.options.max_iterations, !json && !verbose))];
+            if verbose {
+                o.push(Box::new(Log));
             }
-            let all = std::mem::take(&mut setup.detection.maneuvers);
-            (held, setup.detection.maneuvers) = all.into_iter().partition(|m| m.shape == shape);
-            if held.is_empty() {
-                bail!("--holdout {}: {} has no {} maneuver to hold out", shape.name(), record.source, shape.name());
-            }
-        }
-        let name = match &self.name {
-            Some(n) => n.clone(),
-            // The record's stem, with anything but letters, digits, `-`, `_`, `.` as `_`.
-            None => format!("{}-fit", uh1h_fit::review::plain_of(&super::common::stem(&self.file))),
+            o
         };
-        if !uh1h_fit::review::plain_name(&name) {
-            bail!("--name `{name}` must be a plain name (letters, digits, `-`, `_`, `.`)");
+        let run = uh1h_fit::verbs::fit::run(&req, &observers, &mut |said| match said {
+            Said::Progress(_) if json => {}
+            // (a second record's corrections are printed with the summary)
+            Said::Note(t) if t.starts_with("sweeps: ") => {
+                if !json {
+                    println!("{t}");
+                }
+            }
+            said => eprintln!("{}", said.line()),
+        })?;
+        if run.replaced_converged {
+            eprintln!(
+                "warning: {} held a converged fit; it is replaced by this fit's best iterate, marked not converged",
+                run.out.display()
+            );
         }
-        let out = self.fits_dir.join(format!("{name}.toml"));
-        self.replaceable(&out)?;
-        if self.method.is_some() && domain == Domain::Frequency {
-            bail!("--method chooses the time-domain estimator; --domain frequency does not take it");
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&run.to_json())?);
+            return Ok(ExitCode::SUCCESS);
         }
-        if self.sweeps.is_some() && domain != Domain::Both {
-            bail!("--sweeps gives the sweeps of a fit in both domains; it needs --domain both");
+        match &run.fitted {
+            Fitted::Time(t) => time::print(&run, t),
+            Fitted::Frequency(f) => frequency::print(&run, f),
         }
-        if self.find_schedule && domain != Domain::Time {
-            bail!("--find-schedule searches a time-domain fit; it does not combine with --domain {}", domain.name());
-        }
-        if self.find_structure && domain != Domain::Time {
-            bail!("--find-structure searches a time-domain fit; it does not combine with --domain {}", domain.name());
-        }
-        if let Some(Extensions(list)) = &self.structure {
-            setup.spec = setup.spec.with_structure(list);
-        }
-        // (a fit with nothing to fit says only that, before the check's notes)
-        if domain != Domain::Frequency && uh1h_fit::fit::select(&setup.detection.maneuvers, &setup.spec).is_empty() {
-            return Err(uh1h_fit::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
-        }
-        Self::say_compat(&record, compat.as_ref());
-        match domain {
-            Domain::Frequency => frequency::run(self, &record, &setup, &name, &out, compat),
-            Domain::Time | Domain::Both => time::run(self, &record, setup, domain, &name, &out, compat, held),
-        }
-    }
-
-    /// `record` after the data compatibility check (unless `--no-compat`):
-    /// [`super::common::compat_checked`].
-    fn checked(&self, record: FlightRecord) -> anyhow::Result<(FlightRecord, Option<CompatApplied>)> {
-        super::common::compat_checked(record, self.no_compat, "the fit")
-    }
-
-    /// [`super::common::say_compat`].
-    fn say_compat(record: &FlightRecord, compat: Option<&CompatApplied>) {
-        super::common::say_compat(record, compat)
-    }
-
-    /// An accepted set is signed off: a new fit does not replace it unasked.
-    fn replaceable(&self, out: &Path) -> anyhow::Result<()> {
-        if !self.dry_run
-            && !self.force
-            && let Ok(existing) = Coefficients::load(out)
-            && existing.extra("acceptance").is_some()
-        {
-            bail!("{} is an accepted set; fit under another --name, or give --force to replace it", out.display());
-        }
-        Ok(())
-    }
-}
-
-/// A fit that did not converge replaces a converged one only with a warning:
-/// its best iterate is written, marked so.
-fn warn_if_replacing_converged(out: &Path, converged: bool) {
-    if !converged && Coefficients::load(out).is_ok_and(|existing| Provenance::converged_fit(&existing)) {
-        eprintln!(
-            "warning: {} held a converged fit; it is replaced by this fit's best iterate, marked not converged",
-            out.display()
-        );
+        Ok(ExitCode::SUCCESS)
     }
 }

@@ -1,0 +1,542 @@
+//! The `fit` verb: a record read and checked, its maneuvers fitted in the time
+//! domain (with the sweeps' responses when in both), or its sweeps in the
+//! frequency domain; the searches and the cross-validation asked for; the
+//! fitted set, the report and the recording written.
+
+use std::path::{Path, PathBuf};
+
+use crate::coeffs::{Coefficients, Extension, Provenance};
+use crate::fit::compat::CompatApplied;
+use crate::fit::frequency::{FrequencyFit, fit_frequency};
+use crate::fit::joint::Sweeps;
+use crate::fit::observe::FitObserver;
+use crate::fit::schedule_search::{CandidateKind, ScheduleSearch, find_schedule};
+use crate::fit::spec::{Domain, Method};
+use crate::fit::structure_search::{StructureSearch, find_structure};
+use crate::fit::validate::{Holdout, validate};
+use crate::fit::{FitResult, Outcome, Setup};
+use crate::freq::analysis::analyse_record;
+use crate::io::write_atomic;
+use crate::record::FlightRecord;
+use crate::record::maneuver::{Maneuver, Shape};
+use crate::review::freq_report::{write_both_review, write_fit_review};
+use crate::review::recording::{FitProgress, Recording, fit_layout, log_fit};
+use crate::review::report::write_report_with;
+use crate::review::validate::{holdout_markdown, write_holdout_plots};
+
+use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat};
+
+/// A fit as the command line asks for it (`uh1h-fit fit --help` says what
+/// each field does; `Default` is a bare `uh1h-fit fit FILE`).
+#[derive(Debug, Clone)]
+pub struct FitRequest {
+    /// The flight record (.mcap or .csv).
+    pub file: PathBuf,
+    pub read: ReadRequest,
+    /// The fit's spec (TOML; default fits/specs/default.toml).
+    pub spec: Option<PathBuf>,
+    /// The starting set (default: the report's baseline).
+    pub coeffs: Option<PathBuf>,
+    pub weight_lb: Option<f64>,
+    pub cg_station_in: Option<f64>,
+    /// The fitted set's name (default `<record>-fit`).
+    pub name: Option<String>,
+    /// Folder the fitted set is written to.
+    pub fits_dir: PathBuf,
+    pub review: ReviewPlace,
+    /// Write the fitted set, the report and the recording file.
+    pub write: bool,
+    /// Replace an accepted set.
+    pub force: bool,
+    pub domain: Option<Domain>,
+    pub method: Option<Method>,
+    /// Skip the data compatibility check.
+    pub no_compat: bool,
+    /// The structure extensions the fit takes (over the spec's).
+    pub structure: Option<Vec<Extension>>,
+    /// With `Domain::Both`: the record holding the sweeps (default: `file`).
+    pub sweeps: Option<PathBuf>,
+    /// Fit without the maneuvers of this shape and validate on them.
+    pub holdout: Option<Shape>,
+    pub find_schedule: bool,
+    pub find_structure: bool,
+}
+
+impl FitRequest {
+    /// A bare fit of `file`, every option at its default.
+    pub fn new(file: impl Into<PathBuf>) -> Self {
+        Self {
+            file: file.into(),
+            read: ReadRequest::default(),
+            spec: None,
+            coeffs: None,
+            weight_lb: None,
+            cg_station_in: None,
+            name: None,
+            fits_dir: PathBuf::from("fits"),
+            review: ReviewPlace::default(),
+            write: true,
+            force: false,
+            domain: None,
+            method: None,
+            no_compat: false,
+            structure: None,
+            sweeps: None,
+            holdout: None,
+            find_schedule: false,
+            find_structure: false,
+        }
+    }
+
+    /// The fitted set's name: `--name`, else the record's stem with anything
+    /// but letters, digits, `-`, `_`, `.` as `_`, and `-fit`.
+    pub fn set_name(&self) -> Result<String, VerbError> {
+        let name = match &self.name {
+            Some(n) => n.clone(),
+            None => format!("{}-fit", crate::review::plain_of(&super::stem(&self.file))),
+        };
+        if !crate::review::plain_name(&name) {
+            return Err(VerbError::Request(format!(
+                "--name `{name}` must be a plain name (letters, digits, `-`, `_`, `.`)"
+            )));
+        }
+        Ok(name)
+    }
+
+    /// `record` after the data compatibility check (unless `--no-compat`).
+    fn checked(&self, record: FlightRecord) -> Result<(FlightRecord, Option<CompatApplied>), VerbError> {
+        compat_checked(record, self.no_compat, "the fit")
+    }
+
+    /// An accepted set is signed off: a new fit does not replace it unasked.
+    fn replaceable(&self, out: &Path) -> Result<(), VerbError> {
+        if self.write
+            && !self.force
+            && let Ok(existing) = Coefficients::load(out)
+            && existing.extra("acceptance").is_some()
+        {
+            return Err(VerbError::Accepted(out.to_path_buf()));
+        }
+        Ok(())
+    }
+}
+
+/// What a time-domain fit (or one in both domains) found beyond its result.
+#[derive(Debug)]
+pub struct TimeFit {
+    pub result: FitResult,
+    pub search: Option<ScheduleSearch>,
+    /// The scheduled (or switched) set the search requires, where written.
+    pub scheduled_set: Option<PathBuf>,
+    pub structure_search: Option<StructureSearch>,
+    pub structure_set: Option<PathBuf>,
+    pub holdout: Option<Holdout>,
+}
+
+/// A frequency-domain fit.
+#[derive(Debug)]
+pub struct FrequencyRun {
+    pub fit: FrequencyFit,
+}
+
+/// Which fit ran.
+#[derive(Debug)]
+pub enum Fitted {
+    Time(Box<TimeFit>),
+    Frequency(Box<FrequencyRun>),
+}
+
+/// A finished fit and what it wrote.
+#[derive(Debug)]
+pub struct FitRun {
+    /// The set's name and its path (written unless a dry run).
+    pub name: String,
+    pub out: PathBuf,
+    pub fitted: Fitted,
+    pub fitted_set: Option<PathBuf>,
+    pub report: Option<PathBuf>,
+    pub recording: Option<PathBuf>,
+    /// A non-converged fit replaced a converged one in `out`.
+    pub replaced_converged: bool,
+}
+
+impl FitRun {
+    /// The fitted coefficients.
+    pub fn coefficients(&self) -> &Coefficients {
+        match &self.fitted {
+            Fitted::Time(t) => &t.result.fitted,
+            Fitted::Frequency(f) => &f.fit.coefficients,
+        }
+    }
+
+    /// Whether the fit converged.
+    pub fn converged(&self) -> bool {
+        match &self.fitted {
+            Fitted::Time(t) => t.result.converged(),
+            Fitted::Frequency(f) => f.fit.converged(),
+        }
+    }
+
+    /// The machine-readable summary (`fit --json`).
+    pub fn to_json(&self) -> serde_json::Value {
+        match &self.fitted {
+            Fitted::Time(t) => {
+                let mut v = t.result.to_json();
+                v["fitted_set"] = path_json(self.fitted_set.as_deref());
+                v["report"] = path_json(self.report.as_deref());
+                v["recording"] = path_json(self.recording.as_deref());
+                v["schedule_candidates"] = t.search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
+                v["scheduled_set"] = path_json(t.scheduled_set.as_deref());
+                v["structure_candidates"] =
+                    t.structure_search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
+                v["structure_set"] = path_json(t.structure_set.as_deref());
+                v["holdout"] = t.holdout.as_ref().map_or(serde_json::Value::Null, |h| h.to_json());
+                v
+            }
+            Fitted::Frequency(f) => {
+                let mut v = f.fit.to_json();
+                v["fitted_set"] = path_json(self.fitted_set.as_deref());
+                v["report"] = path_json(self.report.as_deref());
+                v
+            }
+        }
+    }
+}
+
+/// The watchers of a time-domain fit's iterations, made for its spec.
+pub type Observers<'a> = &'a dyn Fn(&crate::fit::FitSpec) -> Vec<Box<dyn FitObserver>>;
+
+/// Run the fit `req` asks for.  `observers` watch the time-domain fit's
+/// iterations (a recording's progress is added when one is made); `say`
+/// hears the warnings and the searches' progress as they come.
+pub fn run(req: &FitRequest, observers: Observers, say: Say) -> Result<FitRun, VerbError> {
+    let (record, compat) = req.checked(req.read.read(&req.file)?)?;
+    let mut setup =
+        crate::fit::setup(&record, req.spec.as_deref(), req.coeffs.as_deref(), req.weight_lb, req.cg_station_in)?;
+    for w in &setup.detection.warnings {
+        say(Said::Warning(w.clone()));
+    }
+    let domain = req.domain.unwrap_or(setup.spec.options.domain);
+    let refuse = |s: String| Err(VerbError::Request(s));
+    // (the maneuvers held out of the fit, to validate the fitted set on)
+    let mut held = Vec::new();
+    if let Some(shape) = req.holdout {
+        if domain == Domain::Frequency {
+            return refuse(
+                "--holdout validates a time-domain fit on the maneuvers it leaves out; --domain frequency fits sweeps"
+                    .into(),
+            );
+        }
+        let all = std::mem::take(&mut setup.detection.maneuvers);
+        (held, setup.detection.maneuvers) = all.into_iter().partition(|m| m.shape == shape);
+        if held.is_empty() {
+            return refuse(format!(
+                "--holdout {}: {} has no {} maneuver to hold out",
+                shape.name(),
+                record.source,
+                shape.name()
+            ));
+        }
+    }
+    let name = req.set_name()?;
+    let out = req.fits_dir.join(format!("{name}.toml"));
+    req.replaceable(&out)?;
+    if req.method.is_some() && domain == Domain::Frequency {
+        return refuse("--method chooses the time-domain estimator; --domain frequency does not take it".into());
+    }
+    if req.sweeps.is_some() && domain != Domain::Both {
+        return refuse("--sweeps gives the sweeps of a fit in both domains; it needs --domain both".into());
+    }
+    if req.find_schedule && domain != Domain::Time {
+        return refuse(format!(
+            "--find-schedule searches a time-domain fit; it does not combine with --domain {}",
+            domain.name()
+        ));
+    }
+    if req.find_structure && domain != Domain::Time {
+        return refuse(format!(
+            "--find-structure searches a time-domain fit; it does not combine with --domain {}",
+            domain.name()
+        ));
+    }
+    if let Some(list) = &req.structure {
+        setup.spec = setup.spec.with_structure(list);
+    }
+    // (a fit with nothing to fit says only that, before the check's notes)
+    if domain != Domain::Frequency && crate::fit::select(&setup.detection.maneuvers, &setup.spec).is_empty() {
+        return Err(crate::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
+    }
+    say_compat(&record, compat.as_ref(), say);
+    match domain {
+        Domain::Frequency => frequency(req, &record, &setup, name, out, compat, say),
+        Domain::Time | Domain::Both => time(req, &record, setup, domain, name, out, compat, held, observers, say),
+    }
+}
+
+/// A fit that did not converge replaces a converged one only with a warning:
+/// its best iterate is written, marked so.
+fn replaces_converged(out: &Path, converged: bool) -> bool {
+    !converged && Coefficients::load(out).is_ok_and(|existing| Provenance::converged_fit(&existing))
+}
+
+/// The time-domain fit of `record` (with the sweeps' responses when `domain`
+/// is both) from `setup`; with `held` (`--holdout`), the fitted set validated
+/// on those maneuvers.
+#[allow(clippy::too_many_arguments)]
+fn time(
+    req: &FitRequest,
+    record: &FlightRecord,
+    setup: Setup,
+    domain: Domain,
+    name: String,
+    out: PathBuf,
+    compat: Option<CompatApplied>,
+    held: Vec<Maneuver>,
+    observers: Observers,
+    say: Say,
+) -> Result<FitRun, VerbError> {
+    let sweeps = match domain {
+        Domain::Both => {
+            let sweeps_record = match &req.sweeps {
+                Some(p) => {
+                    let (r, c) = req.checked(req.read.read(p)?)?;
+                    say_compat(&r, c.as_ref(), say);
+                    if let Some(c) = c {
+                        say(Said::Note(format!("sweeps: {}", c.line())));
+                    }
+                    r
+                }
+                None => record.clone(),
+            };
+            let (sweeps, warnings) = Sweeps::of(sweeps_record, &setup.base, req.weight_lb, req.cg_station_in)?;
+            for w in warnings {
+                say(Said::Warning(w));
+            }
+            Some(sweeps)
+        }
+        _ => None,
+    };
+    let (mut spec, base, maneuvers) = (setup.spec, setup.base, setup.detection.maneuvers);
+    // (the request's domain and method over the spec's)
+    spec.options.domain = domain;
+    if let Some(m) = req.method {
+        spec.options.method = m;
+    }
+    let run_dir = req.review.run_dir(&name)?;
+    let sinks = req.review.sinks(&run_dir, "fit", req.write);
+    let recording = if sinks == Default::default() {
+        None
+    } else {
+        let outputs: Vec<_> = spec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
+        let layout = fit_layout(&outputs, &crate::fit::windows(record, &maneuvers, &spec));
+        Some(Recording::start(&format!("fit {name}"), &sinks, layout)?)
+    };
+    let mut observers = {
+        let mut o: Vec<Box<dyn FitObserver>> = Vec::new();
+        if let Some(rec) = &recording {
+            o.push(Box::new(FitProgress::new(rec.stream())));
+        }
+        o.extend(observers(&spec));
+        o
+    };
+    let mut result = match &sweeps {
+        Some(s) => crate::fit::run_both(record, &maneuvers, &base, &spec, std::mem::take(&mut observers), s)?,
+        None => crate::fit::run(record, &maneuvers, &base, &spec, std::mem::take(&mut observers))?,
+    };
+    result.channel_map = req.read.map.as_ref().map(|p| p.display().to_string());
+    result.compat = compat;
+    // A fit that diverged has no estimate to offer; one that ran out of
+    // iterations or stalled has its best iterate, which is written marked
+    // "not converged" (provenance, report, summary): conditions that no one
+    // set can match are a finding, not a failure.
+    if result.outcome == Outcome::Diverged {
+        return Err(VerbError::Diverged {
+            what: "fit",
+            record: req.file.display().to_string(),
+            why: result.termination().to_string(),
+            iterations: result.iterations,
+        });
+    }
+    let (search, scheduled) = if req.find_schedule {
+        let search = find_schedule(record, &maneuvers, &spec, &result, |k, n, c| {
+            say(Said::Progress(if n == 0 {
+                format!("  schedule search: {c}")
+            } else {
+                format!("  schedule candidate {}/{n}: {c}", k + 1)
+            }))
+        })?;
+        let required = search.required().and_then(|best| {
+            let suffix = match best.kind {
+                CandidateKind::Schedule => "scheduled",
+                CandidateKind::Switch => "switched",
+            };
+            best.fit.as_ref().map(|f| (format!("{name}-{suffix}"), f.as_ref().clone()))
+        });
+        let scheduled = derived_set(req, &result, required)?;
+        (Some(search), scheduled)
+    } else {
+        (None, None)
+    };
+    let (structure_search, extended) = if req.find_structure {
+        let search = find_structure(record, &maneuvers, &spec, &result, &held, |k, n, c| {
+            say(Said::Progress(if n == 0 {
+                format!("  structure search: {c}")
+            } else {
+                format!("  structure candidate {}/{n}: {c}", k + 1)
+            }))
+        })?;
+        let required = search
+            .required()
+            .and_then(|best| best.fit.as_ref().map(|f| (format!("{name}-structure"), f.as_ref().clone())));
+        let extended = derived_set(req, &result, required)?;
+        (Some(search), extended)
+    } else {
+        (None, None)
+    };
+    // Cross-validation: the fitted set on the maneuvers the fit left out.
+    let holdout = match (req.holdout, held.is_empty()) {
+        (Some(shape), false) => {
+            let mut v = validate(record, &held, &result.fitted, &spec, Vec::new())?;
+            v.set = format!("{} (fitted without its {} maneuvers)", out.display(), shape.name());
+            Some(Holdout::of(&result, shape, v))
+        }
+        _ => None,
+    };
+    let mut extra_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
+    if let Some(s) = &structure_search {
+        extra_md.push_str(&crate::review::report::structure_markdown(s));
+    }
+    // A signal during the fit's last phase: stop before anything is written.
+    crate::interrupt::check()?;
+    let mut report = None;
+    let mut replaced_converged = false;
+    // The recording is logged and flushed on a thread of its own while the
+    // fitted set and the report are written: its logging is serial, and the
+    // two together took 7-10 % of the default fit's wall time one after the
+    // other.  (A recording that fails still fails the run, after the set.)
+    let rrd = std::thread::scope(|scope| -> Result<Option<PathBuf>, VerbError> {
+        let job = recording.map(|rec| {
+            let result = &result;
+            scope.spawn(move || -> Result<Option<PathBuf>, crate::review::ReviewError> {
+                log_fit(rec.stream(), result)?;
+                rec.finish()
+            })
+        });
+        // The fitted set and the report (not for a dry run).
+        let written = (|| -> Result<(), VerbError> {
+            if !req.write {
+                return Ok(());
+            }
+            replaced_converged = replaces_converged(&out, result.converged());
+            write_atomic(&out, result.fitted_toml(&name)?.as_bytes())?;
+            for (path, text) in scheduled.iter().chain(&extended) {
+                write_atomic(path, text.as_bytes())?;
+            }
+            report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(&out), &extra_md)?);
+            if let Some(h) = &holdout {
+                write_holdout_plots(&run_dir, &h.validation)?;
+            }
+            if let (Some(s), Some(f)) = (&sweeps, &result.frequency) {
+                write_both_review(&run_dir, s, &result.start, &result.fitted, f)?;
+            }
+            Ok(())
+        })();
+        let rrd = match job {
+            Some(h) => h.join().map_err(|_| VerbError::Request("the recording's thread panicked".into()))??,
+            None => None,
+        };
+        written?;
+        Ok(rrd)
+    })?;
+    let written = |s: Option<(PathBuf, String)>| s.filter(|_| req.write).map(|(p, _)| p);
+    Ok(FitRun {
+        fitted_set: req.write.then(|| out.clone()),
+        name,
+        out,
+        report,
+        recording: rrd,
+        replaced_converged,
+        fitted: Fitted::Time(Box::new(TimeFit {
+            result,
+            search,
+            scheduled_set: written(scheduled),
+            structure_search,
+            structure_set: written(extended),
+            holdout,
+        })),
+    })
+}
+
+/// The set a search requires (`required`: its name and fit), as its path and
+/// text, after the guard on accepted sets.
+fn derived_set(
+    req: &FitRequest,
+    result: &FitResult,
+    required: Option<(String, FitResult)>,
+) -> Result<Option<(PathBuf, String)>, VerbError> {
+    let Some((sname, mut fit)) = required else { return Ok(None) };
+    let path = req.fits_dir.join(format!("{sname}.toml"));
+    req.replaceable(&path)?;
+    fit.channel_map = result.channel_map.clone();
+    let text = fit.fitted_toml(&sname)?;
+    Ok(Some((path, text)))
+}
+
+/// The frequency-domain fit: the spec's free coefficients fitted to the
+/// record's sweeps (the sum of the on-axis cost J), with the frequency
+/// responses of the fitted set in reports/<NAME>/freq.md.
+fn frequency(
+    req: &FitRequest,
+    record: &FlightRecord,
+    setup: &Setup,
+    name: String,
+    out: PathBuf,
+    compat: Option<CompatApplied>,
+    say: Say,
+) -> Result<FitRun, VerbError> {
+    if setup.spec.structure.as_ref().is_some_and(|l| l.contains(&Extension::Delay)) {
+        return Err(VerbError::Request(
+            "the frequency-domain fit estimates coefficients, not input delays: the `delay` structure extension is \
+             fitted in the time domain (--domain time or both)"
+                .into(),
+        ));
+    }
+    // (the spec's structure extensions switched on in the starting set)
+    let base = setup.spec.structured_start(&setup.base)?;
+    let start = analyse_record(record, &setup.detection.maneuvers, &base)?;
+    for w in &start.warnings {
+        say(Said::Warning(w.clone()));
+    }
+    let mut fit = fit_frequency(&start, record, &setup.detection.maneuvers, &base, &setup.spec)?;
+    fit.compat = compat;
+    if fit.outcome == Outcome::Diverged {
+        return Err(VerbError::Diverged {
+            what: "frequency-domain fit",
+            record: record.source.clone(),
+            why: fit.outcome.text().to_string(),
+            iterations: fit.iterations,
+        });
+    }
+    // A signal during the fit: stop before anything is written.
+    crate::interrupt::check()?;
+    let mut report = None;
+    let mut replaced_converged = false;
+    if req.write {
+        let fitted = fit.coefficients.clone().with_origin(&out.display().to_string());
+        let after = analyse_record(record, &setup.detection.maneuvers, &fitted)?;
+        let text = fit.fitted_toml(&name)?;
+        replaced_converged = replaces_converged(&out, fit.converged());
+        write_atomic(&out, text.as_bytes())?;
+        let dir = req.review.run_dir(&name)?;
+        report = Some(write_fit_review(&dir, &fit, &base, &start, &after)?);
+    }
+    Ok(FitRun {
+        fitted_set: req.write.then(|| out.clone()),
+        name,
+        out,
+        report,
+        recording: None,
+        replaced_converged,
+        fitted: Fitted::Frequency(Box::new(FrequencyRun { fit })),
+    })
+}

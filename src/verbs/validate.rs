@@ -1,0 +1,121 @@
+//! The `validate` verb: a coefficient set flown against a record it was not
+//! fitted to, with its report and recording.
+
+use std::path::PathBuf;
+
+use crate::coeffs::{Coefficients, Provenance};
+use crate::fit::spec::FitSpec;
+use crate::fit::validate::{Validation, set_at_loading, validate};
+use crate::review::recording::{Recording, VALIDATION_WORDS, fit_layout_as, log_fit_as};
+use crate::review::validate::{TRACE_NAMES, summary_markdown, write_validation_report};
+
+use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat, stem};
+
+/// A validation as `uh1h-fit validate` asks for it.
+#[derive(Debug, Clone)]
+pub struct ValidateRequest {
+    /// The flight record.
+    pub file: PathBuf,
+    pub read: ReadRequest,
+    /// The set to validate.
+    pub coeffs: PathBuf,
+    /// The spec whose outputs, weights, biases and initial conditions the
+    /// flight uses (default: the spec the set was fitted with, else the
+    /// default spec).
+    pub spec: Option<PathBuf>,
+    pub weight_lb: Option<f64>,
+    pub cg_station_in: Option<f64>,
+    pub review: ReviewPlace,
+    /// Skip the data compatibility check.
+    pub no_compat: bool,
+}
+
+impl ValidateRequest {
+    /// The set `coeffs` validated on `file`, every option at its default.
+    pub fn new(file: impl Into<PathBuf>, coeffs: impl Into<PathBuf>) -> Self {
+        Self {
+            file: file.into(),
+            read: ReadRequest::default(),
+            coeffs: coeffs.into(),
+            spec: None,
+            weight_lb: None,
+            cg_station_in: None,
+            review: ReviewPlace::default(),
+            no_compat: false,
+        }
+    }
+}
+
+/// The validation and what was written.
+#[derive(Debug)]
+pub struct ValidateRun {
+    pub validation: Validation,
+    pub report: PathBuf,
+    pub recording: Option<PathBuf>,
+}
+
+impl ValidateRun {
+    /// The machine-readable result (`validate --json`).
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut j = self.validation.to_json();
+        j["report"] = serde_json::json!(self.report.display().to_string());
+        j["recording"] = path_json(self.recording.as_deref());
+        j
+    }
+
+    /// Every maneuver passed.
+    pub fn passed(&self) -> bool {
+        let (pass, of) = self.validation.passed();
+        pass == of
+    }
+}
+
+/// Run the validation `req` asks for.
+pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
+    let set = Coefficients::load(&req.coeffs)?;
+    let spec = match &req.spec {
+        Some(p) => FitSpec::load(p)?,
+        None => match Provenance::of(&set).transpose()?.and_then(|p| p.spec_text.map(|t| (p.spec, t))) {
+            Some((origin, text)) => {
+                FitSpec::from_toml_str(&text, &format!("{origin} (as kept in {})", req.coeffs.display()))?
+            }
+            None => FitSpec::default_spec()?,
+        },
+    };
+    let (record, compat) = compat_checked(req.read.read(&req.file)?, req.no_compat, "the validation")?;
+    let set = set_at_loading(&set, &record, req.weight_lb, req.cg_station_in)?;
+    let detection = crate::record::maneuver::detect_all(&record);
+    for w in &detection.warnings {
+        say(Said::Warning(w.clone()));
+    }
+    let vspec = crate::fit::validate::validation_spec(&spec);
+    if crate::fit::select(&detection.maneuvers, &vspec).is_empty() {
+        return Err(crate::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
+    }
+    say_compat(&record, compat.as_ref(), say);
+    let run = format!("{}-validate-{}", stem(&req.file), stem(&req.coeffs));
+    let run_dir = req.review.run_dir(&crate::review::plain_of(&run))?;
+    let sinks = req.review.sinks(&run_dir, "validate", true);
+    let recording = if sinks == Default::default() {
+        None
+    } else {
+        let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
+        let windows = crate::fit::windows(&record, &detection.maneuvers, &vspec);
+        let layout = fit_layout_as(&outputs, &windows, &VALIDATION_WORDS);
+        Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
+    };
+    let v = validate(&record, &detection.maneuvers, &set, &spec, Vec::new())?;
+    for w in &v.warnings {
+        say(Said::Warning(format!("{}: {w}", record.source)));
+    }
+    let report = write_validation_report(&run_dir, &v)?;
+    let recording = match recording {
+        Some(rec) => {
+            let names = [TRACE_NAMES[0], TRACE_NAMES[1], "residual"];
+            log_fit_as(rec.stream(), &v.flown, names, Some(summary_markdown(&v)))?;
+            rec.finish()?
+        }
+        None => None,
+    };
+    Ok(ValidateRun { validation: v, report, recording })
+}
