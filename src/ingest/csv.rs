@@ -94,13 +94,24 @@ pub fn time_ns(text: &str, ns_per_unit: i64) -> Option<i64> {
     i64::try_from(ns).ok()
 }
 
+/// A header cell as its column's name: trimmed, and without the double quotes
+/// some writers put round every name (pyarrow, R's `write.csv`), a doubled
+/// quote inside as one.
+fn column_name(cell: &str) -> String {
+    let cell = cell.trim();
+    match cell.strip_prefix('"').and_then(|c| c.strip_suffix('"')) {
+        Some(inner) => inner.replace("\"\"", "\""),
+        None => cell.to_string(),
+    }
+}
+
 /// Find the first cell of `column` that is not a number, for a precise message.
 fn first_bad_cell(body: &[u8], column: &str, time_column: &str) -> Option<(usize, String, String)> {
     let text = std::str::from_utf8(body).ok()?;
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next()?.split(',').map(str::trim).collect();
-    let ci = header.iter().position(|h| *h == column)?;
-    let ti = header.iter().position(|h| *h == time_column);
+    let header: Vec<String> = lines.next()?.split(',').map(column_name).collect();
+    let ci = header.iter().position(|h| h == column)?;
+    let ti = header.iter().position(|h| h == time_column);
     for (row, line) in lines.enumerate() {
         let cells: Vec<&str> = line.split(',').collect();
         let cell = cells.get(ci).map(|c| c.trim()).unwrap_or("");
@@ -120,8 +131,7 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
     }
     let body = &bytes[header_at..];
     let header_line = body.split(|&b| b == b'\n').next().unwrap_or(&[]);
-    let header: Vec<String> =
-        String::from_utf8_lossy(header_line).trim().split(',').map(|s| s.trim().to_string()).collect();
+    let header: Vec<String> = String::from_utf8_lossy(header_line).trim().split(',').map(column_name).collect();
     let map = &opts.channel_map;
     let time_col = map.time.column.clone();
     if !header.contains(&time_col) {

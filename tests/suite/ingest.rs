@@ -279,6 +279,21 @@ fn missing_required_channels_are_named() {
 }
 
 #[test]
+fn a_csv_with_quoted_column_names_reads_as_one_without() {
+    // (pyarrow and R quote every name in the header)
+    let head = "time_s,collective_in,long_cyclic_in,lat_cyclic_in,pedal_in,p_rad_s,q_rad_s,r_rad_s";
+    let body: String =
+        (0..300).map(|i| format!("{},4,0,0,0,0,{},0\n", i as f64 * 0.01, (i as f64 * 0.1).sin())).collect();
+    let plain = format!("{head}\n{body}");
+    let quoted: Vec<String> = head.split(',').map(|c| format!("\"{c}\"")).collect();
+    let quoted = format!("{}\n{body}", quoted.join(","));
+    let a = read_bytes(plain.into_bytes(), Format::Csv, "plain.csv", &IngestOptions::default()).unwrap();
+    let b = read_bytes(quoted.into_bytes(), Format::Csv, "quoted.csv", &IngestOptions::default()).unwrap();
+    assert_eq!(a.t_s, b.t_s);
+    assert_eq!(a.channels, b.channels);
+}
+
+#[test]
 fn time_going_backwards_or_repeating_is_an_error() {
     let (mut streams, _, _) = python_flight_streams();
     let rates = streams.iter_mut().find(|s| s.topic == "/rates").unwrap();
