@@ -42,6 +42,22 @@ pub fn install() {
     }
 }
 
+/// SIGINT's number, for [`request`].
+pub const SIGINT: i32 = libc::SIGINT;
+
+/// Ask the work in progress to stop at its next safe point, as if `signal`
+/// had been received: for a host that keeps its own signal handlers (the
+/// Python package, which sees Ctrl-C as Python's KeyboardInterrupt).
+pub fn request(signal: i32) {
+    SIGNAL.store(signal, Ordering::SeqCst);
+}
+
+/// Forget a received signal or [`request`], once the work it stopped has
+/// returned (a host that goes on running calls this before its next call).
+pub fn clear() {
+    SIGNAL.store(0, Ordering::SeqCst);
+}
+
 /// The signal received, if any (its number).
 pub fn requested() -> Option<i32> {
     match SIGNAL.load(Ordering::SeqCst) {

@@ -38,13 +38,13 @@ impl ModelArgs {
 
     /// The coefficient set with the loading applied.
     pub fn coefficients(&self) -> anyhow::Result<Coefficients> {
-        Ok(self.choice().coefficients().context("the coefficient set")?)
+        self.choice().coefficients().context("the coefficient set")
     }
 
     /// The model of set `c` at the condition of `request` (a scheduled set takes
     /// its values at the request's airspeed).
     pub fn model(&self, c: &Coefficients, request: &TrimRequest) -> anyhow::Result<Uh1h> {
-        Ok(self.choice().model(c, request).with_context(|| format!("building the model from {}", c.origin()))?)
+        self.choice().model(c, request).with_context(|| format!("building the model from {}", c.origin()))
     }
 }
 

@@ -58,16 +58,10 @@ pub type Say<'a> = &'a mut dyn FnMut(Said);
 
 /// How a verb reads its record: the ingest options and the channel map's path
 /// (kept in the provenance of what is fitted).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct ReadRequest {
     pub options: IngestOptions,
     pub map: Option<PathBuf>,
-}
-
-impl Default for ReadRequest {
-    fn default() -> Self {
-        Self { options: IngestOptions::default(), map: None }
-    }
 }
 
 impl ReadRequest {
