@@ -402,8 +402,38 @@ fn validate(
     })
 }
 
+/// glibc's allocator as the CLI finds it in steady state.  A fit allocates
+/// and frees the same large blocks (each maneuver's sensitivity matrix, a
+/// megabyte or more) every iteration; in the CLI, glibc's dynamic mmap
+/// threshold rises to their size after the first is freed, and they are
+/// reused from the heap from then on.  In a Python process it stayed low
+/// (measured: 157 000 page faults for the sample fit against the CLI's
+/// 27 000, and +6-9 % wall time, nearly all in the kernel zeroing fresh
+/// pages), so the thresholds are set to where the CLI's rise: 32 MiB for
+/// mmap, twice that for returning the heap's top to the system.  A user's own
+/// `MALLOC_MMAP_THRESHOLD_` / `MALLOC_TRIM_THRESHOLD_` / `MALLOC_TOP_PAD_` is
+/// left alone.
+fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        let own = ["MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_", "MALLOC_MMAP_MAX_"]
+            .iter()
+            .any(|v| std::env::var_os(v).is_some());
+        if !own {
+            // SAFETY: mallopt only sets the allocator's tunables; both values
+            // are within glibc's limits (the mmap threshold at its dynamic
+            // maximum on 64-bit).
+            unsafe {
+                libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+                libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+            }
+        }
+    }
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    tune_allocator();
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;

@@ -113,6 +113,16 @@ def test_fit_equals_the_clis_fit_to_the_last_digit():
     assert all(abs(a - b - c) < 1e-12 for a, b, c in zip(q, qm, qr))
 
 
+def test_a_frequency_domain_fit_equals_the_clis_and_has_the_same_shape():
+    out = subprocess.run([cli(), "fit", str(SWEEPS), "--domain", "frequency", "--json", "--dry-run"],
+                         capture_output=True, text=True, check=True)
+    expected = json.loads(out.stdout)
+    got = uh1h_fit.fit(SWEEPS, domain="frequency", write=False)
+    assert isinstance(got.coefficients, dict) and got.coefficients == expected["coefficients"]
+    assert scrub(got.to_dict()) == scrub(expected)
+    assert got.residuals is None
+
+
 def test_fit_writes_what_the_cli_writes(tmp_path):
     got = uh1h_fit.fit(SAMPLE, name="py", recording=False)
     assert got.fitted_set == str(Path("fits") / "py.toml")
