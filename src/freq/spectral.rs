@@ -40,9 +40,11 @@ pub struct WindowSpectra {
 /// the shortest sets the span) over segments `window_s` long, at `f_hz`.
 ///
 /// Each segment has its mean and linear trend removed, is tapered by a Hann window and
-/// transformed at each frequency directly (one table of `e^(−jωk dt)` per
-/// frequency, shared by every channel and segment: the segment's own phase
-/// offset cancels in `Z_i* Z_j`); consecutive segments overlap by [`OVERLAP`].
+/// transformed at each frequency the window resolves directly (one table of
+/// `e^(−jωk dt)` per frequency, shared by every channel and segment: the
+/// segment's own phase offset cancels in `Z_i* Z_j`); consecutive segments
+/// overlap by [`OVERLAP`].  Where the window does not resolve a frequency its
+/// matrix is zero (and `resolved` false).
 pub fn window_spectra(series: &[&[f64]], dt_s: f64, window_s: f64, f_hz: &[f64]) -> WindowSpectra {
     let m = series.len();
     let n = series.iter().map(|s| s.len()).min().unwrap_or(0);
@@ -54,12 +56,20 @@ pub fn window_spectra(series: &[&[f64]], dt_s: f64, window_s: f64, f_hz: &[f64])
     // One-sided density scale: 2 dt / Σw².
     let scale = 2.0 * dt_s / energy;
     let nf = f_hz.len();
-    // e^{-jωk dt}, per frequency.
-    let table: Vec<Vec<Complex<f64>>> = f_hz
+    // The frequencies the window resolves (two cycles per window); the others
+    // are neither transformed nor used (their G stays zero).
+    let t = len as f64 * dt_s;
+    let n_segments = if n >= len { (n - len) / step + 1 } else { 0 };
+    let resolved: Vec<bool> = f_hz.iter().map(|&f| n_segments > 0 && f * t >= 2.0).collect();
+    // e^{-jωk dt}, per resolved frequency, its real and imaginary parts apart
+    // (the transform's inner loop is two dot products over the segment).
+    let table: Vec<(usize, Vec<f64>, Vec<f64>)> = f_hz
         .iter()
-        .map(|&f| {
+        .enumerate()
+        .filter(|&(i, _)| resolved[i])
+        .map(|(i, &f)| {
             let w = -2.0 * std::f64::consts::PI * f * dt_s;
-            (0..len).map(|k| Complex::new((w * k as f64).cos(), (w * k as f64).sin())).collect()
+            (i, (0..len).map(|k| (w * k as f64).cos()).collect(), (0..len).map(|k| (w * k as f64).sin()).collect())
         })
         .collect();
     let mut g = vec![DMatrix::<Complex<f64>>::zeros(m, m); nf];
@@ -80,14 +90,10 @@ pub fn window_spectra(series: &[&[f64]], dt_s: f64, window_s: f64, f_hz: &[f64])
                 tapered[c][k] = (seg[k] - mean - slope * (k as f64 - centre)) * taper[k];
             }
         }
-        for (i, rot) in table.iter().enumerate() {
+        for (i, cos, sin) in &table {
+            let i = *i;
             for (c, zc) in z.iter_mut().enumerate() {
-                let x = &tapered[c];
-                let (mut re, mut im) = (0.0, 0.0);
-                for k in 0..len {
-                    re += rot[k].re * x[k];
-                    im += rot[k].im * x[k];
-                }
+                let (re, im) = dot2(cos, sin, &tapered[c]);
                 *zc = Complex::new(re, im);
             }
             let gi = &mut g[i];
@@ -111,9 +117,28 @@ pub fn window_spectra(series: &[&[f64]], dt_s: f64, window_s: f64, f_hz: &[f64])
             }
         }
     }
-    let t = len as f64 * dt_s;
-    let resolved = f_hz.iter().map(|&f| segments > 0 && f * t >= 2.0).collect();
+    debug_assert_eq!(segments, n_segments);
     WindowSpectra { f_hz: f_hz.to_vec(), window_s, segments, g, resolved }
+}
+
+/// `(Σ cos_k x_k, Σ sin_k x_k)`: the segment's transform at one frequency,
+/// summed in four interleaved partial sums (the single running sum was bound
+/// by the adder's latency; the order differs in the last bits only).
+fn dot2(cos: &[f64], sin: &[f64], x: &[f64]) -> (f64, f64) {
+    let n4 = x.len() / 4 * 4;
+    let (mut re, mut im) = ([0.0f64; 4], [0.0f64; 4]);
+    for ((c, s), v) in cos[..n4].chunks_exact(4).zip(sin[..n4].chunks_exact(4)).zip(x[..n4].chunks_exact(4)) {
+        for l in 0..4 {
+            re[l] += c[l] * v[l];
+            im[l] += s[l] * v[l];
+        }
+    }
+    let (mut r, mut i) = ((re[0] + re[1]) + (re[2] + re[3]), (im[0] + im[1]) + (im[2] + im[3]));
+    for k in n4..x.len() {
+        r += cos[k] * x[k];
+        i += sin[k] * x[k];
+    }
+    (r, i)
 }
 
 /// The conditioned response, partial coherence and random error of input `on`
