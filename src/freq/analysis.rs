@@ -30,8 +30,19 @@ pub struct Pair {
     /// The flight's response (display units per inch).
     pub mag_db: Vec<f64>,
     pub phase_deg: Vec<f64>,
+    /// The partial coherence, which the metrics and the fit take.
     pub coherence: Vec<f64>,
     pub random_error: Vec<f64>,
+    /// The flight estimate's diagnostics (CIFER's): the partial coherence of
+    /// the input with the output, the multiple coherence of the output with
+    /// every input conditioned on, the largest coherence of the input with
+    /// one of those, and where that is above
+    /// [`crate::freq::INPUT_CORRELATION_LIMIT`] (not to be trusted; said in
+    /// the analysis' warnings).
+    pub partial_coherence: Vec<f64>,
+    pub multiple_coherence: Vec<f64>,
+    pub input_correlation: Vec<f64>,
+    pub flagged: Vec<bool>,
     /// (a) the linearised model.
     pub model_mag_db: Vec<f64>,
     pub model_phase_deg: Vec<f64>,
@@ -69,12 +80,7 @@ pub fn pair(r: &SweepResponse) -> Pair {
     let mag_db = db_of(&r.flight, gain);
     let phase_deg = r.flight.phase_deg();
     let coherence = r.flight.coherence.clone();
-    let linear = Response {
-        f_hz: r.flight.f_hz.clone(),
-        h: r.linear.clone(),
-        coherence: vec![1.0; r.linear.len()],
-        random_error: vec![0.0; r.linear.len()],
-    };
+    let linear = Response::exact(&r.flight.f_hz, r.linear.clone());
     let model_mag_db = db_of(&linear, gain);
     let mut model_phase_deg = linear.phase_deg();
     let mut flown_phase_deg = r.flown.phase_deg();
@@ -109,6 +115,10 @@ pub fn pair(r: &SweepResponse) -> Pair {
             )
         }),
         random_error: r.flight.random_error.clone(),
+        partial_coherence: r.flight.coherence.clone(),
+        multiple_coherence: r.flight.multiple_coherence.clone(),
+        input_correlation: r.flight.input_correlation.clone(),
+        flagged: r.flight.flagged(),
         flown_coherence: r.flown.coherence.clone(),
         mag_db,
         phase_deg,
@@ -118,6 +128,40 @@ pub fn pair(r: &SweepResponse) -> Pair {
         flown_mag_db,
         flown_phase_deg,
     }
+}
+
+/// What a sweep's flags say, where any fall in the coherent band of one of
+/// its on-axis responses (`pairs`, the sweep's): the band, how correlated the
+/// swept control is there with the others it is conditioned on, and that the
+/// estimates there are not to be trusted.
+fn flag_warning(pairs: &[&Pair]) -> Option<String> {
+    let first = pairs.first()?;
+    let mut flagged = vec![false; first.f_hz.len()];
+    for p in pairs.iter().filter(|p| p.on_axis) {
+        if let Some((a, b)) = coherent_band(&p.coherence) {
+            for (f, &pf) in flagged[a..=b].iter_mut().zip(&p.flagged[a..=b]) {
+                *f |= pf;
+            }
+        }
+    }
+    let at: Vec<usize> = (0..flagged.len()).filter(|&i| flagged[i]).collect();
+    let (&lo, &hi) = (at.first()?, at.last()?);
+    let worst = at.iter().map(|&i| first.input_correlation[i]).fold(0.0, f64::max);
+    let others: Vec<&str> = first.conditioned_on.iter().map(|c| c.name()).collect();
+    Some(format!(
+        "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) {} moves with the controls its responses are \
+         conditioned on ({}; input coherence up to {:.2}, above {}): there the conditioned estimates cannot tell \
+         the inputs apart and are not to be trusted (cost J, bandwidth and the frequency-domain fit still take \
+         them; `flagged` in --json)",
+        first.maneuver,
+        first.f_hz[lo],
+        first.f_hz[hi],
+        at.len(),
+        first.input.name(),
+        others.join(", "),
+        worst,
+        crate::freq::INPUT_CORRELATION_LIMIT
+    ))
 }
 
 /// Every sweep of a record analysed against one coefficient set.
@@ -170,6 +214,13 @@ pub fn analyse_record(
             Err(e) => warnings.push(crate::io::error_chain(&e)),
         }
     }
+    let mut names: Vec<&str> = pairs.iter().map(|p| p.maneuver.as_str()).collect();
+    names.dedup();
+    let flags: Vec<String> = names
+        .iter()
+        .filter_map(|n| flag_warning(&pairs.iter().filter(|p| p.maneuver == *n).collect::<Vec<_>>()))
+        .collect();
+    warnings.extend(flags);
     if pairs.is_empty() {
         let shapes: Vec<String> = maneuvers.iter().map(|m| format!("{} ({})", m.name, m.shape.name())).collect();
         if sweeps.is_empty() {
@@ -210,8 +261,12 @@ impl Analysis {
                     "freq_hz": p.f_hz,
                     "mag_db": p.mag_db,
                     "phase_deg": p.phase_deg,
-                    "coherence": p.coherence,
+                    "coherence": p.partial_coherence,
                     "random_error": p.random_error,
+                    "partial_coherence": p.partial_coherence,
+                    "multiple_coherence": p.multiple_coherence,
+                    "input_correlation": p.input_correlation,
+                    "flagged": p.flagged,
                     "model_mag_db": p.model_mag_db,
                     "model_phase_deg": p.model_phase_deg,
                     "flown_mag_db": p.flown_mag_db,

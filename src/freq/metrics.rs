@@ -269,12 +269,7 @@ mod tests {
                 Complex::new(k, 0.0) / (s * (s * tau + 1.0)) * (-s * delay).exp()
             })
             .collect();
-        let r = super::super::Response {
-            f_hz: f.clone(),
-            h: h.clone(),
-            coherence: vec![1.0; f.len()],
-            random_error: vec![0.0; f.len()],
-        };
+        let r = super::super::Response::exact(&f, h.clone());
         let bw = bandwidth(&f, &r.mag_db(), &r.phase_deg(), None).unwrap();
         // Phase −90 − atan(ωτ) − ωd (deg): −135 at atan(ωτ) + ωd = 45°.
         let phase = |w: f64| -90.0 - (w * tau).atan().to_degrees() - (w * delay).to_degrees();

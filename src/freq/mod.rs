@@ -38,7 +38,7 @@ pub mod analysis;
 pub mod metrics;
 pub mod spectral;
 pub mod sweep;
-pub use spectral::{WindowSpectra, conditioned, conditioned_at, window_spectra};
+pub use spectral::{Conditioned, WindowSpectra, conditioned, conditioned_at, conditioned_full, window_spectra};
 
 /// Overlap of consecutive segments (CIFER's default for sweeps is about 80 %).
 pub const OVERLAP: f64 = 0.8;
@@ -67,20 +67,57 @@ pub struct Response {
     pub coherence: Vec<f64>,
     /// Normalised random error of |H| (1 = as large as |H|).
     pub random_error: Vec<f64>,
+    /// The multiple coherence of the output with every input conditioned on
+    /// (the ordinary coherence for a single input).
+    pub multiple_coherence: Vec<f64>,
+    /// The largest coherence of the input with another input conditioned on
+    /// (0 for a single input).
+    pub input_correlation: Vec<f64>,
 }
 
-/// No estimate: a frequency no window resolves.
-pub(crate) const NONE: (Complex<f64>, f64, f64) = (Complex::new(f64::NAN, f64::NAN), f64::NAN, f64::NAN);
+/// The input correlation above which a conditioned estimate is not trusted:
+/// the inputs move together, and the split of the output between them rests
+/// on what little of them differs (CIFER warns above about 0.5; Tischler &
+/// Remple §9.3).
+pub const INPUT_CORRELATION_LIMIT: f64 = 0.5;
 
 impl Response {
     pub(crate) fn empty(f_hz: &[f64]) -> Response {
-        Response { f_hz: f_hz.to_vec(), h: vec![], coherence: vec![], random_error: vec![] }
+        Response {
+            f_hz: f_hz.to_vec(),
+            h: vec![],
+            coherence: vec![],
+            random_error: vec![],
+            multiple_coherence: vec![],
+            input_correlation: vec![],
+        }
     }
 
-    pub(crate) fn push(&mut self, (h, c, e): (Complex<f64>, f64, f64)) {
-        self.h.push(h);
-        self.coherence.push(c);
-        self.random_error.push(e);
+    /// A response known exactly (a model's): coherence 1, no random error.
+    pub fn exact(f_hz: &[f64], h: Vec<Complex<f64>>) -> Response {
+        let n = h.len();
+        Response {
+            f_hz: f_hz.to_vec(),
+            h,
+            coherence: vec![1.0; n],
+            random_error: vec![0.0; n],
+            multiple_coherence: vec![1.0; n],
+            input_correlation: vec![0.0; n],
+        }
+    }
+
+    pub(crate) fn push_full(&mut self, c: Conditioned) {
+        self.h.push(c.h);
+        self.coherence.push(c.partial_coherence);
+        self.random_error.push(c.random_error);
+        self.multiple_coherence.push(c.multiple_coherence);
+        self.input_correlation.push(c.input_correlation);
+    }
+
+    /// Where the estimate is not to be trusted: its input moves with another
+    /// input it is conditioned on ([`INPUT_CORRELATION_LIMIT`]).
+    pub fn flagged(&self) -> Vec<bool> {
+        self.input_correlation.iter().map(|&c| c > INPUT_CORRELATION_LIMIT).collect()
     }
 
     /// |H| in dB.
@@ -132,15 +169,15 @@ pub fn spectra(x: &[f64], y: &[f64], dt_s: f64, window_s: f64, f_hz: &[f64]) -> 
 pub fn response(s: &Spectra) -> Response {
     let mut out = Response::empty(&s.f_hz);
     for i in 0..s.f_hz.len() {
-        out.push(if s.resolved[i] {
+        out.push_full(if s.resolved[i] {
             let g = DMatrix::from_row_slice(
                 2,
                 2,
                 &[Complex::new(s.gxx[i], 0.0), s.gxy[i], s.gxy[i].conj(), Complex::new(s.gyy[i], 0.0)],
             );
-            conditioned_at(&g, 0, s.segments as f64)
+            conditioned_full(&g, 0, s.segments as f64)
         } else {
-            NONE
+            Conditioned::NONE
         });
     }
     out

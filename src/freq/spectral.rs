@@ -21,7 +21,7 @@
 
 use nalgebra::{Complex, DMatrix};
 
-use super::{NONE, OVERLAP, Response};
+use super::{OVERLAP, Response};
 
 /// Averaged spectral matrices of `m` channels over one window length.
 #[derive(Debug, Clone, PartialEq)]
@@ -141,14 +141,51 @@ fn dot2(cos: &[f64], sin: &[f64], x: &[f64]) -> (f64, f64) {
     (r, i)
 }
 
+/// What the conditioned estimate of one input's response gives at one
+/// frequency (Bendat & Piersol ch. 7; CIFER's MISO diagnostics).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Conditioned {
+    /// The response of the output to the input, the other inputs' parts removed.
+    pub h: Complex<f64>,
+    /// The partial coherence `γ²_iy·r` of the input with the output.
+    pub partial_coherence: f64,
+    /// The normalised random error of `|h|`.
+    pub random_error: f64,
+    /// The multiple coherence `γ²_y:x` of the output with all the inputs.
+    pub multiple_coherence: f64,
+    /// The largest ordinary coherence of the input with one of the others
+    /// (0 with none): where it is high the inputs cannot be told apart.
+    pub input_correlation: f64,
+}
+
+impl Conditioned {
+    /// No estimate.
+    pub const NONE: Conditioned = Conditioned {
+        h: Complex::new(f64::NAN, f64::NAN),
+        partial_coherence: f64::NAN,
+        random_error: f64::NAN,
+        multiple_coherence: f64::NAN,
+        input_correlation: f64::NAN,
+    };
+
+    fn tuple(&self) -> (Complex<f64>, f64, f64) {
+        (self.h, self.partial_coherence, self.random_error)
+    }
+}
+
 /// The conditioned response, partial coherence and random error of input `on`
 /// from the spectral matrix `g` of (inputs…, output) — the output last — with
 /// `n_d` averages.
 pub fn conditioned_at(g: &DMatrix<Complex<f64>>, on: usize, n_d: f64) -> (Complex<f64>, f64, f64) {
+    conditioned_full(g, on, n_d).tuple()
+}
+
+/// [`conditioned_at`] with the multiple coherence and the input correlation.
+pub fn conditioned_full(g: &DMatrix<Complex<f64>>, on: usize, n_d: f64) -> Conditioned {
     let y = g.nrows() - 1;
     let q = y as f64;
     if (0..=y).any(|i| g[(i, i)].re.is_nan() || g[(i, i)].re <= 0.0) {
-        return NONE;
+        return Conditioned::NONE;
     }
     // Scaled to unit diagonal first: the inputs (in) and outputs (rad/s, ft/s²)
     // differ by orders of magnitude.
@@ -161,7 +198,7 @@ pub fn conditioned_at(g: &DMatrix<Complex<f64>>, on: usize, n_d: f64) -> (Comple
     } else {
         let r = rest.len();
         let g_rr = DMatrix::from_fn(r, r, |i, j| unit[(rest[i], rest[j])]);
-        let Some(inv) = g_rr.try_inverse() else { return NONE };
+        let Some(inv) = g_rr.try_inverse() else { return Conditioned::NONE };
         let unit = &unit;
         let rest = &rest;
         Box::new(move |a, b| {
@@ -172,13 +209,17 @@ pub fn conditioned_at(g: &DMatrix<Complex<f64>>, on: usize, n_d: f64) -> (Comple
     };
     let (g_ii, g_yy, g_iy) = (cond(on, on).re, cond(y, y).re, cond(on, y));
     if !(g_ii > 0.0 && g_yy > 0.0) {
-        return NONE;
+        return Conditioned::NONE;
     }
     let h = g_iy / g_ii * (d[y] / d[on]);
     let c = (g_iy.norm_sqr() / (g_ii * g_yy)).clamp(0.0, 1.0);
     let dof = (n_d - q + 1.0).max(1.0);
     let e = (1.0 - c).sqrt() / (c.sqrt() * (2.0 * dof).sqrt());
-    (h, c, e)
+    // The output's spectrum left after every input: G_yy·x = G_yy·r − |G_iy·r|² / G_ii·r
+    // (the unit-scaled G_yy is 1), so γ²_y:x = 1 − G_yy·x.
+    let multiple = (1.0 - (g_yy - g_iy.norm_sqr() / g_ii)).clamp(0.0, 1.0);
+    let input_correlation = rest.iter().map(|&j| unit[(on, j)].norm_sqr().clamp(0.0, 1.0)).fold(0.0, f64::max);
+    Conditioned { h, partial_coherence: c, random_error: e, multiple_coherence: multiple, input_correlation }
 }
 
 /// The composite conditioned response of the channel `output` to the input
@@ -193,7 +234,7 @@ pub fn conditioned(windows: &[WindowSpectra], inputs: &[usize], on: usize, outpu
     let mut out = Response::empty(f_hz);
     let Some(k_on) = inputs.iter().position(|&i| i == on) else {
         for _ in 0..nf {
-            out.push(NONE);
+            out.push_full(Conditioned::NONE);
         }
         return out;
     };
@@ -208,7 +249,7 @@ pub fn conditioned(windows: &[WindowSpectra], inputs: &[usize], on: usize, outpu
                 continue;
             }
             let g = sub(&w.g[i]);
-            let (_, _, e) = conditioned_at(&g, k_on, w.segments as f64);
+            let e = conditioned_full(&g, k_on, w.segments as f64).random_error;
             // (an exact response has no random error: floored, it still weighs)
             let weight = if e.is_finite() { 1.0 / e.max(1e-6).powi(2) } else { 0.0 };
             if weight == 0.0 {
@@ -218,7 +259,11 @@ pub fn conditioned(windows: &[WindowSpectra], inputs: &[usize], on: usize, outpu
             wsum += weight;
             n_d = n_d.max(w.segments as f64);
         }
-        out.push(if wsum > 0.0 { conditioned_at(&(sum / Complex::new(wsum, 0.0)), k_on, n_d) } else { NONE });
+        out.push_full(if wsum > 0.0 {
+            conditioned_full(&(sum / Complex::new(wsum, 0.0)), k_on, n_d)
+        } else {
+            Conditioned::NONE
+        });
     }
     out
 }
@@ -259,5 +304,37 @@ mod tests {
             assert!((r.h[i] - single.h[i]).norm() < 1e-9 * r.h[i].norm());
             assert!((r.coherence[i] - single.coherence[i]).abs() < 1e-9);
         }
+    }
+
+    /// The diagnostics: the input coherence is the ordinary coherence of the
+    /// two inputs (0.6² / (0.6² + 0.5²) = 0.59 here), the multiple coherence
+    /// that of the output with both (nearly 1: little noise), and where the
+    /// inputs move together beyond the limit the estimate is flagged.
+    #[test]
+    fn the_diagnostics_measure_the_inputs_correlation_and_the_whole_fit() {
+        let dt = 0.02;
+        let n: usize = 6000;
+        let mut rng = crate::rng::Rng::new(5);
+        let x1: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let x2: Vec<f64> = (0..n).map(|k| 0.6 * x1[k.saturating_sub(1)] + 0.5 * rng.normal()).collect();
+        let x3: Vec<f64> = (0..n).map(|k| 0.9 * x1[k] + 0.1 * rng.normal()).collect();
+        let y: Vec<f64> = (0..n).map(|k| 2.0 * x1[k] - 3.0 * x2[k] + 0.05 * rng.normal()).collect();
+        let f = [0.3, 1.0, 3.0];
+        let w = [window_spectra(&[&x1, &x2, &x3, &y], dt, 10.0, &f)];
+        let on2 = conditioned(&w, &[0, 1], 0, 3);
+        let alone = conditioned(&w, &[0], 0, 3);
+        let on3 = conditioned(&w, &[0, 2], 0, 3);
+        for i in 0..f.len() {
+            let expected = 0.36 / (0.36 + 0.25);
+            assert!((on2.input_correlation[i] - expected).abs() < 0.08, "{}", on2.input_correlation[i]);
+            assert!(on2.multiple_coherence[i] > 0.99, "{}", on2.multiple_coherence[i]);
+            assert_eq!(alone.input_correlation[i], 0.0);
+            // alone, the multiple coherence is the ordinary one
+            assert!((alone.multiple_coherence[i] - alone.coherence[i]).abs() < 1e-9);
+            // x3 is nearly x1: flagged; x2 (0.59) just above the limit too
+            assert!(on3.input_correlation[i] > 0.95);
+        }
+        assert!(on3.flagged().iter().all(|&f| f));
+        assert!(alone.flagged().iter().all(|&f| !f));
     }
 }
