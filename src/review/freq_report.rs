@@ -185,7 +185,8 @@ pub fn markdown(a: &Analysis) -> String {
         );
     }
     if !a.warnings.is_empty() {
-        let _ = writeln!(s, "\n## Not analysed\n");
+        // (sweeps left out, and bands where the conditioning is not to be trusted)
+        let _ = writeln!(s, "\n## Warnings\n");
         for w in &a.warnings {
             let _ = writeln!(s, "- {w}");
         }
