@@ -131,21 +131,7 @@ pub fn residual_table(r: &FitResult) -> Table {
     t
 }
 
-/// The maneuvers as a JSON list of objects.
+/// The maneuvers as a JSON list of objects, as `inspect --json` gives them.
 pub fn maneuvers_json(maneuvers: &[Maneuver]) -> String {
-    let list: Vec<serde_json::Value> = maneuvers
-        .iter()
-        .map(|m| {
-            serde_json::json!({
-                "name": m.name,
-                "condition": m.condition.to_string(),
-                "axis": m.axis.name(),
-                "shape": m.shape.name(),
-                "start_s": m.start_s,
-                "end_s": m.end_s,
-                "amplitude_in": m.amplitude_in,
-            })
-        })
-        .collect();
-    serde_json::Value::Array(list).to_string()
+    serde_json::Value::Array(maneuvers.iter().map(|m| m.to_json()).collect()).to_string()
 }

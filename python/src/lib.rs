@@ -60,10 +60,21 @@ fn py_err(e: VerbError) -> PyErr {
         source = s.source();
     }
     let msg = line.join(": ");
+    use uh1h_fit::fit::FitError as F;
+    use uh1h_fit::freq::sweep::FreqError as Q;
     match e {
         VerbError::Ingest(_) | VerbError::Compat(_) | VerbError::Refused { .. } => RecordError::new_err(msg),
-        VerbError::Coeff(_) | VerbError::Loading(_) => CoefficientError::new_err(msg),
-        VerbError::Spec(_) => SpecError::new_err(msg),
+        // (what a record lacks for the verb is the record's)
+        VerbError::Fit(
+            F::NoManeuvers { .. } | F::NoManeuversFound { .. } | F::OneCondition { .. } | F::NoOutputs { .. },
+        )
+        | VerbError::Fit(F::Frequency(Q::NoSweeps { .. }))
+        | VerbError::Freq(Q::NoSweeps { .. }) => RecordError::new_err(msg),
+        VerbError::Coeff(_) | VerbError::Loading(_) | VerbError::Fit(F::Coefficient(_) | F::Loading(_)) => {
+            CoefficientError::new_err(msg)
+        }
+        VerbError::Spec(_) | VerbError::Fit(F::Spec(_)) => SpecError::new_err(msg),
+        VerbError::Interrupted(_) | VerbError::Fit(F::Interrupted(_)) => PyKeyboardInterrupt::new_err(msg),
         VerbError::Fit(_)
         | VerbError::Diverged { .. }
         | VerbError::Freq(_)
@@ -74,7 +85,6 @@ fn py_err(e: VerbError) -> PyErr {
             WriteError::new_err(msg)
         }
         VerbError::Request(_) => PyValueError::new_err(msg),
-        VerbError::Interrupted(_) => PyKeyboardInterrupt::new_err(msg),
     }
 }
 

@@ -77,7 +77,10 @@ def test_read_gives_the_channels_as_arrow_in_the_records_units():
     assert -10.5 < az[0] < -9.0
     assert len(rec.maneuvers) == 16
     m = rec.maneuvers[0]
-    assert set(m) == {"name", "condition", "axis", "shape", "start_s", "end_s", "amplitude_in"}
+    assert {"name", "condition", "axis", "shape", "start_s", "end_s", "amplitude_in"} <= set(m)
+    # the same objects as `inspect --json` gives
+    out = subprocess.run([cli(), "inspect", str(SAMPLE), "--json"], capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout)["maneuvers"] == rec.maneuvers
     assert {x["condition"] for x in rec.maneuvers} == {"hover", "60kt"}
     assert "Record" in repr(rec)
 
@@ -144,9 +147,13 @@ def test_errors_are_exceptions_with_the_clis_cause(tmp_path):
 
     bad = tmp_path / "bad.toml"
     bad.write_text(ACCEPTED.read_text() + "\n[main_rotor.constants]\nR99 = 1.0\n")
-    with pytest.raises((uh1h_fit.CoefficientError, uh1h_fit.FitError)) as e:
+    with pytest.raises(uh1h_fit.CoefficientError) as e:
         uh1h_fit.fit(SAMPLE, coeffs=bad, write=False)
     assert "bad.toml" in str(e.value)
+    with pytest.raises(uh1h_fit.SpecError, match="plan.toml"):
+        uh1h_fit.fit(SAMPLE, spec=ROOT / "flightdata" / "sweep-plan.toml", write=False)
+    with pytest.raises(uh1h_fit.RecordError, match="no frequency sweep"):
+        uh1h_fit.freq(SAMPLE, report=False)
     with pytest.raises(ValueError, match="method"):
         uh1h_fit.fit(SAMPLE, method="least-squares")
     with pytest.raises(ValueError, match="plain name"):

@@ -79,9 +79,11 @@ class Record:
             record holds, in the units its name carries (``q_rad_s``,
             ``airspeed_m_s``, controls in inches); NaN where a channel has no
             data.  ``polars.from_arrow(rec.channels)`` takes it without a copy.
-        maneuvers: the maneuvers found in it, a dict each: ``name``,
-            ``condition``, ``axis``, ``shape``, ``start_s``, ``end_s``,
-            ``amplitude_in``.
+        maneuvers: the maneuvers found in it, a dict each as ``uh1h-fit
+            inspect --json`` gives them: ``name``, ``condition``, ``axis``,
+            ``shape``, ``start_s``, ``end_s``, ``amplitude_in``, ``hold_s``,
+            ``airspeed_kt``, ``trim_start_s``, ``trim_end_s``, ``run``,
+            ``marked``.
         warnings: what the reader and the maneuver detection warned of.
         metadata: the record's metadata (aircraft, loading, ...), as text.
     """

@@ -205,7 +205,7 @@ impl ReviewArgs {
     }
 
     pub fn run_dir(&self, default_run: &str) -> anyhow::Result<uh1h_fit::review::RunDir> {
-        self.folder.dir(default_run)
+        Ok(self.place().run_dir(default_run)?)
     }
 
     /// The recording's sinks; `write_files` false keeps everything off the disk.
@@ -215,11 +215,7 @@ impl ReviewArgs {
         kind: &str,
         write_files: bool,
     ) -> uh1h_fit::review::recording::Sinks {
-        let mut s = self.viewer.sinks(Some(dir.file(&format!("{kind}.rrd"))));
-        if self.no_recording || !write_files {
-            s.save = None;
-        }
-        s
+        self.place().sinks(dir, kind, write_files)
     }
 }
 

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use serde_json::json;
-use uh1h_fit::record::channels::{Channel, FT_S_PER_KT};
+use uh1h_fit::record::channels::Channel;
 use uh1h_fit::record::maneuver::detect_all;
 
 use super::common::{RecordArgs, RunRecordingArgs, stem};
@@ -59,17 +59,7 @@ impl InspectCommand {
                 .collect();
             let runs: Vec<_> =
                 r.runs.iter().map(|run| json!({"start_s": r.t_s[run.start], "end_s": r.t_s[run.end - 1]})).collect();
-            let man: Vec<_> = maneuvers
-                .iter()
-                .map(|m| {
-                    json!({
-                        "name": m.name, "axis": m.axis.name(), "shape": m.shape.name(), "condition": m.condition,
-                        "start_s": m.start_s, "end_s": m.end_s, "amplitude_in": m.amplitude_in, "hold_s": m.hold_s,
-                        "airspeed_kt": m.airspeed_ft_s / FT_S_PER_KT, "trim_start_s": m.trim_start_s, "trim_end_s": m.trim_end_s,
-                        "run": m.run, "marked": m.marked,
-                    })
-                })
-                .collect();
+            let man: Vec<_> = maneuvers.iter().map(|m| m.to_json()).collect();
             let out = json!({
                 "file": self.file.display().to_string(),
                 "format": r.provenance.format,

@@ -131,6 +131,8 @@ pub struct TimeFit {
     pub structure_search: Option<StructureSearch>,
     pub structure_set: Option<PathBuf>,
     pub holdout: Option<Holdout>,
+    /// The data compatibility check of a separate sweeps record (`--sweeps`).
+    pub sweeps_compat: Option<CompatApplied>,
 }
 
 /// A frequency-domain fit.
@@ -295,15 +297,14 @@ fn time(
     observers: Observers,
     say: Say,
 ) -> Result<FitRun, VerbError> {
+    let mut sweeps_compat = None;
     let sweeps = match domain {
         Domain::Both => {
             let sweeps_record = match &req.sweeps {
                 Some(p) => {
                     let (r, c) = req.checked(req.read.read(p)?)?;
                     say_compat(&r, c.as_ref(), say);
-                    if let Some(c) = c {
-                        say(Said::Note(format!("sweeps: {}", c.line())));
-                    }
+                    sweeps_compat = c;
                     r
                 }
                 None => record.clone(),
@@ -463,6 +464,7 @@ fn time(
             structure_search,
             structure_set: written(extended),
             holdout,
+            sweeps_compat,
         })),
     })
 }

@@ -175,12 +175,6 @@ impl FitCommand {
         };
         let run = uh1h_fit::verbs::fit::run(&req, &observers, &mut |said| match said {
             Said::Progress(_) if json => {}
-            // (a second record's corrections are printed with the summary)
-            Said::Note(t) if t.starts_with("sweeps: ") => {
-                if !json {
-                    println!("{t}");
-                }
-            }
             said => eprintln!("{}", said.line()),
         })?;
         if run.replaced_converged {

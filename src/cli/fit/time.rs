@@ -6,6 +6,9 @@ use super::summary::{print_holdout, print_search, print_structure_search, print_
 
 /// The summary, the searches' tables, the cross-validation and where things went.
 pub fn print(run: &FitRun, t: &TimeFit) {
+    if let Some(c) = &t.sweeps_compat {
+        println!("sweeps: {}", c.line());
+    }
     print_summary(&t.result, run.fitted_set.as_deref());
     if let Some(search) = &t.search {
         print_search(search, t.scheduled_set.as_deref());
