@@ -180,7 +180,7 @@ mod clap_like {
     }
     impl Named for Method {
         fn all() -> Vec<Self> {
-            vec![Method::OutputError, Method::FilterError]
+            vec![Method::InputNoise, Method::OutputError, Method::FilterError]
         }
         fn name(&self) -> &'static str {
             Method::name(*self)

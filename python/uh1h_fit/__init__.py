@@ -244,9 +244,9 @@ def fit(
 ) -> FitResult:
     """Fit the model's coefficients to every maneuver of a flight record at
     once, as ``uh1h-fit fit`` does: the same arguments (``method``:
-    ``"output-error"`` or ``"filter-error"``; ``domain``: ``"time"``,
-    ``"frequency"`` or ``"both"``; each defaults to the spec's, else
-    output-error in the time domain), the same result (``to_dict()`` is the
+    ``"input-noise"``, ``"output-error"`` or ``"filter-error"``; ``domain``:
+    ``"time"``, ``"frequency"`` or ``"both"``; each defaults to the spec's,
+    else input-noise in the time domain), the same result (``to_dict()`` is the
     CLI's ``--json``), and the same files: ``fits/<name>.toml``,
     ``reports/<name>/`` (report and ``fit.rrd``), unless ``write=False``."""
     if structure is not None and not isinstance(structure, str):

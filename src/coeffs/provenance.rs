@@ -91,7 +91,8 @@ pub struct Provenance {
     pub spec_sha256: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spec_text: Option<String>,
-    /// The estimator (`output_error`, `filter_error`) of a time-domain fit.
+    /// The estimator (`input_noise`, `output_error`, `filter_error`) of a
+    /// time-domain fit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method: Option<String>,
     /// `both` or `frequency` (absent: the time domain).

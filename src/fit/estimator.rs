@@ -48,6 +48,18 @@ pub struct ExtraScores {
     pub meat: DMatrix<f64>,
 }
 
+/// The scores of the measured controls' noise at an estimate (see
+/// [`super::input_noise`]): their covariance as the model propagates the
+/// noise (`whole`), and what the colored-residual correction sees of it in the
+/// residuals the fit leaves (`seen`), both in the parameters' space.
+#[derive(Debug, Clone)]
+pub struct InputNoiseScores {
+    pub whole: DMatrix<f64>,
+    pub seen: DMatrix<f64>,
+    /// The noise draws they were estimated from.
+    pub draws: usize,
+}
+
 /// A time-domain estimator's problem.
 pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
     /// The output-error problem it is built on: maneuvers, parameters, data and
@@ -91,6 +103,18 @@ pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
     /// residuals).
     fn extra_scores(&self, _jac: &BlockJacobian, _w: &DVector<f64>, _r: &DVector<f64>) -> Option<ExtraScores> {
         None
+    }
+
+    /// The scores of the measured controls' noise at `theta`, where the
+    /// estimator accounts for it (`jac` the sensitivities, `w` the row
+    /// weights); `None`: the controls are taken as exact.
+    fn input_noise_scores(
+        &self,
+        _theta: &DVector<f64>,
+        _jac: &BlockJacobian,
+        _w: &DVector<f64>,
+    ) -> Result<Option<InputNoiseScores>, FitError> {
+        Ok(None)
     }
 
     /// Sensitivities computed for `from`, a problem of the same estimator on

@@ -5,6 +5,8 @@
 //! ([`solver::LeastSquaresProblem`], the bounded Levenberg-Marquardt
 //! [`solver::BoundedLm`]):
 //! - [`problem::OutputErrorProblem`], output error in the time domain;
+//! - [`input_noise::InputNoiseProblem`], output error whose bounds take in the
+//!   measured controls' noise (the default), which wraps it;
 //! - [`filter::FilterErrorProblem`], the filter-error method, which wraps it;
 //! - [`joint::JointProblem`], the fit in both domains, which wraps it with the
 //!   sweeps' frequency-response rows;
@@ -20,7 +22,7 @@
 //! `docs/layout.md`): `spec/`, `noise`, `profile`, `part60`, `significance`;
 //! `error`; `jacobian`; `solver`, `observe`, `solve`; `params`; `problem`,
 //! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `compat/`,
-//! `filter/`, `frequency`, `joint`; `result`; `run`; `validate`;
+//! `filter/`, `frequency`, `joint`, `input_noise`; `result`; `run`; `validate`;
 //! `schedule_search`, `pareto`.
 
 pub mod compat;
@@ -29,6 +31,7 @@ pub mod error;
 pub mod estimator;
 pub mod filter;
 pub mod frequency;
+pub mod input_noise;
 pub mod jacobian;
 pub mod joint;
 pub mod noise;

@@ -383,7 +383,7 @@ pub fn front(
     n_points: usize,
     mut progress: impl FnMut(&str),
 ) -> Result<Front, FitError> {
-    if spec.options.method != super::spec::Method::OutputError {
+    if !spec.options.method.is_output_error() {
         return Err(FitError::Refused {
             what: "trade-off front".into(),
             detail: format!(

@@ -362,6 +362,19 @@ impl OutputErrorProblem {
         out
     }
 
+    /// Maneuver `mi`'s control offsets at `theta`.
+    pub fn control_offset(&self, theta: &DVector<f64>, mi: usize) -> Controls {
+        let mut offset = Controls::default();
+        for (p, v) in self.params.iter().zip(theta.iter()) {
+            if let ParamKind::ControlOffset { maneuver, axis } = p.kind
+                && maneuver == mi
+            {
+                offset.set(axis, *v);
+            }
+        }
+        offset
+    }
+
     /// The flight of maneuver `mi` at `theta` from its trim `t`: the initial state
     /// (trim, lag and bar history, offsets), the inputs as flown, the options.
     pub fn flight(
@@ -373,14 +386,7 @@ impl OutputErrorProblem {
     ) -> (State, SampledInputs, SimOptions) {
         let md = &self.maneuvers[mi];
         let mut delay = self.set_delays();
-        let mut offset = Controls::default();
-        for (p, v) in self.params.iter().zip(theta.iter()) {
-            if let ParamKind::ControlOffset { maneuver, axis } = p.kind
-                && maneuver == mi
-            {
-                offset.set(axis, *v);
-            }
-        }
+        let offset = self.control_offset(theta, mi);
         // The lags and the bar carry the history of the run into the window.
         let mut x0 = t.state.with_lags(self.lag_states(model, theta, mi, &t.controls, &offset, &t.state));
         for (p, v) in self.params.iter().zip(theta.iter()) {
@@ -498,7 +504,24 @@ impl OutputErrorProblem {
         x_trim: &State,
     ) -> LagState {
         let md = &self.maneuvers[mi];
-        if md.history_controls.len() < 2 {
+        self.lag_states_through(model, theta, mi, trim_controls, offset, x_trim, &md.history_controls, &md.history_pq)
+    }
+
+    /// [`Self::lag_states`] through the history `history_controls`,
+    /// `history_pq` (as measured, or with another draw of their sensors' noise).
+    #[allow(clippy::too_many_arguments)]
+    pub fn lag_states_through(
+        &self,
+        model: &Uh1h,
+        theta: &DVector<f64>,
+        mi: usize,
+        trim_controls: &Controls,
+        offset: &Controls,
+        x_trim: &State,
+        history_controls: &[Controls],
+        history_pq: &[(f64, f64)],
+    ) -> LagState {
+        if history_controls.len() < 2 {
             return x_trim.lags();
         }
         let (mut bp, mut bq) = (0.0, 0.0);
@@ -513,12 +536,11 @@ impl OutputErrorProblem {
                 }
             }
         }
-        let history: Vec<LagHistorySample> = md
-            .history_controls
+        let history: Vec<LagHistorySample> = history_controls
             .iter()
             .enumerate()
             .map(|(k, uc)| {
-                let (p, q) = md.history_pq.get(k).copied().unwrap_or((bp, bq));
+                let (p, q) = history_pq.get(k).copied().unwrap_or((bp, bq));
                 LagHistorySample {
                     controls: self.flown(mi, trim_controls, offset, uc),
                     p_rad_s: p - bp,
@@ -527,7 +549,7 @@ impl OutputErrorProblem {
             })
             .collect();
         let start = model.steady_lags(&history[0].controls, 0.0, 0.0);
-        fly_lags(model, start, &history, md.dt_s, SimOptions::default().method)
+        fly_lags(model, start, &history, self.maneuvers[mi].dt_s, SimOptions::default().method)
     }
 
     /// Predictions of every maneuver at `theta`, in parallel.

@@ -62,6 +62,9 @@ pub struct ParamResult {
     pub std_error: f64,
     /// The Cramér-Rao bound.
     pub std_error_cramer_rao: f64,
+    /// The share of its variance (std_error²) from the measured controls'
+    /// noise; NaN where the estimator takes the controls as exact.
+    pub input_noise_share: f64,
     pub insensitivity_percent: f64,
     pub at_bound: Option<&'static str>,
     pub status: ParamStatus,
@@ -172,6 +175,9 @@ pub struct FitResult {
     /// A filter-error fit's relaxation and turbulence estimates (`None`: output
     /// error).
     pub filter: Option<super::summary::FilterSummary>,
+    /// Output error with the control sensors' noise: the noise it flew
+    /// (`None`: another estimator).
+    pub input_noise: Option<super::summary::InputNoiseSummary>,
     /// Each control sensor's noise as the record shows it (output error takes
     /// the measured controls as exact).
     pub control_noise: Vec<super::noise::ControlNoise>,
@@ -307,6 +313,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
             estimate: v,
             std_error: f64::NAN,
             std_error_cramer_rao: f64::NAN,
+            input_noise_share: f64::NAN,
             insensitivity_percent: pct,
             at_bound: None,
             status: ParamStatus::InsensitiveFixed,
@@ -355,6 +362,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
             estimate: est,
             std_error: st.std_error[k],
             std_error_cramer_rao: st.std_error_cr[k],
+            input_noise_share: st.input_noise_share.get(k).copied().unwrap_or(f64::NAN),
             insensitivity_percent: ins,
             at_bound,
             status,
@@ -440,6 +448,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         split: i.split,
         frequency: None,
         filter: None,
+        input_noise: None,
     }
 }
 
@@ -475,7 +484,13 @@ impl FitResult {
 
     /// The estimator's name.
     pub fn method(&self) -> &'static str {
-        if self.filter.is_some() { "filter_error" } else { "output_error" }
+        if self.filter.is_some() {
+            "filter_error"
+        } else if self.input_noise.is_some() {
+            "input_noise"
+        } else {
+            "output_error"
+        }
     }
 
     /// The coefficient results only.
@@ -489,6 +504,7 @@ impl FitResult {
             json!({
                 "unit": p.unit, "baseline": num(p.baseline), "estimate": num(p.estimate),
                 "std_error": num(p.std_error), "std_error_cramer_rao": num(p.std_error_cramer_rao),
+                "input_noise_share": num(p.input_noise_share),
                 "percent_change": num(p.percent_change()), "cr_percent": num(p.cr_percent()),
                 "insensitivity_percent": num(p.insensitivity_percent), "at_bound": p.at_bound,
                 "status": p.status.text(), "correlated_with": p.correlated_with,
@@ -561,6 +577,13 @@ impl FitResult {
             "control_noise": self.control_noise.iter().map(|n| (n.channel.name().to_string(), json!({
                 "sigma_in": num(n.sigma_in), "std_error_in": num(n.std_error_in),
             }))).collect::<serde_json::Map<_, _>>(),
+            "input_noise": self.input_noise.as_ref().map(|i| json!({
+                "draws": i.draws,
+                "history_rates_rad_s": {"p": i.rates_rad_s[0].map(num), "q": i.rates_rad_s[1].map(num)},
+                "controls": i.sensors.iter().map(|s| (crate::record::channels::Channel::of_axis(s.axis).name().to_string(), json!({
+                    "sigma_in": num(s.sigma_in), "sensor_samples_per_base_sample": 1.0 / s.stride as f64,
+                }))).collect::<serde_json::Map<_, _>>(),
+            })),
             "maneuvers": maneuvers,
             "log_likelihood": {
                 "negative_concentrated": num(self.likelihood.nll),

@@ -10,6 +10,7 @@ use super::conditions;
 use super::error::FitError;
 use super::estimator::{Estimator, Iterated};
 use super::filter::FilterErrorProblem;
+use super::input_noise::InputNoiseProblem;
 use super::jacobian::Difference;
 use super::joint::{JointProblem, Sweeps};
 use super::noise::NoiseModel;
@@ -152,6 +153,9 @@ pub fn run_warm(
     let base = &spec.structured_start(base)?;
     let time = |s: &FitSpec| OutputErrorProblem::new(record, &selected, base.clone(), s);
     match spec.options.method {
+        Method::InputNoise => run_estimator(record, base, spec, observers, warm, |s: &FitSpec| {
+            Ok(InputNoiseProblem::new(time(s)?, record))
+        }),
         Method::OutputError => run_estimator(record, base, spec, observers, warm, time),
         Method::FilterError => {
             run_estimator(record, base, spec, observers, warm, |s: &FitSpec| FilterErrorProblem::new(time(s)?))
@@ -294,10 +298,19 @@ fn finish<E: Estimator>(
     let r = problem.residuals_of(&y_fit, &theta)?;
     let j = problem.statistics_jacobian(&theta)?;
     let w = noise.row_weights();
-    let after = stats::analyze(oe, &theta, &j, &r, &noise, problem.extra_scores(&j, &w, &r));
+    let (wall, cpu, n) = watch.stop(sims(problem));
+    // (the inputs' noise flown through the model, a phase of its own)
+    let noise_watch = Stopwatch::start(sims(problem));
+    let inputs = problem.input_noise_scores(&theta, &j, &w)?;
+    if inputs.is_some() {
+        profile.add("input noise", noise_watch.stop(sims(problem)));
+    }
+    let watch = Stopwatch::start(sims(problem));
+    let after = stats::analyze(oe, &theta, &j, &r, &noise, problem.extra_scores(&j, &w, &r), inputs.as_ref());
     let split = conditions::split(oe, &theta, &j, &r, &w, &after);
     let likelihood = likelihood_of(oe, &r);
-    profile.add("statistics", watch.stop(sims(problem)));
+    let (wall2, cpu2, n2) = watch.stop(sims(problem));
+    profile.add("statistics", (wall + wall2, cpu + cpu2, n + n2));
     let watch = Stopwatch::start(sims(problem));
     let y_start = problem.predict_all(theta_start)?;
     let trajectories: Vec<Trajectory> =
@@ -344,6 +357,7 @@ fn finish<E: Estimator>(
         MethodSummary::OutputError => {}
         MethodSummary::FilterError(f) => result.filter = Some(f),
         MethodSummary::Joint(f) => result.frequency = Some(f),
+        MethodSummary::InputNoise(s) => result.input_noise = Some(s),
     }
     Ok(result)
 }

@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::estimator::ExtraScores;
+use super::estimator::{ExtraScores, InputNoiseScores};
 use super::jacobian::{BlockJacobian, spd_inverse};
 use super::noise::NoiseModel;
 use super::problem::OutputErrorProblem;
@@ -39,6 +39,10 @@ pub struct Statistics {
     pub directions: Vec<Direction>,
     /// Relative singular values of the coefficients' scaled information, largest first.
     pub singular_values: Vec<f64>,
+    /// Each parameter's share of its variance (the square of its standard
+    /// error) that the measured controls' noise accounts for; empty where the
+    /// estimator takes the controls as exact.
+    pub input_noise_share: Vec<f64>,
 }
 
 /// A direction in parameter space the record barely sees.
@@ -102,29 +106,19 @@ pub fn bartlett_smoothed(g: &[f64], n: usize, nc: usize, lags: usize) -> Vec<f64
     h
 }
 
-/// Statistics at the estimate of a fit on `problem`'s maneuvers from the
-/// sensitivities `jac` (dy/dθ), the residuals `r` (z − y) and the noise model's
-/// row weights; `extra` the rows an estimator adds after the data and prior
-/// rows, with their scores' part of the sandwich.
-pub fn analyze(
+/// The colored-residual correction's B of the maneuvers' rows (the sandwich's
+/// meat without the prior and added rows): the score of each sample,
+/// g(k) = Σ_c w_c² J_c(k) r_c(k) (all channels of the instant together, so that
+/// correlations between channels count as well as those in time), and
+/// B = Σ_τ bartlett(τ) Σ_k g(k) g(k+τ)ᵀ over the lag window, per maneuver, with
+/// the sensitivities `jac`, the row weights `w` and the residuals `r`.
+pub fn colored_meat(
     problem: &OutputErrorProblem,
-    theta: &DVector<f64>,
     jac: &BlockJacobian,
+    w: &DVector<f64>,
     r: &DVector<f64>,
-    noise: &NoiseModel,
-    extra: Option<ExtraScores>,
-) -> Statistics {
-    let n = theta.len();
-    let w = &noise.row_weights();
-    let (m, _) = jac.normal_equations(w, r);
-    // The covariance, and beside it the insensitive directions: two inverses of
-    // the size of the problem, side by side.
-    let (cov_cr, (directions, sv)) = rayon::join(|| spd_inverse(&m), || directions_of(problem, theta, &m));
-
-    // Colored-residual correction: the score of each sample, g(k) = Σ_c w_c² J_c(k) r_c(k)
-    // (all channels of the instant together, so that correlations between channels
-    // count as well as those in time), and B = Σ_τ bartlett(τ) Σ_k g(k) g(k+τ)ᵀ over
-    // the lag window, per maneuver.
+) -> DMatrix<f64> {
+    let n = jac.n_params;
     let lag_max = (problem.spec.options.colored_lag_s / problem.maneuvers.first().map(|d| d.dt_s).unwrap_or(0.01))
         .round() as usize;
     let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
@@ -172,6 +166,32 @@ pub fn analyze(
             }
         }
     }
+    meat
+}
+
+/// Statistics at the estimate of a fit on `problem`'s maneuvers from the
+/// sensitivities `jac` (dy/dθ), the residuals `r` (z − y) and the noise model's
+/// row weights; `extra` the rows an estimator adds after the data and prior
+/// rows, with their scores' part of the sandwich; `inputs` the scores of the
+/// measured controls' noise, where an estimator accounts for it (its whole
+/// part of the meat replaces the part the residuals show).
+pub fn analyze(
+    problem: &OutputErrorProblem,
+    theta: &DVector<f64>,
+    jac: &BlockJacobian,
+    r: &DVector<f64>,
+    noise: &NoiseModel,
+    extra: Option<ExtraScores>,
+    inputs: Option<&InputNoiseScores>,
+) -> Statistics {
+    let n = theta.len();
+    let w = &noise.row_weights();
+    let (m, _) = jac.normal_equations(w, r);
+    // The covariance, and beside it the insensitive directions: two inverses of
+    // the size of the problem, side by side.
+    let (cov_cr, (directions, sv)) = rayon::join(|| spd_inverse(&m), || directions_of(problem, theta, &m));
+
+    let mut meat = colored_meat(problem, jac, w, r);
     // Rows after the maneuvers': a prior's, white by construction, taken at its
     // information w·∂y/∂θ; those an estimator adds (a fit in both domains'
     // frequency rows, weighted other than by the likelihood: see
@@ -180,6 +200,13 @@ pub fn analyze(
     let first_extra_row = extra.as_ref().map_or(usize::MAX, |e| e.first_row);
     if let Some(e) = extra {
         meat += e.meat;
+    }
+    // The control sensors' noise: the fit absorbs most of its slow part into
+    // the maneuvers' own parameters (initial state, control offsets, biases),
+    // so the residuals show little of what it does to the estimates; its whole
+    // part, propagated through the model, replaces what they show of it.
+    if let Some(i) = inputs {
+        meat += &i.whole - &i.seen;
     }
     let mut k = 0;
     while k < jac.priors.len() && jac.priors[k].0 < first_extra_row {
@@ -196,12 +223,16 @@ pub fn analyze(
     let meat: DMatrix<f64> = 0.5 * (&meat + meat.transpose());
     let cov: DMatrix<f64> = &cov_cr * meat * &cov_cr;
     let se_cr: Vec<f64> = (0..n).map(|i| std_of(cov_cr[(i, i)])).collect();
-    // The colored-residual bound is never reported below the white-noise one: a
-    // Bartlett estimate that comes out smaller is a sampling artefact of short
-    // records, and an engineer reads the larger of the two as the error.
+    // The inputs' part of each variance, where the estimator accounts for it.
+    let input_part: Option<DMatrix<f64>> = inputs.map(|i| &cov_cr * &i.whole * &cov_cr);
+    // The colored-residual bound is never reported below the white-noise one
+    // (with the inputs' part added to it, an independent source): a Bartlett
+    // estimate that comes out smaller is a sampling artefact of short records,
+    // and an engineer reads the larger of the two as the error.
     let se: Vec<f64> = (0..n)
         .map(|i| {
-            let (c, r) = (std_of(cov[(i, i)]), se_cr[i]);
+            let floor = cov_cr[(i, i)] + input_part.as_ref().map_or(0.0, |p| p[(i, i)].max(0.0));
+            let (c, r) = (std_of(cov[(i, i)]), std_of(floor));
             if c.is_nan() || r.is_nan() { f64::NAN } else { c.max(r) }
         })
         .collect();
@@ -217,6 +248,17 @@ pub fn analyze(
         }
     });
     let insensitivity = insensitivity_of(&m);
+    // Each parameter's variance from the inputs' noise, as a share of its
+    // reported variance.
+    let input_noise_share = match &input_part {
+        Some(part) => (0..n)
+            .map(|k| {
+                let total = se[k] * se[k];
+                if total > 0.0 && total.is_finite() { (part[(k, k)] / total).clamp(0.0, 1.0) } else { f64::NAN }
+            })
+            .collect(),
+        None => Vec::new(),
+    };
     Statistics {
         information: m,
         covariance_cr: cov_cr,
@@ -227,6 +269,7 @@ pub fn analyze(
         insensitivity,
         directions,
         singular_values: sv,
+        input_noise_share,
     }
 }
 

@@ -3,8 +3,11 @@
 //! frequency-response rows.  Plain data, below the estimators that fill it and
 //! the result that carries it.
 
+use serde::Serialize;
+
 use super::spec::FrequencyModel;
 use crate::record::maneuver::Condition;
+use crate::state::Axis;
 
 /// What an estimator adds to a time-domain fit's result.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -16,6 +19,32 @@ pub enum MethodSummary {
     FilterError(FilterSummary),
     /// A fit in both domains: what its frequency rows came to.
     Joint(FrequencyRows),
+    /// Output error with the control sensors' noise: the noise it flew.
+    InputNoise(InputNoiseSummary),
+}
+
+/// One control sensor's noise as the estimator flies it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ControlSensor {
+    pub axis: Axis,
+    /// 1 σ, model units (in).
+    pub sigma_in: f64,
+    /// The time base's samples per sensor sample (2: a 50 Hz sensor on a
+    /// 100 Hz base).
+    pub stride: usize,
+}
+
+/// What output error with the control sensors' noise reports beyond output
+/// error (each parameter's share of its variance is in the statistics).
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputNoiseSummary {
+    /// The control sensors whose noise the record shows, as flown.
+    pub sensors: Vec<ControlSensor>,
+    /// The roll and pitch gyros' noise, 1 σ (rad/s), which the stabilizer
+    /// bar's history flies (`None`: not shown by the record).
+    pub rates_rad_s: [Option<f64>; 2],
+    /// The noise draws behind the covariance.
+    pub draws: usize,
 }
 
 /// The turbulence intensity a filter-error fit estimated on one axis of one

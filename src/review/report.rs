@@ -65,16 +65,32 @@ pub fn summary_markdown(r: &FitResult) -> String {
         100.0 * r.cost_after / r.cost_before
     );
     let _ = writeln!(s);
-    let _ = writeln!(s, "| coefficient | unit | baseline | estimate | std. error | CR % | change | status |");
-    let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---|");
+    let inputs = r.input_noise.is_some();
+    if inputs {
+        let _ = writeln!(
+            s,
+            "| coefficient | unit | baseline | estimate | std. error | CR % | from input noise | change | status |"
+        );
+        let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---|");
+    } else {
+        let _ = writeln!(s, "| coefficient | unit | baseline | estimate | std. error | CR % | change | status |");
+        let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---|");
+    }
     for p in r.coefficients() {
         let status = match p.at_bound {
             Some(b) => format!("{} ({b} bound)", p.status.text()),
             None => p.status.text().to_string(),
         };
+        let share = if !inputs {
+            String::new()
+        } else if p.input_noise_share.is_finite() {
+            format!(" {:.0} % |", 100.0 * p.input_noise_share)
+        } else {
+            " - |".into()
+        };
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            "| `{}` | {} | {} | {} | {} | {} |{share} {} | {} |",
             p.label,
             p.unit,
             sig(p.baseline),
@@ -122,18 +138,82 @@ pub fn method_markdown(r: &FitResult) -> String {
             );
         }
         let _ = writeln!(s);
-    } else if r.recommends_filter_error() {
-        let _ = writeln!(s, "## Method: output error, residuals not white\n");
-        let _ = writeln!(
-            s,
-            "**Only {white} of {channels} channels' residuals pass the whiteness check.** Output error takes every \
-             deviation for measurement noise; residuals correlated in time are what flight in turbulence (or \
-             dynamics the model lacks) leaves, and the estimates and bounds below are then poor. Refit with the \
-             filter-error method: `uh1h-fit fit {} --method filter-error`; if the air was still, find the \
-             dynamics the model's structure lacks: `uh1h-fit fit {} --find-structure`.\n",
-            r.record, r.record
-        );
+    } else {
+        if let Some(i) = &r.input_noise {
+            s.push_str(&input_noise_markdown(r, i));
+        }
+        if r.recommends_filter_error() {
+            s.push_str(&not_white_markdown(r, white, channels));
+        }
     }
+    s
+}
+
+/// What output error with the inputs' noise flew, and where the bounds' width
+/// comes from.
+fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummary) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Method: output error with the inputs' noise\n");
+    let controls: Vec<String> = i
+        .sensors
+        .iter()
+        .map(|c| {
+            format!(
+                "{} {} in{}",
+                crate::record::channels::Channel::of_axis(c.axis).name(),
+                sig(c.sigma_in),
+                match c.stride {
+                    1 => String::new(),
+                    2 => " (at half the time base's rate)".to_string(),
+                    k => format!(" (at 1/{k} of the time base's rate)"),
+                }
+            )
+        })
+        .collect();
+    let shares: Vec<f64> = r.coefficients().map(|p| p.input_noise_share).filter(|v| v.is_finite()).collect();
+    let (lo, hi) = shares.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let _ = writeln!(
+        s,
+        "The model was flown through the controls as measured (output error), and the bounds take in their \
+         sensors' noise: {}{}, and the roll and pitch gyros' ({}), whose last seconds the stabilizer bar flies \
+         to its state at each maneuver's start. It was drawn {} times, flown through the model at the \
+         estimate, and its effect on the estimates put into their covariance (see `crate::fit::input_noise`). \
+         {}\n",
+        if controls.is_empty() { "none the record shows".to_string() } else { controls.join(", ") },
+        if i.sensors.is_empty() { "" } else { " (1 σ, from their samples as read)" },
+        match i.rates_rad_s {
+            [Some(p), Some(q)] => format!("p {} rad/s, q {} rad/s", sig(p), sig(q)),
+            [Some(p), None] => format!("p {} rad/s", sig(p)),
+            [None, Some(q)] => format!("q {} rad/s", sig(q)),
+            [None, None] => "none the record shows".to_string(),
+        },
+        i.draws,
+        if shares.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "It accounts for {:.0} to {:.0} % of the coefficients' variances (column *from input noise*).",
+                100.0 * lo,
+                100.0 * hi
+            )
+        }
+    );
+    s
+}
+
+/// An output-error fit's colored residuals, and what to do about them.
+fn not_white_markdown(r: &FitResult, white: usize, channels: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Method: output error, residuals not white\n");
+    let _ = writeln!(
+        s,
+        "**Only {white} of {channels} channels' residuals pass the whiteness check.** Output error takes every \
+         deviation for measurement noise; residuals correlated in time are what flight in turbulence (or \
+         dynamics the model lacks) leaves, and the estimates and bounds below are then poor. Refit with the \
+         filter-error method: `uh1h-fit fit {} --method filter-error`; if the air was still, find the \
+         dynamics the model's structure lacks: `uh1h-fit fit {} --find-structure`.\n",
+        r.record, r.record
+    );
     s
 }
 
@@ -215,12 +295,22 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     let _ = writeln!(
         s,
         "Standard errors are Cramer-Rao bounds corrected for residuals colored in time and across \
-         channels (Newey-West over {} s).  Status: *estimated*; *correlated* (|r| > {} with another \
+         channels (Newey-West over {} s){}.  Status: *estimated*; *correlated* (|r| > {} with another \
          parameter); *poorly determined* (CR % > 20); *insensitive* (the record pins it to worse than {} %; \
-         *fixed* when it was held at its start); *at bound*.  On synthetic records with exact inputs the \
-         errors scatter as the bounds say (RMS z ≈ 1); with noisy control-position sensors they scatter \
-         about 1.5 to 2 times the bounds (output error does not model input noise).",
-        r.colored_lag_s, r.correlation_limit, r.insensitivity_limit_percent
+         *fixed* when it was held at its start); *at bound*.  {}",
+        r.colored_lag_s,
+        if r.input_noise.is_some() { ", with the measured inputs' noise propagated through the model" } else { "" },
+        r.correlation_limit,
+        r.insensitivity_limit_percent,
+        if r.input_noise.is_some() {
+            "*From input noise*: the share of the coefficient's variance (its standard error squared) that \
+             the noise of the measured controls and rates accounts for.  On the sample's flight test flown \
+             again at 200 seeds the 95 % intervals held the truth 92.8 % of the time, the 68 % intervals \
+             65.5 % (docs/estimation.md)."
+        } else {
+            "This estimator takes the measured controls as exact: with noisy control-position sensors the \
+             errors scatter about 1.5 times the bounds (the default, `--method input-noise`, accounts for them)."
+        }
     );
     let _ = writeln!(s);
     let is_coef = |label: &str| r.coefficients().any(|p| p.label == label);
@@ -324,8 +414,12 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     if !r.control_noise.is_empty() {
         let _ = writeln!(
             s,
-            "The control sensors' noise, from their samples as read (output error takes the measured controls as \
-             exact): {}.",
+            "The control sensors' noise, from their samples as read{}: {}.",
+            if r.input_noise.is_some() {
+                " (in the bounds: see the method)"
+            } else {
+                " (this estimator takes the measured controls as exact)"
+            },
             r.control_noise
                 .iter()
                 .map(|n| format!("{} {} ± {} in", n.channel.name(), sig(n.sigma_in), sig(n.std_error_in)))

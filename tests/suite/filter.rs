@@ -71,8 +71,9 @@ fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
         assert!((got / want - 1.0).abs() < 0.3, "{c} σ_{a}: {got:.2} ft/s against {want:.2} flown");
         assert_eq!(t["category"], "light", "{t}");
     }
+    // (the default: output error, its bounds with the inputs' noise)
     let oe = fit_json(&record, &[]);
-    assert_eq!(oe["method"], "output_error");
+    assert_eq!(oe["method"], "input_noise");
     assert_eq!(oe["recommends_filter_error"], true);
     let (rel_fem, rel_oe) = (rms(e.iter().map(|x| x.2)), rms(errors(&oe).iter().map(|x| x.2)));
     assert!(rel_oe >= 3.0 * rel_fem, "RMS relative error: output error {rel_oe:.4}, filter error {rel_fem:.4}");

@@ -82,9 +82,8 @@ fn z_values(res: &FitResult, truth: &Coefficients) -> Vec<(String, f64)> {
 ///
 /// The record meets output error's premise of known inputs (`exact_inputs`);
 /// the bar states at each window's start are estimated (they are otherwise set
-/// from the measured, noisy rates).  With the controls also measured through a
-/// noisy sensor the estimates stay unbiased but scatter about 1.5 times their
-/// bounds: the tool's documented calibration, not checked here.
+/// from the measured, noisy rates, whose noise the default estimator then puts
+/// into the bounds).  Noisy control sensors: see `input_noise`.
 #[test]
 fn truth_is_recovered_within_three_standard_errors_and_the_bounds_are_calibrated() {
     let truth = truth();

@@ -14,6 +14,8 @@
 //! - `freq`: frequency responses, the frequency-domain fit and the fit in both
 //!   domains against truth;
 //! - `ingest`: flight records in, round trips and defects;
+//! - `input_noise`: the default estimator's bounds with noisy control sensors
+//!   (a small Monte Carlo) and with exact ones;
 //! - `review`: the Rerun recording read back, the report against its snapshot;
 //! - `schedule`: the conditions' split, the schedule search and the trade-off
 //!   front;
@@ -32,6 +34,7 @@ mod filter;
 mod fit;
 mod freq;
 mod ingest;
+mod input_noise;
 mod review;
 mod schedule;
 mod structure;

@@ -328,7 +328,7 @@ pub fn fit_figures(
     spec: &uh1h_fit::fit::FitSpec,
     base: &Coefficients,
     quick: bool,
-) -> Result<(Vec<Figure>, uh1h_fit::fit::profile::Profile, f64), BenchError> {
+) -> Result<(Vec<Figure>, uh1h_fit::fit::profile::Profile, f64, f64), BenchError> {
     use uh1h_fit::fit::{Difference, OutputErrorProblem};
     let maneuvers = uh1h_fit::record::maneuver::detect(record);
     let selected: Vec<_> = uh1h_fit::fit::select(&maneuvers, spec).into_iter().cloned().collect();
@@ -385,6 +385,7 @@ pub fn fit_figures(
     let dir = std::env::temp_dir().join(format!("uh1h-fit-bench-report-{}", std::process::id()));
     let mut checks = Vec::new();
     let mut shares = Vec::new();
+    let mut input_shares = Vec::new();
     let mut check_label = String::new();
     for _ in 0..runs {
         let start = Instant::now();
@@ -433,6 +434,8 @@ pub fn fit_figures(
         walls.push(wall);
         checks.push(check_span.0);
         shares.push(check_span.0 / (wall - check_span.0));
+        let inputs = res.profile.phases.iter().filter(|p| p.name == "input noise").map(|p| p.wall_s).sum::<f64>();
+        input_shares.push(inputs / (wall - inputs));
         profiles.push((wall, res.profile.clone()));
         // The iterations' own phases over their number.
         let iterating: f64 = res
@@ -465,7 +468,8 @@ pub fn fit_figures(
     profiles.sort_by(|a, b| a.0.total_cmp(&b.0));
     let profile = profiles.swap_remove(profiles.len() / 2).1;
     shares.sort_by(f64::total_cmp);
-    Ok((out, profile, shares[shares.len() / 2]))
+    input_shares.sort_by(f64::total_cmp);
+    Ok((out, profile, shares[shares.len() / 2], input_shares[input_shares.len() / 2]))
 }
 
 /// The filter-error method on `record`: one plain simulation of its longest

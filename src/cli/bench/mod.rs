@@ -137,6 +137,8 @@ impl BenchCommand {
         let mut profile = None;
         // (the data compatibility check's time over the rest of the default fit's)
         let mut compat_share = None;
+        // (the inputs' noise's time over the rest of the default fit's)
+        let mut input_noise_share = None;
         if self.fit {
             let record = read_file(&self.fit_record, &IngestOptions::default())?;
             let spec = uh1h_fit::fit::FitSpec::default_spec()?;
@@ -145,10 +147,11 @@ impl BenchCommand {
                 record.metadata.gross_weight_lb,
                 record.metadata.cg_station_in,
             )?;
-            let (f, p, share) = figures::fit_figures(&record, &spec, &base, self.quick)?;
+            let (f, p, share, inputs) = figures::fit_figures(&record, &spec, &base, self.quick)?;
             figures.extend(f);
             profile = Some(p);
             compat_share = Some(share);
+            input_noise_share = Some(inputs);
         }
         if self.pareto {
             let record = read_file(&self.fit_record, &IngestOptions::default())?;
@@ -250,6 +253,7 @@ impl BenchCommand {
                 serde_json::to_string_pretty(&serde_json::json!({
                     "figures": figures, "ingest_memory": mem, "fit_phases": profile,
                     "compat_share_of_fit": compat_share, "compat_share_target": COMPAT_SHARE_TARGET,
+                    "input_noise_share_of_fit": input_noise_share, "input_noise_share_target": INPUT_NOISE_SHARE_TARGET,
                     "structure_search_over_fit": structure_ratio, "structure_search_target": STRUCTURE_RATIO_TARGET,
                 }))?
             );
@@ -271,6 +275,15 @@ impl BenchCommand {
                 100.0 * share,
                 100.0 * COMPAT_SHARE_TARGET,
                 if share <= COMPAT_SHARE_TARGET { "met" } else { "MISSED" }
+            );
+        }
+        if let Some(share) = input_noise_share {
+            println!(
+                "  {:<62} {:>9.1}%  target <= {:.0} %: {}",
+                "the fit's time added by the inputs' noise (--method input-noise)",
+                100.0 * share,
+                100.0 * INPUT_NOISE_SHARE_TARGET,
+                if share <= INPUT_NOISE_SHARE_TARGET { "met" } else { "MISSED" }
             );
         }
         if let Some(r) = structure_ratio {
@@ -303,6 +316,9 @@ const STRUCTURE_RATIO_TARGET: f64 = 4.0;
 
 /// The data compatibility check may slow the default fit by this much at most.
 const COMPAT_SHARE_TARGET: f64 = 0.2;
+/// The default fit (output error with the inputs' noise) against output error
+/// alone: at most 25 % slower.
+const INPUT_NOISE_SHARE_TARGET: f64 = 0.25;
 
 /// The phases of one default fit: wall and CPU time, simulations and parallel
 /// efficiency, and each phase's share of the wall time.

@@ -82,9 +82,11 @@ pub struct FitCommand {
     #[arg(long, value_enum)]
     pub domain: Option<uh1h_fit::fit::spec::Domain>,
     /// The time-domain estimator (default: the spec's `[fit] method`, else
-    /// `output-error`): `filter-error` corrects the model's prediction at every
-    /// sample with a steady-state Kalman gain and estimates the turbulence's
-    /// intensity per condition, for flight in turbulence.
+    /// `input-noise`): `input-noise` is output error whose bounds take in the
+    /// measured controls' noise; `output-error` takes the controls as exact;
+    /// `filter-error` corrects the model's prediction at every sample with a
+    /// steady-state Kalman gain and estimates the turbulence's intensity per
+    /// condition, for flight in turbulence.
     #[arg(long, value_enum)]
     pub method: Option<uh1h_fit::fit::spec::Method>,
     /// Fit the record as recorded, without the data compatibility check that

@@ -198,12 +198,36 @@ fn print_method(r: &FitResult) {
         }
         println!();
     } else if r.recommends_filter_error() {
+        if r.input_noise.is_some() {
+            print_input_noise(r);
+        }
         println!(
             "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics the \
              model lacks): refit with --method filter-error, or find the structure the data need with --find-structure"
         );
         println!();
+    } else if r.input_noise.is_some() {
+        print_input_noise(r);
     }
+}
+
+/// Output error with the inputs' noise: what it flew.
+fn print_input_noise(r: &FitResult) {
+    let Some(i) = &r.input_noise else { return };
+    let controls: Vec<String> = i
+        .sensors
+        .iter()
+        .map(|c| format!("{}={} in", uh1h_fit::record::channels::Channel::of_axis(c.axis).name(), sig(c.sigma_in)))
+        .collect();
+    let rates: Vec<String> =
+        ["p", "q"].iter().zip(i.rates_rad_s).filter_map(|(n, s)| s.map(|s| format!("{n}={} rad/s", sig(s)))).collect();
+    println!(
+        "  input noise in the bounds ({} draws through the model): controls {}; gyros of the bar's history {}",
+        i.draws,
+        if controls.is_empty() { "none shown".to_string() } else { controls.join(" ") },
+        if rates.is_empty() { "none shown".to_string() } else { rates.join(" ") }
+    );
+    println!();
 }
 
 pub fn print_summary(r: &FitResult, written: Option<&Path>) {
@@ -236,17 +260,18 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     println!();
     print_method(r);
     println!(
-        "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  status",
-        "coefficient", "start", "estimate", "std.err", "CR%", "change"
+        "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>7} {:>8}  status",
+        "coefficient", "start", "estimate", "std.err", "CR%", "inputs", "change"
     );
     for p in r.coefficients() {
         println!(
-            "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>8}  {}{}",
+            "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>7} {:>8}  {}{}",
             p.label,
             sig(p.baseline),
             sig(p.estimate),
             sig(p.std_error),
             if p.cr_percent().is_finite() { format!("{:.1}", p.cr_percent()) } else { "-".into() },
+            if p.input_noise_share.is_finite() { format!("{:.0}%", 100.0 * p.input_noise_share) } else { "-".into() },
             if p.percent_change().is_finite() { format!("{:+.1}%", p.percent_change()) } else { "-".into() },
             p.status.text(),
             p.at_bound.map(|b| format!(" ({b} bound)")).unwrap_or_default()

@@ -27,9 +27,14 @@
 //!                         # time-domain options are not); "both": one fit of
 //!                         # the time histories and the sweeps' responses
 //!                         # together (`fit --domain both`)
-//! method = "output_error" # "filter_error": the filter-error method for flight
-//!                         # in turbulence (a Kalman gain per maneuver, the
-//!                         # turbulence intensity per condition estimated)
+//! method = "input_noise"  # output error whose bounds take in the control
+//!                         # sensors' noise (read off the record, propagated
+//!                         # through the model); "output_error": the controls
+//!                         # taken as exact; "filter_error": the filter-error
+//!                         # method for flight in turbulence (a Kalman gain per
+//!                         # maneuver, the turbulence intensity per condition
+//!                         # estimated)
+//! input_noise_draws = 64  # noise draws behind the input-noise covariance
 //! frequency_weight = 0.5  # with "both": the share of the cost the sweeps'
 //!                         # responses carry (each domain's rows weighted by
 //!                         # their own maximum-likelihood noise first)
@@ -310,6 +315,9 @@ impl FitSpec {
         }
         if !(o.frequency_weight > 0.0 && o.frequency_weight < 1.0) {
             return Err(err(format!("fit.frequency_weight = {} must be in (0, 1)", o.frequency_weight)));
+        }
+        if o.input_noise_draws > 10_000 {
+            return Err(err(format!("fit.input_noise_draws = {} must be in 0..=10000", o.input_noise_draws)));
         }
         if o.max_iterations == 0 || o.max_iterations > 1000 {
             return Err(err("fit.max_iterations must be in 1..=1000".into()));

@@ -61,18 +61,28 @@ pub struct FitOptions {
     /// carry, in (0, 1).
     #[serde(default = "d_frequency_weight")]
     pub frequency_weight: f64,
-    /// The estimator: output error, or the filter-error method for flight in
-    /// turbulence ([`crate::fit::filter`]).
+    /// The estimator: output error with the control sensors' noise (the
+    /// default), output error taking the controls as exact, or the
+    /// filter-error method for flight in turbulence ([`crate::fit::filter`]).
     #[serde(default = "d_method")]
     pub method: Method,
+    /// The noise draws the input-noise covariance is estimated from
+    /// ([`crate::fit::input_noise`]).
+    #[serde(default = "d_input_noise_draws")]
+    pub input_noise_draws: usize,
 }
 
 /// The time-domain estimator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Output error: the model flown open loop; every deviation is measurement
-    /// noise.
+    /// Output error with the control sensors' noise (errors in variables): the
+    /// output-error estimate, whose bounds take in the noise of the measured
+    /// controls (and of the rates the stabilizer bar's history flies),
+    /// propagated through the model.
+    InputNoise,
+    /// Output error: the model flown open loop through the controls as
+    /// measured, taken as exact; every deviation is measurement noise.
     OutputError,
     /// The filter-error method: the model's prediction corrected at each sample
     /// by a steady-state Kalman gain, with the turbulence's intensity estimated;
@@ -83,6 +93,7 @@ pub enum Method {
 impl Method {
     pub fn name(self) -> &'static str {
         match self {
+            Method::InputNoise => "input_noise",
             Method::OutputError => "output_error",
             Method::FilterError => "filter_error",
         }
@@ -90,7 +101,24 @@ impl Method {
 }
 
 fn d_method() -> Method {
-    Method::OutputError
+    Method::InputNoise
+}
+
+/// The noise draws behind the input-noise covariance, by default: its
+/// sampling error is sqrt(2/64) = 18 % of the inputs' part of a variance, a
+/// few percent of a standard error ([`crate::fit::input_noise`]).
+pub const DEFAULT_INPUT_NOISE_DRAWS: usize = 64;
+
+fn d_input_noise_draws() -> usize {
+    DEFAULT_INPUT_NOISE_DRAWS
+}
+
+impl Method {
+    /// Output error, with or without the inputs' noise: the estimators that fly
+    /// the model open loop (those the trade-off front and the validation take).
+    pub fn is_output_error(self) -> bool {
+        matches!(self, Method::InputNoise | Method::OutputError)
+    }
 }
 
 fn d_frequency_weight() -> f64 {

@@ -1,0 +1,529 @@
+//! Output error with the control sensors' noise: the estimator for records
+//! whose control positions are measured with noise, as real ones are (errors
+//! in variables).
+//!
+//! Output error flies the model through the controls as measured and takes
+//! them as exact.  Their noise n then enters the residuals through the model,
+//! r = e − G n (G: the outputs' response to the controls), as a slow, colored
+//! error that the fit absorbs mostly into each maneuver's own parameters
+//! (initial state, control offsets, biases).  What is absorbed moves the
+//! estimates, and the residuals no longer show it: the colored-residual
+//! correction of [`super::stats`] cannot see it.  The same holds for the
+//! measured roll and pitch rates of the seconds before each window, which the
+//! stabilizer bar flies to its state at the window's start (τ_B ≈ 3 s of
+//! memory).  On the sample's flight test flown again at 40 seeds, output
+//! error's 95 % intervals held the truth 80 % of the time (with this
+//! estimator, at 200 seeds: 92.8 %).
+//!
+//! This estimator keeps output error's estimates and iterations and puts the
+//! inputs' noise into the covariance, after the input-noise term of the
+//! errors-in-variables least-squares covariance (Söderström, *Errors-in-
+//! variables methods in system identification*, Automatica 43, 2007; the
+//! sandwich form as in Morelli & Klein, *Aircraft System Identification*,
+//! 2nd ed., ch. 6):
+//!
+//! Cov = M⁻¹ (B_r − B_seen + B_u) M⁻¹,  B_u = E[s sᵀ], s = Jᵀ W² G n,
+//!
+//! where B_r is the colored-residual meat of the fit's residuals, B_u the
+//! covariance of the score the inputs' noise gives, and B_seen the part of B_r
+//! that the noise's own residuals (I − H) G n account for (so that what the
+//! residuals show of it is not counted twice).  The expectations are taken
+//! over `draws` realisations of the noise, flown through the model at the
+//! estimate: each control's white noise at its sensor's rate, interpolated
+//! onto the time base as the ingest does, over the window and the last
+//! [`HISTORY_MEMORY_S`] of its history, and the roll and pitch gyros' over
+//! that history, each of the size the record shows
+//! ([`crate::record::ChannelProvenance::noise_sigma`]).  The window's part is
+//! flown by one variational pass per maneuver, the history's through the lags'
+//! and the bar's own equations into the window's initial state.  A bound is
+//! never reported below the Cramér-Rao bound plus the inputs' part
+//! ([`super::stats::analyze`]).  Each parameter's share of its variance from
+//! the inputs' noise is reported.
+//!
+//! Left out: the noise of the trim's mean controls (a constant the control
+//! offsets absorb) and of the trim's air data (a second of 10 Hz samples).
+//! The errors-in-variables bias (of order σ², the noise's variance) was not
+//! found on the sample's flight test: over 200 seeds no coefficient's mean
+//! (estimate − truth)/s.e. is beyond ±0.3, so the estimates are output
+//! error's.
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+use super::error::FitError;
+use super::estimator::{Estimator, InputNoiseScores};
+use super::jacobian::{BlockJacobian, Difference, spd_inverse};
+use super::problem::{OutputErrorProblem, Predictions};
+use super::solver::LeastSquaresProblem;
+use super::stats::colored_meat;
+use super::summary::{ControlSensor, InputNoiseSummary, MethodSummary};
+use crate::dynamics::sim::{SampledInputs, simulate_outputs};
+use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
+use crate::record::FlightRecord;
+use crate::record::channels::Channel;
+use crate::rng::Rng;
+use crate::state::{Axis, Controls, N_STATES, State};
+
+/// Of the draws, those whose residuals after the fit's projection the
+/// colored-residual correction is applied to (B_seen, a correction to a
+/// correction: fewer suffice).
+const SEEN_DRAWS: usize = 8;
+/// The noise draws' seed: the same record gives the same bounds.
+const SEED: u64 = 0x1A9E_5EED_0C0F_FEE5;
+
+/// The control sensors of `record` whose noise it shows (finite and
+/// positive), at their own rates on its time base.
+pub fn control_sensors(record: &FlightRecord) -> Vec<ControlSensor> {
+    Channel::CONTROLS
+        .iter()
+        .filter_map(|c| {
+            let p = record.provenance.channels.get(c)?;
+            let axis = c.control_axis()?;
+            let sigma_in = p.noise_sigma;
+            if !(sigma_in.is_finite() && sigma_in > 0.0) {
+                return None;
+            }
+            Some(ControlSensor { axis, sigma_in, stride: stride_of(record, p.rate_hz) })
+        })
+        .collect()
+}
+
+/// A rate gyro's noise, as the lags' history before a window takes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateSensor {
+    /// 1 σ, rad/s.
+    pub sigma: f64,
+    pub stride: usize,
+}
+
+/// The roll and pitch gyros' noise (`None` where the record does not show it).
+fn rate_sensors(record: &FlightRecord) -> [Option<RateSensor>; 2] {
+    [Channel::P, Channel::Q].map(|c| {
+        let p = record.provenance.channels.get(&c)?;
+        let sigma = p.noise_sigma;
+        (sigma.is_finite() && sigma > 0.0).then(|| RateSensor { sigma, stride: stride_of(record, p.rate_hz) })
+    })
+}
+
+/// The seconds of a maneuver's history whose inputs' noise is flown into the
+/// lags' and the bar's state at the window's start: four of the bar's time
+/// constants (τ_B ≈ 3 s), after which 2 % of it is left.
+const HISTORY_MEMORY_S: f64 = 12.0;
+
+/// The samples of `md`'s history whose noise is drawn (the last, the window's
+/// first sample, included).
+fn history_tail(md: &crate::dynamics::maneuver::ManeuverData) -> usize {
+    let keep = (HISTORY_MEMORY_S / md.dt_s).ceil() as usize + 1;
+    md.history_controls.len().min(keep)
+}
+
+/// The time base's samples per sample of a sensor of `rate_hz`.
+fn stride_of(record: &FlightRecord, rate_hz: f64) -> usize {
+    if rate_hz > 0.0 { ((1.0 / record.dt_s) / rate_hz).round().max(1.0) as usize } else { 1 }
+}
+
+/// A sensor's white noise (1 σ `sigma`) at its own samples, every `stride`-th
+/// sample of the record, linearly interpolated onto the record's samples
+/// `first..first + len` as the ingest puts a slower sensor on the time base.
+fn sensor_noise(rng: &mut Rng, sigma: f64, stride: usize, first: usize, len: usize) -> Vec<f64> {
+    let stride = stride.max(1);
+    let first_sample = first / stride;
+    let last_sample = (first + len).div_ceil(stride);
+    let values: Vec<f64> = (first_sample..=last_sample).map(|_| sigma * rng.normal()).collect();
+    (first..first + len)
+        .map(|g| {
+            let (j, frac) = (g / stride - first_sample, (g % stride) as f64 / stride as f64);
+            let a = values[j];
+            let b = values.get(j + 1).copied().unwrap_or(a);
+            a + frac * (b - a)
+        })
+        .collect()
+}
+
+/// One draw of the noise of a maneuver's measured inputs: the controls over
+/// its window and over the history before it (which the lags fly), and the
+/// roll and pitch rates over that history (which the stabilizer bar flies).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Draw {
+    /// Per window sample, per axis (in).
+    pub window: Vec<[f64; 4]>,
+    /// Per history sample (the window's first the last), per axis (in).
+    pub history_controls: Vec<[f64; 4]>,
+    /// Per history sample, (p, q) rad/s.
+    pub history_pq: Vec<(f64, f64)>,
+}
+
+/// Output error with the control sensors' noise in its bounds.
+pub struct InputNoiseProblem {
+    pub oe: OutputErrorProblem,
+    pub sensors: Vec<ControlSensor>,
+    /// The roll and pitch gyros' noise, which the stabilizer bar's history takes.
+    pub rate_sensors: [Option<RateSensor>; 2],
+    /// Noise draws behind the input-noise covariance (0: none; the bounds are
+    /// output error's).
+    pub draws: usize,
+}
+
+impl InputNoiseProblem {
+    /// The estimator over `oe`'s maneuvers with the noise of `record`'s
+    /// control sensors.
+    pub fn new(oe: OutputErrorProblem, record: &FlightRecord) -> Self {
+        let draws = oe.spec.options.input_noise_draws;
+        Self { oe, sensors: control_sensors(record), rate_sensors: rate_sensors(record), draws }
+    }
+
+    /// Draw `k` of the measured inputs' noise of maneuver `mi` (see [`Draw`]).
+    pub fn draw(&self, mi: usize, k: usize) -> Draw {
+        let md = &self.oe.maneuvers[mi];
+        let mut rng = Rng::new(SEED ^ ((mi as u64) << 32) ^ k as u64);
+        let h = history_tail(md);
+        // (the history ends with the window's first sample)
+        let first = md.record_index + 1 - h.max(1);
+        let len = md.record_index + md.n - first;
+        let mut controls = vec![[0.0; 4]; len];
+        for s in &self.sensors {
+            let mut rng = rng.fork(s.axis.index() as u64 + 1);
+            for (x, v) in controls.iter_mut().zip(sensor_noise(&mut rng, s.sigma_in, s.stride, first, len)) {
+                x[s.axis.index()] = v;
+            }
+        }
+        let mut history_pq = vec![(0.0, 0.0); if md.history_pq.is_empty() { 0 } else { h }];
+        for (i, r) in self.rate_sensors.iter().enumerate() {
+            let Some(r) = r else { continue };
+            let mut rng = rng.fork(10 + i as u64);
+            for (x, v) in history_pq.iter_mut().zip(sensor_noise(&mut rng, r.sigma, r.stride, first, h)) {
+                if i == 0 {
+                    x.0 = v;
+                } else {
+                    x.1 = v;
+                }
+            }
+        }
+        let window = controls.split_off(len - md.n);
+        // (the window's first sample closes the history too)
+        let mut history_controls = controls;
+        if h > 0 {
+            history_controls.push(window[0]);
+        }
+        Draw { window, history_controls, history_pq }
+    }
+
+    /// The predictions' change under each draw of the controls' noise at
+    /// `theta`: per maneuver, its rows (as its block of the sensitivities) ×
+    /// the draws.  The noise is small (hundredths of an inch): its effect is
+    /// the model's linear response, flown for every draw in one variational
+    /// pass per maneuver ([`crate::dynamics::variational`]); where the pass
+    /// cannot fly the model, by a simulation per draw.
+    fn responses(&self, theta: &DVector<f64>) -> Result<Vec<DMatrix<f64>>, FitError> {
+        let oe = &self.oe;
+        let models = oe.models_at(theta)?;
+        let chosen: Vec<usize> = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
+        (0..oe.maneuvers.len())
+            .into_par_iter()
+            .map(|mi| {
+                let md = &oe.maneuvers[mi];
+                let model = models.of(mi);
+                let t = oe.trim_maneuver(model, mi)?;
+                let (x0, inputs, opts) = oe.flight(model, &t, theta, mi);
+                let lambda = t.evaluation.main_rotor.lambda;
+                let sim_err = |source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
+                // Each draw's inputs, and its initial state: the lags and the
+                // bar flown through the history with the draw's noise.
+                let offset = oe.control_offset(theta, mi);
+                let add = |u: &Controls, dn: &[f64; 4]| {
+                    let mut u = *u;
+                    for axis in Axis::ALL {
+                        u.set(axis, u.get(axis) + dn[axis.index()]);
+                    }
+                    u
+                };
+                // The lags' memory: the last seconds of the history, flown
+                // with and without each draw's noise (the lags are linear
+                // filters: the difference does not depend on where they start).
+                let h = history_tail(md);
+                let tail = (h >= 2).then(|| {
+                    let hc0 = md.history_controls[md.history_controls.len() - h..].to_vec();
+                    let hpq0 = if md.history_pq.len() >= h {
+                        md.history_pq[md.history_pq.len() - h..].to_vec()
+                    } else {
+                        Vec::new()
+                    };
+                    let lags0 = oe.lag_states_through(model, theta, mi, &t.controls, &offset, &t.state, &hc0, &hpq0);
+                    (hc0, hpq0, lags0)
+                });
+                let (noisy, dx0): (Vec<SampledInputs>, Vec<[f64; N_STATES]>) = (0..self.draws)
+                    .map(|k| {
+                        let d = self.draw(mi, k);
+                        let mut noisy = inputs.clone();
+                        for (u, dn) in noisy.samples.iter_mut().zip(&d.window) {
+                            *u = add(u, dn);
+                        }
+                        let dx0 = match &tail {
+                            None => [0.0; N_STATES],
+                            Some((hc0, hpq0, lags0)) => {
+                                let hc: Vec<Controls> =
+                                    hc0.iter().zip(&d.history_controls).map(|(u, dn)| add(u, dn)).collect();
+                                let hpq: Vec<(f64, f64)> =
+                                    hpq0.iter().zip(&d.history_pq).map(|(a, b)| (a.0 + b.0, a.1 + b.1)).collect();
+                                let lags =
+                                    oe.lag_states_through(model, theta, mi, &t.controls, &offset, &t.state, &hc, &hpq);
+                                let (a, b) = (x0.with_lags(lags).to_array(), x0.with_lags(*lags0).to_array());
+                                std::array::from_fn(|i| a[i] - b[i])
+                            }
+                        };
+                        (noisy, dx0)
+                    })
+                    .unzip();
+                let (first_row, n_rows) = oe.maneuver_rows(mi);
+                let mut v = DMatrix::zeros(n_rows, self.draws);
+                let mut put = |k: usize, series: &dyn Fn(usize) -> Vec<f64>| {
+                    for b in oe.blocks.iter().filter(|b| b.maneuver == mi) {
+                        let y = series(b.output);
+                        for (i, &s) in b.samples.iter().enumerate() {
+                            v[(b.first_row - first_row + i, k)] = y[s];
+                        }
+                    }
+                };
+                let columns: Vec<Column> = noisy
+                    .iter()
+                    .zip(&dx0)
+                    .map(|(inp, dx0)| Column {
+                        dx0: *dx0,
+                        inputs: InputChange::Perturbed(inp),
+                        model: None,
+                        lower: None,
+                        eps: 1.0,
+                    })
+                    .collect();
+                oe.count_simulation();
+                let pass = simulate_sensitivities(
+                    model,
+                    &x0,
+                    lambda,
+                    &inputs,
+                    md.t0_s,
+                    md.n - 1,
+                    &opts,
+                    &columns,
+                    &chosen,
+                    refresh_steps(model),
+                );
+                match pass {
+                    Ok(sens) => {
+                        for k in 0..self.draws {
+                            put(k, &|o| sens.series(k, o).to_vec());
+                        }
+                    }
+                    Err(_) => {
+                        // (a model the pass does not fly: a simulation per draw)
+                        let mut out = Vec::new();
+                        let mut fly = |x0: &State, inputs: &SampledInputs| -> Result<Vec<Vec<f64>>, FitError> {
+                            oe.count_simulation();
+                            simulate_outputs(model, x0, lambda, inputs, md.t0_s, md.n - 1, &opts, &mut out)
+                                .map_err(sim_err)?;
+                            Ok(oe.measured_outputs(&out, theta, mi))
+                        };
+                        let nominal = fly(&x0, &inputs)?;
+                        let x = x0.to_array();
+                        for (k, (inp, dx)) in noisy.iter().zip(&dx0).enumerate() {
+                            let xk = State::from_array(&std::array::from_fn(|i| x[i] + dx[i]));
+                            let y = fly(&xk, inp)?;
+                            put(k, &|o| y[o].iter().zip(&nominal[o]).map(|(a, b)| a - b).collect());
+                        }
+                    }
+                }
+                Ok(v)
+            })
+            .collect()
+    }
+
+    /// The scores of the controls' noise at `theta` (see the module's
+    /// documentation), with the sensitivities `jac` and the row weights `w`.
+    pub fn scores(
+        &self,
+        theta: &DVector<f64>,
+        jac: &BlockJacobian,
+        w: &DVector<f64>,
+    ) -> Result<Option<InputNoiseScores>, FitError> {
+        if (self.sensors.is_empty() && self.rate_sensors.iter().all(Option::is_none)) || self.draws == 0 {
+            return Ok(None);
+        }
+        let oe = &self.oe;
+        let n = jac.n_params;
+        let k_draws = self.draws;
+        let v = self.responses(theta)?;
+        // s_k = Jᵀ W² v_k, every draw at once, block by block.
+        let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
+            .blocks
+            .par_iter()
+            .map(|blk| {
+                let nr = blk.j.nrows();
+                let wb = w.rows(blk.first_row, nr);
+                let mut jt = blk.j.transpose();
+                for (mut col, &wi) in jt.column_iter_mut().zip(wb.iter()) {
+                    col *= wi * wi;
+                }
+                (blk.cols.clone(), jt * &v[blk.maneuver])
+            })
+            .collect();
+        let mut s = DMatrix::zeros(n, k_draws);
+        for (cols, part) in parts {
+            for (a, &c) in cols.iter().enumerate() {
+                for k in 0..k_draws {
+                    s[(c, k)] += part[(a, k)];
+                }
+            }
+        }
+        let whole = &s * s.transpose() / k_draws as f64;
+        // What the colored-residual correction sees of the noise: its meat of
+        // the residuals the fit leaves of each draw, (I − H) G n = v − J M⁻¹ s.
+        let (m, _) = jac.normal_equations(w, &DVector::zeros(w.len()));
+        let cov_cr = spd_inverse(&m);
+        let seen_draws = SEEN_DRAWS.min(k_draws);
+        let seen_parts: Vec<DMatrix<f64>> = (0..seen_draws)
+            .into_par_iter()
+            .map(|k| {
+                let delta = &cov_cr * s.column(k);
+                let mut r = DVector::zeros(w.len());
+                for blk in &jac.blocks {
+                    let d = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&c| delta[c]));
+                    let fitted = &blk.j * d;
+                    let vk = v[blk.maneuver].column(k);
+                    for i in 0..blk.j.nrows() {
+                        r[blk.first_row + i] = vk[i] - fitted[i];
+                    }
+                }
+                colored_meat(oe, jac, w, &r)
+            })
+            .collect();
+        let mut seen = DMatrix::zeros(n, n);
+        for p in seen_parts {
+            seen += p;
+        }
+        seen /= seen_draws.max(1) as f64;
+        Ok(Some(InputNoiseScores { whole, seen, draws: k_draws }))
+    }
+}
+
+impl LeastSquaresProblem for InputNoiseProblem {
+    type Error = FitError;
+
+    fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        self.oe.bounds()
+    }
+
+    fn scales(&self) -> DVector<f64> {
+        self.oe.scales()
+    }
+
+    fn step_tested(&self) -> Vec<bool> {
+        self.oe.step_tested()
+    }
+
+    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        self.oe.residuals(theta)
+    }
+
+    fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
+        self.oe.sensitivities(theta, difference)
+    }
+
+    fn exact_params(&self) -> Vec<bool> {
+        self.oe.exact_params()
+    }
+
+    fn simulations(&self) -> u64 {
+        self.oe.simulations()
+    }
+}
+
+impl Estimator for InputNoiseProblem {
+    fn output_error(&self) -> &OutputErrorProblem {
+        &self.oe
+    }
+
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+        &mut self.oe
+    }
+
+    fn predict_all(&self, theta: &DVector<f64>) -> Result<Predictions, FitError> {
+        self.oe.predict_all(theta)
+    }
+
+    fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        self.oe.residuals_of(y, theta)
+    }
+
+    fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
+        self.oe.jacobian(theta)
+    }
+
+    fn input_noise_scores(
+        &self,
+        theta: &DVector<f64>,
+        jac: &BlockJacobian,
+        w: &DVector<f64>,
+    ) -> Result<Option<InputNoiseScores>, FitError> {
+        self.scores(theta, jac, w)
+    }
+
+    fn reuse_jacobian(&self, j: &BlockJacobian, from: &Self) -> Option<BlockJacobian> {
+        self.oe.reuse_jacobian(j, &from.oe)
+    }
+
+    fn summary(
+        &self,
+        _theta_start: &DVector<f64>,
+        _theta: &DVector<f64>,
+        _r: &DVector<f64>,
+        _noise: &super::noise::NoiseModel,
+        _std_errors: &[f64],
+    ) -> Result<MethodSummary, FitError> {
+        Ok(MethodSummary::InputNoise(InputNoiseSummary {
+            sensors: self.sensors.clone(),
+            rates_rad_s: self.rate_sensors.map(|r| r.map(|r| r.sigma)),
+            draws: self.draws,
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_slow_sensors_noise_is_white_at_its_samples_and_interpolated_between() {
+        // A 50 Hz sensor on a 100 Hz base, the window starting between two of
+        // its samples.
+        let (sigma, first, len) = (0.01, 7, 40_000);
+        let x = sensor_noise(&mut Rng::new(5), sigma, 2, first, len);
+        assert_eq!(x.len(), len);
+        let at = |even: bool| -> Vec<f64> {
+            x.iter().enumerate().filter(|(i, _)| ((first + i) % 2 == 0) == even).map(|(_, v)| *v).collect()
+        };
+        let var = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>() / v.len() as f64;
+        let (samples, between) = (at(true), at(false));
+        assert!((var(&samples) / (sigma * sigma) - 1.0).abs() < 0.03, "{}", var(&samples));
+        assert!((var(&between) / (0.5 * sigma * sigma) - 1.0).abs() < 0.03, "{}", var(&between));
+        // Between two samples, their mean; from one sample to the next, no
+        // correlation.
+        for i in 1..len - 1 {
+            if (first + i) % 2 == 1 {
+                assert!((x[i] - 0.5 * (x[i - 1] + x[i + 1])).abs() < 1e-15);
+            }
+        }
+        let lag: f64 = samples.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (samples.len() - 1) as f64;
+        assert!(lag.abs() < 0.03 * sigma * sigma, "{lag}");
+        // One seed, one draw.
+        assert_eq!(x, sensor_noise(&mut Rng::new(5), sigma, 2, first, len));
+        assert_ne!(x, sensor_noise(&mut Rng::new(6), sigma, 2, first, len));
+    }
+
+    #[test]
+    fn a_sensor_at_the_base_rate_is_white_on_every_sample() {
+        let x = sensor_noise(&mut Rng::new(9), 2.0, 1, 0, 20_000);
+        let var = x.iter().map(|a| a * a).sum::<f64>() / x.len() as f64;
+        let lag = x.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (x.len() - 1) as f64;
+        assert!((var / 4.0 - 1.0).abs() < 0.03 && lag.abs() < 0.1, "{var} {lag}");
+    }
+}
