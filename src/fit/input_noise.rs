@@ -55,7 +55,7 @@ use super::estimator::{Estimator, InputNoiseScores};
 use super::jacobian::{BlockJacobian, Difference, spd_inverse};
 use super::problem::{OutputErrorProblem, Predictions};
 use super::solver::LeastSquaresProblem;
-use super::stats::colored_meat;
+use super::stats::colored_meat_mean;
 use super::summary::{ControlSensor, InputNoiseSummary, MethodSummary};
 use crate::dynamics::sim::{SampledInputs, simulate_outputs};
 use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
@@ -380,7 +380,7 @@ impl InputNoiseProblem {
         let (m, _) = jac.normal_equations(w, &DVector::zeros(w.len()));
         let cov_cr = spd_inverse(&m);
         let seen_draws = SEEN_DRAWS.min(k_draws);
-        let seen_parts: Vec<DMatrix<f64>> = (0..seen_draws)
+        let residuals: Vec<DVector<f64>> = (0..seen_draws)
             .into_par_iter()
             .map(|k| {
                 let delta = &cov_cr * s.column(k);
@@ -393,14 +393,10 @@ impl InputNoiseProblem {
                         r[blk.first_row + i] = vk[i] - fitted[i];
                     }
                 }
-                colored_meat(oe, jac, w, &r)
+                r
             })
             .collect();
-        let mut seen = DMatrix::zeros(n, n);
-        for p in seen_parts {
-            seen += p;
-        }
-        seen /= seen_draws.max(1) as f64;
+        let seen = colored_meat_mean(oe, jac, w, &residuals);
         Ok(Some(InputNoiseScores { whole, seen, draws: k_draws }))
     }
 }

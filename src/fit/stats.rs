@@ -169,6 +169,67 @@ pub fn colored_meat(
     meat
 }
 
+/// The mean of [`colored_meat`] over the residual vectors `rs` (one matrix
+/// product per maneuver over every vector's scores: what the input-noise
+/// estimator's draws take, [`super::input_noise`]).
+pub fn colored_meat_mean(
+    problem: &OutputErrorProblem,
+    jac: &BlockJacobian,
+    w: &DVector<f64>,
+    rs: &[DVector<f64>],
+) -> DMatrix<f64> {
+    let n = jac.n_params;
+    let mut meat = DMatrix::zeros(n, n);
+    if rs.is_empty() {
+        return meat;
+    }
+    let lag_max = (problem.spec.options.colored_lag_s / problem.maneuvers.first().map(|d| d.dt_s).unwrap_or(0.01))
+        .round() as usize;
+    let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
+        .blocks
+        .par_iter()
+        .map(|blk| {
+            let mi = blk.maneuver;
+            let n_samples = problem.maneuvers[mi].n;
+            let nc = blk.cols.len();
+            let lags = lag_max.min(n_samples.saturating_sub(1));
+            // Every vector's scores and their Bartlett smoothing, side by side:
+            // columns (vector, sample), rows the block's parameters.
+            let mut gs = DMatrix::zeros(nc, n_samples * rs.len());
+            let mut hs = DMatrix::zeros(nc, n_samples * rs.len());
+            for (v, r) in rs.iter().enumerate() {
+                let mut g = vec![0.0; n_samples * nc];
+                for b in problem.blocks.iter().filter(|b| b.maneuver == mi) {
+                    for (i, &k) in b.samples.iter().enumerate() {
+                        let row = b.first_row + i;
+                        let wr = w[row] * w[row] * r[row];
+                        if wr == 0.0 {
+                            continue;
+                        }
+                        let local = row - blk.first_row;
+                        for c in 0..nc {
+                            g[k * nc + c] += blk.j[(local, c)] * wr;
+                        }
+                    }
+                }
+                let h = bartlett_smoothed(&g, n_samples, nc, lags);
+                let at = v * n_samples;
+                gs.columns_mut(at, n_samples).copy_from_slice(&g);
+                hs.columns_mut(at, n_samples).copy_from_slice(&h);
+            }
+            (blk.cols.clone(), &gs * hs.transpose())
+        })
+        .collect();
+    for (cols, part) in parts {
+        for (a, &ca) in cols.iter().enumerate() {
+            for (b, &cb) in cols.iter().enumerate() {
+                meat[(ca, cb)] += part[(a, b)];
+            }
+        }
+    }
+    meat / rs.len() as f64
+}
+
 /// Statistics at the estimate of a fit on `problem`'s maneuvers from the
 /// sensitivities `jac` (dy/dθ), the residuals `r` (z − y) and the noise model's
 /// row weights; `extra` the rows an estimator adds after the data and prior
