@@ -384,8 +384,10 @@ fn two_workers_on_one_batch_run_each_job_once() {
     let n = all.len();
     all.dedup();
     assert_eq!(all.len(), n, "a job ran twice: {ra:?} {rb:?}\n{}\n{}", outs[0], outs[1]);
+    // (one per line: a claim whose owner is not yet written reads "run by
+    // another worker (another worker)")
     let seen_done_or_claimed =
-        outs.iter().map(|o| o.matches("done before").count() + o.matches("another worker").count());
+        outs.iter().map(|o| o.lines().filter(|l| l.contains("done before") || l.contains("another worker")).count());
     assert_eq!(n + seen_done_or_claimed.sum::<usize>(), 12, "each worker saw every job:\n{}\n{}", outs[0], outs[1]);
     assert_eq!(n, 6, "every job ran once: {ra:?} {rb:?}");
     no_temporaries(tmp.path());
