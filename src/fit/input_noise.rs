@@ -91,8 +91,8 @@ pub fn control_sensors(record: &FlightRecord) -> Vec<ControlSensor> {
 /// A rate gyro's noise, as the lags' history before a window takes it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RateSensor {
-    /// 1 σ, rad/s.
-    pub sigma: f64,
+    /// 1 σ.
+    pub sigma_rad_s: f64,
     pub stride: usize,
 }
 
@@ -101,7 +101,8 @@ fn rate_sensors(record: &FlightRecord) -> [Option<RateSensor>; 2] {
     [Channel::P, Channel::Q].map(|c| {
         let p = record.provenance.channels.get(&c)?;
         let sigma = p.noise_sigma;
-        (sigma.is_finite() && sigma > 0.0).then(|| RateSensor { sigma, stride: stride_of(record, p.rate_hz) })
+        (sigma.is_finite() && sigma > 0.0)
+            .then(|| RateSensor { sigma_rad_s: sigma, stride: stride_of(record, p.rate_hz) })
     })
 }
 
@@ -191,7 +192,7 @@ impl InputNoiseProblem {
         for (i, r) in self.rate_sensors.iter().enumerate() {
             let Some(r) = r else { continue };
             let mut rng = rng.fork(10 + i as u64);
-            for (x, v) in history_pq.iter_mut().zip(sensor_noise(&mut rng, r.sigma, r.stride, first, h)) {
+            for (x, v) in history_pq.iter_mut().zip(sensor_noise(&mut rng, r.sigma_rad_s, r.stride, first, h)) {
                 if i == 0 {
                     x.0 = v;
                 } else {
@@ -477,7 +478,7 @@ impl Estimator for InputNoiseProblem {
     ) -> Result<MethodSummary, FitError> {
         Ok(MethodSummary::InputNoise(InputNoiseSummary {
             sensors: self.sensors.clone(),
-            rates_rad_s: self.rate_sensors.map(|r| r.map(|r| r.sigma)),
+            rates_rad_s: self.rate_sensors.map(|r| r.map(|r| r.sigma_rad_s)),
             draws: self.draws,
         }))
     }

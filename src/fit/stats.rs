@@ -118,55 +118,7 @@ pub fn colored_meat(
     w: &DVector<f64>,
     r: &DVector<f64>,
 ) -> DMatrix<f64> {
-    let n = jac.n_params;
-    let lag_max = (problem.spec.options.colored_lag_s / problem.maneuvers.first().map(|d| d.dt_s).unwrap_or(0.01))
-        .round() as usize;
-    let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
-        .blocks
-        .par_iter()
-        .map(|blk| {
-            let mi = blk.maneuver;
-            let n_samples = problem.maneuvers[mi].n;
-            let nc = blk.cols.len();
-            // Scores per sample of the window, in this block's columns.
-            let mut g = vec![0.0; n_samples * nc];
-            for b in problem.blocks.iter().filter(|b| b.maneuver == mi) {
-                for (i, &k) in b.samples.iter().enumerate() {
-                    let row = b.first_row + i;
-                    let wr = w[row] * w[row] * r[row];
-                    let local = row - blk.first_row;
-                    for c in 0..nc {
-                        g[k * nc + c] += blk.j[(local, c)] * wr;
-                    }
-                }
-            }
-            let lags = lag_max.min(n_samples.saturating_sub(1));
-            let h = bartlett_smoothed(&g, n_samples, nc, lags);
-            let mut part = DMatrix::zeros(nc, nc);
-            for k in 0..n_samples {
-                let gk = &g[k * nc..(k + 1) * nc];
-                let hk = &h[k * nc..(k + 1) * nc];
-                for a in 0..nc {
-                    if gk[a] == 0.0 {
-                        continue;
-                    }
-                    for b2 in 0..nc {
-                        part[(a, b2)] += gk[a] * hk[b2];
-                    }
-                }
-            }
-            (blk.cols.clone(), part)
-        })
-        .collect();
-    let mut meat = DMatrix::zeros(n, n);
-    for (cols, part) in parts {
-        for (a, &ca) in cols.iter().enumerate() {
-            for (b, &cb) in cols.iter().enumerate() {
-                meat[(ca, cb)] += part[(a, b)];
-            }
-        }
-    }
-    meat
+    colored_meat_mean(problem, jac, w, std::slice::from_ref(r))
 }
 
 /// The mean of [`colored_meat`] over the residual vectors `rs` (one matrix
@@ -294,15 +246,29 @@ pub fn analyze(
         .map(|i| {
             let floor = cov_cr[(i, i)] + input_part.as_ref().map_or(0.0, |p| p[(i, i)].max(0.0));
             let (c, r) = (std_of(cov[(i, i)]), std_of(floor));
-            if c.is_nan() || r.is_nan() { f64::NAN } else { c.max(r) }
+            if r.is_nan() {
+                f64::NAN
+            } else if c.is_nan() && input_part.is_some() {
+                // (the residuals' meat less the noise's own part is a
+                // difference of estimates, and may come out below zero in a
+                // direction: the floor holds there)
+                r
+            } else if c.is_nan() {
+                f64::NAN
+            } else {
+                c.max(r)
+            }
         })
         .collect();
     let correlation = DMatrix::from_fn(n, n, |i, j| {
-        let d = (cov[(i, i)] * cov[(j, j)]).sqrt();
+        let (a, b) = (cov[(i, i)], cov[(j, j)]);
+        let d = if a > 0.0 && b > 0.0 { (a * b).sqrt() } else { f64::NAN };
         if i == j {
             if d.is_finite() && d > 0.0 { 1.0 } else { f64::NAN }
         } else if d.is_finite() && d > 0.0 {
-            cov[(i, j)] / d
+            // (bounded: a meat that is a difference of estimates need not be
+            // exactly positive semi-definite)
+            (cov[(i, j)] / d).clamp(-1.0, 1.0)
         } else {
             // No variance to scale by: the correlation is unknown, not zero.
             f64::NAN
