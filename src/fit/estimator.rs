@@ -58,6 +58,10 @@ pub struct InputNoiseScores {
     pub seen: DMatrix<f64>,
     /// The noise draws they were estimated from.
     pub draws: usize,
+    /// The information M = JᵀW²J and its inverse they were computed with: the
+    /// statistics' own (the same sensitivities and weights), not computed twice.
+    pub information: DMatrix<f64>,
+    pub covariance_cr: DMatrix<f64>,
 }
 
 /// A time-domain estimator's problem.

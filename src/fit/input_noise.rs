@@ -398,7 +398,7 @@ impl InputNoiseProblem {
             })
             .collect();
         let seen = colored_meat_mean(oe, jac, w, &residuals);
-        Ok(Some(InputNoiseScores { whole, seen, draws: k_draws }))
+        Ok(Some(InputNoiseScores { whole, seen, draws: k_draws, information: m, covariance_cr: cov_cr }))
     }
 }
 

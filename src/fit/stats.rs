@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::estimator::{ExtraScores, InputNoiseScores};
-use super::jacobian::{BlockJacobian, spd_inverse};
+use super::jacobian::{BlockJacobian, JacBlock, spd_inverse};
 use super::noise::NoiseModel;
 use super::problem::OutputErrorProblem;
 
@@ -130,6 +130,19 @@ pub fn colored_meat_mean(
     w: &DVector<f64>,
     rs: &[DVector<f64>],
 ) -> DMatrix<f64> {
+    colored_meat_where(problem, jac, w, rs, |_| true)
+}
+
+/// [`colored_meat_mean`] of the maneuvers `keep` selects (by their block): the
+/// part of the meat that one condition's maneuvers give (the score test of a
+/// schedule, [`super::score`]).
+pub fn colored_meat_where(
+    problem: &OutputErrorProblem,
+    jac: &BlockJacobian,
+    w: &DVector<f64>,
+    rs: &[DVector<f64>],
+    keep: impl Fn(&JacBlock) -> bool + Sync,
+) -> DMatrix<f64> {
     let n = jac.n_params;
     let mut meat = DMatrix::zeros(n, n);
     if rs.is_empty() {
@@ -140,6 +153,7 @@ pub fn colored_meat_mean(
     let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
         .blocks
         .par_iter()
+        .filter(|blk| keep(blk))
         .map(|blk| {
             let mi = blk.maneuver;
             let n_samples = problem.maneuvers[mi].n;
@@ -182,6 +196,31 @@ pub fn colored_meat_mean(
     meat / rs.len() as f64
 }
 
+/// The meat of the rows after the maneuvers' and before `first_extra_row`: a
+/// prior's, white by construction, taken at its information w·∂y/∂θ.
+pub fn prior_meat(
+    jac: &BlockJacobian,
+    w: &DVector<f64>,
+    r: &DVector<f64>,
+    channels: &[Option<usize>],
+    first_extra_row: usize,
+) -> DMatrix<f64> {
+    let mut meat = DMatrix::zeros(jac.n_params, jac.n_params);
+    let mut k = 0;
+    while k < jac.priors.len() && jac.priors[k].0 < first_extra_row {
+        let row = jac.priors[k].0;
+        let end = k + jac.priors[k..].iter().take_while(|e| e.0 == row).count();
+        let scale = if channels.get(row).copied().flatten().is_some() { w[row] * w[row] * r[row] } else { w[row] };
+        for &(_, p, d) in &jac.priors[k..end] {
+            for &(_, q, d2) in &jac.priors[k..end] {
+                meat[(p, q)] += scale * d * scale * d2;
+            }
+        }
+        k = end;
+    }
+    meat
+}
+
 /// Statistics at the estimate of a fit on `problem`'s maneuvers from the
 /// sensitivities `jac` (dy/dθ), the residuals `r` (z − y) and the noise model's
 /// row weights; `extra` the rows an estimator adds after the data and prior
@@ -199,10 +238,17 @@ pub fn analyze(
 ) -> Statistics {
     let n = theta.len();
     let w = &noise.row_weights();
-    let (m, _) = jac.normal_equations(w, r);
     // The covariance, and beside it the insensitive directions: two inverses of
-    // the size of the problem, side by side.
-    let (cov_cr, (directions, sv)) = rayon::join(|| spd_inverse(&m), || directions_of(problem, theta, &m));
+    // the size of the problem, side by side (the information and its inverse
+    // come with the inputs' scores where an estimator computed them).
+    let (m, cov_cr, (directions, sv)) = match inputs {
+        Some(i) => (i.information.clone(), i.covariance_cr.clone(), directions_of(problem, theta, &i.information)),
+        None => {
+            let (m, _) = jac.normal_equations(w, r);
+            let (cov_cr, d) = rayon::join(|| spd_inverse(&m), || directions_of(problem, theta, &m));
+            (m, cov_cr, d)
+        }
+    };
 
     let mut meat = colored_meat(problem, jac, w, r);
     // Rows after the maneuvers': a prior's, white by construction, taken at its
@@ -221,18 +267,7 @@ pub fn analyze(
     if let Some(i) = inputs {
         meat += &i.whole - &i.seen;
     }
-    let mut k = 0;
-    while k < jac.priors.len() && jac.priors[k].0 < first_extra_row {
-        let row = jac.priors[k].0;
-        let end = k + jac.priors[k..].iter().take_while(|e| e.0 == row).count();
-        let scale = if channels.get(row).copied().flatten().is_some() { w[row] * w[row] * r[row] } else { w[row] };
-        for &(_, p, d) in &jac.priors[k..end] {
-            for &(_, q, d2) in &jac.priors[k..end] {
-                meat[(p, q)] += scale * d * scale * d2;
-            }
-        }
-        k = end;
-    }
+    meat += prior_meat(jac, w, r, channels, first_extra_row);
     let meat: DMatrix<f64> = 0.5 * (&meat + meat.transpose());
     let cov: DMatrix<f64> = &cov_cr * meat * &cov_cr;
     let se_cr: Vec<f64> = (0..n).map(|i| std_of(cov_cr[(i, i)])).collect();
