@@ -86,6 +86,33 @@ pub struct FrequencyProblem {
     pub path: FrequencyModel,
     /// The sweeps on the analysis base, and the controls each is conditioned on.
     pub sweeps: Vec<(SweepData, Vec<usize>)>,
+    /// The residuals last computed, with their parameters.
+    last: LastResiduals,
+}
+
+/// The residuals a problem last computed and their parameters: the solver asks
+/// for the sensitivities at the iterate whose residuals it has just computed
+/// (accepting its step), and each evaluation flies every sweep.
+#[derive(Debug, Default)]
+struct LastResiduals(std::sync::Mutex<Option<(DVector<f64>, DVector<f64>)>>);
+
+impl Clone for LastResiduals {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl LastResiduals {
+    fn get(&self, theta: &DVector<f64>) -> Option<DVector<f64>> {
+        let last = self.0.lock().ok()?;
+        last.as_ref().filter(|(t, _)| t == theta).map(|(_, r)| r.clone())
+    }
+
+    fn put(&self, theta: &DVector<f64>, r: &DVector<f64>) {
+        if let Ok(mut last) = self.0.lock() {
+            *last = Some((theta.clone(), r.clone()));
+        }
+    }
 }
 
 fn bad(detail: String) -> FitError {
@@ -190,6 +217,7 @@ impl FrequencyProblem {
             targets,
             path: spec.options.frequency_model,
             sweeps,
+            last: LastResiduals::default(),
         })
     }
 
@@ -311,6 +339,9 @@ impl LeastSquaresProblem for FrequencyProblem {
 
     /// Flight minus model, weighted: magnitude rows then phase rows per target.
     fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+        if let Some(r) = self.last.get(theta) {
+            return Ok(r);
+        }
         let model = self.model_responses(theta)?;
         let mut r = Vec::with_capacity(2 * N_COST * self.targets.len());
         for (t, (db, deg)) in self.targets.iter().zip(&model) {
@@ -326,6 +357,7 @@ impl LeastSquaresProblem for FrequencyProblem {
         if r.iter().any(|v| !v.is_finite()) {
             return Err(bad("the model's response is not finite at these coefficients".into()));
         }
+        self.last.put(theta, &r);
         Ok(r)
     }
 
