@@ -285,6 +285,7 @@ fn fit(
             sweeps,
             holdout,
             find_schedule,
+            refit_all: false,
             find_structure,
         };
         let mut heard = Heard::new();

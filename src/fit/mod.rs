@@ -22,7 +22,7 @@
 //! `docs/layout.md`): `spec/`, `noise`, `profile`, `part60`, `significance`;
 //! `error`; `jacobian`; `solver`, `observe`, `solve`; `params`; `problem`,
 //! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `compat/`,
-//! `filter/`, `frequency`, `joint`, `input_noise`; `result`; `run`; `validate`;
+//! `filter/`, `frequency`, `joint`, `input_noise`; `result`; `run`; `score`; `validate`;
 //! `schedule_search`, `pareto`.
 
 pub mod compat;
@@ -44,6 +44,7 @@ pub mod profile;
 pub mod result;
 pub mod run;
 pub mod schedule_search;
+pub mod score;
 pub mod sensitivity;
 pub mod significance;
 pub mod solve;

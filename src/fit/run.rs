@@ -118,7 +118,7 @@ pub fn run(
 }
 
 /// Start parameters at the values of `warm` (by label), inside their bounds.
-fn apply_warm(problem: &mut OutputErrorProblem, warm: &[(String, f64)]) {
+pub fn apply_warm(problem: &mut OutputErrorProblem, warm: &[(String, f64)]) {
     for p in problem.params.iter_mut() {
         if let Some((_, v)) = warm.iter().find(|(l, _)| *l == p.label)
             && v.is_finite()

@@ -10,16 +10,26 @@
 //!   report; `main_rotor.torque_rate_terms`, the shaft-torque rate terms, 0 in
 //!   the report): one parameter more.
 //!
-//! They are ranked by the likelihood-ratio test against the one-set model
-//! refitted the same way from the same point ([`super::significance`],
-//! corrected for colored residuals), with the chi-squared p-value adjusted for
-//! the number of candidates tried (Holm) and the change of BIC.  The data
+//! Each candidate is first screened by the score (Lagrange-multiplier) test at
+//! the one-set model's refitted optimum ([`super::score`]): one sensitivity
+//! pass serves them all.  Those it cannot judge (a scheduled coefficient at a
+//! bound, a maneuver flown between the schedule's points) are refitted from the
+//! one-set estimate, then, most promising first, those whose score test reaches
+//! [`SCREEN_P`] and which could still rank before the best refit so far (with
+//! [`SCORE_MARGIN`] times their score statistic: only the best candidate can be
+//! required).  The refitted candidates are ranked
+//! by the likelihood-ratio test against the one-set model refitted the same way
+//! from the same point ([`super::significance`], corrected for colored
+//! residuals); the others keep their score test, and its one-step values.  The
+//! chi-squared p-values are adjusted for the number of candidates tried (Holm),
+//! beside the change of BIC.  The data
 //! *require* the best candidate when its adjusted p-value is below
 //! [`REQUIRED_P`], its BIC falls, and it lowers some condition's residual
 //! variance by more than [`super::conditions::MATERIAL_SAVING`].
 
 use super::error::FitError;
 use super::result::{FitResult, ParamStatus};
+use super::score::{Column, ScoreBase, ScoreTest};
 use super::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use super::spec::FitSpec;
 use crate::coeffs::schedule::fmt_kt;
@@ -32,6 +42,23 @@ pub const STRUCTURE_SWITCHES: [&str; 2] = ["main_rotor.h_force_k_lm2", "main_rot
 
 /// The p-value a candidate must beat to be required.
 pub const REQUIRED_P: f64 = 1e-3;
+
+/// The score test's p-value (one test alone) below which a candidate is
+/// refitted.  Far above what a requirement takes ([`REQUIRED_P`] over the number
+/// of candidates): the score test is the likelihood ratio's first-order
+/// equivalent, and its colored-residual correction leaves out the inputs'
+/// noise, which only makes it the readier to refit.
+pub const SCREEN_P: f64 = 0.05;
+
+/// How the search treats its candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Screening {
+    /// Screen every candidate by the score test, refit those that pass.
+    #[default]
+    Score,
+    /// Refit every candidate (the score test still reported beside).
+    RefitAll,
+}
 
 /// What a candidate adds to the model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,8 +74,15 @@ pub enum CandidateKind {
 pub struct Candidate {
     pub name: String,
     pub kind: CandidateKind,
-    /// The test; `None` when the candidate's fit failed.
+    /// The test: the likelihood ratio of its refit, or its score test where it
+    /// was not refitted; `None` when the candidate's fit failed.
     pub test: Option<LikelihoodRatio>,
+    /// The score test at the one-set optimum (`None` where it could not be
+    /// taken).
+    pub score: Option<LikelihoodRatio>,
+    /// Whether the candidate was refitted (else its test, values and variance
+    /// fall are the score test's: one Gauss-Newton step from the one-set fit).
+    pub refitted: bool,
     /// The test's p-value adjusted for the number of candidates the search tried
     /// (Holm-Bonferroni): with a dozen candidates, one would reach p < 0.01 by
     /// chance in about one search in eight.
@@ -125,6 +159,9 @@ pub struct ScheduleSearch {
     /// are, and whether that refit converged.
     pub null_nll: f64,
     pub null_converged: bool,
+    /// Why the score test could not be taken, where it could not (every
+    /// candidate was then refitted).
+    pub score_error: Option<String>,
 }
 
 impl ScheduleSearch {
@@ -165,6 +202,10 @@ impl ScheduleSearch {
                         "termination": c.termination,
                         "required": c.required(),
                         "error": c.error,
+                        "refitted": c.refitted,
+                        "score_statistic": c.score.map(|t| num(t.statistic)),
+                        "score_corrected": c.score.map(|t| num(t.corrected)),
+                        "score_p_value_single": c.score.map(|t| num(t.p_value)),
                     })
                 })
                 .collect(),
@@ -177,12 +218,25 @@ pub fn point_name(kt: f64) -> String {
     if kt == 0.0 { "hover".into() } else { format!("{}kt", fmt_kt(kt)) }
 }
 
-/// Run the search from the one-set fit `joint` of `record` by `spec`, calling `progress(k, n, name)` before each candidate.
+/// Run the search from the one-set fit `joint` of `record` by `spec`, calling
+/// `progress(k, n, name)` before each candidate it refits.
 pub fn find_schedule(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
     spec: &FitSpec,
     joint: &FitResult,
+    progress: impl FnMut(usize, usize, &str),
+) -> Result<ScheduleSearch, FitError> {
+    find_schedule_with(record, maneuvers, spec, joint, Screening::Score, progress)
+}
+
+/// [`find_schedule`], screening the candidates as `screening` says.
+pub fn find_schedule_with(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    spec: &FitSpec,
+    joint: &FitResult,
+    screening: Screening,
     mut progress: impl FnMut(usize, usize, &str),
 ) -> Result<ScheduleSearch, FitError> {
     // The conditions of the maneuvers the joint fit took: one point each.
@@ -231,15 +285,92 @@ pub fn find_schedule(
         plans.push((sw.to_string(), CandidateKind::Switch, s));
     }
 
-    let n = plans.len();
-    let mut candidates = Vec::with_capacity(n);
-    for (k, (name, kind, cspec)) in plans.into_iter().enumerate() {
+    // The score tests, from one sensitivity pass of the one-set model with the
+    // structure switches beside it, at the refit's estimate.
+    progress(0, 0, "screening the candidates by the score test");
+    let null_warm: Vec<(String, f64)> = null.parameters.iter().map(|p| (p.label.clone(), p.estimate)).collect();
+    let switches: Vec<String> = STRUCTURE_SWITCHES
+        .iter()
+        .filter(|sw| !fit_spec.free.iter().any(|f| f.name == **sw))
+        .map(|s| s.to_string())
+        .collect();
+    let mut score_spec = fit_spec.clone();
+    for sw in &switches {
+        score_spec.free.push(super::spec::Free { name: sw.clone(), min: 0.0, max: 1.0, prior: None });
+    }
+    // (a problem the score test cannot be taken on leaves every candidate to its refit)
+    let (base, score_error) = match ScoreBase::new(record, maneuvers, &start, &score_spec, &null_warm, &switches) {
+        Ok(b) => (Some(b), None),
+        Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
+        Err(e) => (None, Some(crate::io::error_chain(&e))),
+    };
+    let scores: Vec<Option<Score>> =
+        plans.iter().map(|(name, kind, _)| base.as_ref().and_then(|b| score_of(b, name, *kind, &points_kt))).collect();
+    // Refitted: those the score test cannot judge, then the rest by their score
+    // test, most promising first, as long as it reaches SCREEN_P and could
+    // still beat the best refit so far (only the best can be required).
+    let must = |s: &Option<Score>| s.as_ref().is_none_or(|s| s.test.at_bound || screening == Screening::RefitAll);
+    let mut order: Vec<usize> = (0..plans.len()).collect();
+    order.sort_by(|&a, &b| {
+        let key = |i: usize| {
+            scores[i].as_ref().map_or((0.0, f64::INFINITY), |s| (s.test.test.p_value, s.test.test.statistic))
+        };
+        must(&scores[b]).cmp(&must(&scores[a])).then_with(|| {
+            let ((pa, sa), (pb, sb)) = (key(a), key(b));
+            pa.total_cmp(&pb).then_with(|| sb.total_cmp(&sa))
+        })
+    });
+    let n = (0..plans.len())
+        .filter(|&i| must(&scores[i]) || scores[i].as_ref().is_some_and(|s| s.test.test.p_value < SCREEN_P))
+        .count();
+    let mut plans: Vec<Option<(String, CandidateKind, FitSpec)>> = plans.into_iter().map(Some).collect();
+    let mut scores: Vec<Option<Score>> = scores;
+    let mut best: Option<(String, LikelihoodRatio)> = None;
+    let mut k = 0;
+    let mut candidates = Vec::with_capacity(plans.len());
+    for i in order {
         crate::interrupt::check()?;
+        let Some((name, kind, cspec)) = plans[i].take() else { continue };
+        let score = scores[i].take();
+        let score_test = score.as_ref().map(|s| s.test.test);
+        let skip = match (&score, must(&score)) {
+            (Some(s), false) if s.test.test.p_value >= SCREEN_P => {
+                Some(format!("not refitted: its score test (p {:.2}) is far from significant", s.test.test.p_value))
+            }
+            (Some(s), false) => best.as_ref().filter(|(_, b)| !could_beat(&s.test.test, b)).map(|(leader, _)| {
+                format!(
+                    "not refitted: its score test (statistic {}, p {:.1e}) cannot beat `{leader}`'s likelihood ratio",
+                    crate::text::sig(s.test.test.statistic),
+                    s.test.test.p_value
+                )
+            }),
+            _ => None,
+        };
+        if let (Some(why), Some(s)) = (skip, score) {
+            candidates.push(Candidate {
+                name: name.clone(),
+                kind,
+                test: score_test,
+                score: score_test,
+                refitted: false,
+                p_adjusted: f64::NAN,
+                values: s.values,
+                variance_fall: s.test.variance_fall,
+                termination: why,
+                converged: false,
+                fit: None,
+                error: None,
+            });
+            continue;
+        }
         progress(k, n, &name);
+        k += 1;
         let failed = |e: String| Candidate {
             name: name.clone(),
             kind,
             test: None,
+            score: score_test,
+            refitted: true,
             p_adjusted: 1.0,
             values: Vec::new(),
             variance_fall: Vec::new(),
@@ -299,10 +430,17 @@ pub fn find_schedule(
         let test =
             (dof > 0).then(|| LikelihoodRatio::new(nll0, res.likelihood.nll, correction, dof, res.likelihood.n_rows));
         let variance_fall = null.likelihood.variance_fall(&res.likelihood);
+        if let Some(t) = test
+            && best.as_ref().is_none_or(|(_, b)| ranks_before(&t, b))
+        {
+            best = Some((name.clone(), t));
+        }
         candidates.push(Candidate {
             name: name.clone(),
             kind,
             test,
+            score: score_test,
+            refitted: true,
             p_adjusted: f64::NAN,
             values,
             variance_fall,
@@ -320,6 +458,7 @@ pub fn find_schedule(
             s(b).total_cmp(&s(a))
         })
     });
+
     // Holm's step-down adjustment over the candidates that were tested.
     let tested: Vec<f64> = candidates.iter().filter(|c| c.test.is_some()).map(|c| c.p_single()).collect();
     for (c, p) in candidates.iter_mut().filter(|c| c.test.is_some()).zip(holm_adjusted(&tested)) {
@@ -329,5 +468,100 @@ pub fn find_schedule(
     for c in candidates.iter_mut().skip(1) {
         c.fit = None;
     }
-    Ok(ScheduleSearch { points_kt, candidates, null_nll: nll0, null_converged: null.converged() })
+    Ok(ScheduleSearch { points_kt, candidates, null_nll: nll0, null_converged: null.converged(), score_error })
+}
+
+/// A candidate's score test and its one-step values.
+struct Score {
+    test: ScoreTest,
+    values: Vec<(String, f64, f64)>,
+}
+
+/// The score test of candidate `name` of `kind` at `base`; `None` where the
+/// test cannot stand for a refit (the coefficient not a parameter there, a
+/// maneuver flown at a speed between the schedule's points).
+fn score_of(base: &ScoreBase, name: &str, kind: CandidateKind, points_kt: &[f64]) -> Option<Score> {
+    let p = base.param(name)?;
+    let theta = base.theta[p];
+    // (a one-step value stays within the coefficient's bounds, as a refit's does)
+    let (lower, upper) = (base.problem.params[p].lower, base.problem.params[p].upper);
+    let value = |change: f64| (theta + change).clamp(lower, upper);
+    match kind {
+        CandidateKind::Schedule => {
+            // Every maneuver flies one of the points (else the schedule
+            // interpolates, and a point's column is not one condition's).
+            if base.condition_kt.iter().any(|kt| !points_kt.contains(kt)) {
+                return None;
+            }
+            let mut added = Vec::new();
+            for &kt in &points_kt[1..] {
+                added.push(Column::AtCondition { param: p, condition: base.condition(kt)? });
+            }
+            let test = base.test(&added);
+            let own = base.null_params().iter().position(|&q| q == p)?;
+            let first = base.null_params().len();
+            let values = points_kt
+                .iter()
+                .enumerate()
+                .map(|(k, &kt)| {
+                    let terms: Vec<(usize, f64)> =
+                        if k == 0 { vec![(own, 1.0)] } else { vec![(own, 1.0), (first + k - 1, 1.0)] };
+                    let (change, se) = test.combination(&terms);
+                    (point_name(kt), value(change), se)
+                })
+                .collect();
+            Some(Score { test, values })
+        }
+        CandidateKind::Switch => {
+            let test = base.test(&[Column::Param(p)]);
+            let (change, se) = test.combination(&[(base.null_params().len(), 1.0)]);
+            Some(Score { test, values: vec![("all".into(), value(change), se)] })
+        }
+    }
+}
+
+/// How far a likelihood ratio may exceed the score statistic, for a candidate
+/// not refitted: its statistic times this, uncorrected (the correction only
+/// lowers a statistic), must still lose to the best refit's corrected one.
+/// Measured: the likelihood ratio 0.84-1.18 times the score statistic on the
+/// suite's records, 0.88-1.09 on `flightdata/speed-mismatch.mcap`; on that
+/// truth flown with flapping the fit does not model, 0.87-1.26 but for
+/// `fuselage.M1`, whose refit (out of iterations) reached 9.5 times its score
+/// statistic.  The verdict held there (M1's refit p 9e-3 alone, far behind T4),
+/// but a first-order test promises nothing where the model lacks the record's
+/// structure: `--refit-all` is the check.
+pub const SCORE_MARGIN: f64 = 2.0;
+
+/// Whether test `a` ranks before test `b`: the smaller p-value, ties (both
+/// underflowing to 0) by the larger corrected statistic.
+fn ranks_before(a: &LikelihoodRatio, b: &LikelihoodRatio) -> bool {
+    a.p_value < b.p_value || (a.p_value == b.p_value && a.corrected > b.corrected)
+}
+
+/// Whether a candidate whose score test is `score` could, refitted, rank
+/// before the refit `best`: its likelihood ratio taken as [`SCORE_MARGIN`]
+/// times its score statistic, with no colored-residual correction.
+fn could_beat(score: &LikelihoodRatio, best: &LikelihoodRatio) -> bool {
+    let optimistic = SCORE_MARGIN * score.statistic;
+    let p = super::significance::chi2_sf(optimistic, score.dof);
+    p < best.p_value || (p == best.p_value && optimistic > best.corrected)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_score_test_is_skipped_only_when_twice_its_statistic_loses_to_the_best_refit() {
+        let lr = |statistic: f64, dof: usize| LikelihoodRatio::new(0.5 * statistic, 0.0, 1.0, dof, 100_000);
+        // The refit's p-value is finite: the score must promise a smaller one.
+        let best = lr(30.0, 1);
+        assert!(could_beat(&lr(15.1, 1), &best) && !could_beat(&lr(14.9, 1), &best));
+        // Both underflow: the statistics decide.
+        let best = lr(5000.0, 1);
+        assert!(could_beat(&lr(2600.0, 1), &best) && !could_beat(&lr(2400.0, 1), &best));
+        // More degrees of freedom need a larger statistic for the same p.
+        assert!(!could_beat(&lr(15.1, 2), &lr(30.0, 1)));
+        assert!(ranks_before(&lr(31.0, 1), &lr(30.0, 1)) && !ranks_before(&lr(30.0, 1), &lr(30.0, 1)));
+    }
 }

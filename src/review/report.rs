@@ -550,9 +550,13 @@ pub fn search_markdown(search: &ScheduleSearch) -> String {
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "Each candidate refitted from the one-set estimate; likelihood ratio against the one-set model \
-         refitted the same way, divided by the colored-residual variance ratio of the added direction \
-         (k), p-value adjusted for the {} candidates tried (Holm).",
+        "Each candidate screened by the score (Lagrange-multiplier) test at the one-set model's refitted \
+         optimum; refitted from the one-set estimate where it reaches p < {} and, doubled, could beat the best \
+         refit (only the best can be required), their likelihood ratio against the \
+         one-set model refitted the same way; either statistic divided by the colored-residual variance ratio \
+         of the added direction (k), p-value adjusted for the {} candidates tried (Holm). A candidate not \
+         refitted shows its score test and the values one Gauss-Newton step from the one-set fit gives.",
+        crate::fit::schedule_search::SCREEN_P,
         search.candidates.len()
     );
     let _ = writeln!(s);
@@ -563,23 +567,36 @@ pub fn search_markdown(search: &ScheduleSearch) -> String {
         );
         let _ = writeln!(s);
     }
-    let _ = writeln!(s, "| candidate | p-value | ΔBIC | k | values | residual variance fall |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---|---|");
+    if let Some(e) = &search.score_error {
+        let _ = writeln!(s, "The score test could not be taken, so every candidate was refitted: {e}");
+        let _ = writeln!(s);
+    }
+    let _ =
+        writeln!(s, "| candidate | p-value | score test's p (one test) | ΔBIC | k | values | residual variance fall |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---|---|");
     for c in &search.candidates {
         let Some(t) = c.test else {
-            let _ = writeln!(s, "| `{}` | failed: {} | | | | |", c.name, c.error.as_deref().unwrap_or(&c.termination));
+            let _ =
+                writeln!(s, "| `{}` | failed: {} | | | | | |", c.name, c.error.as_deref().unwrap_or(&c.termination));
             continue;
         };
+        let score_p = c.score.map_or(String::new(), |t| format!("{:.2e}", t.p_value));
         let _ = writeln!(
             s,
-            "| `{}` | {:.2e} | {:.1} | {:.1} | {} | {}{} |",
+            "| `{}` | {:.2e} | {score_p} | {:.1} | {:.1} | {} | {}{} |",
             c.name,
             c.p_value(),
             t.delta_bic,
             t.correction,
             c.values_text(true),
             c.fall_text(),
-            if c.converged { "" } else { " (not converged)" }
+            if !c.refitted {
+                " (score test; not refitted)"
+            } else if c.converged {
+                ""
+            } else {
+                " (not converged)"
+            }
         );
     }
     let _ = writeln!(s);

@@ -10,7 +10,7 @@ use crate::fit::compat::CompatApplied;
 use crate::fit::frequency::{FrequencyFit, fit_frequency};
 use crate::fit::joint::Sweeps;
 use crate::fit::observe::FitObserver;
-use crate::fit::schedule_search::{CandidateKind, ScheduleSearch, find_schedule};
+use crate::fit::schedule_search::{CandidateKind, ScheduleSearch, Screening, find_schedule_with};
 use crate::fit::spec::{Domain, Method};
 use crate::fit::structure_search::{StructureSearch, find_structure};
 use crate::fit::validate::{Holdout, validate};
@@ -59,6 +59,9 @@ pub struct FitRequest {
     /// Fit without the maneuvers of this shape and validate on them.
     pub holdout: Option<Shape>,
     pub find_schedule: bool,
+    /// With `find_schedule`: refit every candidate instead of screening them by
+    /// the score test.
+    pub refit_all: bool,
     pub find_structure: bool,
 }
 
@@ -84,6 +87,7 @@ impl FitRequest {
             sweeps: None,
             holdout: None,
             find_schedule: false,
+            refit_all: false,
             find_structure: false,
         }
     }
@@ -359,11 +363,12 @@ fn time(
         });
     }
     let (search, scheduled) = if req.find_schedule {
-        let search = find_schedule(record, &maneuvers, &spec, &result, |k, n, c| {
+        let screening = if req.refit_all { Screening::RefitAll } else { Screening::Score };
+        let search = find_schedule_with(record, &maneuvers, &spec, &result, screening, |k, n, c| {
             say(Said::Progress(if n == 0 {
                 format!("  schedule search: {c}")
             } else {
-                format!("  schedule candidate {}/{n}: {c}", k + 1)
+                format!("  schedule candidate refitted {} (of at most {n}): {c}", k + 1)
             }))
         })?;
         let required = search.required().and_then(|best| {

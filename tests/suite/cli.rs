@@ -352,11 +352,22 @@ fn find_schedule_json_lists_the_candidates_best_first() {
         assert!((0.0..=1.0).contains(&p) && p >= last, "best first: {list:?}");
         last = p;
         assert!(c["delta_bic"].is_number() && c["name"].is_string(), "{c}");
+        // Both statistics: the score test of every candidate, and whether it was refitted.
+        assert!(c["score_p_value_single"].is_number() && c["refitted"].is_boolean(), "{c}");
     }
     let t4 = list.iter().find(|c| c["name"] == "tail_rotor.T4").unwrap();
     assert!(t4["values"]["hover"].is_number() && t4["values"]["60kt"].is_number(), "{t4}");
     assert!(v["conditions"]["p_value"].is_number() && v["conditions"]["disagree"].is_boolean());
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "--dry-run writes nothing");
+}
+
+/// `--refit-all` belongs to the schedule search: alone it is refused, naming
+/// the flag it needs, before anything is read or fitted.
+#[test]
+fn refit_all_without_the_schedule_search_is_refused() {
+    let (code, out, err) = run(&["fit", &sample(), "--refit-all", "--dry-run"]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(err.contains("--find-schedule"), "{err}");
 }
 
 /// `uh1h-fit pareto --json`: the documented keys per point, from all-forward to

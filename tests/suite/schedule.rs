@@ -18,7 +18,7 @@ use std::path::Path;
 
 use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::coeffs::{Coefficients, Schedule};
-use uh1h_fit::fit::schedule_search::find_schedule;
+use uh1h_fit::fit::schedule_search::{REQUIRED_P, ScheduleSearch, Screening, find_schedule, find_schedule_with};
 use uh1h_fit::fit::{self, FitResult, FitSpec};
 use uh1h_fit::ingest::{self, Format};
 use uh1h_fit::record::FlightRecord;
@@ -84,6 +84,51 @@ fn joint(r: &FlightRecord, m: &[Maneuver], spec: &FitSpec) -> FitResult {
     fit::run(r, m, &start(r), spec, Vec::new()).unwrap()
 }
 
+/// The search that screens its candidates by the score test against the one
+/// that refits every one (issue 32): the same verdict; every candidate it
+/// refitted as refitting all gives it (its estimates within 0.01 of their
+/// standard errors); every one it did not, one that the refit finds far from
+/// significant or behind the best; its one-step values near the refit's.
+fn same_verdict_as_refitting_all(screened: &ScheduleSearch, all: &ScheduleSearch) {
+    assert_eq!(screened.required().map(|c| &c.name), all.required().map(|c| &c.name));
+    assert_eq!(screened.candidates.len(), all.candidates.len());
+    for c in &all.candidates {
+        let s = screened.candidates.iter().find(|x| x.name == c.name).unwrap();
+        let (score, lr) = (c.score.expect("a score test"), c.test.expect("a refit"));
+        eprintln!(
+            "{}: score {:.3} (corrected {:.3}, k {:.2}), likelihood ratio {:.3} (corrected {:.3}, k {:.2}); refitted: {}",
+            c.name,
+            score.statistic,
+            score.corrected,
+            score.correction,
+            lr.statistic,
+            lr.corrected,
+            lr.correction,
+            s.refitted
+        );
+        if s.refitted {
+            for ((_, a, se), (_, b, _)) in c.values.iter().zip(&s.values) {
+                assert!((a - b).abs() <= 0.01 * se, "{}: {a} vs {b} ± {se}", c.name);
+            }
+            assert_eq!(s.test, c.test, "{}", c.name);
+        } else {
+            // Left out: far from significant, or (significant, say) unable to
+            // beat the best, the only one that can be required.
+            let first = &all.candidates[0];
+            assert!(
+                c.p_single() > 100.0 * REQUIRED_P || (first.name != c.name && first.refitted),
+                "{}: p {} left out",
+                c.name,
+                c.p_single()
+            );
+            // One Gauss-Newton step lands near the refit's values.
+            for ((_, a, se), (_, b, _)) in c.values.iter().zip(&s.values) {
+                assert!((a - b).abs() <= 0.5 * se, "{}: refit {a} vs one step {b} ± {se}", c.name);
+            }
+        }
+    }
+}
+
 #[test]
 fn a_coefficient_that_differs_between_conditions_is_found_and_scheduled() {
     let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
@@ -104,6 +149,10 @@ fn a_coefficient_that_differs_between_conditions_is_found_and_scheduled() {
     );
 
     let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    same_verdict_as_refitting_all(
+        &search,
+        &find_schedule_with(&r, &m, &spec, &one, Screening::RefitAll, |_, _, _| {}).unwrap(),
+    );
     let names: Vec<(String, f64)> = search.candidates.iter().map(|c| (c.name.clone(), c.p_value())).collect();
     let best = &search.candidates[0];
     assert_eq!(best.name, "tail_rotor.T4", "{names:?}");
@@ -132,6 +181,10 @@ fn one_truth_for_both_conditions_needs_no_schedule() {
     let split = one.split.as_ref().unwrap();
     assert!(!split.disagree(), "{:?}", split.lines("r"));
     let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    same_verdict_as_refitting_all(
+        &search,
+        &find_schedule_with(&r, &m, &spec, &one, Screening::RefitAll, |_, _, _| {}).unwrap(),
+    );
     assert!(search.required().is_none());
     for c in &search.candidates {
         assert!(c.test.is_some(), "{}: {:?}", c.name, c.error);

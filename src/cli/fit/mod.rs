@@ -47,13 +47,18 @@ pub struct FitCommand {
     /// Print one line per iteration.
     #[arg(long)]
     pub verbose: bool,
-    /// After the fit, find the coefficient that must change with speed: refit with
-    /// each free coefficient scheduled on airspeed in turn (and each structure
-    /// switch freed), rank them by the likelihood-ratio test (p-value, BIC), and
-    /// write the one the data require, if any, to fits/<NAME>-scheduled.toml (a
+    /// After the fit, find the coefficient that must change with speed: try each
+    /// free coefficient scheduled on airspeed in turn (and each structure switch
+    /// freed), screened by the score test at the fit, refit those it does not
+    /// rule out, rank them by the likelihood-ratio test (p-value, BIC), and write
+    /// the one the data require, if any, to fits/<NAME>-scheduled.toml (a
     /// structure switch: fits/<NAME>-switched.toml).
     #[arg(long)]
     pub find_schedule: bool,
+    /// With --find-schedule: refit every candidate, the score test's screening
+    /// only reported beside (slower; the same verdict).
+    #[arg(long, requires = "find_schedule")]
+    pub refit_all: bool,
     /// The model's structure extensions the fit takes, each switched on in the
     /// starting set and its parameters freed: `flapping` (the tip-path plane
     /// through a lag, tau_flap_s), `inflow` (the induced inflow through a lag,
@@ -159,6 +164,7 @@ impl FitCommand {
             sweeps: self.sweeps.clone(),
             holdout: self.holdout,
             find_schedule: self.find_schedule,
+            refit_all: self.refit_all,
             find_structure: self.find_structure,
         })
     }

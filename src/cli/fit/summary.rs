@@ -13,33 +13,46 @@ use uh1h_fit::text::sig;
 pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
     println!();
     println!(
-        "schedule candidates (each refitted from the one-set fit; likelihood ratio corrected for colored residuals, \
-         p-value adjusted for the {} candidates tried):",
+        "schedule candidates (each screened by the score test at the one-set fit; refitted from it where the test \
+         reaches p < {} and could beat the best refit; likelihood ratio corrected for colored residuals, p-value \
+         adjusted for the {} candidates tried):",
+        uh1h_fit::fit::schedule_search::SCREEN_P,
         search.candidates.len()
     );
     println!(
-        "  {:<30} {:>10} {:>10} {:>6}  {:<34} residual variance fall",
-        "candidate", "p-value", "dBIC", "k", "values"
+        "  {:<30} {:>10} {:>10} {:>10} {:>6}  {:<34} residual variance fall",
+        "candidate", "p-value", "score p", "dBIC", "k", "values"
     );
     if search.points_kt.len() < 2 {
         println!(
             "  (the record's maneuvers fly one condition: no coefficient can be scheduled; the structure switches are tried)"
         );
     }
+    if let Some(e) = &search.score_error {
+        println!("  (the score test could not be taken, so every candidate is refitted: {e})");
+    }
     for c in &search.candidates {
         let Some(t) = c.test else {
             println!("  {:<30} failed: {}", c.name, c.error.as_deref().unwrap_or(&c.termination));
             continue;
         };
+        let score_p = c.score.map_or("-".to_string(), |s| format!("{:.2e}", s.p_value));
         println!(
-            "  {:<30} {:>10.2e} {:>10.1} {:>6.1}  {:<34} {}{}",
+            "  {:<30} {:>10.2e} {:>10} {:>10.1} {:>6.1}  {:<34} {}{}",
             c.name,
             c.p_value(),
+            score_p,
             t.delta_bic,
             t.correction,
             c.values_text(false),
             c.fall_text(),
-            if c.converged { "" } else { "  (not converged)" }
+            if !c.refitted {
+                "  (score test; not refitted)"
+            } else if c.converged {
+                ""
+            } else {
+                "  (not converged)"
+            }
         );
     }
     match search.required() {
