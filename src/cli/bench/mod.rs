@@ -14,7 +14,8 @@ use uh1h_fit::ingest::{IngestOptions, read_file};
 use super::common::ModelArgs;
 
 /// Measure the model evaluation, a 12 s maneuver, the trim, the ingest of an hour
-/// of 100 Hz data, the default fit of the sample record and its trade-off front,
+/// of 100 Hz data, the default fit of the sample record, its trade-off front and
+/// the searches,
 /// the frequency responses of a sweep, and print the figures (median of repeated batches, one thread unless said)
 /// against their targets.
 #[derive(Debug, Args)]
@@ -59,6 +60,13 @@ pub struct BenchCommand {
     /// record against its plain fit, one after the other, once each.
     #[arg(long)]
     structure: bool,
+    /// Also measure the schedule search (`fit --find-schedule`) of the schedule
+    /// record: its plain fit, then the search from it, once each.
+    #[arg(long)]
+    schedule: bool,
+    /// The record of the schedule-search benchmark.
+    #[arg(long, value_name = "FILE", default_value = "flightdata/speed-mismatch.mcap")]
+    schedule_record: PathBuf,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -153,34 +161,30 @@ impl BenchCommand {
             compat_share = Some(share);
             input_noise_share = Some(inputs);
         }
+        let mut pareto_ratio = None;
         if self.pareto {
-            let record = read_file(&self.fit_record, &IngestOptions::default())?;
-            let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+            // The plain fit of the same record, the front's reference.
+            let (record, setup, _, plain_s) = plain_fit(&self.fit_record)?;
+            figures.push(once("plain fit of the fit record (the front's reference)", plain_s, None));
             let start = Instant::now();
             let front =
                 uh1h_fit::fit::pareto::front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, 9, |_| {})?;
             let s = start.elapsed().as_secs_f64();
             let converged = front.points.iter().filter(|p| p.converged).count();
-            figures.push(Figure {
-                name: format!(
+            figures.push(once(
+                format!(
                     "trade-off front, 9 points + {} refined ({converged} converged)",
                     front.points.len().saturating_sub(9)
                 ),
-                median_s: s,
-                min_s: s,
-                operations_per_batch: 1,
-                batches: 1,
-                target_s: Some(60.0),
-            });
+                s,
+                Some(60.0),
+            ));
+            pareto_ratio = Some(s / plain_s);
         }
         let mut structure_ratio = None;
         if self.structure {
-            let record = read_file(&self.fit_record, &IngestOptions::default())?;
-            let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+            let (record, setup, fit, plain_s) = plain_fit(&self.fit_record)?;
             let maneuvers = &setup.detection.maneuvers;
-            let start = Instant::now();
-            let fit = uh1h_fit::fit::run(&record, maneuvers, &setup.base, &setup.spec, Vec::new())?;
-            let plain_s = start.elapsed().as_secs_f64();
             let start = Instant::now();
             let search = uh1h_fit::fit::structure_search::find_structure(
                 &record,
@@ -192,23 +196,52 @@ impl BenchCommand {
             )?;
             let search_s = start.elapsed().as_secs_f64();
             let required = search.required().map_or("none".to_string(), |c| c.extension.name().to_string());
-            figures.push(Figure {
-                name: "plain fit of the fit record (the search's reference)".into(),
-                median_s: plain_s,
-                min_s: plain_s,
-                operations_per_batch: 1,
-                batches: 1,
-                target_s: None,
-            });
-            figures.push(Figure {
-                name: format!("structure search, {} candidates (required: {required})", search.candidates.len()),
-                median_s: search_s,
-                min_s: search_s,
-                operations_per_batch: 1,
-                batches: 1,
-                target_s: Some(STRUCTURE_RATIO_TARGET * plain_s),
-            });
+            figures.push(once("plain fit of the fit record (the search's reference)", plain_s, None));
+            figures.push(once(
+                format!("structure search, {} candidates (required: {required})", search.candidates.len()),
+                search_s,
+                Some(STRUCTURE_RATIO_TARGET * plain_s),
+            ));
             structure_ratio = Some(search_s / plain_s);
+        }
+        let mut schedule_ratio = None;
+        if self.schedule {
+            let (record, setup, fit, plain_s) = plain_fit(&self.schedule_record)?;
+            let maneuvers = &setup.detection.maneuvers;
+            let start = Instant::now();
+            let search =
+                uh1h_fit::fit::schedule_search::find_schedule(&record, maneuvers, &setup.spec, &fit, |_, _, _| {})?;
+            let search_s = start.elapsed().as_secs_f64();
+            let required = search.required().map_or("none".to_string(), |c| c.name.clone());
+            let refitted = search.candidates.iter().filter(|c| c.refitted).count();
+            // The same search refitting every candidate, as it did before the
+            // score test screened them: its time, and whether it agrees.
+            let start = Instant::now();
+            let all = uh1h_fit::fit::schedule_search::find_schedule_with(
+                &record,
+                maneuvers,
+                &setup.spec,
+                &fit,
+                uh1h_fit::fit::schedule_search::Screening::RefitAll,
+                |_, _, _| {},
+            )?;
+            let all_s = start.elapsed().as_secs_f64();
+            let all_required = all.required().map_or("none".to_string(), |c| c.name.clone());
+            figures.push(once("plain fit of the schedule record (the search's reference)", plain_s, None));
+            figures.push(once(
+                format!(
+                    "schedule search, {} candidates, {refitted} refitted (required: {required})",
+                    search.candidates.len()
+                ),
+                search_s,
+                Some((SCHEDULE_RATIO_TARGET - 1.0) * plain_s),
+            ));
+            figures.push(once(
+                format!("schedule search refitting all {} (required: {all_required})", all.candidates.len()),
+                all_s,
+                None,
+            ));
+            schedule_ratio = Some((plain_s + search_s) / plain_s);
         }
         if self.freq {
             figures.extend(figures::freq_figures(&self.freq_record, self.quick)?);
@@ -255,6 +288,8 @@ impl BenchCommand {
                     "compat_share_of_fit": compat_share, "compat_share_target": COMPAT_SHARE_TARGET,
                     "input_noise_share_of_fit": input_noise_share, "input_noise_share_target": INPUT_NOISE_SHARE_TARGET,
                     "structure_search_over_fit": structure_ratio, "structure_search_target": STRUCTURE_RATIO_TARGET,
+                    "find_schedule_over_fit": schedule_ratio, "find_schedule_target": SCHEDULE_RATIO_TARGET,
+                    "pareto_over_fit": pareto_ratio, "pareto_target": PARETO_RATIO_TARGET,
                 }))?
             );
             return Ok(ExitCode::SUCCESS);
@@ -287,13 +322,13 @@ impl BenchCommand {
             );
         }
         if let Some(r) = structure_ratio {
-            println!(
-                "  {:<62} {:>9.2}x  target <= {:.0}x: {}",
-                "the structure search's time over the plain fit's",
-                r,
-                STRUCTURE_RATIO_TARGET,
-                if r <= STRUCTURE_RATIO_TARGET { "met" } else { "MISSED" }
-            );
+            print_ratio("the structure search's time over the plain fit's", r, STRUCTURE_RATIO_TARGET);
+        }
+        if let Some(r) = pareto_ratio {
+            print_ratio("the trade-off front over the plain fit", r, PARETO_RATIO_TARGET);
+        }
+        if let Some(r) = schedule_ratio {
+            print_ratio("fit --find-schedule (the fit and its search) over the plain fit", r, SCHEDULE_RATIO_TARGET);
         }
         if let Some(p) = &profile {
             print_profile(p);
@@ -311,8 +346,37 @@ impl BenchCommand {
     }
 }
 
+/// One timed run as a figure.
+fn once(name: impl Into<String>, seconds: f64, target_s: Option<f64>) -> Figure {
+    Figure { name: name.into(), median_s: seconds, min_s: seconds, operations_per_batch: 1, batches: 1, target_s }
+}
+
+/// Read `path`, set it up for the default fit and fit it: the record, its
+/// setup, the fit and the fit's seconds (a search's or the front's reference).
+fn plain_fit(
+    path: &std::path::Path,
+) -> anyhow::Result<(uh1h_fit::record::FlightRecord, uh1h_fit::fit::Setup, uh1h_fit::fit::FitResult, f64)> {
+    let record = read_file(path, &IngestOptions::default())?;
+    let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+    let start = Instant::now();
+    let fit = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, Vec::new())?;
+    Ok((record, setup, fit, start.elapsed().as_secs_f64()))
+}
+
+/// A time ratio against its target.
+fn print_ratio(what: &str, r: f64, target: f64) {
+    println!("  {what:<62} {r:>9.2}x  target <= {target:.0}x: {}", if r <= target { "met" } else { "MISSED" });
+}
+
 /// The structure search may take this many times the plain fit at most.
 const STRUCTURE_RATIO_TARGET: f64 = 4.0;
+
+/// The trade-off front may take this many times the plain fit at most.
+const PARETO_RATIO_TARGET: f64 = 6.0;
+
+/// `fit --find-schedule` (the fit and its search) may take this many times the
+/// plain fit at most.
+const SCHEDULE_RATIO_TARGET: f64 = 4.0;
 
 /// The data compatibility check may slow the default fit by this much at most.
 const COMPAT_SHARE_TARGET: f64 = 0.2;
