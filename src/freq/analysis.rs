@@ -43,6 +43,16 @@ pub struct Pair {
     pub multiple_coherence: Vec<f64>,
     pub input_correlation: Vec<f64>,
     pub flagged: Vec<bool>,
+    /// The flight's plain single-input estimate (the swept control alone), on
+    /// the conditioned one's phase branch, and its ordinary coherence.
+    pub single_input_mag_db: Vec<f64>,
+    pub single_input_phase_deg: Vec<f64>,
+    pub single_input_coherence: Vec<f64>,
+    /// Where the model flown through the sweep departs from its own
+    /// linearisation (see [`beyond_linear`]): at the sweep's amplitude the
+    /// aircraft the model describes is not linear there, and a linear response
+    /// is not what the flight's estimate measures.
+    pub nonlinear: Vec<bool>,
     /// (a) the linearised model.
     pub model_mag_db: Vec<f64>,
     pub model_phase_deg: Vec<f64>,
@@ -70,6 +80,38 @@ fn align(phase: &mut [f64], reference: &[f64], at: usize) {
     }
 }
 
+/// How far the model flown through a sweep may depart from its linearisation,
+/// in magnitude (dB) and phase (deg), before a frequency is said to lie beyond
+/// the model's linear range at the sweep's amplitude: the tolerance a
+/// linearised comparison of identified responses is held to (the issue's 1.5
+/// dB and 10°, half of the ±3 dB / ±20° of a "nearly identical" mismatch
+/// envelope).  Measured on the truth's own 60 kt pedal sweeps: the fin's
+/// flat-plate cross-flow drag F1·v|v| (eq. 50) linearises to nothing about
+/// zero sideslip, yet damps the Dutch roll in proportion to its amplitude: its
+/// peak reads 4.6, 7.0 and 9.5 dB below the linearisation at 0.2, 0.4 and 0.8
+/// in of pedal, the flight and the flown model alike.
+pub const LINEAR_RANGE_DB: f64 = 1.5;
+pub const LINEAR_RANGE_DEG: f64 = 10.0;
+
+/// Where the flown response (coherent, [`super::metrics::COHERENT`]) departs
+/// from the linearised one by more than [`LINEAR_RANGE_DB`] or
+/// [`LINEAR_RANGE_DEG`].
+pub fn beyond_linear(
+    flown_db: &[f64],
+    flown_deg: &[f64],
+    flown_coherence: &[f64],
+    linear_db: &[f64],
+    linear_deg: &[f64],
+) -> Vec<bool> {
+    (0..flown_db.len())
+        .map(|i| {
+            let coherent = flown_coherence.get(i).is_some_and(|&c| c >= super::metrics::COHERENT);
+            let (dm, dp) = (flown_db[i] - linear_db[i], super::metrics::wrap_deg(flown_deg[i] - linear_deg[i]));
+            coherent && (dm.abs() > LINEAR_RANGE_DB || dp.abs() > LINEAR_RANGE_DEG)
+        })
+        .collect()
+}
+
 fn db_of(r: &Response, gain: f64) -> Vec<f64> {
     r.mag_db().into_iter().map(|m| m + 20.0 * gain.abs().log10()).collect()
 }
@@ -84,13 +126,16 @@ pub fn pair(r: &SweepResponse) -> Pair {
     let model_mag_db = db_of(&linear, gain);
     let mut model_phase_deg = linear.phase_deg();
     let mut flown_phase_deg = r.flown.phase_deg();
+    let mut single_input_phase_deg = r.single_input.phase_deg();
     // The branch: the flight's at its first coherent point (else its first value).
     let at = coherent_band(&coherence).map(|(a, _)| a).or_else(|| phase_deg.iter().position(|p| p.is_finite()));
     if let Some(at) = at {
         align(&mut model_phase_deg, &phase_deg, at);
         align(&mut flown_phase_deg, &phase_deg, at);
+        align(&mut single_input_phase_deg, &phase_deg, at);
     }
     let flown_mag_db = db_of(&r.flown, gain);
+    let nonlinear = beyond_linear(&flown_mag_db, &flown_phase_deg, &r.flown.coherence, &model_mag_db, &model_phase_deg);
     let f = &r.flight.f_hz;
     let cost = |db: &[f64], deg: &[f64]| cost_j(f, &mag_db, &phase_deg, &coherence, db, deg);
     let on = on_axis(r.input.control_axis().unwrap_or(crate::state::Axis::Collective), r.output);
@@ -119,6 +164,10 @@ pub fn pair(r: &SweepResponse) -> Pair {
         multiple_coherence: r.flight.multiple_coherence.clone(),
         input_correlation: r.flight.input_correlation.clone(),
         flagged: r.flight.flagged(),
+        single_input_mag_db: db_of(&r.single_input, gain),
+        single_input_phase_deg,
+        single_input_coherence: r.single_input.coherence.clone(),
+        nonlinear,
         flown_coherence: r.flown.coherence.clone(),
         mag_db,
         phase_deg,
@@ -161,6 +210,42 @@ fn flag_warning(pairs: &[&Pair]) -> Option<String> {
         others.join(", "),
         worst,
         crate::freq::INPUT_CORRELATION_LIMIT
+    ))
+}
+
+/// What a sweep's on-axis responses say of the model's linear range, where
+/// their flown responses depart from the linearised ones inside the flight's
+/// coherent band: the band, by how much, and what that means for a linearised
+/// comparison.
+fn nonlinear_warning(pairs: &[&Pair]) -> Option<String> {
+    let first = pairs.first()?;
+    let mut at = vec![false; first.f_hz.len()];
+    let (mut worst_db, mut worst_deg) = (0.0_f64, 0.0_f64);
+    for p in pairs.iter().filter(|p| p.on_axis) {
+        if let Some((a, b)) = coherent_band(&p.coherence) {
+            for i in (a..=b).filter(|&i| p.nonlinear[i]) {
+                at[i] = true;
+                worst_db = worst_db.max((p.flown_mag_db[i] - p.model_mag_db[i]).abs());
+                worst_deg = worst_deg.max(super::metrics::wrap_deg(p.flown_phase_deg[i] - p.model_phase_deg[i]).abs());
+            }
+        }
+    }
+    let idx: Vec<usize> = (0..at.len()).filter(|&i| at[i]).collect();
+    let (&lo, &hi) = (idx.first()?, idx.last()?);
+    Some(format!(
+        "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) the model flown through the sweep and identified as \
+         the flight is departs from its own linearisation by up to {:.1} dB and {:.0} deg (more than {} dB or {} \
+         deg): there the identified response is not the linear one (the model's nonlinearity at this sweep's \
+         amplitude, or where also flagged the correlated inputs), so a linearised model's cost J and bandwidth \
+         there compare unlike things; the flown model's do not (`nonlinear` in --json)",
+        first.maneuver,
+        first.f_hz[lo],
+        first.f_hz[hi],
+        idx.len(),
+        worst_db,
+        worst_deg,
+        LINEAR_RANGE_DB,
+        LINEAR_RANGE_DEG
     ))
 }
 
@@ -216,11 +301,11 @@ pub fn analyse_record(
     }
     let mut names: Vec<&str> = pairs.iter().map(|p| p.maneuver.as_str()).collect();
     names.dedup();
-    let flags: Vec<String> = names
-        .iter()
-        .filter_map(|n| flag_warning(&pairs.iter().filter(|p| p.maneuver == *n).collect::<Vec<_>>()))
-        .collect();
-    warnings.extend(flags);
+    for n in &names {
+        let of: Vec<&Pair> = pairs.iter().filter(|p| p.maneuver == *n).collect();
+        warnings.extend(flag_warning(&of));
+        warnings.extend(nonlinear_warning(&of));
+    }
     if pairs.is_empty() {
         let shapes: Vec<String> = maneuvers.iter().map(|m| format!("{} ({})", m.name, m.shape.name())).collect();
         if sweeps.is_empty() {
@@ -267,6 +352,10 @@ impl Analysis {
                     "multiple_coherence": p.multiple_coherence,
                     "input_correlation": p.input_correlation,
                     "flagged": p.flagged,
+                    "single_input_mag_db": p.single_input_mag_db,
+                    "single_input_phase_deg": p.single_input_phase_deg,
+                    "single_input_coherence": p.single_input_coherence,
+                    "nonlinear": p.nonlinear,
                     "model_mag_db": p.model_mag_db,
                     "model_phase_deg": p.model_phase_deg,
                     "flown_mag_db": p.flown_mag_db,

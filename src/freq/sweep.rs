@@ -257,8 +257,16 @@ pub fn windows_for(duration_s: f64) -> Vec<f64> {
     w
 }
 
+/// The composite windows of the four controls and `outputs` (the controls first
+/// in the spectral matrices, then the outputs).
+fn windows_of(controls: &[Vec<f64>; 4], outputs: &[&[f64]], dt_s: f64, f_hz: &[f64]) -> Vec<WindowSpectra> {
+    let series: Vec<&[f64]> = controls.iter().map(|v| v.as_slice()).chain(outputs.iter().copied()).collect();
+    let n = series.iter().map(|s| s.len()).min().unwrap_or(0);
+    windows_for(n as f64 * dt_s).iter().map(|&w| window_spectra(&series, dt_s, w, f_hz)).collect()
+}
+
 /// The composite responses of `outputs` to the swept control, conditioned on
-/// `inputs` (the four controls first in the spectral matrices, then the outputs).
+/// `inputs`.
 fn responses(
     controls: &[Vec<f64>; 4],
     outputs: &[&[f64]],
@@ -267,10 +275,7 @@ fn responses(
     inputs: &[usize],
     f_hz: &[f64],
 ) -> Vec<Response> {
-    let series: Vec<&[f64]> = controls.iter().map(|v| v.as_slice()).chain(outputs.iter().copied()).collect();
-    let n = series.iter().map(|s| s.len()).min().unwrap_or(0);
-    let windows: Vec<WindowSpectra> =
-        windows_for(n as f64 * dt_s).iter().map(|&w| window_spectra(&series, dt_s, w, f_hz)).collect();
+    let windows = windows_of(controls, outputs, dt_s, f_hz);
     (0..outputs.len()).map(|k| conditioned(&windows, inputs, swept, 4 + k)).collect()
 }
 
@@ -287,19 +292,38 @@ pub struct SweepResponse {
     /// The other controls the response is conditioned on.
     pub conditioned_on: Vec<Channel>,
     pub flight: Response,
+    /// The flight's plain single-input estimate (see [`FlightResponses`]).
+    pub single_input: Response,
     /// (a) the linearised model at the maneuver's trim (model units per inch).
     pub linear: Vec<Complex<f64>>,
     /// (b) the nonlinear model flown through the sweep, identified as the flight.
     pub flown: Response,
 }
 
-/// The flight's responses of one sweep (one per analysed output), and the
-/// controls they are conditioned on (indices in [`Axis::ALL`] order).
-pub fn flight_responses(data: &SweepData, f_hz: &[f64]) -> (Vec<Response>, Vec<usize>) {
+/// The flight's responses of one sweep, one per analysed output.
+#[derive(Debug, Clone)]
+pub struct FlightResponses {
+    /// Conditioned on the other controls that move ([`moving_inputs`]).
+    pub conditioned: Vec<Response>,
+    /// The plain single-input estimate, G_xy / G_xx of the swept control alone:
+    /// what the conditioned one is judged against (where the inputs move
+    /// together, conditioning can do worse than ignoring the others).
+    pub single_input: Vec<Response>,
+    /// The controls the conditioned ones are conditioned on (indices in
+    /// [`Axis::ALL`] order, the swept one included).
+    pub inputs: Vec<usize>,
+}
+
+/// The flight's responses of one sweep, from one set of spectral matrices.
+pub fn flight_responses(data: &SweepData, f_hz: &[f64]) -> FlightResponses {
     let swept = data.maneuver.axis.index();
     let outs: Vec<&[f64]> = data.outputs.iter().map(|(_, v)| v.as_slice()).collect();
     let inputs = moving_inputs(&data.controls, swept);
-    (responses(&data.controls, &outs, data.dt_s, swept, &inputs, f_hz), inputs)
+    let windows = windows_of(&data.controls, &outs, data.dt_s, f_hz);
+    let (conditioned, single_input) = (0..outs.len())
+        .map(|k| (conditioned(&windows, &inputs, swept, 4 + k), conditioned(&windows, &[swept], swept, 4 + k)))
+        .unzip();
+    FlightResponses { conditioned, single_input, inputs }
 }
 
 /// The model's responses of one sweep, flown (see [`fly`]) from its trim `t`
@@ -342,7 +366,7 @@ pub fn flown_responses(
 pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<SweepResponse>, FreqError> {
     let m = &data.maneuver;
     let swept = m.axis.index();
-    let (flight, inputs) = flight_responses(data, f_hz);
+    let FlightResponses { conditioned: flight, single_input, inputs } = flight_responses(data, f_hz);
     let t = trim(model, &data.request).map_err(|e| FreqError::Trim { name: m.name.clone(), source: Box::new(e) })?;
     let ls = linear_system(model, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda)
         .map_err(|source| FreqError::Model { name: m.name.clone(), source })?;
@@ -350,8 +374,8 @@ pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<Sweep
     Ok(data
         .outputs
         .iter()
-        .zip(flight.into_iter().zip(flown))
-        .map(|((ch, _), (flight, flown))| SweepResponse {
+        .zip(flight.into_iter().zip(single_input).zip(flown))
+        .map(|((ch, _), ((flight, single_input), flown))| SweepResponse {
             maneuver: m.name.clone(),
             condition: m.condition,
             request: data.request,
@@ -360,6 +384,7 @@ pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<Sweep
             output: *ch,
             conditioned_on: inputs.iter().filter(|&&i| i != swept).map(|&i| Channel::of_axis(Axis::ALL[i])).collect(),
             flight,
+            single_input,
             linear: linear_response(&ls, *ch, m.axis, f_hz),
             flown,
         })

@@ -99,6 +99,113 @@ fn the_truth_matches_its_own_sweeps_and_the_baseline_does_not() {
     assert!(mean(&base) > 1.5 * mean(&v), "baseline {} vs truth {}", mean(&base), mean(&v));
 }
 
+/// Over the coherent band of `r`, at the frequencies `keep` accepts: the RMS
+/// differences of the flight's estimate and of its plain single-input one from
+/// the linearised model, (dB, deg, single dB), and how many frequencies.
+fn rms_against_linear(r: &serde_json::Value, keep: impl Fn(usize) -> bool) -> (f64, f64, f64, usize) {
+    let band = r["band_hz"].as_array().map(|b| (num(&b[0]), num(&b[1])));
+    let f = r["freq_hz"].as_array().unwrap();
+    let (mut m2, mut p2, mut s2, mut n) = (0.0, 0.0, 0.0, 0);
+    for i in 0..f.len() {
+        let fi = num(&f[i]);
+        if !band.is_some_and(|(lo, hi)| (lo..=hi).contains(&fi)) || num(&r["coherence"][i]) < 0.6 || !keep(i) {
+            continue;
+        }
+        let (lin_db, lin_deg) = (num(&r["model_mag_db"][i]), num(&r["model_phase_deg"][i]));
+        m2 += (num(&r["mag_db"][i]) - lin_db).powi(2);
+        p2 += uh1h_fit::freq::metrics::wrap_deg(num(&r["phase_deg"][i]) - lin_deg).powi(2);
+        s2 += (num(&r["single_input_mag_db"][i]) - lin_db).powi(2);
+        n += 1;
+    }
+    let rms = |v: f64| (v / n.max(1) as f64).sqrt();
+    (rms(m2), rms(p2), rms(s2), n)
+}
+
+/// Closed-loop sweeps (issue 30): the shipped sweeps are flown by a pilot who
+/// holds the off-axes with loose gains through a 0.2 s lag and a remnant, and
+/// the swept axis near trim, at hover and 60 kt, so that the off-axis inputs
+/// follow the sweep.  Every on-axis response of the flight matches the
+/// linearised truth within 1.5 dB and 10 deg RMS over its coherent band,
+/// where it is neither flagged (the inputs moving together) nor beyond the
+/// truth's linear range at the sweep's amplitude (its flown response departing
+/// from its linearisation), and is never worse there than the plain
+/// single-input estimate by more than 0.5 dB.  (Measured here and on three
+/// more seeds of the plan: at most 1.46 dB, 7.5 deg, +0.37 dB.)
+#[test]
+fn closed_loop_sweeps_match_the_linearised_truth_where_it_is_linear() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = freq_json(Some(&flightdata("sample-truth.toml")), dir.path());
+    let responses = v["responses"].as_array().unwrap();
+    let mut pairs = 0;
+    for r in responses.iter().filter(|r| r["on_axis"] == true) {
+        let name = format!("{} {}", r["maneuver"], r["output"]);
+        let trusted = |i: usize| r["flagged"][i] == false && r["nonlinear"][i] == false;
+        let (db, deg, single_db, n) = rms_against_linear(r, trusted);
+        assert!(n >= 5, "{name}: {n} trusted coherent frequencies");
+        assert!(db <= 1.5 && deg <= 10.0, "{name}: {db:.2} dB, {deg:.1} deg RMS from the linearised truth");
+        assert!(db <= single_db + 0.5, "{name}: {db:.2} dB against the single-input estimate's {single_db:.2} dB");
+        pairs += 1;
+    }
+    assert_eq!(pairs, 14);
+    // The truth is not linear at these amplitudes everywhere, and it is said:
+    // the Dutch roll's yaw-rate peak (0.30-0.34 Hz at 60 kt) lies beyond it,
+    // where the flight and the flown truth alike read several dB below the
+    // linearisation (the fin's cross-flow drag; see the next test).
+    let yaw = responses.iter().find(|r| r["condition"] == "60kt" && r["output"] == "r_rad_s" && r["on_axis"] == true);
+    let yaw = yaw.expect("the 60 kt pedal sweep's yaw rate");
+    let f = yaw["freq_hz"].as_array().unwrap();
+    let peak = (0..f.len()).filter(|&i| (0.30..=0.34).contains(&num(&f[i]))).collect::<Vec<_>>();
+    assert!(!peak.is_empty() && peak.iter().all(|&i| yaw["nonlinear"][i] == true), "{:?}", yaw["nonlinear"]);
+    let (all_db, ..) = rms_against_linear(yaw, |i| yaw["flagged"][i] == false);
+    assert!(all_db > 1.5, "with the nonlinear band kept: {all_db:.2} dB");
+    let said = v["warnings"].as_array().unwrap().iter().any(|w| {
+        let w = w.as_str().unwrap();
+        w.contains("60kt-pedal-sweep") && w.contains("departs from its own linearisation")
+    });
+    assert!(said, "{}", v["warnings"]);
+}
+
+/// Why the 60 kt pedal sweep leaves the linear range: the fin's flat-plate
+/// cross-flow drag F1·v|v| (TM-73254 eq. 50) has no slope at zero sideslip, so
+/// the linearisation leaves out the damping it adds to the Dutch roll in
+/// proportion to the motion.  Flown with exact control sensors at two
+/// amplitudes, the peak's shortfall grows with the amplitude (measured 4.6 dB
+/// at 0.2 in, 9.5 dB at 0.8 in) and the flown truth shows the same as the
+/// flight's estimate: the model's nonlinearity, not the estimator's error.
+#[test]
+fn the_dutch_roll_peak_falls_short_of_the_linearisation_with_the_sweeps_amplitude() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = std::fs::read_to_string(flightdata("sweep-plan.toml")).unwrap();
+    let header = &plan[..plan.find("[[maneuver]]").unwrap()];
+    let truth = flightdata("sample-truth.toml");
+    let mut shortfall = Vec::new();
+    for amplitude_in in [0.2, 0.8] {
+        let plan_path = dir.path().join(format!("plan-{amplitude_in}.toml"));
+        let one = format!(
+            "{header}[[maneuver]]\nname = \"60kt-pedal-sweep\"\ncondition = \"60kt\"\naxis = \"pedal\"\n\
+             kind = \"sweep\"\namplitude_in = {amplitude_in}\nduration_s = 70.0\n"
+        );
+        std::fs::write(&plan_path, one).unwrap();
+        let record = dir.path().join(format!("sweep-{amplitude_in}.mcap"));
+        let (record, plan_path) = (record.to_str().unwrap(), plan_path.to_str().unwrap());
+        let args = ["synth", "--coeffs", &truth, "--plan", plan_path, "--seed", "11519", "--exact-inputs", "--markers"];
+        let (code, _, err) = run(&[&args[..], &["--out", record]].concat());
+        assert_eq!(code, 0, "{err}");
+        let reports = dir.path().to_str().unwrap();
+        let (code, out, err) = run(&["freq", record, "--coeffs", &truth, "--json", "--reports-dir", reports]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let r = v["responses"].as_array().unwrap().iter().find(|r| r["output"] == "r_rad_s").unwrap().clone();
+        let f = r["freq_hz"].as_array().unwrap();
+        let band: Vec<usize> = (0..f.len()).filter(|&i| (0.25..=0.40).contains(&num(&f[i]))).collect();
+        let worst = |key: &str| band.iter().map(|&i| num(&r[key][i]) - num(&r["model_mag_db"][i])).fold(0.0, f64::min);
+        let (flight, flown) = (worst("mag_db"), worst("flown_mag_db"));
+        assert!((flight - flown).abs() < 1.0, "{amplitude_in} in: flight {flight:.2} dB, flown {flown:.2} dB");
+        shortfall.push(-flown);
+    }
+    assert!(shortfall[0] > 2.0 && shortfall[1] > shortfall[0] + 2.0, "shortfall at 0.2 and 0.8 in: {shortfall:?} dB");
+}
+
 #[test]
 fn a_record_without_sweeps_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
