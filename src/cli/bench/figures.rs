@@ -475,7 +475,10 @@ pub fn fit_figures(
 /// The filter-error method on `record`: one plain simulation of its longest
 /// maneuver, the same maneuver's filtered prediction with its gain kept, the
 /// gain alone, and the default spec's filter-error fit (once).
-pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<Vec<Figure>> {
+/// The filter-error method on `record`: its parts, its fit, and the output-error
+/// fit of the same record after it; with the fits' time ratio (filter error over
+/// output error).
+pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(Vec<Figure>, f64)> {
     use uh1h_fit::fit::{FilterErrorProblem, OutputErrorProblem};
     let record = uh1h_fit::ingest::read_file(record, &uh1h_fit::ingest::IngestOptions::default())?;
     let mut spec = uh1h_fit::fit::FitSpec::default_spec()?;
@@ -541,7 +544,38 @@ pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<V
         batches: 1,
         target_s: Some(30.0),
     });
-    Ok(out)
+    // The output-error fit of the same record, one after the other.
+    let mut oe_spec = spec.clone();
+    oe_spec.options.method = uh1h_fit::fit::spec::Method::OutputError;
+    let start = Instant::now();
+    let oe_res = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &oe_spec, Vec::new())?;
+    let oe_s = start.elapsed().as_secs_f64();
+    out.push(Figure {
+        name: format!(
+            "output-error fit of the same record ({} iterations{})",
+            oe_res.iterations,
+            if oe_res.converged() { "" } else { ", NOT converged" }
+        ),
+        median_s: oe_s,
+        min_s: oe_s,
+        operations_per_batch: 1,
+        batches: 1,
+        target_s: None,
+    });
+    Ok((out, s / oe_s))
+}
+
+/// The frequency-domain fit of `record` as `fit --domain frequency` runs it
+/// (the sweeps analysed at the start, the fit; no report): its seconds, its
+/// iterations and the record's length (s).
+pub fn freq_fit(record: &std::path::Path) -> anyhow::Result<(f64, u64, f64)> {
+    let r = uh1h_fit::ingest::read_file(record, &uh1h_fit::ingest::IngestOptions::default())?;
+    let setup = uh1h_fit::fit::setup(&r, None, None, None, None)?;
+    let start = Instant::now();
+    let base = setup.spec.structured_start(&setup.base)?;
+    let analysis = uh1h_fit::freq::analysis::analyse_record(&r, &setup.detection.maneuvers, &base)?;
+    let fit = uh1h_fit::fit::frequency::fit_frequency(&analysis, &r, &setup.detection.maneuvers, &base, &setup.spec)?;
+    Ok((start.elapsed().as_secs_f64(), fit.iterations, r.duration_s()))
 }
 
 /// The frequency responses of the first sweep of `record` (flight: spectral

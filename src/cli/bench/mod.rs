@@ -42,7 +42,8 @@ pub struct BenchCommand {
     #[arg(long)]
     pareto: bool,
     /// Also measure the frequency responses of a sweep and of the linearised
-    /// model (`uh1h-fit freq`).
+    /// model (`uh1h-fit freq`), and the frequency-domain fit of the sweep record
+    /// against the plain fit of the fit record, one after the other.
     #[arg(long)]
     freq: bool,
     /// The record of the frequency-response benchmark.
@@ -50,7 +51,8 @@ pub struct BenchCommand {
     freq_record: PathBuf,
     /// Also measure the filter-error method: a filtered prediction (with and
     /// without its gain) against a plain simulation, and the filter-error fit of
-    /// a record flown in turbulence.
+    /// a record flown in turbulence against its output-error fit, one after the
+    /// other.
     #[arg(long)]
     filter: bool,
     /// The record of the filter-error benchmark.
@@ -243,11 +245,33 @@ impl BenchCommand {
             ));
             schedule_ratio = Some((plain_s + search_s) / plain_s);
         }
+        let mut freq_fit_ratio = None;
         if self.freq {
             figures.extend(figures::freq_figures(&self.freq_record, self.quick)?);
+            // The frequency-domain fit of the sweep record against the plain
+            // time-domain fit of the fit record, one after the other.  The fit
+            // record is the shorter (346 s of the sample against the sweeps'
+            // 666 s), and a time-domain fit's work grows with its data, so the
+            // ratio is taken against less than a record of the same length.
+            let (record, _, _, plain_s) = plain_fit(&self.fit_record)?;
+            let (fit_s, iterations, sweep_s) = figures::freq_fit(&self.freq_record)?;
+            figures.push(once(
+                format!("plain fit of the fit record ({:.0} s of data; the reference)", record.duration_s()),
+                plain_s,
+                None,
+            ));
+            figures.push(once(
+                format!("frequency-domain fit of the sweep record ({sweep_s:.0} s of data, {iterations} iterations)"),
+                fit_s,
+                Some(FREQ_FIT_RATIO_TARGET * plain_s),
+            ));
+            freq_fit_ratio = Some(fit_s / plain_s);
         }
+        let mut filter_ratio = None;
         if self.filter {
-            figures.extend(figures::filter_figures(&self.filter_record, self.quick)?);
+            let (f, ratio) = figures::filter_figures(&self.filter_record, self.quick)?;
+            figures.extend(f);
+            filter_ratio = Some(ratio);
         }
         if self.ingest {
             let dir = tempfile_dir()?;
@@ -290,6 +314,8 @@ impl BenchCommand {
                     "structure_search_over_fit": structure_ratio, "structure_search_target": STRUCTURE_RATIO_TARGET,
                     "find_schedule_over_fit": schedule_ratio, "find_schedule_target": SCHEDULE_RATIO_TARGET,
                     "pareto_over_fit": pareto_ratio, "pareto_target": PARETO_RATIO_TARGET,
+                    "filter_error_over_output_error": filter_ratio, "filter_error_target": FILTER_RATIO_TARGET,
+                    "frequency_fit_over_fit": freq_fit_ratio, "frequency_fit_target": FREQ_FIT_RATIO_TARGET,
                 }))?
             );
             return Ok(ExitCode::SUCCESS);
@@ -326,6 +352,12 @@ impl BenchCommand {
         }
         if let Some(r) = pareto_ratio {
             print_ratio("the trade-off front over the plain fit", r, PARETO_RATIO_TARGET);
+        }
+        if let Some(r) = freq_fit_ratio {
+            print_ratio("the frequency-domain fit over the plain time-domain fit", r, FREQ_FIT_RATIO_TARGET);
+        }
+        if let Some(r) = filter_ratio {
+            print_ratio("the filter-error fit over the output-error fit of its record", r, FILTER_RATIO_TARGET);
         }
         if let Some(r) = schedule_ratio {
             print_ratio("fit --find-schedule (the fit and its search) over the plain fit", r, SCHEDULE_RATIO_TARGET);
@@ -370,6 +402,14 @@ fn print_ratio(what: &str, r: f64, target: f64) {
 
 /// The structure search may take this many times the plain fit at most.
 const STRUCTURE_RATIO_TARGET: f64 = 4.0;
+
+/// The filter-error fit may take this many times the output-error fit of the
+/// same record at most.
+const FILTER_RATIO_TARGET: f64 = 3.0;
+
+/// The frequency-domain fit may take this many times a plain time-domain fit
+/// at most.
+const FREQ_FIT_RATIO_TARGET: f64 = 2.0;
 
 /// The trade-off front may take this many times the plain fit at most.
 const PARETO_RATIO_TARGET: f64 = 6.0;
