@@ -48,10 +48,11 @@ pub struct Pair {
     pub single_input_mag_db: Vec<f64>,
     pub single_input_phase_deg: Vec<f64>,
     pub single_input_coherence: Vec<f64>,
-    /// Where the model flown through the sweep departs from its own
-    /// linearisation (see [`beyond_linear`]): at the sweep's amplitude the
-    /// aircraft the model describes is not linear there, and a linear response
-    /// is not what the flight's estimate measures.
+    /// Where the model flown through the sweep, identified as the flight is,
+    /// departs from its own linearisation (see [`beyond_linear`]): there the
+    /// identified response is not the linear one (the model's nonlinearity at
+    /// the sweep's amplitude, or where also flagged the correlated inputs), and
+    /// a linearised model is not what the flight's estimate is to be held to.
     pub nonlinear: Vec<bool>,
     /// (a) the linearised model.
     pub model_mag_db: Vec<f64>,
@@ -83,9 +84,8 @@ fn align(phase: &mut [f64], reference: &[f64], at: usize) {
 /// How far the model flown through a sweep may depart from its linearisation,
 /// in magnitude (dB) and phase (deg), before a frequency is said to lie beyond
 /// the model's linear range at the sweep's amplitude: the tolerance a
-/// linearised comparison of identified responses is held to (the issue's 1.5
-/// dB and 10°, half of the ±3 dB / ±20° of a "nearly identical" mismatch
-/// envelope).  Measured on the truth's own 60 kt pedal sweeps: the fin's
+/// linearised comparison of identified responses is held to (issue 30's
+/// 1.5 dB and 10° RMS).  Measured on the truth's own 60 kt pedal sweeps: the fin's
 /// flat-plate cross-flow drag F1·v|v| (eq. 50) linearises to nothing about
 /// zero sideslip, yet damps the Dutch roll in proportion to its amplitude: its
 /// peak reads 4.6, 7.0 and 9.5 dB below the linearisation at 0.2, 0.4 and 0.8
@@ -103,10 +103,13 @@ pub fn beyond_linear(
     linear_db: &[f64],
     linear_deg: &[f64],
 ) -> Vec<bool> {
-    (0..flown_db.len())
+    let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+    (0..linear_db.len())
         .map(|i| {
             let coherent = flown_coherence.get(i).is_some_and(|&c| c >= super::metrics::COHERENT);
-            let (dm, dp) = (flown_db[i] - linear_db[i], super::metrics::wrap_deg(flown_deg[i] - linear_deg[i]));
+            let dm = at(flown_db, i) - at(linear_db, i);
+            let dp = super::metrics::wrap_deg(at(flown_deg, i) - at(linear_deg, i));
+            // (NaN compares false: a frequency either response lacks is not flagged)
             coherent && (dm.abs() > LINEAR_RANGE_DB || dp.abs() > LINEAR_RANGE_DEG)
         })
         .collect()
@@ -223,7 +226,7 @@ fn nonlinear_warning(pairs: &[&Pair]) -> Option<String> {
     let (mut worst_db, mut worst_deg) = (0.0_f64, 0.0_f64);
     for p in pairs.iter().filter(|p| p.on_axis) {
         if let Some((a, b)) = coherent_band(&p.coherence) {
-            for i in (a..=b).filter(|&i| p.nonlinear[i]) {
+            for i in (a..=b).filter(|&i| p.nonlinear.get(i).copied().unwrap_or(false)) {
                 at[i] = true;
                 worst_db = worst_db.max((p.flown_mag_db[i] - p.model_mag_db[i]).abs());
                 worst_deg = worst_deg.max(super::metrics::wrap_deg(p.flown_phase_deg[i] - p.model_phase_deg[i]).abs());
@@ -378,5 +381,25 @@ impl Analysis {
             "responses": responses,
             "warnings": self.warnings,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn beyond_linear_flags_coherent_departures_only() {
+        let linear_db = [10.0, 10.0, 10.0, 10.0, 10.0, 10.0];
+        let linear_deg = [-90.0, -90.0, -90.0, 175.0, -90.0, -90.0];
+        // 1: 2 dB low; 2: 12° late; 3: the same phase a branch away (-185°);
+        // 4: 2 dB low but incoherent; 5: no flown value.
+        let flown_db = [10.5, 8.0, 10.0, 10.0, 8.0, f64::NAN];
+        let flown_deg = [-95.0, -90.0, -102.0, -185.0, -90.0, f64::NAN];
+        let coherence = [0.9, 0.9, 0.9, 0.9, 0.3, 0.9];
+        let flags = beyond_linear(&flown_db, &flown_deg, &coherence, &linear_db, &linear_deg);
+        assert_eq!(flags, vec![false, true, true, false, false, false]);
+        // A flown response shorter than the grid flags nothing past its end.
+        assert_eq!(beyond_linear(&flown_db[..2], &flown_deg[..2], &coherence, &linear_db, &linear_deg).len(), 6);
     }
 }
