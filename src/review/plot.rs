@@ -321,7 +321,12 @@ pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewErro
 /// The Bode plot of one response pair as SVG: magnitude, phase and coherence
 /// against frequency (log scale, Hz): the flight (gray), the linearised model
 /// (blue), the model flown through the sweep (orange, dashed); the coherent band
-/// the cost is taken over shaded, the coherence floor 0.6 drawn.  With the
+/// the cost is taken over shaded, the coherence floor 0.6 drawn; in the
+/// magnitude and phase panels, a strip along the top marks the frequencies
+/// whose estimate is flagged (amber: the swept control moves with another it
+/// is conditioned on) and a strip along the bottom those beyond the model's
+/// linear range at the sweep's amplitude (red: flown and linearised model
+/// apart by more than 1.5 dB or 10°).  With the
 /// `start` set's pair (a frequency-domain fit's report), the models drawn are
 /// both sets flown: the start (orange, dashed) and the fitted (blue).
 pub fn bode_svg(
@@ -336,13 +341,27 @@ pub fn bode_svg(
     };
     let (x0, x1) = (lf.first().copied().unwrap_or(-1.0), lf.last().copied().unwrap_or(0.5));
     let band = crate::freq::metrics::coherent_band(&p.coherence).map(|(a, b)| (lf[a], lf[b]));
+    // Each marked grid frequency as a strip reaching half-way to its
+    // neighbours (in log frequency).
+    let strips = |marks: &[bool]| -> Vec<(f64, f64)> {
+        (0..lf.len())
+            .filter(|&i| marks.get(i).copied().unwrap_or(false))
+            .map(|i| {
+                let lo = if i > 0 { 0.5 * (lf[i - 1] + lf[i]) } else { lf[i] };
+                let hi = if i + 1 < lf.len() { 0.5 * (lf[i] + lf[i + 1]) } else { lf[i] };
+                (lo, hi)
+            })
+            .collect()
+    };
+    let (flagged, nonlinear) = (strips(&p.flagged), strips(&p.nonlinear));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (760, 40 + 3 * 230)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let title = match start {
             None => format!(
-                "{}: {} / {}{}; flight (gray), model linearised (blue), model flown (orange, dashed)",
+                "{}: {} / {}{}\nflight (gray), model linearised (blue), model flown (orange, dashed); flagged \
+                 (amber), nonlinear (red)",
                 p.maneuver,
                 p.output.short_label(),
                 p.input.short_label(),
@@ -352,7 +371,8 @@ pub fn bode_svg(
                 }
             ),
             Some(s) => format!(
-                "{}: {} / {}{}; flight (gray), start (orange, dashed), fitted (blue), both flown",
+                "{}: {} / {}{}\nflight (gray), start (orange, dashed), fitted (blue), both flown; flagged (amber), \
+                 nonlinear (red)",
                 p.maneuver,
                 p.output.short_label(),
                 p.input.short_label(),
@@ -369,7 +389,11 @@ pub fn bode_svg(
             Some(s) => (&p.flown_mag_db, &p.flown_phase_deg, &s.flown_mag_db, &s.flown_phase_deg, &s.flown_coherence),
         };
         let (top, body) = root.split_vertically(40);
-        top.draw(&Text::new(title, (12, 12), ("sans-serif", 14).into_font())).map_err(|e| err(&e))?;
+        for (line, text) in title.lines().enumerate() {
+            let size = if line == 0 { 14 } else { 12 };
+            top.draw(&Text::new(text.to_string(), (12, 6 + 17 * line as i32), ("sans-serif", size).into_font()))
+                .map_err(|e| err(&e))?;
+        }
         let areas = body.split_evenly((3, 1));
         let panels: [(String, Vec<Line>); 3] = [
             (
@@ -429,6 +453,16 @@ pub fn bode_svg(
                 chart
                     .draw_series([Rectangle::new([(a, y0), (b, y1)], RGBColor(25, 100, 220).mix(0.06).filled())])
                     .map_err(|e| err(&e))?;
+            }
+            if k < 2 {
+                let h = 0.04 * (y1 - y0);
+                let marks = flagged
+                    .iter()
+                    .map(|&(a, b)| Rectangle::new([(a, y1 - h), (b, y1)], RGBColor(230, 160, 0).mix(0.75).filled()))
+                    .chain(nonlinear.iter().map(|&(a, b)| {
+                        Rectangle::new([(a, y0), (b, y0 + h)], RGBColor(210, 40, 40).mix(0.65).filled())
+                    }));
+                chart.draw_series(marks).map_err(|e| err(&e))?;
             }
             for l in series {
                 let style = ShapeStyle { color: l.color.to_rgba(), filled: false, stroke_width: l.width };
