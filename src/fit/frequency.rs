@@ -206,6 +206,19 @@ impl FrequencyProblem {
         if targets.is_empty() {
             return Err(bad("no on-axis response has a coherent band to fit".into()));
         }
+        // Each sweep keeps only the outputs a target fits: the couplings'
+        // would be flown and transformed at every evaluation for nothing (a
+        // response's conditioning takes the controls and its own output alone,
+        // so the others' are the same numbers without them).
+        for (s, (data, _)) in sweeps.iter_mut().enumerate() {
+            let used: Vec<usize> =
+                (0..data.outputs.len()).filter(|&o| targets.iter().any(|t| t.sweep == s && t.output == o)).collect();
+            for t in targets.iter_mut().filter(|t| t.sweep == s) {
+                t.output = used.iter().position(|&o| o == t.output).unwrap_or(t.output);
+            }
+            let kept = std::mem::take(&mut data.outputs);
+            data.outputs = kept.into_iter().enumerate().filter(|(o, _)| used.contains(o)).map(|(_, v)| v).collect();
+        }
         Ok(Self {
             pairs: analysis.pairs.clone(),
             base: base.clone(),

@@ -565,6 +565,36 @@ pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(
     Ok((out, s / oe_s))
 }
 
+/// The default flight test (steps, doublets and 3-2-1-1s at hover and 60 kt)
+/// flown with the sample truth, its maneuvers repeated (renamed) until the
+/// record holds at least `seconds` of data: a time-domain record as long as
+/// another, read back as the tool reads a file.
+pub fn flight_test_as_long_as(seconds: f64) -> anyhow::Result<uh1h_fit::record::FlightRecord> {
+    let truth = uh1h_fit::coeffs::Coefficients::load(std::path::Path::new("flightdata/sample-truth.toml"))?;
+    let mut plan = uh1h_fit::synth::Plan::default_plan()?;
+    let once = plan.maneuver.clone();
+    let mut record;
+    let mut round = 1;
+    loop {
+        let s = uh1h_fit::synth::generate(&truth, &plan, &uh1h_fit::synth::SynthOptions::new(1))?;
+        let bytes = uh1h_fit::record::export::to_mcap(&s.streams, &s.metadata, &s.markers)?;
+        record = uh1h_fit::ingest::read_bytes(
+            bytes,
+            uh1h_fit::ingest::Format::Mcap,
+            "the repeated flight test",
+            &uh1h_fit::ingest::IngestOptions::default(),
+        )?;
+        if record.duration_s() >= seconds || round >= 8 {
+            return Ok(record);
+        }
+        round += 1;
+        plan.maneuver.extend(once.iter().cloned().map(|mut m| {
+            m.name = format!("{}-{round}", m.name);
+            m
+        }));
+    }
+}
+
 /// The frequency-domain fit of `record` as `fit --domain frequency` runs it
 /// (the sweeps analysed at the start, the fit; no report): its seconds, its
 /// iterations and the record's length (s).

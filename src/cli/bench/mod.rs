@@ -43,7 +43,8 @@ pub struct BenchCommand {
     pareto: bool,
     /// Also measure the frequency responses of a sweep and of the linearised
     /// model (`uh1h-fit freq`), and the frequency-domain fit of the sweep record
-    /// against the plain fit of the fit record, one after the other.
+    /// against the plain fit of a flight test as long (the default plan flown
+    /// with the sample truth, its maneuvers repeated), one after the other.
     #[arg(long)]
     freq: bool,
     /// The record of the frequency-response benchmark.
@@ -249,14 +250,17 @@ impl BenchCommand {
         if self.freq {
             figures.extend(figures::freq_figures(&self.freq_record, self.quick)?);
             // The frequency-domain fit of the sweep record against the plain
-            // time-domain fit of the fit record, one after the other.  The fit
-            // record is the shorter (346 s of the sample against the sweeps'
-            // 666 s), and a time-domain fit's work grows with its data, so the
-            // ratio is taken against less than a record of the same length.
-            let (record, _, _, plain_s) = plain_fit(&self.fit_record)?;
+            // time-domain fit of a record of the same length (the default flight
+            // test flown with the sample truth until it is as long), one after
+            // the other.
             let (fit_s, iterations, sweep_s) = figures::freq_fit(&self.freq_record)?;
+            let long = figures::flight_test_as_long_as(sweep_s)?;
+            let (_, plain_s) = plain_fit_of(&long)?;
             figures.push(once(
-                format!("plain fit of the fit record ({:.0} s of data; the reference)", record.duration_s()),
+                format!(
+                    "plain fit of the flight test flown to the sweeps' length ({:.0} s of data; the reference)",
+                    long.duration_s()
+                ),
                 plain_s,
                 None,
             ));
@@ -389,10 +393,18 @@ fn plain_fit(
     path: &std::path::Path,
 ) -> anyhow::Result<(uh1h_fit::record::FlightRecord, uh1h_fit::fit::Setup, uh1h_fit::fit::FitResult, f64)> {
     let record = read_file(path, &IngestOptions::default())?;
-    let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
+    let ((setup, fit), s) = plain_fit_of(&record)?;
+    Ok((record, setup, fit, s))
+}
+
+/// [`plain_fit`] of a record in hand.
+fn plain_fit_of(
+    record: &uh1h_fit::record::FlightRecord,
+) -> anyhow::Result<((uh1h_fit::fit::Setup, uh1h_fit::fit::FitResult), f64)> {
+    let setup = uh1h_fit::fit::setup(record, None, None, None, None)?;
     let start = Instant::now();
-    let fit = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, Vec::new())?;
-    Ok((record, setup, fit, start.elapsed().as_secs_f64()))
+    let fit = uh1h_fit::fit::run(record, &setup.detection.maneuvers, &setup.base, &setup.spec, Vec::new())?;
+    Ok(((setup, fit), start.elapsed().as_secs_f64()))
 }
 
 /// A time ratio against its target.
