@@ -113,6 +113,24 @@ fn threshold_in(axis: Axis) -> f64 {
     if axis == Axis::Collective { 0.1 } else { 0.15 }
 }
 
+/// The smallest input a marker's window is searched for: six standard
+/// deviations of the control's trim (its sensor's noise and the pilot's
+/// hand), never under this, in.
+const MARKED_FLOOR_IN: f64 = 0.02;
+
+/// The scale on the detector's thresholds for an input a marker names: six of
+/// the trim samples' standard deviations (at least [`MARKED_FLOOR_IN`]) over
+/// the axis' threshold.
+fn marked_scale(trim: &[f64], axis: Axis) -> f64 {
+    let w: Vec<f64> = trim.iter().copied().filter(|v| v.is_finite()).collect();
+    if w.len() < 2 {
+        return 1.0;
+    }
+    let mean = w.iter().sum::<f64>() / w.len() as f64;
+    let sigma = (w.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / w.len() as f64).sqrt();
+    ((6.0 * sigma).max(MARKED_FLOOR_IN) / threshold_in(axis)).min(1.0)
+}
+
 fn median(v: &mut [f64]) -> f64 {
     let v: &mut [f64] = v;
     if v.is_empty() {
@@ -294,11 +312,12 @@ fn without_drift(d: &[f64], dt: f64) -> Vec<f64> {
         .collect()
 }
 
-/// Measure the input on `axis` in `[i0, i1)` (deviation from `reference`).
-fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64) -> (Shape, f64, f64) {
+/// Measure the input on `axis` in `[i0, i1)` (deviation from `reference`), its
+/// sweep's half-cycles told with `scale` times the axis' threshold.
+fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64, scale: f64) -> (Shape, f64, f64) {
     let x = r.channel(Channel::of_axis(axis)).unwrap_or(&[]);
     let d: Vec<f64> = x[i0..i1].iter().map(|v| v - reference).collect();
-    let hysteresis = 0.5 * threshold_in(axis);
+    let hysteresis = 0.5 * scale * threshold_in(axis);
     if let Some(sw) =
         sweep_in(&d, r.dt_s, hysteresis).or_else(|| sweep_in(&without_drift(&d, r.dt_s), r.dt_s, hysteresis))
     {
@@ -346,14 +365,16 @@ struct Input {
 /// the trim samples `trim`; of several axes, the one that moves most in the next
 /// 0.5 s.  Its onset is traced back to where the deviation is within the trim's
 /// own scatter (three of its standard deviations, at least 0.3 thresholds), not
-/// before `earliest`.
+/// before `earliest`.  The thresholds are `scale` times the axes' own.
 fn find_input(
     r: &FlightRecord,
     trim: std::ops::Range<usize>,
     scan: std::ops::Range<usize>,
     earliest: usize,
     axes: &[Axis],
+    scale: f64,
 ) -> Option<Input> {
+    let threshold_in = |a: Axis| scale * threshold_in(a);
     let dt = r.dt_s;
     let sustain = ((0.1 / dt).round() as usize).max(1);
     let control = |a: Axis| r.channel(Channel::of_axis(a)).unwrap_or(&[]);
@@ -420,7 +441,8 @@ pub fn detect_all(r: &FlightRecord) -> Detection {
         while run.end > cursor + 2 * settle {
             // References over the first second after the cursor.
             let trim = cursor..cursor + settle;
-            let Some(input) = find_input(r, trim, cursor + settle..run.end, cursor + settle / 2, &Axis::ALL) else {
+            let Some(input) = find_input(r, trim, cursor + settle..run.end, cursor + settle / 2, &Axis::ALL, 1.0)
+            else {
                 break;
             };
             let Input { onset, axis, reference } = input;
@@ -428,14 +450,14 @@ pub fn detect_all(r: &FlightRecord) -> Detection {
             // 20 s after the onset; a sweep's, where its last half-cycle ends (and
             // two seconds on, where the run has them).
             let long_end = run.end.min(onset + (SWEEP_MAX_S / dt) as usize);
-            let (shape, amplitude, hold, end) = match measure(r, axis, onset, long_end, reference) {
+            let (shape, amplitude, hold, end) = match measure(r, axis, onset, long_end, reference, 1.0) {
                 (Shape::Sweep, amplitude, hold) => {
                     let end = long_end.min(onset + ((hold + 2.0) / dt).round() as usize);
                     (Shape::Sweep, amplitude, hold, end)
                 }
                 _ => {
                     let end = run.end.min(onset + (20.0 / dt) as usize);
-                    let (shape, amplitude, hold) = measure(r, axis, onset, end, reference);
+                    let (shape, amplitude, hold) = measure(r, axis, onset, end, reference, 1.0);
                     (shape, amplitude, hold, end)
                 }
             };
@@ -509,10 +531,20 @@ fn from_markers(r: &FlightRecord) -> Detection {
         // edge, resampled.)
         let pre = i0.saturating_sub(settle).max(run.start)..i0.saturating_sub(2).max(run.start);
         let head = i0..i0 + half;
+        // The input's thresholds: the detector's, else (a marked input smaller
+        // than they are) the trim's own scatter's, so that a small sweep the
+        // recorder marked is found where it is (flown small to keep the
+        // response linear; see `crate::freq::analysis::beyond_linear`).
+        let marked = |trim: std::ops::Range<usize>, scan: std::ops::Range<usize>, earliest: usize| {
+            find_input(r, trim.clone(), scan.clone(), earliest, &[m.axis], 1.0).map(|i| (i, 1.0)).or_else(|| {
+                let scale = marked_scale(&x[trim.clone()], m.axis);
+                (scale < 1.0).then(|| find_input(r, trim, scan, earliest, &[m.axis], scale).map(|i| (i, scale)))?
+            })
+        };
         let input = if quiet(pre.clone()) {
-            find_input(r, pre.clone(), i0..i1, pre.start + pre.len() / 2, &[m.axis])
+            marked(pre.clone(), i0..i1, pre.start + pre.len() / 2)
         } else if quiet(head.clone()) {
-            find_input(r, head, i0 + half..i1, i0 + half / 2, &[m.axis])
+            marked(head, i0 + half..i1, i0 + half / 2)
         } else {
             out.warnings.push(format!(
                 "{named}: the {} control is not steady in the second before the marker nor in its first half \
@@ -521,7 +553,7 @@ fn from_markers(r: &FlightRecord) -> Detection {
             ));
             continue;
         };
-        let Some(Input { mut onset, axis, reference }) = input else {
+        let Some((Input { mut onset, axis, reference }, scale)) = input else {
             out.warnings.push(format!("{named} holds no input on the {} control; skipped", m.axis.name()));
             continue;
         };
@@ -530,7 +562,20 @@ fn from_markers(r: &FlightRecord) -> Detection {
             onset = i0;
         }
         let trim_from = if onset >= i0 + half { i0 } else { onset.saturating_sub(settle).max(run.start) };
-        let (shape, amplitude, hold) = measure(r, axis, onset, i1, reference);
+        let (shape, amplitude, hold) = measure(r, axis, onset, i1, reference, scale);
+        if scale < 1.0 && shape != Shape::Sweep {
+            // (below the detector's threshold only a sweep is taken, whose
+            // half-cycles shorten as no hand's wander or trim correction does:
+            // a step or doublet of a few hundredths of an inch is not told from
+            // the pilot's own corrections)
+            out.warnings.push(format!(
+                "{named} holds no input on the {} control above the detector's {} in (below it only a sweep is \
+                 taken; what moves there is of the size of the pilot's own corrections); skipped",
+                m.axis.name(),
+                threshold_in(m.axis)
+            ));
+            continue;
+        }
         let measured = r
             .channel(Channel::Airspeed)
             .map(|a| mean_finite(&a[trim_from..onset.max(trim_from + 1)]))

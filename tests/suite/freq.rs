@@ -206,6 +206,64 @@ fn the_dutch_roll_peak_falls_short_of_the_linearisation_with_the_sweeps_amplitud
     assert!(shortfall[0] > 2.0 && shortfall[1] > shortfall[0] + 2.0, "shortfall at 0.2 and 0.8 in: {shortfall:?} dB");
 }
 
+/// A small sweep the recorder marked (0.1 in of pedal, below the detector's
+/// 0.15 in threshold, as one flies to stay in the linear range) is found from
+/// the trim's own scatter and analysed; a marked step as small is not taken
+/// (it is of the size of the pilot's own corrections, which were found as
+/// "steps" in half the seeds tried before only sweeps were let below the
+/// threshold), and says so; unmarked, neither is a maneuver.
+#[test]
+fn a_marked_sweep_smaller_than_the_detectors_threshold_is_analysed() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = std::fs::read_to_string(flightdata("sweep-plan.toml")).unwrap();
+    let header = &plan[..plan.find("[[maneuver]]").unwrap()];
+    let plan_path = dir.path().join("plan.toml");
+    std::fs::write(
+        &plan_path,
+        format!(
+            "{header}[[maneuver]]\nname = \"60kt-pedal-sweep\"\ncondition = \"60kt\"\naxis = \"pedal\"\n\
+             kind = \"sweep\"\namplitude_in = 0.1\nduration_s = 70.0\n\n[[maneuver]]\nname = \"hover-tiny-step\"\n\
+             condition = \"hover\"\naxis = \"longitudinal\"\nkind = \"step\"\namplitude_in = 0.08\nduration_s = 3.0\n"
+        ),
+    )
+    .unwrap();
+    let truth = flightdata("sample-truth.toml");
+    let reports = dir.path().to_str().unwrap().to_string();
+    for markers in [true, false] {
+        let record = dir.path().join(format!("small-{markers}.mcap"));
+        let record = record.to_str().unwrap();
+        let mut args = vec!["synth", "--coeffs", &truth, "--plan", plan_path.to_str().unwrap(), "--out", record];
+        if markers {
+            args.push("--markers");
+        }
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+        let (code, out, err) = run(&["freq", record, "--coeffs", &truth, "--json", "--reports-dir", &reports]);
+        if !markers {
+            assert_ne!(code, 0, "an unmarked 0.1 in sweep: {out}");
+            assert!(err.contains("no maneuvers found"), "{err}");
+            continue;
+        }
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let r = v["responses"].as_array().unwrap().iter().find(|r| r["output"] == "r_rad_s").unwrap().clone();
+        let (code, inspect, err) = run(&["inspect", record, "--json"]);
+        assert_eq!(code, 0, "{err}");
+        let inspect: serde_json::Value = serde_json::from_str(&inspect).unwrap();
+        let found: Vec<&str> =
+            inspect["maneuvers"].as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
+        assert_eq!(found, ["60kt-pedal-sweep"], "{}", inspect["warnings"]);
+        let said = inspect["warnings"].as_array().unwrap().iter().any(|w| {
+            let w = w.as_str().unwrap();
+            w.contains("hover-tiny-step") && w.contains("holds no input") && w.contains("only a sweep")
+        });
+        assert!(said, "{}", inspect["warnings"]);
+        // Coherent over most of the sweep's band (measured 0.10-2.25 Hz).
+        let band = r["band_hz"].as_array().unwrap();
+        assert!(num(&band[0]) < 0.2 && num(&band[1]) > 1.5, "{band:?}");
+    }
+}
+
 #[test]
 fn a_record_without_sweeps_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
