@@ -432,6 +432,20 @@ pub fn fly(
         let c = record_controls[k.min(n.saturating_sub(1))];
         std::array::from_fn(|a| c.get(Axis::ALL[a]) + offset[a])
     };
+    // The `delay` structure extension: the model flies each control this long
+    // after the stick gives it, as `dynamics::sim` flies it (the recorded
+    // controls between their samples as a straight line; before the first,
+    // the first).  The applied controls returned are the stick's, as the
+    // flight's are measured, so that the identified response holds the delay
+    // as the linearised one does (e^(−jωτ)).  The feedback is not delayed.
+    let delay_s = model.input_delay_s;
+    let stick_at = |a: usize, time_s: f64| -> f64 {
+        let pos = (time_s / dt).max(0.0);
+        let k0 = pos.floor() as usize;
+        let frac = pos - k0 as f64;
+        let (v0, v1) = (recorded(k0)[a], recorded(k0 + 1)[a]);
+        v0 + frac * (v1 - v0)
+    };
     let gain: [f64; 4] = std::array::from_fn(|a| {
         if a == swept { crate::synth::SWEEP_ON_AXIS_GAIN } else { crate::synth::SWEEP_OFF_AXIS_GAIN }
     });
@@ -465,7 +479,18 @@ pub fn fly(
         let hold: [f64; 4] = std::array::from_fn(|a| gain[a] * fb[a]);
         let (ua, ub) = (recorded(k), recorded(k + 1));
         let u0 = Controls::from_array(std::array::from_fn(|a| ua[a] + hold[a]));
-        let e = model.evaluate(&x, &u0, &env, hint).map_err(|s| sim_err(ts, s))?;
+        // (what the model flies at `tt`: the stick's line between its samples,
+        // or, on a delayed axis, the stick `delay_s` before)
+        let flies = |a: usize, tt: f64| -> f64 {
+            if delay_s[a] == 0.0 {
+                let s = ((tt - ts) / dt).clamp(0.0, 1.0);
+                ua[a] + s * (ub[a] - ua[a]) + hold[a]
+            } else {
+                stick_at(a, tt - delay_s[a]) + hold[a]
+            }
+        };
+        let flown0 = Controls::from_array(std::array::from_fn(|a| flies(a, ts)));
+        let e = model.evaluate(&x, &flown0, &env, hint).map_err(|s| sim_err(ts, s))?;
         hint = e.main_rotor.lambda;
         climb_ft_s = e.xdot.h_ft;
         let y = outputs(&x, &e);
@@ -479,8 +504,7 @@ pub fn fly(
             break;
         }
         let mut f = |tt: f64, xs: &State| -> Result<StateDot, ModelError> {
-            let s = ((tt - ts) / dt).clamp(0.0, 1.0);
-            let us = Controls::from_array(std::array::from_fn(|a| ua[a] + s * (ub[a] - ua[a]) + hold[a]));
+            let us = Controls::from_array(std::array::from_fn(|a| flies(a, tt)));
             let (d, l) = model.derivatives(xs, &us, &env, hint)?;
             hint = l;
             Ok(d)
@@ -557,6 +581,44 @@ mod tests {
             }
             assert!(checked > 30, "{axis:?}: {checked} coherent frequencies");
         }
+    }
+
+    /// The `delay` extension in a flown sweep: a model that flies the pedal
+    /// 0.08 s after its stick flies as the same model without the delay whose
+    /// stick is 0.08 s later (before the delay's fix `fly` left the delay out,
+    /// and `freq` called the difference to the linearisation, e^(−jωτ), the
+    /// model's nonlinearity).
+    #[test]
+    fn a_delayed_control_is_flown_late() {
+        let c = Coefficients::baseline().unwrap();
+        let mut delayed = Uh1h::at_condition(&c, 60.0, 0.0).unwrap();
+        let plain = delayed.clone();
+        let t = trim(&plain, &TrimRequest::level(60.0 * crate::record::channels::FT_S_PER_KT)).unwrap();
+        let (dt, lag) = (0.01, 8);
+        let pedal = Axis::Pedal.index();
+        delayed.input_delay_s[pedal] = lag as f64 * dt;
+        let stick = |k: usize| {
+            let mut u = t.controls.to_array();
+            let tk = k as f64 * dt;
+            u[pedal] += 0.1 * (2.0 * std::f64::consts::PI * 0.4 * tk).sin() * (tk / 2.0).min(1.0);
+            Controls::from_array(u)
+        };
+        let n = 1500;
+        let record: Vec<Controls> = (0..n).map(stick).collect();
+        let late: Vec<Controls> = (0..n).map(|k| stick(k.saturating_sub(lag))).collect();
+        let channels = [Channel::R, Channel::Phi];
+        let (_, a) = fly(&delayed, &t, &record, &t.controls, None, dt, &channels, pedal).unwrap();
+        let (_, b) = fly(&plain, &t, &late, &t.controls, None, dt, &channels, pedal).unwrap();
+        let peak = b[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(peak > 1e-3, "the sweep moves the yaw rate: {peak}");
+        for (ya, yb) in a.iter().zip(&b) {
+            for (k, (va, vb)) in ya.iter().zip(yb).enumerate() {
+                assert!((va - vb).abs() <= 1e-9 * peak.max(1.0), "sample {k}: {va} vs {vb}");
+            }
+        }
+        // Without the delay the two differ: the test sees it.
+        let (_, c0) = fly(&plain, &t, &record, &t.controls, None, dt, &channels, pedal).unwrap();
+        assert!(c0[0].iter().zip(&b[0]).any(|(x, y)| (x - y).abs() > 1e-2 * peak));
     }
 
     /// The linearised model's response against the nonlinear model flown with a
