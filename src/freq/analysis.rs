@@ -182,21 +182,30 @@ pub fn pair(r: &SweepResponse) -> Pair {
     }
 }
 
+/// The grid frequencies that `mark` marks in the coherent band of one of
+/// `pairs`' on-axis responses (a sweep's), in order.
+fn marked_in_bands(pairs: &[&Pair], mut mark: impl FnMut(&Pair, usize) -> bool) -> Vec<usize> {
+    let n = pairs.first().map_or(0, |p| p.f_hz.len());
+    let mut at = vec![false; n];
+    for p in pairs.iter().filter(|p| p.on_axis) {
+        if let Some((a, b)) = coherent_band(&p.coherence) {
+            for i in a..=b.min(n.saturating_sub(1)) {
+                if mark(p, i) {
+                    at[i] = true;
+                }
+            }
+        }
+    }
+    (0..n).filter(|&i| at[i]).collect()
+}
+
 /// What a sweep's flags say, where any fall in the coherent band of one of
 /// its on-axis responses (`pairs`, the sweep's): the band, how correlated the
 /// swept control is there with the others it is conditioned on, and that the
 /// estimates there are not to be trusted.
 fn flag_warning(pairs: &[&Pair]) -> Option<String> {
     let first = pairs.first()?;
-    let mut flagged = vec![false; first.f_hz.len()];
-    for p in pairs.iter().filter(|p| p.on_axis) {
-        if let Some((a, b)) = coherent_band(&p.coherence) {
-            for (f, &pf) in flagged[a..=b].iter_mut().zip(&p.flagged[a..=b]) {
-                *f |= pf;
-            }
-        }
-    }
-    let at: Vec<usize> = (0..flagged.len()).filter(|&i| flagged[i]).collect();
+    let at = marked_in_bands(pairs, |p, i| p.flagged.get(i).copied().unwrap_or(false));
     let (&lo, &hi) = (at.first()?, at.last()?);
     let worst = at.iter().map(|&i| first.input_correlation[i]).fold(0.0, f64::max);
     let others: Vec<&str> = first.conditioned_on.iter().map(|c| c.name()).collect();
@@ -222,18 +231,15 @@ fn flag_warning(pairs: &[&Pair]) -> Option<String> {
 /// comparison.
 fn nonlinear_warning(pairs: &[&Pair]) -> Option<String> {
     let first = pairs.first()?;
-    let mut at = vec![false; first.f_hz.len()];
     let (mut worst_db, mut worst_deg) = (0.0_f64, 0.0_f64);
-    for p in pairs.iter().filter(|p| p.on_axis) {
-        if let Some((a, b)) = coherent_band(&p.coherence) {
-            for i in (a..=b).filter(|&i| p.nonlinear.get(i).copied().unwrap_or(false)) {
-                at[i] = true;
-                worst_db = worst_db.max((p.flown_mag_db[i] - p.model_mag_db[i]).abs());
-                worst_deg = worst_deg.max(super::metrics::wrap_deg(p.flown_phase_deg[i] - p.model_phase_deg[i]).abs());
-            }
+    let idx = marked_in_bands(pairs, |p, i| {
+        let on = p.nonlinear.get(i).copied().unwrap_or(false);
+        if on {
+            worst_db = worst_db.max((p.flown_mag_db[i] - p.model_mag_db[i]).abs());
+            worst_deg = worst_deg.max(super::metrics::wrap_deg(p.flown_phase_deg[i] - p.model_phase_deg[i]).abs());
         }
-    }
-    let idx: Vec<usize> = (0..at.len()).filter(|&i| at[i]).collect();
+        on
+    });
     let (&lo, &hi) = (idx.first()?, idx.last()?);
     Some(format!(
         "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) the model flown through the sweep and identified as \

@@ -46,6 +46,11 @@ pub struct Figure {
 }
 
 impl Figure {
+    /// One timed run as a figure.
+    pub fn once(name: impl Into<String>, seconds: f64, target_s: Option<f64>) -> Figure {
+        Figure { name: name.into(), median_s: seconds, min_s: seconds, operations_per_batch: 1, batches: 1, target_s }
+    }
+
     pub fn meets_target(&self) -> Option<bool> {
         self.target_s.map(|t| self.median_s <= t)
     }
@@ -530,38 +535,32 @@ pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(
     let start = Instant::now();
     let res = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &spec, Vec::new())?;
     let s = start.elapsed().as_secs_f64();
-    out.push(Figure {
-        name: format!(
+    out.push(Figure::once(
+        format!(
             "filter-error fit, {} maneuvers ({} iterations, {} estimates of R{})",
             res.maneuvers.len(),
             res.iterations,
             res.filter.as_ref().map_or(0, |f| f.updates),
             if res.converged() { "" } else { ", NOT converged" }
         ),
-        median_s: s,
-        min_s: s,
-        operations_per_batch: 1,
-        batches: 1,
-        target_s: Some(30.0),
-    });
+        s,
+        Some(30.0),
+    ));
     // The output-error fit of the same record, one after the other.
     let mut oe_spec = spec.clone();
     oe_spec.options.method = uh1h_fit::fit::spec::Method::OutputError;
     let start = Instant::now();
     let oe_res = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &oe_spec, Vec::new())?;
     let oe_s = start.elapsed().as_secs_f64();
-    out.push(Figure {
-        name: format!(
+    out.push(Figure::once(
+        format!(
             "output-error fit of the same record ({} iterations{})",
             oe_res.iterations,
             if oe_res.converged() { "" } else { ", NOT converged" }
         ),
-        median_s: oe_s,
-        min_s: oe_s,
-        operations_per_batch: 1,
-        batches: 1,
-        target_s: None,
-    });
+        oe_s,
+        None,
+    ));
     Ok((out, s / oe_s))
 }
 

@@ -168,13 +168,13 @@ impl BenchCommand {
         if self.pareto {
             // The plain fit of the same record, the front's reference.
             let (record, setup, _, plain_s) = plain_fit(&self.fit_record)?;
-            figures.push(once("plain fit of the fit record (the front's reference)", plain_s, None));
+            figures.push(Figure::once("plain fit of the fit record (the front's reference)", plain_s, None));
             let start = Instant::now();
             let front =
                 uh1h_fit::fit::pareto::front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, 9, |_| {})?;
             let s = start.elapsed().as_secs_f64();
             let converged = front.points.iter().filter(|p| p.converged).count();
-            figures.push(once(
+            figures.push(Figure::once(
                 format!(
                     "trade-off front, 9 points + {} refined ({converged} converged)",
                     front.points.len().saturating_sub(9)
@@ -199,8 +199,8 @@ impl BenchCommand {
             )?;
             let search_s = start.elapsed().as_secs_f64();
             let required = search.required().map_or("none".to_string(), |c| c.extension.name().to_string());
-            figures.push(once("plain fit of the fit record (the search's reference)", plain_s, None));
-            figures.push(once(
+            figures.push(Figure::once("plain fit of the fit record (the search's reference)", plain_s, None));
+            figures.push(Figure::once(
                 format!("structure search, {} candidates (required: {required})", search.candidates.len()),
                 search_s,
                 Some(STRUCTURE_RATIO_TARGET * plain_s),
@@ -230,8 +230,8 @@ impl BenchCommand {
             )?;
             let all_s = start.elapsed().as_secs_f64();
             let all_required = all.required().map_or("none".to_string(), |c| c.name.clone());
-            figures.push(once("plain fit of the schedule record (the search's reference)", plain_s, None));
-            figures.push(once(
+            figures.push(Figure::once("plain fit of the schedule record (the search's reference)", plain_s, None));
+            figures.push(Figure::once(
                 format!(
                     "schedule search, {} candidates, {refitted} refitted (required: {required})",
                     search.candidates.len()
@@ -239,7 +239,7 @@ impl BenchCommand {
                 search_s,
                 Some((SCHEDULE_RATIO_TARGET - 1.0) * plain_s),
             ));
-            figures.push(once(
+            figures.push(Figure::once(
                 format!("schedule search refitting all {} (required: {all_required})", all.candidates.len()),
                 all_s,
                 None,
@@ -256,7 +256,7 @@ impl BenchCommand {
             let (fit_s, iterations, sweep_s) = figures::freq_fit(&self.freq_record)?;
             let long = figures::flight_test_as_long_as(sweep_s)?;
             let (_, plain_s) = plain_fit_of(&long)?;
-            figures.push(once(
+            figures.push(Figure::once(
                 format!(
                     "plain fit of the flight test flown to the sweeps' length ({:.0} s of data; the reference)",
                     long.duration_s()
@@ -264,7 +264,7 @@ impl BenchCommand {
                 plain_s,
                 None,
             ));
-            figures.push(once(
+            figures.push(Figure::once(
                 format!("frequency-domain fit of the sweep record ({sweep_s:.0} s of data, {iterations} iterations)"),
                 fit_s,
                 Some(FREQ_FIT_RATIO_TARGET * plain_s),
@@ -380,11 +380,6 @@ impl BenchCommand {
         }
         Ok(ExitCode::SUCCESS)
     }
-}
-
-/// One timed run as a figure.
-fn once(name: impl Into<String>, seconds: f64, target_s: Option<f64>) -> Figure {
-    Figure { name: name.into(), median_s: seconds, min_s: seconds, operations_per_batch: 1, batches: 1, target_s }
 }
 
 /// Read `path`, set it up for the default fit and fit it: the record, its
