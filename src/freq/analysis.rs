@@ -189,10 +189,8 @@ fn marked_in_bands(pairs: &[&Pair], mut mark: impl FnMut(&Pair, usize) -> bool) 
     let mut at = vec![false; n];
     for p in pairs.iter().filter(|p| p.on_axis) {
         if let Some((a, b)) = coherent_band(&p.coherence) {
-            for i in a..=b.min(n.saturating_sub(1)) {
-                if mark(p, i) {
-                    at[i] = true;
-                }
+            for (i, m) in at.iter_mut().enumerate().take(b + 1).skip(a) {
+                *m |= mark(p, i);
             }
         }
     }
