@@ -2,6 +2,8 @@
 //! histories, trim and linearisation, and a record's maneuvers prepared for
 //! flying.
 
+/// The filter-error method's filtered prediction and its variational sensitivities.
+pub mod filter_variational;
 /// The steady-state Kalman filter of the model in Dryden turbulence.
 pub mod gust_filter;
 /// Fixed-step integrators.

@@ -49,14 +49,14 @@ use crate::record::channels::{N_OUTPUTS, Outputs};
 use crate::state::{Controls, N_STATES, State, StateId};
 
 /// Step of the controls in the forward differences of B and D, in.
-const CONTROL_STEP_IN: f64 = 1e-6;
+pub(crate) const CONTROL_STEP_IN: f64 = 1e-6;
 
 /// The forward differences' steps of the states, as a fraction of the central
 /// ones of [`linearize`]: a forward difference's error is half its step times
 /// the curvature, and at a kink (u|u| at hover, u = 0) the step itself, so its
 /// steps are a hundredth (the hover velocity columns were 6.6 % off with the
 /// central steps); the model's rounding over them stays below 1e-9.
-const FORWARD_STEP_FRACTION: f64 = 1e-2;
+pub(crate) const FORWARD_STEP_FRACTION: f64 = 1e-2;
 
 /// Largest change of a control over an interval of held Jacobians, in: an
 /// input's edge ends the interval.
@@ -137,9 +137,9 @@ impl Sensitivities {
 /// The propagation's dimension: the states that feed back into the model's
 /// derivative or outputs, all but the two positions and, for the report's
 /// structure, the extensions' rotor states (held, unused).
-const NF: usize = N_STATES - 5;
+pub(crate) const NF: usize = N_STATES - 5;
 /// With the `flapping` or `inflow` extension: all but the positions.
-const NF_EXT: usize = N_STATES - 2;
+pub(crate) const NF_EXT: usize = N_STATES - 2;
 
 /// The indices of the states that [`feeds_back`] says feed back (the rotor
 /// states with `extended`), in vector order.
@@ -159,9 +159,9 @@ const fn feed<const N: usize>(extended: bool) -> [usize; N] {
 }
 
 /// The report structure's propagated states.
-const FEED: [usize; NF] = feed::<NF>(false);
+pub(crate) const FEED: [usize; NF] = feed::<NF>(false);
 /// With the rotor extensions.
-const FEED_EXT: [usize; NF_EXT] = feed::<NF_EXT>(true);
+pub(crate) const FEED_EXT: [usize; NF_EXT] = feed::<NF_EXT>(true);
 
 /// A state of the `flapping` or `inflow` structure extension.
 const fn is_rotor_extension(s: StateId) -> bool {
@@ -176,7 +176,7 @@ const fn is_rotor_extension(s: StateId) -> bool {
 /// propagation's 16 states is two or four vector registers, and the blocks keep
 /// eight sums in flight, as many as the FMA units' latency asks for.
 #[inline]
-fn mul_small(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: Option<&[f64]>) {
+pub(crate) fn mul_small(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: Option<&[f64]>) {
     debug_assert_eq!(a.len(), rows * k);
     if rows == 0 || k == 0 {
         // (no output rows, or an empty product)
@@ -443,16 +443,16 @@ fn coefficient_forcing<const N: usize>(
 /// The discrete propagators of RK4 over one step of `h` on the linear system
 /// dS/dt = A S + B du/dθ + F with its matrices held: S₁ = M S₀ + P₀ du₀ + Pₘ duₘ
 /// + P₁ du₁ + Q F, with the input changes at t, t + h/2 and t + h.
-struct Propagator<const N: usize> {
-    m: SMatrix<f64, N, N>,
-    p0: SMatrix<f64, N, 4>,
-    pm: SMatrix<f64, N, 4>,
-    p1: SMatrix<f64, N, 4>,
-    q: SMatrix<f64, N, N>,
+pub(crate) struct Propagator<const N: usize> {
+    pub(crate) m: SMatrix<f64, N, N>,
+    pub(crate) p0: SMatrix<f64, N, 4>,
+    pub(crate) pm: SMatrix<f64, N, 4>,
+    pub(crate) p1: SMatrix<f64, N, 4>,
+    pub(crate) q: SMatrix<f64, N, N>,
 }
 
 impl<const N: usize> Propagator<N> {
-    fn new(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, 4>, h: f64) -> Self {
+    pub(crate) fn new(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, 4>, h: f64) -> Self {
         // RK4's stages with A held: S₁ = M S₀ + h/6 (N₀ G₀ + Nₘ Gₘ + G₁), where G is
         // the forcing at t, t + h/2 and t + h.
         let ha = a * h;

@@ -24,7 +24,7 @@ use crate::dynamics::sim::SampledInputs;
 use crate::dynamics::trim::TrimResult;
 use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
 use crate::model::Uh1h;
-use crate::state::N_STATES;
+use crate::state::{N_STATES, State};
 use std::sync::atomic::Ordering;
 
 /// How `perturbed` inputs differ from `nominal` ones, per unit of a parameter
@@ -53,6 +53,44 @@ fn input_shift(nominal: &SampledInputs, perturbed: &SampledInputs, eps: f64) -> 
         }
     }
     if first.iter().all(|v| *v == 0.0) { Some(None) } else { Some(Some(first.map(|v| v / eps))) }
+}
+
+/// The models of the differenced coefficients: (parameter, upper, lower;
+/// `None` where it is the nominal one).
+pub(crate) type CoefficientModels = Vec<(usize, Option<Models>, Option<Models>)>;
+
+/// One simulated column's setup for a variational pass: its parameter, the
+/// parameters it is differenced between, its initial state's change, how it
+/// shifts the flown controls (`None`: it varies, a delay; then `perturbed` are
+/// the inputs differenced to), the coefficient's models and the signed step.
+pub(crate) struct ColumnSetup<'a> {
+    pub param: usize,
+    pub hi: DVector<f64>,
+    pub lo: DVector<f64>,
+    pub dx0: [f64; N_STATES],
+    pub shift: Option<Option<[f64; 4]>>,
+    pub perturbed: SampledInputs,
+    pub upper: Option<&'a Uh1h>,
+    pub lower: Option<&'a Uh1h>,
+    pub eps: f64,
+}
+
+impl ColumnSetup<'_> {
+    /// The pass's column.
+    pub fn column(&self) -> Column<'_> {
+        Column {
+            dx0: self.dx0,
+            inputs: match self.shift {
+                Some(None) => InputChange::None,
+                Some(Some(du)) => InputChange::Constant(du),
+                // (a delay: differenced forward, from the nominal inputs)
+                None => InputChange::Perturbed(&self.perturbed),
+            },
+            model: self.upper,
+            lower: self.lower,
+            eps: self.eps,
+        }
+    }
 }
 
 impl OutputErrorProblem {
@@ -211,45 +249,7 @@ impl OutputErrorProblem {
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
         let nominal_models = self.models_at(theta)?;
         let centred = difference == Difference::Central;
-        // The parameters a column is differenced between, (upper, lower), inside
-        // the bounds: forward (backward at the upper bound), or to either side
-        // (one-sided at a bound) when centred; a delay always forward.
-        let between = |j: usize| -> (DVector<f64>, DVector<f64>) {
-            let p = &self.params[j];
-            let step = if p.step > 0.0 { p.step } else { 1e-2 * p.scale };
-            let (mut hi, mut lo) = (theta.clone(), theta.clone());
-            hi[j] = (theta[j] + step).min(p.upper.max(theta[j]));
-            lo[j] = (theta[j] - step).max(p.lower.min(theta[j]));
-            // (only the kinds whose setups shift the flown controls by a constant,
-            // if at all, are centred: a delay's shift varies, and is measured from
-            // the nominal inputs)
-            let centres = matches!(
-                p.kind,
-                ParamKind::Coefficient { .. } | ParamKind::InitialCondition { .. } | ParamKind::ControlOffset { .. }
-            );
-            if !centred || !centres {
-                if hi[j] > theta[j] {
-                    lo[j] = theta[j];
-                } else {
-                    hi[j] = theta[j];
-                }
-            }
-            (hi, lo)
-        };
-        // The models of the differenced coefficients, shared by every maneuver:
-        // (parameter, upper model, lower model; `None` where it is the nominal one).
-        let coefficient_models: Vec<(usize, Option<Models>, Option<Models>)> = (0..self.params.len())
-            .filter(|&j| self.params[j].kind.is_coefficient())
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(|j| {
-                let (hi, lo) = between(j);
-                let at = |x: &DVector<f64>| -> Result<Option<Models>, FitError> {
-                    if x[j] == theta[j] { Ok(None) } else { Ok(Some(self.models_at(x)?)) }
-                };
-                Ok((j, at(&hi)?, at(&lo)?))
-            })
-            .collect::<Result<_, FitError>>()?;
+        let coefficient_models = self.coefficient_models(theta, centred)?;
         let chosen: Vec<usize> = self.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
         let blocks: Vec<JacBlock> = (0..nm)
             .into_par_iter()
@@ -260,67 +260,22 @@ impl OutputErrorProblem {
                 let nominal = nominal_models.of(m);
                 let trim = self.trim_maneuver(nominal, m)?;
                 let (x0, inputs, opts) = self.flight(nominal, &trim, theta, m);
-                // The flight's setup at other parameters, with their model: the
-                // initial state and the inputs as flown.
-                let setup = |x: &DVector<f64>, model: &Uh1h| -> Result<([f64; N_STATES], SampledInputs), FitError> {
-                    if std::ptr::eq(model, nominal) {
-                        let (x0j, ij, _) = self.flight(nominal, &trim, x, m);
-                        return Ok((x0j.to_array(), ij));
-                    }
-                    let tj = self.trim_maneuver(model, m)?;
-                    let (x0j, ij, _) = self.flight(model, &tj, x, m);
-                    Ok((x0j.to_array(), ij))
-                };
-                // Each simulated column's setup: (parameter, dx0, input shift,
-                // perturbed inputs, upper model, lower model, span or step).
-                let mut setups = Vec::new();
-                for &j in cols[m].iter().filter(|&&j| !matches!(self.params[j].kind, ParamKind::Bias { .. })) {
-                    let (hi, lo) = between(j);
-                    let span = hi[j] - lo[j];
-                    if span == 0.0 {
-                        // (no room between the bounds: the column stays zero)
-                        continue;
-                    }
-                    let models = coefficient_models.iter().find(|(k, _, _)| *k == j);
-                    let upper = models.and_then(|(_, mu, _)| mu.as_ref()).map_or(nominal, |mu| mu.of(m));
-                    let lower = models.and_then(|(_, _, ml)| ml.as_ref()).map_or(nominal, |ml| ml.of(m));
-                    let (xh, ih) = setup(&hi, upper)?;
-                    let (xl, il) = if lo[j] == theta[j] { (x0.to_array(), inputs.clone()) } else { setup(&lo, lower)? };
-                    let dx0: [f64; N_STATES] = std::array::from_fn(|i| (xh[i] - xl[i]) / span);
-                    let shift = input_shift(&il, &ih, span);
-                    // A delay's inputs vary from the nominal ones: those that
-                    // differ, with the signed step (backward at the upper bound).
-                    let (perturbed, mut eps) =
-                        if shift.is_none() && hi[j] == theta[j] { (il, -span) } else { (ih, span) };
-                    // A coefficient's forcing: from the nominal model forward, or
-                    // backward at the upper bound (one model evaluated per sample,
-                    // with a negative step), or between the two sides.
-                    let (upper, lower) = match (models.is_some(), lo[j] == theta[j], hi[j] == theta[j]) {
-                        (false, _, _) => (None, None),
-                        (true, true, _) => (Some(upper), None),
-                        (true, false, true) => {
-                            eps = -span;
-                            (Some(lower), None)
-                        }
-                        (true, false, false) => (Some(upper), Some(lower)),
-                    };
-                    setups.push((j, dx0, shift, perturbed, upper, lower, eps));
-                }
-                let columns: Vec<Column> = setups
+                let simulated: Vec<usize> = cols[m]
                     .iter()
-                    .map(|(_, dx0, shift, perturbed, upper, lower, eps)| Column {
-                        dx0: *dx0,
-                        inputs: match shift {
-                            Some(None) => InputChange::None,
-                            Some(Some(du)) => InputChange::Constant(*du),
-                            // (a delay: differenced forward, from the nominal inputs)
-                            None => InputChange::Perturbed(perturbed),
-                        },
-                        model: *upper,
-                        lower: *lower,
-                        eps: *eps,
-                    })
+                    .copied()
+                    .filter(|&j| !matches!(self.params[j].kind, ParamKind::Bias { .. }))
                     .collect();
+                let setups = self.column_setups(
+                    theta,
+                    m,
+                    centred,
+                    nominal,
+                    &trim,
+                    (&x0, &inputs),
+                    &coefficient_models,
+                    &simulated,
+                )?;
+                let columns: Vec<Column> = setups.iter().map(ColumnSetup::column).collect();
                 let sens = simulate_sensitivities(
                     nominal,
                     &x0,
@@ -336,7 +291,7 @@ impl OutputErrorProblem {
                 .map_err(sim_err)?;
                 // The maneuver's block, filled here, beside its pass.
                 let mut blk = self.empty_block(m, &cols[m]);
-                for (sc, &(j, ..)) in setups.iter().enumerate() {
+                for (sc, j) in setups.iter().map(|c| c.param).enumerate() {
                     let Some(c) = blk.cols.iter().position(|&x| x == j) else { continue };
                     for b in self.blocks.iter().filter(|b| b.maneuver == m) {
                         let series = sens.series(sc, b.output);
@@ -354,13 +309,130 @@ impl OutputErrorProblem {
         Ok(BlockJacobian { n_params: self.params.len(), blocks, priors: self.prior_rows() })
     }
 
+    /// The parameters a variational column is differenced between, (upper,
+    /// lower), inside the bounds: forward (backward at the upper bound), or to
+    /// either side (one-sided at a bound) when `centred`; a delay always forward.
+    pub(crate) fn difference_between(
+        &self,
+        theta: &DVector<f64>,
+        j: usize,
+        centred: bool,
+    ) -> (DVector<f64>, DVector<f64>) {
+        let p = &self.params[j];
+        let step = if p.step > 0.0 { p.step } else { 1e-2 * p.scale };
+        let (mut hi, mut lo) = (theta.clone(), theta.clone());
+        hi[j] = (theta[j] + step).min(p.upper.max(theta[j]));
+        lo[j] = (theta[j] - step).max(p.lower.min(theta[j]));
+        // (only the kinds whose setups shift the flown controls by a constant,
+        // if at all, are centred: a delay's shift varies, and is measured from
+        // the nominal inputs)
+        let centres = matches!(
+            p.kind,
+            ParamKind::Coefficient { .. } | ParamKind::InitialCondition { .. } | ParamKind::ControlOffset { .. }
+        );
+        if !centred || !centres {
+            if hi[j] > theta[j] {
+                lo[j] = theta[j];
+            } else {
+                hi[j] = theta[j];
+            }
+        }
+        (hi, lo)
+    }
+
+    /// The models of the differenced coefficients, shared by every maneuver:
+    /// (parameter, upper model, lower model; `None` where it is the nominal one).
+    pub(crate) fn coefficient_models(
+        &self,
+        theta: &DVector<f64>,
+        centred: bool,
+    ) -> Result<CoefficientModels, FitError> {
+        (0..self.params.len())
+            .filter(|&j| self.params[j].kind.is_coefficient())
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|j| {
+                let (hi, lo) = self.difference_between(theta, j, centred);
+                let at = |x: &DVector<f64>| -> Result<Option<Models>, FitError> {
+                    if x[j] == theta[j] { Ok(None) } else { Ok(Some(self.models_at(x)?)) }
+                };
+                Ok((j, at(&hi)?, at(&lo)?))
+            })
+            .collect()
+    }
+
+    /// The setups of maneuver `m`'s variational columns of the parameters
+    /// `simulated`, flown by `nominal` from its `trim` with the initial state and
+    /// inputs `flight`: each parameter's effect on the flight's setup (the
+    /// initial state through the trim and the lag history, the flown controls,
+    /// the model) as a difference of the setup, which costs no simulation.  A
+    /// parameter with no room between its bounds has no column.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn column_setups<'a>(
+        &self,
+        theta: &DVector<f64>,
+        m: usize,
+        centred: bool,
+        nominal: &'a Uh1h,
+        trim: &TrimResult,
+        flight: (&State, &SampledInputs),
+        coefficient_models: &'a CoefficientModels,
+        simulated: &[usize],
+    ) -> Result<Vec<ColumnSetup<'a>>, FitError> {
+        let (x0, inputs) = flight;
+        // The flight's setup at other parameters, with their model: the
+        // initial state and the inputs as flown.
+        let setup = |x: &DVector<f64>, model: &Uh1h| -> Result<([f64; N_STATES], SampledInputs), FitError> {
+            if std::ptr::eq(model, nominal) {
+                let (x0j, ij, _) = self.flight(nominal, trim, x, m);
+                return Ok((x0j.to_array(), ij));
+            }
+            let tj = self.trim_maneuver(model, m)?;
+            let (x0j, ij, _) = self.flight(model, &tj, x, m);
+            Ok((x0j.to_array(), ij))
+        };
+        let mut setups = Vec::new();
+        for &j in simulated {
+            let (hi, lo) = self.difference_between(theta, j, centred);
+            let span = hi[j] - lo[j];
+            if span == 0.0 {
+                // (no room between the bounds: the column stays zero)
+                continue;
+            }
+            let models = coefficient_models.iter().find(|(k, _, _)| *k == j);
+            let upper = models.and_then(|(_, mu, _)| mu.as_ref()).map_or(nominal, |mu| mu.of(m));
+            let lower = models.and_then(|(_, _, ml)| ml.as_ref()).map_or(nominal, |ml| ml.of(m));
+            let (xh, ih) = setup(&hi, upper)?;
+            let (xl, il) = if lo[j] == theta[j] { (x0.to_array(), inputs.clone()) } else { setup(&lo, lower)? };
+            let dx0: [f64; N_STATES] = std::array::from_fn(|i| (xh[i] - xl[i]) / span);
+            let shift = input_shift(&il, &ih, span);
+            // A delay's inputs vary from the nominal ones: those that
+            // differ, with the signed step (backward at the upper bound).
+            let (perturbed, mut eps) = if shift.is_none() && hi[j] == theta[j] { (il, -span) } else { (ih, span) };
+            // A coefficient's forcing: from the nominal model forward, or
+            // backward at the upper bound (one model evaluated per sample,
+            // with a negative step), or between the two sides.
+            let (upper, lower) = match (models.is_some(), lo[j] == theta[j], hi[j] == theta[j]) {
+                (false, _, _) => (None, None),
+                (true, true, _) => (Some(upper), None),
+                (true, false, true) => {
+                    eps = -span;
+                    (Some(lower), None)
+                }
+                (true, false, false) => (Some(upper), Some(lower)),
+            };
+            setups.push(ColumnSetup { param: j, hi, lo, dx0, shift, perturbed, upper, lower, eps });
+        }
+        Ok(setups)
+    }
+
     /// One zero block per maneuver, with the columns `cols[m]`.
     fn empty_blocks(&self, cols: &[Vec<usize>]) -> Vec<JacBlock> {
         cols.iter().enumerate().map(|(m, c)| self.empty_block(m, c)).collect()
     }
 
     /// Maneuver `m`'s zero block, with the columns `cols`.
-    fn empty_block(&self, m: usize, cols: &[usize]) -> JacBlock {
+    pub(crate) fn empty_block(&self, m: usize, cols: &[usize]) -> JacBlock {
         let (first_row, n_rows) = self.maneuver_rows(m);
         JacBlock { maneuver: m, first_row, cols: cols.to_vec(), j: DMatrix::zeros(n_rows, cols.len()) }
     }

@@ -123,6 +123,50 @@ fn six_seeds_of_light_and_moderate_turbulence() {
     }
 }
 
+/// The filter's variational sensitivities (the default) against finite
+/// differences of the filtered predictions (`sensitivities = "differences"`)
+/// on the shipped light-turbulence record: the same estimates within 0.05 of
+/// their standard errors (measured: 0.024 at most, `geometry.x_cg` and
+/// `lags.tau_collective`, with the likelihood the higher by 0.004; each
+/// method's fixed point is where its own Jacobian is orthogonal to the
+/// innovations, and the two Jacobians differ by their truncation), the same
+/// bounds within 1 % (measured: 0.14 %), the same intensities within 0.05 of
+/// theirs, from a tenth of the simulations (measured: 752 passes and
+/// predictions against 13440 predictions, with a tighter tolerance on det R).
+#[test]
+fn the_variational_sensitivities_give_the_differences_estimates() {
+    let record = flightdata("turbulent-flight.mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let default = std::fs::read_to_string(format!("{}/fits/specs/default.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    assert!(!default.contains("sensitivities ="), "the default spec sets the sensitivities");
+    let spec = dir.path().join("differences.toml");
+    std::fs::write(&spec, default.replacen("[fit]\n", "[fit]\nsensitivities = \"differences\"\n", 1)).unwrap();
+    let variational = fit_json(&record, &["--method", "filter-error"]);
+    let differences = fit_json(&record, &["--method", "filter-error", "--spec", spec.to_str().unwrap()]);
+    for fit in [&variational, &differences] {
+        assert_eq!(fit["converged"], true, "{}", fit["termination"]);
+    }
+    for (name, c) in variational["coefficients"].as_object().unwrap() {
+        let d = &differences["coefficients"][name];
+        let se = num(&d["std_error"]);
+        let z = (num(&c["estimate"]) - num(&d["estimate"])) / se;
+        assert!(z.abs() < 0.05, "{name}: {} against {} by differences: {z:.3} s.e.", c["estimate"], d["estimate"]);
+        let ratio = num(&c["std_error"]) / se;
+        assert!((ratio - 1.0).abs() < 0.01, "{name}: s.e. {} against {se:.4e}", c["std_error"]);
+    }
+    let (tv, td) = (
+        variational["filter"]["turbulence"].as_array().unwrap(),
+        differences["filter"]["turbulence"].as_array().unwrap(),
+    );
+    assert_eq!(tv.len(), td.len());
+    for (a, b) in tv.iter().zip(td) {
+        let z = (num(&a["sigma_ft_s"]) - num(&b["sigma_ft_s"])) / num(&b["std_error_ft_s"]);
+        assert!(z.abs() < 0.05, "{a} against {b}");
+    }
+    let (sv, sd) = (num(&variational["simulations"]), num(&differences["simulations"]));
+    assert!(sv * 10.0 < sd, "simulations: {sv} variational, {sd} by differences");
+}
+
 /// In calm air the two methods agree within their bounds (measured: within 2.2
 /// of the larger standard error), and the intensities the filter-error method
 /// finds are far below light turbulence's (at most 0.04 of it).

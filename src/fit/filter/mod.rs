@@ -33,8 +33,13 @@
 //!   σ_w by half in moderate turbulence).  A state whose diag(KC) exceeds 1 (a
 //!   gain that over-corrects) has its row of K scaled to 1 (FVSysID's `kcle1`
 //!   imposes the same bound as a constraint on the step).
-//! - **The sensitivities** are finite differences of the filtered predictions,
-//!   each with its own gain: the gain's dependence on the parameters is in them.
+//! - **The sensitivities** come from the filter's variational equations
+//!   ([`crate::dynamics::filter_variational`], [`sensitivity`]): one pass per
+//!   maneuver carries dx/dθ through the model linearised along the filtered
+//!   flight, the correction and the shaping filters, with the gain's change
+//!   ∂K/∂θ from the gains solved at each coefficient's and intensity's step.
+//!   With `sensitivities = "differences"` they are finite differences of the
+//!   filtered predictions, each with its own gain.
 //! - **The relaxation.** R is fixed within four Gauss-Newton (bounded
 //!   Levenberg-Marquardt) iterations, then estimated in closed form from the
 //!   innovations, R = diag(mean ν²) (the time-domain fit's channel weights), and
@@ -48,8 +53,7 @@
 //!   when det R changes by less than 1e-4 of itself from one estimate to the
 //!   next (with R at its estimate, ln det R is the cost less a constant, so
 //!   this is the cost's change too; FVSysID's `tolR`).  The screening before
-//!   the fit (what the record can see) is output error's; the variational
-//!   sensitivities are not used; fixed weights are refused (R is the weights).
+//!   the fit (what the record can see) is output error's; fixed weights are refused (R is the weights).
 //!   Progress reaches no observer during the relaxation (no progress bar).
 //! - **Statistics**: the Cramér-Rao bounds from the innovations' sensitivities,
 //!   with the colored-residual correction as in output error (white innovations
@@ -63,6 +67,7 @@
 
 pub mod problem;
 pub mod relax;
+pub mod sensitivity;
 
 use nalgebra::DVector;
 
@@ -98,8 +103,8 @@ impl Estimator for FilterErrorProblem {
         self.oe.residuals_of(y, theta)
     }
 
-    /// Central differences of the filtered predictions (the variational
-    /// equations are not used).
+    /// Central: the coefficients' forcing and gains from either side (or
+    /// central differences of the filtered predictions).
     fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
         self.sensitivities(theta, Difference::Central)
     }

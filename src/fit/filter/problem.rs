@@ -7,18 +7,16 @@ use std::sync::{Arc, Mutex, RwLock};
 
 use nalgebra::DVector;
 
-use crate::dynamics::gust_filter::{Gain, N_GUST, gust_mix, steady_gain};
-use crate::dynamics::integrate::Method;
-use crate::dynamics::sim::{InputSource, SimError, outputs};
+use crate::dynamics::filter_variational::{FilteredFlight, fly_filtered};
+use crate::dynamics::gust_filter::{Gain, steady_gain};
 use crate::dynamics::trim::TrimResult;
 use crate::fit::error::FitError;
 use crate::fit::jacobian::{BlockJacobian, Difference};
 use crate::fit::params::ParamKind;
 use crate::fit::problem::{OutputErrorProblem, PredictionCache, Predictions};
 use crate::fit::solver::LeastSquaresProblem;
-use crate::fit::spec::Weights;
+use crate::fit::spec::{SensitivityMethod, Weights};
 use crate::model::Uh1h;
-use crate::state::{State, StateDot};
 use crate::turbulence::{Dryden, Level};
 
 /// The filter's part of a fit: the innovations' covariance the gains take.
@@ -201,67 +199,41 @@ impl FilterErrorProblem {
         let oe = &self.oe;
         let md = &oe.maneuvers[mi];
         let gain = self.filter_gain(model, t, theta, mi)?;
-        let (mut x, inputs, opts) = oe.flight(model, t, theta, mi);
-        let n_out = oe.outputs.len();
-        let index: Vec<usize> = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
+        let (x0, inputs, opts) = oe.flight(model, t, theta, mi);
+        let (chosen, is_measured) = self.fitted_samples(mi);
         let bias = oe.output_biases(theta, mi);
-        // The samples that are measurements (rows of the fit).
+        let flight = FilteredFlight {
+            model,
+            gain: &gain,
+            x0: &x0,
+            lambda0: t.evaluation.main_rotor.lambda,
+            inputs: &inputs,
+            env: opts.env,
+            t0_s: md.t0_s,
+            dt_s: md.dt_s,
+            n: md.n,
+            chosen: &chosen,
+            measured: &md.measured,
+            is_measured: &is_measured,
+            bias: &bias,
+        };
+        fly_filtered(&flight).map_err(|source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source })
+    }
+
+    /// The fit's outputs (indices into an outputs row) and which of maneuver
+    /// `mi`'s samples are measurements (rows of the fit), per output.
+    pub fn fitted_samples(&self, mi: usize) -> (Vec<usize>, Vec<Vec<bool>>) {
+        let oe = &self.oe;
+        let md = &oe.maneuvers[mi];
+        let n_out = oe.outputs.len();
+        let chosen = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
         let mut measured = vec![vec![false; md.n]; n_out];
         for b in oe.blocks.iter().filter(|b| b.maneuver == mi) {
             for &k in &b.samples {
                 measured[b.output][k] = true;
             }
         }
-        let sim_err = |source: SimError| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
-        let mut y = vec![vec![0.0; md.n]; n_out];
-        let mut env = opts.env;
-        let mix = gust_mix();
-        let gust_of =
-            |s: &[f64; N_GUST]| -> [f64; 3] { std::array::from_fn(|g| (0..N_GUST).map(|j| mix[g][j] * s[j]).sum()) };
-        let mut shaping = [0.0f64; N_GUST];
-        let mut hint = t.evaluation.main_rotor.lambda;
-        let mut nu = vec![0.0; n_out];
-        for k in 0..md.n {
-            let tk = md.t0_s + k as f64 * md.dt_s;
-            let u = inputs.controls_at(tk);
-            env.gust_body_ft_s = gust_of(&shaping);
-            let e =
-                model.evaluate(&x, &u, &env, hint).map_err(|source| sim_err(SimError::Model { t_s: tk, source }))?;
-            hint = e.main_rotor.lambda;
-            let out = outputs(&x, &e);
-            for o in 0..n_out {
-                y[o][k] = out[index[o]] + bias[o];
-                nu[o] = if measured[o][k] { md.measured[o][k] - y[o][k] } else { 0.0 };
-            }
-            if k + 1 == md.n {
-                break;
-            }
-            // The correction.
-            for (i, s) in gain.states.iter().enumerate() {
-                let d: f64 = (0..n_out).map(|o| gain.k[(i, o)] * nu[o]).sum();
-                x[*s] += d;
-            }
-            for (s, v) in shaping.iter_mut().enumerate() {
-                *v += (0..n_out).map(|o| gain.k[(gain.states.len() + s, o)] * nu[o]).sum::<f64>();
-            }
-            env.gust_body_ft_s = gust_of(&shaping);
-            let e1 =
-                model.evaluate(&x, &u, &env, hint).map_err(|source| sim_err(SimError::Model { t_s: tk, source }))?;
-            let mut f = |ts: f64, xs: &State| -> Result<StateDot, SimError> {
-                let (xdot, lambda) = model
-                    .derivatives(xs, &inputs.controls_at(ts), &env, hint)
-                    .map_err(|source| SimError::Model { t_s: ts, source })?;
-                hint = lambda;
-                Ok(xdot)
-            };
-            x = Method::Rk4.advance(&e1.xdot, &mut f, tk, &x, md.dt_s).map_err(sim_err)?;
-            crate::dynamics::sim::check_state(&x, tk + md.dt_s).map_err(sim_err)?;
-            let prev = shaping;
-            for (r, v) in shaping.iter_mut().enumerate() {
-                *v = (0..N_GUST).map(|s| gain.gust_phi[(r, s)] * prev[s]).sum();
-            }
-        }
-        Ok(y)
+        (chosen, measured)
     }
 
     /// Maneuver `mi`'s predictions at `theta` from its trim `t` with `model`:
@@ -309,11 +281,20 @@ impl LeastSquaresProblem for FilterErrorProblem {
         self.oe.residuals_of(&y, theta)
     }
 
-    /// Finite differences of the filtered predictions, each with its own gain
-    /// (the gain's dependence on the parameters is in them); a bias enters
-    /// the innovations and with them every corrected state, and is differenced
-    /// like the rest.
+    /// By the spec's method: the filter's variational equations, one pass per
+    /// maneuver ([`Self::jacobian_filtered`]; output error's while the filter
+    /// is off), or finite differences of the filtered predictions, each with
+    /// its own gain (the gain's dependence on the parameters is in them); a
+    /// bias enters the innovations and with them every corrected state, and is
+    /// differenced like the rest.
     fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
+        if self.oe.spec.options.sensitivities == SensitivityMethod::Variational {
+            // (while the filter is off the predictions are output error's)
+            if !self.setup.is_active() {
+                return self.oe.jacobian_variational(theta, difference);
+            }
+            return self.jacobian_filtered(theta, difference);
+        }
         let base = match difference {
             Difference::Forward => Some(self.predictions(theta)?),
             Difference::Central => None,

@@ -19,8 +19,8 @@
 //!                         # pass per maneuver through the variational equations;
 //!                         # "differences": one simulation per parameter and
 //!                         # maneuver (forward in the iterations, two, central,
-//!                         # in the statistics).  The filter-error method
-//!                         # differences its filtered predictions either way
+//!                         # in the statistics); the filter-error method's
+//!                         # through its filter, alike
 //! domain = "time"         # "frequency": match the model's responses to the
 //!                         # record's sweeps (cost J; see crate::freq::fit; the
 //!                         # free coefficients, bounds and ties are used, the
