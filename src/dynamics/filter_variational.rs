@@ -556,13 +556,24 @@ mod tests {
     #[test]
     fn columns_match_central_differences_of_the_filtered_prediction() {
         for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
-            columns_match_at(&req);
+            columns_match_at(&req, &Coefficients::baseline().unwrap());
         }
     }
 
-    fn columns_match_at(req: &TrimRequest) {
-        let base = Coefficients::baseline().unwrap();
-        let model = Uh1h::from_coeffs(&base).unwrap();
+    /// The same with the rotor's structure extensions on: the filter corrects
+    /// their states too, and the pass propagates them (the 19-state pass).
+    #[test]
+    fn columns_match_with_the_rotor_extensions() {
+        let s = crate::coeffs::Structure { tau_flap_s: Some(0.1), tau_inflow_s: Some(0.08), delay_s: None };
+        let base = Coefficients::baseline().unwrap().with_structure(s).unwrap();
+        assert!(Uh1h::from_coeffs(&base).unwrap().has_rotor_states());
+        for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
+            columns_match_at(&req, &base);
+        }
+    }
+
+    fn columns_match_at(req: &TrimRequest, base: &Coefficients) {
+        let model = Uh1h::from_coeffs(base).unwrap();
         let t = trim(&model, req).unwrap();
         let inputs = doublet(&t);
         let lambda = t.evaluation.main_rotor.lambda;
