@@ -7,8 +7,17 @@
 //! 20 frequencies (log-spaced over the band), `√W_γ · Δ|H|_dB` and
 //! `√(W_γ W_p) · Δ∠H_deg` (the phase difference wrapped to ±180°), so that the
 //! sum of squares is the sum of the responses' J (with n_ω = 20 the factor
-//! 20/n_ω is one).  The flight's values at those frequencies are interpolated
-//! once.  The model's ([`FrequencyModel`]):
+//! 20/n_ω is one).  A frequency whose nearest analysed one is flagged (the
+//! secondary inputs move with the swept one there) or beyond the model's
+//! linear range at the sweep's amplitude (flown and linearised apart by more
+//! than 1.5 dB or 10°: there the identified response depends on the inputs'
+//! spectra, which the flown model's own tracking feedback changes) is left
+//! out, its residuals zero; J is then 20 times the mean over the frequencies
+//! fitted, and s² below counts only those.  Measured on the sweep record and
+//! seeds 5-7 of its plan: RMS (estimate − truth)/s.e. 1.71/1.72/2.12/1.30 with
+//! them, 1.14/1.22/1.40/1.15 without, `geometry.l_H` +2.4/+3.3/+4.6/+3.7 →
+//! +1.9/+2.8/+3.0/+3.1 and `tail_rotor.T4`'s −3.6 on seed 6 → −1.2.  The
+//! flight's values at those frequencies are interpolated once.  The model's ([`FrequencyModel`]):
 //! - `flown` (the default): the model flown through each recorded sweep and
 //!   identified by the same pipeline as the flight ([`super::sweep::fly`]), so
 //!   that what the identification does to a response (its windows' leakage, a
@@ -24,7 +33,7 @@
 //! The spread of the estimates comes from the frequency-domain information
 //! (Tischler & Remple ch. 11, the Cramér-Rao bounds of CIFER's cost): the
 //! covariance is s² (SᵀS)⁻¹, S the sensitivities of the weighted residuals and
-//! s² = J_total / (n − p) the residual variance per point.  The cost's 20 points
+//! s² = Σr² / (n − p) the residual variance per point fitted.  The cost's 20 points
 //! come from a smoothed, composite estimate and are not independent: the bounds
 //! are a guide to what the sweeps pin and what they leave loose, not calibrated
 //! intervals.
@@ -66,8 +75,10 @@ pub struct Target {
     pub f_hz: Vec<f64>,
     pub mag_db: Vec<f64>,
     pub phase_deg: Vec<f64>,
-    /// √W_γ at each frequency.
+    /// √W_γ at each frequency; 0 where the flight's estimate is left out.
     pub weight: Vec<f64>,
+    /// The frequencies it fits (those of `f_hz` whose weight is not 0).
+    pub used: usize,
 }
 
 /// The fit's problem.
@@ -191,6 +202,27 @@ impl FrequencyProblem {
                 .ok_or_else(|| bad(format!("sweep `{}` has no {}", p.maneuver, p.output)))?;
             let f = crate::freq::log_grid(p.f_hz[a], p.f_hz[b], N_COST);
             let at = |v: &[f64], x: f64| interp(&p.f_hz[a..=b], &v[a..=b], x);
+            // Left out: a cost frequency whose nearest analysed one is flagged
+            // (the secondary inputs move with the swept one there: the
+            // conditioned estimate cannot tell them apart) or beyond the
+            // model's linear range at the sweep's amplitude (there the
+            // identified response depends on the inputs' spectra, which the
+            // flown model's feedback changes).
+            let left_out = |x: f64| {
+                let near =
+                    (a..=b).min_by(|&i, &j| (p.f_hz[i] - x).abs().total_cmp(&(p.f_hz[j] - x).abs())).unwrap_or(a);
+                p.flagged.get(near).copied().unwrap_or(false) || p.nonlinear.get(near).copied().unwrap_or(false)
+            };
+            let weight: Vec<f64> = f
+                .iter()
+                .map(|&x| if left_out(x) { 0.0 } else { coherence_weight(at(&p.coherence, x).max(COHERENT)).sqrt() })
+                .collect();
+            let used = weight.iter().filter(|w| **w > 0.0).count();
+            if used == 0 {
+                // (the whole band flagged or beyond the linear range: said by
+                // the analysis' warnings)
+                continue;
+            }
             targets.push(Target {
                 label: format!("{} {}/{}", p.maneuver, p.output.name(), p.input.name()),
                 pair: k,
@@ -199,7 +231,8 @@ impl FrequencyProblem {
                 band: (a, b),
                 mag_db: f.iter().map(|&x| at(&p.mag_db, x)).collect(),
                 phase_deg: f.iter().map(|&x| at(&p.phase_deg, x)).collect(),
-                weight: f.iter().map(|&x| coherence_weight(at(&p.coherence, x).max(COHERENT)).sqrt()).collect(),
+                weight,
+                used,
                 f_hz: f,
             });
         }
@@ -321,9 +354,20 @@ impl FrequencyProblem {
         Ok(self.costs_of(&self.residuals(theta)?))
     }
 
-    /// Each target's J from the problem's residuals `r`.
+    /// Each target's J from the problem's residuals `r` (CIFER's mean over the
+    /// frequencies it fits, times 20).
     pub fn costs_of(&self, r: &DVector<f64>) -> Vec<f64> {
-        (0..self.targets.len()).map(|k| r.rows(2 * N_COST * k, 2 * N_COST).norm_squared()).collect()
+        (0..self.targets.len())
+            .map(|k| {
+                let t = &self.targets[k];
+                r.rows(2 * N_COST * k, 2 * N_COST).norm_squared() * N_COST as f64 / t.used.max(1) as f64
+            })
+            .collect()
+    }
+
+    /// The residuals that count: 2 per frequency fitted.
+    pub fn n_used(&self) -> usize {
+        self.targets.iter().map(|t| 2 * t.used).sum()
     }
 
     /// The number of residuals: 2 × 20 per target.
@@ -426,6 +470,9 @@ pub struct FrequencyFit {
     pub std_error: Vec<f64>,
     /// Each target: label, J at the start, J at the estimate.
     pub costs: Vec<(String, f64, f64)>,
+    /// Each target's cost frequencies fitted, of [`N_COST`] (the others
+    /// flagged or beyond the linear range).
+    pub fitted: Vec<usize>,
     pub outcome: Outcome,
     pub iterations: u64,
     pub coefficients: Coefficients,
@@ -535,8 +582,9 @@ impl FrequencyFit {
             "cost_j_after": num(j1),
             "coefficients": coefficients,
             "compat": self.compat.as_ref().map(|c| c.to_json()),
-            "responses": self.costs.iter().map(|(l, b, a)| serde_json::json!({
+            "responses": self.costs.iter().zip(&self.fitted).map(|((l, b, a), n)| serde_json::json!({
                 "response": l, "cost_j_before": num(*b), "cost_j_after": num(*a),
+                "frequencies_fitted": n, "frequencies": N_COST,
             })).collect::<Vec<_>>(),
         })
     }
@@ -563,9 +611,11 @@ pub fn fit_frequency(
     let s = problem.sensitivities(&theta, Difference::Central)?;
     let jm = &s.blocks[0].j;
     let info = jm.transpose() * jm;
-    let n = rows as f64;
+    // (the residual variance over the frequencies fitted: those left out are
+    // zero rows)
+    let n = problem.n_used() as f64;
     let p = problem.names.len() as f64;
-    let s2 = after.iter().sum::<f64>() / (n - p).max(1.0);
+    let s2 = problem.residuals(&theta)?.norm_squared() / (n - p).max(1.0);
     let cov = spd_inverse(&info) * s2;
     Ok(FrequencyFit {
         names: problem.names.clone(),
@@ -581,6 +631,7 @@ pub fn fit_frequency(
             .zip(before.iter().zip(&after))
             .map(|(t, (b, a))| (t.label.clone(), *b, *a))
             .collect(),
+        fitted: problem.targets.iter().map(|t| t.used).collect(),
         outcome,
         iterations,
         coefficients: problem.coefficients_at(&theta)?,

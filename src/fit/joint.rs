@@ -305,6 +305,7 @@ impl FrequencyTerm {
                 .zip(before.iter().zip(&after))
                 .map(|(t, (b, a))| (t.label.clone(), *b, *a))
                 .collect(),
+            fitted: self.problem.targets.iter().map(|t| t.used).collect(),
         })
     }
 }

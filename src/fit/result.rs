@@ -616,11 +616,25 @@ impl FitResult {
             })),
             "frequency": self.frequency.as_ref().map(|f| {
                 let (j0, j1) = f.totals();
+                let responses: Vec<serde_json::Value> = f
+                    .costs
+                    .iter()
+                    .zip(&f.fitted)
+                    .map(|((l, b, a), n)| {
+                        let mut r = serde_json::Map::new();
+                        r.insert("response".into(), json!(l));
+                        r.insert("cost_j_before".into(), num(*b));
+                        r.insert("cost_j_after".into(), num(*a));
+                        r.insert("frequencies_fitted".into(), json!(n));
+                        r.insert("frequencies".into(), json!(crate::freq::metrics::N_COST));
+                        serde_json::Value::Object(r)
+                    })
+                    .collect();
                 json!({
                     "sweeps_record": f.record, "frequency_weight": f.share, "emphasis": num(f.emphasis),
                     "share_at_estimate": num(f.share_at_estimate),
                     "cost_j_before": num(j0), "cost_j_after": num(j1),
-                    "responses": f.costs.iter().map(|(l, b, a)| json!({"response": l, "cost_j_before": num(*b), "cost_j_after": num(*a)})).collect::<Vec<_>>(),
+                    "responses": responses,
                 })
             }),
         })

@@ -88,6 +88,9 @@ pub struct FrequencyRows {
     pub model: FrequencyModel,
     /// Each response: label, J at the start, J at the estimate.
     pub costs: Vec<(String, f64, f64)>,
+    /// Each response's cost frequencies fitted, of 20 (the others flagged or
+    /// beyond the linear range).
+    pub fitted: Vec<usize>,
 }
 
 impl FrequencyRows {

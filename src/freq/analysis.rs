@@ -210,8 +210,8 @@ fn flag_warning(pairs: &[&Pair]) -> Option<String> {
     Some(format!(
         "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) {} moves with the controls its responses are \
          conditioned on ({}; input coherence up to {:.2}, above {}): there the conditioned estimates cannot tell \
-         the inputs apart and are not to be trusted (cost J, bandwidth and the frequency-domain fit still take \
-         them; `flagged` in --json)",
+         the inputs apart and are not to be trusted (the frequency-domain fit leaves them out; cost J and the \
+         bandwidth still take them; `flagged` in --json)",
         first.maneuver,
         first.f_hz[lo],
         first.f_hz[hi],
@@ -244,7 +244,8 @@ fn nonlinear_warning(pairs: &[&Pair]) -> Option<String> {
          the flight is departs from its own linearisation by up to {:.1} dB and {:.0} deg (more than {} dB or {} \
          deg): there the identified response is not the linear one (the model's nonlinearity at this sweep's \
          amplitude, or where also flagged the correlated inputs), so a linearised model's cost J and bandwidth \
-         there compare unlike things; the flown model's do not (`nonlinear` in --json)",
+         there compare unlike things; the flown model's less so, and the frequency-domain fit leaves them out \
+         (`nonlinear` in --json)",
         first.maneuver,
         first.f_hz[lo],
         first.f_hz[hi],

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use crate::freq::analysis::{Analysis, Pair};
-use crate::freq::metrics::Bandwidth;
+use crate::freq::metrics::{Bandwidth, N_COST};
 
 /// The file name of a pair's Bode plot.
 pub fn plot_name(p: &Pair) -> String {
@@ -68,11 +68,16 @@ pub fn fit_markdown(
     let _ = writeln!(
         s,
         "\nJ as the fit measures it (the model's responses conditioned on the flight's inputs alone):\n\n\
-         | response | J start | J fitted |\n|---|---:|---:|"
+         | response | J start | J fitted | frequencies fitted |\n|---|---:|---:|---:|"
     );
-    for (l, b, a) in &fit.costs {
-        let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} |");
+    for ((l, b, a), n) in fit.costs.iter().zip(&fit.fitted) {
+        let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} | {n} of {N_COST} |");
     }
+    let _ = writeln!(
+        s,
+        "\nThe frequencies a response leaves out are those flagged (its inputs correlated) or beyond the model's \
+         linear range at the sweep's amplitude; J is the mean over those fitted, times 20."
+    );
     let _ = writeln!(s, "\n## The fitted set's responses\n");
     let body = markdown(after);
     // (its own title line dropped)
@@ -103,10 +108,10 @@ pub fn both_markdown(
     let _ = writeln!(
         s,
         "J as the fit measures it (the model's responses conditioned on the flight's inputs alone):\n\n\
-         | response | J start | J fitted |\n|---|---:|---:|"
+         | response | J start | J fitted | frequencies fitted |\n|---|---:|---:|---:|"
     );
-    for (l, b, a) in &rows.costs {
-        let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} |");
+    for ((l, b, a), n) in rows.costs.iter().zip(&rows.fitted) {
+        let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} | {n} of {N_COST} |");
     }
     let _ = writeln!(s, "\n## The fitted set's responses\n");
     let body = markdown(after);

@@ -350,9 +350,9 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
             j1
         );
         let _ = writeln!(s);
-        let _ = writeln!(s, "| response | J start | J fitted |\n|---|---:|---:|");
-        for (l, b, a) in &f.costs {
-            let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} |");
+        let _ = writeln!(s, "| response | J start | J fitted | frequencies fitted |\n|---|---:|---:|---:|");
+        for ((l, b, a), n) in f.costs.iter().zip(&f.fitted) {
+            let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} | {n} of {} |", crate::freq::metrics::N_COST);
         }
         let _ = writeln!(s);
     }

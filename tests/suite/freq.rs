@@ -346,10 +346,25 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
         );
         z2 += z * z;
     }
-    // (measured: RMS 1.7; the cost's frequencies are not independent, so the
+    // (measured: RMS 1.14 with the flagged and nonlinear frequencies left out,
+    // 1.71 with them; the cost's frequencies are not independent, so the
     // bounds run a little narrow)
     let rms = (z2 / coefficients.len() as f64).sqrt();
     assert!(rms < 2.2, "RMS of (estimate - truth)/s.e. {rms:.2}");
+    // Each response says how many of its 20 frequencies it fits; the hover
+    // pedal sweep's yaw responses, flagged and beyond the linear range over
+    // most of their band, leave most out (measured: 6 and 3; the others 10-20).
+    let responses = v["responses"].as_array().unwrap();
+    assert_eq!(responses.len(), 14);
+    let fitted: Vec<u64> = responses.iter().map(|r| r["frequencies_fitted"].as_u64().unwrap()).collect();
+    assert!(responses.iter().all(|r| r["frequencies"] == 20), "{responses:?}");
+    assert!(fitted.iter().all(|&n| (1..=20).contains(&n)), "{fitted:?}");
+    let yaw: Vec<u64> = responses
+        .iter()
+        .filter(|r| r["response"].as_str().unwrap().starts_with("m03-hover-pedal-sweep"))
+        .map(|r| r["frequencies_fitted"].as_u64().unwrap())
+        .collect();
+    assert!(yaw.len() == 2 && yaw.iter().all(|&n| n <= 10), "{responses:?}");
     let set = uh1h_fit::coeffs::Coefficients::load(&fits.join("ffit.toml")).unwrap();
     let prov = set.extra("provenance").unwrap();
     assert_eq!(prov["domain"].as_str(), Some("frequency"));
