@@ -33,10 +33,17 @@
 //! The spread of the estimates comes from the frequency-domain information
 //! (Tischler & Remple ch. 11, the Cramér-Rao bounds of CIFER's cost): the
 //! covariance is s² (SᵀS)⁻¹, S the sensitivities of the weighted residuals and
-//! s² = Σr² / (n − p) the residual variance per point fitted.  The cost's 20 points
-//! come from a smoothed, composite estimate and are not independent: the bounds
-//! are a guide to what the sweeps pin and what they leave loose, not calibrated
-//! intervals.
+//! s² = Σr² / (n − p) the residual variance per point fitted
+//! (`std_error_cramer_rao`).  The cost's 20 points come from a smoothed,
+//! composite estimate and are not independent, which that bound takes them to
+//! be: the standard errors reported are the larger of it and the sandwich
+//! (SᵀS)⁻¹ B (SᵀS)⁻¹, B the scores of each frequency (Σ r ∂r/∂θ over its
+//! magnitude and phase rows) with the Bartlett-weighted products of
+//! neighbours up to [`SCORE_LAG_POINTS`] apart, as the fit in both domains
+//! takes its frequency rows'.  Measured on the sweep record and seeds 5-7 of
+//! its plan: RMS (estimate − truth)/s.e. 1.14/1.22/1.40/1.15 → 1.01/0.82/1.06/
+//! 0.87, every coefficient within 2.2 (`geometry.l_H`, +3.1 on seed 7 with the
+//! information's bound), the bounds 1.0-1.8 times the information's.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -61,6 +68,12 @@ use rayon::prelude::*;
 
 /// A model's response at a target's frequencies: magnitude (dB), phase (deg).
 type Curve = (Vec<f64>, Vec<f64>);
+
+/// Neighbouring frequencies of a response whose scores the sandwich's B
+/// correlates (Bartlett weights): over 20 points log-spaced across a band of about
+/// a decade, three neighbours span about 0.1 Hz at 0.3 Hz and 0.8 Hz at 2 Hz,
+/// the resolution of the composite's longest and shortest Hann windows there.
+pub const SCORE_LAG_POINTS: usize = 3;
 
 /// One response the fit matches: where, and the flight's values there.
 #[derive(Debug, Clone)]
@@ -365,6 +378,47 @@ impl FrequencyProblem {
             .collect()
     }
 
+    /// The frequency rows' part of the sandwich's B (see the module): the score
+    /// of each of a response's frequencies, g_i = Σ w²·r·∂y/∂θ over its magnitude
+    /// and phase rows, with the Bartlett-weighted products of neighbours up to
+    /// [`SCORE_LAG_POINTS`] apart, as the time rows' are over their lag window:
+    /// the points come from smoothed spectra, and neighbours share their errors.
+    /// `entries` are the rows' sensitivities, numbered from `first_row`.
+    pub fn score_covariance(
+        &self,
+        entries: &[(usize, usize, f64)],
+        w: &DVector<f64>,
+        r: &DVector<f64>,
+        first_row: usize,
+        n_params: usize,
+    ) -> DMatrix<f64> {
+        let n_points = crate::freq::metrics::N_COST;
+        let n_targets = self.targets.len();
+        // g[target][point] as a dense vector over the parameters.
+        let mut g = vec![DVector::<f64>::zeros(n_params); n_targets * n_points];
+        for &(row, p, d) in entries {
+            let local = row - first_row;
+            let (t, within) = (local / (2 * n_points), local % (2 * n_points));
+            if t >= n_targets {
+                continue;
+            }
+            g[t * n_points + within % n_points][p] += w[row] * w[row] * r[row] * d;
+        }
+        let mut b = DMatrix::<f64>::zeros(n_params, n_params);
+        for t in 0..n_targets {
+            let pts = &g[t * n_points..(t + 1) * n_points];
+            for i in 0..n_points {
+                b += &pts[i] * pts[i].transpose();
+                for lag in (1..=SCORE_LAG_POINTS).take_while(|l| i + l < n_points) {
+                    let c = 1.0 - lag as f64 / (SCORE_LAG_POINTS as f64 + 1.0);
+                    let x = &pts[i] * pts[i + lag].transpose();
+                    b += c * (&x + x.transpose());
+                }
+            }
+        }
+        b
+    }
+
     /// The residuals that count: 2 per frequency fitted.
     pub fn n_used(&self) -> usize {
         self.targets.iter().map(|t| 2 * t.used).sum()
@@ -466,8 +520,10 @@ pub struct FrequencyFit {
     pub names: Vec<String>,
     pub initial: Vec<f64>,
     pub estimate: Vec<f64>,
-    /// Standard errors from the frequency-domain information (see the module).
+    /// Standard errors (see the module): the larger of the sandwich's and the
+    /// frequency-domain information's, `std_error_cramer_rao`.
     pub std_error: Vec<f64>,
+    pub std_error_cramer_rao: Vec<f64>,
     /// Each target: label, J at the start, J at the estimate.
     pub costs: Vec<(String, f64, f64)>,
     /// Each target's cost frequencies fitted, of [`N_COST`] (the others
@@ -537,7 +593,9 @@ impl FrequencyFit {
                             baseline: self.initial[k],
                             estimate: self.estimate[k],
                             std_error: se.is_finite().then_some(se),
-                            std_error_cramer_rao: None,
+                            std_error_cramer_rao: self.std_error_cramer_rao[k]
+                                .is_finite()
+                                .then_some(self.std_error_cramer_rao[k]),
                             status: None,
                         },
                     )
@@ -566,6 +624,7 @@ impl FrequencyFit {
                         "baseline": num(self.initial[k]),
                         "estimate": num(self.estimate[k]),
                         "std_error": num(self.std_error[k]),
+                        "std_error_cramer_rao": num(self.std_error_cramer_rao[k]),
                         "percent_change": num(change),
                         "unit": crate::coeffs::unit_of(&self.names[k]).unwrap_or(""),
                     }),
@@ -615,14 +674,29 @@ pub fn fit_frequency(
     // zero rows)
     let n = problem.n_used() as f64;
     let p = problem.names.len() as f64;
-    let s2 = problem.residuals(&theta)?.norm_squared() / (n - p).max(1.0);
-    let cov = spd_inverse(&info) * s2;
+    let r = problem.residuals(&theta)?;
+    let s2 = r.norm_squared() / (n - p).max(1.0);
+    let inv = spd_inverse(&info);
+    let cov = &inv * s2;
+    // The sandwich (the joint fit's frequency rows' B): the cost's points come
+    // from smoothed composite spectra, and neighbours share their errors, which
+    // s² (SᵀS)⁻¹ takes as independent; the bound is the larger of the two.
+    let entries: Vec<(usize, usize, f64)> = (0..jm.nrows())
+        .flat_map(|i| (0..jm.ncols()).map(move |k| (i, k)))
+        .filter(|&(i, k)| jm[(i, k)] != 0.0)
+        .map(|(i, k)| (i, k, jm[(i, k)]))
+        .collect();
+    let meat = problem.score_covariance(&entries, &DVector::from_element(r.len(), 1.0), &r, 0, jm.ncols());
+    let sandwich = &inv * meat * &inv;
     Ok(FrequencyFit {
         names: problem.names.clone(),
         initial: theta0.iter().copied().collect(),
         estimate: theta.iter().copied().collect(),
         // (no information: unknown, not zero)
         std_error: (0..problem.names.len())
+            .map(|k| if cov[(k, k)] >= 0.0 { cov[(k, k)].max(sandwich[(k, k)]).sqrt() } else { f64::NAN })
+            .collect(),
+        std_error_cramer_rao: (0..problem.names.len())
             .map(|k| if cov[(k, k)] >= 0.0 { cov[(k, k)].sqrt() } else { f64::NAN })
             .collect(),
         costs: problem

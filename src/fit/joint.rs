@@ -106,11 +106,8 @@ impl Sweeps {
     }
 }
 
-/// Neighbouring frequencies of a response whose scores the sandwich's B
-/// correlates (Bartlett weights): over 20 points log-spaced across a band of about
-/// a decade, three neighbours span about 0.1 Hz at 0.3 Hz and 0.8 Hz at 2 Hz,
-/// the resolution of the composite's longest and shortest Hann windows there.
-pub const SCORE_LAG_POINTS: usize = 3;
+/// (see [`crate::fit::frequency::SCORE_LAG_POINTS`])
+pub use crate::fit::frequency::SCORE_LAG_POINTS;
 
 /// The frequency rows of a fit in both domains.
 #[derive(Debug)]
@@ -247,12 +244,8 @@ impl FrequencyTerm {
         Ok(out)
     }
 
-    /// The frequency rows' part of the sandwich's B (see the module): the score
-    /// of each of a response's frequencies, g_i = Σ w²·r·∂y/∂θ over its magnitude
-    /// and phase rows, with the Bartlett-weighted products of neighbours up to
-    /// [`SCORE_LAG_POINTS`] apart, as the time rows' are over their lag window:
-    /// the points come from smoothed spectra, and neighbours share their errors.
-    /// `entries` are the rows' sensitivities, numbered from `first_row`.
+    /// The frequency rows' part of the sandwich's B: the problem's
+    /// ([`FrequencyProblem::score_covariance`]).
     pub fn score_covariance(
         &self,
         entries: &[(usize, usize, f64)],
@@ -261,31 +254,7 @@ impl FrequencyTerm {
         first_row: usize,
         n_params: usize,
     ) -> DMatrix<f64> {
-        let n_points = crate::freq::metrics::N_COST;
-        let n_targets = self.problem.targets.len();
-        // g[target][point] as a dense vector over the parameters.
-        let mut g = vec![DVector::<f64>::zeros(n_params); n_targets * n_points];
-        for &(row, p, d) in entries {
-            let local = row - first_row;
-            let (t, within) = (local / (2 * n_points), local % (2 * n_points));
-            if t >= n_targets {
-                continue;
-            }
-            g[t * n_points + within % n_points][p] += w[row] * w[row] * r[row] * d;
-        }
-        let mut b = DMatrix::<f64>::zeros(n_params, n_params);
-        for t in 0..n_targets {
-            let pts = &g[t * n_points..(t + 1) * n_points];
-            for i in 0..n_points {
-                b += &pts[i] * pts[i].transpose();
-                for lag in (1..=SCORE_LAG_POINTS).take_while(|l| i + l < n_points) {
-                    let c = 1.0 - lag as f64 / (SCORE_LAG_POINTS as f64 + 1.0);
-                    let x = &pts[i] * pts[i + lag].transpose();
-                    b += c * (&x + x.transpose());
-                }
-            }
-        }
-        b
+        self.problem.score_covariance(entries, w, r, first_row, n_params)
     }
 
     /// A summary of the rows at the start and at the estimate.

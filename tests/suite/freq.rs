@@ -346,11 +346,16 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
         );
         z2 += z * z;
     }
-    // (measured: RMS 1.14 with the flagged and nonlinear frequencies left out,
-    // 1.71 with them; the cost's frequencies are not independent, so the
-    // bounds run a little narrow)
+    // (measured: RMS 1.01 with the sandwich's bounds, 1.14 with the
+    // information's alone, 1.71 with the flagged and nonlinear frequencies as
+    // well; the bounds neither below the information's nor so wide that the
+    // estimates hug the truth)
     let rms = (z2 / coefficients.len() as f64).sqrt();
-    assert!(rms < 2.2, "RMS of (estimate - truth)/s.e. {rms:.2}");
+    assert!((0.5..1.6).contains(&rms), "RMS of (estimate - truth)/s.e. {rms:.2}");
+    for (name, c) in coefficients {
+        let (se, cr) = (num(&c["std_error"]), num(&c["std_error_cramer_rao"]));
+        assert!(se >= cr && se <= 3.0 * cr, "{name}: s.e. {se:.3e} against the information's {cr:.3e}");
+    }
     // Each response says how many of its 20 frequencies it fits; the hover
     // pedal sweep's yaw responses, flagged and beyond the linear range over
     // most of their band, leave most out (measured: 6 and 3; the others 10-20).
