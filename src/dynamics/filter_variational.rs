@@ -225,6 +225,9 @@ pub fn filtered_sensitivities(
             "the filtered variational pass flies input delays in the sampled inputs, not the model".into(),
         ));
     }
+    if f.n == 0 {
+        return Err(SimError::Setup("a filtered flight of no samples".into()));
+    }
     if let Some(c) = columns.iter().find(|c| !(c.column.eps != 0.0 && c.column.eps.is_finite())) {
         return Err(SimError::Setup(format!("sensitivity column with step {}", c.column.eps)));
     }
@@ -525,27 +528,8 @@ mod tests {
     use crate::dynamics::gust_filter::steady_gain;
     use crate::dynamics::sim::{SimOptions, simulate_outputs};
     use crate::dynamics::trim::{TrimRequest, trim};
+    use crate::dynamics::variational::tests::doublet;
     use crate::record::channels::Channel;
-
-    /// A lateral-cyclic doublet about the trim, 3 s at 0.01 s, with the control
-    /// sensors' noise.
-    fn doublet(t: &crate::dynamics::trim::TrimResult) -> SampledInputs {
-        let mut rng = crate::rng::Rng::new(11);
-        let samples = (0..=300)
-            .map(|k| {
-                let trim = t.controls.to_array();
-                let mut c = Controls::from_array(std::array::from_fn(|i| trim[i] + 0.005 * rng.normal()));
-                let ts = k as f64 * 0.01;
-                if (0.5..1.0).contains(&ts) {
-                    c.lat_cyclic_in += 0.5;
-                } else if (1.0..1.5).contains(&ts) {
-                    c.lat_cyclic_in -= 0.5;
-                }
-                c
-            })
-            .collect();
-        SampledInputs::new(0.0, 0.01, samples)
-    }
 
     /// Every column kind (an initial state, a control offset, a delay, a
     /// coefficient forward and centred, a bias, a gain's change with a

@@ -803,7 +803,7 @@ fn propagate<const N: usize>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::coeffs::Coefficients;
     use crate::dynamics::sim::simulate_outputs;
@@ -819,7 +819,7 @@ mod tests {
     /// A lateral-cyclic doublet about the trim, 3 s at 0.01 s, with the control
     /// sensors' noise (0.005 in on every control): what a flown record's inputs
     /// hold, and what makes a lag constant's forcing move from sample to sample.
-    fn doublet(t: &crate::dynamics::trim::TrimResult) -> SampledInputs {
+    pub(crate) fn doublet(t: &crate::dynamics::trim::TrimResult) -> SampledInputs {
         let mut rng = crate::rng::Rng::new(7);
         let samples = (0..=300)
             .map(|k| {

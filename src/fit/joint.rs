@@ -29,7 +29,7 @@
 
 use std::sync::Mutex;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::error::FitError;
 use super::estimator::{Estimator, ExtraScores};
@@ -244,19 +244,6 @@ impl FrequencyTerm {
         Ok(out)
     }
 
-    /// The frequency rows' part of the sandwich's B: the problem's
-    /// ([`FrequencyProblem::score_covariance`]).
-    pub fn score_covariance(
-        &self,
-        entries: &[(usize, usize, f64)],
-        w: &DVector<f64>,
-        r: &DVector<f64>,
-        first_row: usize,
-        n_params: usize,
-    ) -> DMatrix<f64> {
-        self.problem.score_covariance(entries, w, r, first_row, n_params)
-    }
-
     /// A summary of the rows at the start and at the estimate.
     pub fn summary(&self, theta_start: &DVector<f64>, theta: &DVector<f64>) -> Result<FrequencyRows, FitError> {
         let (before, after) = (self.costs(theta_start)?, self.costs(theta)?);
@@ -425,7 +412,7 @@ impl Estimator for JointProblem {
     fn extra_scores(&self, jac: &BlockJacobian, w: &DVector<f64>, r: &DVector<f64>) -> Option<ExtraScores> {
         let first_row = self.frequency_first_row();
         let entries: Vec<(usize, usize, f64)> = jac.priors.iter().copied().filter(|e| e.0 >= first_row).collect();
-        let meat = self.frequency.score_covariance(&entries, w, r, first_row, jac.n_params);
+        let meat = self.frequency.problem.score_covariance(&entries, w, r, first_row, jac.n_params);
         Some(ExtraScores { first_row, meat })
     }
 

@@ -352,10 +352,13 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     // estimates hug the truth)
     let rms = (z2 / coefficients.len() as f64).sqrt();
     assert!((0.5..1.6).contains(&rms), "RMS of (estimate - truth)/s.e. {rms:.2}");
-    for (name, c) in coefficients {
-        let (se, cr) = (num(&c["std_error"]), num(&c["std_error_cramer_rao"]));
-        assert!(se >= cr && se <= 3.0 * cr, "{name}: s.e. {se:.3e} against the information's {cr:.3e}");
-    }
+    // The sandwich widens the bounds where neighbouring frequencies share
+    // their errors (measured: l_H 1.40, tau_control_axis 1.45 times the
+    // information's), and not without bound.
+    let ratios: Vec<f64> =
+        coefficients.values().map(|c| num(&c["std_error"]) / num(&c["std_error_cramer_rao"])).collect();
+    assert!(ratios.iter().all(|r| (1.0..=3.0).contains(r)), "{ratios:?}");
+    assert!(ratios.iter().any(|r| *r > 1.2), "{ratios:?}");
     // Each response says how many of its 20 frequencies it fits; the hover
     // pedal sweep's yaw responses, flagged and beyond the linear range over
     // most of their band, leave most out (measured: 6 and 3; the others 10-20).
