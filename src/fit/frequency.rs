@@ -107,6 +107,9 @@ pub struct FrequencyProblem {
     pub upper: DVector<f64>,
     pub initial: DVector<f64>,
     pub targets: Vec<Target>,
+    /// The on-axis responses whose every cost frequency is flagged or beyond
+    /// the linear range: not fitted (their labels).
+    pub left_out: Vec<String>,
     pub path: FrequencyModel,
     /// The sweeps on the analysis base, and the controls each is conditioned on.
     pub sweeps: Vec<(SweepData, Vec<usize>)>,
@@ -188,6 +191,7 @@ impl FrequencyProblem {
             ties.push(t);
         }
         let mut targets = Vec::new();
+        let mut dropped = Vec::new();
         let mut sweeps: Vec<(SweepData, Vec<usize>)> = Vec::new();
         for (k, p) in analysis.pairs.iter().enumerate() {
             if !p.on_axis {
@@ -232,8 +236,9 @@ impl FrequencyProblem {
                 .collect();
             let used = weight.iter().filter(|w| **w > 0.0).count();
             if used == 0 {
-                // (the whole band flagged or beyond the linear range: said by
-                // the analysis' warnings)
+                // (the whole band flagged or beyond the linear range: said in
+                // the fit's JSON and report, and by the analysis' warnings)
+                dropped.push(format!("{} {}/{}", p.maneuver, p.output.name(), p.input.name()));
                 continue;
             }
             targets.push(Target {
@@ -274,6 +279,7 @@ impl FrequencyProblem {
             upper: DVector::from_vec(hi),
             initial: DVector::from_vec(x0),
             targets,
+            left_out: dropped,
             path: spec.options.frequency_model,
             sweeps,
             last: LastResiduals::default(),
@@ -529,6 +535,8 @@ pub struct FrequencyFit {
     /// Each target's cost frequencies fitted, of [`N_COST`] (the others
     /// flagged or beyond the linear range).
     pub fitted: Vec<usize>,
+    /// The on-axis responses left out whole (see [`FrequencyProblem::left_out`]).
+    pub left_out: Vec<String>,
     pub outcome: Outcome,
     pub iterations: u64,
     pub coefficients: Coefficients,
@@ -645,6 +653,7 @@ impl FrequencyFit {
                 "response": l, "cost_j_before": num(*b), "cost_j_after": num(*a),
                 "frequencies_fitted": n, "frequencies": N_COST,
             })).collect::<Vec<_>>(),
+            "responses_left_out": self.left_out,
         })
     }
 }
@@ -706,6 +715,7 @@ pub fn fit_frequency(
             .map(|(t, (b, a))| (t.label.clone(), *b, *a))
             .collect(),
         fitted: problem.targets.iter().map(|t| t.used).collect(),
+        left_out: problem.left_out.clone(),
         outcome,
         iterations,
         coefficients: problem.coefficients_at(&theta)?,

@@ -262,6 +262,7 @@ impl FrequencyTerm {
                 .map(|(t, (b, a))| (t.label.clone(), *b, *a))
                 .collect(),
             fitted: self.problem.targets.iter().map(|t| t.used).collect(),
+            left_out: self.problem.left_out.clone(),
         })
     }
 }

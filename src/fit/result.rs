@@ -635,6 +635,7 @@ impl FitResult {
                     "share_at_estimate": num(f.share_at_estimate),
                     "cost_j_before": num(j0), "cost_j_after": num(j1),
                     "responses": responses,
+                    "responses_left_out": f.left_out,
                 })
             }),
         })

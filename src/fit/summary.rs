@@ -91,6 +91,9 @@ pub struct FrequencyRows {
     /// Each response's cost frequencies fitted, of 20 (the others flagged or
     /// beyond the linear range).
     pub fitted: Vec<usize>,
+    /// The on-axis responses left out whole (every frequency flagged or
+    /// beyond the linear range).
+    pub left_out: Vec<String>,
 }
 
 impl FrequencyRows {

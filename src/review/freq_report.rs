@@ -78,6 +78,13 @@ pub fn fit_markdown(
         "\nThe frequencies a response leaves out are those flagged (its inputs correlated) or beyond the model's \
          linear range at the sweep's amplitude; J is the mean over those fitted, times 20."
     );
+    if !fit.left_out.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nLeft out whole (every frequency of the coherent band flagged or beyond the linear range): {}.",
+            fit.left_out.join("; ")
+        );
+    }
     let _ = writeln!(s, "\n## The fitted set's responses\n");
     let body = markdown(after);
     // (its own title line dropped)
@@ -112,6 +119,13 @@ pub fn both_markdown(
     );
     for ((l, b, a), n) in rows.costs.iter().zip(&rows.fitted) {
         let _ = writeln!(s, "| {l} | {b:.0} | {a:.0} | {n} of {N_COST} |");
+    }
+    if !rows.left_out.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nLeft out whole (every frequency of the coherent band flagged or beyond the linear range): {}.",
+            rows.left_out.join("; ")
+        );
     }
     let _ = writeln!(s, "\n## The fitted set's responses\n");
     let body = markdown(after);

@@ -364,6 +364,9 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     // most of their band, leave most out (measured: 6 and 3; the others 10-20).
     let responses = v["responses"].as_array().unwrap();
     assert_eq!(responses.len(), 14);
+    // (none left out whole here; a response whose whole band is flagged or
+    // beyond the linear range is named in `responses_left_out`)
+    assert_eq!(v["responses_left_out"], serde_json::json!([]), "{}", v["responses_left_out"]);
     let fitted: Vec<u64> = responses.iter().map(|r| r["frequencies_fitted"].as_u64().unwrap()).collect();
     assert!(responses.iter().all(|r| r["frequencies"] == 20), "{responses:?}");
     assert!(fitted.iter().all(|&n| (1..=20).contains(&n)), "{fitted:?}");
