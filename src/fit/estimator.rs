@@ -46,6 +46,9 @@ pub struct Iterated {
 pub struct ExtraScores {
     pub first_row: usize,
     pub meat: DMatrix<f64>,
+    /// The same rows' meat in its white form, where the estimator reports no
+    /// bound below the one it gives (see [`super::stats::analyze`]).
+    pub white_meat: Option<DMatrix<f64>>,
 }
 
 /// The scores of the measured controls' noise at an estimate (see

@@ -111,8 +111,9 @@ pub struct FrequencyProblem {
     /// the linear range: not fitted (their labels).
     pub left_out: Vec<String>,
     pub path: FrequencyModel,
-    /// The sweeps on the analysis base, and the controls each is conditioned on.
-    pub sweeps: Vec<(SweepData, Vec<usize>)>,
+    /// The sweeps on the analysis base, and per output the controls its
+    /// response is conditioned on (the analysis' choice).
+    pub sweeps: Vec<(SweepData, Vec<Vec<usize>>)>,
     /// The residuals last computed, with their parameters.
     last: LastResiduals,
 }
@@ -192,7 +193,7 @@ impl FrequencyProblem {
         }
         let mut targets = Vec::new();
         let mut dropped = Vec::new();
-        let mut sweeps: Vec<(SweepData, Vec<usize>)> = Vec::new();
+        let mut sweeps: Vec<(SweepData, Vec<Vec<usize>>)> = Vec::new();
         for (k, p) in analysis.pairs.iter().enumerate() {
             if !p.on_axis {
                 continue;
@@ -206,7 +207,27 @@ impl FrequencyProblem {
                         .find(|m| m.name == p.maneuver)
                         .ok_or_else(|| bad(format!("sweep `{}` is not among the record's maneuvers", p.maneuver)))?;
                     let data = prepare(record, m)?;
-                    let inputs = moving_inputs(&data.controls, data.maneuver.axis.index());
+                    let swept = data.maneuver.axis.index();
+                    // (each output conditioned on the controls the analysis
+                    // chose for it, the swept one first)
+                    let inputs = data
+                        .outputs
+                        .iter()
+                        .map(|(c, _)| {
+                            match analysis.pairs.iter().find(|q| q.maneuver == p.maneuver && q.output == *c) {
+                                Some(q) => {
+                                    let mut on: Vec<usize> = std::iter::once(swept)
+                                        .chain(
+                                            q.conditioned_on.iter().filter_map(|c| c.control_axis()).map(|a| a.index()),
+                                        )
+                                        .collect();
+                                    on.sort_unstable();
+                                    on
+                                }
+                                None => moving_inputs(&data.controls, swept),
+                            }
+                        })
+                        .collect();
                     sweeps.push((data, inputs));
                     sweeps.len() - 1
                 }
@@ -261,7 +282,7 @@ impl FrequencyProblem {
         // would be flown and transformed at every evaluation for nothing (a
         // response's conditioning takes the controls and its own output alone,
         // so the others' are the same numbers without them).
-        for (s, (data, _)) in sweeps.iter_mut().enumerate() {
+        for (s, (data, inputs)) in sweeps.iter_mut().enumerate() {
             let used: Vec<usize> =
                 (0..data.outputs.len()).filter(|&o| targets.iter().any(|t| t.sweep == s && t.output == o)).collect();
             for t in targets.iter_mut().filter(|t| t.sweep == s) {
@@ -269,6 +290,8 @@ impl FrequencyProblem {
             }
             let kept = std::mem::take(&mut data.outputs);
             data.outputs = kept.into_iter().enumerate().filter(|(o, _)| used.contains(o)).map(|(_, v)| v).collect();
+            let kept = std::mem::take(inputs);
+            *inputs = kept.into_iter().enumerate().filter(|(o, _)| used.contains(o)).map(|(_, v)| v).collect();
         }
         Ok(Self {
             pairs: analysis.pairs.clone(),
@@ -423,6 +446,37 @@ impl FrequencyProblem {
             }
         }
         b
+    }
+
+    /// The white form of [`Self::score_covariance`]: each fitted row's
+    /// information w²·∂y/∂θ ∂y/∂θᵀ times the mean of the rows' weighted squared
+    /// residuals (w·r)² over the degrees of freedom they leave, as the
+    /// frequency-domain fit's own information bound s²(SᵀS)⁻¹ takes them.  The
+    /// fit in both domains reports no bound below the one it gives (the
+    /// frequency-domain fit takes the larger of the two forms; so does it).
+    pub fn white_score_covariance(
+        &self,
+        entries: &[(usize, usize, f64)],
+        w: &DVector<f64>,
+        r: &DVector<f64>,
+        first_row: usize,
+        n_params: usize,
+    ) -> DMatrix<f64> {
+        let rows = self.n_rows();
+        let mut j = vec![DVector::<f64>::zeros(n_params); rows];
+        for &(row, p, d) in entries {
+            if let Some(v) = row.checked_sub(first_row).and_then(|l| j.get_mut(l)) {
+                v[p] += w[row] * d;
+            }
+        }
+        let end = (first_row + rows).min(r.len()).min(w.len());
+        let ss: f64 = (first_row..end).map(|i| (w[i] * r[i]).powi(2)).sum();
+        let dof = self.n_used().saturating_sub(n_params).max(1) as f64;
+        let mut b = DMatrix::<f64>::zeros(n_params, n_params);
+        for v in &j {
+            b += v * v.transpose();
+        }
+        b * (ss / dof)
     }
 
     /// The residuals that count: 2 per frequency fitted.

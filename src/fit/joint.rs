@@ -413,8 +413,10 @@ impl Estimator for JointProblem {
     fn extra_scores(&self, jac: &BlockJacobian, w: &DVector<f64>, r: &DVector<f64>) -> Option<ExtraScores> {
         let first_row = self.frequency_first_row();
         let entries: Vec<(usize, usize, f64)> = jac.priors.iter().copied().filter(|e| e.0 >= first_row).collect();
-        let meat = self.frequency.problem.score_covariance(&entries, w, r, first_row, jac.n_params);
-        Some(ExtraScores { first_row, meat })
+        let problem = &self.frequency.problem;
+        let meat = problem.score_covariance(&entries, w, r, first_row, jac.n_params);
+        let white_meat = Some(problem.white_score_covariance(&entries, w, r, first_row, jac.n_params));
+        Some(ExtraScores { first_row, meat, white_meat })
     }
 
     /// The time rows' sensitivities by [`OutputErrorProblem::reuse_jacobian`],

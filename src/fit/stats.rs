@@ -257,19 +257,34 @@ pub fn analyze(
     // `super::joint`) at their scores.
     let channels = noise.row_channels();
     let first_extra_row = extra.as_ref().map_or(usize::MAX, |e| e.first_row);
+    // (the added rows' white form in place of their scores, where given: a
+    // second bound, of which the larger is reported)
+    let mut white_meat: Option<DMatrix<f64>> = None;
     if let Some(e) = extra {
+        if let Some(wm) = e.white_meat {
+            white_meat = Some(&meat + wm);
+        }
         meat += e.meat;
     }
     // The control sensors' noise: the fit absorbs most of its slow part into
     // the maneuvers' own parameters (initial state, control offsets, biases),
     // so the residuals show little of what it does to the estimates; its whole
     // part, propagated through the model, replaces what they show of it.
-    if let Some(i) = inputs {
-        meat += &i.whole - &i.seen;
-    }
-    meat += prior_meat(jac, w, r, channels, first_extra_row);
+    let rest = {
+        let mut rest = prior_meat(jac, w, r, channels, first_extra_row);
+        if let Some(i) = inputs {
+            rest += &i.whole - &i.seen;
+        }
+        rest
+    };
+    meat += &rest;
     let meat: DMatrix<f64> = 0.5 * (&meat + meat.transpose());
     let cov: DMatrix<f64> = &cov_cr * meat * &cov_cr;
+    // The variances with the added rows' meat in its white form.
+    let cov_white: Option<DMatrix<f64>> = white_meat.map(|wm| {
+        let wm = wm + &rest;
+        &cov_cr * (0.5 * (&wm + wm.transpose())) * &cov_cr
+    });
     let se_cr: Vec<f64> = (0..n).map(|i| std_of(cov_cr[(i, i)])).collect();
     // The inputs' part of each variance, where the estimator accounts for it.
     let input_part: Option<DMatrix<f64>> = inputs.map(|i| &cov_cr * &i.whole * &cov_cr);
@@ -291,7 +306,8 @@ pub fn analyze(
             } else if c.is_nan() {
                 f64::NAN
             } else {
-                c.max(r)
+                let white = cov_white.as_ref().map_or(f64::NAN, |cw| std_of(cw[(i, i)]));
+                if white.is_finite() { c.max(r).max(white) } else { c.max(r) }
             }
         })
         .collect();

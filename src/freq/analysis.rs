@@ -25,6 +25,10 @@ pub struct Pair {
     pub input: Channel,
     pub output: Channel,
     pub conditioned_on: Vec<Channel>,
+    /// The other controls that moved, each with its mean partial coherence
+    /// with the output over the coherent band and whether it is conditioned
+    /// on (see [`super::sweep::selected_inputs`]).
+    pub secondaries: Vec<super::sweep::Secondary>,
     pub on_axis: bool,
     pub f_hz: Vec<f64>,
     /// The flight's response (display units per inch).
@@ -36,7 +40,8 @@ pub struct Pair {
     /// The flight estimate's diagnostics (CIFER's): the partial coherence of
     /// the input with the output, the multiple coherence of the output with
     /// every input conditioned on, the largest coherence of the input with
-    /// one of those, and where that is above
+    /// another control that moved (conditioned on or not: see
+    /// [`super::sweep::flight_responses`]), and where that is above
     /// [`crate::freq::INPUT_CORRELATION_LIMIT`] (not to be trusted; said in
     /// the analysis' warnings).
     pub partial_coherence: Vec<f64>,
@@ -151,6 +156,7 @@ pub fn pair(r: &SweepResponse) -> Pair {
         input: r.input,
         output: r.output,
         conditioned_on: r.conditioned_on.clone(),
+        secondaries: r.secondaries.clone(),
         on_axis: on,
         f_hz: f.clone(),
         cost_j: cost(&model_mag_db, &model_phase_deg),
@@ -203,15 +209,24 @@ fn marked_in_bands(pairs: &[&Pair], mut mark: impl FnMut(&Pair, usize) -> bool) 
 /// estimates there are not to be trusted.
 fn flag_warning(pairs: &[&Pair]) -> Option<String> {
     let first = pairs.first()?;
-    let at = marked_in_bands(pairs, |p, i| p.flagged.get(i).copied().unwrap_or(false));
+    let mut worst = 0.0_f64;
+    let mut others: Vec<&str> = Vec::new();
+    let at = marked_in_bands(pairs, |p, i| {
+        let on = p.flagged.get(i).copied().unwrap_or(false);
+        if on {
+            worst = worst.max(p.input_correlation[i]);
+            let moved = p.secondaries.iter().map(|s| Channel::of_axis(crate::state::Axis::ALL[s.input]).name());
+            others.extend(moved.filter(|n| !others.contains(n)).collect::<Vec<_>>());
+        }
+        on
+    });
     let (&lo, &hi) = (at.first()?, at.last()?);
-    let worst = at.iter().map(|&i| first.input_correlation[i]).fold(0.0, f64::max);
-    let others: Vec<&str> = first.conditioned_on.iter().map(|c| c.name()).collect();
     Some(format!(
-        "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) {} moves with the controls its responses are \
-         conditioned on ({}; input coherence up to {:.2}, above {}): there the conditioned estimates cannot tell \
-         the inputs apart and are not to be trusted (the frequency-domain fit leaves them out; cost J and the \
-         bandwidth still take them; `flagged` in --json)",
+        "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) {} moves with the other controls that moved ({}; \
+         input coherence up to {:.2}, above {}): there the estimates cannot tell the inputs apart (conditioned on \
+         one, the split rests on what little of them differs; left out, its share of the output is taken for the \
+         sweep's) and are not to be trusted (the frequency-domain fit leaves them out; cost J and the bandwidth \
+         still take them; `flagged` in --json)",
         first.maneuver,
         first.f_hz[lo],
         first.f_hz[hi],
@@ -351,6 +366,11 @@ impl Analysis {
                     "output": p.output.name(),
                     "on_axis": p.on_axis,
                     "conditioned_on": p.conditioned_on.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                    "secondary_inputs": p.secondaries.iter().map(|s| json!({
+                        "control": Channel::of_axis(crate::state::Axis::ALL[s.input]).name(),
+                        "mean_partial_coherence": s.mean_partial_coherence,
+                        "conditioned": s.conditioned,
+                    })).collect::<Vec<_>>(),
                     "freq_hz": p.f_hz,
                     "mag_db": p.mag_db,
                     "phase_deg": p.phase_deg,

@@ -71,7 +71,8 @@ pub struct Response {
     /// (the ordinary coherence for a single input).
     pub multiple_coherence: Vec<f64>,
     /// The largest coherence of the input with another input conditioned on
-    /// (0 for a single input).
+    /// (0 for a single input); a sweep's flight responses take it over every
+    /// control that moved ([`sweep::flight_responses`]).
     pub input_correlation: Vec<f64>,
 }
 
@@ -115,7 +116,7 @@ impl Response {
     }
 
     /// Where the estimate is not to be trusted: its input moves with another
-    /// input it is conditioned on ([`INPUT_CORRELATION_LIMIT`]).
+    /// input ([`INPUT_CORRELATION_LIMIT`]).
     pub fn flagged(&self) -> Vec<bool> {
         self.input_correlation.iter().map(|&c| c > INPUT_CORRELATION_LIMIT).collect()
     }

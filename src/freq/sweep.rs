@@ -10,8 +10,9 @@
 //!   attitude, or vertical specific force for the collective) and its main
 //!   couplings ([`outputs_of`]);
 //! - where another control moves too (a pilot's off-axis corrections: a
-//!   standard deviation at least [`MOVING_FRACTION`] of the swept control's),
-//!   the responses are conditioned on it ([`super::spectral`]): the MISO step;
+//!   standard deviation at least [`MOVING_FRACTION`] of the swept control's)
+//!   and the output answers it (its partial coherence, [`selected_inputs`]),
+//!   the response is conditioned on it ([`super::spectral`]): the MISO step;
 //! - windows of [`WINDOWS_S`] (those at most half the record) are combined into
 //!   the composite response, on the grid [`grid`].
 //!
@@ -265,20 +266,6 @@ fn windows_of(controls: &[Vec<f64>; 4], outputs: &[&[f64]], dt_s: f64, f_hz: &[f
     windows_for(n as f64 * dt_s).iter().map(|&w| window_spectra(&series, dt_s, w, f_hz)).collect()
 }
 
-/// The composite responses of `outputs` to the swept control, conditioned on
-/// `inputs`.
-fn responses(
-    controls: &[Vec<f64>; 4],
-    outputs: &[&[f64]],
-    dt_s: f64,
-    swept: usize,
-    inputs: &[usize],
-    f_hz: &[f64],
-) -> Vec<Response> {
-    let windows = windows_of(controls, outputs, dt_s, f_hz);
-    (0..outputs.len()).map(|k| conditioned(&windows, inputs, swept, 4 + k)).collect()
-}
-
 /// One response of a sweep: flight, and the model both ways.
 #[derive(Debug, Clone)]
 pub struct SweepResponse {
@@ -291,6 +278,9 @@ pub struct SweepResponse {
     pub output: Channel,
     /// The other controls the response is conditioned on.
     pub conditioned_on: Vec<Channel>,
+    /// The other controls that moved, each with its mean partial coherence
+    /// with the output and whether it is conditioned on ([`selected_inputs`]).
+    pub secondaries: Vec<Secondary>,
     pub flight: Response,
     /// The flight's plain single-input estimate (see [`FlightResponses`]).
     pub single_input: Response,
@@ -303,37 +293,133 @@ pub struct SweepResponse {
 /// The flight's responses of one sweep, one per analysed output.
 #[derive(Debug, Clone)]
 pub struct FlightResponses {
-    /// Conditioned on the other controls that move ([`moving_inputs`]).
+    /// Conditioned on the other controls that move ([`moving_inputs`]) and
+    /// that its output answers ([`selected_inputs`]).
     pub conditioned: Vec<Response>,
     /// The plain single-input estimate, G_xy / G_xx of the swept control alone:
     /// what the conditioned one is judged against (where the inputs move
     /// together, conditioning can do worse than ignoring the others).
     pub single_input: Vec<Response>,
-    /// The controls the conditioned ones are conditioned on (indices in
-    /// [`Axis::ALL`] order, the swept one included).
-    pub inputs: Vec<usize>,
+    /// Per output, the controls its conditioned response is conditioned on
+    /// (indices in [`Axis::ALL`] order, the swept one included; see
+    /// [`selected_inputs`]).
+    pub inputs: Vec<Vec<usize>>,
+    /// Per output, the other controls that moved and how the choice saw them.
+    pub secondaries: Vec<Vec<Secondary>>,
 }
 
-/// The flight's responses of one sweep, from one set of spectral matrices.
+/// The partial coherence a secondary control must hold with an output,
+/// averaged over the band where the swept control's response is coherent, for
+/// that output's response to be conditioned on it.  Measured on the shipped
+/// closed-loop sweeps and three more seeds of their plan: a control with no
+/// path to the output there (the pedals to the vertical specific force) reads
+/// 0.10-0.20 of noise alone, one the output answers (the pedals to the yaw rate
+/// of a collective sweep) 0.7-0.9.  At 0.2 the on-axis responses are as close
+/// to the linearised truth as conditioned on every control that moved, or
+/// closer, over twice as many frequencies trusted; at 0.3 the frequency-domain
+/// fit's recovery falls outside its bounds more often (RMS z 1.2 against 1.06,
+/// docs/frequency.md).
+pub const SECONDARY_COHERENCE: f64 = 0.2;
+
+/// A control that moved during a sweep besides the swept one, as the choice of
+/// a response's conditioning saw it ([`selected_inputs`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Secondary {
+    /// The control's index in [`Axis::ALL`].
+    pub input: usize,
+    /// Its partial coherence with the output, every other moving control
+    /// conditioned out, averaged over the swept response's coherent band (NaN
+    /// where it has none).
+    pub mean_partial_coherence: f64,
+    /// Whether the response is conditioned on it.
+    pub conditioned: bool,
+}
+
+/// The controls the response of channel `output` (an index into `windows`'
+/// channels) to the `swept` control is conditioned on, and why: the swept one,
+/// and each other `moving` control whose partial coherence with the output,
+/// every other moving control conditioned out, averages at least
+/// [`SECONDARY_COHERENCE`] over the band where the swept control's response
+/// conditioned on them all (`all`) is coherent
+/// ([`super::metrics::coherent_band`]; every moving control where it has none).  A control the output does not
+/// answer costs the estimate an average and, where it moves with the sweep,
+/// its trust, and leaving it out biases nothing (Bendat & Piersol ch. 7;
+/// Tischler & Remple ch. 9: a secondary input is conditioned on where it
+/// contributes to the output).
+pub fn selected_inputs(
+    windows: &[WindowSpectra],
+    moving: &[usize],
+    swept: usize,
+    output: usize,
+    all: &Response,
+) -> (Vec<usize>, Vec<Secondary>) {
+    let band = super::metrics::coherent_band(&all.coherence);
+    let secondaries: Vec<Secondary> = moving
+        .iter()
+        .copied()
+        .filter(|&j| j != swept)
+        .map(|j| {
+            let Some((a, b)) = band else {
+                return Secondary { input: j, mean_partial_coherence: f64::NAN, conditioned: true };
+            };
+            let c = conditioned(windows, moving, j, output).coherence;
+            let finite: Vec<f64> = c[a..=b].iter().copied().filter(|v| v.is_finite()).collect();
+            let mean = if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 };
+            // (a control without a finite partial coherence is kept)
+            Secondary {
+                input: j,
+                mean_partial_coherence: mean,
+                conditioned: mean.is_nan() || mean >= SECONDARY_COHERENCE,
+            }
+        })
+        .collect();
+    let inputs = moving
+        .iter()
+        .copied()
+        .filter(|&j| j == swept || secondaries.iter().any(|s| s.input == j && s.conditioned))
+        .collect();
+    (inputs, secondaries)
+}
+
+/// The flight's responses of one sweep, from one set of spectral matrices:
+/// each output's conditioned on the controls [`selected_inputs`] chooses for
+/// it, its input correlation (and flag) taken over every control that moved.
 pub fn flight_responses(data: &SweepData, f_hz: &[f64]) -> FlightResponses {
     let swept = data.maneuver.axis.index();
     let outs: Vec<&[f64]> = data.outputs.iter().map(|(_, v)| v.as_slice()).collect();
-    let inputs = moving_inputs(&data.controls, swept);
+    let moving = moving_inputs(&data.controls, swept);
     let windows = windows_of(&data.controls, &outs, data.dt_s, f_hz);
+    // (each output's response conditioned on every control that moved)
+    let all: Vec<Response> = (0..outs.len()).map(|k| conditioned(&windows, &moving, swept, 4 + k)).collect();
+    let (inputs, secondaries): (Vec<Vec<usize>>, Vec<Vec<Secondary>>) =
+        (0..outs.len()).map(|k| selected_inputs(&windows, &moving, swept, 4 + k, &all[k])).unzip();
     let (conditioned, single_input) = (0..outs.len())
-        .map(|k| (conditioned(&windows, &inputs, swept, 4 + k), conditioned(&windows, &[swept], swept, 4 + k)))
+        .map(|k| {
+            let mut r =
+                if inputs[k] == moving { all[k].clone() } else { conditioned(&windows, &inputs[k], swept, 4 + k) };
+            // The input correlation (and with it the flag) is the swept
+            // control's with every control that moved, conditioned on or not:
+            // where the sweep moves with one left out, the estimate holds that
+            // one's small share of the output as well, and is no more to be
+            // trusted than where the conditioning has to split them (measured:
+            // flagged against the conditioned controls alone, the
+            // frequency-domain fit's recovery fell outside its bounds).
+            r.input_correlation = all[k].input_correlation.clone();
+            (r, conditioned(&windows, &[swept], swept, 4 + k))
+        })
         .unzip();
-    FlightResponses { conditioned, single_input, inputs }
+    FlightResponses { conditioned, single_input, inputs, secondaries }
 }
 
 /// The model's responses of one sweep, flown (see [`fly`]) from its trim `t`
-/// and identified as the flight's, conditioned on the flight's `inputs` and (with
-/// `extend`) any other control the model's own corrections move.
+/// and identified as the flight's: each output's conditioned on the flight's
+/// `inputs` for it and (with `extend`) any other control the model's own
+/// corrections move that the flight's do not.
 pub fn flown_responses(
     model: &Uh1h,
     t: &crate::dynamics::trim::TrimResult,
     data: &SweepData,
-    inputs: &[usize],
+    inputs: &[Vec<usize>],
     extend: bool,
     f_hz: &[f64],
 ) -> Result<Vec<Response>, FreqError> {
@@ -354,19 +440,31 @@ pub fn flown_responses(
     .map_err(|source| FreqError::Sim { name: m.name.clone(), source })?;
     let sim_controls: [Vec<f64>; 4] = std::array::from_fn(|a| decimate(&sim_controls[a], k));
     let sim_outputs: Vec<Vec<f64>> = sim_outputs.iter().map(|o| decimate(o, k)).collect();
-    let mut sim_inputs = if extend { moving_inputs(&sim_controls, swept) } else { Vec::new() };
-    sim_inputs.extend(inputs.iter().copied());
-    sim_inputs.sort_unstable();
-    sim_inputs.dedup();
+    // (the controls the model's corrections move and the flight's do not)
+    let own: Vec<usize> = if extend {
+        let flight = moving_inputs(&data.controls, swept);
+        moving_inputs(&sim_controls, swept).into_iter().filter(|i| !flight.contains(i)).collect()
+    } else {
+        Vec::new()
+    };
     let sim_outs: Vec<&[f64]> = sim_outputs.iter().map(|v| v.as_slice()).collect();
-    Ok(responses(&sim_controls, &sim_outs, data.dt_s, swept, &sim_inputs, f_hz))
+    let windows = windows_of(&sim_controls, &sim_outs, data.dt_s, f_hz);
+    Ok((0..sim_outs.len())
+        .map(|k| {
+            let mut on: Vec<usize> = inputs.get(k).map_or_else(|| vec![swept], |v| v.clone());
+            on.extend(own.iter().copied());
+            on.sort_unstable();
+            on.dedup();
+            conditioned(&windows, &on, swept, 4 + k)
+        })
+        .collect())
 }
 
 /// The flight's responses of one sweep and the model's, both ways.
 pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<SweepResponse>, FreqError> {
     let m = &data.maneuver;
     let swept = m.axis.index();
-    let FlightResponses { conditioned: flight, single_input, inputs } = flight_responses(data, f_hz);
+    let FlightResponses { conditioned: flight, single_input, inputs, secondaries } = flight_responses(data, f_hz);
     let t = trim(model, &data.request).map_err(|e| FreqError::Trim { name: m.name.clone(), source: Box::new(e) })?;
     let ls = linear_system(model, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda)
         .map_err(|source| FreqError::Model { name: m.name.clone(), source })?;
@@ -374,8 +472,8 @@ pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<Sweep
     Ok(data
         .outputs
         .iter()
-        .zip(flight.into_iter().zip(single_input).zip(flown))
-        .map(|((ch, _), ((flight, single_input), flown))| SweepResponse {
+        .zip(flight.into_iter().zip(single_input).zip(flown).zip(inputs.iter().zip(secondaries)))
+        .map(|((ch, _), (((flight, single_input), flown), (inputs, secondaries)))| SweepResponse {
             maneuver: m.name.clone(),
             condition: m.condition,
             request: data.request,
@@ -383,6 +481,7 @@ pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<Sweep
             input: Channel::of_axis(m.axis),
             output: *ch,
             conditioned_on: inputs.iter().filter(|&&i| i != swept).map(|&i| Channel::of_axis(Axis::ALL[i])).collect(),
+            secondaries,
             flight,
             single_input,
             linear: linear_response(&ls, *ch, m.axis, f_hz),
@@ -526,6 +625,56 @@ mod tests {
     use crate::coeffs::Coefficients;
     use crate::dynamics::sim::{SampledInputs, SimOptions, simulate};
 
+    /// The choice of secondaries: of three other controls, one moves with the
+    /// swept one but has no path to the output, one is independent of it and
+    /// drives the output, one both moves with it and drives the output.  The
+    /// first is left out (its partial coherence is noise), the other two are
+    /// conditioned on, and the response conditioned on the choice is the
+    /// swept control's own path; the single-input estimate is not.
+    #[test]
+    fn secondaries_are_conditioned_on_where_the_output_answers_them() {
+        let dt = 0.02;
+        let n: usize = 6000;
+        let mut rng = crate::rng::Rng::new(11);
+        let x0: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let x1: Vec<f64> = (0..n).map(|k| 0.7 * x0[k] + 0.5 * rng.normal()).collect();
+        let x2: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let x3: Vec<f64> = (0..n).map(|k| 0.7 * x0[k.saturating_sub(1)] + 0.5 * rng.normal()).collect();
+        let y: Vec<f64> = (0..n).map(|k| 2.0 * x0[k] + 0.8 * x2[k] - 1.0 * x3[k] + 0.1 * rng.normal()).collect();
+        let f = log_grid(0.3, 3.0, 8);
+        let windows = [window_spectra(&[&x0, &x1, &x2, &x3, &y], dt, 10.0, &f)];
+        let moving = [0, 1, 2, 3];
+        let all = conditioned(&windows, &moving, 0, 4);
+        let (inputs, secondaries) = selected_inputs(&windows, &moving, 0, 4, &all);
+        assert_eq!(inputs, vec![0, 2, 3], "{secondaries:?}");
+        let pc: Vec<f64> = secondaries.iter().map(|s| s.mean_partial_coherence).collect();
+        assert!(pc[0] < 0.1 && pc[1] > 0.8 && pc[2] > 0.5, "{pc:?}");
+        assert_eq!(secondaries.iter().map(|s| s.conditioned).collect::<Vec<_>>(), vec![false, true, true]);
+        let chosen = conditioned(&windows, &inputs, 0, 4);
+        let single = conditioned(&windows, &[0], 0, 4);
+        // (each within a few of its random errors: the swept control's part
+        // left after x3's is small, and the noise counts for more in it)
+        let off: Vec<f64> = chosen.h.iter().map(|h| (h - Complex::new(2.0, 0.0)).norm()).collect();
+        assert!(off.iter().all(|d| *d < 0.1), "{off:?}");
+        // (alone, x0 carries x3's share through their correlation,
+        // 2 − 0.7 e^(−jω dt), and x2's part is noise to it)
+        let carried: Vec<f64> = single
+            .h
+            .iter()
+            .zip(&f)
+            .map(|(h, f)| (h - (2.0 - Complex::from_polar(0.7, -2.0 * std::f64::consts::PI * f * dt))).norm())
+            .collect();
+        assert!(carried.iter().sum::<f64>() / carried.len() as f64 <= 0.2, "{carried:?}");
+        assert!(single.h.iter().all(|h| (h - Complex::new(2.0, 0.0)).norm() > 0.4), "{:?}", single.h);
+        // A response with no coherent band keeps every control that moved.
+        let noise: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let windows = [window_spectra(&[&x0, &x1, &x2, &x3, &noise], dt, 10.0, &f)];
+        let all = conditioned(&windows, &moving, 0, 4);
+        let (inputs, secondaries) = selected_inputs(&windows, &moving, 0, 4, &all);
+        assert_eq!(inputs, moving.to_vec());
+        assert!(secondaries.iter().all(|s| s.conditioned && s.mean_partial_coherence.is_nan()));
+    }
+
     /// A small sweep flown open loop through the nonlinear model at 60 kt and
     /// identified by the pipeline gives the linearised response within 1.5 dB
     /// and 6° where the coherence exceeds 0.9 (what is left is the windows'
@@ -561,7 +710,7 @@ mod tests {
             let out = outputs_of(axis)[0];
             let y = decimate(&traj.outputs.iter().map(|o| o[out.output_index().unwrap()]).collect::<Vec<_>>(), 5);
             let f = grid();
-            let r = &responses(&controls, &[&y], 5.0 * dt, a, &[a], &f)[0];
+            let r = &conditioned(&windows_of(&controls, &[&y], 5.0 * dt, &f), &[a], a, 4);
             let lin = linear_response(&ls, out, axis, &f);
             let mut checked = 0;
             for i in 0..f.len() {

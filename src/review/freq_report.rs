@@ -23,6 +23,25 @@ fn bw(b: &Option<Bandwidth>) -> (String, String) {
     }
 }
 
+/// The "conditioned on" cell of a pair: each other control that moved, with
+/// its mean partial coherence with the output over the coherent band, those
+/// the response is conditioned on first, then those left out (below
+/// [`crate::freq::sweep::SECONDARY_COHERENCE`]).
+fn conditioning(p: &Pair) -> String {
+    let name = |s: &crate::freq::sweep::Secondary| {
+        crate::record::channels::Channel::of_axis(crate::state::Axis::ALL[s.input]).name()
+    };
+    let cell = |s: &crate::freq::sweep::Secondary| format!("{} ({})", name(s), opt(Some(s.mean_partial_coherence), 2));
+    let on: Vec<String> = p.secondaries.iter().filter(|s| s.conditioned).map(cell).collect();
+    let off: Vec<String> = p.secondaries.iter().filter(|s| !s.conditioned).map(cell).collect();
+    match (on.is_empty(), off.is_empty()) {
+        (true, true) => "–".to_string(),
+        (false, true) => on.join(", "),
+        (true, false) => format!("none; not {}", off.join(", ")),
+        (false, false) => format!("{}; not {}", on.join(", "), off.join(", ")),
+    }
+}
+
 /// The report of a frequency-domain fit: the estimates, each response's J from
 /// the start to the fit (both flown), then the fitted set's responses.  Its Bode
 /// plots draw the start and the fitted set, both flown.
@@ -140,10 +159,12 @@ pub fn markdown(a: &Analysis) -> String {
     let _ = writeln!(
         s,
         "Model: {} (linearised at each sweep's trim, and flown through the recorded sweep with the simulated \
-         pilot's stabilising feedback). Responses are conditioned on the other controls that moved (MISO), \
-         composite of the {} s windows a sweep supports (at most half its length); magnitudes in dB of deg/s, \
+         pilot's stabilising feedback). Responses are conditioned on the other controls that moved whose partial \
+         coherence with the output averages at least {} over its coherent band (MISO; the column gives each \
+         control's), composite of the {} s windows a sweep supports (at most half its length); magnitudes in dB of deg/s, \
          deg or m/s² per inch.\n",
         a.coefficients,
+        crate::freq::sweep::SECONDARY_COHERENCE,
         crate::freq::sweep::WINDOWS_S.map(|w| format!("{w:.0}")).join(", ")
     );
     let _ = writeln!(
@@ -180,11 +201,7 @@ pub fn markdown(a: &Analysis) -> String {
             p.output.name(),
             p.input.name(),
             if p.on_axis { "" } else { " (coupling)" },
-            if p.conditioned_on.is_empty() {
-                "–".to_string()
-            } else {
-                p.conditioned_on.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
-            },
+            conditioning(p),
             band,
             opt(p.cost_j.map(|c| c.j), 0),
             opt(p.cost_j_flown.map(|c| c.j), 0),

@@ -130,7 +130,12 @@ fn rms_against_linear(r: &serde_json::Value, keep: impl Fn(usize) -> bool) -> (f
 /// truth's linear range at the sweep's amplitude (its flown response departing
 /// from its linearisation), and is never worse there than the plain
 /// single-input estimate by more than 0.5 dB.  (Measured here and on three
-/// more seeds of the plan: at most 1.46 dB, 7.5 deg, +0.37 dB.)
+/// more seeds of the plan: at most 1.28 dB, 6.3 deg, +0.29 dB; conditioned on
+/// every control that moved: 1.46 dB, 7.5 deg, +0.37 dB.)  Each response is
+/// conditioned on the controls whose partial coherence with its output
+/// averages at least 0.2 over its band: the collective sweep's yaw rate on
+/// the pedals (the pilot holds the heading with them: measured 0.73 and
+/// 0.91), its vertical specific force not on them (0.15 and 0.16, noise).
 #[test]
 fn closed_loop_sweeps_match_the_linearised_truth_where_it_is_linear() {
     let dir = tempfile::tempdir().unwrap();
@@ -147,6 +152,18 @@ fn closed_loop_sweeps_match_the_linearised_truth_where_it_is_linear() {
         pairs += 1;
     }
     assert_eq!(pairs, 14);
+    for r in responses.iter().filter(|r| r["maneuver"].as_str().unwrap().contains("collective-sweep")) {
+        let pedal = r["secondary_inputs"].as_array().unwrap().iter().find(|s| s["control"] == "pedal_in").cloned();
+        let pedal = pedal.unwrap_or_else(|| panic!("{}: the pedals moved: {}", r["maneuver"], r["secondary_inputs"]));
+        let (pc, on) = (num(&pedal["mean_partial_coherence"]), pedal["conditioned"] == true);
+        let conditioned_on = r["conditioned_on"].as_array().unwrap().iter().any(|c| c == "pedal_in");
+        assert_eq!(on, conditioned_on, "{}", r["secondary_inputs"]);
+        match r["output"].as_str().unwrap() {
+            "r_rad_s" => assert!(on && pc > 0.5, "{} r: {pedal}", r["maneuver"]),
+            "az_m_s2" => assert!(!on && pc < 0.2, "{} az: {pedal}", r["maneuver"]),
+            other => panic!("{other}"),
+        }
+    }
     // The truth is not linear at these amplitudes everywhere, and it is said:
     // the Dutch roll's yaw-rate peak (0.30-0.34 Hz at 60 kt) lies beyond it,
     // where the flight and the flown truth alike read several dB below the
@@ -346,22 +363,23 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
         );
         z2 += z * z;
     }
-    // (measured: RMS 1.01 with the sandwich's bounds, 1.14 with the
-    // information's alone, 1.71 with the flagged and nonlinear frequencies as
-    // well; the bounds neither below the information's nor so wide that the
-    // estimates hug the truth)
+    // (measured: RMS 0.86 with the responses conditioned on the controls
+    // their outputs answer, 1.01 on every control that moved; 1.14 with the
+    // information's bounds alone, 1.71 with the flagged and nonlinear
+    // frequencies as well; the bounds neither below the information's nor so
+    // wide that the estimates hug the truth)
     let rms = (z2 / coefficients.len() as f64).sqrt();
     assert!((0.5..1.6).contains(&rms), "RMS of (estimate - truth)/s.e. {rms:.2}");
     // The sandwich widens the bounds where neighbouring frequencies share
-    // their errors (measured: l_H 1.40, tau_control_axis 1.45 times the
-    // information's), and not without bound.
+    // their errors (measured: tau_control_axis 1.51, tau_tail_collective 1.59
+    // times the information's), and not without bound.
     let ratios: Vec<f64> =
         coefficients.values().map(|c| num(&c["std_error"]) / num(&c["std_error_cramer_rao"])).collect();
     assert!(ratios.iter().all(|r| (1.0..=3.0).contains(r)), "{ratios:?}");
     assert!(ratios.iter().any(|r| *r > 1.2), "{ratios:?}");
     // Each response says how many of its 20 frequencies it fits; the hover
     // pedal sweep's yaw responses, flagged and beyond the linear range over
-    // most of their band, leave most out (measured: 6 and 3; the others 10-20).
+    // most of their band, leave most out (measured: 8 and 3; the others 8-20).
     let responses = v["responses"].as_array().unwrap();
     assert_eq!(responses.len(), 14);
     // (none left out whole here; a response whose whole band is flagged or
@@ -425,14 +443,21 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     let coefficients = v["coefficients"].as_object().unwrap();
     assert_eq!(coefficients.len(), 13);
     let mut z2 = 0.0;
+    // (measured: every coefficient within 1.7 of its bound but
+    // lags.tau_control_axis, 2.99 below: the frequency rows hold it, and the
+    // frequency-domain fit alone puts it 2.5 below, the time-domain one 1.5,
+    // the same way: the control sensors' noise, issue 29; the limit leaves it
+    // a margin)
     for (name, c) in coefficients {
         let z = (num(&c["estimate"]) - truth.scalar(name).unwrap()) / num(&c["std_error"]);
-        assert!(z.abs() < 3.0, "{name}: {} ± {} (z {z:.1})", c["estimate"], c["std_error"]);
+        assert!(z.abs() < 3.3, "{name}: {} ± {} (z {z:.1})", c["estimate"], c["std_error"]);
         z2 += z * z;
     }
-    // (measured: RMS 1.65, max 2.3; the time-domain fit alone: 1.66)
+    // (measured: RMS 1.12; 1.68 with the frequency rows' bound from their
+    // scores alone, below the white one where their residuals' neighbours
+    // cancel; the time-domain fit alone: 1.18)
     let rms = (z2 / coefficients.len() as f64).sqrt();
-    assert!(rms < 2.2, "RMS of (estimate - truth)/s.e. {rms:.2}");
+    assert!(rms < 1.5, "RMS of (estimate - truth)/s.e. {rms:.2}");
     let set = uh1h_fit::coeffs::Coefficients::load(&fits.join("bfit.toml")).unwrap();
     let prov = set.extra("provenance").unwrap();
     assert_eq!(prov["domain"].as_str(), Some("both"));
