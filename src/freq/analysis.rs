@@ -370,6 +370,7 @@ impl Analysis {
                         "control": Channel::of_axis(crate::state::Axis::ALL[s.input]).name(),
                         "mean_partial_coherence": s.mean_partial_coherence,
                         "conditioned": s.conditioned,
+                        "input_coherence": s.input_coherence,
                     })).collect::<Vec<_>>(),
                     "freq_hz": p.f_hz,
                     "mag_db": p.mag_db,

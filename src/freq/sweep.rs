@@ -323,7 +323,7 @@ pub const SECONDARY_COHERENCE: f64 = 0.2;
 
 /// A control that moved during a sweep besides the swept one, as the choice of
 /// a response's conditioning saw it ([`selected_inputs`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Secondary {
     /// The control's index in [`Axis::ALL`].
     pub input: usize,
@@ -333,6 +333,10 @@ pub struct Secondary {
     pub mean_partial_coherence: f64,
     /// Whether the response is conditioned on it.
     pub conditioned: bool,
+    /// Per frequency, its ordinary coherence with the swept control (the
+    /// input-to-input coherence CIFER reports; above
+    /// [`super::INPUT_CORRELATION_LIMIT`] the two cannot be told apart).
+    pub input_coherence: Vec<f64>,
 }
 
 /// The controls the response of channel `output` (an index into `windows`'
@@ -359,8 +363,10 @@ pub fn selected_inputs(
         .copied()
         .filter(|&j| j != swept)
         .map(|j| {
+            // (channel j of the windows is the control j: its coherence with the swept one)
+            let input_coherence = conditioned(windows, &[swept], swept, j).coherence;
             let Some((a, b)) = band else {
-                return Secondary { input: j, mean_partial_coherence: f64::NAN, conditioned: true };
+                return Secondary { input: j, mean_partial_coherence: f64::NAN, conditioned: true, input_coherence };
             };
             let c = conditioned(windows, moving, j, output).coherence;
             let finite: Vec<f64> = c[a..=b].iter().copied().filter(|v| v.is_finite()).collect();
@@ -370,6 +376,7 @@ pub fn selected_inputs(
                 input: j,
                 mean_partial_coherence: mean,
                 conditioned: mean.is_nan() || mean >= SECONDARY_COHERENCE,
+                input_coherence,
             }
         })
         .collect();
@@ -650,6 +657,12 @@ mod tests {
         let pc: Vec<f64> = secondaries.iter().map(|s| s.mean_partial_coherence).collect();
         assert!(pc[0] < 0.1 && pc[1] > 0.8 && pc[2] > 0.5, "{pc:?}");
         assert_eq!(secondaries.iter().map(|s| s.conditioned).collect::<Vec<_>>(), vec![false, true, true]);
+        // The input-to-input coherences: x1 and x3 are 0.49 / (0.49 + 0.25) =
+        // 0.66 of x0, x2 none of it.
+        for (s, expected) in secondaries.iter().zip([0.66, 0.0, 0.66]) {
+            let mean = s.input_coherence.iter().sum::<f64>() / s.input_coherence.len() as f64;
+            assert!((mean - expected).abs() < 0.06, "{}: {:?}", s.input, s.input_coherence);
+        }
         let chosen = conditioned(&windows, &inputs, 0, 4);
         let single = conditioned(&windows, &[0], 0, 4);
         // (each within a few of its random errors: the swept control's part

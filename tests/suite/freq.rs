@@ -156,6 +156,10 @@ fn closed_loop_sweeps_match_the_linearised_truth_where_it_is_linear() {
         let pedal = r["secondary_inputs"].as_array().unwrap().iter().find(|s| s["control"] == "pedal_in").cloned();
         let pedal = pedal.unwrap_or_else(|| panic!("{}: the pedals moved: {}", r["maneuver"], r["secondary_inputs"]));
         let (pc, on) = (num(&pedal["mean_partial_coherence"]), pedal["conditioned"] == true);
+        // (its coherence with the swept collective, per frequency: the pilot's
+        // heading corrections follow the sweep's yaw at some frequencies)
+        let ic: Vec<f64> = pedal["input_coherence"].as_array().unwrap().iter().filter_map(|v| v.as_f64()).collect();
+        assert!(ic.len() >= 40 && ic.iter().all(|c| (0.0..=1.0).contains(c)), "{ic:?}");
         let conditioned_on = r["conditioned_on"].as_array().unwrap().iter().any(|c| c == "pedal_in");
         assert_eq!(on, conditioned_on, "{}", r["secondary_inputs"]);
         match r["output"].as_str().unwrap() {
