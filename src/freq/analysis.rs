@@ -215,14 +215,23 @@ fn flag_warning(pairs: &[&Pair]) -> Option<String> {
         let on = p.flagged.get(i).copied().unwrap_or(false);
         if on {
             worst = worst.max(p.input_correlation[i]);
-            let moved = p.secondaries.iter().map(|s| Channel::of_axis(crate::state::Axis::ALL[s.input]).name());
-            others.extend(moved.filter(|n| !others.contains(n)).collect::<Vec<_>>());
+            // (the controls the sweep moves with there; all that moved if
+            // none passes the limit on its own pair's composite)
+            let name = |s: &super::sweep::Secondary| Channel::of_axis(crate::state::Axis::ALL[s.input]).name();
+            let over = |s: &&super::sweep::Secondary| {
+                s.input_coherence.get(i).is_some_and(|&c| c > crate::freq::INPUT_CORRELATION_LIMIT)
+            };
+            let mut with: Vec<&str> = p.secondaries.iter().filter(over).map(name).collect();
+            if with.is_empty() {
+                with = p.secondaries.iter().map(name).collect();
+            }
+            others.extend(with.into_iter().filter(|n| !others.contains(n)).collect::<Vec<_>>());
         }
         on
     });
     let (&lo, &hi) = (at.first()?, at.last()?);
     Some(format!(
-        "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) {} moves with the other controls that moved ({}; \
+        "sweep `{}`: at {:.2}-{:.2} Hz ({} coherent frequencies) {} moves with other controls that moved ({}; \
          input coherence up to {:.2}, above {}): there the estimates cannot tell the inputs apart (conditioned on \
          one, the split rests on what little of them differs; left out, its share of the output is taken for the \
          sweep's) and are not to be trusted (the frequency-domain fit leaves them out; cost J and the bandwidth \
