@@ -450,8 +450,10 @@ impl FrequencyProblem {
 
     /// The white form of [`Self::score_covariance`]: each fitted row's
     /// information w²·∂y/∂θ ∂y/∂θᵀ times the mean of the rows' weighted squared
-    /// residuals (w·r)² over the degrees of freedom they leave, as the
-    /// frequency-domain fit's own information bound s²(SᵀS)⁻¹ takes them.  The
+    /// residuals (w·r)² over the degrees of freedom they leave (less one per
+    /// parameter they depend on: the coefficients, not the time rows'
+    /// nuisance), as the frequency-domain fit's own information bound
+    /// s²(SᵀS)⁻¹ takes them.  The
     /// fit in both domains reports no bound below the one it gives (the
     /// frequency-domain fit takes the larger of the two forms; so does it).
     pub fn white_score_covariance(
@@ -464,14 +466,16 @@ impl FrequencyProblem {
     ) -> DMatrix<f64> {
         let rows = self.n_rows();
         let mut j = vec![DVector::<f64>::zeros(n_params); rows];
+        let mut depends = vec![false; n_params];
         for &(row, p, d) in entries {
             if let Some(v) = row.checked_sub(first_row).and_then(|l| j.get_mut(l)) {
                 v[p] += w[row] * d;
+                depends[p] |= d != 0.0;
             }
         }
         let end = (first_row + rows).min(r.len()).min(w.len());
         let ss: f64 = (first_row..end).map(|i| (w[i] * r[i]).powi(2)).sum();
-        let dof = self.n_used().saturating_sub(n_params).max(1) as f64;
+        let dof = self.n_used().saturating_sub(depends.iter().filter(|&&d| d).count()).max(1) as f64;
         let mut b = DMatrix::<f64>::zeros(n_params, n_params);
         for v in &j {
             b += v * v.transpose();

@@ -316,9 +316,10 @@ pub struct FlightResponses {
 /// 0.10-0.20 of noise alone, one the output answers (the pedals to the yaw rate
 /// of a collective sweep) 0.7-0.9.  At 0.2 the on-axis responses are as close
 /// to the linearised truth as conditioned on every control that moved, or
-/// closer, over twice as many frequencies trusted; at 0.3 the frequency-domain
-/// fit's recovery falls outside its bounds more often (RMS z 1.2 against 1.06,
-/// docs/frequency.md).
+/// closer, and the frequency-domain fit's estimates closer to the truth with
+/// narrower bounds that still hold; at 0.3 its recovery fell outside its bounds
+/// more often (RMS z 1.20 against 1.06, both with the flags of the conditioned
+/// controls alone; docs/frequency.md).
 pub const SECONDARY_COHERENCE: f64 = 0.2;
 
 /// A control that moved during a sweep besides the swept one, as the choice of

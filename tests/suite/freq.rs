@@ -448,7 +448,8 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     assert_eq!(coefficients.len(), 13);
     let mut z2 = 0.0;
     // (measured: every coefficient within 1.7 of its bound but
-    // lags.tau_control_axis, 2.99 below: the frequency rows hold it, and the
+    // main_rotor.constants.R6, 2.68 below, and lags.tau_control_axis, 2.99
+    // below: the frequency rows hold it, and the
     // frequency-domain fit alone puts it 2.5 below, the time-domain one 1.5,
     // the same way: the control sensors' noise, issue 29; the limit leaves it
     // a margin)
@@ -457,7 +458,7 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
         assert!(z.abs() < 3.3, "{name}: {} ± {} (z {z:.1})", c["estimate"], c["std_error"]);
         z2 += z * z;
     }
-    // (measured: RMS 1.12; 1.68 with the frequency rows' bound from their
+    // (measured: RMS 1.41; 1.68 with the frequency rows' bound from their
     // scores alone, below the white one where their residuals' neighbours
     // cancel; the time-domain fit alone: 1.18)
     let rms = (z2 / coefficients.len() as f64).sqrt();
