@@ -451,8 +451,7 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     // main_rotor.constants.R6, 2.68 below, and lags.tau_control_axis, 2.99
     // below: the frequency rows hold it, and the
     // frequency-domain fit alone puts it 2.5 below, the time-domain one 1.5,
-    // the same way: the control sensors' noise, issue 29; the limit leaves it
-    // a margin)
+    // the same way on this record; the limit leaves it a margin)
     for (name, c) in coefficients {
         let z = (num(&c["estimate"]) - truth.scalar(name).unwrap()) / num(&c["std_error"]);
         assert!(z.abs() < 3.3, "{name}: {} ± {} (z {z:.1})", c["estimate"], c["std_error"]);
