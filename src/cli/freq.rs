@@ -10,7 +10,8 @@ use uh1h_fit::verbs::freq::FreqRequest;
 use super::common::{RecordArgs, RunFolderArgs, ViewerArgs};
 
 /// Frequency responses of the sweeps in a flight record, CIFER-style
-/// (conditioned on the other controls that moved, composite of several windows,
+/// (conditioned on the other controls that moved and that the output answers,
+/// chosen by their partial coherence; composite of several windows,
 /// with coherence and random error), against the model's: linearised at each
 /// sweep's trim and flown through the recorded sweep.  Each pair gets its cost
 /// J, a MUAD envelope check and, for attitude responses, the ADS-33 bandwidth

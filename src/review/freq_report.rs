@@ -231,8 +231,8 @@ pub fn markdown(a: &Analysis) -> String {
     let _ = writeln!(
         s,
         "The cost's coherent band is shaded blue. In the magnitude and phase panels an amber strip along the top \
-         marks the frequencies whose estimate is flagged (the swept control moves with another it is conditioned \
-         on), a red strip along the bottom those where the model flown through the sweep departs from its \
+         marks the frequencies whose estimate is flagged (the swept control moves with another control that \
+         moved), a red strip along the bottom those where the model flown through the sweep departs from its \
          linearisation by more than {} dB or {}° (`flagged` and `nonlinear` in --json).\n",
         crate::freq::analysis::LINEAR_RANGE_DB,
         crate::freq::analysis::LINEAR_RANGE_DEG

@@ -323,8 +323,8 @@ pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewErro
 /// (blue), the model flown through the sweep (orange, dashed); the coherent band
 /// the cost is taken over shaded, the coherence floor 0.6 drawn; in the
 /// magnitude and phase panels, a strip along the top marks the frequencies
-/// whose estimate is flagged (amber: the swept control moves with another it
-/// is conditioned on) and a strip along the bottom those beyond the model's
+/// whose estimate is flagged (amber: the swept control moves with another
+/// control that moved) and a strip along the bottom those beyond the model's
 /// linear range at the sweep's amplitude (red: flown and linearised model
 /// apart by more than 1.5 dB or 10°).  With the
 /// `start` set's pair (a frequency-domain fit's report), the models drawn are
