@@ -53,12 +53,10 @@ pub struct ExtraScores {
 
 /// The scores of the measured controls' noise at an estimate (see
 /// [`super::input_noise`]): their covariance as the model propagates the
-/// noise (`whole`), and what the colored-residual correction sees of it in the
-/// residuals the fit leaves (`seen`), both in the parameters' space.
+/// noise (`whole`), in the parameters' space.
 #[derive(Debug, Clone)]
 pub struct InputNoiseScores {
     pub whole: DMatrix<f64>,
-    pub seen: DMatrix<f64>,
     /// The noise draws they were estimated from.
     pub draws: usize,
     /// The information M = JᵀW²J and its inverse they were computed with: the

@@ -13,7 +13,7 @@
 //! stabilizer bar flies to its state at the window's start (τ_B ≈ 3 s of
 //! memory).  On the sample's flight test flown again at 40 seeds, output
 //! error's 95 % intervals held the truth 80 % of the time (with this
-//! estimator, at 200 seeds: 92.8 %).
+//! estimator, at 200 seeds: 95.0 %).
 //!
 //! This estimator keeps output error's estimates and iterations and puts the
 //! inputs' noise into the covariance, after the input-noise term of the
@@ -22,12 +22,16 @@
 //! sandwich form as in Morelli & Klein, *Aircraft System Identification*,
 //! 2nd ed., ch. 6):
 //!
-//! Cov = M⁻¹ (B_r − B_seen + B_u) M⁻¹,  B_u = E[s sᵀ], s = Jᵀ W² G n,
+//! Cov = M⁻¹ (B_r + B_u) M⁻¹,  B_u = E[s sᵀ], s = Jᵀ W² G n,
 //!
-//! where B_r is the colored-residual meat of the fit's residuals, B_u the
-//! covariance of the score the inputs' noise gives, and B_seen the part of B_r
-//! that the noise's own residuals (I − H) G n account for (so that what the
-//! residuals show of it is not counted twice).  The expectations are taken
+//! where B_r is the colored-residual meat of the fit's residuals and B_u the
+//! covariance of the score the inputs' noise gives.  What the residuals show
+//! of the noise is not taken out of B_r: measured over 200 seeds of the
+//! sample's flight test, taking it out (B_seen, the colored-residual meat of
+//! the noise's own residuals after the fit's projection, (I − H) G n, as an
+//! earlier version did) left the bounds short (95 % intervals 92.8 %, RMS z
+//! 1.07), and without it they hold (95.0 %, RMS z 0.97; docs/estimation.md).
+//! The expectations are taken
 //! over `draws` realisations of the noise, flown through the model at the
 //! estimate: each control's white noise at its sensor's rate, interpolated
 //! onto the time base as the ingest does, over the window and the last
@@ -55,7 +59,6 @@ use super::estimator::{Estimator, InputNoiseScores};
 use super::jacobian::{BlockJacobian, Difference, spd_inverse};
 use super::problem::{OutputErrorProblem, Predictions};
 use super::solver::LeastSquaresProblem;
-use super::stats::colored_meat_mean;
 use super::summary::{ControlSensor, InputNoiseSummary, MethodSummary};
 use crate::dynamics::sim::{SampledInputs, simulate_outputs};
 use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
@@ -64,10 +67,6 @@ use crate::record::channels::Channel;
 use crate::rng::Rng;
 use crate::state::{Axis, Controls, N_STATES, State};
 
-/// Of the draws, those whose residuals after the fit's projection the
-/// colored-residual correction is applied to (B_seen, a correction to a
-/// correction: fewer suffice).
-const SEEN_DRAWS: usize = 8;
 /// The noise draws' seed: the same record gives the same bounds.
 const SEED: u64 = 0x1A9E_5EED_0C0F_FEE5;
 
@@ -349,7 +348,6 @@ impl InputNoiseProblem {
         if (self.sensors.is_empty() && self.rate_sensors.iter().all(Option::is_none)) || self.draws == 0 {
             return Ok(None);
         }
-        let oe = &self.oe;
         let n = jac.n_params;
         let k_draws = self.draws;
         let v = self.responses(theta)?;
@@ -367,7 +365,7 @@ impl InputNoiseProblem {
                 (blk.cols.clone(), jt * &v[blk.maneuver])
             })
             .collect();
-        let mut s = DMatrix::zeros(n, k_draws);
+        let mut s = DMatrix::<f64>::zeros(n, k_draws);
         for (cols, part) in parts {
             for (a, &c) in cols.iter().enumerate() {
                 for k in 0..k_draws {
@@ -376,29 +374,9 @@ impl InputNoiseProblem {
             }
         }
         let whole = &s * s.transpose() / k_draws as f64;
-        // What the colored-residual correction sees of the noise: its meat of
-        // the residuals the fit leaves of each draw, (I − H) G n = v − J M⁻¹ s.
         let (m, _) = jac.normal_equations(w, &DVector::zeros(w.len()));
         let cov_cr = spd_inverse(&m);
-        let seen_draws = SEEN_DRAWS.min(k_draws);
-        let residuals: Vec<DVector<f64>> = (0..seen_draws)
-            .into_par_iter()
-            .map(|k| {
-                let delta = &cov_cr * s.column(k);
-                let mut r = DVector::zeros(w.len());
-                for blk in &jac.blocks {
-                    let d = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&c| delta[c]));
-                    let fitted = &blk.j * d;
-                    let vk = v[blk.maneuver].column(k);
-                    for i in 0..blk.j.nrows() {
-                        r[blk.first_row + i] = vk[i] - fitted[i];
-                    }
-                }
-                r
-            })
-            .collect();
-        let seen = colored_meat_mean(oe, jac, w, &residuals);
-        Ok(Some(InputNoiseScores { whole, seen, draws: k_draws, information: m, covariance_cr: cov_cr }))
+        Ok(Some(InputNoiseScores { whole, draws: k_draws, information: m, covariance_cr: cov_cr }))
     }
 }
 

@@ -273,7 +273,7 @@ pub fn analyze(
     let rest = {
         let mut rest = prior_meat(jac, w, r, channels, first_extra_row);
         if let Some(i) = inputs {
-            rest += &i.whole - &i.seen;
+            rest += &i.whole;
         }
         rest
     };

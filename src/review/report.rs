@@ -306,7 +306,7 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
             "*From input noise*: the share of the coefficient's variance (its standard error squared) that \
              the noise of the measured controls and rates accounts for.  How well such bounds hold was measured \
              on synthetic flight tests, not on this record: flown again at 200 seeds, the sample's 95 % \
-             intervals held the truth 92.8 % of the time, its 68 % intervals 65.5 % (docs/estimation.md)."
+             intervals held the truth 95.0 % of the time, its 68 % intervals 70.7 % (docs/estimation.md)."
         } else {
             "This estimator takes the measured controls as exact: with noisy control-position sensors the \
              errors scatter about 1.5 times the bounds (the default, `--method input-noise`, accounts for them)."

@@ -75,7 +75,7 @@ fn coverage(z: &[f64]) -> Coverage {
 /// default estimator: pooled over the thirteen coefficients, the intervals
 /// hold the truth as often as they say.  The limits are wide for 390
 /// estimates correlated within each fit (the 200-seed figures are in
-/// docs/estimation.md: 95.5 % and 67.6 %).  The Cramér-Rao bounds of the same
+/// docs/estimation.md: 95.0 % and 70.7 %).  The Cramér-Rao bounds of the same
 /// fits, which take the controls as exact and the residuals as white, fail
 /// the same test: it can tell.
 #[test]
