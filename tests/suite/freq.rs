@@ -450,7 +450,7 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     // (measured: every coefficient within 1.7 of its bound but
     // main_rotor.constants.R6, 2.68 below, and lags.tau_control_axis, 2.99
     // below: the frequency rows hold it, and the
-    // frequency-domain fit alone puts it 2.5 below, the time-domain one 1.5,
+    // frequency-domain fit alone puts it 2.5 below, the time-domain one 1.3,
     // the same way on this record; the limit leaves it a margin)
     for (name, c) in coefficients {
         let z = (num(&c["estimate"]) - truth.scalar(name).unwrap()) / num(&c["std_error"]);
@@ -459,7 +459,7 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     }
     // (measured: RMS 1.41; 1.68 with the frequency rows' bound from their
     // scores alone, below the white one where their residuals' neighbours
-    // cancel; the time-domain fit alone: 1.18)
+    // cancel; the time-domain fit alone: 1.05)
     let rms = (z2 / coefficients.len() as f64).sqrt();
     assert!(rms < 1.5, "RMS of (estimate - truth)/s.e. {rms:.2}");
     let set = uh1h_fit::coeffs::Coefficients::load(&fits.join("bfit.toml")).unwrap();
