@@ -226,7 +226,8 @@ pub fn prior_meat(
 /// row weights; `extra` the rows an estimator adds after the data and prior
 /// rows, with their scores' part of the sandwich; `inputs` the scores of the
 /// measured controls' noise, where an estimator accounts for it (its whole
-/// part of the meat replaces the part the residuals show).
+/// part of the meat is added to the residuals' own; see
+/// [`super::input_noise`] for why nothing is taken out of those).
 pub fn analyze(
     problem: &OutputErrorProblem,
     theta: &DVector<f64>,
@@ -269,7 +270,8 @@ pub fn analyze(
     // The control sensors' noise: the fit absorbs most of its slow part into
     // the maneuvers' own parameters (initial state, control offsets, biases),
     // so the residuals show little of what it does to the estimates; its whole
-    // part, propagated through the model, replaces what they show of it.
+    // part, propagated through the model, is added to theirs (what they show
+    // of it is not taken out: measured, that left the bounds short).
     let rest = {
         let mut rest = prior_meat(jac, w, r, channels, first_extra_row);
         if let Some(i) = inputs {

@@ -312,8 +312,8 @@ pub struct FlightResponses {
 /// averaged over the band where the swept control's response is coherent, for
 /// that output's response to be conditioned on it.  Measured on the shipped
 /// closed-loop sweeps and three more seeds of their plan: a control with no
-/// path to the output there (the pedals to the vertical specific force) reads
-/// 0.10-0.20 of noise alone, one the output answers (the pedals to the yaw rate
+/// path to the output there (the pedals to the vertical specific force: 0.15
+/// and 0.16) reads 0.06-0.20, noise, one the output answers (the pedals to the yaw rate
 /// of a collective sweep) 0.7-0.9.  At 0.2 the on-axis responses are as close
 /// to the linearised truth as conditioned on every control that moved, or
 /// closer, and the frequency-domain fit's estimates closer to the truth with
@@ -346,17 +346,20 @@ pub struct Secondary {
 /// every other moving control conditioned out, averages at least
 /// [`SECONDARY_COHERENCE`] over the band where the swept control's response
 /// conditioned on them all (`all`) is coherent
-/// ([`super::metrics::coherent_band`]; every moving control where it has none).  A control the output does not
-/// answer costs the estimate an average and, where it moves with the sweep,
-/// its trust, and leaving it out biases nothing (Bendat & Piersol ch. 7;
-/// Tischler & Remple ch. 9: a secondary input is conditioned on where it
-/// contributes to the output).
+/// ([`super::metrics::coherent_band`]; every moving control where it has none).
+/// A control the output does not answer costs the estimate an average and,
+/// where it moves with the sweep, its trust, and leaving it out biases
+/// nothing (the conditioned spectra of Bendat & Piersol ch. 7; the threshold
+/// is this tool's, measured as [`SECONDARY_COHERENCE`] says).
+/// `input_coherence[j]` is control j's coherence with the swept one per
+/// frequency ([`input_coherences`]).
 pub fn selected_inputs(
     windows: &[WindowSpectra],
     moving: &[usize],
     swept: usize,
     output: usize,
     all: &Response,
+    input_coherence: &[Vec<f64>],
 ) -> (Vec<usize>, Vec<Secondary>) {
     let band = super::metrics::coherent_band(&all.coherence);
     let secondaries: Vec<Secondary> = moving
@@ -364,8 +367,7 @@ pub fn selected_inputs(
         .copied()
         .filter(|&j| j != swept)
         .map(|j| {
-            // (channel j of the windows is the control j: its coherence with the swept one)
-            let input_coherence = conditioned(windows, &[swept], swept, j).coherence;
+            let input_coherence = input_coherence.get(j).cloned().unwrap_or_default();
             let Some((a, b)) = band else {
                 return Secondary { input: j, mean_partial_coherence: f64::NAN, conditioned: true, input_coherence };
             };
@@ -389,6 +391,22 @@ pub fn selected_inputs(
     (inputs, secondaries)
 }
 
+/// Each control's ordinary coherence with the `swept` one per frequency, from
+/// the composite of `windows` (whose first four channels are the controls in
+/// [`Axis::ALL`] order); empty for the swept one and those not `moving`.  The
+/// same for every output of a sweep: computed once.
+pub fn input_coherences(windows: &[WindowSpectra], moving: &[usize], swept: usize) -> Vec<Vec<f64>> {
+    (0..4)
+        .map(|j| {
+            if j != swept && moving.contains(&j) {
+                conditioned(windows, &[swept], swept, j).coherence
+            } else {
+                Vec::new()
+            }
+        })
+        .collect()
+}
+
 /// The flight's responses of one sweep, from one set of spectral matrices:
 /// each output's conditioned on the controls [`selected_inputs`] chooses for
 /// it, its input correlation (and flag) taken over every control that moved.
@@ -399,8 +417,9 @@ pub fn flight_responses(data: &SweepData, f_hz: &[f64]) -> FlightResponses {
     let windows = windows_of(&data.controls, &outs, data.dt_s, f_hz);
     // (each output's response conditioned on every control that moved)
     let all: Vec<Response> = (0..outs.len()).map(|k| conditioned(&windows, &moving, swept, 4 + k)).collect();
+    let coherences = input_coherences(&windows, &moving, swept);
     let (inputs, secondaries): (Vec<Vec<usize>>, Vec<Vec<Secondary>>) =
-        (0..outs.len()).map(|k| selected_inputs(&windows, &moving, swept, 4 + k, &all[k])).unzip();
+        (0..outs.len()).map(|k| selected_inputs(&windows, &moving, swept, 4 + k, &all[k], &coherences)).unzip();
     let (conditioned, single_input) = (0..outs.len())
         .map(|k| {
             let mut r =
@@ -653,7 +672,8 @@ mod tests {
         let windows = [window_spectra(&[&x0, &x1, &x2, &x3, &y], dt, 10.0, &f)];
         let moving = [0, 1, 2, 3];
         let all = conditioned(&windows, &moving, 0, 4);
-        let (inputs, secondaries) = selected_inputs(&windows, &moving, 0, 4, &all);
+        let (inputs, secondaries) =
+            selected_inputs(&windows, &moving, 0, 4, &all, &input_coherences(&windows, &moving, 0));
         assert_eq!(inputs, vec![0, 2, 3], "{secondaries:?}");
         let pc: Vec<f64> = secondaries.iter().map(|s| s.mean_partial_coherence).collect();
         assert!(pc[0] < 0.1 && pc[1] > 0.8 && pc[2] > 0.5, "{pc:?}");
@@ -684,7 +704,8 @@ mod tests {
         let noise: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
         let windows = [window_spectra(&[&x0, &x1, &x2, &x3, &noise], dt, 10.0, &f)];
         let all = conditioned(&windows, &moving, 0, 4);
-        let (inputs, secondaries) = selected_inputs(&windows, &moving, 0, 4, &all);
+        let (inputs, secondaries) =
+            selected_inputs(&windows, &moving, 0, 4, &all, &input_coherences(&windows, &moving, 0));
         assert_eq!(inputs, moving.to_vec());
         assert!(secondaries.iter().all(|s| s.conditioned && s.mean_partial_coherence.is_nan()));
     }
