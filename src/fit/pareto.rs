@@ -239,7 +239,13 @@ impl LeastSquaresProblem for Traded<'_> {
     }
 
     fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
-        let mut j = self.inner.sensitivities(theta, difference)?;
+        // At the front's ends the held parameters' columns are not computed: the
+        // solver would hold them anyway (it moves no parameter without a column),
+        // and most of the passes, those of the condition whose fit is held, go.
+        let mut j = match &self.pinned {
+            Some((pinned, _)) => self.inner.jacobian_holding(theta, difference, pinned)?,
+            None => self.inner.sensitivities(theta, difference)?,
+        };
         let Some((eps, sqrt_rho)) = self.constraint else { return Ok(j) };
         let r = self.inner.residuals(theta)?;
         let row = self.inner.n_rows();
@@ -475,6 +481,7 @@ pub fn front(
     };
     let n = n_points.max(3);
     let mut points = Vec::with_capacity(n);
+    let mut thetas: Vec<DVector<f64>> = Vec::with_capacity(n);
     // The ends: each condition's own fit, the other condition's maneuvers'
     // parameters (initial states, offsets, biases of their own) fitted to them
     // with its coefficients held, so that its price is that of the other
@@ -522,6 +529,7 @@ pub fn front(
             None => solve_settled(&traded, w, &theta, max_iters)?,
         };
         points.push(point(&traded, &t, w, None, outcome, it)?);
+        thetas.push(t.clone());
         theta = t;
     }
     // Gaps the weighted sum jumped: fill them with ε-constraint points.
@@ -539,13 +547,12 @@ pub fn front(
         // A gap where the front only bends sharply is refined by the weighted sum
         // at the middle weight; where that lands on one side (the weighted sum
         // jumps a non-convex stretch), an ε-constraint point fills it.
-        let start = DVector::from_iterator(
-            theta.len(),
-            (0..theta.len()).map(|k| {
-                let label = &problem.params[k].label;
-                a.coefficients.iter().find(|c| &c.0 == label).map_or(theta[k], |c| c.1)
-            }),
-        );
+        // Started between the neighbours, every parameter (their nuisance
+        // parameters too: those of the last point swept, an end, fit the other
+        // condition's maneuvers to the other condition's model); on the sample
+        // record this takes the three refinements 12 iterations for 26 (the
+        // ε-constraint point 5 for 7).
+        let start = 0.5 * (&thetas[i] + &thetas[i + 1]);
         progress(&format!("refining the gap between hover weights {:.3} and {:.3}", a.weight_hover, b.weight_hover));
         let (t, outcome, it) = solve_settled(&traded, w, &start, max_iters)?;
         let mid = point(&traded, &t, w, None, outcome, it)?;

@@ -128,6 +128,21 @@ impl OutputErrorProblem {
         self.jacobian_by_differences(theta, difference)
     }
 
+    /// [`Self::jacobian_with`] for a solver that holds the parameters `held`: by
+    /// the variational equations without their columns
+    /// ([`Self::jacobian_variational_holding`]); by differences, every column.
+    pub fn jacobian_holding(
+        &self,
+        theta: &DVector<f64>,
+        difference: Difference,
+        held: &[bool],
+    ) -> Result<BlockJacobian, FitError> {
+        if self.spec.options.sensitivities == SensitivityMethod::Variational {
+            return self.jacobian_variational_holding(theta, difference, Some(held));
+        }
+        self.jacobian_by_differences(theta, difference)
+    }
+
     /// Sensitivities by finite differences of whole simulations, whatever the spec
     /// asks for: one or two perturbed simulations per parameter and maneuver (the
     /// check of the variational ones).
@@ -245,15 +260,34 @@ impl OutputErrorProblem {
         theta: &DVector<f64>,
         difference: Difference,
     ) -> Result<BlockJacobian, FitError> {
+        self.jacobian_variational_holding(theta, difference, None)
+    }
+
+    /// [`Self::jacobian_variational`] without the columns of the parameters
+    /// `held` (a solver that holds a parameter does not read its column, and one
+    /// it is not given is not moved): a maneuver that no free parameter moves
+    /// flies no pass, and a held coefficient's models are not built.  The free
+    /// columns are those of the full pass, each propagated on its own.
+    pub fn jacobian_variational_holding(
+        &self,
+        theta: &DVector<f64>,
+        difference: Difference,
+        held: Option<&[bool]>,
+    ) -> Result<BlockJacobian, FitError> {
         let nm = self.maneuvers.len();
-        let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
+        let is_held = |j: usize| held.is_some_and(|h| h.get(j).copied().unwrap_or(false));
+        let cols: Vec<Vec<usize>> =
+            (0..nm).map(|m| self.maneuver_params(m).into_iter().filter(|&j| !is_held(j)).collect()).collect();
         let nominal_models = self.models_at(theta)?;
         let centred = difference == Difference::Central;
-        let coefficient_models = self.coefficient_models(theta, centred)?;
+        let coefficient_models = self.coefficient_models_of(theta, centred, &|j| !is_held(j))?;
         let chosen: Vec<usize> = self.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
         let blocks: Vec<JacBlock> = (0..nm)
             .into_par_iter()
             .map(|m| {
+                if cols[m].is_empty() {
+                    return Ok(self.empty_block(m, &cols[m]));
+                }
                 self.simulations.fetch_add(1, Ordering::Relaxed);
                 let md = &self.maneuvers[m];
                 let sim_err = |source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
@@ -347,8 +381,18 @@ impl OutputErrorProblem {
         theta: &DVector<f64>,
         centred: bool,
     ) -> Result<CoefficientModels, FitError> {
+        self.coefficient_models_of(theta, centred, &|_| true)
+    }
+
+    /// [`Self::coefficient_models`] of the coefficients `wanted`.
+    fn coefficient_models_of(
+        &self,
+        theta: &DVector<f64>,
+        centred: bool,
+        wanted: &(dyn Fn(usize) -> bool + Sync),
+    ) -> Result<CoefficientModels, FitError> {
         (0..self.params.len())
-            .filter(|&j| self.params[j].kind.is_coefficient())
+            .filter(|&j| self.params[j].kind.is_coefficient() && wanted(j))
             .collect::<Vec<_>>()
             .into_par_iter()
             .map(|j| {

@@ -389,6 +389,58 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
     }
 }
 
+/// A solver that holds parameters (the trade-off front's ends hold every
+/// coefficient and one condition's maneuvers' own parameters) is given the
+/// other columns exactly as the full pass computes them, bit for bit, so that
+/// its path is the same (issue 32: estimates unchanged), at a fraction of the
+/// passes: a maneuver no free parameter moves flies none.
+#[test]
+fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
+    use uh1h_fit::fit::LeastSquaresProblem;
+    use uh1h_fit::fit::OutputErrorProblem;
+    use uh1h_fit::fit::jacobian::Difference;
+    use uh1h_fit::fit::params::ParamKind;
+
+    let path = root("flightdata/sample-flight.mcap");
+    let r = ingest::read_file(&path, &Default::default()).unwrap();
+    let m = maneuver::detect(&r);
+    let problem = OutputErrorProblem::new(&r, &m, start(&r), &spec(&default_with(&[]))).unwrap();
+    let theta = problem.initial();
+    let full = problem.jacobian_variational(&theta, Difference::Forward).unwrap();
+    // Held: the coefficients and the hover maneuvers' own parameters.
+    let hover = |mi: usize| problem.maneuvers[mi].maneuver.condition.is_hover();
+    let held: Vec<bool> = problem
+        .params
+        .iter()
+        .map(|p| match p.kind {
+            ParamKind::InitialCondition { maneuver, .. } | ParamKind::ControlOffset { maneuver, .. } => hover(maneuver),
+            ParamKind::Bias { maneuver, .. } => maneuver.is_none_or(hover),
+            _ => true,
+        })
+        .collect();
+    assert!(held.iter().any(|&h| !h) && held.iter().any(|&h| h));
+    let before = problem.simulations();
+    let part = problem.jacobian_variational_holding(&theta, Difference::Forward, Some(&held)).unwrap();
+    let passes = problem.simulations() - before;
+    let forward_maneuvers = (0..problem.maneuvers.len()).filter(|&mi| !hover(mi)).count() as u64;
+    assert_eq!(passes, forward_maneuvers, "one pass per maneuver a free parameter moves");
+    assert_eq!(part.blocks.len(), full.blocks.len());
+    let mut compared = 0;
+    for (bp, bf) in part.blocks.iter().zip(&full.blocks) {
+        assert_eq!((bp.maneuver, bp.first_row, bp.j.nrows()), (bf.maneuver, bf.first_row, bf.j.nrows()));
+        assert!(bp.cols.iter().all(|&p| !held[p]), "a held parameter's column was computed");
+        for (c, &p) in bp.cols.iter().enumerate() {
+            let cf = bf.cols.iter().position(|&q| q == p).expect("a free column of the full pass");
+            assert_eq!(bp.j.column(c), bf.j.column(cf), "{}: the column differs", problem.params[p].label);
+            compared += 1;
+        }
+        // Every free parameter that moves the maneuver has its column.
+        let free_in_full = bf.cols.iter().filter(|&&p| !held[p]).count();
+        assert_eq!(bp.cols.len(), free_in_full);
+    }
+    assert!(compared > 0);
+}
+
 /// Every parameter's columns in `variational` within `tol` of `central`
 /// (noise-weighted), and every column kind seen.
 fn check_columns(
