@@ -57,6 +57,10 @@ pub struct ExtraScores {
 #[derive(Debug, Clone)]
 pub struct InputNoiseScores {
     pub whole: DMatrix<f64>,
+    /// The part of `whole` from the roll and pitch gyros' noise in the
+    /// stabilizer bar's history alone (the rest is the controls', up to the
+    /// draws' sampling of their cross terms).
+    pub gyros: DMatrix<f64>,
     /// The noise draws they were estimated from.
     pub draws: usize,
     /// The information M = JᵀW²J and its inverse they were computed with: the

@@ -208,13 +208,17 @@ impl InputNoiseProblem {
         Draw { window, history_controls, history_pq }
     }
 
-    /// The predictions' change under each draw of the controls' noise at
-    /// `theta`: per maneuver, its rows (as its block of the sensitivities) ×
+    /// The predictions' change under each draw of the inputs' noise at
+    /// `theta`, per maneuver, apart by source: (the controls', the bar
+    /// history's gyros'), each its rows (as its block of the sensitivities) ×
     /// the draws.  The noise is small (hundredths of an inch): its effect is
     /// the model's linear response, flown for every draw in one variational
-    /// pass per maneuver ([`crate::dynamics::variational`]); where the pass
-    /// cannot fly the model, by a simulation per draw.
-    fn responses(&self, theta: &DVector<f64>) -> Result<Vec<DMatrix<f64>>, FitError> {
+    /// pass per maneuver ([`crate::dynamics::variational`]).  The gyros move
+    /// only the lag and bar states at the window's start, so their part is the
+    /// response to those few states (a column each in the same pass) times each
+    /// draw's change of them.  Where the pass cannot fly the model, by a
+    /// simulation per draw and source.
+    fn responses(&self, theta: &DVector<f64>) -> Result<Vec<(DMatrix<f64>, DMatrix<f64>)>, FitError> {
         let oe = &self.oe;
         let models = oe.models_at(theta)?;
         let chosen: Vec<usize> = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
@@ -251,50 +255,80 @@ impl InputNoiseProblem {
                     let lags0 = oe.lag_states_through(model, theta, mi, &t.controls, &offset, &t.state, &hc0, &hpq0);
                     (hc0, hpq0, lags0)
                 });
-                let (noisy, dx0): (Vec<SampledInputs>, Vec<[f64; N_STATES]>) = (0..self.draws)
+                // Each draw: the window's noisy controls, and the change of the
+                // starting state by the history's control noise and, apart, by
+                // its gyros' (the lags are linear: the two add up).
+                type Drawn = (SampledInputs, [f64; N_STATES], [f64; N_STATES]);
+                let drawn: Vec<Drawn> = (0..self.draws)
                     .map(|k| {
                         let d = self.draw(mi, k);
                         let mut noisy = inputs.clone();
                         for (u, dn) in noisy.samples.iter_mut().zip(&d.window) {
                             *u = add(u, dn);
                         }
-                        let dx0 = match &tail {
-                            None => [0.0; N_STATES],
+                        let (dx_c, dx_g) = match &tail {
+                            None => ([0.0; N_STATES], [0.0; N_STATES]),
                             Some((hc0, hpq0, lags0)) => {
+                                let change = |hc: &[Controls], hpq: &[(f64, f64)]| -> [f64; N_STATES] {
+                                    let lags = oe.lag_states_through(
+                                        model,
+                                        theta,
+                                        mi,
+                                        &t.controls,
+                                        &offset,
+                                        &t.state,
+                                        hc,
+                                        hpq,
+                                    );
+                                    let (a, b) = (x0.with_lags(lags).to_array(), x0.with_lags(*lags0).to_array());
+                                    std::array::from_fn(|i| a[i] - b[i])
+                                };
                                 let hc: Vec<Controls> =
                                     hc0.iter().zip(&d.history_controls).map(|(u, dn)| add(u, dn)).collect();
                                 let hpq: Vec<(f64, f64)> =
                                     hpq0.iter().zip(&d.history_pq).map(|(a, b)| (a.0 + b.0, a.1 + b.1)).collect();
-                                let lags =
-                                    oe.lag_states_through(model, theta, mi, &t.controls, &offset, &t.state, &hc, &hpq);
-                                let (a, b) = (x0.with_lags(lags).to_array(), x0.with_lags(*lags0).to_array());
-                                std::array::from_fn(|i| a[i] - b[i])
+                                let dx_g = if d.history_pq.iter().any(|&(p, q)| p != 0.0 || q != 0.0) {
+                                    change(hc0, &hpq)
+                                } else {
+                                    [0.0; N_STATES]
+                                };
+                                (change(&hc, hpq0), dx_g)
                             }
                         };
-                        (noisy, dx0)
+                        (noisy, dx_c, dx_g)
                     })
-                    .unzip();
+                    .collect();
+                // The starting states the gyros move (the bar's, and any lag
+                // the rates feed): a unit column each.
+                let moved: Vec<usize> = (0..N_STATES).filter(|&i| drawn.iter().any(|(_, _, g)| g[i] != 0.0)).collect();
                 let (first_row, n_rows) = oe.maneuver_rows(mi);
                 let mut v = DMatrix::zeros(n_rows, self.draws);
-                let mut put = |k: usize, series: &dyn Fn(usize) -> Vec<f64>| {
+                let mut vg = DMatrix::zeros(n_rows, self.draws);
+                let fill = |m: &mut DMatrix<f64>, k: usize, series: &dyn Fn(usize) -> Vec<f64>| {
                     for b in oe.blocks.iter().filter(|b| b.maneuver == mi) {
                         let y = series(b.output);
                         for (i, &s) in b.samples.iter().enumerate() {
-                            v[(b.first_row - first_row + i, k)] = y[s];
+                            m[(b.first_row - first_row + i, k)] = y[s];
                         }
                     }
                 };
-                let columns: Vec<Column> = noisy
+                let mut columns: Vec<Column> = drawn
                     .iter()
-                    .zip(&dx0)
-                    .map(|(inp, dx0)| Column {
-                        dx0: *dx0,
+                    .map(|(inp, dx_c, _)| Column {
+                        dx0: *dx_c,
                         inputs: InputChange::Perturbed(inp),
                         model: None,
                         lower: None,
                         eps: 1.0,
                     })
                     .collect();
+                columns.extend(moved.iter().map(|&i| Column {
+                    dx0: std::array::from_fn(|j| if j == i { 1.0 } else { 0.0 }),
+                    inputs: InputChange::None,
+                    model: None,
+                    lower: None,
+                    eps: 1.0,
+                }));
                 oe.count_simulation();
                 let pass = simulate_sensitivities(
                     model,
@@ -311,11 +345,21 @@ impl InputNoiseProblem {
                 match pass {
                     Ok(sens) => {
                         for k in 0..self.draws {
-                            put(k, &|o| sens.series(k, o).to_vec());
+                            fill(&mut v, k, &|o| sens.series(k, o).to_vec());
+                        }
+                        // The gyros' part: the starting states' responses times
+                        // each draw's change of them.
+                        if !moved.is_empty() {
+                            let mut unit = DMatrix::zeros(n_rows, moved.len());
+                            for c in 0..moved.len() {
+                                fill(&mut unit, c, &|o| sens.series(self.draws + c, o).to_vec());
+                            }
+                            let change = DMatrix::from_fn(moved.len(), self.draws, |c, k| drawn[k].2[moved[c]]);
+                            vg = unit * change;
                         }
                     }
                     Err(_) => {
-                        // (a model the pass does not fly: a simulation per draw)
+                        // (a model the pass does not fly: a simulation per draw and source)
                         let mut out = Vec::new();
                         let mut fly = |x0: &State, inputs: &SampledInputs| -> Result<Vec<Vec<f64>>, FitError> {
                             oe.count_simulation();
@@ -325,14 +369,18 @@ impl InputNoiseProblem {
                         };
                         let nominal = fly(&x0, &inputs)?;
                         let x = x0.to_array();
-                        for (k, (inp, dx)) in noisy.iter().zip(&dx0).enumerate() {
-                            let xk = State::from_array(&std::array::from_fn(|i| x[i] + dx[i]));
-                            let y = fly(&xk, inp)?;
-                            put(k, &|o| y[o].iter().zip(&nominal[o]).map(|(a, b)| a - b).collect());
+                        let moved_by = |dx: &[f64; N_STATES]| State::from_array(&std::array::from_fn(|i| x[i] + dx[i]));
+                        for (k, (inp, dx_c, dx_g)) in drawn.iter().enumerate() {
+                            let y = fly(&moved_by(dx_c), inp)?;
+                            fill(&mut v, k, &|o| y[o].iter().zip(&nominal[o]).map(|(a, b)| a - b).collect());
+                            if !moved.is_empty() {
+                                let y = fly(&moved_by(dx_g), &inputs)?;
+                                fill(&mut vg, k, &|o| y[o].iter().zip(&nominal[o]).map(|(a, b)| a - b).collect());
+                            }
                         }
                     }
                 }
-                Ok(v)
+                Ok((v, vg))
             })
             .collect()
     }
@@ -351,8 +399,8 @@ impl InputNoiseProblem {
         let n = jac.n_params;
         let k_draws = self.draws;
         let v = self.responses(theta)?;
-        // s_k = Jᵀ W² v_k, every draw at once, block by block.
-        let parts: Vec<(Vec<usize>, DMatrix<f64>)> = jac
+        // s_k = Jᵀ W² v_k, every draw at once, block by block, by source.
+        let parts: Vec<(Vec<usize>, DMatrix<f64>, DMatrix<f64>)> = jac
             .blocks
             .par_iter()
             .map(|blk| {
@@ -362,21 +410,26 @@ impl InputNoiseProblem {
                 for (mut col, &wi) in jt.column_iter_mut().zip(wb.iter()) {
                     col *= wi * wi;
                 }
-                (blk.cols.clone(), jt * &v[blk.maneuver])
+                let (vc, vg) = &v[blk.maneuver];
+                (blk.cols.clone(), &jt * vc, &jt * vg)
             })
             .collect();
-        let mut s = DMatrix::<f64>::zeros(n, k_draws);
-        for (cols, part) in parts {
+        let mut s_c = DMatrix::<f64>::zeros(n, k_draws);
+        let mut s_g = DMatrix::<f64>::zeros(n, k_draws);
+        for (cols, part_c, part_g) in parts {
             for (a, &c) in cols.iter().enumerate() {
                 for k in 0..k_draws {
-                    s[(c, k)] += part[(a, k)];
+                    s_c[(c, k)] += part_c[(a, k)];
+                    s_g[(c, k)] += part_g[(a, k)];
                 }
             }
         }
+        let s = &s_c + &s_g;
         let whole = &s * s.transpose() / k_draws as f64;
+        let gyros = &s_g * s_g.transpose() / k_draws as f64;
         let (m, _) = jac.normal_equations(w, &DVector::zeros(w.len()));
         let cov_cr = spd_inverse(&m);
-        Ok(Some(InputNoiseScores { whole, draws: k_draws, information: m, covariance_cr: cov_cr }))
+        Ok(Some(InputNoiseScores { whole, gyros, draws: k_draws, information: m, covariance_cr: cov_cr }))
     }
 }
 

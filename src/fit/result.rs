@@ -65,6 +65,9 @@ pub struct ParamResult {
     /// The share of its variance (std_error²) from the measured controls'
     /// noise; NaN where the estimator takes the controls as exact.
     pub input_noise_share: f64,
+    /// The part of it from the gyros' noise in the stabilizer bar's history
+    /// (the rest is the controls'); NaN likewise.
+    pub input_noise_share_gyros: f64,
     pub insensitivity_percent: f64,
     pub at_bound: Option<&'static str>,
     pub status: ParamStatus,
@@ -314,6 +317,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
             std_error: f64::NAN,
             std_error_cramer_rao: f64::NAN,
             input_noise_share: f64::NAN,
+            input_noise_share_gyros: f64::NAN,
             insensitivity_percent: pct,
             at_bound: None,
             status: ParamStatus::InsensitiveFixed,
@@ -363,6 +367,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
             std_error: st.std_error[k],
             std_error_cramer_rao: st.std_error_cr[k],
             input_noise_share: st.input_noise_share.get(k).copied().unwrap_or(f64::NAN),
+            input_noise_share_gyros: st.input_noise_share_gyros.get(k).copied().unwrap_or(f64::NAN),
             insensitivity_percent: ins,
             at_bound,
             status,
@@ -505,6 +510,7 @@ impl FitResult {
                 "unit": p.unit, "baseline": num(p.baseline), "estimate": num(p.estimate),
                 "std_error": num(p.std_error), "std_error_cramer_rao": num(p.std_error_cramer_rao),
                 "input_noise_share": num(p.input_noise_share),
+                "input_noise_share_gyros": num(p.input_noise_share_gyros),
                 "percent_change": num(p.percent_change()), "cr_percent": num(p.cr_percent()),
                 "insensitivity_percent": num(p.insensitivity_percent), "at_bound": p.at_bound,
                 "status": p.status.text(), "correlated_with": p.correlated_with,

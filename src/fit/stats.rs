@@ -43,6 +43,9 @@ pub struct Statistics {
     /// error) that the measured controls' noise accounts for; empty where the
     /// estimator takes the controls as exact.
     pub input_noise_share: Vec<f64>,
+    /// The part of that share from the roll and pitch gyros' noise in the
+    /// stabilizer bar's history alone (the rest is the controls').
+    pub input_noise_share_gyros: Vec<f64>,
 }
 
 /// A direction in parameter space the record barely sees.
@@ -330,15 +333,16 @@ pub fn analyze(
     let insensitivity = insensitivity_of(&m);
     // Each parameter's variance from the inputs' noise, as a share of its
     // reported variance.
-    let input_noise_share = match &input_part {
-        Some(part) => (0..n)
+    let share_of = |part: &DMatrix<f64>| -> Vec<f64> {
+        (0..n)
             .map(|k| {
                 let total = se[k] * se[k];
                 if total > 0.0 && total.is_finite() { (part[(k, k)] / total).clamp(0.0, 1.0) } else { f64::NAN }
             })
-            .collect(),
-        None => Vec::new(),
+            .collect()
     };
+    let input_noise_share = input_part.as_ref().map(share_of).unwrap_or_default();
+    let input_noise_share_gyros = inputs.map(|i| share_of(&(&cov_cr * &i.gyros * &cov_cr))).unwrap_or_default();
     Statistics {
         information: m,
         covariance_cr: cov_cr,
@@ -350,6 +354,7 @@ pub fn analyze(
         directions,
         singular_values: sv,
         input_noise_share,
+        input_noise_share_gyros,
     }
 }
 

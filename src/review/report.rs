@@ -69,7 +69,7 @@ pub fn summary_markdown(r: &FitResult) -> String {
     if inputs {
         let _ = writeln!(
             s,
-            "| coefficient | unit | baseline | estimate | std. error | CR % | from input noise | change | status |"
+            "| coefficient | unit | baseline | estimate | std. error | CR % | from input noise (of it, the bar's gyros) | change | status |"
         );
         let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---|");
     } else {
@@ -84,7 +84,12 @@ pub fn summary_markdown(r: &FitResult) -> String {
         let share = if !inputs {
             String::new()
         } else if p.input_noise_share.is_finite() {
-            format!(" {:.0} % |", 100.0 * p.input_noise_share)
+            let gyros = if p.input_noise_share_gyros.is_finite() {
+                format!(" ({:.0} %)", 100.0 * p.input_noise_share_gyros)
+            } else {
+                String::new()
+            };
+            format!(" {:.0} %{gyros} |", 100.0 * p.input_noise_share)
         } else {
             " - |".into()
         };
@@ -192,7 +197,8 @@ fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummar
             String::new()
         } else {
             format!(
-                "It accounts for {:.0} to {:.0} % of the coefficients' variances (column *from input noise*).",
+                "It accounts for {:.0} to {:.0} % of the coefficients' variances (column *from input noise*; in \
+                 brackets the part of the bar's gyros alone, the rest is the controls').",
                 100.0 * lo,
                 100.0 * hi
             )

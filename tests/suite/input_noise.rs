@@ -115,6 +115,10 @@ fn a_monte_carlo_of_the_flight_test_finds_the_bounds_honest_with_noisy_controls(
 /// flight with exact controls asks for (output error's RMS z there: 1.74 on
 /// `fuselage.M1`, 1.20 with the bar's history in the bounds; docs/estimation.md).
 /// With the same flight's noisy control sensors every bound widens further.
+/// The bounds say which is which: with exact controls the controls' part of
+/// every variance is next to nothing and the bar's gyros' part is the rest of
+/// the inputs' share, so that without the gyros' part the bounds are output
+/// error's to within 5 % (issue 29; measured on seed 3: 0.996 to 1.006).
 #[test]
 fn with_exact_controls_only_the_bars_history_widens_the_bounds() {
     let exact = SynthOptions { exact_inputs: true, ..SynthOptions::new(11519) };
@@ -141,6 +145,20 @@ fn with_exact_controls_only_the_bars_history_widens_the_bounds() {
         assert!(*n > *e, "{name}: noisy controls widen it {n:.2} times, exact ones {e:.2}");
     }
     assert!(noisy_ratio.iter().all(|(_, r)| *r >= 1.0) && noisy_ratio.iter().any(|(_, r)| *r > 1.3));
+    for (p, q) in with.coefficients().zip(without.coefficients()) {
+        let controls = p.input_noise_share - p.input_noise_share_gyros;
+        assert!(controls.abs() < 0.02, "{}: exact controls give {controls:.3} of its variance", p.label);
+        let without_gyros = p.std_error * (1.0 - p.input_noise_share_gyros).sqrt() / q.std_error;
+        assert!(
+            (0.98..=1.05).contains(&without_gyros),
+            "{}: without the bar's gyros the bound is {without_gyros:.3} times output error's",
+            p.label
+        );
+    }
+    // With noisy controls, the controls' part is most of the inputs' share.
+    let controls_part: f64 =
+        noisy_with.coefficients().map(|p| p.input_noise_share - p.input_noise_share_gyros).sum::<f64>() / 13.0;
+    assert!(controls_part > 0.3, "the controls' mean share of the variances {controls_part:.2}");
     for p in noisy_with.coefficients() {
         assert!(p.input_noise_share > 0.2, "{}: {:.2} of its variance from the inputs", p.label, p.input_noise_share);
     }

@@ -273,18 +273,23 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     println!();
     print_method(r);
     println!(
-        "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>7} {:>8}  status",
-        "coefficient", "start", "estimate", "std.err", "CR%", "inputs", "change"
+        "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>7} {:>6} {:>8}  status",
+        "coefficient", "start", "estimate", "std.err", "CR%", "inputs", "gyros", "change"
     );
     for p in r.coefficients() {
         println!(
-            "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>7} {:>8}  {}{}",
+            "  {:<28} {:>11} {:>11} {:>10} {:>6} {:>7} {:>6} {:>8}  {}{}",
             p.label,
             sig(p.baseline),
             sig(p.estimate),
             sig(p.std_error),
             if p.cr_percent().is_finite() { format!("{:.1}", p.cr_percent()) } else { "-".into() },
             if p.input_noise_share.is_finite() { format!("{:.0}%", 100.0 * p.input_noise_share) } else { "-".into() },
+            if p.input_noise_share_gyros.is_finite() {
+                format!("{:.0}%", 100.0 * p.input_noise_share_gyros)
+            } else {
+                "-".into()
+            },
             if p.percent_change().is_finite() { format!("{:+.1}%", p.percent_change()) } else { "-".into() },
             p.status.text(),
             p.at_bound.map(|b| format!(" ({b} bound)")).unwrap_or_default()
