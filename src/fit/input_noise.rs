@@ -42,7 +42,10 @@
 //! and the bar's own equations into the window's initial state.  A bound is
 //! never reported below the Cramér-Rao bound plus the inputs' part
 //! ([`super::stats::analyze`]).  Each parameter's share of its variance from
-//! the inputs' noise is reported.
+//! the inputs' noise is reported, and the part of it from the gyros alone
+//! (with exact control positions the whole of it: on the sample's flight test
+//! with exact controls, the bounds less the gyros' part are output error's to
+//! within 0.6 %).
 //!
 //! Left out: the noise of the trim's mean controls (a constant the control
 //! offsets absorb) and of the trim's air data (a second of 10 Hz samples).
