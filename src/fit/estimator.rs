@@ -51,9 +51,10 @@ pub struct ExtraScores {
     pub white_meat: Option<DMatrix<f64>>,
 }
 
-/// The scores of the measured controls' noise at an estimate (see
+/// The scores of the measured inputs' noise at an estimate (see
 /// [`super::input_noise`]): their covariance as the model propagates the
-/// noise (`whole`), in the parameters' space.
+/// noise (`whole`: the control sensors' and the bar history's gyros'), in the
+/// parameters' space.
 #[derive(Debug, Clone)]
 pub struct InputNoiseScores {
     pub whole: DMatrix<f64>,

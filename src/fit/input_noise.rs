@@ -388,8 +388,9 @@ impl InputNoiseProblem {
             .collect()
     }
 
-    /// The scores of the controls' noise at `theta` (see the module's
-    /// documentation), with the sensitivities `jac` and the row weights `w`.
+    /// The scores of the inputs' noise at `theta` (see the module's
+    /// documentation), with the sensitivities `jac` and the row weights `w`:
+    /// their covariance whole, and the gyros' part alone.
     pub fn scores(
         &self,
         theta: &DVector<f64>,

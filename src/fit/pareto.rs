@@ -241,7 +241,8 @@ impl LeastSquaresProblem for Traded<'_> {
     fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
         // At the front's ends the held parameters' columns are not computed: the
         // solver would hold them anyway (it moves no parameter without a column),
-        // and most of the passes, those of the condition whose fit is held, go.
+        // and most of the passes, those of the condition whose fit is held, go
+        // (on the sample record the front came out bit for bit as before).
         let mut j = match &self.pinned {
             Some((pinned, _)) => self.inner.jacobian_holding(theta, difference, pinned)?,
             None => self.inner.sensitivities(theta, difference)?,

@@ -62,11 +62,13 @@ pub struct ParamResult {
     pub std_error: f64,
     /// The Cramér-Rao bound.
     pub std_error_cramer_rao: f64,
-    /// The share of its variance (std_error²) from the measured controls'
-    /// noise; NaN where the estimator takes the controls as exact.
+    /// The share of its variance (std_error²) from the measured inputs' noise
+    /// (the control sensors' and the bar history's gyros'); NaN where the
+    /// estimator takes the inputs as exact.
     pub input_noise_share: f64,
     /// The part of it from the gyros' noise in the stabilizer bar's history
-    /// (the rest is the controls'); NaN likewise.
+    /// (the rest is the controls', up to the draws' sampling of the cross
+    /// terms); NaN likewise.
     pub input_noise_share_gyros: f64,
     pub insensitivity_percent: f64,
     pub at_bound: Option<&'static str>,

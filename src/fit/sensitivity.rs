@@ -264,10 +264,12 @@ impl OutputErrorProblem {
     }
 
     /// [`Self::jacobian_variational`] without the columns of the parameters
-    /// `held` (a solver that holds a parameter does not read its column, and one
-    /// it is not given is not moved): a maneuver that no free parameter moves
-    /// flies no pass, and a held coefficient's models are not built.  The free
-    /// columns are those of the full pass, each propagated on its own.
+    /// `held` (the solver moves no parameter whose column is zero): a maneuver
+    /// that no free parameter moves flies no pass, and a held coefficient's
+    /// models are not built.  The free columns are those of the full pass bit
+    /// for bit, each propagated on its own; the normal equations built from
+    /// them agree with the full ones' free part to rounding (nalgebra sums a
+    /// block of five columns or fewer in another order).
     pub fn jacobian_variational_holding(
         &self,
         theta: &DVector<f64>,

@@ -40,11 +40,14 @@ pub struct Statistics {
     /// Relative singular values of the coefficients' scaled information, largest first.
     pub singular_values: Vec<f64>,
     /// Each parameter's share of its variance (the square of its standard
-    /// error) that the measured controls' noise accounts for; empty where the
-    /// estimator takes the controls as exact.
+    /// error) that the measured inputs' noise accounts for (the control
+    /// sensors' and the bar history's gyros'); empty where the estimator takes
+    /// the inputs as exact.
     pub input_noise_share: Vec<f64>,
     /// The part of that share from the roll and pitch gyros' noise in the
-    /// stabilizer bar's history alone (the rest is the controls').
+    /// stabilizer bar's history alone (the rest is the controls', up to the
+    /// draws' sampling of the two sources' cross terms: a few per cent of a
+    /// variance at 64 draws).
     pub input_noise_share_gyros: Vec<f64>,
 }
 
