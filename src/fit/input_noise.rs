@@ -156,6 +156,10 @@ pub struct Draw {
     pub history_pq: Vec<(f64, f64)>,
 }
 
+/// A maneuver's responses to the draws of the inputs' noise, its rows × the
+/// draws: (the control sensors', the bar history's gyros').
+type BySource = (DMatrix<f64>, DMatrix<f64>);
+
 /// Output error with the control sensors' noise in its bounds.
 pub struct InputNoiseProblem {
     pub oe: OutputErrorProblem,
@@ -221,7 +225,7 @@ impl InputNoiseProblem {
     /// response to those few states (a column each in the same pass) times each
     /// draw's change of them.  Where the pass cannot fly the model, by a
     /// simulation per draw and source.
-    fn responses(&self, theta: &DVector<f64>) -> Result<Vec<(DMatrix<f64>, DMatrix<f64>)>, FitError> {
+    fn responses(&self, theta: &DVector<f64>) -> Result<Vec<BySource>, FitError> {
         let oe = &self.oe;
         let models = oe.models_at(theta)?;
         let chosen: Vec<usize> = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
