@@ -270,10 +270,10 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     let _ = writeln!(
         s,
         "| estimator | {} |",
-        if r.filter.is_some() {
-            "filter error (Kalman-corrected predictions, turbulence estimated)"
-        } else {
-            "output error"
+        match r.method() {
+            "filter_error" => "filter error (Kalman-corrected predictions, turbulence estimated)",
+            "input_noise" => "output error with the inputs' noise in its bounds (`input_noise`)",
+            _ => "output error",
         }
     );
     let _ = writeln!(s, "| tool | uh1h-fit {} |", env!("CARGO_PKG_VERSION"));
