@@ -310,7 +310,9 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
         r.insensitivity_limit_percent,
         if r.input_noise.is_some() {
             "*From input noise*: the share of the coefficient's variance (its standard error squared) that \
-             the noise of the measured controls and rates accounts for.  How well such bounds hold was measured \
+             the noise of the measured controls and rates accounts for; in brackets the part of the roll and \
+             pitch rates' alone, which the stabilizer bar flies into each maneuver's starting state (it stays \
+             with exact control sensors).  How well such bounds hold was measured \
              on synthetic flight tests, not on this record: flown again at 200 seeds, the sample's 95 % \
              intervals held the truth 95.0 % of the time, its 68 % intervals 70.7 % (docs/estimation.md)."
         } else {
