@@ -25,6 +25,25 @@ use super::spec::FitSpec;
 use super::summary::MethodSummary;
 use crate::dynamics::sim::Trajectory;
 
+/// The scale error [`Estimator::scale_residual_change`] is taken for (and
+/// [`super::scale_effect`] reports its moves per): 1 %.
+pub const PER_SCALE: f64 = 0.01;
+
+/// The residuals' change, row by row, were output `oi`'s measurements read
+/// [`PER_SCALE`] larger than they are, where the predictions do not read the
+/// measurements (output error's): PER_SCALE times the measured values on the
+/// channel's rows.
+pub fn measured_scale_change(oe: &OutputErrorProblem, n_rows: usize, oi: usize) -> DVector<f64> {
+    let mut v = DVector::zeros(n_rows);
+    for b in oe.blocks.iter().filter(|b| b.output == oi) {
+        let z = &oe.maneuvers[b.maneuver].measured[oi];
+        for (i, &k) in b.samples.iter().enumerate() {
+            v[b.first_row + i] = PER_SCALE * z[k];
+        }
+    }
+    v
+}
+
 /// How an estimator's iterations ended.
 #[derive(Debug, Clone)]
 pub struct Iterated {
@@ -107,6 +126,21 @@ pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
 
     /// The sensitivities the statistics at the estimate take.
     fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError>;
+
+    /// The residuals' change, row by row, were output `oi`'s measurements read
+    /// [`PER_SCALE`] larger than they are, at the estimate `theta` whose
+    /// predictions are `y` ([`measured_scale_change`] where the predictions do
+    /// not read the measurements; an estimator whose predictions do, flies them
+    /// again on the scaled ones).  Rows an estimator adds after the data and
+    /// prior rows are left unchanged.
+    fn scale_residual_change(
+        &self,
+        _theta: &DVector<f64>,
+        _y: &[Vec<Vec<f64>>],
+        oi: usize,
+    ) -> Result<DVector<f64>, FitError> {
+        Ok(measured_scale_change(self.output_error(), self.n_rows(), oi))
+    }
 
     /// The rows after the data and prior ones, if any, and their scores' part
     /// of the sandwich (`jac` the sensitivities, `w` the row weights, `r` the

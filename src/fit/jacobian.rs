@@ -91,6 +91,24 @@ impl BlockJacobian {
 }
 
 impl BlockJacobian {
+    /// JᵀW²v with row weights `w`: the right-hand side of the normal equations
+    /// for the rows `v` (the maneuvers' and the extra rows').
+    pub fn transpose_weighted(&self, w: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+        let mut g = DVector::zeros(self.n_params);
+        for b in &self.blocks {
+            let nr = b.j.nrows();
+            let wv = v.rows(b.first_row, nr).zip_map(&w.rows(b.first_row, nr), |x, wi| wi * wi * x);
+            let gb = b.j.tr_mul(&wv);
+            for (a, &c) in b.cols.iter().enumerate() {
+                g[c] += gb[a];
+            }
+        }
+        for &(row, p, d) in &self.priors {
+            g[p] += w[row] * w[row] * d * v[row];
+        }
+        g
+    }
+
     /// Schubert's sparse Broyden update after a step `s` that changed the
     /// predictions by `dy` (data rows): each block's columns that are not
     /// `exact` get the rank-one correction that makes the block reproduce the
@@ -244,6 +262,27 @@ mod tests {
             DMatrix::from_fn(n + 3, n, |i, j| ((i * 7 + j * 13) % 11) as f64 - 5.0 + if i == j { 9.0 } else { 0.0 });
         let s = DMatrix::from_diagonal(&DVector::from_fn(n, |i, _| 10f64.powi(i as i32 % 5 - 2)));
         &s * a.transpose() * a * &s
+    }
+
+    #[test]
+    fn the_weighted_transpose_product_is_the_normal_equations_right_hand_side() {
+        // Two maneuvers sharing parameter 0, each with one of its own, and a
+        // prior row on parameter 2.
+        let block = |maneuver: usize, first_row: usize, own: usize| JacBlock {
+            maneuver,
+            first_row,
+            cols: vec![0, own],
+            j: DMatrix::from_fn(4, 2, |i, j| (i as f64 + 1.0) * if j == 0 { 0.5 } else { -1.5 } + maneuver as f64),
+        };
+        let jac =
+            BlockJacobian { n_params: 3, blocks: vec![block(0, 0, 1), block(1, 4, 2)], priors: vec![(8, 2, 2.0)] };
+        let w = DVector::from_fn(9, |i, _| 0.5 + 0.1 * i as f64);
+        let v = DVector::from_fn(9, |i, _| (i as f64 * 0.7).sin());
+        let (_, b) = jac.normal_equations(&w, &v);
+        let g = jac.transpose_weighted(&w, &v);
+        for k in 0..3 {
+            assert!((g[k] - b[k]).abs() <= 1e-12 * b[k].abs().max(1.0), "{k}: {} vs {}", g[k], b[k]);
+        }
     }
 
     #[test]

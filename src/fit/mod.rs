@@ -21,7 +21,7 @@
 //! The files' layers, each naming only those before it in this list (see
 //! `docs/layout.md`): `spec/`, `noise`, `profile`, `part60`, `significance`;
 //! `error`; `jacobian`; `solver`, `observe`, `solve`; `params`; `problem`,
-//! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`; `compat/`,
+//! `sensitivity`; `summary`, `estimator`; `stats`, `conditions`, `scale_effect`; `compat/`,
 //! `filter/`, `frequency`, `joint`, `input_noise`; `result`; `run`; `score`; `validate`;
 //! `schedule_search`, `pareto`.
 
@@ -43,6 +43,7 @@ pub mod problem;
 pub mod profile;
 pub mod result;
 pub mod run;
+pub mod scale_effect;
 pub mod schedule_search;
 pub mod score;
 pub mod sensitivity;

@@ -175,6 +175,9 @@ pub struct FitResult {
     pub likelihood: Likelihood,
     /// How the conditions' own estimates differ from the joint one.
     pub split: Option<super::conditions::ConditionSplit>,
+    /// What a 1 % error in each output's scale factor would move the
+    /// coefficients by ([`super::scale_effect`]).
+    pub scale_effects: Vec<super::scale_effect::ScaleEffect>,
     /// In a fit of both domains, what its frequency-response rows came to.
     pub frequency: Option<super::summary::FrequencyRows>,
     /// A filter-error fit's relaxation and turbulence estimates (`None`: output
@@ -242,6 +245,7 @@ pub struct Inputs<'a> {
     pub profile: super::profile::Profile,
     pub likelihood: Likelihood,
     pub split: Option<super::conditions::ConditionSplit>,
+    pub scale_effects: Vec<super::scale_effect::ScaleEffect>,
 }
 
 /// Constants that follow others by definition: K_mix = K_B/τ_B, mass = W/g.
@@ -453,6 +457,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         covariance_cr: st.covariance_cr.clone(),
         likelihood: i.likelihood,
         split: i.split,
+        scale_effects: i.scale_effects,
         frequency: None,
         filter: None,
         input_noise: None,
@@ -479,6 +484,58 @@ impl FitResult {
     pub fn white_channels(&self) -> (usize, usize) {
         let all = self.maneuvers.iter().flat_map(|m| m.channels.iter());
         all.fold((0, 0), |(w, n), c| (w + usize::from(c.whiteness.white), n + 1))
+    }
+
+    /// The output channels whose scale factor the data compatibility check did
+    /// not verify, with why: not identifiable from the record's kinematics, not
+    /// in its error model, not estimated, or not checked at all (`--no-compat`).
+    /// The attitudes, the check's reference, are taken as exact.
+    pub fn unverified_scales(&self) -> Vec<(Channel, &'static str)> {
+        use super::compat::Status;
+        self.outputs
+            .iter()
+            .filter_map(|&c| {
+                let Some(compat) = &self.compat else { return Some((c, "not checked")) };
+                match compat.check.channels.iter().find(|e| e.channel == c).map(|e| e.scale.status) {
+                    None => Some((c, "not in the check")),
+                    Some(Status::Estimated | Status::Reference) => None,
+                    Some(s @ (Status::NotIdentifiable | Status::NotModelled | Status::NotEstimated)) => Some((
+                        c,
+                        match s {
+                            Status::NotIdentifiable => "not identifiable",
+                            Status::NotModelled => "not modelled",
+                            _ => "not estimated",
+                        },
+                    )),
+                }
+            })
+            .collect()
+    }
+
+    /// What an error in the scale factors the check did not verify would do
+    /// to the coefficients, in words (the terminal and the report print it):
+    /// a heading, then each such channel's largest moves per 1 % of error.
+    pub fn scale_effect_lines(&self) -> Vec<String> {
+        let unverified = self.unverified_scales();
+        let effects: Vec<(&super::scale_effect::ScaleEffect, &str)> = unverified
+            .iter()
+            .filter_map(|(c, why)| self.scale_effects.iter().find(|e| e.channel == *c).map(|e| (e, *why)))
+            .collect();
+        if effects.is_empty() {
+            return Vec::new();
+        }
+        let head = if self.compat.is_some() {
+            "Scale factors the data compatibility check did not verify go into the coefficients unseen"
+        } else {
+            "The instruments' scale factors were not checked (--no-compat), and go into the coefficients unseen"
+        };
+        let mut out = vec![format!("{head}; a 1 % error in one would move them by (standard errors, first order):")];
+        for (e, why) in effects {
+            let moves: Vec<String> = e.largest(0.1).iter().take(4).map(|(l, m)| format!("{l} {m:+.2}")).collect();
+            let moves = if moves.is_empty() { "no coefficient by 0.1 or more".to_string() } else { moves.join(", ") };
+            out.push(format!("  {} ({why}): {moves}", e.channel.name()));
+        }
+        out
     }
 
     /// An output-error fit whose residuals fail the whiteness check in more than
@@ -610,6 +667,17 @@ impl FitResult {
                 "carriers": sp.carriers.iter().map(|c| json!({"maneuver": c.maneuver, "channel": c.channel.name(), "share": num(c.share)})).collect::<Vec<_>>(),
             })),
             "compat": self.compat.as_ref().map(|c| c.to_json()),
+            "scale_effects": {
+                "per_scale_error": super::scale_effect::PER_SCALE,
+                "channels": self.scale_effects.iter().map(|e| {
+                    let why = self.unverified_scales().into_iter().find(|(c, _)| *c == e.channel).map(|(_, w)| w);
+                    json!({
+                        "channel": e.channel.name(),
+                        "scale_unverified": why,
+                        "moves_std_errors": e.moves.iter().map(|(l, m)| (l.clone(), num(*m))).collect::<serde_json::Map<_, _>>(),
+                    })
+                }).collect::<Vec<_>>(),
+            },
             "domain": if self.frequency.is_some() { "both" } else { "time" },
             "method": self.method(),
             "recommends_filter_error": self.recommends_filter_error(),

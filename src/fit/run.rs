@@ -308,6 +308,9 @@ fn finish<E: Estimator>(
     let watch = Stopwatch::start(sims(problem));
     let after = stats::analyze(oe, &theta, &j, &r, &noise, problem.extra_scores(&j, &w, &r), inputs.as_ref());
     let split = conditions::split(oe, &theta, &j, &r, &w, &after);
+    let changes: Vec<DVector<f64>> =
+        (0..oe.outputs.len()).map(|oi| problem.scale_residual_change(&theta, &y_fit, oi)).collect::<Result<_, _>>()?;
+    let scale_effects = super::scale_effect::scale_effects(oe, &j, &w, &changes, &after);
     let likelihood = likelihood_of(oe, &r);
     let (wall2, cpu2, n2) = watch.stop(sims(problem));
     profile.add("statistics", (wall + wall2, cpu + cpu2, n + n2));
@@ -352,6 +355,7 @@ fn finish<E: Estimator>(
         profile,
         likelihood,
         split,
+        scale_effects,
     });
     match summary {
         MethodSummary::OutputError => {}

@@ -336,6 +336,17 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
             let _ = writeln!(s);
         }
     }
+    let scales = r.scale_effect_lines();
+    if let Some((head, rest)) = scales.split_first() {
+        let _ = writeln!(s, "## Scale factors not verified");
+        let _ = writeln!(s);
+        let _ = writeln!(s, "{head}");
+        let _ = writeln!(s);
+        for l in rest {
+            let _ = writeln!(s, "- {}", l.trim_start());
+        }
+        let _ = writeln!(s);
+    }
     if let Some(f) = &r.frequency {
         let (j0, j1) = f.totals();
         let _ = writeln!(s, "## Frequency responses (a fit in both domains)");

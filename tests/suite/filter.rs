@@ -244,3 +244,56 @@ fn without_process_noise_the_filter_is_output_error() {
     let fem = problem.residuals(&theta).unwrap().norm();
     assert!(fem < 0.9 * oe, "innovations {fem:e} against output error's residuals {oe:e}");
 }
+
+/// The filter reads the measurements, so what an error in a scale factor the
+/// data compatibility check cannot pin would move is found by flying the
+/// filter again on scaled measurements (`Estimator::scale_residual_change`).
+/// A light-turbulence flight read with a 3 % error in `ax_m_s2`'s scale and
+/// without: the refit moves as the fit without said, within half a standard
+/// error and a fifth of the move.  Measured (seed 9090): within 0.14;
+/// `stabilizer.H1` +2.62 said against +2.49 moved, `geometry.x_cg` +1.72
+/// against +1.83, `geometry.l_H` +1.81 against +1.83.  Output error's formula
+/// (the filter's following of the scaled measurements left out) had said, on
+/// another such flight, −6.6 for `geometry.x_cg` where the refit moved +2.3.
+#[test]
+fn the_filter_says_what_an_unverified_scale_factor_would_move() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth_file = flightdata("sample-truth.toml");
+    let plan = std::fs::read_to_string(flightdata("flight-test-plan.toml")).unwrap();
+    let mut fits = Vec::new();
+    for k in ["1.0", "0.97"] {
+        let p = dir.path().join(format!("plan-{k}.toml"));
+        std::fs::write(&p, format!("{plan}\n[sensors]\nscale = {{ ax_m_s2 = {k} }}\n")).unwrap();
+        let record = dir.path().join(format!("ax-{k}.mcap"));
+        let r = record.to_str().unwrap();
+        let args = [
+            "synth",
+            "--coeffs",
+            &truth_file,
+            "--plan",
+            p.to_str().unwrap(),
+            "--seed",
+            "9090",
+            "--turbulence",
+            "light",
+        ];
+        let (code, _, err) = run(&[&args[..], &["--out", r]].concat());
+        assert_eq!(code, 0, "{err}");
+        let fem = fit_json(r, &["--method", "filter-error"]);
+        assert_eq!(fem["converged"], true, "{}", fem["termination"]);
+        fits.push(fem);
+    }
+    let (base, refit) = (&fits[0], &fits[1]);
+    let ax = base["scale_effects"]["channels"].as_array().unwrap().iter().find(|c| c["channel"] == "ax_m_s2").unwrap();
+    assert_eq!(ax["scale_unverified"], "not identifiable", "{ax}");
+    let mut largest = 0.0f64;
+    for (name, c) in base["coefficients"].as_object().unwrap() {
+        let se = num(&c["std_error"]);
+        let moved = (num(&refit["coefficients"][name]["estimate"]) - num(&c["estimate"])) / se;
+        let said = -3.0 * num(&ax["moves_std_errors"][name]);
+        eprintln!("{name}: refit moved {moved:+.3}, the fit said {said:+.3} (standard errors)");
+        assert!((moved - said).abs() <= 0.5 + 0.2 * said.abs(), "{name}: moved {moved:.3}, said {said:.3}");
+        largest = largest.max(said.abs());
+    }
+    assert!(largest > 1.0, "a 3 % error moves some coefficient visibly: {largest:.2}");
+}

@@ -338,6 +338,13 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
             println!("  {line}");
         }
     }
+    let scales = r.scale_effect_lines();
+    if !scales.is_empty() {
+        println!();
+        for line in scales {
+            println!("  {line}");
+        }
+    }
     println!();
     println!(
         "  noise (ML): {}",

@@ -103,6 +103,35 @@ impl Estimator for FilterErrorProblem {
         self.oe.residuals_of(y, theta)
     }
 
+    /// The filter reads the measurements: its predictions are flown again on
+    /// the scaled ones, and every channel's innovations change with them.
+    fn scale_residual_change(
+        &self,
+        theta: &DVector<f64>,
+        y: &[Vec<Vec<f64>>],
+        oi: usize,
+    ) -> Result<DVector<f64>, FitError> {
+        let mut v = crate::fit::estimator::measured_scale_change(&self.oe, self.n_rows(), oi);
+        if !self.filter_active() {
+            return Ok(v);
+        }
+        let scaled = self.oe.predictions_by(theta, |m, t, x, mi| {
+            self.oe.count_simulation();
+            let mut z = self.oe.maneuvers[mi].measured.clone();
+            for s in &mut z[oi] {
+                *s *= 1.0 + crate::fit::estimator::PER_SCALE;
+            }
+            self.predict_filtered_with(m, t, x, mi, &z)
+        })?;
+        for b in &self.oe.blocks {
+            let (now, then) = (&y[b.maneuver][b.output], &scaled[b.maneuver][b.output]);
+            for (i, &k) in b.samples.iter().enumerate() {
+                v[b.first_row + i] -= then[k] - now[k];
+            }
+        }
+        Ok(v)
+    }
+
     /// Central: the coefficients' forcing and gains from either side (or
     /// central differences of the filtered predictions).
     fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {

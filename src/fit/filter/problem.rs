@@ -134,6 +134,11 @@ impl FilterErrorProblem {
         s
     }
 
+    /// Whether the filter runs (off: output error's predictions).
+    pub fn filter_active(&self) -> bool {
+        self.setup.is_active()
+    }
+
     /// The measurement noise the gains take (diagonal, model units²).
     pub fn measurement_noise(&self) -> Vec<f64> {
         self.setup.r()
@@ -196,6 +201,19 @@ impl FilterErrorProblem {
         theta: &DVector<f64>,
         mi: usize,
     ) -> Result<Vec<Vec<f64>>, FitError> {
+        self.predict_filtered_with(model, t, theta, mi, &self.oe.maneuvers[mi].measured)
+    }
+
+    /// [`Self::predict_filtered`] on the measurements `measured` (by fit
+    /// output, then sample) in place of the maneuver's own.
+    pub fn predict_filtered_with(
+        &self,
+        model: &Uh1h,
+        t: &TrimResult,
+        theta: &DVector<f64>,
+        mi: usize,
+        measured: &[Vec<f64>],
+    ) -> Result<Vec<Vec<f64>>, FitError> {
         let oe = &self.oe;
         let md = &oe.maneuvers[mi];
         let gain = self.filter_gain(model, t, theta, mi)?;
@@ -213,7 +231,7 @@ impl FilterErrorProblem {
             dt_s: md.dt_s,
             n: md.n,
             chosen: &chosen,
-            measured: &md.measured,
+            measured,
             is_measured: &is_measured,
             bias: &bias,
         };
