@@ -31,6 +31,7 @@
 //! out.  A fit in both domains leaves its frequency rows unchanged.
 
 use nalgebra::DVector;
+use rayon::prelude::*;
 
 use super::jacobian::BlockJacobian;
 use super::problem::OutputErrorProblem;
@@ -75,7 +76,7 @@ pub fn scale_effects(
         (0..problem.params.len()).filter(|&k| problem.params[k].kind.is_coefficient()).collect();
     problem
         .outputs
-        .iter()
+        .par_iter()
         .zip(changes)
         .map(|(&channel, dr)| {
             // One Gauss-Newton step from the estimate on the changed residuals.
