@@ -529,7 +529,7 @@ impl FitResult {
         } else {
             "The instruments' scale factors were not checked (--no-compat), and go into the coefficients unseen"
         };
-        let mut out = vec![format!("{head}; a 1 % error in one would move them by (standard errors, first order):")];
+        let mut out = vec![format!("{head}; a channel reading 1 % high would move them by (standard errors, first order):")];
         for (e, why) in effects {
             let moves: Vec<String> = e.largest(0.1).iter().take(4).map(|(l, m)| format!("{l} {m:+.2}")).collect();
             let moves = if moves.is_empty() { "no coefficient by 0.1 or more".to_string() } else { moves.join(", ") };
