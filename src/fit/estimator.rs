@@ -31,8 +31,9 @@ pub const PER_SCALE: f64 = 0.01;
 
 /// The residuals' change, row by row, were output `oi`'s measurements read
 /// [`PER_SCALE`] larger than they are, where the predictions do not read the
-/// measurements (output error's): PER_SCALE times the measured values on the
-/// channel's rows.
+/// measurements (output error's, but for the bar's and the lags' starting
+/// history, flown from the measured roll and pitch rates and left as it is):
+/// PER_SCALE times the measured values on the channel's rows.
 pub fn measured_scale_change(oe: &OutputErrorProblem, n_rows: usize, oi: usize) -> DVector<f64> {
     let mut v = DVector::zeros(n_rows);
     for b in oe.blocks.iter().filter(|b| b.output == oi) {

@@ -496,18 +496,14 @@ impl FitResult {
             .iter()
             .filter_map(|&c| {
                 let Some(compat) = &self.compat else { return Some((c, "not checked")) };
-                match compat.check.channels.iter().find(|e| e.channel == c).map(|e| e.scale.status) {
-                    None => Some((c, "not in the check")),
-                    Some(Status::Estimated | Status::Reference) => None,
-                    Some(s @ (Status::NotIdentifiable | Status::NotModelled | Status::NotEstimated)) => Some((
-                        c,
-                        match s {
-                            Status::NotIdentifiable => "not identifiable",
-                            Status::NotModelled => "not modelled",
-                            _ => "not estimated",
-                        },
-                    )),
-                }
+                let why = match compat.check.channels.iter().find(|e| e.channel == c).map(|e| e.scale.status) {
+                    None => "not in the check",
+                    Some(Status::Estimated | Status::Reference) => return None,
+                    Some(Status::NotIdentifiable) => "not identifiable",
+                    Some(Status::NotModelled) => "not modelled",
+                    Some(Status::NotEstimated) => "not estimated",
+                };
+                Some((c, why))
             })
             .collect()
     }
@@ -525,14 +521,22 @@ impl FitResult {
             return Vec::new();
         }
         let head = if self.compat.is_some() {
-            "Scale factors the data compatibility check did not verify go into the coefficients unseen"
+            "Scale factors the data compatibility check did not verify (the attitudes, its reference, it takes as \
+             exact) go into the coefficients unseen"
         } else {
             "The instruments' scale factors were not checked (--no-compat), and go into the coefficients unseen"
         };
-        let mut out = vec![format!("{head}; a channel reading 1 % high would move them by (standard errors, first order):")];
+        let mut out =
+            vec![format!("{head}; a channel reading 1 % high would move them by (standard errors, first order):")];
         for (e, why) in effects {
             let moves: Vec<String> = e.largest(0.1).iter().take(4).map(|(l, m)| format!("{l} {m:+.2}")).collect();
-            let moves = if moves.is_empty() { "no coefficient by 0.1 or more".to_string() } else { moves.join(", ") };
+            let moves = if e.moves.iter().all(|(_, m)| m.is_nan()) {
+                "not computed".to_string()
+            } else if moves.is_empty() {
+                "no coefficient by 0.1 or more".to_string()
+            } else {
+                moves.join(", ")
+            };
             out.push(format!("  {} ({why}): {moves}", e.channel.name()));
         }
         out
@@ -564,6 +568,7 @@ impl FitResult {
 
     /// The machine-readable summary (`--json`).
     pub fn to_json(&self) -> serde_json::Value {
+        let unverified = self.unverified_scales();
         let param = |p: &ParamResult| {
             json!({
                 "unit": p.unit, "baseline": num(p.baseline), "estimate": num(p.estimate),
@@ -670,7 +675,7 @@ impl FitResult {
             "scale_effects": {
                 "per_scale_error": super::scale_effect::PER_SCALE,
                 "channels": self.scale_effects.iter().map(|e| {
-                    let why = self.unverified_scales().into_iter().find(|(c, _)| *c == e.channel).map(|(_, w)| w);
+                    let why = unverified.iter().find(|(c, _)| *c == e.channel).map(|(_, w)| *w);
                     json!({
                         "channel": e.channel.name(),
                         "scale_unverified": why,

@@ -308,8 +308,10 @@ fn finish<E: Estimator>(
     let watch = Stopwatch::start(sims(problem));
     let after = stats::analyze(oe, &theta, &j, &r, &noise, problem.extra_scores(&j, &w, &r), inputs.as_ref());
     let split = conditions::split(oe, &theta, &j, &r, &w, &after);
-    let changes: Vec<DVector<f64>> =
-        (0..oe.outputs.len()).map(|oi| problem.scale_residual_change(&theta, &y_fit, oi)).collect::<Result<_, _>>()?;
+    // (a diagnostic: an output whose change cannot be computed gets no moves,
+    // and the fit stands)
+    let changes: Vec<Option<DVector<f64>>> =
+        (0..oe.outputs.len()).map(|oi| problem.scale_residual_change(&theta, &y_fit, oi).ok()).collect();
     let scale_effects = super::scale_effect::scale_effects(oe, &j, &w, &changes, &after);
     let likelihood = likelihood_of(oe, &r);
     let (wall2, cpu2, n2) = watch.stop(sims(problem));

@@ -4,31 +4,41 @@
 //! the kinematics, but a record's maneuvers often cannot pin the
 //! accelerometers' (the check reports them not identifiable), and the
 //! attitudes are its reference.  A scale error there goes into the
-//! coefficients unseen: measured with light turbulence, a 3 % error in
-//! `ax_m_s2`'s scale moved the filter-error estimates of `stabilizer.H1` and
-//! `geometry.x_cg` by 3.7 and 2.3 of their standard errors.
+//! coefficients unseen: on a flight in light turbulence (the sample's offsets
+//! mirrored as the truth, a 4 % error in `q_rad_s`'s scale and 60 ms of delay
+//! on the attitudes, which the check found and corrected; seed 9090), a 3 %
+//! error in `ax_m_s2`'s scale moved the filter-error estimates of
+//! `stabilizer.H1` and `geometry.x_cg` by 3.7 and 2.3 of their standard
+//! errors.
 //!
 //! At the estimate, a channel c read 1 % larger than it is changes the
 //! residuals by Δr: output error's by 0.01·z_c on c's rows (its predictions do
-//! not read the measurements); the filter-error method's on every channel's
-//! rows, its filter flown again on the scaled measurements (one filtered
-//! prediction per maneuver and output).  One Gauss-Newton step with every
-//! parameter free (each maneuver's biases and initial states absorb what they
-//! can) moves the estimate by
+//! not read the measurements, but for the bar's and the lags' starting history,
+//! flown from the measured roll and pitch rates, whose scaling is left out);
+//! the filter-error method's on every channel's rows, its filter flown again on
+//! the scaled measurements (one filtered prediction per maneuver and output).
+//! The first-order (Gauss-Newton) change of the estimate, every parameter free
+//! (each maneuver's biases and initial states absorb what they can), is
 //!
 //! `δθ = M⁻¹ JᵀW² Δr`,
 //!
 //! with the sensitivities `J`, the weights `W` and the information `M`'s
-//! inverse that the statistics already hold.  Each coefficient's move is
-//! reported in its standard errors.  It is first order, with the noise
-//! weights (and the filter's gains and intensities) held; measured against
-//! refits of the same flight with a 3 % error in `ax_m_s2`'s scale and without
-//! (seed 9090, the sample's offsets mirrored as the truth): output error's
-//! moves came out within 0.05 standard errors of the refits' (+0.91 against
-//! +0.94 on `stabilizer.H1`, +0.50 against +0.46 on `geometry.x_cg`); in light
-//! turbulence the filter-error method's within 0.5 (+3.41 against +3.67 and
-//! +2.24 against +2.32), its relaxation of the noise and intensities left
-//! out.  A fit in both domains leaves its frequency rows unchanged.
+//! inverse that the statistics already hold (the residuals' curvature,
+//! Σ w²r ∂²y, left out as in the bounds).  Each coefficient's move is reported
+//! in its standard errors; a coefficient held at a bound may not move as far.
+//! The noise weights, and the filter's gains and intensities, are held.
+//! Measured against refits of the same flight read with a 3 % error in
+//! `ax_m_s2`'s scale and without (the suite's `compat` and `filter` tests, the
+//! sample truth, seed 9090): output error's moves within 0.04 standard errors
+//! of the refits' (+0.80 said against +0.78 moved on `stabilizer.H1`, +0.60
+//! against +0.56 on `geometry.x_cg`); in light turbulence the filter-error
+//! method's within 0.14 (+2.62 against +2.49, +1.72 against +1.83).  A fit in
+//! both domains leaves its frequency rows as they are (a 1 % scale would
+//! raise the channel's measured magnitude by 0.086 dB there).
+//!
+//! Where an output's change cannot be computed (a filter that cannot fly the
+//! scaled measurements), or a parameter has no information (its row of M⁻¹
+//! undefined), the moves are NaN (null in the JSON), and the fit stands.
 
 use nalgebra::DVector;
 use rayon::prelude::*;
@@ -63,29 +73,36 @@ impl ScaleEffect {
 /// Each output channel's [`ScaleEffect`] at the estimate of a fit on
 /// `problem`, from the statistics' sensitivities `jac`, row weights `w`, each
 /// output's residual change for a [`PER_SCALE`] error in its scale
-/// (`changes`, from [`super::estimator::Estimator::scale_residual_change`])
-/// and the statistics `stats`.
+/// (`changes`, from [`super::estimator::Estimator::scale_residual_change`];
+/// `None` where it could not be computed) and the statistics `stats`.
 pub fn scale_effects(
     problem: &OutputErrorProblem,
     jac: &BlockJacobian,
     w: &DVector<f64>,
-    changes: &[DVector<f64>],
+    changes: &[Option<DVector<f64>>],
     stats: &Statistics,
 ) -> Vec<ScaleEffect> {
     let coefficients: Vec<usize> =
         (0..problem.params.len()).filter(|&k| problem.params[k].kind.is_coefficient()).collect();
+    // A parameter without information has NaN in its row and column of M⁻¹
+    // (see `spd_inverse`): it takes no part in the others' moves.
+    let cov = stats.covariance_cr.map(|x| if x.is_finite() { x } else { 0.0 });
+    let undefined = |k: usize| !stats.covariance_cr[(k, k)].is_finite();
     problem
         .outputs
         .par_iter()
         .zip(changes)
         .map(|(&channel, dr)| {
-            // One Gauss-Newton step from the estimate on the changed residuals.
-            let step = &stats.covariance_cr * jac.transpose_weighted(w, dr);
+            // The first-order change of the estimate on the changed residuals.
+            let step = dr.as_ref().map(|dr| &cov * jac.transpose_weighted(w, dr));
             let moves = coefficients
                 .iter()
                 .map(|&k| {
                     let se = stats.std_error[k];
-                    let m = if se > 0.0 && se.is_finite() { step[k] / se } else { f64::NAN };
+                    let m = match &step {
+                        Some(s) if se > 0.0 && se.is_finite() && !undefined(k) => s[k] / se,
+                        _ => f64::NAN,
+                    };
                     (problem.params[k].label.clone(), m)
                 })
                 .collect();

@@ -249,8 +249,8 @@ fn without_process_noise_the_filter_is_output_error() {
 /// data compatibility check cannot pin would move is found by flying the
 /// filter again on scaled measurements (`Estimator::scale_residual_change`).
 /// A light-turbulence flight read with a 3 % error in `ax_m_s2`'s scale and
-/// without: the refit moves as the fit without said, within half a standard
-/// error and a fifth of the move.  Measured (seed 9090): within 0.14;
+/// without: the refit moves as the fit without said, within 0.3 of a standard
+/// error and a tenth of the move.  Measured (seed 9090): within 0.14;
 /// `stabilizer.H1` +2.62 said against +2.49 moved, `geometry.x_cg` +1.72
 /// against +1.83, `geometry.l_H` +1.81 against +1.83.  Output error's formula
 /// (the filter's following of the scaled measurements left out) had said, on
@@ -292,7 +292,7 @@ fn the_filter_says_what_an_unverified_scale_factor_would_move() {
         let moved = (num(&refit["coefficients"][name]["estimate"]) - num(&c["estimate"])) / se;
         let said = -3.0 * num(&ax["moves_std_errors"][name]);
         eprintln!("{name}: refit moved {moved:+.3}, the fit said {said:+.3} (standard errors)");
-        assert!((moved - said).abs() <= 0.5 + 0.2 * said.abs(), "{name}: moved {moved:.3}, said {said:.3}");
+        assert!((moved - said).abs() <= 0.3 + 0.1 * said.abs(), "{name}: moved {moved:.3}, said {said:.3}");
         largest = largest.max(said.abs());
     }
     assert!(largest > 1.0, "a 3 % error moves some coefficient visibly: {largest:.2}");
