@@ -32,7 +32,7 @@ use std::sync::Mutex;
 use nalgebra::DVector;
 
 use super::error::FitError;
-use super::estimator::{Estimator, ExtraScores};
+use super::estimator::{Estimator, ExtraScores, PER_SCALE, measured_scale_change};
 use super::frequency::FrequencyProblem;
 use super::jacobian::{BlockJacobian, Difference};
 use super::noise::NoiseModel;
@@ -402,6 +402,33 @@ impl Estimator for JointProblem {
 
     fn residuals_of(&self, y: &[Vec<Vec<f64>>], theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
         self.with_frequency_rows(self.time.residuals_of(y, theta)?, theta)
+    }
+
+    /// Output error's change on the time rows; on the frequency rows, a channel
+    /// read [`PER_SCALE`] high raises the flight's magnitude of every response
+    /// it is the output of by 20·log10(1 + PER_SCALE) dB (0.086 dB), its
+    /// phase unchanged.
+    fn scale_residual_change(
+        &self,
+        _theta: &DVector<f64>,
+        _y: &[Vec<Vec<f64>>],
+        oi: usize,
+    ) -> Result<DVector<f64>, FitError> {
+        let mut v = measured_scale_change(&self.time, self.n_rows(), oi);
+        let channel = self.time.outputs[oi];
+        let db = 20.0 * (1.0 + PER_SCALE).log10();
+        let p = &self.frequency.problem;
+        // (the rows of each target: its magnitudes, then its phases)
+        let mut row = self.time.n_rows();
+        for t in &p.targets {
+            if p.pairs.get(t.pair).is_some_and(|pair| pair.output == channel) {
+                for (i, w) in t.weight.iter().enumerate() {
+                    v[row + i] += w * db;
+                }
+            }
+            row += 2 * t.weight.len();
+        }
+        Ok(v)
     }
 
     fn statistics_jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {

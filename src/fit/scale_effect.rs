@@ -33,8 +33,9 @@
 //! of the refits' (+0.80 said against +0.78 moved on `stabilizer.H1`, +0.60
 //! against +0.56 on `geometry.x_cg`); in light turbulence the filter-error
 //! method's within 0.14 (+2.62 against +2.49, +1.72 against +1.83).  A fit in
-//! both domains leaves its frequency rows as they are (a 1 % scale would
-//! raise the channel's measured magnitude by 0.086 dB there).
+//! both domains adds its frequency rows' change: a channel read 1 % high
+//! raises the flight's magnitude of each response it is the output of by
+//! 0.086 dB.
 //!
 //! Where an output's change cannot be computed (a filter that cannot fly the
 //! scaled measurements), or a parameter has no information (its row of M⁻¹

@@ -480,3 +480,62 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     assert_ne!(code, 0);
     assert!(err.contains("needs --domain both"), "{err}");
 }
+
+/// A fit in both domains says what a 1 % error in an output's scale would
+/// move with its frequency rows too: the channel's magnitude rows rise by
+/// 0.086 dB.  Both records read with `p_rad_s` 3 % high and without (the
+/// sample truth, exact controls, `--no-compat` so that the scale is not
+/// corrected): the refit moves as the fit without said, within 0.3 of a
+/// standard error and a tenth of the move.  Measured: within 0.15;
+/// `main_rotor.constants.R6` −3.12 said against −3.06 moved, `stabilizer_bar.K_B`
+/// −1.79 against −1.81.  Leaving the frequency rows as they were had said
+/// −0.45 and −0.23.
+#[test]
+fn a_fit_in_both_domains_says_what_a_scale_factor_would_move() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = flightdata("sample-truth.toml");
+    let mut fits = Vec::new();
+    for k in ["1.0", "1.03"] {
+        let mut records = Vec::new();
+        for (plan, seed, extra) in [("flight-test-plan.toml", "5", None), ("sweep-plan.toml", "6", Some("--markers"))] {
+            let text = std::fs::read_to_string(flightdata(plan)).unwrap();
+            let p = dir.path().join(format!("{k}-{plan}"));
+            std::fs::write(&p, format!("{text}\n[sensors]\nscale = {{ p_rad_s = {k} }}\n")).unwrap();
+            let out = dir.path().join(format!("{k}-{plan}.mcap"));
+            let mut args = vec!["synth", "--coeffs", &truth, "--plan", p.to_str().unwrap(), "--seed", seed];
+            args.extend(["--exact-inputs", "--out", out.to_str().unwrap()]);
+            args.extend(extra);
+            let (code, _, err) = run(&args);
+            assert_eq!(code, 0, "{err}");
+            records.push(out.to_str().unwrap().to_string());
+        }
+        let (code, out, err) = run(&[
+            "fit",
+            &records[0],
+            "--domain",
+            "both",
+            "--sweeps",
+            &records[1],
+            "--no-compat",
+            "--dry-run",
+            "--no-recording",
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["converged"], true, "{}", v["termination"]);
+        fits.push(v);
+    }
+    let (base, refit) = (&fits[0], &fits[1]);
+    let p = base["scale_effects"]["channels"].as_array().unwrap().iter().find(|c| c["channel"] == "p_rad_s").unwrap();
+    assert_eq!(p["scale_unverified"], "not checked", "{p}");
+    let mut largest = 0.0f64;
+    for (name, c) in base["coefficients"].as_object().unwrap() {
+        let moved = (num(&refit["coefficients"][name]["estimate"]) - num(&c["estimate"])) / num(&c["std_error"]);
+        let said = 3.0 * num(&p["moves_std_errors"][name]);
+        eprintln!("{name}: refit moved {moved:+.3}, the fit said {said:+.3} (standard errors)");
+        assert!((moved - said).abs() <= 0.3 + 0.1 * said.abs(), "{name}: moved {moved:.3}, said {said:.3}");
+        largest = largest.max(said.abs());
+    }
+    assert!(largest > 1.0, "a 3 % error moves some coefficient visibly: {largest:.2}");
+}
