@@ -423,7 +423,10 @@ impl Estimator for JointProblem {
         for t in &p.targets {
             if p.pairs.get(t.pair).is_some_and(|pair| pair.output == channel) {
                 for (i, w) in t.weight.iter().enumerate() {
-                    v[row + i] += w * db;
+                    // (the rows `residuals` makes: within the frequency rows' count)
+                    if let Some(x) = v.get_mut(row + i) {
+                        *x += w * db;
+                    }
                 }
             }
             row += 2 * t.weight.len();
