@@ -8,11 +8,17 @@
 //! away, taken with that condition's rows only (its maneuvers' sensitivities and
 //! residuals, which the statistics have already computed: no simulation is
 //! flown).  The model parameters' steps are compared with their covariances in
-//! a test of homogeneity: `χ² = Σ_c Δ_cᵀ V_c⁻¹ Δ_c` on `Σ_c rank_c − rank` degrees
-//! of freedom, each condition's covariance `V_c` its Cramér-Rao bound from its own
-//! rows with the nuisance parameters profiled out, inflated per coefficient by the
-//! joint fit's colored-residual ratio.  The maneuvers and channels whose cost the
-//! steps would lower most are those that carry the disagreement.
+//! a test of homogeneity (a Wald test): `χ² = Σ_c Δ_cᵀ V_c⁻¹ Δ_c` on
+//! `Σ_c rank_c − rank` degrees of freedom, each condition's covariance `V_c` its
+//! Cramér-Rao bound from its own rows with the nuisance parameters profiled out,
+//! widened per coefficient by the colored-residual ratio of that condition's
+//! residuals at its own estimate (the sandwich of [`super::stats`], never below
+//! the bound) and by the measured inputs' share of the joint fit's variance.
+//! The joint fit's own ratio would not do: at a compromise its residuals carry
+//! the disagreement itself as colored noise (on `flightdata/speed-mismatch.mcap`
+//! it widened `tail_rotor.T4`'s variance 490 times, and the test called the
+//! conditions alike).  The maneuvers and channels whose cost the steps would
+//! lower most are those that carry the disagreement.
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -135,12 +141,14 @@ pub fn split(
         // Nothing of the model's is fitted: nothing for the conditions to disagree on.
         return None;
     }
-    // The colored-residual inflation of each model parameter.
-    let inflation: Vec<f64> = model
+    // The measured inputs' share of each model parameter's variance (the joint
+    // fit's; none where the estimator takes the inputs as exact): each
+    // condition's own variance is widened by it alike.
+    let input_widening: Vec<f64> = model
         .iter()
         .map(|&j| {
-            let k = stats.std_error[j] / stats.std_error_cr[j];
-            if k.is_finite() { k.max(1.0) } else { 1.0 }
+            let share = stats.input_noise_share.get(j).copied().unwrap_or(0.0);
+            if share.is_finite() && (0.0..1.0).contains(&share) { 1.0 / (1.0 - share).sqrt() } else { 1.0 }
         })
         .collect();
     // Each condition alone (a pseudo-inverse of the whole information matrix
@@ -152,15 +160,12 @@ pub fn split(
         let (h, g) = jac.normal_equations_of(w, r, of_c, false);
         let (hinv, _) = pinv(&h, 1e-12);
         let step = &hinv * &g;
-        // The model parameters' covariance with the nuisance profiled out.
-        let v = DMatrix::from_fn(nk, nk, |a, b| hinv[(model[a], model[b])] * inflation[a] * inflation[b]);
-        let (vinv, rank) = pinv(&v, 1e-10);
-        let s = DVector::from_iterator(nk, model.iter().map(|&j| step[j]));
-        let chi2 = (s.transpose() * &vinv * &s)[(0, 0)];
-        // The cost the step would save, per maneuver and channel.
+        // The cost the step would save, per maneuver and channel, and the
+        // condition's residuals at its own estimate (to first order).
         let mut cost = 0.0;
         let mut saved = 0.0;
         let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
+        let mut own_r = DVector::zeros(r.len());
         for blk in jac.blocks.iter().filter(|b| of_c(b)) {
             let dy: DVector<f64> = {
                 let s = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&j| step[j]));
@@ -171,8 +176,9 @@ pub fn split(
                 for i in 0..b.samples.len() {
                     let row = b.first_row + i;
                     let local = row - blk.first_row;
+                    own_r[row] = r[row] - dy[local];
                     let wr = w[row] * r[row];
-                    let wn = w[row] * (r[row] - dy[local]);
+                    let wn = w[row] * own_r[row];
                     cost += 0.5 * wr * wr;
                     fall += 0.5 * (wr * wr - wn * wn);
                 }
@@ -181,6 +187,26 @@ pub fn split(
             }
         }
         let saving = if cost > 0.0 { saved / cost } else { 0.0 };
+        // The model parameters' covariance with the nuisance profiled out, each
+        // widened by its colored-residual ratio, the condition's own: the
+        // sandwich of the condition's residuals at its own estimate (a Wald
+        // test's variance is that of the unrestricted estimates; see the module
+        // doc), never below the Cramér-Rao bound; then by the inputs' share.
+        let meat = super::stats::colored_meat_where(problem, jac, w, std::slice::from_ref(&own_r), of_c);
+        let widening: Vec<f64> = model
+            .iter()
+            .enumerate()
+            .map(|(a, &j)| {
+                let row = hinv.row(j);
+                let colored = (row * &meat * row.transpose())[(0, 0)];
+                let k = (colored / hinv[(j, j)]).sqrt();
+                (if k.is_finite() { k.max(1.0) } else { 1.0 }) * input_widening[a]
+            })
+            .collect();
+        let v = DMatrix::from_fn(nk, nk, |a, b| hinv[(model[a], model[b])] * widening[a] * widening[b]);
+        let (vinv, rank) = pinv(&v, 1e-10);
+        let s = DVector::from_iterator(nk, model.iter().map(|&j| step[j]));
+        let chi2 = (s.transpose() * &vinv * &s)[(0, 0)];
         (rank, chi2, saving, DVector::from_iterator(nk, model.iter().map(|&j| step[j])), v, per_carrier)
     };
     let ((_, rank_joint), parts) = rayon::join(
@@ -252,15 +278,24 @@ impl ConditionSplit {
         let saving: Vec<String> =
             names.iter().zip(&self.saving).map(|(n, s)| format!("{n} {:.1} %", 100.0 * s)).collect();
         if !self.disagree() {
-            let chance =
-                if self.p_value < DISAGREE_P { "differ beyond chance" } else { "are within chance of each other" };
-            out.push(format!(
-                "The conditions ({}) agree: fitted alone, each would lower its cost by less than {:.0} % ({}); \
-                 their own estimates {chance} ({test}).",
-                names.join(", "),
-                100.0 * MATERIAL_SAVING,
-                saving.join(", ")
-            ));
+            if self.saving.iter().all(|&s| s <= MATERIAL_SAVING) {
+                let chance =
+                    if self.p_value < DISAGREE_P { "differ beyond chance" } else { "are within chance of each other" };
+                out.push(format!(
+                    "The conditions ({}) agree: fitted alone, each would lower its cost by less than {:.0} % ({}); \
+                     their own estimates {chance} ({test}).",
+                    names.join(", "),
+                    100.0 * MATERIAL_SAVING,
+                    saving.join(", ")
+                ));
+            } else {
+                out.push(format!(
+                    "The conditions ({}) agree within chance: fitted alone, they would lower their costs by {}, \
+                     but their own estimates are within chance of each other ({test}).",
+                    names.join(", "),
+                    saving.join(", ")
+                ));
+            }
             return out;
         }
         out.push(format!(
@@ -291,5 +326,52 @@ impl ConditionSplit {
             "  To find the coefficient that must change with speed: uh1h-fit fit {record} --find-schedule"
         ));
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn split(p_value: f64, saving: [f64; 2]) -> ConditionSplit {
+        ConditionSplit {
+            conditions: vec![Condition::Hover, Condition::Forward { kt: 60 }],
+            parameters: vec![SplitParameter {
+                label: "tail_rotor.T4".into(),
+                joint: 16.2,
+                own: vec![(15.8, 0.01), (17.5, 0.02)],
+                z: 76.0,
+            }],
+            chi2: 40.0,
+            dof: 13,
+            p_value,
+            saving: saving.to_vec(),
+            carriers: Vec::new(),
+        }
+    }
+
+    /// The finding's words follow both criteria: no sentence says "less than 1 %"
+    /// of a saving above it, nor "within chance" of a p below the threshold.
+    #[test]
+    fn the_verdict_says_which_criterion_holds() {
+        let agree = split(0.2, [0.004, 0.0]).lines("r.mcap").join("\n");
+        assert!(agree.contains("agree: fitted alone, each would lower its cost by less than 1 %"), "{agree}");
+        assert!(agree.contains("within chance"), "{agree}");
+        let immaterial = split(1e-5, [0.004, 0.002]).lines("r.mcap").join("\n");
+        assert!(immaterial.contains("less than 1 %") && immaterial.contains("differ beyond chance"), "{immaterial}");
+        let chance = split(2e-3, [0.031, 0.097]).lines("r.mcap").join("\n");
+        assert!(!split(2e-3, [0.031, 0.097]).disagree());
+        assert!(!chance.contains("less than 1 %"), "{chance}");
+        assert!(
+            chance.contains("hover 3.1 %, 60kt 9.7 %") && chance.contains("within chance of each other"),
+            "{chance}"
+        );
+        let disagree = split(1e-5, [0.031, 0.097]);
+        assert!(disagree.disagree());
+        let text = disagree.lines("r.mcap").join("\n");
+        assert!(
+            text.contains("disagree") && text.contains("tail_rotor.T4") && text.contains("--find-schedule"),
+            "{text}"
+        );
     }
 }

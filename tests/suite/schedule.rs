@@ -18,6 +18,7 @@ use std::path::Path;
 
 use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::coeffs::{Coefficients, Schedule};
+use uh1h_fit::fit::conditions::DISAGREE_P;
 use uh1h_fit::fit::schedule_search::{REQUIRED_P, ScheduleSearch, Screening, find_schedule, find_schedule_with};
 use uh1h_fit::fit::{self, FitResult, FitSpec};
 use uh1h_fit::ingest::{self, Format};
@@ -244,4 +245,37 @@ fn a_schedule_point_no_maneuver_flies_keeps_its_starting_value() {
     let s = res.fitted.schedule("tail_rotor.T4").expect("the fitted set is scheduled");
     assert_eq!(s.points_kt, vec![0.0, 60.0, 100.0]);
     assert_eq!(s.values[2], start(&r).scalar("tail_rotor.T4").unwrap());
+}
+
+/// The shipped records, fitted by the default spec with their noisy control
+/// sensors: `flightdata/speed-mismatch.mcap`, whose truth's `tail_rotor.T4` is
+/// 15.8 in hover and 17.5 at 60 kt, is told to disagree, T4 first, each
+/// condition's own T4 on its side of the compromise; the sample record, one
+/// truth, is told to agree.  (Each condition's variance had been widened by the
+/// joint fit's colored-residual ratio, in which a compromise's residuals carry
+/// the disagreement itself: once the inputs' noise was in the bounds too, the
+/// speed-mismatch record read p = 1.7e-3, "within chance".)
+#[test]
+fn the_shipped_records_are_told_apart_with_noisy_control_sensors() {
+    let conditions = |name: &str| {
+        let (code, out, err) =
+            super::common::run_cli(&["fit", &super::common::flightdata(name), "--json", "--dry-run", "--no-recording"]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        v["conditions"].clone()
+    };
+    let num = super::common::num;
+    let mismatch = conditions("speed-mismatch.mcap");
+    assert_eq!(mismatch["disagree"], true, "{mismatch}");
+    assert!(num(&mismatch["p_value"]) < 1e-6, "{mismatch}");
+    let params = mismatch["parameters"].as_array().unwrap();
+    let first = params.iter().max_by(|a, b| num(&a["z"]).total_cmp(&num(&b["z"]))).unwrap();
+    assert_eq!(first["label"], "tail_rotor.T4", "{mismatch}");
+    let own = |c: &str| num(&first["own"][c]["estimate"]);
+    let joint = num(&first["joint"]);
+    assert!(own("hover") < joint && joint < own("60kt"), "{first}");
+    assert!((own("hover") - 15.8).abs() < 0.1 && (own("60kt") - 17.5).abs() < 0.1, "{first}");
+    let sample = conditions("sample-flight.mcap");
+    assert_eq!(sample["disagree"], false, "{sample}");
+    assert!(num(&sample["p_value"]) > DISAGREE_P, "{sample}");
 }
