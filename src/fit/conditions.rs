@@ -7,13 +7,17 @@
 //! At the joint estimate, each condition's own optimum is one Gauss-Newton step
 //! away, taken with that condition's rows only (its maneuvers' sensitivities and
 //! residuals, which the statistics have already computed: no simulation is
-//! flown).  The model parameters' steps are compared with their covariances in
-//! a test of homogeneity (a Wald test): `χ² = Σ_c Δ_cᵀ V_c⁻¹ Δ_c` on
-//! `Σ_c rank_c − rank` degrees of freedom, each condition's covariance `V_c` its
-//! Cramér-Rao bound from its own rows with the nuisance parameters profiled out,
-//! widened per coefficient by the colored-residual ratio of that condition's
-//! residuals at its own estimate (the sandwich of [`super::stats`], never below
-//! the bound) and by the measured inputs' share of the joint fit's variance.
+//! flown); where the fit has rows the maneuvers do not own (a fit in both
+//! domains' frequency rows, a prior's), the steps start from the time
+//! histories' own optimum, one step of all the maneuvers' rows away.  The model
+//! parameters' steps `Δ_c` are compared with their precision-weighted mean `Δ̄`
+//! in a test of homogeneity (a Wald test): `χ² = Σ_c (Δ_c − Δ̄)ᵀ V_c⁻¹ (Δ_c − Δ̄)`
+//! on `Σ_c rank_c − rank(Σ_c V_c⁻¹)` degrees of freedom, each condition's
+//! covariance `V_c` its Cramér-Rao bound from its own rows with the nuisance
+//! parameters profiled out, widened per coefficient by the colored-residual
+//! ratio of that condition's residuals at its own estimate (the sandwich of
+//! [`super::stats`], never below the white-noise bound of those residuals) and
+//! by the measured inputs' share of the joint fit's variance.
 //! The joint fit's own ratio would not do: at a compromise its residuals carry
 //! the disagreement itself as colored noise (on `flightdata/speed-mismatch.mcap`
 //! it widened `tail_rotor.T4`'s variance 490 times, and the test called the
@@ -151,9 +155,33 @@ pub fn split(
             if share.is_finite() && (0.0..1.0).contains(&share) { 1.0 / (1.0 - share).sqrt() } else { 1.0 }
         })
         .collect();
+    // A fit with rows the maneuvers do not own (a fit in both domains'
+    // frequency rows, a prior's) has its estimate pulled from the time
+    // histories' own optimum, every condition's alike: the conditions are
+    // compared from that optimum, one Gauss-Newton step of the maneuvers' rows
+    // away (on the sample record fitted with its sweeps, each condition's own
+    // R6 was 19 of its Cramér-Rao bounds from the joint estimate, both the same
+    // way, and the test read a disagreement of the two domains as one of the
+    // conditions).  With the time rows alone it is the estimate itself.
+    let shifted;
+    let (theta_t, r) = if r.len() > problem.n_data_rows || !jac.priors.is_empty() {
+        let (h, g) = jac.normal_equations_of(w, r, |_| true, false);
+        let step = &pinv(&h, 1e-12).0 * &g;
+        let mut r_t = r.clone();
+        for blk in &jac.blocks {
+            let s = DVector::from_iterator(blk.cols.len(), blk.cols.iter().map(|&j| step[j]));
+            let dy = &blk.j * s;
+            for (local, d) in dy.iter().enumerate() {
+                r_t[blk.first_row + local] -= d;
+            }
+        }
+        shifted = (theta + step, r_t);
+        (&shifted.0, &shifted.1)
+    } else {
+        (theta, r)
+    };
     // Each condition alone (a pseudo-inverse of the whole information matrix
-    // each, the longest serial part of the fit's statistics): side by side, and
-    // beside the joint rank.
+    // each, the longest serial part of the fit's statistics): side by side.
     let alone = |c: &Condition| {
         let of_c = |b: &JacBlock| problem.maneuvers[b.maneuver].maneuver.condition == *c;
         // (no extra rows: a prior pulls every condition alike)
@@ -193,41 +221,67 @@ pub fn split(
         // test's variance is that of the unrestricted estimates; see the module
         // doc), never below the Cramér-Rao bound; then by the inputs' share.
         let meat = super::stats::colored_meat_where(problem, jac, w, std::slice::from_ref(&own_r), of_c);
+        // (the bound's own scale: the weighted residuals' mean square, 1 where
+        // the weights are the likelihood's, the share's where a fit in both
+        // domains weights the time rows otherwise)
+        let (mut sum, mut rows) = (0.0, 0usize);
+        for blk in jac.blocks.iter().filter(|b| of_c(b)) {
+            for b in problem.blocks.iter().filter(|b| b.maneuver == blk.maneuver) {
+                for i in 0..b.samples.len() {
+                    let row = b.first_row + i;
+                    sum += (w[row] * own_r[row]).powi(2);
+                    rows += 1;
+                }
+            }
+        }
+        let white = if rows > 0 && sum > 0.0 { sum / rows as f64 } else { 1.0 };
         let widening: Vec<f64> = model
             .iter()
             .enumerate()
             .map(|(a, &j)| {
                 let row = hinv.row(j);
                 let colored = (row * &meat * row.transpose())[(0, 0)];
-                let k = (colored / hinv[(j, j)]).sqrt();
-                (if k.is_finite() { k.max(1.0) } else { 1.0 }) * input_widening[a]
+                let k2 = colored / hinv[(j, j)];
+                (if k2.is_finite() { k2.max(white).sqrt() } else { white.sqrt() }) * input_widening[a]
             })
             .collect();
         let v = DMatrix::from_fn(nk, nk, |a, b| hinv[(model[a], model[b])] * widening[a] * widening[b]);
         let (vinv, rank) = pinv(&v, 1e-10);
         let s = DVector::from_iterator(nk, model.iter().map(|&j| step[j]));
-        let chi2 = (s.transpose() * &vinv * &s)[(0, 0)];
-        (rank, chi2, saving, DVector::from_iterator(nk, model.iter().map(|&j| step[j])), v, per_carrier)
+        (rank, vinv, saving, s, v, per_carrier)
     };
-    let ((_, rank_joint), parts) = rayon::join(
-        || pinv(&DMatrix::from_fn(nk, nk, |a, b| stats.covariance_cr[(model[a], model[b])]), 1e-10),
-        || conditions.par_iter().map(alone).collect::<Vec<_>>(),
-    );
+    let parts: Vec<_> = conditions.par_iter().map(alone).collect();
+    // The test compares the conditions' own estimates with their precision-
+    // weighted mean, not with the joint estimate: rows the conditions do not
+    // own (a prior's, a fit in both domains' frequency rows) pull the joint
+    // estimate away from every condition's alike (on the sample record fitted
+    // with its sweeps, every condition's own R6 was 19 of its standard errors
+    // from the joint one, in the same direction).  With the time rows alone
+    // the mean is the joint estimate to first order.
+    let mut precision_sum = DMatrix::zeros(nk, nk);
+    let mut weighted = DVector::zeros(nk);
+    for (_, vinv, _, s, _, _) in &parts {
+        precision_sum += vinv;
+        weighted += vinv * s;
+    }
+    let (mean_cov, rank_mean) = pinv(&precision_sum, 1e-10);
+    let mean = &mean_cov * weighted;
     let mut steps = Vec::new();
     let mut covariances = Vec::new();
     let mut ranks = 0;
     let mut chi2 = 0.0;
     let mut savings = Vec::new();
     let mut per_carrier: Vec<(usize, usize, f64)> = Vec::new();
-    for (rank, part, saving, step, v, carriers) in parts {
+    for (rank, vinv, saving, step, v, carriers) in parts {
         ranks += rank;
-        chi2 += part;
+        let d = &step - &mean;
+        chi2 += (d.transpose() * &vinv * &d)[(0, 0)];
         savings.push(saving);
         steps.push(step);
         covariances.push(v);
         per_carrier.extend(carriers);
     }
-    let dof = ranks.saturating_sub(rank_joint);
+    let dof = ranks.saturating_sub(rank_mean);
     let parameters = model
         .iter()
         .enumerate()
@@ -237,7 +291,7 @@ pub fn split(
                 .zip(&covariances)
                 .map(|(s, v)| {
                     let var = v[(a, a)];
-                    if var > 0.0 { (theta[j] + s[a], var.sqrt()) } else { (f64::NAN, f64::NAN) }
+                    if var > 0.0 { (theta_t[j] + s[a], var.sqrt()) } else { (f64::NAN, f64::NAN) }
                 })
                 .collect();
             let mut z: f64 = 0.0;

@@ -437,6 +437,14 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["converged"], true);
     assert_eq!(v["domain"], "both");
+    // One truth flew both conditions: they agree, each measured from the time
+    // histories' own optimum (from the estimate, which the sweeps pull, each
+    // condition alone had looked 1.3 % cheaper; measured 0.1 % from it).
+    let split = &v["conditions"];
+    assert_eq!(split["disagree"], false, "{split}");
+    for (c, s) in split["saving"].as_object().unwrap() {
+        assert!(num(s) < 0.01, "{c}: {s}");
+    }
     let f = &v["frequency"];
     // (measured: 645 -> 67, as the frequency-domain fit alone)
     assert!(num(&f["cost_j_after"]) < 0.2 * num(&f["cost_j_before"]), "{f}");
