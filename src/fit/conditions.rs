@@ -326,6 +326,17 @@ impl ConditionSplit {
     /// them): the test, the coefficients the conditions pull apart, the maneuvers
     /// and channels that carry it, and what to do.
     pub fn lines(&self, record: &str) -> Vec<String> {
+        self.lines_for(record, false)
+    }
+
+    /// [`Self::lines`] of a fit whose residuals are `colored` in most channels
+    /// (turbulence, or dynamics the model lacks): each condition's own step
+    /// then absorbs some of that color too, so the advice is to refit with the
+    /// filter-error method before looking for a coefficient that changes with
+    /// speed (on `flightdata/turbulent-flight.mcap`, one truth in light
+    /// turbulence, output error reads χ² 46.9 and 6.8 % savings, "disagree";
+    /// the filter-error method reads p = 0.014 and 0.0 %, "agree").
+    pub fn lines_for(&self, record: &str, colored: bool) -> Vec<String> {
         let names: Vec<String> = self.conditions.iter().map(|c| c.to_string()).collect();
         let mut out = Vec::new();
         let test = format!("χ² = {:.1} on {} degrees of freedom, p = {:.2e}", self.chi2, self.dof, self.p_value);
@@ -376,9 +387,18 @@ impl ConditionSplit {
                 .collect();
             out.push(format!("  Carried by: {}.", c.join(", ")));
         }
-        out.push(format!(
-            "  To find the coefficient that must change with speed: uh1h-fit fit {record} --find-schedule"
-        ));
+        if colored {
+            out.push(format!(
+                "  The residuals are colored in most channels (turbulence, or dynamics the model lacks), which each \
+                 condition's own fit absorbs in part: refit with `uh1h-fit fit {record} --method filter-error` (or \
+                 --find-structure) first; if the conditions still disagree, find the coefficient that must change \
+                 with speed with --find-schedule"
+            ));
+        } else {
+            out.push(format!(
+                "  To find the coefficient that must change with speed: uh1h-fit fit {record} --find-schedule"
+            ));
+        }
         out
     }
 }
@@ -427,5 +447,9 @@ mod tests {
             text.contains("disagree") && text.contains("tail_rotor.T4") && text.contains("--find-schedule"),
             "{text}"
         );
+        assert!(!text.contains("filter-error"), "{text}");
+        let colored = disagree.lines_for("r.mcap", true).join("\n");
+        assert!(colored.contains("--method filter-error") && colored.contains("--find-schedule"), "{colored}");
+        assert_eq!(agree, split(0.2, [0.004, 0.0]).lines_for("r.mcap", true).join("\n"), "agreeing: no advice");
     }
 }

@@ -542,6 +542,13 @@ impl FitResult {
         out
     }
 
+    /// The conditions' finding in words ([`super::conditions::ConditionSplit::lines_for`],
+    /// with the advice for colored residuals where [`Self::recommends_filter_error`]);
+    /// empty with one condition.
+    pub fn condition_lines(&self) -> Vec<String> {
+        self.split.as_ref().map_or_else(Vec::new, |s| s.lines_for(&self.record, self.recommends_filter_error()))
+    }
+
     /// An output-error fit whose residuals fail the whiteness check in more than
     /// half the channels: what flight in turbulence leaves, and the filter-error
     /// method's case.

@@ -38,8 +38,9 @@
 //! 0.086 dB.
 //!
 //! Where an output's change cannot be computed (a filter that cannot fly the
-//! scaled measurements), or a parameter has no information (its row of M⁻¹
-//! undefined), the moves are NaN (null in the JSON), and the fit stands.
+//! scaled measurements), that output's moves are NaN (null in the JSON); a
+//! parameter without information (its row of M⁻¹ undefined) has a NaN move of
+//! its own and takes no part in the others'.  The fit stands either way.
 
 use nalgebra::DVector;
 use rayon::prelude::*;

@@ -323,11 +323,11 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     let _ = writeln!(s);
     let is_coef = |label: &str| r.coefficients().any(|p| p.label == label);
     let mine: Vec<_> = r.high_correlations.iter().filter(|(a, b, _)| is_coef(a) || is_coef(b)).collect();
-    if let Some(split) = &r.split {
+    let lines = r.condition_lines();
+    if let Some((first, _)) = lines.split_first() {
         let _ = writeln!(s, "## Conditions");
         let _ = writeln!(s);
-        let lines = split.lines(&r.record);
-        let _ = writeln!(s, "{}", lines[0]);
+        let _ = writeln!(s, "{first}");
         let _ = writeln!(s);
         for l in &lines[1..] {
             let _ = writeln!(s, "- {}", l.trim_start());

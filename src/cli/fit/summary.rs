@@ -332,9 +332,10 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
             println!("    std. error {se}: {}", parts.join(", "));
         }
     }
-    if let Some(split) = &r.split {
+    let conditions = r.condition_lines();
+    if !conditions.is_empty() {
         println!();
-        for line in split.lines(&r.record) {
+        for line in conditions {
             println!("  {line}");
         }
     }
