@@ -111,23 +111,32 @@ fn print_front(f: &Front) {
             Some(e) => format!("ε: {fwd} ≤ {e:.3}"),
             None => format!("{:.3}", p.weight_hover),
         };
+        let price = |v: f64| if v.is_finite() { format!("{v:.4}") } else { "cannot fly".to_string() };
+        let checks = |(pass, of): (usize, usize)| if of > 0 { format!("{pass}/{of}") } else { "-".to_string() };
         println!(
-            "  {:>5} {:>22} {:>12.4} {:>12.4} {:>10} {:>10}  {}{}",
+            "  {:>5} {:>22} {:>12} {:>12} {:>10} {:>10}  {}{}",
             k,
             w,
-            p.price_hover,
-            p.price_forward,
-            format!("{}/{}", p.part60_hover.0, p.part60_hover.1),
-            format!("{}/{}", p.part60_forward.0, p.part60_forward.1),
+            price(p.price_hover),
+            price(p.price_forward),
+            checks(p.part60_hover),
+            checks(p.part60_forward),
             if p.converged { "yes" } else { p.termination },
             if k == f.knee {
                 "  (knee)"
+            } else if p.unflown.is_some() {
+                ""
             } else if p.dominated {
                 "  (dominated: another point is as good for both)"
             } else {
                 ""
             }
         );
+    }
+    for (k, p) in f.points.iter().enumerate() {
+        if let (Some(why), Some(c)) = (&p.unflown, p.unflown_condition(fwd)) {
+            println!("  point {k}: its coefficients cannot fly the {c} maneuvers ({why})");
+        }
     }
     let contested = f.contested();
     if contested.is_empty() {

@@ -88,6 +88,15 @@ fn print_table(v: &Validation) {
         "maneuver", "condition", "input", "primary", "Theil", "RMS error", "/noise", "Part 60", "residuals"
     );
     for m in &v.maneuvers {
+        if let Some(why) = &m.unflown {
+            println!(
+                "  {:<32} {:<9} {:<22} FAIL: the set cannot fly it ({why})",
+                m.name,
+                m.condition.to_string(),
+                format!("{} {}", m.axis.name(), m.shape.name()),
+            );
+            continue;
+        }
         let p60 = match m.part60_pass() {
             None => "-".to_string(),
             Some(_) => format!("{}/{}", m.part60_passed, m.part60_checks),

@@ -66,3 +66,18 @@ pub enum FitError {
     #[error(transparent)]
     Interrupted(#[from] crate::interrupt::Interrupted),
 }
+
+impl FitError {
+    /// What failed, with its causes on one line, where the error says the
+    /// model cannot fly a maneuver at these coefficients (its trim, its
+    /// simulation or the model itself fails): a verdict on the coefficients,
+    /// not a failure of the fit.  `None` for any other error.
+    pub fn unflown(&self) -> Option<String> {
+        match self {
+            FitError::Trim { .. } | FitError::Simulation { .. } | FitError::Model(_) => {
+                Some(crate::io::error_chain(self))
+            }
+            _ => None,
+        }
+    }
+}

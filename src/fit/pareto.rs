@@ -22,6 +22,11 @@
 //! instead.  The front's ends are the two separate fits, with the other
 //! condition's own maneuver parameters (initial states, control offsets,
 //! per-maneuver biases) fitted to its maneuvers with everything else held.
+//! An end whose coefficients cannot fly the other condition's maneuvers at all
+//! (its trim or its flight fails: a condition fitted alone leaves the terms it
+//! cannot see where they may be, and a hover fit's model may have no level trim
+//! at 60 kt) is reported as such, its price for that condition infinite; the
+//! gap beside it is refined by the weighted sum from the neighbour that flies.
 //! Every point reports whether its fit converged.
 
 use nalgebra::DVector;
@@ -65,6 +70,19 @@ pub struct ParetoPoint {
     /// better for one (an end whose own fit left a coefficient it cannot see
     /// where the other condition pays for it, say).
     pub dominated: bool,
+    /// Why the point's coefficients cannot fly one condition's maneuvers (its
+    /// trim or its flight fails), whose price is then infinite: a hover fit
+    /// alone leaves the forward-flight terms to a record that cannot see them,
+    /// and the model it gives may not trim at 60 kt.
+    pub unflown: Option<String>,
+}
+
+impl ParetoPoint {
+    /// The condition whose maneuvers the point cannot fly, if any.
+    pub fn unflown_condition<'a>(&self, forward_name: &'a str) -> Option<&'a str> {
+        self.unflown.as_ref()?;
+        Some(if self.price_hover.is_finite() { forward_name } else { "hover" })
+    }
 }
 
 /// The front, ordered from all-forward to all-hover.
@@ -128,6 +146,7 @@ impl Front {
                     },
                     "converged": p.converged,
                     "dominated": p.dominated,
+                    "unflown": p.unflown,
                     "termination": p.termination,
                     "iterations": p.iterations,
                 })
@@ -380,6 +399,77 @@ fn weights_of(r: &FitResult, outputs: &[crate::record::channels::Channel]) -> Ve
         .collect()
 }
 
+/// Why `theta` cannot fly `problem`'s maneuvers (a trim, a flight or the model
+/// itself fails: the message with its causes), `None` if it flies them all;
+/// any other error is the caller's.
+fn unflyable(problem: &OutputErrorProblem, theta: &DVector<f64>) -> Result<Option<String>, FitError> {
+    match problem.residuals(theta) {
+        Ok(_) => Ok(None),
+        Err(e) => e.unflown().map(Some).ok_or(e),
+    }
+}
+
+/// The first of `starts` that flies every maneuver, if any.
+fn first_flyable(problem: &OutputErrorProblem, starts: &[&DVector<f64>]) -> Result<Option<DVector<f64>>, FitError> {
+    for &t in starts {
+        if unflyable(problem, t)?.is_none() {
+            return Ok(Some(t.clone()));
+        }
+    }
+    Ok(None)
+}
+
+/// A front's end whose coefficients cannot fly the other condition's maneuvers
+/// (`other`: 0 hover, 1 forward; `why`, what failed): its own condition's price
+/// and Part 60 checks from its own maneuvers alone, the other's price infinite.
+fn unflown_point(
+    traded: &Traded<'_>,
+    theta: &DVector<f64>,
+    w: f64,
+    other: usize,
+    why: String,
+) -> Result<ParetoPoint, FitError> {
+    let own = 1 - other;
+    let (mut sum, mut rows, mut p60) = (0.0, 0usize, (0usize, 0usize));
+    for (mi, md) in traded.inner.maneuvers.iter().enumerate() {
+        if usize::from(!md.maneuver.condition.is_hover()) != own {
+            continue;
+        }
+        let model = traded.inner.model_for(theta, mi)?;
+        let y = traded.inner.predict_maneuver(&model, theta, mi)?;
+        for b in traded.inner.blocks.iter().filter(|b| b.maneuver == mi) {
+            let z = &md.measured[b.output];
+            for &k in &b.samples {
+                sum += (traded.weights[own][b.output] * (z[k] - y[b.output][k])).powi(2);
+                rows += 1;
+            }
+        }
+        for (oi, ch) in traded.inner.outputs.iter().enumerate() {
+            for c in super::result::channel_fit(md, oi, *ch, &y[oi]).part60 {
+                p60.1 += 1;
+                p60.0 += usize::from(c.pass);
+            }
+        }
+    }
+    let own_price = if rows > 0 { sum / rows as f64 } else { f64::NAN };
+    let (price_hover, price_forward) = if own == 0 { (own_price, f64::INFINITY) } else { (f64::INFINITY, own_price) };
+    let (part60_hover, part60_forward) = if own == 0 { (p60, (0, 0)) } else { ((0, 0), p60) };
+    Ok(ParetoPoint {
+        weight_hover: w,
+        epsilon: None,
+        price_hover,
+        price_forward,
+        coefficients: super::run::coefficient_values(&traded.inner.params, theta),
+        part60_hover,
+        part60_forward,
+        converged: false,
+        termination: "cannot fly the other condition's maneuvers",
+        iterations: 0,
+        dominated: false,
+        unflown: Some(why),
+    })
+}
+
 /// Trace the front of `record`'s maneuvers by `spec` from `base` with `n_points`
 /// weights (at least 3), calling `progress(what)` before each fit.
 pub fn front(
@@ -478,6 +568,7 @@ pub fn front(
             termination: outcome.text(),
             iterations: it,
             dominated: false,
+            unflown: None,
         })
     };
     let n = n_points.max(3);
@@ -521,13 +612,29 @@ pub fn front(
             Some((own, other, other_group)) => {
                 // The other condition's own parameters free, everything else held.
                 let at = seeded(own, other);
+                if let Some(why) = unflyable(&problem, &at)? {
+                    progress(&format!("point {}/{n}: the model cannot fly the other condition's maneuvers", k + 1));
+                    points.push(unflown_point(&traded, &at, w, other_group, why)?);
+                    thetas.push(at);
+                    continue;
+                }
                 let pinned: Vec<bool> = (0..problem.params.len()).map(|k| !own_of(k, other_group)).collect();
                 traded.pinned = Some((pinned, at.clone()));
                 let solved = solve(&traded, traded.noise(0.5), &at, max_iters);
                 traded.pinned = None;
                 solved?
             }
-            None => solve_settled(&traded, w, &theta, max_iters)?,
+            None => {
+                // From the last point; after an end that could not be flown, from
+                // the other end's coefficients, or midway between the two.
+                let (a, b) = (seeded(&fwd, &hover), seeded(&hover, &fwd));
+                let mid = 0.5 * (&a + &b);
+                let Some(start) = first_flyable(&problem, &[&theta, &b, &mid, &a])? else {
+                    progress(&format!("point {}/{n}: no start flies every maneuver; left out", k + 1));
+                    continue;
+                };
+                solve_settled(&traded, w, &start, max_iters)?
+            }
         };
         points.push(point(&traded, &t, w, None, outcome, it)?);
         thetas.push(t.clone());
@@ -553,10 +660,25 @@ pub fn front(
         // condition's maneuvers to the other condition's model); on the sample
         // record this takes the three refinements 12 iterations for 26 (the
         // ε-constraint point 5 for 7).
-        let start = 0.5 * (&thetas[i] + &thetas[i + 1]);
+        // Next to an end that cannot fly the other condition, from the neighbour
+        // that can, and no ε-constraint point: the other price has no bound to
+        // halve.
+        let toward_unflown = a.unflown.is_some() || b.unflown.is_some();
+        let midpoint = 0.5 * (&thetas[i] + &thetas[i + 1]);
+        let starts: Vec<&DVector<f64>> = match (a.unflown.is_some(), b.unflown.is_some()) {
+            (true, true) => continue,
+            (true, false) => vec![&thetas[i + 1]],
+            (false, true) => vec![&thetas[i]],
+            (false, false) => vec![&midpoint, &thetas[i], &thetas[i + 1]],
+        };
+        let Some(start) = first_flyable(&problem, &starts)? else { continue };
         progress(&format!("refining the gap between hover weights {:.3} and {:.3}", a.weight_hover, b.weight_hover));
         let (t, outcome, it) = solve_settled(&traded, w, &start, max_iters)?;
         let mid = point(&traded, &t, w, None, outcome, it)?;
+        if toward_unflown {
+            extra.push(mid);
+            continue;
+        }
         let span = b.price_forward - a.price_forward;
         let f = (mid.price_forward - a.price_forward) / span;
         if f.is_finite() && (0.1..=0.9).contains(&f) {
@@ -580,7 +702,7 @@ pub fn front(
             .any(|(j, &(h2, f2))| j != k && h2 <= h && f2 <= f && (h2 < h - 1e-9 || f2 < f - 1e-9));
     }
     let knee = (0..points.len())
-        .filter(|&k| !points[k].dominated)
+        .filter(|&k| !points[k].dominated && points[k].unflown.is_none())
         .min_by(|&a, &b| {
             let d = |p: &ParetoPoint| (p.price_hover - 1.0).hypot(p.price_forward - 1.0);
             d(&points[a]).total_cmp(&d(&points[b]))
@@ -661,5 +783,72 @@ mod tests {
             let got: f64 = j.priors.iter().filter(|e| e.0 == row && e.1 == k).map(|e| e.2).sum();
             assert!((got - fd).abs() <= 1e-3 * fd.abs().max(1e-6), "{}: {got} vs central difference {fd}", p.label);
         }
+    }
+
+    /// An end whose coefficients cannot trim at the other condition (a hover fit
+    /// alone may leave `fuselage.M1` where 60 kt has no level trim: between
+    /// about 4.5 and 6.5 the model's does not exist) is a point of its own: what
+    /// failed named, its own condition's price and Part 60 checks from its own
+    /// maneuvers (the same numbers as the whole problem's where every maneuver
+    /// flies), the other price infinite; and the first start that flies is
+    /// found.
+    #[test]
+    fn coefficients_that_cannot_trim_the_other_condition_make_an_unflown_end() {
+        let truth = Coefficients::baseline().unwrap();
+        let s = generate(&truth, &Plan::default_plan().unwrap(), &SynthOptions::new(5)).unwrap();
+        let bytes = crate::record::export::to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+        let record =
+            crate::ingest::read_bytes(bytes, crate::ingest::Format::Mcap, "t.mcap", &Default::default()).unwrap();
+        let maneuvers: Vec<Maneuver> = crate::record::maneuver::detect(&record)
+            .into_iter()
+            .filter(|m| m.name.starts_with("m01-") || m.name.starts_with("m05-"))
+            .collect();
+        assert_eq!(maneuvers.len(), 2);
+        let spec = FitSpec::from_toml_str(
+            "[fit]\noutputs = [\"q_rad_s\", \"theta_rad\", \"az_m_s2\"]\n[[free]]\nname = \"fuselage.M1\"\nmin = 0.0\nmax = 20.0\n",
+            "t",
+        )
+        .unwrap();
+        let problem = OutputErrorProblem::new(&record, &maneuvers, truth, &spec).unwrap();
+        let mut group = vec![0usize; problem.n_data_rows];
+        for b in &problem.blocks {
+            let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
+            for i in 0..b.samples.len() {
+                group[b.first_row + i] = g;
+            }
+        }
+        let n_out = problem.outputs.len();
+        let traded = Traded {
+            inner: &problem,
+            group,
+            channels: problem.row_channels(),
+            weights: [vec![50.0; n_out], vec![80.0; n_out]],
+            constraint: None,
+            pinned: None,
+        };
+        let flies = problem.initial();
+        let k = problem.params.iter().position(|p| p.label == "fuselage.M1").unwrap();
+        let mut fails = flies.clone();
+        fails[k] = 5.0;
+        assert_eq!(unflyable(&problem, &flies).unwrap(), None);
+        let why = unflyable(&problem, &fails).unwrap().expect("no level trim at 60 kt with M1 = 5");
+        assert!(why.contains("m01-") && why.contains("cannot be trimmed"), "{why}");
+        assert_eq!(first_flyable(&problem, &[&fails, &flies]).unwrap(), Some(flies.clone()));
+        assert_eq!(first_flyable(&problem, &[&fails]).unwrap(), None);
+
+        let end = unflown_point(&traded, &fails, 1.0, 1, why.clone()).unwrap();
+        assert!(end.price_hover.is_finite() && end.price_hover > 0.0, "{end:?}");
+        assert_eq!(end.price_forward, f64::INFINITY);
+        assert!(end.part60_hover.1 > 0 && end.part60_forward == (0, 0), "{end:?}");
+        assert_eq!(end.unflown.as_deref(), Some(why.as_str()));
+        assert_eq!(end.unflown_condition("60kt"), Some("60kt"));
+        assert!(!end.converged);
+        // Where both conditions fly, the own condition's price is the problem's.
+        let both = unflown_point(&traded, &flies, 1.0, 1, String::new()).unwrap();
+        let r = problem.residuals(&flies).unwrap();
+        assert!((both.price_hover - traded.price(0, &r)).abs() <= 1e-12 * traded.price(0, &r), "{both:?}");
+        let other = unflown_point(&traded, &flies, 0.0, 0, String::new()).unwrap();
+        assert!((other.price_forward - traded.price(1, &r)).abs() <= 1e-12 * traded.price(1, &r), "{other:?}");
+        assert_eq!(other.unflown_condition("60kt"), Some("hover"));
     }
 }

@@ -56,6 +56,9 @@ pub struct ManeuverValidation {
     pub part60_passed: usize,
     pub part60_checks: usize,
     pub whiteness: Whiteness,
+    /// Why the set cannot fly the maneuver at all (its trim or its flight
+    /// fails, the message with its causes): a failed maneuver with no figures.
+    pub unflown: Option<String>,
 }
 
 impl ManeuverValidation {
@@ -68,7 +71,10 @@ impl ManeuverValidation {
     /// coefficient within [`THEIL_LIMIT`] and its Part 60 checks (where a test
     /// applies) passed.
     pub fn pass(&self) -> bool {
-        self.theil.is_finite() && self.theil <= THEIL_LIMIT && self.part60_pass() != Some(false)
+        self.unflown.is_none()
+            && self.theil.is_finite()
+            && self.theil <= THEIL_LIMIT
+            && self.part60_pass() != Some(false)
     }
 }
 
@@ -122,6 +128,7 @@ impl Validation {
                     "part60_passed": m.part60_passed,
                     "residuals_white": m.whiteness.white,
                     "residual_lag1": num(m.whiteness.lag1),
+                    "unflown": m.unflown,
                     "pass": m.pass(),
                 })
             })
@@ -205,7 +212,45 @@ pub fn validate(
             spec.delays.keys().map(|a| format!("delay.{}", a.channel())).collect::<Vec<_>>().join(", ")
         ));
     }
-    let flown = run(record, maneuvers, set, &vspec, observers)?;
+    // A maneuver the set cannot fly (its trim or its flight fails at the set's
+    // coefficients, before any offset is estimated) fails with what failed;
+    // the others are flown.  (A set fitted to hover alone may hold a
+    // forward-flight term where 60 kt has no trim.)
+    let selected: Vec<Maneuver> = super::run::select(maneuvers, &vspec).into_iter().cloned().collect();
+    let probe = super::problem::OutputErrorProblem::new(record, &selected, set.clone(), &vspec)?;
+    let theta0 = probe.initial();
+    let mut unflown: Vec<(usize, String)> = Vec::new();
+    let mut first_failure = None;
+    for (mi, md) in probe.maneuvers.iter().enumerate() {
+        let flies = probe.model_for(&theta0, mi).and_then(|m| probe.predict_maneuver(&m, &theta0, mi));
+        if let Err(e) = flies {
+            let Some(why) = e.unflown() else { return Err(e) };
+            if let Some(k) = selected.iter().position(|m| m.name == md.maneuver.name) {
+                unflown.push((k, why));
+            }
+            first_failure.get_or_insert(e);
+        }
+    }
+    let flyable: Vec<Maneuver> = selected
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !unflown.iter().any(|(u, _)| u == k))
+        .map(|(_, m)| m.clone())
+        .collect();
+    if flyable.is_empty()
+        && let Some(e) = first_failure
+    {
+        return Err(e);
+    }
+    if !unflown.is_empty() {
+        warnings.push(format!(
+            "the set cannot fly {} of the {} maneuvers (its trim or its flight fails before any offset is estimated): \
+             they fail",
+            unflown.len(),
+            selected.len()
+        ));
+    }
+    let flown = run(record, &flyable, set, &vspec, observers)?;
     if !flown.converged() {
         warnings.push(format!(
             "the estimate of the initial conditions and biases did not converge ({}): the figures are its last iterate",
@@ -263,8 +308,28 @@ pub fn validate(
             part60_passed: m.part60.iter().filter(|p| p.pass).count(),
             part60_checks: m.part60.len(),
             whiteness: c.whiteness,
+            unflown: None,
         });
     }
+    for (k, why) in unflown {
+        let m = &selected[k];
+        out.push(ManeuverValidation {
+            name: m.name.clone(),
+            condition: m.condition,
+            axis: m.axis,
+            shape: m.shape,
+            primary: defining_output(m.axis),
+            theil: f64::NAN,
+            rms: f64::NAN,
+            rms_over_noise: f64::NAN,
+            part60_passed: 0,
+            part60_checks: 0,
+            whiteness: Whiteness { lag1: f64::NAN, fraction_outside: f64::NAN, lags: 0, white: false },
+            unflown: Some(why),
+        });
+    }
+    // (in the record's order)
+    out.sort_by_key(|v| selected.iter().position(|m| m.name == v.name).unwrap_or(usize::MAX));
     let loading =
         (set.scalar("mass.weight").unwrap_or(f64::NAN), crate::coeffs::loading::cg_station_in(set).unwrap_or(f64::NAN));
     Ok(Validation {
@@ -338,6 +403,14 @@ impl Holdout {
             ));
         }
         let held = &self.validation.maneuvers;
+        let unflown = held.iter().filter(|m| m.unflown.is_some()).count();
+        if unflown > 0 {
+            out.push(format!(
+                "the fitted set cannot fly {unflown} of the {} held-out {shape} maneuvers (its trim or its flight \
+                 fails): what the fit left to maneuvers it did not see is out of the model's flying range there",
+                held.len()
+            ));
+        }
         let colored = held.iter().filter(|m| m.whiteness.lag1.is_finite() && !m.whiteness.white).count();
         if colored * 2 > held.len() {
             out.push(format!(

@@ -251,7 +251,9 @@ pub fn compat_svg(t: &crate::fit::compat::Trace) -> Result<String, ReviewError> 
 /// ε-constraint points hollow, the knee ringed, each labelled by its hover weight.
 pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewError> {
     let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: "pareto front".into(), detail: e.to_string() };
-    let pts: Vec<(f64, f64)> = front.points.iter().map(|p| (p.price_hover, p.price_forward)).collect();
+    // (a point that cannot fly a condition has no place on the plane)
+    let flown = |p: &&crate::fit::pareto::ParetoPoint| p.price_hover.is_finite() && p.price_forward.is_finite();
+    let pts: Vec<(f64, f64)> = front.points.iter().filter(flown).map(|p| (p.price_hover, p.price_forward)).collect();
     let xs: Vec<(f64, f64)> = pts.iter().map(|p| (0.0, p.0)).chain([(0.0, 1.0)]).collect();
     let ys: Vec<(f64, f64)> = pts.iter().map(|p| (0.0, p.1)).chain([(0.0, 1.0)]).collect();
     let (x0, x1) = range(&[&xs]);
@@ -279,8 +281,13 @@ pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewErro
             .label_style(("sans-serif", 12))
             .draw()
             .map_err(|e| err(&e))?;
-        let swept: Vec<(f64, f64)> =
-            front.points.iter().filter(|p| p.epsilon.is_none()).map(|p| (p.price_hover, p.price_forward)).collect();
+        let swept: Vec<(f64, f64)> = front
+            .points
+            .iter()
+            .filter(flown)
+            .filter(|p| p.epsilon.is_none())
+            .map(|p| (p.price_hover, p.price_forward))
+            .collect();
         chart
             .draw_series(LineSeries::new(swept.clone(), ShapeStyle::from(FITTED).stroke_width(2)))
             .map_err(|e| err(&e))?;
@@ -292,7 +299,7 @@ pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewErro
                 }),
             )
             .map_err(|e| err(&e))?;
-        if let Some(k) = front.points.get(front.knee) {
+        if let Some(k) = front.points.get(front.knee).filter(flown) {
             chart
                 .draw_series([Circle::new(
                     (k.price_hover, k.price_forward),
@@ -304,8 +311,23 @@ pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewErro
         chart
             .draw_series([Cross::new((1.0, 1.0), 6, ShapeStyle::from(MEASURED).stroke_width(2))])
             .map_err(|e| err(&e))?;
+        // The points that cannot fly a condition, named where the plot has room.
+        let unflown: Vec<String> = front
+            .points
+            .iter()
+            .filter_map(|p| {
+                p.unflown_condition(&front.forward_name)
+                    .map(|c| format!("w={:.2}: cannot fly the {c} maneuvers (not drawn)", p.weight_hover))
+            })
+            .collect();
+        for (i, t) in unflown.iter().enumerate() {
+            let y = y1 - (y1 - y0) * (0.03 + 0.04 * i as f64);
+            chart
+                .draw_series([Text::new(t.clone(), (x1 - (x1 - x0) * 0.55, y), ("sans-serif", 12).into_font())])
+                .map_err(|e| err(&e))?;
+        }
         chart
-            .draw_series(front.points.iter().filter(|p| p.epsilon.is_none()).map(|p| {
+            .draw_series(front.points.iter().filter(flown).filter(|p| p.epsilon.is_none()).map(|p| {
                 Text::new(
                     format!("w={:.2}", p.weight_hover),
                     (p.price_hover, p.price_forward),

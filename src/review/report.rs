@@ -796,20 +796,20 @@ pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str) -> String
         };
         let knee = if k == front.knee {
             " (knee)"
-        } else if p.dominated {
+        } else if p.dominated && p.unflown.is_none() {
             " (dominated)"
         } else {
             ""
         };
+        let price = |v: f64| if v.is_finite() { format!("{v:.4}") } else { "cannot fly".to_string() };
+        let checks = |(pass, of): (usize, usize)| if of > 0 { format!("{pass}/{of}") } else { "-".to_string() };
         let _ = write!(
             s,
-            "| {k}{knee} | {w} | {:.4} | {:.4} | {}/{} | {}/{} | {} |",
-            p.price_hover,
-            p.price_forward,
-            p.part60_hover.0,
-            p.part60_hover.1,
-            p.part60_forward.0,
-            p.part60_forward.1,
+            "| {k}{knee} | {w} | {} | {} | {} | {} | {} |",
+            price(p.price_hover),
+            price(p.price_forward),
+            checks(p.part60_hover),
+            checks(p.part60_forward),
             if p.converged { "yes".to_string() } else { format!("no: {}", p.termination) }
         );
         for (_, v) in &p.coefficients {
@@ -818,6 +818,17 @@ pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str) -> String
         let _ = writeln!(s);
     }
     let _ = writeln!(s);
+    for (k, p) in front.points.iter().enumerate() {
+        if let (Some(why), Some(c)) = (&p.unflown, p.unflown_condition(fwd)) {
+            let _ = writeln!(
+                s,
+                "Point {k}'s coefficients cannot fly the {c} maneuvers ({why}): its {c} price is infinite. \
+                 A condition fitted alone leaves the coefficients only the other condition sees to a record that \
+                 cannot see them; the model that results may not trim or fly there.",
+            );
+            let _ = writeln!(s);
+        }
+    }
     let contested = front.contested();
     if contested.is_empty() {
         let _ = writeln!(

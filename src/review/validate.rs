@@ -47,6 +47,19 @@ pub fn summary_markdown(v: &Validation) -> String {
     );
     let _ = writeln!(s, "|---|---|---|---|---:|---:|---:|---|---|---|");
     for m in &v.maneuvers {
+        if let Some(why) = &m.unflown {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} {} | {} | - | - | - | - | - | **fail**: the set cannot fly it ({}) |",
+                m.name,
+                m.condition,
+                m.axis.name(),
+                m.shape.name(),
+                m.primary.name(),
+                why.replace('|', "/")
+            );
+            continue;
+        }
         let p60 = match m.part60_pass() {
             None => "(no test)".to_string(),
             Some(_) => format!("{}/{} pass", m.part60_passed, m.part60_checks),

@@ -163,3 +163,39 @@ fn a_holdout_reports_the_held_out_figures_and_says_when_the_model_limits_the_mat
     assert_ne!(code, 0);
     assert!(err.contains("not a maneuver shape"), "{err}");
 }
+
+/// A set that cannot fly some of the record's maneuvers (here `fuselage.M1` at
+/// 5.0, where the model has no level trim at 60 kt, as a fit to hover alone
+/// may leave it) is judged on the others: those it cannot fly fail, each with
+/// what failed, in the table, the JSON and the report, and the exit is 1, not
+/// an error.
+#[test]
+fn maneuvers_a_set_cannot_fly_fail_and_the_others_are_judged() {
+    let dir = tempfile::tempdir().unwrap();
+    let reports = dir.path().join("reports");
+    let truth = std::fs::read_to_string(flightdata("sample-truth.toml")).unwrap();
+    let (head, tail) = truth.split_once("\nM1 = ").expect("the truth sets fuselage.M1");
+    let rest = tail.split_once('\n').map_or("", |(_, r)| r);
+    let set = dir.path().join("m1-high.toml");
+    std::fs::write(&set, format!("{head}\nM1 = {{ value = 5.0, unit = \"ft*lb/(ft/s)^2\" }}\n{rest}")).unwrap();
+    let sample = flightdata("sample-flight.mcap");
+    let args = ["validate", &sample, "--coeffs", set.to_str().unwrap(), "--json", "--no-recording", "--reports-dir"];
+    let (code, j, err) = validate_json(&[&args[..], &[reports.to_str().unwrap()]].concat());
+    assert_eq!(code, 1, "{j:#}\n{err}");
+    let ms = j["maneuvers"].as_array().unwrap();
+    assert_eq!(ms.len(), 16, "every maneuver is judged: {j:#}");
+    for m in ms {
+        let hover = m["condition"] == "hover";
+        if hover {
+            assert!(m["unflown"].is_null() && num(&m["theil"]).is_finite(), "{m}");
+        } else {
+            let why = m["unflown"].as_str().unwrap_or_else(|| panic!("a 60 kt maneuver flown: {m}"));
+            assert!(why.contains("cannot be trimmed") && why.contains(m["name"].as_str().unwrap()), "{why}");
+            assert_eq!(m["pass"], serde_json::json!(false));
+            assert!(m["theil"].is_null(), "{m}");
+        }
+    }
+    assert!(j["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("cannot fly 8 of the 16")));
+    let text = std::fs::read_to_string(j["report"].as_str().unwrap()).unwrap();
+    assert!(text.contains("**fail**: the set cannot fly it"), "{text}");
+}

@@ -412,6 +412,10 @@ pub fn print_holdout(h: &Holdout) {
         h.ratio()
     );
     for m in &v.maneuvers {
+        if let Some(why) = &m.unflown {
+            println!("  {:<32} FAIL: the fitted set cannot fly it ({why})", m.name);
+            continue;
+        }
         let p60 = match m.part60_pass() {
             None => "-".to_string(),
             Some(_) => format!("{}/{}", m.part60_passed, m.part60_checks),

@@ -40,9 +40,14 @@ pub fn log_front(rec: &RecordingStream, front: &crate::fit::pareto::Front, table
     series_style(rec, &format!("/front/price/{}", front.forward_name), &front.forward_name, FITTED_RGB, 2.0)?;
     for (k, p) in front.points.iter().enumerate() {
         rec.set_time_sequence(FRONT_POINT, k as i64);
-        rec.log("/front/price/hover", &rerun::Scalars::single(p.price_hover)).map_err(log_err)?;
-        rec.log(format!("/front/price/{}", front.forward_name), &rerun::Scalars::single(p.price_forward))
-            .map_err(log_err)?;
+        // (a price a point cannot fly is not logged: the series has a gap there)
+        if p.price_hover.is_finite() {
+            rec.log("/front/price/hover", &rerun::Scalars::single(p.price_hover)).map_err(log_err)?;
+        }
+        if p.price_forward.is_finite() {
+            rec.log(format!("/front/price/{}", front.forward_name), &rerun::Scalars::single(p.price_forward))
+                .map_err(log_err)?;
+        }
         for (name, v) in &p.coefficients {
             rec.log(format!("/front/coefficients/{name}"), &rerun::Scalars::single(*v)).map_err(log_err)?;
         }
