@@ -220,7 +220,7 @@ fn a_failing_fit_writes_nothing() {
     let none = dir.path().join("none.toml");
     std::fs::write(&none, spec_text.replace("include = []", "include = [\"no-such-*\"]")).unwrap();
     let bad = dir.path().join("bad.toml");
-    std::fs::write(&bad, spec_text.replace("max_iterations = 25", "max_iterations = 25\nmax_iteration = 3")).unwrap();
+    std::fs::write(&bad, spec_text.replace("max_iterations = 100", "max_iterations = 100\nmax_iteration = 3")).unwrap();
     let fits_s = fits.to_str().unwrap();
     let reports = dir.path().join("reports");
     let reports_s = reports.to_str().unwrap();
@@ -248,7 +248,7 @@ fn a_fit_at_its_iteration_limit_writes_its_best_iterate_marked_not_converged() {
     let dir = tempfile::tempdir().unwrap();
     let spec_text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fits/specs/default.toml")).unwrap();
     let one = dir.path().join("one.toml");
-    std::fs::write(&one, spec_text.replace("max_iterations = 25", "max_iterations = 2")).unwrap();
+    std::fs::write(&one, spec_text.replace("max_iterations = 100", "max_iterations = 2")).unwrap();
     let (fits, reports) = (dir.path().join("fits"), dir.path().join("reports"));
     let (code, out, err) = run(&[
         "fit",

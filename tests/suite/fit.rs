@@ -178,7 +178,7 @@ include = ["m01-*", "m03-*"]
 #[test]
 fn several_starting_points_converge_to_one_optimum() {
     let (r, m) = record(&SynthOptions::new(11519));
-    let spec = spec(&default_with(&[("max_iterations = 25", "max_iterations = 40")]));
+    let spec = spec(&default_with(&[("max_iterations = 100", "max_iterations = 40")]));
     let free = ["tail_rotor.T4", "stabilizer_bar.K_B", "fuselage.M1", "lags.tau_control_axis", "geometry.x_cg"];
     let spec =
         FitSpec { free: spec.free.iter().filter(|f| free.contains(&f.name.as_str())).cloned().collect(), ..spec };

@@ -10,7 +10,8 @@
 //!                         # of the model's trim; "absolute": as measured
 //! pre_input_s = 1.0       # trim kept in each window before the input
 //! max_window_s = 14.0     # window length from the input onset, at most
-//! max_iterations = 25
+//! max_iterations = 100    # a safety net: the maximum-likelihood relaxation on
+//!                         # turbulent data takes 40-50
 //! drop_insensitive = true # fix coefficients the record cannot see before fitting
 //! insensitivity_limit_percent = 10.0
 //! correlation_limit = 0.9
@@ -676,7 +677,7 @@ mod tests {
         let base = DEFAULT_SPEC;
         for (from, to, needle) in [
             ("name = \"tail_rotor.T4\"", "name = \"tail_rotor.T44\"", "tail_rotor.T44"),
-            ("max_iterations = 25", "max_iterations = 25\ncolour = 1", "colour"),
+            ("max_iterations = 100", "max_iterations = 100\ncolour = 1", "colour"),
             ("\"p_rad_s\",", "\"p_rad_s\", \"roll_rate\",", "roll_rate"),
         ] {
             assert!(base.contains(from), "{from}");
