@@ -557,6 +557,24 @@ impl FitResult {
         self.filter.is_none() && n > 0 && 2 * w < n
     }
 
+    /// What a search's verdict from this fit must be read with, where the
+    /// fit's residuals are colored in most channels and its method is output
+    /// error: the likelihood ratio is corrected for the color, but the search
+    /// may still take the turbulence's response, or a structure the model
+    /// lacks, for the candidate's.  (On a record flown in light turbulence with
+    /// instrument errors, output error required `fuselage.M1` scheduled on
+    /// airspeed at p 9e-8 where its truth holds it constant.)
+    pub fn search_caveat(&self) -> Option<String> {
+        self.recommends_filter_error().then(|| {
+            let (w, n) = self.white_channels();
+            format!(
+                "found by output error with the residuals white in only {w} of {n} channels (turbulence, or dynamics \
+                 the model lacks): the candidate may stand in for what the model cannot follow; confirm it with \
+                 `--method filter-error` before taking it"
+            )
+        })
+    }
+
     /// The estimator's name.
     pub fn method(&self) -> &'static str {
         if self.filter.is_some() {

@@ -298,11 +298,19 @@ pub fn find_schedule_with(
     for sw in &switches {
         score_spec.free.push(super::spec::Free { name: sw.clone(), min: 0.0, max: 1.0, prior: None });
     }
-    // (a problem the score test cannot be taken on leaves every candidate to its refit)
-    let (base, score_error) = match ScoreBase::new(record, maneuvers, &start, &score_spec, &null_warm, &switches) {
-        Ok(b) => (Some(b), None),
-        Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
-        Err(e) => (None, Some(crate::io::error_chain(&e))),
+    // (a problem the score test cannot be taken on leaves every candidate to its
+    // refit; so does an estimator other than output error: the test is taken on
+    // output error's residuals and sensitivities, which at a filter-error
+    // estimate in turbulence hold the gusts the filter took out)
+    let method = fit_spec.options.method;
+    let (base, score_error) = if !method.is_output_error() {
+        (None, Some(format!("it is output error's, and this fit is by the {} method", method.name().replace('_', "-"))))
+    } else {
+        match ScoreBase::new(record, maneuvers, &start, &score_spec, &null_warm, &switches) {
+            Ok(b) => (Some(b), None),
+            Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
+            Err(e) => (None, Some(crate::io::error_chain(&e))),
+        }
     };
     let scores: Vec<Option<Score>> =
         plans.iter().map(|(name, kind, _)| base.as_ref().and_then(|b| score_of(b, name, *kind, &points_kt))).collect();

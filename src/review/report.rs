@@ -377,6 +377,10 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     }
     if let Some(search) = search {
         s.push_str(&search_markdown(search));
+        if let (Some(_), Some(c)) = (search.required(), r.search_caveat()) {
+            let _ = writeln!(s, "**Caution:** {c}.");
+            let _ = writeln!(s);
+        }
     }
     let _ = writeln!(s, "## Correlations above {} that involve coefficients", r.correlation_limit);
     let _ = writeln!(s);

@@ -411,6 +411,9 @@ fn time(
     let mut extra_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
     if let Some(s) = &structure_search {
         extra_md.push_str(&crate::review::report::structure_markdown(s));
+        if let (Some(_), Some(c)) = (s.required(), result.search_caveat()) {
+            extra_md.push_str(&format!("**Caution:** {c}.\n\n"));
+        }
     }
     // A signal during the fit's last phase: stop before anything is written.
     crate::interrupt::check()?;

@@ -279,3 +279,32 @@ fn the_shipped_records_are_told_apart_with_noisy_control_sensors() {
     assert_eq!(sample["disagree"], false, "{sample}");
     assert!(num(&sample["p_value"]) > DISAGREE_P, "{sample}");
 }
+
+/// By the filter-error method the search cannot take output error's score
+/// test (output error's residuals and sensitivities at a filter-error estimate
+/// hold the gusts the filter took out: on a record in light turbulence every
+/// candidate read p = 1, none was refitted, and the verdict was "no candidate
+/// is required"): it refits every candidate, says why, and ranks first the
+/// coefficient the truth schedules, significant and its values near the
+/// truth's.  (It is not "required": the filter holds the innovations near the
+/// noise whatever the model, so no condition's variance falls by 1 %.)
+#[test]
+fn a_filter_error_search_refits_every_candidate_and_finds_the_schedule() {
+    let opts = SynthOptions { turbulence: Some(uh1h_fit::turbulence::Level::Light), ..SynthOptions::new(77) };
+    let (r, m) = record(&truth(true), &opts);
+    let mut spec = spec();
+    spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
+    let one = joint(&r, &m, &spec);
+    assert!(one.converged(), "{}", one.termination());
+    let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    assert!(search.score_error.as_deref().is_some_and(|e| e.contains("filter-error")), "{:?}", search.score_error);
+    for c in &search.candidates {
+        assert!(c.refitted && c.test.is_some(), "{}: {:?}", c.name, c.error);
+    }
+    let best = &search.candidates[0];
+    assert_eq!(best.name, "tail_rotor.T4", "{:#?}", search.candidates.iter().map(|c| &c.name).collect::<Vec<_>>());
+    assert!(best.converged && best.p_adjusted < REQUIRED_P && best.test.is_some_and(|t| t.delta_bic < 0.0));
+    for ((_, v, se), truth) in best.values.iter().zip([HOVER_T4, SIXTY_T4]) {
+        assert!((v - truth).abs() < 3.0 * se, "T4 {v} ± {se} against {truth}");
+    }
+}

@@ -85,6 +85,28 @@ pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
                 REQUIRED_P,
                 100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING
             );
+            // (a candidate the tests pass but the variance does not: say so)
+            if let Some(c) = search
+                .candidates
+                .first()
+                .filter(|c| c.converged && c.p_adjusted < REQUIRED_P && c.test.is_some_and(|t| t.delta_bic < 0.0))
+            {
+                println!(
+                    "  `{}` is significant (p {:.1e}, BIC {:+.0}) but lowers no condition's residual variance by {:.0} % \
+                     ({}){}",
+                    c.name,
+                    c.p_value(),
+                    c.test.map_or(f64::NAN, |t| t.delta_bic),
+                    100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING,
+                    c.fall_text(),
+                    if search.score_error.as_deref().is_some_and(|e| e.contains("filter-error")) {
+                        ": a filter-error fit's residuals are its innovations, which the filter holds near the \
+                         noise whatever the model; judge the values instead"
+                    } else {
+                        ""
+                    }
+                );
+            }
         }
     }
 }
