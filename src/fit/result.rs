@@ -557,6 +557,20 @@ impl FitResult {
         self.filter.is_none() && n > 0 && 2 * w < n
     }
 
+    /// What a search's negative verdict from this fit must be read with, where
+    /// the fit's residuals are colored in most channels and its method is
+    /// output error: what they hold is turbulence or a structure no candidate
+    /// adds, and a candidate may be hidden under it.
+    pub fn search_negative_caveat(&self) -> Option<String> {
+        self.recommends_filter_error().then(|| {
+            let (w, n) = self.white_channels();
+            format!(
+                "the residuals are white in only {w} of {n} channels (turbulence, or dynamics the model lacks): what \
+                 they hold may hide a candidate; refit with `--method filter-error` and search again"
+            )
+        })
+    }
+
     /// What a search's verdict from this fit must be read with, where the
     /// fit's residuals are colored in most channels and its method is output
     /// error: the likelihood ratio is corrected for the color, but the search

@@ -377,7 +377,8 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     }
     if let Some(search) = search {
         s.push_str(&search_markdown(search));
-        if let (Some(_), Some(c)) = (search.required(), r.search_caveat()) {
+        let caveat = if search.required().is_some() { r.search_caveat() } else { r.search_negative_caveat() };
+        if let Some(c) = caveat {
             let _ = writeln!(s, "**Caution:** {c}.");
             let _ = writeln!(s);
         }
@@ -715,7 +716,7 @@ pub fn structure_markdown(search: &crate::fit::structure_search::StructureSearch
             );
         }
         None => {
-            let _ = writeln!(s, "No extension is required: the fit's structure explains the record.");
+            let _ = writeln!(s, "No extension is required: the fit's structure does as well as any candidate.");
         }
     }
     let _ = writeln!(s);

@@ -411,7 +411,8 @@ fn time(
     let mut extra_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
     if let Some(s) = &structure_search {
         extra_md.push_str(&crate::review::report::structure_markdown(s));
-        if let (Some(_), Some(c)) = (s.required(), result.search_caveat()) {
+        let caveat = if s.required().is_some() { result.search_caveat() } else { result.search_negative_caveat() };
+        if let Some(c) = caveat {
             extra_md.push_str(&format!("**Caution:** {c}.\n\n"));
         }
     }

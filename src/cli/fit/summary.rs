@@ -206,7 +206,7 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
         ),
         None => println!(
             "no extension is required (p < {:.0e}, a lower BIC and a condition's residual variance {:.0} % lower): the \
-             fit's structure explains the record",
+             fit's structure does as well as any candidate",
             REQUIRED_P,
             100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING
         ),

@@ -10,18 +10,20 @@ pub fn print(run: &FitRun, t: &TimeFit) {
         println!("sweeps: {}", c.line());
     }
     print_summary(&t.result, run.fitted_set.as_deref());
-    let caveat = t.result.search_caveat();
-    if let Some(search) = &t.search {
-        print_search(search, t.scheduled_set.as_deref());
-        if let (Some(_), Some(c)) = (search.required(), &caveat) {
+    let (caveat, negative) = (t.result.search_caveat(), t.result.search_negative_caveat());
+    let but = |required: bool| {
+        let c = if required { &caveat } else { &negative };
+        if let Some(c) = c {
             println!("  but {c}");
         }
+    };
+    if let Some(search) = &t.search {
+        print_search(search, t.scheduled_set.as_deref());
+        but(search.required().is_some());
     }
     if let Some(search) = &t.structure_search {
         print_structure_search(search, t.structure_set.as_deref());
-        if let (Some(_), Some(c)) = (search.required(), &caveat) {
-            println!("  but {c}");
-        }
+        but(search.required().is_some());
     }
     if let Some(h) = &t.holdout {
         print_holdout(h);
