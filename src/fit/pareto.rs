@@ -399,6 +399,18 @@ fn weights_of(r: &FitResult, outputs: &[crate::record::channels::Channel]) -> Ve
         .collect()
 }
 
+/// Each data row's condition group: 0 hover, 1 forward flight.
+fn row_groups(problem: &OutputErrorProblem) -> Vec<usize> {
+    let mut group = vec![0usize; problem.n_data_rows];
+    for b in &problem.blocks {
+        let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
+        for i in 0..b.samples.len() {
+            group[b.first_row + i] = g;
+        }
+    }
+    group
+}
+
 /// Why `theta` cannot fly `problem`'s maneuvers (a trim, a flight or the model
 /// itself fails: the message with its causes), `None` if it flies them all;
 /// any other error is the caller's.
@@ -523,13 +535,7 @@ pub fn front(
     let mut fit_spec = spec.clone();
     fit_spec.free.retain(|f| !(dh.contains(&f.name) && df.contains(&f.name)));
     let problem = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
-    let mut group = vec![0usize; problem.n_data_rows];
-    for b in &problem.blocks {
-        let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
-        for i in 0..b.samples.len() {
-            group[b.first_row + i] = g;
-        }
-    }
+    let group = row_groups(&problem);
     let weights = [weights_of(&hover, &problem.outputs), weights_of(&fwd, &problem.outputs)];
     // Start from the forward fit, each maneuver's nuisance from its own condition's fit.
     let mut theta = problem.initial();
@@ -722,6 +728,21 @@ mod tests {
     use super::*;
     use crate::synth::{Plan, SynthOptions, generate};
 
+    /// The default plan flown by `truth` at `seed`, read back, and its two
+    /// maneuvers whose names start with `names` (one 60 kt, one hover).
+    fn flown(truth: &Coefficients, seed: u64, names: [&str; 2]) -> (FlightRecord, Vec<Maneuver>) {
+        let s = generate(truth, &Plan::default_plan().unwrap(), &SynthOptions::new(seed)).unwrap();
+        let bytes = crate::record::export::to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
+        let record =
+            crate::ingest::read_bytes(bytes, crate::ingest::Format::Mcap, "t.mcap", &Default::default()).unwrap();
+        let maneuvers: Vec<Maneuver> = crate::record::maneuver::detect(&record)
+            .into_iter()
+            .filter(|m| names.iter().any(|n| m.name.starts_with(n)))
+            .collect();
+        assert_eq!(maneuvers.len(), 2);
+        (record, maneuvers)
+    }
+
     /// The penalty row's sensitivities are those of its residual: checked against
     /// central differences of the residual itself, at a point where it binds.
     #[test]
@@ -731,15 +752,7 @@ mod tests {
             .unwrap()
             .with_schedule(crate::coeffs::Schedule::new("tail_rotor.T4", vec![0.0, 60.0], vec![12.0, 17.5]).unwrap())
             .unwrap();
-        let s = generate(&truth, &Plan::default_plan().unwrap(), &SynthOptions::new(3)).unwrap();
-        let bytes = crate::record::export::to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-        let record =
-            crate::ingest::read_bytes(bytes, crate::ingest::Format::Mcap, "t.mcap", &Default::default()).unwrap();
-        let maneuvers: Vec<Maneuver> = crate::record::maneuver::detect(&record)
-            .into_iter()
-            .filter(|m| m.name.starts_with("m03-") || m.name.starts_with("m07-"))
-            .collect();
-        assert_eq!(maneuvers.len(), 2);
+        let (record, maneuvers) = flown(&truth, 3, ["m03-", "m07-"]);
         let spec = FitSpec::from_toml_str(
             // (finite differences of whole simulations: the check is of the
             // penalty row's chain rule, not of the sensitivities' accuracy)
@@ -750,13 +763,7 @@ mod tests {
         let mut base = Coefficients::baseline().unwrap();
         base.set_scalar("tail_rotor.T4", 14.0).unwrap();
         let problem = OutputErrorProblem::new(&record, &maneuvers, base, &spec).unwrap();
-        let mut group = vec![0usize; problem.n_data_rows];
-        for b in &problem.blocks {
-            let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
-            for i in 0..b.samples.len() {
-                group[b.first_row + i] = g;
-            }
-        }
+        let group = row_groups(&problem);
         let n_out = problem.outputs.len();
         let traded = Traded {
             inner: &problem,
@@ -795,28 +802,14 @@ mod tests {
     #[test]
     fn coefficients_that_cannot_trim_the_other_condition_make_an_unflown_end() {
         let truth = Coefficients::baseline().unwrap();
-        let s = generate(&truth, &Plan::default_plan().unwrap(), &SynthOptions::new(5)).unwrap();
-        let bytes = crate::record::export::to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-        let record =
-            crate::ingest::read_bytes(bytes, crate::ingest::Format::Mcap, "t.mcap", &Default::default()).unwrap();
-        let maneuvers: Vec<Maneuver> = crate::record::maneuver::detect(&record)
-            .into_iter()
-            .filter(|m| m.name.starts_with("m01-") || m.name.starts_with("m05-"))
-            .collect();
-        assert_eq!(maneuvers.len(), 2);
+        let (record, maneuvers) = flown(&truth, 5, ["m01-", "m05-"]);
         let spec = FitSpec::from_toml_str(
             "[fit]\noutputs = [\"q_rad_s\", \"theta_rad\", \"az_m_s2\"]\n[[free]]\nname = \"fuselage.M1\"\nmin = 0.0\nmax = 20.0\n",
             "t",
         )
         .unwrap();
         let problem = OutputErrorProblem::new(&record, &maneuvers, truth, &spec).unwrap();
-        let mut group = vec![0usize; problem.n_data_rows];
-        for b in &problem.blocks {
-            let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
-            for i in 0..b.samples.len() {
-                group[b.first_row + i] = g;
-            }
-        }
+        let group = row_groups(&problem);
         let n_out = problem.outputs.len();
         let traded = Traded {
             inner: &problem,

@@ -99,7 +99,7 @@ pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
                     c.test.map_or(f64::NAN, |t| t.delta_bic),
                     100.0 * uh1h_fit::fit::conditions::MATERIAL_SAVING,
                     c.fall_text(),
-                    if search.score_error.as_deref().is_some_and(|e| e.contains("filter-error")) {
+                    if c.fit.as_ref().is_some_and(|f| f.filter.is_some()) {
                         ": a filter-error fit's residuals are its innovations, which the filter holds near the \
                          noise whatever the model; judge the values instead"
                     } else {
