@@ -265,6 +265,17 @@ impl ControlTravel {
             Axis::Pedal => (-self.pedal_half_in, self.pedal_half_in),
         }
     }
+
+    /// The controls held at their stops: a pilot (or a simulated one) cannot
+    /// move a control past its travel.
+    pub fn at_stops(&self, c: crate::state::Controls) -> crate::state::Controls {
+        let mut out = c;
+        for axis in crate::state::Axis::ALL {
+            let (lo, hi) = self.range(axis);
+            out.set(axis, c.get(axis).clamp(lo, hi));
+        }
+        out
+    }
 }
 
 /// Constants that scale with density (spec §13.4), with the power of σ = ρ/ρ0.
@@ -590,6 +601,17 @@ impl Uh1h {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn controls_are_held_at_their_stops() {
+        let c = Coefficients::from_toml_str(crate::coeffs::BASELINE_TOML, "baseline").unwrap();
+        let m = Uh1h::from_coeffs(&c).unwrap();
+        // The baseline's throws: collective 11 in, sticks 12.9 and 12.6 in, pedals 6.9 in.
+        let pushed = crate::state::Controls::from_array([12.0, -7.0, 6.0, 5.02]);
+        assert_eq!(m.travel.at_stops(pushed).to_array(), [11.0, -6.45, 6.0, 3.45]);
+        let inside = crate::state::Controls::from_array([4.2, 0.3, -0.4, 1.0]);
+        assert_eq!(m.travel.at_stops(inside), inside);
+    }
 
     #[test]
     fn the_model_is_never_built_from_an_unresolved_schedule() {

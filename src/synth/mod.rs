@@ -411,7 +411,10 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             // The pilot's hand moves continuously: the controls are linear between the
             // pilot's samples, each computed from the state one step earlier (a 5 ms
             // reaction), so the truth has no staircase inputs for a fit to mistake for lag.
-            let mut u = pilot.controls(&x, climb, -plan.timing.trim_s, m, &mut mrng, TRUTH_DT_S, forward);
+            // (held at the controls' stops: a pilot's hand cannot push them further)
+            let stops = model.travel;
+            let mut u =
+                stops.at_stops(pilot.controls(&x, climb, -plan.timing.trim_s, m, &mut mrng, TRUTH_DT_S, forward));
             // The `delay` structure extension: the aircraft flies the pilot's
             // controls (as recorded) this long after they were moved.
             let delay_s = model.input_delay_s;
@@ -442,6 +445,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                     break;
                 }
                 let next = pilot.controls(&x, climb, rel + TRUTH_DT_S, m, &mut mrng, TRUTH_DT_S, forward);
+                let next = stops.at_stops(next);
                 let (ua, ub) = (u.to_array(), next.to_array());
                 ctrls.push(next);
                 let hist = &ctrls;
