@@ -2,22 +2,34 @@
 //! that follows each (which control, shape, amplitude, start, hold time) and the
 //! flight condition.
 //!
-//! Detection, per data run:
-//! 1. the reference of each control is its median over the first second of the run
-//!    (test points start from trim);
-//! 2. the input starts where one control first leaves its reference by more than
+//! Detection, per data run, test point after test point:
+//! 1. the reference of each control is its median over the test point's first
+//!    second (test points start from trim);
+//! 2. an input starts where one control first leaves its reference by more than
 //!    its threshold (0.15 in, collective 0.1 in) and stays out for 0.1 s; its
-//!    onset is traced back to where the deviation was below a fifth of that;
+//!    onset is traced back to where the deviation was within the trim's scatter;
 //! 3. the shape comes from the sequence of plateaus of the deviation: one plateau is
 //!    a step (its length is the hold time, until the pilot moves it back), two of
 //!    opposite sign and like length a doublet, four alternating in lengths 3:2:1:1
-//!    a 3-2-1-1; a frequency sweep is told by its half-cycles (of the
+//!    a 3-2-1-1 (plateaus level about their median or about a line that moves
+//!    little, as a held pulse sags); a frequency sweep is told by its half-cycles (of the
 //!    deviation, else of the deviation less its 10 s moving average: the trim
 //!    may drift in a minute of sweeping), read over as much as [`SWEEP_MAX_S`] of the run (see
 //!    [`sweep_in`]): a sweep's window
 //!    runs to the end of its last cycle, other windows end at most 20 s after
-//!    the onset;
-//! 4. the condition is the mean airspeed over the trim segment: below 20 kt a hover,
+//!    the onset.  The deviation is measured from the trim reference, from
+//!    where the control sat in the half second before the onset, from the test
+//!    point's first second, or about the middle of its first two pulses, the
+//!    one that shows most of a design (a pilot flies a doublet about the trim or
+//!    about where the hand has wandered since);
+//! 4. the pilot's hand is not an input: an excursion that takes longer than
+//!    [`DESIGNED_RISE_S`] to pass the threshold (the trim drifting, in a heavy
+//!    hover holding heading) or that shows no design (no level plateau: the hand
+//!    holding a hover in turbulence) is passed over, the references taken again
+//!    where it passed, and the search goes on; and a designed input twice the
+//!    size (in thresholds) on another control within [`RIVAL_S`] of a level
+//!    correction is the test point's;
+//! 5. the condition is the mean airspeed over the trim segment: below 20 kt a hover,
 //!    else the speed rounded to 10 kt ("60kt").
 //!
 //! `/maneuver` markers in the record, where present, replace the search over the
@@ -187,15 +199,37 @@ fn classify(p: &[(f64, usize, usize)], flat: &[bool], dt: f64) -> Shape {
     Shape::Other
 }
 
-/// Whether a plateau of `d` is level: 80 % of it within 10 % of its median.
+/// Whether a plateau of `d` is level: 80 % of it within 10 % of its median,
+/// about its median or about its least-squares line where that line moves by
+/// no more than a quarter of the median over the plateau (a pulse held while
+/// the hand gives a little to the stick's load, or the pilot's own feedback
+/// rides on it).  A recovery by feedback is a curve that no line follows, or
+/// a line that moves further.
 fn is_flat(d: &[f64]) -> bool {
     let mut v: Vec<f64> = d.iter().map(|x| x.abs()).collect();
     let m = median(&mut v);
     if m.is_nan() || m <= 0.0 {
         return false;
     }
-    let within = d.iter().filter(|x| (x.abs() - m).abs() <= 0.1 * m).count();
-    within as f64 >= 0.8 * d.len() as f64
+    let within_of = |about: &dyn Fn(usize) -> f64| {
+        d.iter().enumerate().filter(|(k, x)| (x.abs() - about(*k)).abs() <= 0.1 * m).count() as f64
+            >= 0.8 * d.len() as f64
+    };
+    if within_of(&|_| m) {
+        return true;
+    }
+    let n = d.len() as f64;
+    if d.len() < 3 {
+        return false;
+    }
+    let k_mean = (n - 1.0) / 2.0;
+    let y_mean = d.iter().map(|x| x.abs()).sum::<f64>() / n;
+    let (sxy, sxx) = d.iter().enumerate().fold((0.0, 0.0), |(sxy, sxx), (k, x)| {
+        let dk = k as f64 - k_mean;
+        (sxy + dk * (x.abs() - y_mean), sxx + dk * dk)
+    });
+    let slope = sxy / sxx;
+    slope.is_finite() && (slope * (n - 1.0)).abs() <= 0.25 * m && within_of(&|k| y_mean + slope * (k as f64 - k_mean))
 }
 
 fn mean_finite(v: &[f64]) -> f64 {
@@ -268,6 +302,9 @@ pub fn sweep_in(d: &[f64], dt: f64, hysteresis_in: f64) -> Option<SweepFound> {
     let mut last5: Vec<f64> = half[n - 5..].to_vec();
     let slow_start = half[0] > 1.5 && half[1] > 1.5;
     let fast_end = median(&mut last5) < 0.5;
+    if !(slow_start && fast_end) {
+        return None;
+    }
     // The half-cycles shorten as it goes: of the pairs that differ by more than
     // two samples, at least 80 % have the later one shorter.
     let (mut shorter, mut differ) = (0usize, 0usize);
@@ -280,7 +317,7 @@ pub fn sweep_in(d: &[f64], dt: f64, hysteresis_in: f64) -> Option<SweepFound> {
         }
     }
     let rising = differ > 0 && shorter as f64 >= 0.8 * differ as f64;
-    if !(slow_start && fast_end && rising) {
+    if !rising {
         return None;
     }
     // The last half-cycle runs from the last switch about as long as the one
@@ -313,15 +350,17 @@ fn without_drift(d: &[f64], dt: f64) -> Vec<f64> {
 }
 
 /// Measure the input on `axis` in `[i0, i1)` (deviation from `reference`), its
-/// sweep's half-cycles told with `scale` times the axis' threshold.
-fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64, scale: f64) -> (Shape, f64, f64) {
+/// sweep's half-cycles told with `scale` times the axis' threshold: its shape,
+/// amplitude (in), hold (s), and whether it looks designed (a step's plateau
+/// level, as a pilot holds one; a doublet's, a 3-2-1-1's, a sweep).
+fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64, scale: f64) -> (Shape, f64, f64, bool) {
     let x = r.channel(Channel::of_axis(axis)).unwrap_or(&[]);
     let d: Vec<f64> = x[i0..i1].iter().map(|v| v - reference).collect();
     let hysteresis = 0.5 * scale * threshold_in(axis);
     if let Some(sw) =
         sweep_in(&d, r.dt_s, hysteresis).or_else(|| sweep_in(&without_drift(&d, r.dt_s), r.dt_s, hysteresis))
     {
-        return (Shape::Sweep, sw.amplitude_in, sw.len as f64 * r.dt_s);
+        return (Shape::Sweep, sw.amplitude_in, sw.len as f64 * r.dt_s, true);
     }
     // The level of the input is that of its first excursion (its first 0.5 s), not
     // the largest deviation, which may be the pilot's recovery.
@@ -329,7 +368,7 @@ fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64, s
     let level = d[..first].iter().fold(0.0f64, |a, b| if b.abs() > a.abs() { *b } else { a });
     let p = plateaus(&d, level);
     if p.is_empty() {
-        return (Shape::Other, level, 0.0);
+        return (Shape::Other, level, 0.0, false);
     }
     // Plateaus of a designed input share the first one's level.
     let flat: Vec<bool> = p
@@ -345,7 +384,62 @@ fn measure(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64, s
     // Mean level of the first plateau, its ramps excluded.
     let core: Vec<f64> = d[s..s + n].to_vec();
     let amplitude = mean_finite(&core);
-    (shape, amplitude, n as f64 * r.dt_s)
+    // (a doublet's and a 3-2-1-1's plateaus are flat by their classification)
+    let designed = match shape {
+        Shape::Step => flat[0],
+        Shape::Doublet | Shape::Multistep3211 | Shape::Sweep => true,
+        Shape::Other => false,
+    };
+    (shape, amplitude, n as f64 * r.dt_s, designed)
+}
+
+/// Longest a designed input (a step, a pulse of a doublet or 3-2-1-1) takes
+/// from its onset to pass the detector's threshold, s: a pilot's input is
+/// abrupt by design; a trim that drifts there under the pilot's hand takes
+/// seconds.
+pub const DESIGNED_RISE_S: f64 = 0.5;
+
+/// How long after the first control leaves its trim a larger designed input
+/// on another control may start and be the test point's, s (the pilot's hand
+/// holding a hover in turbulence moves the pedal before the input comes).
+pub const RIVAL_S: f64 = 5.0;
+
+/// Where the excursion of `axis` from `reference` that starts at `onset` passes
+/// the detector's threshold, when it takes longer than [`DESIGNED_RISE_S`]
+/// to get there (a drift of the trim, not a designed input); `None` for an
+/// input that passes it sooner.
+fn drift_of_trim(r: &FlightRecord, axis: Axis, onset: usize, end: usize, reference: f64) -> Option<usize> {
+    let x = r.channel(Channel::of_axis(axis))?;
+    let rise = ((DESIGNED_RISE_S / r.dt_s).round() as usize).max(1);
+    let beyond = |i: &usize| (x[*i] - reference).abs() > threshold_in(axis);
+    if (onset..(onset + rise).min(end)).any(|i| beyond(&i)) {
+        return None;
+    }
+    Some((onset..end).find(beyond).unwrap_or(end.saturating_sub(1)).max(onset + 1))
+}
+
+/// The level midway between the first two plateaus of the input on `axis` in
+/// `[i0, i1)` (deviation from `reference`), where they are of opposite sign
+/// and it lies within a quarter of their size of `reference`.
+fn pulse_centre(r: &FlightRecord, axis: Axis, i0: usize, i1: usize, reference: f64) -> Option<f64> {
+    let x = r.channel(Channel::of_axis(axis))?;
+    let d: Vec<f64> = x[i0..i1].iter().map(|v| v - reference).collect();
+    let first = ((0.5 / r.dt_s) as usize).clamp(1, d.len());
+    let level = d[..first].iter().fold(0.0f64, |a, b| if b.abs() > a.abs() { *b } else { a });
+    let p = plateaus(&d, level);
+    let [(s0, a0, n0), (s1, a1, n1), ..] = p[..] else { return None };
+    if s0 == s1 {
+        return None;
+    }
+    let level_of = |s: usize, n: usize| {
+        let mut v: Vec<f64> = d[s..s + n].iter().copied().filter(|v| v.is_finite()).collect();
+        median(&mut v)
+    };
+    let (l0, l1) = (level_of(a0, n0), level_of(a1, n1));
+    // (an offset of a quarter of the pulses' size at most: a step's recovery,
+    // the pilot's opposite input after it, is no second pulse)
+    let offset = 0.5 * (l0 + l1);
+    (offset.abs() <= 0.25 * 0.5 * (l0 - l1).abs()).then_some(reference + offset).filter(|c| c.is_finite())
 }
 
 fn index_of(r: &FlightRecord, t: f64) -> usize {
@@ -414,12 +508,174 @@ fn find_input(
     Some(Input { onset, axis, reference: refs[k] })
 }
 
+/// An input found and measured: where it starts and ends, its shape and size,
+/// and whether it looks designed (a sweep, or plateaus a pilot holds).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    onset: usize,
+    axis: Axis,
+    reference: f64,
+    shape: Shape,
+    amplitude: f64,
+    hold: f64,
+    end: usize,
+    designed: bool,
+}
+
+impl Candidate {
+    /// Measure `input` (in a data run ending at `run_end`, its test point from
+    /// `cursor`): from its trim reference, from where the control sat in the
+    /// half second (`half` samples) before the onset, and from the test point's
+    /// first second, the one that shows most of a designed input ([`Self::rank`];
+    /// of equals, the first): a pilot may fly a doublet about the trim or about
+    /// where the hand has wandered since.  With `local_first` (after a drift,
+    /// where the trim was taken again where the search took up) the half second
+    /// before the onset comes first.
+    fn measured(
+        r: &FlightRecord,
+        run_end: usize,
+        cursor: usize,
+        half: usize,
+        local_first: bool,
+        input: Input,
+    ) -> Candidate {
+        let Input { onset, axis, reference } = input;
+        let x = r.channel(Channel::of_axis(axis)).unwrap_or(&[]);
+        let median_of = |range: std::ops::Range<usize>| {
+            let mut v: Vec<f64> = x[range].iter().copied().filter(|v| v.is_finite()).collect();
+            if v.is_empty() { None } else { Some(median(&mut v)) }
+        };
+        let local = median_of(onset.saturating_sub(half).max(cursor)..onset.max(cursor + 1));
+        let test_point = median_of(cursor..(cursor + 2 * half).min(onset.max(cursor + 1)));
+        let mut refs = if local_first { vec![local, Some(reference)] } else { vec![Some(reference), local] };
+        refs.push(test_point);
+        let mut best: Option<Candidate> = None;
+        let mut tried: Vec<f64> = Vec::new();
+        for rf in refs.into_iter().flatten() {
+            if tried.contains(&rf) {
+                continue;
+            }
+            tried.push(rf);
+            let c = Self::measured_from(r, run_end, onset, axis, rf);
+            if best.is_none_or(|b| c.rank() > b.rank()) {
+                best = Some(c);
+            }
+            if best.is_some_and(|b| b.rank() >= 2) {
+                break;
+            }
+        }
+        let mut best = best.unwrap_or_else(|| Self::measured_from(r, run_end, onset, axis, reference));
+        // Pulses of alternating sign about a level none of those is (the pilot
+        // flew them about where the hand sat a moment before): measured about
+        // the middle of the first two.
+        if best.rank() < 2
+            && let Some(centre) = pulse_centre(r, axis, onset, best.end, best.reference)
+        {
+            let c = Self::measured_from(r, run_end, onset, axis, centre);
+            if c.rank() >= 2 {
+                best = c;
+            }
+        }
+        best
+    }
+
+    /// How much of a designed input the measurement shows: a sweep, a
+    /// 3-2-1-1 or a doublet (plateaus of alternating sign that share a level)
+    /// 2, a step whose plateau is level 1, anything else 0.
+    fn rank(&self) -> u8 {
+        match (self.shape, self.designed) {
+            (Shape::Sweep | Shape::Multistep3211 | Shape::Doublet, _) => 2,
+            (Shape::Step, true) => 1,
+            _ => 0,
+        }
+    }
+
+    fn measured_from(r: &FlightRecord, run_end: usize, onset: usize, axis: Axis, reference: f64) -> Candidate {
+        // The window ends at the run's end (one input per test point), at most
+        // 20 s after the onset; a sweep's, where its last half-cycle ends (and
+        // two seconds on, where the run has them).
+        let dt = r.dt_s;
+        let long_end = run_end.min(onset + (SWEEP_MAX_S / dt) as usize);
+        let (shape, amplitude, hold, end, designed) = match measure(r, axis, onset, long_end, reference, 1.0) {
+            (Shape::Sweep, amplitude, hold, _) => {
+                let end = long_end.min(onset + ((hold + 2.0) / dt).round() as usize);
+                (Shape::Sweep, amplitude, hold, end, true)
+            }
+            _ => {
+                let end = run_end.min(onset + (20.0 / dt) as usize);
+                let (shape, amplitude, hold, designed) = measure(r, axis, onset, end, reference, 1.0);
+                (shape, amplitude, hold, end, designed)
+            }
+        };
+        Candidate { onset, axis, reference, shape, amplitude, hold, end, designed }
+    }
+
+    /// Where the excursion passes the detector's threshold.
+    fn passed(&self, r: &FlightRecord) -> usize {
+        let x = r.channel(Channel::of_axis(self.axis)).unwrap_or(&[]);
+        (self.onset..self.end)
+            .find(|&i| (x[i] - self.reference).abs() > threshold_in(self.axis))
+            .unwrap_or(self.onset)
+            .max(self.onset + 1)
+    }
+
+    /// Where a drift of the trim passes the threshold, if this is one (a sweep
+    /// never is: it starts slowly by design).
+    fn drift(&self, r: &FlightRecord) -> Option<usize> {
+        if self.shape == Shape::Sweep {
+            None
+        } else {
+            drift_of_trim(r, self.axis, self.onset, self.end, self.reference)
+        }
+    }
+}
+
 /// The maneuvers of a record and what detection had to say about them.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Detection {
     pub maneuvers: Vec<Maneuver>,
     /// Markers that could not be used, each named.
     pub warnings: Vec<String>,
+}
+
+/// The first designed input ([`Candidate::designed`]) on one of `axes` of the
+/// test point that starts at `cursor` (its references over its first second),
+/// found before `scan_end`, measured in a window to `run_end`; where none is,
+/// the first input found.  An excursion that is a drift of the trim (the
+/// pilot's hand let it pass the threshold, in a heavy hover holding heading),
+/// or that shows no design (the hand holding a hover in turbulence), starts no
+/// test point: the references are taken again over the half second before it
+/// passed the threshold, and the search goes on from there (to the end of the
+/// first excursion's window).
+fn next_input(r: &FlightRecord, cursor: usize, scan_end: usize, run_end: usize, axes: &[Axis]) -> Option<Candidate> {
+    let settle = (1.0 / r.dt_s).round() as usize;
+    let half = (settle / 2).max(1);
+    let mut trim = cursor..cursor + settle;
+    let mut scan_from = cursor + settle;
+    let mut earliest = cursor + half;
+    let mut scan_end = scan_end;
+    let mut fallback: Option<Candidate> = None;
+    while scan_from < scan_end {
+        let Some(input) = find_input(r, trim.clone(), scan_from..scan_end, earliest, axes, 1.0) else {
+            break;
+        };
+        let c = Candidate::measured(r, run_end, cursor, half, trim.start != cursor, input);
+        let passed = match c.drift(r) {
+            Some(passed) => passed,
+            None if c.designed => return Some(c),
+            None => {
+                if fallback.is_none() {
+                    scan_end = scan_end.min(c.end);
+                    fallback = Some(c);
+                }
+                c.passed(r)
+            }
+        };
+        trim = passed.saturating_sub(half).max(cursor)..passed.max(cursor + 1);
+        earliest = passed.saturating_sub(half / 2).max(cursor);
+        scan_from = (passed + 1).max(scan_from + 1);
+    }
+    fallback
 }
 
 /// Detect the maneuvers of a record (markers override detection).
@@ -439,28 +695,31 @@ pub fn detect_all(r: &FlightRecord) -> Detection {
     for (run_index, run) in r.runs.iter().enumerate() {
         let mut cursor = run.start;
         while run.end > cursor + 2 * settle {
-            // References over the first second after the cursor.
-            let trim = cursor..cursor + settle;
-            let Some(input) = find_input(r, trim, cursor + settle..run.end, cursor + settle / 2, &Axis::ALL, 1.0)
-            else {
+            let next = |axes: &[Axis], end: usize| next_input(r, cursor, end, run.end, axes);
+            let Some(first) = next(&Axis::ALL, run.end) else {
                 break;
             };
-            let Input { onset, axis, reference } = input;
-            // The window ends at the run's end (one input per test point), at most
-            // 20 s after the onset; a sweep's, where its last half-cycle ends (and
-            // two seconds on, where the run has them).
-            let long_end = run.end.min(onset + (SWEEP_MAX_S / dt) as usize);
-            let (shape, amplitude, hold, end) = match measure(r, axis, onset, long_end, reference, 1.0) {
-                (Shape::Sweep, amplitude, hold) => {
-                    let end = long_end.min(onset + ((hold + 2.0) / dt).round() as usize);
-                    (Shape::Sweep, amplitude, hold, end)
-                }
-                _ => {
-                    let end = run.end.min(onset + (20.0 / dt) as usize);
-                    let (shape, amplitude, hold) = measure(r, axis, onset, end, reference, 1.0);
-                    (shape, amplitude, hold, end)
-                }
-            };
+            // The first control out of its trim may be the pilot's hand holding
+            // the hover in turbulence: no plateau (a correction by feedback is a
+            // smooth curve), or a plateau far smaller than the input that follows.
+            // A designed input on another control in its window is the test
+            // point's when the first is none, or when it is at least twice the
+            // first's size (in thresholds), shows as much of a design, and starts
+            // within [`RIVAL_S`] of it; the earliest such.
+            let size = |c: &Candidate| c.amplitude.abs() / threshold_in(c.axis);
+            let rival_end = first.onset + (RIVAL_S / dt).round() as usize;
+            let chosen = Axis::ALL
+                .iter()
+                .filter(|&&a| a != first.axis)
+                .filter_map(|&a| next(&[a], if first.designed { first.end.min(rival_end) } else { first.end }))
+                .filter(|c| c.designed)
+                .filter(|c| {
+                    !first.designed
+                        || (c.onset < rival_end && c.rank() >= first.rank() && size(c) >= 2.0 * size(&first))
+                })
+                .min_by_key(|c| c.onset)
+                .unwrap_or(first);
+            let Candidate { onset, axis, shape, amplitude, hold, end, .. } = chosen;
             let airspeed = r.channel(Channel::Airspeed).map(|a| mean_finite(&a[cursor..onset])).unwrap_or(f64::NAN);
             let condition = Condition::of_airspeed(airspeed);
             let n = out.len() + 1;
@@ -562,7 +821,7 @@ fn from_markers(r: &FlightRecord) -> Detection {
             onset = i0;
         }
         let trim_from = if onset >= i0 + half { i0 } else { onset.saturating_sub(settle).max(run.start) };
-        let (shape, amplitude, hold) = measure(r, axis, onset, i1, reference, scale);
+        let (shape, amplitude, hold, _) = measure(r, axis, onset, i1, reference, scale);
         if scale < 1.0 && shape != Shape::Sweep {
             // (below the detector's threshold only a sweep is taken, whose
             // half-cycles shorten as no hand's wander or trim correction does:
@@ -643,6 +902,163 @@ mod tests {
         assert_eq!(classify(&p(&[(1.0, 0.2)]), &flat, dt), Shape::Other);
         // A step followed by a smooth recovery of like length is still a step.
         assert_eq!(classify(&p(&[(1.0, 2.0), (-1.0, 2.0)]), &[true, false], dt), Shape::Step);
+    }
+
+    /// A test point of 16 s at 100 Hz whose controls are `f(axis, t)`.
+    fn test_point(f: impl Fn(Axis, f64) -> f64) -> FlightRecord {
+        let n = 1600;
+        let t_s: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+        FlightRecord {
+            source: "test".into(),
+            channels: Axis::ALL
+                .iter()
+                .map(|&a| (Channel::of_axis(a), t_s.iter().map(|&t| f(a, t)).collect()))
+                .chain(std::iter::once((Channel::Airspeed, vec![0.0; n])))
+                .collect(),
+            t_s,
+            dt_s: 0.01,
+            runs: std::iter::once(0..n).collect(),
+            ..Default::default()
+        }
+    }
+
+    /// A doublet of ±0.6 in, 1 s pulses, from `at` s, its edges 0.1 s ramps.
+    fn doublet(t: f64, at: f64) -> f64 {
+        let ramp = |t: f64| (t / 0.1).clamp(0.0, 1.0);
+        0.6 * (ramp(t - at) - 2.0 * ramp(t - at - 1.0) + ramp(t - at - 2.0))
+    }
+
+    #[test]
+    fn a_trim_that_drifts_under_the_hand_is_no_input_and_the_input_after_it_is_found() {
+        // Heavy hover: the collective sinks 0.12 in over 3 s from t = 1.2 s (past
+        // its 0.1 in threshold at about 3.7 s), then the longitudinal doublet at 6 s.
+        let drift = |t: f64| -0.04 * (t - 1.2).clamp(0.0, 3.0);
+        let r = test_point(|a, t| match a {
+            Axis::Collective => 3.8 + drift(t),
+            Axis::Longitudinal => -0.3 + doublet(t, 6.0),
+            _ => 0.0,
+        });
+        let found = detect(&r);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        let m = &found[0];
+        assert_eq!((m.axis, m.shape), (Axis::Longitudinal, Shape::Doublet), "{m:#?}");
+        assert!((m.start_s - 6.0).abs() < 0.05, "{m:#?}");
+        assert!((m.amplitude_in - 0.6).abs() < 0.03, "{m:#?}");
+        // The trim segment is still the test point's, from its start.
+        assert_eq!(m.trim_start_s, 0.0);
+        // A drift that runs on into the input, the pedal (threshold 0.15 in)
+        // wandering 0.25 in over 4 s from 1 s, the lateral doublet at 4.5 s.
+        let r = test_point(|a, t| match a {
+            Axis::Pedal => 0.06 * (t - 1.0).clamp(0.0, 4.0),
+            Axis::Lateral => doublet(t, 4.5),
+            _ => 0.0,
+        });
+        let found = detect(&r);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Lateral, Shape::Doublet), "{found:#?}");
+        assert!((found[0].start_s - 4.5).abs() < 0.05, "{found:#?}");
+        // An abrupt input on the drifting axis is still an input: the step rises
+        // past its threshold within the first half second.
+        let r = test_point(|a, t| match a {
+            Axis::Collective => 3.8 + drift(t) + 0.5 * ((t - 8.0) / 0.2).clamp(0.0, 1.0),
+            _ => 0.0,
+        });
+        let found = detect(&r);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Collective, Shape::Step), "{found:#?}");
+        assert!((found[0].start_s - 8.0).abs() < 0.05, "{found:#?}");
+        assert!((found[0].amplitude_in - 0.5).abs() < 0.03, "{found:#?}");
+    }
+
+    #[test]
+    fn the_hand_holding_a_hover_is_no_input_and_the_designed_one_after_it_is() {
+        // Turbulent hover: the pedal swings 0.3 in within half a second at 0.8 s
+        // and wanders on (no plateau), the designed collective step of 0.5 in
+        // at 4 s.
+        let r = test_point(|a, t| match a {
+            Axis::Pedal => 0.3 * ((t - 0.8) / 0.4).clamp(0.0, 1.0) + 0.1 * (1.7 * t).sin() * f64::from(t > 1.2),
+            Axis::Collective => 3.8 + 0.5 * ((t - 4.0) / 0.1).clamp(0.0, 1.0),
+            _ => 0.0,
+        });
+        let found = detect(&r);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Collective, Shape::Step), "{found:#?}");
+        assert!((found[0].start_s - 4.0).abs() < 0.05, "{found:#?}");
+        // A held correction, level but a third of the size (in thresholds) of
+        // the longitudinal step 2 s after it, is not the test point's input.
+        let r = test_point(|a, t| match a {
+            Axis::Pedal => 0.22 * ((t - 1.5) / 0.3).clamp(0.0, 1.0),
+            Axis::Longitudinal => 0.9 * ((t - 3.5) / 0.1).clamp(0.0, 1.0),
+            _ => 0.0,
+        });
+        let found = detect(&r);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Longitudinal, Shape::Step), "{found:#?}");
+        // The same correction before a step of its own size is the input: the
+        // earliest of comparable inputs is the test point's.
+        let r = test_point(|a, t| match a {
+            Axis::Pedal => 0.22 * ((t - 1.5) / 0.3).clamp(0.0, 1.0),
+            Axis::Longitudinal => 0.3 * ((t - 3.5) / 0.1).clamp(0.0, 1.0),
+            _ => 0.0,
+        });
+        assert_eq!(detect(&r)[0].axis, Axis::Pedal);
+        // The control of the input itself swings first: the collective out by
+        // 0.13 in within 0.3 s at 1 s, wandering on, then its step at 5 s.
+        let r = test_point(|a, t| match a {
+            Axis::Collective => {
+                3.8 + 0.13 * ((t - 1.0) / 0.3).clamp(0.0, 1.0) * (1.0 + 0.4 * (2.1 * (t - 1.0)).sin())
+                    + 0.5 * ((t - 5.0) / 0.1).clamp(0.0, 1.0)
+            }
+            _ => 0.0,
+        });
+        let found = detect(&r);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Collective, Shape::Step), "{found:#?}");
+        assert!((found[0].start_s - 5.0).abs() < 0.05, "{found:#?}");
+    }
+
+    #[test]
+    fn pulses_about_where_the_hand_sat_and_pulses_that_sag_are_still_designed() {
+        // A 3-2-1-1 of ±0.5 in (unit 0.5 s) flown about −0.07 in, the trim at 0.
+        let multistep = |t: f64| {
+            let u = 0.5;
+            let level = match t - 4.0 {
+                x if x < 0.0 => return 0.0,
+                x if x < 3.0 * u => 0.5,
+                x if x < 5.0 * u => -0.5,
+                x if x < 6.0 * u => 0.5,
+                x if x < 7.0 * u => -0.5,
+                _ => return 0.0,
+            };
+            level - 0.07
+        };
+        let r = test_point(|a, t| if a == Axis::Pedal { multistep(t) } else { 0.0 });
+        let found = detect(&r);
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Pedal, Shape::Multistep3211), "{found:#?}");
+        // A doublet of 0.47 in whose first pulse sags by 0.1 in as it is held,
+        // a hand's tremor of ±0.04 in on it.
+        let sagging = |t: f64| {
+            let x = t - 4.0;
+            if (0.0..1.0).contains(&x) {
+                0.52 - 0.1 * x + 0.04 * (std::f64::consts::TAU * 7.3 * x).sin()
+            } else if (1.0..2.0).contains(&x) {
+                -0.47
+            } else {
+                0.0
+            }
+        };
+        let r = test_point(|a, t| if a == Axis::Pedal { sagging(t) } else { 0.0 });
+        let found = detect(&r);
+        assert_eq!((found[0].axis, found[0].shape), (Axis::Pedal, Shape::Doublet), "{found:#?}");
+        // A step the pilot recovers past the trim (an opposite input of twice its
+        // size, held) is no doublet.
+        let recovered = |t: f64| match t - 4.0 {
+            x if (0.0..2.0).contains(&x) => 0.5,
+            x if (2.0..4.0).contains(&x) => -1.0,
+            _ => 0.0,
+        };
+        let r = test_point(|a, t| if a == Axis::Pedal { recovered(t) } else { 0.0 });
+        assert_eq!(detect(&r)[0].shape, Shape::Step);
     }
 
     #[test]

@@ -10,6 +10,7 @@ use uh1h_fit::record::export::{TopicStream, to_csv, to_mcap};
 use uh1h_fit::record::maneuver::{Shape, detect};
 use uh1h_fit::state::Axis;
 use uh1h_fit::synth::{Kind, Plan, SENSORS, SynthOptions, Synthesis, generate};
+use uh1h_fit::turbulence::Level;
 
 use crate::common::baseline;
 
@@ -441,6 +442,64 @@ fn detection_finds_every_planned_maneuver() {
         }
         assert!(!m.marked);
     }
+}
+
+/// Detection through the pilot's hand: the plan flown in moderate turbulence,
+/// and heavy (7400 lb, c.g. 136.5 in) in light turbulence, where the simulated
+/// pilot's feedback holding the hover moves the pedal and the collective before
+/// the designed input comes, lets the trim drift past the thresholds, and rides
+/// on the input itself.  Measured on 32 records of the default plan so flown
+/// (calm, light and moderate; baseline and sample-truth coefficients; 6158 and
+/// 7400 lb), 2 of 512 maneuvers had their axis or shape misread (hover pedal
+/// doublets read as steps), against 91 by the detector before it told a
+/// designed input from the hand's (in severe turbulence 6 of 64, against 38);
+/// every test point was found.  Here: every
+/// maneuver of five records, at most one misread.
+#[test]
+fn detection_reads_the_designed_inputs_through_the_pilots_hand() {
+    let plan = Plan::default_plan().unwrap();
+    let mut heavy = plan.clone();
+    let aircraft = heavy.aircraft.as_mut().expect("the default plan names its aircraft");
+    aircraft.gross_weight_lb = Some(7400.0);
+    aircraft.cg_station_in = Some(136.5);
+    let mut misread = Vec::new();
+    for (p, seed, level) in [
+        (&plan, 1, Level::Moderate),
+        (&plan, 2, Level::Moderate),
+        (&plan, 3, Level::Moderate),
+        (&heavy, 1, Level::Light),
+        (&heavy, 2, Level::Light),
+    ] {
+        let s = generate(&baseline(), p, &SynthOptions { turbulence: Some(level), ..SynthOptions::new(seed) }).unwrap();
+        let found = detect(&ingest_mcap(&s));
+        assert_eq!(
+            found.len(),
+            p.maneuver.len(),
+            "seed {seed}: {:#?}",
+            found.iter().map(|m| &m.name).collect::<Vec<_>>()
+        );
+        for (m, f) in found.iter().zip(&s.flown) {
+            let want = match f.maneuver.kind {
+                Kind::Step => Shape::Step,
+                Kind::Doublet => Shape::Doublet,
+                Kind::Multistep3211 => Shape::Multistep3211,
+                Kind::Sweep => Shape::Sweep,
+            };
+            // (the onset is traced back through the hand's own motion just before
+            // the input: up to a few tenths of a second early in turbulence)
+            assert!(
+                (m.start_s - f.input_start_s).abs() < 0.5 || (m.axis, m.shape) != (f.maneuver.axis, want),
+                "seed {seed}, {}: start {} vs {}",
+                m.name,
+                m.start_s,
+                f.input_start_s
+            );
+            if (m.axis, m.shape) != (f.maneuver.axis, want) {
+                misread.push(format!("seed {seed}: {} read as {}", f.maneuver.name, m.name));
+            }
+        }
+    }
+    assert!(misread.len() <= 1, "{misread:#?}");
 }
 
 /// The sweep plan (`flightdata/sweep-plan.toml`): every sweep is found, with
