@@ -30,7 +30,9 @@
 //!    size (in thresholds) on another control within [`RIVAL_S`] of a level
 //!    correction is the test point's;
 //! 5. the condition is the mean airspeed over the trim segment: below 20 kt a hover,
-//!    else the speed rounded to 10 kt ("60kt").
+//!    else the speed rounded to 10 kt ("60kt"); a condition that only
+//!    turbulence's scatter made (fewer points than a neighbour 10 kt away,
+//!    each within [`CONDITION_SCATTER_KT`] of its mean) is the neighbour's.
 //!
 //! `/maneuver` markers in the record, where present, replace the search over the
 //! whole run: the input is found inside each marked window on the marker's axis
@@ -742,7 +744,65 @@ pub fn detect_all(r: &FlightRecord) -> Detection {
             cursor = if shape == Shape::Sweep { run.end.min(end + (4.0 / dt) as usize) } else { end };
         }
     }
+    gather_scattered_conditions(&mut out);
     Detection { maneuvers: out, warnings: Vec::new() }
+}
+
+/// How far from a condition's mean airspeed a test point flown at another
+/// rounded speed may be and still be one of its points, kt.
+pub const CONDITION_SCATTER_KT: f64 = 7.5;
+
+/// Test points of one nominal airspeed that turbulence spread over rounded
+/// speeds gathered into one condition: the trim segment's mean airspeed of a
+/// 60 kt point in moderate turbulence may read 55 or 65 kt and round to
+/// `50kt` or `70kt`.  A condition with fewer test points than a neighbour
+/// 10 kt away, each of them within [`CONDITION_SCATTER_KT`] of that
+/// neighbour's mean airspeed (as rounded), is the neighbour's (the larger
+/// one; the nearer of equals); the maneuvers' names follow.
+fn gather_scattered_conditions(maneuvers: &mut [Maneuver]) {
+    let kt = |m: &Maneuver| m.airspeed_ft_s / crate::record::channels::FT_S_PER_KT;
+    // The conditions as rounded, each with its points' airspeeds.
+    let mut groups: Vec<(u32, Vec<f64>)> = Vec::new();
+    for m in maneuvers.iter() {
+        if let Condition::Forward { kt: c } = m.condition {
+            match groups.iter_mut().find(|(g, _)| *g == c) {
+                Some((_, v)) => v.push(kt(m)),
+                None => groups.push((c, vec![kt(m)])),
+            }
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    // Each condition's home: a larger neighbour that holds all its points.
+    let home: Vec<(u32, u32)> = groups
+        .iter()
+        .filter_map(|(small, speeds)| {
+            groups
+                .iter()
+                .filter(|(big, v)| big.abs_diff(*small) == 10 && v.len() > speeds.len())
+                .filter(|(_, v)| speeds.iter().all(|s| (s - mean(v)).abs() <= CONDITION_SCATTER_KT))
+                .min_by(|a, b| {
+                    let off = |v: &[f64]| (mean(v) - mean(speeds)).abs();
+                    b.1.len().cmp(&a.1.len()).then(off(&a.1).total_cmp(&off(&b.1)))
+                })
+                .map(|(big, _)| (*small, *big))
+        })
+        .collect();
+    if home.is_empty() {
+        return;
+    }
+    // (a home may have a home of its own, larger still)
+    let settle = |mut c: u32| {
+        while let Some((_, to)) = home.iter().find(|(from, _)| *from == c) {
+            c = *to;
+        }
+        c
+    };
+    for (k, m) in maneuvers.iter_mut().enumerate() {
+        if let Condition::Forward { kt: c } = m.condition {
+            m.condition = Condition::Forward { kt: settle(c) };
+        }
+        m.name = format!("m{:02}-{}-{}-{}", k + 1, m.condition, m.axis.name(), m.shape.name());
+    }
 }
 
 /// Maneuvers from markers.  A marker marks a test point: its `start_s` is the
@@ -1059,6 +1119,48 @@ mod tests {
         };
         let r = test_point(|a, t| if a == Axis::Pedal { recovered(t) } else { 0.0 });
         assert_eq!(detect(&r)[0].shape, Shape::Step);
+    }
+
+    #[test]
+    fn test_points_turbulence_spread_over_rounded_speeds_are_one_condition() {
+        let point = |kt: f64| {
+            let airspeed_ft_s = kt * crate::record::channels::FT_S_PER_KT;
+            let condition = Condition::of_airspeed(airspeed_ft_s);
+            Maneuver {
+                name: format!("m00-{condition}-longitudinal-step"),
+                axis: Axis::Longitudinal,
+                shape: Shape::Step,
+                condition,
+                airspeed_ft_s,
+                start_s: 0.0,
+                end_s: 1.0,
+                amplitude_in: 1.0,
+                hold_s: 1.0,
+                trim_start_s: 0.0,
+                trim_end_s: 0.0,
+                run: 0,
+                marked: false,
+            }
+        };
+        let names = |v: &[Maneuver]| v.iter().map(|m| m.condition.to_string()).collect::<Vec<_>>();
+        // 60 kt points read 53-66 kt in moderate turbulence, beside 40 kt points
+        // and a lone point flown at 75 kt.
+        let mut card: Vec<Maneuver> =
+            [58.0, 66.0, 61.0, 53.5, 62.0, 59.0, 41.0, 38.0, 44.5, 75.0, 0.0].iter().map(|&kt| point(kt)).collect();
+        gather_scattered_conditions(&mut card);
+        assert_eq!(
+            names(&card),
+            ["60kt", "60kt", "60kt", "60kt", "60kt", "60kt", "40kt", "40kt", "40kt", "80kt", "hover"]
+        );
+        assert_eq!(card[1].name, "m02-60kt-longitudinal-step");
+        // A condition as large as its neighbour keeps its own name, and so does
+        // a point farther than 7.5 kt from the neighbour's mean.
+        let mut even: Vec<Maneuver> = [48.0, 52.0, 56.0, 58.0].iter().map(|&kt| point(kt)).collect();
+        gather_scattered_conditions(&mut even);
+        assert_eq!(names(&even), ["50kt", "50kt", "60kt", "60kt"]);
+        let mut far: Vec<Maneuver> = [60.0, 61.0, 59.0, 68.5].iter().map(|&kt| point(kt)).collect();
+        gather_scattered_conditions(&mut far);
+        assert_eq!(names(&far), ["60kt", "60kt", "60kt", "70kt"]);
     }
 
     #[test]

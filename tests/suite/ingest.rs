@@ -497,6 +497,8 @@ fn detection_reads_the_designed_inputs_through_the_pilots_hand() {
             if (m.axis, m.shape) != (f.maneuver.axis, want) {
                 misread.push(format!("seed {seed}: {} read as {}", f.maneuver.name, m.name));
             }
+            // (a 60 kt point's trim may average 54 or 66 kt in moderate turbulence)
+            assert_eq!(m.condition, f.maneuver.condition, "seed {seed}: {} read as {}", f.maneuver.name, m.name);
         }
     }
     assert!(misread.len() <= 1, "{misread:#?}");
