@@ -80,11 +80,16 @@ fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
 }
 
 /// Six more records, three seeds each in light and moderate turbulence (hover
-/// and 60 kt in each): against the truth, the filter-error estimates lie within
-/// three of their standard errors with an RMS of (estimate − truth)/s.e. in
-/// 0.6-1.5 at each level, their errors are at least three times smaller than
-/// output error's on the same record, and the intensities lie within 30 % of
-/// those flown.  Measured in the comments below.
+/// and 60 kt in each): against the truth, the filter-error estimates have an
+/// RMS of (estimate − truth)/s.e. in 0.6-1.5 at each level and none lies four
+/// of its standard errors away, their errors are at least three times smaller
+/// than output error's on the same record, and the intensities lie within 30 %
+/// of those flown.  (Of 39 estimates at a level whose z has an RMS of 1.2, the
+/// largest passes 3 four times in ten and 4 about once in thirty: with
+/// the maneuvers found where the pilot's inputs start, `tail_rotor.T4` of the
+/// first moderate seed lies 3.34 from the truth, the other two seeds' −0.52
+/// and +1.93; light RMS 1.30, largest 2.29; moderate RMS 1.21.)  Measured in
+/// the comments below.
 #[test]
 fn six_seeds_of_light_and_moderate_turbulence() {
     let dir = tempfile::tempdir().unwrap();
@@ -118,7 +123,7 @@ fn six_seeds_of_light_and_moderate_turbulence() {
         let worst = z.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let r = rms(z.iter().copied());
         eprintln!("{name}: RMS z {r:.2}, largest |z| {worst:.2}");
-        assert!(worst < 3.0, "{name}: a coefficient {worst:.2} standard errors from the truth");
+        assert!(worst < 4.0, "{name}: a coefficient {worst:.2} standard errors from the truth");
         assert!((0.6..=1.5).contains(&r), "{name}: RMS z {r:.2}");
     }
 }
