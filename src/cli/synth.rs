@@ -52,6 +52,10 @@ impl SynthCommand {
         if ext != "mcap" && ext != "csv" {
             bail!("cannot write {}: unknown extension `.{ext}` (use .mcap or .csv)", self.out.display());
         }
+        let density_altitude_ft = self.model.density_altitude_ft;
+        if !density_altitude_ft.is_finite() || density_altitude_ft.abs() > 20_000.0 {
+            bail!("--density-altitude-ft {density_altitude_ft}: outside -20000..20000 ft");
+        }
         let coeffs = self.model.coefficients()?;
         let plan = match &self.plan {
             Some(p) => {
@@ -64,6 +68,7 @@ impl SynthCommand {
             markers: self.markers,
             turbulence: self.turbulence,
             exact_inputs: self.exact_inputs,
+            density_altitude_ft,
             ..SynthOptions::new(self.seed)
         };
         let s = generate(&coeffs, &plan, &opts)?;

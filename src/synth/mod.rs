@@ -149,6 +149,10 @@ pub struct SynthOptions {
     pub exact_inputs: bool,
     /// Turbulence instead of the plan's (`None`: the plan's).
     pub turbulence: Option<crate::turbulence::Level>,
+    /// Density altitude flown, ft: the density-proportional constants rescaled
+    /// (as [`Uh1h::at_condition`] does) and written to the record's metadata
+    /// (`density_altitude_ft`), where the fit takes it from.  0: sea level.
+    pub density_altitude_ft: f64,
 }
 
 impl SynthOptions {
@@ -162,6 +166,7 @@ impl SynthOptions {
             noise_seed: 0,
             exact_inputs: false,
             turbulence: None,
+            density_altitude_ft: 0.0,
         }
     }
 }
@@ -322,7 +327,7 @@ fn stamps(start: f64, end: f64, rate_hz: f64, jitter_s: f64, rng: &mut Rng) -> V
 pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Result<Synthesis, SynthError> {
     // A scheduled truth is taken at each maneuver's condition; refuse a set that
     // cannot be built at all before anything is flown.
-    Uh1h::at_condition(coeffs, 0.0, 0.0)?;
+    Uh1h::at_condition(coeffs, 0.0, opts.density_altitude_ft)?;
     let level = match opts.turbulence {
         Some(l) => l,
         None => plan.turbulence_level().map_err(SynthError::Turbulence)?,
@@ -366,7 +371,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 .ok_or_else(|| SynthError::Condition { name: m.name.clone(), condition: m.condition.to_string() })?;
             let forward = nominal > 0.0;
             // The truth at this condition (a scheduled truth differs between them).
-            let model = Uh1h::at_condition(coeffs, nominal / FT_S_PER_KT, 0.0)?;
+            let model = Uh1h::at_condition(coeffs, nominal / FT_S_PER_KT, opts.density_altitude_ft)?;
             let airspeed = if forward {
                 (nominal + plan.timing.airspeed_scatter_kt * FT_S_PER_KT * mrng.normal()).max(10.0)
             } else {
@@ -543,6 +548,9 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
     let cg = ac.as_ref().and_then(|a| a.cg_station_in).unwrap_or(cg_station_in(coeffs).map_err(ModelError::from)?);
     metadata.push(("gross_weight_lb".into(), format!("{weight}")));
     metadata.push(("cg_station_in".into(), format!("{cg}")));
+    if opts.density_altitude_ft != 0.0 {
+        metadata.push(("density_altitude_ft".into(), format!("{}", opts.density_altitude_ft)));
+    }
     if let Some([sta, bl, wl]) = plan.sensors.accelerometer_in() {
         metadata.push(("accel_station_in".into(), format!("{sta}")));
         metadata.push(("accel_butt_line_in".into(), format!("{bl}")));
