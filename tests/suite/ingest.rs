@@ -35,6 +35,33 @@ fn ingest_mcap(s: &Synthesis) -> FlightRecord {
     read_bytes(bytes, Format::Mcap, "synth.mcap", &IngestOptions::default()).unwrap()
 }
 
+/// A record flown at a density altitude says so, in the metadata the fit
+/// rescales its density-proportional constants by, and flies in thinner air:
+/// its hover trim takes more collective than at sea level.
+#[test]
+fn a_record_flown_at_altitude_says_so_and_flies_in_thinner_air() {
+    let plan = small_plan();
+    let fly = |ft: f64| {
+        let opts = SynthOptions { clean: true, density_altitude_ft: ft, ..SynthOptions::new(5) };
+        ingest_mcap(&generate(&baseline(), &plan, &opts).unwrap())
+    };
+    let (low, high) = (fly(0.0), fly(5000.0));
+    assert_eq!(low.metadata.density_altitude_ft, None);
+    assert_eq!(high.metadata.density_altitude_ft, Some(5000.0));
+    // (the hover step's trim, its first second)
+    let trim = |r: &FlightRecord| {
+        let c = r.channel(Channel::CollectiveIn).unwrap();
+        let run = &r.runs[0];
+        c[run.start..run.start + 100].iter().sum::<f64>() / 100.0
+    };
+    assert!(
+        trim(&high) > trim(&low) + 0.1,
+        "hover collective {:.3} in at 5000 ft, {:.3} in at sea level",
+        trim(&high),
+        trim(&low)
+    );
+}
+
 #[test]
 fn synth_to_mcap_to_ingest_returns_the_flight_within_the_written_noise() {
     let plan = small_plan();
@@ -445,32 +472,30 @@ fn detection_finds_every_planned_maneuver() {
 }
 
 /// Detection through the pilot's hand: the plan flown in moderate turbulence,
-/// and heavy (7400 lb, c.g. 136.5 in) in light turbulence, where the simulated
+/// and heavy (7400 lb, c.g. 136.5 in) in light and moderate, where the simulated
 /// pilot's feedback holding the hover moves the pedal and the collective before
 /// the designed input comes, lets the trim drift past the thresholds, and rides
-/// on the input itself.  Measured on 32 records of the default plan so flown
-/// (calm, light and moderate; baseline and sample-truth coefficients; 6158 and
-/// 7400 lb), 2 of 512 maneuvers had their axis or shape misread (hover pedal
-/// doublets read as steps), against 91 by the detector before it told a
-/// designed input from the hand's (in severe turbulence 6 of 64, against 38);
-/// every test point was found.  Here: every
-/// maneuver of five records, at most one misread.
+/// on the input itself.  Measured on 32 records of the default plan so flown at
+/// 6158 lb (calm, light and moderate; baseline and sample-truth coefficients), 2
+/// of 512 maneuvers had their axis or shape misread (hover pedal doublets read
+/// as steps), against 91 by the detector before it told a designed input from
+/// the hand's; at 7400 lb (8 records, light and moderate) none of 128, against
+/// 18; in severe turbulence 6 of 64, against 38; every test point was found.
+/// Here: every maneuver of five records, at most one misread.
 #[test]
 fn detection_reads_the_designed_inputs_through_the_pilots_hand() {
-    let plan = Plan::default_plan().unwrap();
-    let mut heavy = plan.clone();
-    let aircraft = heavy.aircraft.as_mut().expect("the default plan names its aircraft");
-    aircraft.gross_weight_lb = Some(7400.0);
-    aircraft.cg_station_in = Some(136.5);
+    let p = Plan::default_plan().unwrap();
+    // (the plan's [aircraft] is the weight sheet; the flight takes the set's loading)
+    let heavy = uh1h_fit::coeffs::loading::with_loading(&baseline(), Some(7400.0), Some(136.5)).unwrap();
     let mut misread = Vec::new();
-    for (p, seed, level) in [
-        (&plan, 1, Level::Moderate),
-        (&plan, 2, Level::Moderate),
-        (&plan, 3, Level::Moderate),
-        (&heavy, 1, Level::Light),
-        (&heavy, 2, Level::Light),
+    for (set, seed, level) in [
+        (baseline(), 1, Level::Moderate),
+        (baseline(), 2, Level::Moderate),
+        (baseline(), 3, Level::Moderate),
+        (heavy.clone(), 1, Level::Light),
+        (heavy.clone(), 2, Level::Moderate),
     ] {
-        let s = generate(&baseline(), p, &SynthOptions { turbulence: Some(level), ..SynthOptions::new(seed) }).unwrap();
+        let s = generate(&set, &p, &SynthOptions { turbulence: Some(level), ..SynthOptions::new(seed) }).unwrap();
         let found = detect(&ingest_mcap(&s));
         assert_eq!(
             found.len(),
