@@ -173,7 +173,21 @@ struct Traded<'a> {
     pinned: Option<(Vec<bool>, DVector<f64>)>,
 }
 
-impl Traded<'_> {
+impl<'a> Traded<'a> {
+    /// The weighted sum of `inner`'s two conditions (rows grouped by
+    /// [`row_groups`]) with each condition's channel weights, no ε-constraint
+    /// and nothing pinned.
+    fn new(inner: &'a OutputErrorProblem, weights: [Vec<f64>; 2]) -> Self {
+        Traded {
+            inner,
+            group: row_groups(inner),
+            channels: inner.row_channels(),
+            weights,
+            constraint: None,
+            pinned: None,
+        }
+    }
+
     /// The price of group `g` (0 hover, 1 forward) at residuals `r`.
     fn price(&self, g: usize, r: &DVector<f64>) -> f64 {
         let (mut sum, mut n) = (0.0, 0usize);
@@ -535,7 +549,6 @@ pub fn front(
     let mut fit_spec = spec.clone();
     fit_spec.free.retain(|f| !(dh.contains(&f.name) && df.contains(&f.name)));
     let problem = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
-    let group = row_groups(&problem);
     let weights = [weights_of(&hover, &problem.outputs), weights_of(&fwd, &problem.outputs)];
     // Start from the forward fit, each maneuver's nuisance from its own condition's fit.
     let mut theta = problem.initial();
@@ -547,8 +560,7 @@ pub fn front(
         }
     }
     let max_iters = spec.options.max_iterations;
-    let mut traded =
-        Traded { inner: &problem, group, channels: problem.row_channels(), weights, constraint: None, pinned: None };
+    let mut traded = Traded::new(&problem, weights);
     let point = |traded: &Traded<'_>, theta: &DVector<f64>, w: f64, eps: Option<f64>, outcome: Outcome, it: u64| {
         let r = traded.inner.residuals(theta)?;
         let y = traded.inner.predict_all(theta)?;
@@ -763,16 +775,9 @@ mod tests {
         let mut base = Coefficients::baseline().unwrap();
         base.set_scalar("tail_rotor.T4", 14.0).unwrap();
         let problem = OutputErrorProblem::new(&record, &maneuvers, base, &spec).unwrap();
-        let group = row_groups(&problem);
         let n_out = problem.outputs.len();
-        let traded = Traded {
-            inner: &problem,
-            group,
-            channels: problem.row_channels(),
-            weights: [vec![100.0; n_out], vec![100.0; n_out]],
-            constraint: Some((0.5, 30.0)),
-            pinned: None,
-        };
+        let traded =
+            Traded { constraint: Some((0.5, 30.0)), ..Traded::new(&problem, [vec![100.0; n_out], vec![100.0; n_out]]) };
         let theta = problem.initial();
         let row = problem.n_rows();
         // The penalty binds here (else its row is empty and there is nothing to check).
@@ -809,16 +814,8 @@ mod tests {
         )
         .unwrap();
         let problem = OutputErrorProblem::new(&record, &maneuvers, truth, &spec).unwrap();
-        let group = row_groups(&problem);
         let n_out = problem.outputs.len();
-        let traded = Traded {
-            inner: &problem,
-            group,
-            channels: problem.row_channels(),
-            weights: [vec![50.0; n_out], vec![80.0; n_out]],
-            constraint: None,
-            pinned: None,
-        };
+        let traded = Traded::new(&problem, [vec![50.0; n_out], vec![80.0; n_out]]);
         let flies = problem.initial();
         let k = problem.params.iter().position(|p| p.label == "fuselage.M1").unwrap();
         let mut fails = flies.clone();
