@@ -16,8 +16,8 @@
 //! bound, a maneuver flown between the schedule's points) are refitted from the
 //! one-set estimate, then, most promising first, those whose score test reaches
 //! [`SCREEN_P`] and which could still rank before the best refit so far (with
-//! [`SCORE_MARGIN`] times their score statistic: only the best candidate can be
-//! required).  The refitted candidates are ranked
+//! [`SCORE_MARGIN`] times their corrected score statistic: only the best
+//! candidate can be required).  The refitted candidates are ranked
 //! by the likelihood-ratio test against the one-set model refitted the same way
 //! from the same point ([`super::significance`], corrected for colored
 //! residuals); the others keep their score test, and its one-step values.  The
@@ -347,8 +347,8 @@ pub fn find_schedule_with(
             }
             (Some(s), false) => best.as_ref().filter(|(_, b)| !could_beat(&s.test.test, b)).map(|(leader, _)| {
                 format!(
-                    "not refitted: its score test (statistic {}, p {:.1e}) cannot beat `{leader}`'s likelihood ratio",
-                    crate::text::sig(s.test.test.statistic),
+                    "not refitted: its score test (corrected statistic {}, p {:.1e}) cannot beat `{leader}`'s likelihood ratio",
+                    crate::text::sig(s.test.test.corrected),
                     s.test.test.p_value
                 )
             }),
@@ -529,14 +529,23 @@ fn score_of(base: &ScoreBase, name: &str, kind: CandidateKind, points_kt: &[f64]
 }
 
 /// How far a likelihood ratio may exceed the score statistic, for a candidate
-/// not refitted: its statistic times this, uncorrected (the correction only
-/// lowers a statistic), must still lose to the best refit's corrected one.
-/// Measured: the likelihood ratio 0.84-1.18 times the score statistic on the
-/// suite's records, 0.88-1.09 on `flightdata/speed-mismatch.mcap`; on that
-/// truth flown with flapping the fit does not model, 0.87-1.26 but for
-/// `fuselage.M1`, whose refit (out of iterations) reached 9.5 times its score
-/// statistic.  The verdict held there (M1's refit p 9e-3 alone, far behind T4),
-/// but a first-order test promises nothing where the model lacks the record's
+/// not refitted: its corrected statistic times this must still lose to the best
+/// refit's corrected one.  Both are corrected the same way (the colored-residual
+/// variance of the added direction over its Cramér-Rao one); until 2026-12-18
+/// the score's side was left uncorrected, which on residuals colored by
+/// turbulence or by dynamics the model lacks (corrections of 6 to 250) let
+/// every significant candidate "beat" the best and be refitted.
+/// Measured, the corrected likelihood ratio over the corrected score statistic:
+/// 0.92 for `lags.tau_tail_collective` on `flightdata/speed-mismatch.mcap`
+/// (0.41 for T4, refitted first); 1.0-1.16 for five candidates of a record not
+/// shipped (light turbulence, instrument errors) and 5.0 for its `fuselage.M1`,
+/// the one its data require, refitted (its score came before any refit that
+/// could have left it out); 0.31-0.40 on another.  Uncorrected, the likelihood
+/// ratio was 0.84-1.18 times the score statistic on the suite's records,
+/// 0.88-1.09 on `flightdata/speed-mismatch.mcap`; on that truth flown with
+/// flapping the fit does not model, 0.87-1.26 but for `fuselage.M1`, whose
+/// refit (out of iterations) reached 9.5 times its score statistic.  A
+/// first-order test promises nothing where the model lacks the record's
 /// structure: `--refit-all` is the check.
 pub const SCORE_MARGIN: f64 = 2.0;
 
@@ -547,10 +556,10 @@ fn ranks_before(a: &LikelihoodRatio, b: &LikelihoodRatio) -> bool {
 }
 
 /// Whether a candidate whose score test is `score` could, refitted, rank
-/// before the refit `best`: its likelihood ratio taken as [`SCORE_MARGIN`]
-/// times its score statistic, with no colored-residual correction.
+/// before the refit `best`: its corrected likelihood ratio taken as
+/// [`SCORE_MARGIN`] times its corrected score statistic.
 fn could_beat(score: &LikelihoodRatio, best: &LikelihoodRatio) -> bool {
-    let optimistic = SCORE_MARGIN * score.statistic;
+    let optimistic = SCORE_MARGIN * score.corrected;
     let p = super::significance::chi2_sf(optimistic, score.dof);
     p < best.p_value || (p == best.p_value && optimistic > best.corrected)
 }
@@ -570,6 +579,12 @@ mod tests {
         assert!(could_beat(&lr(2600.0, 1), &best) && !could_beat(&lr(2400.0, 1), &best));
         // More degrees of freedom need a larger statistic for the same p.
         assert!(!could_beat(&lr(15.1, 2), &lr(30.0, 1)));
+        // Colored residuals: the score's corrected statistic is what counts
+        // (raw 2000, corrected 8: twice that loses to a corrected 38).
+        let colored =
+            |statistic: f64, correction: f64| LikelihoodRatio::new(0.5 * statistic, 0.0, correction, 1, 100_000);
+        assert!(!could_beat(&colored(2000.0, 250.0), &colored(4000.0, 105.0)));
+        assert!(could_beat(&colored(2000.0, 100.0), &colored(4000.0, 105.0)));
         assert!(ranks_before(&lr(31.0, 1), &lr(30.0, 1)) && !ranks_before(&lr(30.0, 1), &lr(30.0, 1)));
     }
 }
