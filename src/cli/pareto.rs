@@ -32,6 +32,11 @@ pub struct ParetoCommand {
     pub record: RecordArgs,
     #[command(flatten)]
     pub review: ReviewArgs,
+    /// Take the record as recorded: no data compatibility check (by default the
+    /// instruments' scale factors and delays are checked and corrected first, as
+    /// `fit` does, so that the front is that of the data the fit fits).
+    #[arg(long)]
+    pub no_compat: bool,
     /// Write nothing: no report or recording file.
     #[arg(long)]
     pub dry_run: bool,
@@ -46,10 +51,12 @@ impl ParetoCommand {
             bail!("--points {} must be in 3..=101", self.points);
         }
         let record = self.record.read(&self.file)?;
+        let (record, compat) = uh1h_fit::verbs::compat_checked(record, self.no_compat, "the trade-off front")?;
         let setup = self.setup.setup(&record)?;
         let stem = super::common::stem(&self.file);
         let run_dir = self.review.run_dir(&format!("{stem}-pareto"))?;
         let quiet = self.json;
+        uh1h_fit::verbs::say_compat(&record, compat.as_ref(), &mut |said| eprintln!("{}", said.line()));
         let f = front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, self.points, |what| {
             if !quiet {
                 eprintln!("  front: {what}");
@@ -78,10 +85,14 @@ impl ParetoCommand {
         }
         if self.json {
             let mut v = f.to_json();
+            v["compat"] = compat.as_ref().map_or(serde_json::Value::Null, |c| c.to_json());
             v["report"] = serde_json::json!(report.as_ref().map(|p| p.display().to_string()));
             v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
             println!("{}", serde_json::to_string_pretty(&v)?);
         } else {
+            if let Some(c) = &compat {
+                println!("{}", c.line());
+            }
             print_front(&f);
             if let Some(p) = &report {
                 println!("report written to {}", p.display());

@@ -469,3 +469,33 @@ fn an_unverified_scale_factor_moves_the_estimates_as_the_fit_says() {
     }
     assert!(largest > 0.5, "a 3 % error moves some coefficient visibly: {largest:.2}");
 }
+
+/// The trade-off front is traced on the data the fit fits: `pareto` checks the
+/// record's compatibility and corrects its scale factors and delays first, as
+/// `fit` does (it took the record as recorded, so that on a record with
+/// instrument errors the front and the fit disagreed), and says what it
+/// corrected; `--no-compat` takes the record as recorded.
+#[test]
+fn the_front_is_traced_on_the_corrected_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.toml");
+    let text = std::fs::read_to_string(root("flightdata/flight-test-plan.toml")).unwrap();
+    std::fs::write(&plan, format!("{text}\n{SENSORS}")).unwrap();
+    let rec = dir.path().join("errors.mcap");
+    let (code, _, err) = run_cli(&["synth", "--plan", plan.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let front = |extra: &[&str]| -> serde_json::Value {
+        let mut a = vec!["pareto", rec.to_str().unwrap(), "--points", "3", "--dry-run", "--no-recording", "--json"];
+        a.extend_from_slice(extra);
+        let (code, stdout, err) = run_cli(&a);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str(&stdout).unwrap()
+    };
+    let v = front(&[]);
+    let applied: Vec<&str> = v["compat"]["applied"].as_array().unwrap().iter().filter_map(|a| a.as_str()).collect();
+    assert!(applied.iter().any(|a| a.starts_with("q_rad_s scale 1.03")), "{applied:?}");
+    assert!(applied.iter().any(|a| a.contains("delay")), "{applied:?}");
+    assert!(v["points"].as_array().is_some_and(|p| p.len() >= 3), "{v}");
+    let raw = front(&["--no-compat"]);
+    assert!(raw["compat"].is_null(), "{}", raw["compat"]);
+}

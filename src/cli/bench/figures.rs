@@ -477,6 +477,14 @@ pub fn fit_figures(
     Ok((out, profile, shares[shares.len() / 2], input_shares[input_shares.len() / 2]))
 }
 
+/// `path` read and made ready as `fit` makes a record ready: its data
+/// compatibility checked and its scale factors and delays corrected (a record
+/// with instrument errors is otherwise fitted as no user would fit it).
+pub fn read_checked(path: &std::path::Path) -> anyhow::Result<uh1h_fit::record::FlightRecord> {
+    let record = uh1h_fit::ingest::read_file(path, &uh1h_fit::ingest::IngestOptions::default())?;
+    Ok(uh1h_fit::fit::compat::prepare(record)?.0)
+}
+
 /// The filter-error method on `record`: one plain simulation of its longest
 /// maneuver, the same maneuver's filtered prediction with its gain kept, the
 /// gain alone, and the default spec's filter-error fit (once).
@@ -485,7 +493,7 @@ pub fn fit_figures(
 /// output error).
 pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(Vec<Figure>, f64)> {
     use uh1h_fit::fit::{FilterErrorProblem, OutputErrorProblem};
-    let record = uh1h_fit::ingest::read_file(record, &uh1h_fit::ingest::IngestOptions::default())?;
+    let record = read_checked(record)?;
     let mut spec = uh1h_fit::fit::FitSpec::default_spec()?;
     spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
     let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
@@ -595,10 +603,11 @@ pub fn flight_test_as_long_as(seconds: f64) -> anyhow::Result<uh1h_fit::record::
 }
 
 /// The frequency-domain fit of `record` as `fit --domain frequency` runs it
-/// (the sweeps analysed at the start, the fit; no report): its seconds, its
+/// (its data compatibility checked, the sweeps analysed at the start, the
+/// fit; no report): its seconds, its
 /// iterations and the record's length (s).
 pub fn freq_fit(record: &std::path::Path) -> anyhow::Result<(f64, u64, f64)> {
-    let r = uh1h_fit::ingest::read_file(record, &uh1h_fit::ingest::IngestOptions::default())?;
+    let r = read_checked(record)?;
     let setup = uh1h_fit::fit::setup(&r, None, None, None, None)?;
     let start = Instant::now();
     let base = setup.spec.structured_start(&setup.base)?;

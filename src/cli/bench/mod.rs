@@ -382,12 +382,13 @@ impl BenchCommand {
     }
 }
 
-/// Read `path`, set it up for the default fit and fit it: the record, its
+/// Read `path`, check its data compatibility and correct it as `fit` and
+/// `pareto` do, set it up for the default fit and fit it: the record, its
 /// setup, the fit and the fit's seconds (a search's or the front's reference).
 fn plain_fit(
     path: &std::path::Path,
 ) -> anyhow::Result<(uh1h_fit::record::FlightRecord, uh1h_fit::fit::Setup, uh1h_fit::fit::FitResult, f64)> {
-    let record = read_file(path, &IngestOptions::default())?;
+    let record = figures::read_checked(path)?;
     let ((setup, fit), s) = plain_fit_of(&record)?;
     Ok((record, setup, fit, s))
 }
