@@ -66,8 +66,9 @@ impl ParetoCommand {
         let record_name = self.file.display().to_string();
         let mut report = None;
         let mut rrd = None;
+        let compat_line = compat.as_ref().map(|c| c.line());
         if !self.dry_run {
-            report = Some(write_front_report(&run_dir, &f, &record_name)?);
+            report = Some(write_front_report(&run_dir, &f, &record_name, compat_line.as_deref())?);
         }
         let sinks = self.review.sinks(&run_dir, "pareto", !self.dry_run);
         if sinks != Default::default() {
@@ -75,7 +76,7 @@ impl ParetoCommand {
                 f.points.first().map(|p| p.coefficients.iter().map(|c| c.0.clone()).collect()).unwrap_or_default();
             let rec = Recording::start(&format!("pareto {stem}"), &sinks, front_layout(&names))?;
             // The report's text without its plot (an image file the viewer cannot see).
-            let text: String = front_markdown(&f, &record_name)
+            let text: String = front_markdown(&f, &record_name, compat_line.as_deref())
                 .lines()
                 .filter(|l| !l.starts_with("!["))
                 .map(|l| format!("{l}\n"))
@@ -90,8 +91,8 @@ impl ParetoCommand {
             v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
             println!("{}", serde_json::to_string_pretty(&v)?);
         } else {
-            if let Some(c) = &compat {
-                println!("{}", c.line());
+            if let Some(c) = &compat_line {
+                println!("{c}");
             }
             print_front(&f);
             if let Some(p) = &report {

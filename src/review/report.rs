@@ -760,9 +760,11 @@ pub fn write_report_with(
     Ok(path)
 }
 
-/// The trade-off front as Markdown: how it was traced, its points (prices, Part
-/// 60 verdicts, coefficients) and the coefficients the conditions fight over.
-pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str) -> String {
+/// The trade-off front as Markdown: how it was traced (on the record as
+/// `compat`, the data compatibility check's line, says it was corrected, when
+/// it was checked), its points (prices, Part 60 verdicts, coefficients) and the
+/// coefficients the conditions fight over.
+pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str, compat: Option<&str>) -> String {
     let fwd = &front.forward_name;
     let mut s = String::new();
     let _ = writeln!(s, "# Hover against {fwd}: the trade-off front of `{record}`");
@@ -778,6 +780,18 @@ pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str) -> String
         front.hover_alone.iterations,
         front.forward_alone.termination(),
         front.forward_alone.iterations,
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "{}",
+        compat.map_or("The record as recorded: its data compatibility was not checked (`--no-compat`).".into(), |c| {
+            let mut c = c.to_string();
+            if let Some(first) = c.get_mut(0..1) {
+                first.make_ascii_uppercase();
+            }
+            format!("{c}.")
+        })
     );
     let _ = writeln!(s);
     let _ = writeln!(s, "![front](pareto.svg)");
@@ -857,10 +871,11 @@ pub fn write_front_report(
     dir: &RunDir,
     front: &crate::fit::pareto::Front,
     record: &str,
+    compat: Option<&str>,
 ) -> Result<PathBuf, ReviewError> {
     crate::io::write_atomic(&dir.file("pareto.svg"), plot::front_svg(front)?.as_bytes())?;
     let path = dir.file("pareto.md");
-    let text = front_markdown(front, record);
+    let text = front_markdown(front, record, compat);
     crate::io::write_atomic(&path, text.as_bytes())?;
     super::html::write_page(&dir.path, "report.html", &format!("Trade-off front of {record}"), &text)?;
     Ok(path)

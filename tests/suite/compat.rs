@@ -474,7 +474,8 @@ fn an_unverified_scale_factor_moves_the_estimates_as_the_fit_says() {
 /// record's compatibility and corrects its scale factors and delays first, as
 /// `fit` does (it took the record as recorded, so that on a record with
 /// instrument errors the front and the fit disagreed), and says what it
-/// corrected; `--no-compat` takes the record as recorded.
+/// corrected, in its JSON and its report; `--no-compat` takes the record as
+/// recorded.
 #[test]
 fn the_front_is_traced_on_the_corrected_record() {
     let dir = tempfile::tempdir().unwrap();
@@ -485,17 +486,25 @@ fn the_front_is_traced_on_the_corrected_record() {
     let (code, _, err) = run_cli(&["synth", "--plan", plan.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let front = |extra: &[&str]| -> serde_json::Value {
-        let mut a = vec!["pareto", rec.to_str().unwrap(), "--points", "3", "--dry-run", "--no-recording", "--json"];
+        let mut a = vec!["pareto", rec.to_str().unwrap(), "--points", "3", "--no-recording", "--json"];
         a.extend_from_slice(extra);
         let (code, stdout, err) = run_cli(&a);
         assert_eq!(code, 0, "{err}");
         serde_json::from_str(&stdout).unwrap()
     };
-    let v = front(&[]);
+    let reports = dir.path().join("reports");
+    let v = front(&["--reports-dir", reports.to_str().unwrap()]);
+    let report = std::fs::read_to_string(v["report"].as_str().expect("a report written")).unwrap();
+    assert!(
+        report.contains("Data compatibility (")
+            && report.contains("corrected ")
+            && report.contains("q_rad_s scale 1.03"),
+        "{report}"
+    );
     let applied: Vec<&str> = v["compat"]["applied"].as_array().unwrap().iter().filter_map(|a| a.as_str()).collect();
     assert!(applied.iter().any(|a| a.starts_with("q_rad_s scale 1.03")), "{applied:?}");
     assert!(applied.iter().any(|a| a.contains("delay")), "{applied:?}");
     assert!(v["points"].as_array().is_some_and(|p| p.len() >= 3), "{v}");
-    let raw = front(&["--no-compat"]);
+    let raw = front(&["--no-compat", "--dry-run"]);
     assert!(raw["compat"].is_null(), "{}", raw["compat"]);
 }
