@@ -51,8 +51,13 @@ impl ParetoCommand {
             bail!("--points {} must be in 3..=101", self.points);
         }
         let record = self.record.read(&self.file)?;
+        // A front needs both conditions: said before the record's compatibility
+        // is checked (a check that refuses the record would hide it).
+        let raw = self.setup.setup(&record)?;
+        uh1h_fit::fit::pareto::forward_conditions(&record, &raw.detection.maneuvers, &raw.spec)?;
         let (record, compat) = uh1h_fit::verbs::compat_checked(record, self.no_compat, "the trade-off front")?;
-        let setup = self.setup.setup(&record)?;
+        let setup =
+            if compat.as_ref().is_some_and(|c| !c.applied.is_empty()) { self.setup.setup(&record)? } else { raw };
         let stem = super::common::stem(&self.file);
         let run_dir = self.review.run_dir(&format!("{stem}-pareto"))?;
         let quiet = self.json;

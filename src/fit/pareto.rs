@@ -496,6 +496,30 @@ fn unflown_point(
     })
 }
 
+/// The forward-flight conditions of the maneuvers `spec` selects of `record`'s
+/// (sorted), an error unless hover is among them too: a front needs both.
+pub fn forward_conditions(
+    record: &FlightRecord,
+    maneuvers: &[Maneuver],
+    spec: &FitSpec,
+) -> Result<Vec<Condition>, FitError> {
+    let selected = super::run::select(maneuvers, spec);
+    let mut forward: Vec<Condition> =
+        selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition).collect();
+    forward.sort();
+    forward.dedup();
+    let has_hover = selected.iter().any(|m| m.condition.is_hover());
+    if !has_hover || forward.is_empty() {
+        let found = if has_hover {
+            "hover".into()
+        } else {
+            forward.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", ")
+        };
+        return Err(FitError::OneCondition { record: record.source.clone(), found });
+    }
+    Ok(forward)
+}
+
 /// Trace the front of `record`'s maneuvers by `spec` from `base` with `n_points`
 /// weights (at least 3), calling `progress(what)` before each fit.
 pub fn front(
@@ -517,18 +541,8 @@ pub fn front(
         });
     }
     let selected: Vec<Maneuver> = super::run::select(maneuvers, spec).into_iter().cloned().collect();
-    let mut forward: Vec<Condition> =
-        selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition).collect();
-    forward.sort();
-    forward.dedup();
+    let forward = forward_conditions(record, maneuvers, spec)?;
     let names = |cs: &[Condition], sep: &str| cs.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(sep);
-    let has_hover = selected.iter().any(|m| m.condition.is_hover());
-    if !has_hover || forward.is_empty() {
-        return Err(FitError::OneCondition {
-            record: record.source.clone(),
-            found: if has_hover { "hover".into() } else { names(&forward, ", ") },
-        });
-    }
     let alone = |conditions: Vec<Condition>, what: &str, progress: &mut dyn FnMut(&str)| {
         progress(what);
         let mut s = spec.clone();
