@@ -333,6 +333,18 @@ fn a_delay_beyond_a_second_is_refused() {
     }
 }
 
+/// `errors.mcap` in `dir`: the shipped plan with the suite's instrument errors
+/// ([`SENSORS`]), flown by `uh1h-fit synth`.
+fn synth_with_errors(dir: &Path) -> std::path::PathBuf {
+    let plan = dir.join("plan.toml");
+    let text = std::fs::read_to_string(root("flightdata/flight-test-plan.toml")).unwrap();
+    std::fs::write(&plan, format!("{text}\n{SENSORS}")).unwrap();
+    let rec = dir.join("errors.mcap");
+    let (code, _, err) = run_cli(&["synth", "--plan", plan.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    rec
+}
+
 /// `compat --out` writes the corrected record (atomically, with a metadata
 /// record of what was corrected), which the check then finds clean; a fit of
 /// the corrected record with its corrections in the provenance is accepted and
@@ -340,12 +352,7 @@ fn a_delay_beyond_a_second_is_refused() {
 #[test]
 fn the_corrected_record_is_written_and_a_corrected_fit_holds() {
     let dir = tempfile::tempdir().unwrap();
-    let plan = dir.path().join("plan.toml");
-    let text = std::fs::read_to_string(root("flightdata/flight-test-plan.toml")).unwrap();
-    std::fs::write(&plan, format!("{text}\n{SENSORS}")).unwrap();
-    let rec = dir.path().join("errors.mcap");
-    let (code, _, err) = run_cli(&["synth", "--plan", plan.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
+    let rec = synth_with_errors(dir.path());
     // --out elsewhere than an .mcap: refused, nothing written.
     let csv = dir.path().join("x.csv");
     let (code, _, err) = run_cli(&["compat", rec.to_str().unwrap(), "--out", csv.to_str().unwrap()]);
@@ -479,12 +486,7 @@ fn an_unverified_scale_factor_moves_the_estimates_as_the_fit_says() {
 #[test]
 fn the_front_is_traced_on_the_corrected_record() {
     let dir = tempfile::tempdir().unwrap();
-    let plan = dir.path().join("plan.toml");
-    let text = std::fs::read_to_string(root("flightdata/flight-test-plan.toml")).unwrap();
-    std::fs::write(&plan, format!("{text}\n{SENSORS}")).unwrap();
-    let rec = dir.path().join("errors.mcap");
-    let (code, _, err) = run_cli(&["synth", "--plan", plan.to_str().unwrap(), "--out", rec.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
+    let rec = synth_with_errors(dir.path());
     let front = |extra: &[&str]| -> serde_json::Value {
         let mut a = vec!["pareto", rec.to_str().unwrap(), "--points", "3", "--no-recording", "--json"];
         a.extend_from_slice(extra);
