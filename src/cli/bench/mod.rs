@@ -174,9 +174,12 @@ impl BenchCommand {
                 uh1h_fit::fit::pareto::front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, 9, |_| {})?;
             let s = start.elapsed().as_secs_f64();
             let converged = front.points.iter().filter(|p| p.converged).count();
+            // (an end whose coefficients cannot fly the other condition is not a fit)
+            let unflown = front.points.iter().filter(|p| p.unflown.is_some()).count();
+            let ends = if unflown > 0 { format!(", {unflown} end unflown") } else { String::new() };
             figures.push(Figure::once(
                 format!(
-                    "trade-off front, 9 points + {} refined ({converged} converged)",
+                    "trade-off front, 9 points + {} refined ({converged} converged{ends})",
                     front.points.len().saturating_sub(9)
                 ),
                 s,
