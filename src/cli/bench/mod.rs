@@ -176,7 +176,11 @@ impl BenchCommand {
             let converged = front.points.iter().filter(|p| p.converged).count();
             // (an end whose coefficients cannot fly the other condition is not a fit)
             let unflown = front.points.iter().filter(|p| p.unflown.is_some()).count();
-            let ends = if unflown > 0 { format!(", {unflown} end unflown") } else { String::new() };
+            let ends = match unflown {
+                0 => String::new(),
+                1 => ", 1 end unflown".into(),
+                n => format!(", {n} ends unflown"),
+            };
             figures.push(Figure::once(
                 format!(
                     "trade-off front, 9 points + {} refined ({converged} converged{ends})",
