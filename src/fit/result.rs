@@ -728,7 +728,7 @@ impl FitResult {
             "filter": self.filter.as_ref().map(|f| json!({
                 "noise_updates": f.updates,
                 "ln_det_r": f.ln_det_r.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-                "max_kc": num(f.max_kc), "bound_states": f.bound_states,
+                "max_kc": num(f.max_kc), "bound_states": f.bound_states, "calm_air": f.calm_air(),
                 "turbulence": f.intensities.iter().map(|i| json!({
                     "condition": i.condition, "axis": i.axis, "sigma_ft_s": num(i.sigma_ft_s),
                     "std_error_ft_s": num(i.std_error_ft_s), "category": i.category,

@@ -74,6 +74,27 @@ pub struct FilterSummary {
     pub bound_states: usize,
 }
 
+impl FilterSummary {
+    /// Every intensity in the category `none` (below a tenth of light
+    /// turbulence's at its condition): a record flown in calm air.
+    pub fn calm_air(&self) -> bool {
+        !self.intensities.is_empty() && self.intensities.iter().all(|i| i.category == "none")
+    }
+
+    /// What a filter-error fit of a record flown in calm air should tell its
+    /// user, if it was one (see docs/estimation.md, "The filter-error method
+    /// in calm air").
+    pub fn calm_air_note(&self) -> Option<&'static str> {
+        self.calm_air().then_some(
+            "every intensity is below a tenth of light turbulence's: the record was flown in calm air, and the \
+             filter has no turbulence to correct. Output error (the default method) is the method here: its \
+             estimates agree with these within their bounds, from a fraction of the time. Near their floor the \
+             intensities leave the filter-error likelihood so flat that its iterations can end at optima up to a \
+             standard error apart.",
+        )
+    }
+}
+
 /// What the frequency rows of a fit in both domains came to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrequencyRows {
@@ -100,5 +121,46 @@ impl FrequencyRows {
     /// The sums of J at the start and at the estimate.
     pub fn totals(&self) -> (f64, f64) {
         self.costs.iter().fold((0.0, 0.0), |(a, b), c| (a + c.1, b + c.2))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::condition::Condition;
+
+    fn summary(sigmas: &[(&'static str, f64)]) -> FilterSummary {
+        let intensities = sigmas
+            .iter()
+            .map(|&(axis, sigma_ft_s)| Intensity {
+                condition: Condition::Hover,
+                axis,
+                sigma_ft_s,
+                std_error_ft_s: 0.01,
+                category: crate::turbulence::category(
+                    sigma_ft_s,
+                    match axis {
+                        "u" => crate::turbulence::GustAxis::U,
+                        "v" => crate::turbulence::GustAxis::V,
+                        _ => crate::turbulence::GustAxis::W,
+                    },
+                    0.0,
+                    0.0,
+                ),
+            })
+            .collect();
+        FilterSummary { updates: 3, ln_det_r: vec![], intensities, max_kc: 0.5, bound_states: 0 }
+    }
+
+    /// Calm air is every intensity below a tenth of light turbulence's; one
+    /// axis in light turbulence, or no intensities at all, is not.
+    #[test]
+    fn calm_air_is_every_intensity_below_a_tenth_of_light() {
+        let calm = summary(&[("u", 0.01), ("v", 0.05), ("w", 0.13)]);
+        assert!(calm.calm_air());
+        assert!(calm.calm_air_note().is_some_and(|n| n.contains("Output error")));
+        let light_w = summary(&[("u", 0.01), ("v", 0.05), ("w", 2.5)]);
+        assert!(!light_w.calm_air() && light_w.calm_air_note().is_none());
+        assert!(!summary(&[]).calm_air());
     }
 }

@@ -143,6 +143,11 @@ pub fn method_markdown(r: &FitResult) -> String {
             );
         }
         let _ = writeln!(s);
+        if let Some(note) = f.calm_air_note() {
+            let mut c = note.chars();
+            let first = c.next().map(|f| f.to_uppercase().collect::<String>()).unwrap_or_default();
+            let _ = writeln!(s, "**Calm air.** {first}{}\n", c.as_str());
+        }
     } else {
         if let Some(i) = &r.input_noise {
             s.push_str(&input_noise_markdown(r, i));

@@ -168,13 +168,15 @@ fn the_variational_sensitivities_give_the_differences_estimates() {
         let z = (num(&a["sigma_ft_s"]) - num(&b["sigma_ft_s"])) / num(&b["std_error_ft_s"]);
         assert!(z.abs() < 0.05, "{a} against {b}");
     }
+    assert_eq!(variational["filter"]["calm_air"], false, "light turbulence is not calm air");
     let (sv, sd) = (num(&variational["simulations"]), num(&differences["simulations"]));
     assert!(sv * 10.0 < sd, "simulations: {sv} variational, {sd} by differences");
 }
 
 /// In calm air the two methods agree within their bounds (measured: within 2.2
-/// of the larger standard error), and the intensities the filter-error method
-/// finds are far below light turbulence's (at most 0.04 of it).
+/// of the larger standard error), the intensities the filter-error method
+/// finds are far below light turbulence's (at most 0.04 of it), and the fit
+/// says the record was flown in calm air.
 #[test]
 fn in_calm_air_the_two_methods_agree() {
     let record = flightdata("sample-flight.mcap");
@@ -192,6 +194,7 @@ fn in_calm_air_the_two_methods_agree() {
         assert!(got < 0.1 * flown(Level::Light, c, a), "{c} σ_{a}: {got:.2} ft/s in calm air");
     }
     assert_eq!(oe["recommends_filter_error"], false);
+    assert_eq!(fem["filter"]["calm_air"], true, "a calm record's filter-error fit says it was flown in calm air");
 }
 
 /// With the turbulence at its floor and a large R the gain all but vanishes:

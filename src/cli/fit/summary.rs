@@ -231,6 +231,9 @@ fn print_method(r: &FitResult) {
                 i.condition, i.axis, i.sigma_ft_s, i.std_error_ft_s, i.category
             );
         }
+        if let Some(note) = f.calm_air_note() {
+            println!("  note: {note}");
+        }
         println!();
     } else if r.recommends_filter_error() {
         if r.input_noise.is_some() {
