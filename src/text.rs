@@ -18,9 +18,27 @@ pub fn sig(v: f64) -> String {
     }
 }
 
+/// `s` with its first letter upper-case: a line written to follow a label
+/// (`note: every ...`) as a sentence of its own.
+pub fn capitalised(s: &str) -> String {
+    let mut chars = s.chars();
+    match chars.next() {
+        Some(first) => first.to_uppercase().chain(chars).collect(),
+        None => String::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn capitalised_takes_the_first_letter_alone() {
+        assert_eq!(capitalised("every intensity"), "Every intensity");
+        assert_eq!(capitalised("σ_u below"), "Σ_u below");
+        assert_eq!(capitalised("Already"), "Already");
+        assert_eq!(capitalised(""), "");
+    }
 
     #[test]
     fn significant_digits() {

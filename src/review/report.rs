@@ -144,9 +144,7 @@ pub fn method_markdown(r: &FitResult) -> String {
         }
         let _ = writeln!(s);
         if let Some(note) = f.calm_air_note() {
-            let mut c = note.chars();
-            let first = c.next().map(|f| f.to_uppercase().collect::<String>()).unwrap_or_default();
-            let _ = writeln!(s, "**Calm air.** {first}{}\n", c.as_str());
+            let _ = writeln!(s, "**Calm air.** {}\n", crate::text::capitalised(note));
         }
     } else {
         if let Some(i) = &r.input_noise {
@@ -791,11 +789,7 @@ pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str, compat: O
         s,
         "{}",
         compat.map_or("The record as recorded: its data compatibility was not checked (`--no-compat`).".into(), |c| {
-            let mut c = c.to_string();
-            if let Some(first) = c.get_mut(0..1) {
-                first.make_ascii_uppercase();
-            }
-            format!("{c}.")
+            format!("{}.", crate::text::capitalised(c))
         })
     );
     let _ = writeln!(s);

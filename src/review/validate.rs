@@ -178,11 +178,7 @@ pub fn holdout_markdown(h: &Holdout) -> String {
         let _ = writeln!(s, "The fit carries over to the inputs it did not see.");
     }
     for f in findings {
-        let mut f = f;
-        if let Some(c) = f.get(..1).map(str::to_uppercase) {
-            f.replace_range(..1, &c);
-        }
-        let _ = writeln!(s, "**{f}.**");
+        let _ = writeln!(s, "**{}.**", crate::text::capitalised(&f));
         let _ = writeln!(s);
     }
     let _ = writeln!(s);
