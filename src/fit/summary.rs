@@ -87,10 +87,9 @@ impl FilterSummary {
     pub fn calm_air_note(&self) -> Option<&'static str> {
         self.calm_air().then_some(
             "every intensity is below a tenth of light turbulence's: the record shows calm air, and the \
-             filter has no turbulence to correct. Output error (the default method) is the method here: its \
-             estimates agree with these within about two standard errors (on three calm records), from a \
-             fraction of the time. Near their floor the \
-             intensities leave the filter-error likelihood so flat that its iterations can end at optima up to a \
+             filter has no turbulence to correct. Output error (the default method) is the method here, in a \
+             fraction of the time (on three calm records measured, its estimates lay within 2.2 standard errors \
+             of this method's). Near their floor the intensities leave the filter-error likelihood so flat that its iterations can end at optima up to a \
              standard error apart.",
         )
     }

@@ -173,8 +173,8 @@ fn the_variational_sensitivities_give_the_differences_estimates() {
     assert!(sv * 10.0 < sd, "simulations: {sv} variational, {sd} by differences");
 }
 
-/// In calm air the two methods agree within their bounds (measured: within 2.2
-/// of the larger standard error), the intensities the filter-error method
+/// In calm air the two methods agree within three of the larger standard
+/// error (measured: within 2.2), the intensities the filter-error method
 /// finds are far below light turbulence's (at most 0.04 of it), and the fit
 /// says the record was flown in calm air.
 #[test]
