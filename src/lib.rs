@@ -9,19 +9,24 @@
 //!    files and hashes; the states and controls; attitude representations;
 //!    SIGINT and SIGTERM as a request to stop at the next safe point; a
 //!    deterministic random source; number formatting;
-//! 2. [`coeffs`]: coefficient sets, the aircraft's loading, a fit's provenance;
+//! 2. [`coeffs`], [`lsq`]: coefficient sets, the aircraft's loading, a fit's
+//!    provenance; the least-squares engine (bounded Levenberg-Marquardt over
+//!    block sensitivities, the noise weights, tests of significance);
 //! 3. [`model`]: the TM-73254 force-and-moment model;
 //! 4. [`record`]: channels, flight records, maneuvers, writing records;
 //! 5. [`turbulence`]: the Dryden field and its generator;
-//! 6. [`dynamics`]: integration, simulation, trim, linearisation, the gust
-//!    filter, a maneuver prepared for flying;
+//! 6. [`dynamics`], [`compat`]: integration, simulation, trim, linearisation,
+//!    the gust filter, a maneuver prepared for flying; the data compatibility
+//!    check, from the record's kinematics alone;
 //! 7. [`ingest`]: reading records; [`synth`]: the synthetic flight test;
 //! 8. [`freq`]: frequency responses of sampled signals and of a record's sweeps;
 //! 9. [`fit`]: the estimators (output error, filter error, both domains,
-//!    frequency domain) and their statistics;
-//! 10. [`review`], [`acceptance`]: recordings and reports; known-good sets;
-//! 11. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
-//! 12. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
+//!    frequency domain) and one fit's statistics and result;
+//! 10. [`study`]: analyses made of many fits (the score test, the schedule and
+//!     structure searches, the trade-off front, the proof of match);
+//! 11. [`review`], [`acceptance`]: recordings and reports; known-good sets;
+//! 12. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
+//! 13. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
 //!     calls, from a request to what was found and written: what the CLI and
 //!     the Python package share.
 //!
@@ -34,9 +39,11 @@ pub mod acceptance;
 pub mod batch;
 /// Coefficient sets: strict TOML loading, dotted names, writing; the loading.
 pub mod coeffs;
+/// The data compatibility check: each channel's errors from the kinematics.
+pub mod compat;
 /// Integration, simulation, trim and linearisation.
 pub mod dynamics;
-/// The fit: output-error estimation with its statistics.
+/// The estimators and what one fit says about itself.
 pub mod fit;
 /// Attitude as ZYX Euler angles and as a unit quaternion.
 pub mod frames;
@@ -48,6 +55,8 @@ pub mod ingest;
 pub mod interrupt;
 /// Atomic file output, hashes, timestamps.
 pub mod io;
+/// The least-squares engine: bounded Levenberg-Marquardt, noise weights, significance.
+pub mod lsq;
 /// The TM-73254 force-and-moment model, one component per file.
 pub mod model;
 /// Channels, flight records on one time base, maneuvers, writing records.
@@ -58,6 +67,8 @@ pub mod review;
 pub mod rng;
 /// The integrated states and the pilot's controls.
 pub mod state;
+/// Studies made of many fits: searches, the trade-off front, proof of match.
+pub mod study;
 /// The synthetic flight-test generator.
 pub mod synth;
 /// Numbers as tables and summaries print them.

@@ -101,7 +101,7 @@ fn fly(set_path: &Path, set: &Coefficients, r: &RecordRef, golden_rate_hz: f64) 
         .compat_corrections
         .iter()
         .map(|c| {
-            crate::fit::compat::Correction::from_record(c).ok_or_else(|| AcceptanceError::Malformed {
+            crate::compat::Correction::from_record(c).ok_or_else(|| AcceptanceError::Malformed {
                 set: name.clone(),
                 message: format!(
                     "compat correction `{} {}` names no channel or kind this tool knows",
@@ -110,7 +110,7 @@ fn fly(set_path: &Path, set: &Coefficients, r: &RecordRef, golden_rate_hz: f64) 
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let record = crate::fit::compat::apply(&record, &corrections);
+    let record = crate::compat::apply(&record, &corrections);
     if crate::io::sha256_hex(spec_text.as_bytes()) != r.spec_sha256 {
         return Err(AcceptanceError::Malformed {
             set: name.clone(),

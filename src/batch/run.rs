@@ -365,7 +365,7 @@ fn fit_job(manifest: &Manifest, job: &Job) -> Result<(crate::fit::FitResult, ser
     };
     // (the data compatibility check a fit runs by default: a flipped sign
     // fails the job, scale factors and delays are corrected)
-    let (record, compat) = crate::fit::compat::prepare(record)?;
+    let (record, compat) = crate::compat::prepare(record)?;
     let crate::fit::Setup { spec, base, detection } =
         crate::fit::setup(&record, job.spec.as_deref(), manifest.coefficients.as_deref(), None, None)?;
     let record_seconds = started.elapsed().as_secs_f64();

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use clap::Args;
-use uh1h_fit::fit::compat::{self, Compat, Status};
+use uh1h_fit::compat::{self, Compat, Status};
 use uh1h_fit::io::write_atomic;
 use uh1h_fit::record::export::{streams_in_layout, to_mcap};
 

@@ -5,9 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use clap::Args;
-use uh1h_fit::fit::pareto::{Front, front};
 use uh1h_fit::review::recording::{Recording, front_layout, log_front};
 use uh1h_fit::review::report::{front_markdown, write_front_report};
+use uh1h_fit::study::pareto::{Front, front};
 use uh1h_fit::text::sig;
 
 use super::common::{RecordArgs, ReviewArgs, SetupArgs};
@@ -54,7 +54,7 @@ impl ParetoCommand {
         // A front needs both conditions: said before the record's compatibility
         // is checked (a check that refuses the record would hide it).
         let raw = self.setup.setup(&record)?;
-        uh1h_fit::fit::pareto::forward_conditions(&record, &raw.detection.maneuvers, &raw.spec)?;
+        uh1h_fit::study::pareto::forward_conditions(&record, &raw.detection.maneuvers, &raw.spec)?;
         let (record, compat) = uh1h_fit::verbs::compat_checked(record, self.no_compat, "the trade-off front")?;
         let setup =
             if compat.as_ref().is_some_and(|c| !c.applied.is_empty()) { self.setup.setup(&record)? } else { raw };

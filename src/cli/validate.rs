@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use uh1h_fit::fit::validate::{THEIL_LIMIT, Validation};
 use uh1h_fit::review::validate::rms_display;
+use uh1h_fit::study::validate::{THEIL_LIMIT, Validation};
 use uh1h_fit::verbs::validate::ValidateRequest;
 
 use super::common::{RecordArgs, ReviewArgs};

@@ -27,10 +27,10 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-use super::jacobian::{BlockJacobian, JacBlock};
 use super::problem::OutputErrorProblem;
-use super::significance::chi2_sf;
 use super::stats::Statistics;
+use crate::lsq::jacobian::{BlockJacobian, JacBlock};
+use crate::lsq::significance::chi2_sf;
 use crate::record::maneuver::Condition;
 
 /// The p-value below which the conditions' own estimates differ beyond chance.

@@ -81,3 +81,12 @@ impl FitError {
         }
     }
 }
+
+impl From<crate::lsq::SolveError> for FitError {
+    fn from(e: crate::lsq::SolveError) -> Self {
+        match e {
+            crate::lsq::SolveError::Interrupted(i) => FitError::Interrupted(i),
+            crate::lsq::SolveError::Solver(s) => FitError::Solver(s),
+        }
+    }
+}

@@ -14,16 +14,16 @@ use argmin::core::{Executor, State};
 use nalgebra::{DMatrix, DVector};
 
 use super::error::FitError;
-use super::jacobian::BlockJacobian;
-use super::noise::NoiseModel;
-use super::observe::{FitObserver, History, Iteration, ParamInfo};
 use super::problem::{OutputErrorProblem, Predictions};
-use super::profile::Profile;
-use super::solve::StopOnSignal;
-use super::solver::{BoundedLm, LeastSquaresProblem};
 use super::spec::FitSpec;
 use super::summary::MethodSummary;
 use crate::dynamics::sim::Trajectory;
+use crate::lsq::jacobian::BlockJacobian;
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::observe::{FitObserver, History, Iteration, ParamInfo};
+use crate::lsq::profile::Profile;
+use crate::lsq::solve::StopOnSignal;
+use crate::lsq::solver::{BoundedLm, LeastSquaresProblem};
 
 /// The scale error [`Estimator::scale_residual_change`] is taken for (and
 /// [`super::scale_effect`] reports its moves per): 1 %.
@@ -49,7 +49,7 @@ pub fn measured_scale_change(oe: &OutputErrorProblem, n_rows: usize, oi: usize) 
 #[derive(Debug, Clone)]
 pub struct Iterated {
     pub theta: DVector<f64>,
-    pub outcome: super::solver::Outcome,
+    pub outcome: crate::lsq::solver::Outcome,
     pub iterations: u64,
     /// The final weights.
     pub noise: NoiseModel,

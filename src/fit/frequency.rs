@@ -48,10 +48,6 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::error::FitError;
-use super::jacobian::{BlockJacobian, Difference, JacBlock, spd_inverse};
-use super::noise::NoiseModel;
-use super::solve::solve_with;
-use super::solver::{BoundedLm, LeastSquaresProblem, Outcome};
 use super::spec::{FitSpec, FrequencyModel};
 use crate::coeffs::Coefficients;
 use crate::coeffs::provenance::{EstimateRecord, Provenance};
@@ -61,6 +57,10 @@ use crate::freq::Response;
 use crate::freq::analysis::{Analysis, Pair};
 use crate::freq::metrics::{COHERENT, N_COST, W_PHASE, coherence_weight, coherent_band, interp, wrap_deg};
 use crate::freq::sweep::{FreqError, SweepData, flown_responses, grid, linear_response, moving_inputs, prepare};
+use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock, spd_inverse};
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::solve::solve_with;
+use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
 use crate::model::Uh1h;
 use crate::record::FlightRecord;
 use crate::record::maneuver::Maneuver;
@@ -607,7 +607,7 @@ pub struct FrequencyFit {
     /// When the fit was made (RFC 3339, UTC).
     pub date: String,
     /// The data compatibility check run before the fit (`None`: not run).
-    pub compat: Option<super::compat::CompatApplied>,
+    pub compat: Option<crate::compat::CompatApplied>,
 }
 
 impl FrequencyFit {

@@ -59,12 +59,12 @@ use rayon::prelude::*;
 
 use super::error::FitError;
 use super::estimator::{Estimator, InputNoiseScores};
-use super::jacobian::{BlockJacobian, Difference, spd_inverse};
 use super::problem::{OutputErrorProblem, Predictions};
-use super::solver::LeastSquaresProblem;
 use super::summary::{ControlSensor, InputNoiseSummary, MethodSummary};
 use crate::dynamics::sim::{SampledInputs, simulate_outputs};
 use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
+use crate::lsq::jacobian::{BlockJacobian, Difference, spd_inverse};
+use crate::lsq::solver::LeastSquaresProblem;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::rng::Rng;
@@ -512,7 +512,7 @@ impl Estimator for InputNoiseProblem {
         _theta_start: &DVector<f64>,
         _theta: &DVector<f64>,
         _r: &DVector<f64>,
-        _noise: &super::noise::NoiseModel,
+        _noise: &crate::lsq::noise::NoiseModel,
         _std_errors: &[f64],
     ) -> Result<MethodSummary, FitError> {
         Ok(MethodSummary::InputNoise(InputNoiseSummary {

@@ -34,15 +34,15 @@ use nalgebra::DVector;
 use super::error::FitError;
 use super::estimator::{Estimator, ExtraScores, PER_SCALE, measured_scale_change};
 use super::frequency::FrequencyProblem;
-use super::jacobian::{BlockJacobian, Difference};
-use super::noise::NoiseModel;
 use super::params::{Param, ParamKind};
 use super::problem::{OutputErrorProblem, Predictions};
-use super::solver::LeastSquaresProblem;
 use super::spec::FitSpec;
 use super::summary::{FrequencyRows, MethodSummary};
 use crate::coeffs::Coefficients;
 use crate::freq::analysis::Analysis;
+use crate::lsq::jacobian::{BlockJacobian, Difference};
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::solver::LeastSquaresProblem;
 use crate::record::FlightRecord;
 use crate::record::maneuver::Maneuver;
 

@@ -9,7 +9,7 @@
 //! with the pilot's inputs), and every chosen output channel is compared sample
 //! for sample.  The parameters are in [`super::params`], the maneuvers' data in
 //! [`crate::dynamics::maneuver`], the sensitivities in [`super::sensitivity`],
-//! the noise weights in [`super::noise`].
+//! the noise weights in [`crate::lsq::noise`].
 //!
 //! The other time-domain estimators wrap this problem and share its
 //! maneuvers, parameters and rows: the filter-error method
@@ -24,10 +24,7 @@ use nalgebra::DVector;
 use rayon::prelude::*;
 
 use super::error::FitError;
-use super::jacobian::{BlockJacobian, Difference};
-use super::noise::record_noise_sigma;
 use super::params::{Param, ParamKind, parameters};
-use super::solver::LeastSquaresProblem;
 use super::spec::{FitSpec, Inputs};
 use crate::coeffs::Coefficients;
 use crate::dynamics::maneuver::ManeuverData;
@@ -35,10 +32,13 @@ use crate::dynamics::sim::{
     LagHistorySample, SampledInputs, SimOptions, Trajectory, fly_lags, simulate, simulate_outputs,
 };
 use crate::dynamics::trim::{TrimResult, trim};
+use crate::lsq::jacobian::{BlockJacobian, Difference};
+use crate::lsq::solver::LeastSquaresProblem;
 use crate::model::Uh1h;
 use crate::record::FlightRecord;
 use crate::record::channels::{Channel, Outputs};
 use crate::record::maneuver::Maneuver;
+use crate::record::noise::record_noise_sigma;
 use crate::state::{Axis, Controls, LagState, State};
 
 /// The rows of the stacked residual vector: for each maneuver and output, the

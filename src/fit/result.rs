@@ -5,15 +5,15 @@ use nalgebra::DVector;
 use serde::Serialize;
 use serde_json::json;
 
-use super::observe::Iteration;
 use super::part60::{Part60Check, checks_for, evaluate};
 use super::problem::OutputErrorProblem;
-use super::solver::Outcome;
 use super::spec::FitSpec;
 use super::stats::{Direction, Statistics, Whiteness, rms_error, theil, whiteness};
 use crate::coeffs::Coefficients;
 use crate::coeffs::provenance::{EstimateRecord, Provenance, TurbulenceRecord};
 use crate::dynamics::maneuver::ManeuverData;
+use crate::lsq::observe::Iteration;
+use crate::lsq::solver::Outcome;
 use crate::record::FlightRecord;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::record::maneuver::Maneuver;
@@ -136,7 +136,7 @@ pub struct FitResult {
     pub channel_map: Option<String>,
     /// The data compatibility check run before the fit and the corrections it
     /// applied to the record (`None`: not run).
-    pub compat: Option<super::compat::CompatApplied>,
+    pub compat: Option<crate::compat::CompatApplied>,
     pub spec_sha256: String,
     pub outputs: Vec<Channel>,
     pub parameters: Vec<ParamResult>,
@@ -164,14 +164,14 @@ pub struct FitResult {
     pub seconds: f64,
     pub simulations: u64,
     /// Wall and CPU time and simulations by phase.
-    pub profile: super::profile::Profile,
+    pub profile: crate::lsq::profile::Profile,
     pub date: String,
     /// The parameters' covariance at the estimate: colored-residual and
     /// Cramér-Rao (parameter order).
     pub covariance: nalgebra::DMatrix<f64>,
     pub covariance_cr: nalgebra::DMatrix<f64>,
     /// The concentrated negative log-likelihood at the estimate, in all and per
-    /// condition ([`super::significance::concentrated_nll`]).
+    /// condition ([`crate::lsq::significance::concentrated_nll`]).
     pub likelihood: Likelihood,
     /// How the conditions' own estimates differ from the joint one.
     pub split: Option<super::conditions::ConditionSplit>,
@@ -188,7 +188,7 @@ pub struct FitResult {
     pub input_noise: Option<super::summary::InputNoiseSummary>,
     /// Each control sensor's noise as the record shows it (output error takes
     /// the measured controls as exact).
-    pub control_noise: Vec<super::noise::ControlNoise>,
+    pub control_noise: Vec<crate::record::noise::ControlNoise>,
 }
 
 /// The likelihood of a fit's residuals, with the noise at its estimate.
@@ -242,7 +242,7 @@ pub struct Inputs<'a> {
     pub record: &'a FlightRecord,
     pub seconds: f64,
     pub simulations: u64,
-    pub profile: super::profile::Profile,
+    pub profile: crate::lsq::profile::Profile,
     pub likelihood: Likelihood,
     pub split: Option<super::conditions::ConditionSplit>,
     pub scale_effects: Vec<super::scale_effect::ScaleEffect>,
@@ -421,7 +421,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         });
     }
     FitResult {
-        control_noise: super::noise::control_noise(i.record),
+        control_noise: crate::record::noise::control_noise(i.record),
         record: i.record.source.clone(),
         record_sha256: i.record.provenance.file_sha256.clone(),
         spec_origin: i.spec.origin.clone(),
@@ -491,7 +491,7 @@ impl FitResult {
     /// in its error model, not estimated, or not checked at all (`--no-compat`).
     /// The attitudes, the check's reference, are taken as exact.
     pub fn unverified_scales(&self) -> Vec<(Channel, &'static str)> {
-        use super::compat::Status;
+        use crate::compat::Status;
         self.outputs
             .iter()
             .filter_map(|&c| {

@@ -45,9 +45,9 @@
 use nalgebra::DVector;
 use rayon::prelude::*;
 
-use super::jacobian::BlockJacobian;
 use super::problem::OutputErrorProblem;
 use super::stats::Statistics;
+use crate::lsq::jacobian::BlockJacobian;
 use crate::record::channels::Channel;
 
 pub use super::estimator::PER_SCALE;

@@ -16,13 +16,13 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::error::FitError;
-use super::jacobian::{BlockJacobian, Difference, JacBlock};
 use super::params::ParamKind;
 use super::problem::{Models, OutputErrorProblem, Predictions};
 use super::spec::SensitivityMethod;
 use crate::dynamics::sim::SampledInputs;
 use crate::dynamics::trim::TrimResult;
 use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
+use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock};
 use crate::model::Uh1h;
 use crate::state::{N_STATES, State};
 use std::sync::atomic::Ordering;

@@ -1,6 +1,11 @@
 //! A measured signal's noise from the signal alone (no model): the estimator
 //! the fit's screening, the data compatibility check and the ingest's raw
-//! channels share.
+//! channels share; and the control sensors' noise a fit reports.
+
+use serde::Serialize;
+
+use crate::record::FlightRecord;
+use crate::record::channels::Channel;
 
 /// Noise of a measured signal, 1 sigma, from the signal alone: the robust spread
 /// (median absolute value / 0.6745) of x[k] - (x[k-s] + x[k+s]) / 2, divided by
@@ -52,9 +57,44 @@ pub fn noise_sigma_with_error(x: &[f64], stride: usize, blocks: usize) -> (f64, 
     (sigma, se)
 }
 
+/// One control sensor's noise as the record shows it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ControlNoise {
+    pub channel: Channel,
+    /// 1 σ, in.
+    pub sigma_in: f64,
+    /// Its standard error, in.
+    pub std_error_in: f64,
+}
+
+/// Each control sensor's noise, from its samples as read (the ingest's
+/// [`crate::record::ChannelProvenance::noise_sigma`]): output error takes the
+/// measured controls as exact; this says how far they are not.  A record read
+/// without provenance (none from a reader) gives NaN.
+pub fn control_noise(record: &FlightRecord) -> Vec<ControlNoise> {
+    Channel::CONTROLS
+        .iter()
+        .filter(|c| record.channels.contains_key(c))
+        .map(|&channel| {
+            let p = record.provenance.channels.get(&channel);
+            let k = channel.record_per_model();
+            ControlNoise {
+                channel,
+                sigma_in: p.map_or(f64::NAN, |p| p.noise_sigma * k),
+                std_error_in: p.map_or(f64::NAN, |p| p.noise_sigma_std_error * k),
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn noise(n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = crate::rng::Rng::new(seed);
+        (0..n).map(|_| rng.normal()).collect()
+    }
 
     /// White noise on a smooth signal: its σ comes back, within its own bound.
     #[test]
@@ -63,5 +103,31 @@ mod tests {
         let x: Vec<f64> = (0..20_000).map(|k| (k as f64 * 0.002).sin() * 3.0 + 0.01 * rng.normal()).collect();
         let (s, se) = noise_sigma_with_error(&x, 1, 16);
         assert!((s - 0.01).abs() < 4.0 * se && se < 5e-4, "{s} ± {se}");
+    }
+
+    #[test]
+    fn noise_is_read_off_a_smooth_signal() {
+        // A 0.01-sigma white noise on a 0.2 Hz, unit-amplitude swing and a step.
+        let dt = 0.01;
+        let e = noise(4000, 3);
+        let x: Vec<f64> = (0..4000)
+            .map(|k| {
+                let t = k as f64 * dt;
+                (0.4 * std::f64::consts::PI * t).sin() + if t > 20.0 { 0.5 } else { 0.0 } + 0.01 * e[k]
+            })
+            .collect();
+        let s = record_noise_sigma([x.as_slice()].into_iter(), 1);
+        assert!((s / 0.01 - 1.0).abs() < 0.1, "{s}");
+    }
+
+    #[test]
+    fn a_resampled_channel_is_read_at_its_own_rate() {
+        // 50 Hz samples put on a 100 Hz base by linear interpolation.
+        let e = noise(2001, 5);
+        let x: Vec<f64> =
+            (0..4000).map(|k| if k % 2 == 0 { e[k / 2] } else { 0.5 * (e[k / 2] + e[k / 2 + 1]) }).collect();
+        let s = record_noise_sigma([x.as_slice()].into_iter(), 2);
+        assert!((s - 1.0).abs() < 0.1, "{s}");
+        assert!(record_noise_sigma(std::iter::empty(), 1).is_nan());
     }
 }

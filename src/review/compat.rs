@@ -5,15 +5,15 @@
 use std::fmt::Write as _;
 
 use super::ReviewError;
-use crate::fit::compat::{CompatApplied, Estimate, LeverSource, Trace, describe_all};
+use crate::compat::{CompatApplied, Estimate, LeverSource, Trace, describe_all};
 use crate::record::channels::M_PER_FT;
 
 /// The figure of a correction's trace, relative to the run folder.
 pub fn plot_name(t: &Trace) -> String {
     let what = match t.correction {
-        crate::fit::compat::Correction::Scale { .. } => "scale",
-        crate::fit::compat::Correction::Delay { .. } => "delay",
-        crate::fit::compat::Correction::Bias { .. } => "bias",
+        crate::compat::Correction::Scale { .. } => "scale",
+        crate::compat::Correction::Delay { .. } => "delay",
+        crate::compat::Correction::Bias { .. } => "bias",
     };
     format!("plots/compat-{}-{what}.svg", t.correction.channel().name())
 }
@@ -38,7 +38,7 @@ pub fn compat_markdown(c: &CompatApplied) -> String {
          fit applies the significant scale factors and delays and estimates the biases itself.",
         check.segments,
         check.iterations,
-        crate::fit::compat::SIGNIFICANT_Z
+        crate::compat::SIGNIFICANT_Z
     );
     let _ = writeln!(s);
     if c.applied.is_empty() {

@@ -191,7 +191,7 @@ pub fn maneuver_svg_as(
 /// A data compatibility correction's figure: the output it shows in, measured
 /// (gray), reconstructed without the correction (orange, dashed) and with it
 /// (blue), against time from the segment's start.
-pub fn compat_svg(t: &crate::fit::compat::Trace) -> Result<String, ReviewError> {
+pub fn compat_svg(t: &crate::compat::Trace) -> Result<String, ReviewError> {
     let name = t.correction.describe();
     let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: format!("compat {name}"), detail: e.to_string() };
     let t0 = t.t_s.first().copied().unwrap_or(0.0);
@@ -249,10 +249,10 @@ pub fn compat_svg(t: &crate::fit::compat::Trace) -> Result<String, ReviewError> 
 /// The trade-off front as SVG: each point's hover price against its forward
 /// price (1 = that condition fitted alone), weighted-sum points joined in order,
 /// ε-constraint points hollow, the knee ringed, each labelled by its hover weight.
-pub fn front_svg(front: &crate::fit::pareto::Front) -> Result<String, ReviewError> {
+pub fn front_svg(front: &crate::study::pareto::Front) -> Result<String, ReviewError> {
     let err = |e: &dyn std::fmt::Display| ReviewError::Plot { path: "pareto front".into(), detail: e.to_string() };
     // (a point that cannot fly a condition has no place on the plane)
-    let flown = |p: &&crate::fit::pareto::ParetoPoint| p.price_hover.is_finite() && p.price_forward.is_finite();
+    let flown = |p: &&crate::study::pareto::ParetoPoint| p.price_hover.is_finite() && p.price_forward.is_finite();
     let pts: Vec<(f64, f64)> = front.points.iter().filter(flown).map(|p| (p.price_hover, p.price_forward)).collect();
     let xs: Vec<(f64, f64)> = pts.iter().map(|p| (0.0, p.0)).chain([(0.0, 1.0)]).collect();
     let ys: Vec<(f64, f64)> = pts.iter().map(|p| (0.0, p.1)).chain([(0.0, 1.0)]).collect();

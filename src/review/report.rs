@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use super::{ReviewError, RunDir, plot};
 use crate::fit::FitResult;
 use crate::fit::result::ManeuverResult;
-use crate::fit::schedule_search::ScheduleSearch;
+use crate::study::schedule_search::ScheduleSearch;
 use crate::text::sig;
 
 fn pct(v: f64) -> String {
@@ -583,7 +583,7 @@ pub fn search_markdown(search: &ScheduleSearch) -> String {
          one-set model refitted the same way; either statistic divided by the colored-residual variance ratio \
          of the added direction (k), p-value adjusted for the {} candidates tried (Holm). A candidate not \
          refitted shows its score test and the values one Gauss-Newton step from the one-set fit gives.",
-        crate::fit::schedule_search::SCREEN_P,
+        crate::study::schedule_search::SCREEN_P,
         search.candidates.len()
     );
     let _ = writeln!(s);
@@ -641,7 +641,7 @@ pub fn search_markdown(search: &ScheduleSearch) -> String {
 
 /// The search for the structure extension the data need (`fit
 /// --find-structure`): its candidates, best first, and its verdict.
-pub fn structure_markdown(search: &crate::fit::structure_search::StructureSearch) -> String {
+pub fn structure_markdown(search: &crate::study::structure_search::StructureSearch) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "## Structure candidates");
     let _ = writeln!(s);
@@ -767,7 +767,7 @@ pub fn write_report_with(
 /// `compat`, the data compatibility check's line, says it was corrected, when
 /// it was checked), its points (prices, Part 60 verdicts, coefficients) and the
 /// coefficients the conditions fight over.
-pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str, compat: Option<&str>) -> String {
+pub fn front_markdown(front: &crate::study::pareto::Front, record: &str, compat: Option<&str>) -> String {
     let fwd = &front.forward_name;
     let mut s = String::new();
     let _ = writeln!(s, "# Hover against {fwd}: the trade-off front of `{record}`");
@@ -868,7 +868,7 @@ pub fn front_markdown(front: &crate::fit::pareto::Front, record: &str, compat: O
 /// Write `pareto.md` and `pareto.svg` into the run folder (each atomically).
 pub fn write_front_report(
     dir: &RunDir,
-    front: &crate::fit::pareto::Front,
+    front: &crate::study::pareto::Front,
     record: &str,
     compat: Option<&str>,
 ) -> Result<PathBuf, ReviewError> {

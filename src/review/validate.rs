@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use super::{ReviewError, RunDir, plot};
-use crate::fit::validate::{Holdout, ManeuverValidation, THEIL_LIMIT, Validation};
+use crate::study::validate::{Holdout, ManeuverValidation, THEIL_LIMIT, Validation};
 
 /// The legends of a validation's model traces: the set with its nuisance
 /// parameters (initial conditions, biases, control offsets) at their start,

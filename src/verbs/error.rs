@@ -16,7 +16,7 @@ pub enum VerbError {
     #[error(transparent)]
     Fit(#[from] crate::fit::FitError),
     #[error(transparent)]
-    Compat(#[from] crate::fit::compat::CompatError),
+    Compat(#[from] crate::compat::CompatError),
     #[error(transparent)]
     Freq(#[from] crate::freq::sweep::FreqError),
     #[error(transparent)]

@@ -6,23 +6,24 @@
 use std::path::{Path, PathBuf};
 
 use crate::coeffs::{Coefficients, Extension, Provenance};
-use crate::fit::compat::CompatApplied;
+use crate::compat::CompatApplied;
 use crate::fit::frequency::{FrequencyFit, fit_frequency};
 use crate::fit::joint::Sweeps;
-use crate::fit::observe::FitObserver;
-use crate::fit::schedule_search::{CandidateKind, ScheduleSearch, Screening, find_schedule_with};
 use crate::fit::spec::{Domain, Method};
-use crate::fit::structure_search::{StructureSearch, find_structure};
-use crate::fit::validate::{Holdout, validate};
-use crate::fit::{FitResult, Outcome, Setup};
+use crate::fit::{FitResult, Setup};
 use crate::freq::analysis::analyse_record;
 use crate::io::write_atomic;
+use crate::lsq::Outcome;
+use crate::lsq::observe::FitObserver;
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Maneuver, Shape};
 use crate::review::freq_report::{write_both_review, write_fit_review};
 use crate::review::recording::{FitProgress, Recording, fit_layout, log_fit};
 use crate::review::report::write_report_with;
 use crate::review::validate::{holdout_markdown, write_holdout_plots};
+use crate::study::schedule_search::{CandidateKind, ScheduleSearch, Screening, find_schedule_with};
+use crate::study::structure_search::{StructureSearch, find_structure};
+use crate::study::validate::{Holdout, validate};
 
 use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat};
 

@@ -18,7 +18,7 @@ use std::path::PathBuf;
 
 pub use error::VerbError;
 
-use crate::fit::compat::CompatApplied;
+use crate::compat::CompatApplied;
 use crate::ingest::IngestOptions;
 use crate::record::FlightRecord;
 use crate::review::RunDir;
@@ -137,7 +137,7 @@ pub fn compat_checked(
     skip: bool,
     what: &str,
 ) -> Result<(FlightRecord, Option<CompatApplied>), VerbError> {
-    use crate::fit::compat::{CompatError, prepare};
+    use crate::compat::{CompatError, prepare};
     if skip {
         return Ok((record, None));
     }
@@ -152,7 +152,7 @@ pub fn compat_checked(
 /// one that cannot start says only why): its warnings, and the note that the
 /// accelerometers are taken at the c.g. (said with or without the check).
 pub fn say_compat(record: &FlightRecord, compat: Option<&CompatApplied>, say: Say) {
-    let note = crate::fit::compat::accelerometer_note(record);
+    let note = crate::compat::accelerometer_note(record);
     let warnings = compat.map_or(&[][..], |c| c.check.warnings.as_slice());
     if let Some(n) = note.as_ref().filter(|n| !warnings.contains(n)) {
         say(Said::Note(format!("{}: {n}", record.source)));

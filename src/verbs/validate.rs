@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use crate::coeffs::{Coefficients, Provenance};
 use crate::fit::spec::FitSpec;
-use crate::fit::validate::{Validation, set_at_loading, validate};
 use crate::review::recording::{Recording, VALIDATION_WORDS, fit_layout_as, log_fit_as};
 use crate::review::validate::{TRACE_NAMES, summary_markdown, write_validation_report};
+use crate::study::validate::{Validation, set_at_loading, validate};
 
 use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat, stem};
 
@@ -88,7 +88,7 @@ pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
     for w in &detection.warnings {
         say(Said::Warning(w.clone()));
     }
-    let vspec = crate::fit::validate::validation_spec(&spec);
+    let vspec = crate::study::validate::validation_spec(&spec);
     if crate::fit::select(&detection.maneuvers, &vspec).is_empty() {
         return Err(crate::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
     }

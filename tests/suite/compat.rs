@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use uh1h_fit::coeffs::Coefficients;
-use uh1h_fit::fit::compat::{self, ChannelEstimate, Compat, CompatError, Correction, Estimate, Status};
+use uh1h_fit::compat::{self, ChannelEstimate, Compat, CompatError, Correction, Estimate, Status};
 use uh1h_fit::fit::{self, FitResult};
 use uh1h_fit::ingest::{self, Format};
 use uh1h_fit::record::FlightRecord;

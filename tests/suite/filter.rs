@@ -4,7 +4,8 @@
 
 use super::common::{flightdata, num, run_cli as run};
 
-use uh1h_fit::fit::{Estimator, LeastSquaresProblem};
+use uh1h_fit::fit::Estimator;
+use uh1h_fit::lsq::LeastSquaresProblem;
 use uh1h_fit::turbulence::{Dryden, Level};
 
 fn truth() -> uh1h_fit::coeffs::Coefficients {

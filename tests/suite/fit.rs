@@ -371,7 +371,7 @@ fn the_starting_lag_states_follow_the_models_own_lags() {
 #[test]
 fn variational_sensitivities_match_central_differences_on_every_column_kind() {
     use uh1h_fit::fit::OutputErrorProblem;
-    use uh1h_fit::fit::jacobian::Difference;
+    use uh1h_fit::lsq::jacobian::Difference;
 
     let path = root("flightdata/sample-flight.mcap");
     let r = ingest::read_file(&path, &Default::default()).unwrap();
@@ -396,10 +396,10 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
 /// passes: a maneuver no free parameter moves flies none.
 #[test]
 fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
-    use uh1h_fit::fit::LeastSquaresProblem;
     use uh1h_fit::fit::OutputErrorProblem;
-    use uh1h_fit::fit::jacobian::Difference;
     use uh1h_fit::fit::params::ParamKind;
+    use uh1h_fit::lsq::LeastSquaresProblem;
+    use uh1h_fit::lsq::jacobian::Difference;
 
     let path = root("flightdata/sample-flight.mcap");
     let r = ingest::read_file(&path, &Default::default()).unwrap();
@@ -445,8 +445,8 @@ fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
 /// (noise-weighted), and every column kind seen.
 fn check_columns(
     problem: &uh1h_fit::fit::OutputErrorProblem,
-    variational: &uh1h_fit::fit::jacobian::BlockJacobian,
-    central: &uh1h_fit::fit::jacobian::BlockJacobian,
+    variational: &uh1h_fit::lsq::jacobian::BlockJacobian,
+    central: &uh1h_fit::lsq::jacobian::BlockJacobian,
     tol: f64,
     what: &str,
 ) {
@@ -509,7 +509,7 @@ fn a_record_without_air_data_trims_at_the_nominal_airspeed_and_fits() {
     for m in d.maneuvers.iter().filter(|m| !m.condition.is_hover()) {
         assert!((m.airspeed_ft_s - 60.0 * FT_S_PER_KT).abs() < 1e-9, "{}: {}", m.name, m.airspeed_ft_s);
     }
-    let c = uh1h_fit::fit::compat::check(&r).unwrap();
+    let c = uh1h_fit::compat::check(&r).unwrap();
     assert!(c.corrections(false).is_empty(), "{:?}", c.corrections(false));
     assert!(c.warnings.iter().any(|w| w.contains("no airspeed")), "{:?}", c.warnings);
     let res = run(&r, &d.maneuvers, &start(&r), &FitSpec::default_spec().unwrap());

@@ -31,7 +31,7 @@ fn fit_flown(opts: &SynthOptions, method: Option<&str>) -> FitResult {
     let s = generate(&truth(), &plan(), opts).unwrap();
     let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
     let r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
-    let (r, _) = fit::compat::prepare(r).unwrap();
+    let (r, _) = uh1h_fit::compat::prepare(r).unwrap();
     let setup = fit::setup(&r, None, None, None, None).unwrap();
     let spec = match method {
         None => setup.spec,

@@ -26,7 +26,7 @@ fn start(r: &FlightRecord) -> Coefficients {
 }
 
 /// A fit of two 60 kt steps and two hover steps, three coefficients: quick.
-fn small_fit(r: &FlightRecord, observers: Vec<Box<dyn fit::observe::FitObserver>>) -> FitResult {
+fn small_fit(r: &FlightRecord, observers: Vec<Box<dyn uh1h_fit::lsq::observe::FitObserver>>) -> FitResult {
     let spec = small_spec();
     let res = fit::run(r, &detect(r), &start(r), &spec, observers).unwrap();
     assert!(res.converged(), "{}", res.termination());

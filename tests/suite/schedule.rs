@@ -19,12 +19,12 @@ use std::path::Path;
 use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::coeffs::{Coefficients, Schedule};
 use uh1h_fit::fit::conditions::DISAGREE_P;
-use uh1h_fit::fit::schedule_search::{REQUIRED_P, ScheduleSearch, Screening, find_schedule, find_schedule_with};
 use uh1h_fit::fit::{self, FitResult, FitSpec};
 use uh1h_fit::ingest::{self, Format};
 use uh1h_fit::record::FlightRecord;
 use uh1h_fit::record::export::to_mcap;
 use uh1h_fit::record::maneuver::{self, Maneuver};
+use uh1h_fit::study::schedule_search::{REQUIRED_P, ScheduleSearch, Screening, find_schedule, find_schedule_with};
 use uh1h_fit::synth::{Plan, SynthOptions, generate};
 
 const HOVER_T4: f64 = 14.9;
@@ -200,7 +200,7 @@ fn one_truth_for_both_conditions_needs_no_schedule() {
 #[test]
 fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model() {
     let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
-    let front = uh1h_fit::fit::pareto::front(&r, &m, &start(&r), &spec(), 5, |_| {}).unwrap();
+    let front = uh1h_fit::study::pareto::front(&r, &m, &start(&r), &spec(), 5, |_| {}).unwrap();
     assert!(front.points.len() >= 5);
     for p in &front.points {
         assert!(p.converged, "w = {}: {}", p.weight_hover, p.termination);
@@ -217,7 +217,8 @@ fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model(
     }
     let contested = front.contested();
     assert_eq!(contested.first().map(|c| c.0.as_str()), Some("tail_rotor.T4"), "{contested:?}");
-    let t4 = |p: &uh1h_fit::fit::pareto::ParetoPoint| p.coefficients.iter().find(|c| c.0 == "tail_rotor.T4").unwrap().1;
+    let t4 =
+        |p: &uh1h_fit::study::pareto::ParetoPoint| p.coefficients.iter().find(|c| c.0 == "tail_rotor.T4").unwrap().1;
     assert!((t4(first) - SIXTY_T4).abs() < 0.2 && (t4(last) - HOVER_T4).abs() < 0.2, "{} .. {}", t4(first), t4(last));
     // The JSON the command prints.
     let v = front.to_json();

@@ -26,7 +26,7 @@ pub enum BenchError {
     #[error(transparent)]
     Review(#[from] uh1h_fit::review::ReviewError),
     #[error(transparent)]
-    Compat(#[from] uh1h_fit::fit::compat::CompatError),
+    Compat(#[from] uh1h_fit::compat::CompatError),
     #[error("{0}")]
     Setup(String),
 }
@@ -333,8 +333,9 @@ pub fn fit_figures(
     spec: &uh1h_fit::fit::FitSpec,
     base: &Coefficients,
     quick: bool,
-) -> Result<(Vec<Figure>, uh1h_fit::fit::profile::Profile, f64, f64), BenchError> {
-    use uh1h_fit::fit::{Difference, OutputErrorProblem};
+) -> Result<(Vec<Figure>, uh1h_fit::lsq::profile::Profile, f64, f64), BenchError> {
+    use uh1h_fit::fit::OutputErrorProblem;
+    use uh1h_fit::lsq::Difference;
     let maneuvers = uh1h_fit::record::maneuver::detect(record);
     let selected: Vec<_> = uh1h_fit::fit::select(&maneuvers, spec).into_iter().cloned().collect();
     if selected.is_empty() {
@@ -395,8 +396,8 @@ pub fn fit_figures(
     for _ in 0..runs {
         let start = Instant::now();
         // The data compatibility check first, as `fit` runs it.
-        let watch = uh1h_fit::fit::profile::Stopwatch::start(0);
-        let (checked, compat) = uh1h_fit::fit::compat::prepare(record.clone())?;
+        let watch = uh1h_fit::lsq::profile::Stopwatch::start(0);
+        let (checked, compat) = uh1h_fit::compat::prepare(record.clone())?;
         let check_span = watch.stop(0);
         check_label = format!(
             "data compatibility check ({} segments, {} iterations, {threads} threads)",
@@ -404,9 +405,9 @@ pub fn fit_figures(
         );
         let record = &checked;
         let mut res = uh1h_fit::fit::run(record, &maneuvers, base, spec, Vec::new())?;
-        res.profile.phases.insert(0, uh1h_fit::fit::profile::Phase::of("data compatibility", check_span));
+        res.profile.phases.insert(0, uh1h_fit::lsq::profile::Phase::of("data compatibility", check_span));
         // The review as `uh1h-fit FILE` writes it: the report and the recording.
-        let watch = uh1h_fit::fit::profile::Stopwatch::start(0);
+        let watch = uh1h_fit::lsq::profile::Stopwatch::start(0);
         let run_dir = uh1h_fit::review::RunDir::new(&dir, "bench")?;
         let outputs: Vec<_> = spec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
         let layout =
@@ -482,7 +483,7 @@ pub fn fit_figures(
 /// with instrument errors is otherwise fitted as no user would fit it).
 pub fn read_checked(path: &std::path::Path) -> anyhow::Result<uh1h_fit::record::FlightRecord> {
     let record = uh1h_fit::ingest::read_file(path, &uh1h_fit::ingest::IngestOptions::default())?;
-    Ok(uh1h_fit::fit::compat::prepare(record)?.0)
+    Ok(uh1h_fit::compat::prepare(record)?.0)
 }
 
 /// The filter-error method on `record`: one plain simulation of its longest

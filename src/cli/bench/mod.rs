@@ -170,8 +170,14 @@ impl BenchCommand {
             let (record, setup, _, plain_s) = plain_fit(&self.fit_record)?;
             figures.push(Figure::once("plain fit of the fit record (the front's reference)", plain_s, None));
             let start = Instant::now();
-            let front =
-                uh1h_fit::fit::pareto::front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, 9, |_| {})?;
+            let front = uh1h_fit::study::pareto::front(
+                &record,
+                &setup.detection.maneuvers,
+                &setup.base,
+                &setup.spec,
+                9,
+                |_| {},
+            )?;
             let s = start.elapsed().as_secs_f64();
             let converged = front.points.iter().filter(|p| p.converged).count();
             // (an end whose coefficients cannot fly the other condition is not a fit)
@@ -196,7 +202,7 @@ impl BenchCommand {
             let (record, setup, fit, plain_s) = plain_fit(&self.fit_record)?;
             let maneuvers = &setup.detection.maneuvers;
             let start = Instant::now();
-            let search = uh1h_fit::fit::structure_search::find_structure(
+            let search = uh1h_fit::study::structure_search::find_structure(
                 &record,
                 maneuvers,
                 &setup.spec,
@@ -220,19 +226,19 @@ impl BenchCommand {
             let maneuvers = &setup.detection.maneuvers;
             let start = Instant::now();
             let search =
-                uh1h_fit::fit::schedule_search::find_schedule(&record, maneuvers, &setup.spec, &fit, |_, _, _| {})?;
+                uh1h_fit::study::schedule_search::find_schedule(&record, maneuvers, &setup.spec, &fit, |_, _, _| {})?;
             let search_s = start.elapsed().as_secs_f64();
             let required = search.required().map_or("none".to_string(), |c| c.name.clone());
             let refitted = search.candidates.iter().filter(|c| c.refitted).count();
             // The same search refitting every candidate, as it did before the
             // score test screened them: its time, and whether it agrees.
             let start = Instant::now();
-            let all = uh1h_fit::fit::schedule_search::find_schedule_with(
+            let all = uh1h_fit::study::schedule_search::find_schedule_with(
                 &record,
                 maneuvers,
                 &setup.spec,
                 &fit,
-                uh1h_fit::fit::schedule_search::Screening::RefitAll,
+                uh1h_fit::study::schedule_search::Screening::RefitAll,
                 |_, _, _| {},
             )?;
             let all_s = start.elapsed().as_secs_f64();
@@ -441,7 +447,7 @@ const INPUT_NOISE_SHARE_TARGET: f64 = 0.25;
 
 /// The phases of one default fit: wall and CPU time, simulations and parallel
 /// efficiency, and each phase's share of the wall time.
-fn print_profile(p: &uh1h_fit::fit::profile::Profile) {
+fn print_profile(p: &uh1h_fit::lsq::profile::Profile) {
     let wall = p.wall_s();
     println!(
         "  default fit by phase ({} threads; {} simulations, {:.2} s wall, {:.2} s CPU, parallel efficiency {:.0}%):",

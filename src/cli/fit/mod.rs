@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use uh1h_fit::fit::observe::{FitObserver, Log, Progress};
+use uh1h_fit::lsq::observe::{FitObserver, Log, Progress};
 use uh1h_fit::record::maneuver::Shape;
 use uh1h_fit::verbs::Said;
 use uh1h_fit::verbs::fit::{FitRequest, Fitted};

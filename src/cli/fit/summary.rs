@@ -4,9 +4,9 @@
 use std::path::Path;
 
 use uh1h_fit::fit::FitResult;
-use uh1h_fit::fit::schedule_search::{CandidateKind, REQUIRED_P, ScheduleSearch};
-use uh1h_fit::fit::structure_search::StructureSearch;
-use uh1h_fit::fit::validate::Holdout;
+use uh1h_fit::study::schedule_search::{CandidateKind, REQUIRED_P, ScheduleSearch};
+use uh1h_fit::study::structure_search::StructureSearch;
+use uh1h_fit::study::validate::Holdout;
 use uh1h_fit::text::sig;
 
 /// The schedule search's table, best first, and its verdict.
@@ -16,7 +16,7 @@ pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
         "schedule candidates (each screened by the score test at the one-set fit; refitted from it where the test \
          reaches p < {} and could beat the best refit; likelihood ratio corrected for colored residuals, p-value \
          adjusted for the {} candidates tried):",
-        uh1h_fit::fit::schedule_search::SCREEN_P,
+        uh1h_fit::study::schedule_search::SCREEN_P,
         search.candidates.len()
     );
     println!(

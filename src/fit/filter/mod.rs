@@ -77,14 +77,14 @@ pub use relax::{INNER_ITERATIONS, ITERATION_FACTOR, Relaxed, TOL_DET_R, relax};
 use crate::dynamics::sim::Trajectory;
 use crate::fit::error::FitError;
 use crate::fit::estimator::{Estimator, Iterated};
-use crate::fit::jacobian::{BlockJacobian, Difference};
-use crate::fit::noise::NoiseModel;
-use crate::fit::observe::FitObserver;
 use crate::fit::params::ParamKind;
 use crate::fit::problem::{OutputErrorProblem, Predictions};
-use crate::fit::solver::LeastSquaresProblem;
 use crate::fit::spec::FitSpec;
 use crate::fit::summary::{FilterSummary, Intensity, MethodSummary};
+use crate::lsq::jacobian::{BlockJacobian, Difference};
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::observe::FitObserver;
+use crate::lsq::solver::LeastSquaresProblem;
 
 impl Estimator for FilterErrorProblem {
     fn output_error(&self) -> &OutputErrorProblem {

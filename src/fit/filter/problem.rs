@@ -11,11 +11,11 @@ use crate::dynamics::filter_variational::{FilteredFlight, fly_filtered};
 use crate::dynamics::gust_filter::{Gain, steady_gain};
 use crate::dynamics::trim::TrimResult;
 use crate::fit::error::FitError;
-use crate::fit::jacobian::{BlockJacobian, Difference};
 use crate::fit::params::ParamKind;
 use crate::fit::problem::{OutputErrorProblem, PredictionCache, Predictions};
-use crate::fit::solver::LeastSquaresProblem;
 use crate::fit::spec::{SensitivityMethod, Weights};
+use crate::lsq::jacobian::{BlockJacobian, Difference};
+use crate::lsq::solver::LeastSquaresProblem;
 use crate::model::Uh1h;
 use crate::turbulence::{Dryden, Level};
 

@@ -7,12 +7,12 @@ use nalgebra::DVector;
 
 use super::problem::FilterErrorProblem;
 use crate::fit::error::FitError;
-use crate::fit::jacobian::BlockJacobian;
-use crate::fit::noise::NoiseModel;
 use crate::fit::params::ParamKind;
-use crate::fit::profile::Profile;
-use crate::fit::solve::solve_with_profile;
-use crate::fit::solver::{BoundedLm, LeastSquaresProblem, Outcome};
+use crate::lsq::jacobian::BlockJacobian;
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::profile::Profile;
+use crate::lsq::solve::solve_with_profile;
+use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
 
 /// Gauss-Newton iterations between two estimates of R (measured on the light
 /// turbulence record: 2 creep along the R-F valley for 60 iterations, 1 longer
@@ -118,7 +118,8 @@ pub fn relax(problem: &FilterErrorProblem, theta0: &DVector<f64>, max_iterations
             solver = solver.with_jacobian(j, theta.clone());
         }
         let steps = INNER_ITERATIONS.min(max_iterations - iterations);
-        let (t, inner, it, j) = solve_with_profile(problem, solver, &theta, steps, &mut profile)?;
+        let solved = solve_with_profile(problem, solver, &theta, steps, &mut profile)?;
+        let (t, inner, it, j) = (solved.theta, solved.outcome, solved.iterations, solved.carried);
         theta = t;
         carried = j;
         iterations += it.max(1);

@@ -17,8 +17,8 @@ use crate::dynamics::filter_variational::{FilteredColumn, FilteredFlight, filter
 use crate::dynamics::gust_filter::Gain;
 use crate::dynamics::variational::{Column, InputChange};
 use crate::fit::error::FitError;
-use crate::fit::jacobian::{BlockJacobian, Difference, JacBlock};
 use crate::fit::params::ParamKind;
+use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock};
 use crate::model::Uh1h;
 use crate::state::N_STATES;
 

@@ -23,7 +23,7 @@
 //!                         # in the statistics); the filter-error method's
 //!                         # through its filter, alike
 //! domain = "time"         # "frequency": match the model's responses to the
-//!                         # record's sweeps (cost J; see crate::freq::fit; the
+//!                         # record's sweeps (cost J; see `crate::fit::frequency`; the
 //!                         # free coefficients, bounds and ties are used, the
 //!                         # time-domain options are not); "both": one fit of
 //!                         # the time histories and the sweeps' responses

@@ -34,7 +34,11 @@ pub fn front_layout(coefficients: &[String]) -> Layout {
 
 /// A front into its recording: each point's prices and coefficients on the
 /// [`FRONT_POINT`] timeline, and the table as a text document.
-pub fn log_front(rec: &RecordingStream, front: &crate::fit::pareto::Front, table_md: &str) -> Result<(), ReviewError> {
+pub fn log_front(
+    rec: &RecordingStream,
+    front: &crate::study::pareto::Front,
+    table_md: &str,
+) -> Result<(), ReviewError> {
     rec.reset_time();
     series_style(rec, "/front/price/hover", "hover", BASELINE_RGB, 2.0)?;
     series_style(rec, &format!("/front/price/{}", front.forward_name), &front.forward_name, FITTED_RGB, 2.0)?;

@@ -31,15 +31,15 @@
 
 use nalgebra::DVector;
 
-use super::error::FitError;
-use super::jacobian::{BlockJacobian, Difference};
-use super::noise::NoiseModel;
-use super::params::ParamKind;
-use super::problem::OutputErrorProblem;
-use super::result::FitResult;
-use super::solver::{BoundedLm, LeastSquaresProblem, Outcome};
-use super::spec::FitSpec;
 use crate::coeffs::Coefficients;
+use crate::fit::error::FitError;
+use crate::fit::params::ParamKind;
+use crate::fit::problem::OutputErrorProblem;
+use crate::fit::result::FitResult;
+use crate::fit::spec::FitSpec;
+use crate::lsq::jacobian::{BlockJacobian, Difference};
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
 
@@ -323,7 +323,7 @@ fn solve(
         // before a step is given up.
         solver.tol.max_lambda_increases = 10;
     }
-    super::solve::solve_with(problem, solver, theta, max_iters)
+    crate::lsq::solve::solve_with(problem, solver, theta, max_iters)
 }
 
 /// [`solve`], restarted (with the damping reset) while a restart still lowers
@@ -471,7 +471,7 @@ fn unflown_point(
             }
         }
         for (oi, ch) in traded.inner.outputs.iter().enumerate() {
-            for c in super::result::channel_fit(md, oi, *ch, &y[oi]).part60 {
+            for c in crate::fit::result::channel_fit(md, oi, *ch, &y[oi]).part60 {
                 p60.1 += 1;
                 p60.0 += usize::from(c.pass);
             }
@@ -485,7 +485,7 @@ fn unflown_point(
         epsilon: None,
         price_hover,
         price_forward,
-        coefficients: super::run::coefficient_values(&traded.inner.params, theta),
+        coefficients: crate::fit::run::coefficient_values(&traded.inner.params, theta),
         part60_hover,
         part60_forward,
         converged: false,
@@ -503,7 +503,7 @@ pub fn forward_conditions(
     maneuvers: &[Maneuver],
     spec: &FitSpec,
 ) -> Result<Vec<Condition>, FitError> {
-    let selected = super::run::select(maneuvers, spec);
+    let selected = crate::fit::run::select(maneuvers, spec);
     let mut forward: Vec<Condition> =
         selected.iter().filter(|m| m.condition.is_forward()).map(|m| m.condition).collect();
     forward.sort();
@@ -540,14 +540,14 @@ pub fn front(
             ),
         });
     }
-    let selected: Vec<Maneuver> = super::run::select(maneuvers, spec).into_iter().cloned().collect();
+    let selected: Vec<Maneuver> = crate::fit::run::select(maneuvers, spec).into_iter().cloned().collect();
     let forward = forward_conditions(record, maneuvers, spec)?;
     let names = |cs: &[Condition], sep: &str| cs.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(sep);
     let alone = |conditions: Vec<Condition>, what: &str, progress: &mut dyn FnMut(&str)| {
         progress(what);
         let mut s = spec.clone();
         s.maneuvers.conditions = conditions;
-        super::run::run(record, &selected, base, &s, Vec::new())
+        crate::fit::run::run(record, &selected, base, &s, Vec::new())
     };
     let hover = alone(vec![Condition::Hover], "hover alone", &mut progress)?;
     let fwd = alone(forward.clone(), &format!("{} alone", names(&forward, "+")), &mut progress)?;
@@ -555,7 +555,7 @@ pub fn front(
     let dropped_by = |r: &FitResult| -> Vec<String> {
         r.parameters
             .iter()
-            .filter(|p| p.status == super::result::ParamStatus::InsensitiveFixed)
+            .filter(|p| p.status == crate::fit::result::ParamStatus::InsensitiveFixed)
             .map(|p| p.label.clone())
             .collect()
     };
@@ -582,7 +582,7 @@ pub fn front(
         for (mi, md) in traded.inner.maneuvers.iter().enumerate() {
             let g = usize::from(!md.maneuver.condition.is_hover());
             for (oi, ch) in traded.inner.outputs.iter().enumerate() {
-                for c in super::result::channel_fit(md, oi, *ch, &y[mi][oi]).part60 {
+                for c in crate::fit::result::channel_fit(md, oi, *ch, &y[mi][oi]).part60 {
                     p60[g].1 += 1;
                     p60[g].0 += usize::from(c.pass);
                 }
@@ -593,7 +593,7 @@ pub fn front(
             epsilon: eps,
             price_hover: traded.price(0, &r),
             price_forward: traded.price(1, &r),
-            coefficients: super::run::coefficient_values(&traded.inner.params, theta),
+            coefficients: crate::fit::run::coefficient_values(&traded.inner.params, theta),
             part60_hover: p60[0],
             part60_forward: p60[1],
             converged: outcome.converged(),

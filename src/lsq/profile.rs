@@ -1,7 +1,7 @@
 //! Where a fit's time goes: wall and CPU time and simulations by phase, and the
 //! parallel efficiency (CPU time over threads × wall time) of each.
 //!
-//! The phases are those of [`super::run`]: the screening before the fit (what
+//! The phases are the caller's; a fit's are the screening before the fit (what
 //! the record can see), the iterations, split into sensitivities, steps (the
 //! trial simulations of the line search), normal equations and noise update,
 //! the statistics after the fit, and the outputs (predictions and trajectories

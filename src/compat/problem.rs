@@ -14,9 +14,9 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::kinematics::{self, H, Kin, KinInputs, PHI, PSI, THETA, U, V, W};
-use crate::fit::error::FitError;
-use crate::fit::jacobian::{BlockJacobian, Difference, JacBlock};
-use crate::fit::solver::LeastSquaresProblem;
+use crate::lsq::error::SolveError;
+use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock};
+use crate::lsq::solver::LeastSquaresProblem;
 use crate::record::FlightRecord;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 
@@ -709,8 +709,18 @@ impl<'a> CompatProblem<'a> {
     }
 }
 
+/// Why the check's solve failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompatFailure {
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+    #[error("the kinematics left every physical value (a record with no steady segment?)")]
+    Unphysical,
+}
+
 impl LeastSquaresProblem for CompatProblem<'_> {
-    type Error = FitError;
+    type Error = CompatFailure;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
         let p = &self.params;
@@ -728,7 +738,7 @@ impl LeastSquaresProblem for CompatProblem<'_> {
         self.params.iter().map(|p| p.kind.is_sensor()).collect()
     }
 
-    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, FitError> {
+    fn residuals(&self, theta: &DVector<f64>) -> Result<DVector<f64>, CompatFailure> {
         let parts: Vec<Vec<(usize, Vec<f64>)>> =
             (0..self.segments.len()).into_par_iter().map(|si| self.segment_residuals(theta, si)).collect();
         let mut r = DVector::zeros(self.n_rows);
@@ -736,17 +746,14 @@ impl LeastSquaresProblem for CompatProblem<'_> {
             r.rows_mut(first, v.len()).copy_from_slice(&v);
         }
         if r.iter().any(|v| !v.is_finite()) {
-            return Err(FitError::Refused {
-                what: "the data compatibility check".into(),
-                detail: "the kinematics left every physical value (a record with no steady segment?)".into(),
-            });
+            return Err(CompatFailure::Unphysical);
         }
         Ok(r)
     }
 
     /// Finite differences per segment, in parallel: a sensor error moves every
     /// segment, an initial state its own.
-    fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, FitError> {
+    fn sensitivities(&self, theta: &DVector<f64>, difference: Difference) -> Result<BlockJacobian, CompatFailure> {
         let blocks: Vec<JacBlock> = (0..self.segments.len())
             .into_par_iter()
             .map(|si| {

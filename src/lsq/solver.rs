@@ -481,7 +481,7 @@ mod tests {
     use nalgebra::{DMatrix, DVector};
 
     use super::*;
-    use crate::fit::jacobian::JacBlock;
+    use crate::lsq::jacobian::JacBlock;
 
     /// A problem given by its residual function and its residual Jacobian.
     struct Analytic {

@@ -6,7 +6,7 @@
 //! (dy/dθ) of the fit's parameters and of the added ones, and each channel's
 //! maximum-likelihood weight w_c² = 1/σ̂_c² (the mean squared residual), the
 //! Gauss-Newton model of the concentrated negative log-likelihood
-//! ([`super::significance`]) gives the statistic
+//! ([`crate::lsq::significance`]) gives the statistic
 //!
 //! `LM = gᵀ M⁻¹ g − g_Nᵀ M_NN⁻¹ g_N`,  g = JᵀW²r, M = JᵀW²J,
 //!
@@ -43,15 +43,15 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::error::FitError;
-use super::jacobian::{BlockJacobian, spd_inverse};
-use super::noise::NoiseModel;
-use super::problem::OutputErrorProblem;
-use super::result::Likelihood;
-use super::significance::LikelihoodRatio;
-use super::spec::FitSpec;
-use super::stats;
 use crate::coeffs::Coefficients;
+use crate::fit::error::FitError;
+use crate::fit::problem::OutputErrorProblem;
+use crate::fit::result::Likelihood;
+use crate::fit::spec::FitSpec;
+use crate::fit::stats;
+use crate::lsq::jacobian::{BlockJacobian, spd_inverse};
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::significance::LikelihoodRatio;
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
 
@@ -123,8 +123,8 @@ impl ScoreTest {
     /// sandwich and Cramér-Rao standard errors, as a fit reports them.
     pub fn combination(&self, terms: &[(usize, f64)]) -> (f64, f64) {
         let change: f64 = terms.iter().map(|&(i, x)| x * self.step[i]).sum();
-        let var = super::significance::quad_form(&self.covariance, terms);
-        let var_cr = super::significance::quad_form(&self.covariance_cr, terms);
+        let var = crate::lsq::significance::quad_form(&self.covariance, terms);
+        let var_cr = crate::lsq::significance::quad_form(&self.covariance_cr, terms);
         (change, var.max(var_cr).max(0.0).sqrt())
     }
 }
@@ -143,10 +143,10 @@ impl ScoreBase {
         warm: &[(String, f64)],
         extensions: &[String],
     ) -> Result<ScoreBase, FitError> {
-        let selected: Vec<Maneuver> = super::run::select(maneuvers, spec).into_iter().cloned().collect();
+        let selected: Vec<Maneuver> = crate::fit::run::select(maneuvers, spec).into_iter().cloned().collect();
         let base = spec.structured_start(base)?;
         let mut problem = OutputErrorProblem::new(record, &selected, base, spec)?;
-        super::run::apply_warm(&mut problem, warm);
+        crate::fit::run::apply_warm(&mut problem, warm);
         let theta = problem.initial();
         let r = problem.residuals(&theta)?;
         let jac = problem.jacobian(&theta)?;
@@ -168,7 +168,7 @@ impl ScoreBase {
         let parts = condition_kt
             .iter()
             .map(|&kt| {
-                let at = |blk: &super::jacobian::JacBlock| problem.maneuvers[blk.maneuver].condition_kt() == kt;
+                let at = |blk: &crate::lsq::jacobian::JacBlock| problem.maneuvers[blk.maneuver].condition_kt() == kt;
                 let (h, g) = jac.normal_equations_of(&w, &r, at, false);
                 Part { h, g }
             })
@@ -178,7 +178,7 @@ impl ScoreBase {
         let m_nn = DMatrix::from_fn(null.len(), null.len(), |a, c| h[(null[a], null[c])]);
         let g_n = DVector::from_fn(null.len(), |a, _| g[null[a]]);
         let null_gain = g_n.dot(&(spd_inverse(&m_nn) * &g_n));
-        let likelihood = super::run::likelihood_of(&problem, &r);
+        let likelihood = crate::fit::run::likelihood_of(&problem, &r);
         Ok(ScoreBase { problem, theta, r, jac, null, w, h, g, prior_meat, condition_kt, parts, null_gain, likelihood })
     }
 
@@ -259,14 +259,15 @@ impl ScoreBase {
                 r[blk.first_row + i] -= d;
             }
         }
-        let promised = super::run::likelihood_of(&self.problem, &r);
+        let promised = crate::fit::run::likelihood_of(&self.problem, &r);
         // Their meat, each condition's maneuvers apart (the meat is a sum over
         // maneuvers), and the sandwich.
         let meats: Vec<DMatrix<f64>> = self
             .condition_kt
             .iter()
             .map(|&kt| {
-                let at = |blk: &super::jacobian::JacBlock| self.problem.maneuvers[blk.maneuver].condition_kt() == kt;
+                let at =
+                    |blk: &crate::lsq::jacobian::JacBlock| self.problem.maneuvers[blk.maneuver].condition_kt() == kt;
                 symmetric(stats::colored_meat_where(&self.problem, &self.jac, &self.w, std::slice::from_ref(&r), at))
             })
             .collect();

@@ -16,15 +16,15 @@
 
 use serde::Serialize;
 
-use super::error::FitError;
-use super::observe::FitObserver;
-use super::result::FitResult;
-use super::run::run;
-use super::spec::{Domain, FitSpec, ManeuverSelection, Method};
-use super::stats::Whiteness;
 use crate::coeffs::Coefficients;
 use crate::coeffs::loading::{moved_loading, with_loading};
 use crate::coeffs::provenance::Provenance;
+use crate::fit::error::FitError;
+use crate::fit::result::FitResult;
+use crate::fit::run::run;
+use crate::fit::spec::{Domain, FitSpec, ManeuverSelection, Method};
+use crate::fit::stats::Whiteness;
+use crate::lsq::observe::FitObserver;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::record::maneuver::{Condition, Maneuver, Shape, defining_output};
@@ -49,7 +49,7 @@ pub struct ManeuverValidation {
     /// RMS error of the primary output, record units.
     pub rms: f64,
     /// That RMS error over the output's sensor noise as the record shows it
-    /// ([`super::noise::record_noise_sigma`]): about 1 where the set explains
+    /// ([`crate::record::noise::record_noise_sigma`]): about 1 where the set explains
     /// the flight to the noise; NaN where the record shows no noise.
     pub rms_over_noise: f64,
     /// The Part 60 checks that apply (steps only): passed, of.
@@ -216,8 +216,8 @@ pub fn validate(
     // coefficients, before any offset is estimated) fails with what failed;
     // the others are flown.  (A set fitted to hover alone may hold a
     // forward-flight term where 60 kt has no trim.)
-    let selected: Vec<Maneuver> = super::run::select(maneuvers, &vspec).into_iter().cloned().collect();
-    let probe = super::problem::OutputErrorProblem::new(record, &selected, set.clone(), &vspec)?;
+    let selected: Vec<Maneuver> = crate::fit::run::select(maneuvers, &vspec).into_iter().cloned().collect();
+    let probe = crate::fit::problem::OutputErrorProblem::new(record, &selected, set.clone(), &vspec)?;
     let theta0 = probe.initial();
     let mut unflown: Vec<(usize, String)> = Vec::new();
     let mut first_failure = None;
@@ -272,7 +272,7 @@ pub fn validate(
                     let rate = p.map_or(0.0, |p| p.rate_hz);
                     let stride = if rate > 0.0 { ((1.0 / record.dt_s) / rate).round().max(1.0) as usize } else { 1 };
                     let pieces = flown.maneuvers.iter().map(|m| m.trace.measured[oi].as_slice());
-                    super::noise::record_noise_sigma(pieces, stride)
+                    crate::record::noise::record_noise_sigma(pieces, stride)
                 }
             };
             // (a signal with no noise to speak of, rounded or simulated, has
@@ -364,7 +364,7 @@ impl Holdout {
     /// The holdout of `fit` (made without the `shape` maneuvers) by their
     /// `validation`.
     pub fn of(fit: &FitResult, shape: Shape, validation: Validation) -> Self {
-        let primary: Vec<&super::result::ChannelMetrics> = fit
+        let primary: Vec<&crate::fit::result::ChannelMetrics> = fit
             .maneuvers
             .iter()
             .filter_map(|m| m.channels.iter().find(|c| c.channel == defining_output(m.maneuver.axis)))

@@ -16,7 +16,7 @@
 //! *require* the best candidate when its adjusted p-value is below
 //! [`super::schedule_search::REQUIRED_P`], its BIC falls, and it lowers some
 //! condition's residual variance by more than
-//! [`super::conditions::MATERIAL_SAVING`].  With held-out maneuvers
+//! [`crate::fit::conditions::MATERIAL_SAVING`].  With held-out maneuvers
 //! (`--holdout SHAPE`), each candidate's fitted set is validated on them
 //! beside its test: an extension that fits the record better but flies the
 //! held-out maneuvers worse is overfitting, and is said to be.
@@ -25,12 +25,12 @@
 //! its bound (a mixture of χ² laws would halve the p-value); the ranking is not
 //! affected.
 
-use super::error::FitError;
-use super::result::{FitResult, ParamStatus};
 use super::schedule_search::REQUIRED_P;
-use super::significance::{LikelihoodRatio, holm_adjusted, quad_form};
-use super::spec::FitSpec;
 use crate::coeffs::Extension;
+use crate::fit::error::FitError;
+use crate::fit::result::{FitResult, ParamStatus};
+use crate::fit::spec::FitSpec;
+use crate::lsq::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
 
@@ -82,7 +82,7 @@ impl StructureCandidate {
         self.has_estimate
             && self.p_adjusted < REQUIRED_P
             && self.test.is_some_and(|t| t.delta_bic < 0.0)
-            && self.largest_fall() > super::conditions::MATERIAL_SAVING
+            && self.largest_fall() > crate::fit::conditions::MATERIAL_SAVING
     }
 
     /// The parameters as a line says them: `tau_flap_s 0.0812 ± 0.0021`.
@@ -236,7 +236,7 @@ pub fn find_structure(
         }
     };
     progress(0, 0, "the fit's structure, refitted");
-    let null = super::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
+    let null = crate::fit::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
     let nll0 = null.likelihood.nll;
     let null_slack = if null.converged() {
         0.0
@@ -272,7 +272,7 @@ pub fn find_structure(
             fit: None,
             error: Some(message),
         };
-        let res = match super::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
+        let res = match crate::fit::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(err) => {
@@ -325,7 +325,7 @@ pub fn find_structure(
             holdout_theil: holdout,
             termination: res.termination().to_string(),
             converged: res.converged(),
-            has_estimate: res.outcome != super::solver::Outcome::Diverged,
+            has_estimate: res.outcome != crate::lsq::solver::Outcome::Diverged,
             fit: Some(Box::new(res)),
             error: None,
         });

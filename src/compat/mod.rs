@@ -46,14 +46,15 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
 use self::kinematics::Kin;
-use self::problem::{CompatParam, CompatProblem, FORCES, RATES, Segment};
-use super::error::FitError;
-use super::jacobian::{Difference, spd_inverse};
-use super::noise::{NoiseModel, record_noise_sigma};
-use super::solve::solve_with;
-use super::solver::{BoundedLm, LeastSquaresProblem, Outcome};
+use self::problem::{CompatFailure, CompatParam, CompatProblem, FORCES, RATES, Segment};
+use crate::lsq::colored::bartlett_smoothed;
+use crate::lsq::jacobian::{Difference, spd_inverse};
+use crate::lsq::noise::NoiseModel;
+use crate::lsq::solve::solve_with;
+use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
 use crate::record::FlightRecord;
 use crate::record::channels::{Channel, M_PER_FT};
+use crate::record::noise::record_noise_sigma;
 
 /// A correction is significant beyond this many standard errors from nominal.
 pub const SIGNIFICANT_Z: f64 = 4.0;
@@ -316,7 +317,7 @@ pub enum CompatError {
     Solver {
         record: String,
         #[source]
-        source: Box<FitError>,
+        source: Box<CompatFailure>,
     },
 }
 
@@ -614,7 +615,7 @@ fn check_with(record: &FlightRecord, compare_airspeed: bool) -> Result<Compat, C
     if !signs.is_empty() {
         return Ok(empty(warnings, signs, problem.segments.len()));
     }
-    let err = |source: FitError| CompatError::Solver { record: record.source.clone(), source: Box::new(source) };
+    let err = |source: CompatFailure| CompatError::Solver { record: record.source.clone(), source: Box::new(source) };
     let theta0 = problem.initial();
     // The weights of the screening: each output's noise as the record shows it.
     let sigma: Vec<f64> = problem
@@ -790,7 +791,7 @@ fn unestimated_channels(record: &FlightRecord, status: Status) -> Vec<ChannelEst
 /// segment.
 fn colored_meat(
     problem: &CompatProblem<'_>,
-    j: &super::jacobian::BlockJacobian,
+    j: &crate::lsq::jacobian::BlockJacobian,
     w: &DVector<f64>,
     r: &DVector<f64>,
 ) -> DMatrix<f64> {
@@ -810,7 +811,7 @@ fn colored_meat(
                 g[k * nc + c] += blk.j[(local, c)] * wr;
             }
         }
-        let h = super::stats::bartlett_smoothed(&g, len, nc, len.saturating_sub(1));
+        let h = bartlett_smoothed(&g, len, nc, len.saturating_sub(1));
         // Σ_k g(k) h(k)ᵀ, as one product
         let block = DMatrix::from_row_slice(len, nc, &g).transpose() * DMatrix::from_row_slice(len, nc, &h);
         for a in 0..nc {

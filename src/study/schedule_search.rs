@@ -19,20 +19,20 @@
 //! [`SCORE_MARGIN`] times their corrected score statistic: only the best
 //! candidate can be required).  The refitted candidates are ranked
 //! by the likelihood-ratio test against the one-set model refitted the same way
-//! from the same point ([`super::significance`], corrected for colored
+//! from the same point ([`crate::lsq::significance`], corrected for colored
 //! residuals); the others keep their score test, and its one-step values.  The
 //! chi-squared p-values are adjusted for the number of candidates tried (Holm),
 //! beside the change of BIC.  The data
 //! *require* the best candidate when its adjusted p-value is below
 //! [`REQUIRED_P`], its BIC falls, and it lowers some condition's residual
-//! variance by more than [`super::conditions::MATERIAL_SAVING`].
+//! variance by more than [`crate::fit::conditions::MATERIAL_SAVING`].
 
-use super::error::FitError;
-use super::result::{FitResult, ParamStatus};
 use super::score::{Column, ScoreBase, ScoreTest};
-use super::significance::{LikelihoodRatio, holm_adjusted, quad_form};
-use super::spec::FitSpec;
 use crate::coeffs::schedule::fmt_kt;
+use crate::fit::error::FitError;
+use crate::fit::result::{FitResult, ParamStatus};
+use crate::fit::spec::FitSpec;
+use crate::lsq::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
 
@@ -145,7 +145,7 @@ impl Candidate {
         self.converged
             && self.p_adjusted < REQUIRED_P
             && self.test.is_some_and(|t| t.delta_bic < 0.0)
-            && self.largest_fall() > super::conditions::MATERIAL_SAVING
+            && self.largest_fall() > crate::fit::conditions::MATERIAL_SAVING
     }
 }
 
@@ -260,7 +260,7 @@ pub fn find_schedule_with(
     // point: the test compares like with like, whatever the last few digits of
     // the joint fit's convergence (its noise weights settle slowly).
     progress(0, 0, "the one-set model, refitted");
-    let null = super::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
+    let null = crate::fit::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
     let nll0 = null.likelihood.nll;
 
     let mut plans: Vec<(String, CandidateKind, FitSpec)> = Vec::new();
@@ -280,7 +280,7 @@ pub fn find_schedule_with(
             continue;
         }
         let mut s = fit_spec.clone();
-        s.free.push(super::spec::Free { name: sw.to_string(), min: 0.0, max: 1.0, prior: None });
+        s.free.push(crate::fit::spec::Free { name: sw.to_string(), min: 0.0, max: 1.0, prior: None });
         s.text.push_str(&format!("\n[[free]]\nname = \"{sw}\"\nmin = 0.0\nmax = 1.0\n"));
         plans.push((sw.to_string(), CandidateKind::Switch, s));
     }
@@ -296,7 +296,7 @@ pub fn find_schedule_with(
         .collect();
     let mut score_spec = fit_spec.clone();
     for sw in &switches {
-        score_spec.free.push(super::spec::Free { name: sw.clone(), min: 0.0, max: 1.0, prior: None });
+        score_spec.free.push(crate::fit::spec::Free { name: sw.clone(), min: 0.0, max: 1.0, prior: None });
     }
     // (a problem the score test cannot be taken on leaves every candidate to its
     // refit; so does an estimator other than output error: the test is taken on
@@ -387,7 +387,7 @@ pub fn find_schedule_with(
             fit: None,
             error: Some(e),
         };
-        let res = match super::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
+        let res = match crate::fit::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(e) => {
@@ -560,7 +560,7 @@ fn ranks_before(a: &LikelihoodRatio, b: &LikelihoodRatio) -> bool {
 /// [`SCORE_MARGIN`] times its corrected score statistic.
 fn could_beat(score: &LikelihoodRatio, best: &LikelihoodRatio) -> bool {
     let optimistic = SCORE_MARGIN * score.corrected;
-    let p = super::significance::chi2_sf(optimistic, score.dof);
+    let p = crate::lsq::significance::chi2_sf(optimistic, score.dof);
     p < best.p_value || (p == best.p_value && optimistic > best.corrected)
 }
 
