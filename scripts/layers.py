@@ -256,7 +256,7 @@ def parse_layers():
     for line in (SRC / "lib.rs").read_text().splitlines():
         m = re.match(r"//!\s*(\d+)\.\s+(.*)", line)
         if m:
-            for name in re.findall(r"\[`([a-z_]+)`\]", m.group(2)):
+            for name in re.findall(r"\[`([a-z0-9_]+)`\]", m.group(2)):
                 layers[name] = int(m.group(1))
     return layers
 

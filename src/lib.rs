@@ -12,21 +12,26 @@
 //! 2. [`coeffs`], [`lsq`]: coefficient sets, the aircraft's loading, a fit's
 //!    provenance; the least-squares engine (bounded Levenberg-Marquardt over
 //!    block sensitivities, the noise weights, tests of significance);
-//! 3. [`model`]: the TM-73254 force-and-moment model;
+//! 3. [`model`], [`system`]: the TM-73254 force-and-moment model; the model
+//!    interface, what an estimator needs of any model (its dynamics, its
+//!    parameter sets, its trim and where its flights start);
 //! 4. [`record`]: channels, flight records, maneuvers, writing records;
 //! 5. [`turbulence`]: the Dryden field and its generator;
-//! 6. [`dynamics`], [`compat`]: integration, simulation, trim, linearisation,
-//!    the gust filter, a maneuver prepared for flying; the data compatibility
-//!    check, from the record's kinematics alone;
-//! 7. [`ingest`]: reading records; [`synth`]: the synthetic flight test;
-//! 8. [`freq`]: frequency responses of sampled signals and of a record's sweeps;
-//! 9. [`fit`]: the estimators (output error, filter error, both domains,
-//!    frequency domain) and one fit's statistics and result;
-//! 10. [`study`]: analyses made of many fits (the score test, the schedule and
+//! 6. [`dynamics`], [`compat`]: integration, simulation and the variational
+//!    sensitivities of any model, linearisation, the gust filter, the UH-1H's
+//!    trim, a maneuver prepared for flying; the data compatibility check, from
+//!    the record's kinematics alone;
+//! 7. [`tm73254`]: the TM-73254 UH-1H as the estimators see it (its
+//!    dynamics, its coefficient sets, its trim, its lags' history);
+//! 8. [`ingest`]: reading records; [`synth`]: the synthetic flight test;
+//! 9. [`freq`]: frequency responses of sampled signals and of a record's sweeps;
+//! 10. [`fit`]: the estimators (output error, filter error, both domains,
+//!     frequency domain) and one fit's statistics and result;
+//! 11. [`study`]: analyses made of many fits (the score test, the schedule and
 //!     structure searches, the trade-off front, the proof of match);
-//! 11. [`review`], [`acceptance`]: recordings and reports; known-good sets;
-//! 12. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
-//! 13. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
+//! 12. [`review`], [`acceptance`]: recordings and reports; known-good sets;
+//! 13. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
+//! 14. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
 //!     calls, from a request to what was found and written: what the CLI and
 //!     the Python package share.
 //!
@@ -71,8 +76,12 @@ pub mod state;
 pub mod study;
 /// The synthetic flight-test generator.
 pub mod synth;
+/// The model interface: what an estimator needs of a model.
+pub mod system;
 /// Numbers as tables and summaries print them.
 pub mod text;
+/// The TM-73254 UH-1H as the estimators identify it.
+pub mod tm73254;
 /// Atmospheric turbulence: the Dryden field and its generator.
 pub mod turbulence;
 /// The verbs as library calls, shared by the CLI and the Python package.

@@ -16,11 +16,12 @@ use super::table::{
     AcceptOptions, Acceptance, AcceptanceError, AcceptedValue, CheckRow, GoldenRef, Kind, coefficients_sha256,
 };
 use crate::coeffs::Coefficients;
-use crate::dynamics::sim::{SimOptions, Step, StepInputs, simulate};
+use crate::dynamics::sim::{SimOptions, Step, StepInputs};
 use crate::dynamics::trim::{TrimRequest, TrimResult, trim};
 use crate::model::Uh1h;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::state::Axis;
+use crate::tm73254::{simulate_from_trim, state_from};
 
 /// 60 kt, ft/s.
 const SIXTY_KT_FT_S: f64 = 60.0 * FT_S_PER_KT;
@@ -109,7 +110,7 @@ fn values_now(set_path: &Path, set: &Coefficients) -> Result<Vec<ValueNow>, Acce
                 half(1),
             ));
             if axis == Axis::Collective {
-                let dw = traj.states.last().map(|x| x.w_ft_s).unwrap_or(f64::NAN) - t.state.w_ft_s;
+                let dw = traj.states.last().map(|x| state_from(x).w_ft_s).unwrap_or(f64::NAN) - t.state.w_ft_s;
                 v.push((format!("{cond} collective step dw at 2 s"), "ft/s".into(), dw, COLLECTIVE_DW_2S[ci], half(1)));
             }
         }
@@ -139,9 +140,9 @@ fn step_from(
     seconds: f64,
 ) -> Result<crate::dynamics::sim::Trajectory, AcceptanceError> {
     let inputs = StepInputs::hold(t.controls).with_step(Step { axis, amount_in, t_s: step_at_s });
-    let opts = SimOptions { env: t.environment, ..SimOptions::default() };
+    let opts = SimOptions::default();
     let n = (seconds / opts.dt_s).round() as usize;
-    simulate(model, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, n, &opts)
+    simulate_from_trim(model, t, &inputs, 0.0, n, &opts)
         .map_err(|e| flight(set_path, format!(" ({} step)", axis.name()), e))
 }
 

@@ -131,7 +131,8 @@ fn fly(set_path: &Path, set: &Coefficients, r: &RecordRef, golden_rate_hz: f64) 
     if flown.is_empty() {
         return Ok(Flown { metrics: BTreeMap::new(), golden: empty_golden(), missing, extra });
     }
-    let problem = OutputErrorProblem::new(&record, &flown, set.clone(), &spec).map_err(fail)?;
+    let model = crate::tm73254::Tm73254::for_record(&record);
+    let problem = OutputErrorProblem::new(&record, &flown, model, set.clone(), &spec).map_err(fail)?;
     let mut theta = problem.initial();
     for (k, p) in problem.params.iter().enumerate() {
         if p.kind.is_coefficient() {

@@ -379,7 +379,8 @@ fn fit_job(manifest: &Manifest, job: &Job) -> Result<(crate::fit::FitResult, ser
         "density_altitude_ft": m.density_altitude_ft,
         "detection_warnings": detection.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
     });
-    let mut res = crate::fit::run(&record, &detection.maneuvers, &base, &spec, Vec::new())?;
+    let model = crate::tm73254::Tm73254::for_record(&record);
+    let mut res = crate::fit::run(&record, &detection.maneuvers, &model, &base, &spec, Vec::new())?;
     res.compat = Some(compat);
     Ok((res, meta))
 }

@@ -62,7 +62,8 @@ impl ParetoCommand {
         let run_dir = self.review.run_dir(&format!("{stem}-pareto"))?;
         let quiet = self.json;
         uh1h_fit::verbs::say_compat(&record, compat.as_ref(), &mut |said| eprintln!("{}", said.line()));
-        let f = front(&record, &setup.detection.maneuvers, &setup.base, &setup.spec, self.points, |what| {
+        let model = uh1h_fit::tm73254::Tm73254::for_record(&record);
+        let f = front(&record, &setup.detection.maneuvers, &model, &setup.base, &setup.spec, self.points, |what| {
             if !quiet {
                 eprintln!("  front: {what}");
             }

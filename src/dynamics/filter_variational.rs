@@ -35,36 +35,28 @@
 //! much as 15 filtered predictions, where differences fly one per column (the
 //! check: the unit test against central differences of [`fly_filtered`]).
 
-use nalgebra::{DMatrix, SMatrix};
+use nalgebra::DMatrix;
 
-use super::gust_filter::{Gain, N_GUST, gust_mix};
-use super::integrate::Method;
-use super::linearize::state_step;
-use super::sim::{InputSource, SampledInputs, SimError, check_state, outputs};
-use super::variational::{
-    CONTROL_STEP_IN, Column, FEED, FEED_EXT, FORWARD_STEP_FRACTION, InputChange, NF, NF_EXT, Propagator, mul_small,
-};
-use crate::model::{Environment, Uh1h};
-use crate::record::channels::Outputs;
-use crate::state::{Controls, N_STATES, State, StateDot, StateId};
+use super::gust_filter::Gain;
+use super::integrate::{Method, Stages};
+use super::sim::{InputSource, SampledInputs, SimError, check_state};
+use super::variational::{Column, Differencer, InputChange, Propagator, add_product, mul_small};
+use crate::system::{Dynamics, Rows};
 
 /// A maneuver's filtered flight: the model, its filter, where it starts, what
 /// it is flown through and what it is corrected by.
-#[derive(Clone, Copy)]
-pub struct FilteredFlight<'a> {
-    pub model: &'a Uh1h,
+pub struct FilteredFlight<'a, D: ?Sized> {
+    pub model: &'a D,
     pub gain: &'a Gain,
-    pub x0: &'a State,
-    /// The inflow at the start (the solver's first hint).
-    pub lambda0: f64,
+    pub x0: &'a [f64],
+    /// The model's hint at the start.
+    pub hint0: f64,
     pub inputs: &'a SampledInputs,
-    /// The environment, its gust replaced by the shaping states'.
-    pub env: Environment,
     pub t0_s: f64,
     pub dt_s: f64,
     /// Samples.
     pub n: usize,
-    /// The outputs fitted, as indices into an [`Outputs`] row; per output its
+    /// The outputs fitted, as indices into the model's outputs; per output its
     /// measured values, which samples are measured, and its bias.
     pub chosen: &'a [usize],
     pub measured: &'a [Vec<f64>],
@@ -72,126 +64,201 @@ pub struct FilteredFlight<'a> {
     pub bias: &'a [f64],
 }
 
-/// One sample of the filtered flight, as the sensitivities need it.
-struct Sample {
-    t_s: f64,
-    /// The predicted state, where the outputs are evaluated (with the inflow
-    /// hint it was evaluated from and the gust of the predicted shaping states).
-    at: Point,
-    /// The innovations (zero where not measured).
-    nu: Vec<f64>,
-    /// The middle of the step to the next sample (the last sample's is its
-    /// own point): the mean of the corrected state it starts from and the next
-    /// predicted one, with the gust of the corrected shaping states, held over
-    /// the step.
-    mid: Point,
+impl<D: ?Sized> Clone for FilteredFlight<'_, D> {
+    fn clone(&self) -> Self {
+        *self
+    }
 }
 
-/// Where the model is evaluated: state, controls, inflow hint, gust, and
-/// the model's derivative and outputs there.
+impl<D: ?Sized> Copy for FilteredFlight<'_, D> {}
+
+/// Points of the filtered flight where the model is evaluated: state,
+/// inputs, hint, disturbances, and the model's derivative and outputs there,
+/// one row per sample.
+struct Points {
+    x: Rows,
+    u: Rows,
+    hint: Vec<f64>,
+    gust: Rows,
+    xdot: Rows,
+    out: Rows,
+}
+
+impl Points {
+    fn new(ns: usize, nu: usize, nd: usize, ny: usize, n: usize) -> Self {
+        Self {
+            x: Rows::with_capacity(ns, n),
+            u: Rows::with_capacity(nu, n),
+            hint: Vec::with_capacity(n),
+            gust: Rows::with_capacity(nd, n),
+            xdot: Rows::with_capacity(ns, n),
+            out: Rows::with_capacity(ny, n),
+        }
+    }
+
+    fn push(&mut self, p: &Point) {
+        self.x.push(p.x);
+        self.u.push(p.u);
+        self.hint.push(p.hint);
+        self.gust.push(p.gust);
+        self.xdot.push(p.xdot);
+        self.out.push(p.out);
+    }
+
+    /// Overwrite the last point.
+    fn set_last(&mut self, p: &Point) {
+        let k = self.hint.len() - 1;
+        self.x.row_mut(k).copy_from_slice(p.x);
+        self.u.row_mut(k).copy_from_slice(p.u);
+        self.hint[k] = p.hint;
+        self.gust.row_mut(k).copy_from_slice(p.gust);
+        self.xdot.row_mut(k).copy_from_slice(p.xdot);
+        self.out.row_mut(k).copy_from_slice(p.out);
+    }
+
+    fn at(&self, k: usize) -> Point<'_> {
+        Point {
+            x: self.x.row(k),
+            u: self.u.row(k),
+            hint: self.hint[k],
+            gust: self.gust.row(k),
+            xdot: self.xdot.row(k),
+            out: self.out.row(k),
+        }
+    }
+}
+
+/// The samples of the filtered flight, as the sensitivities need them: at each
+/// its time, the predicted state (where the outputs are evaluated, with the
+/// hint it was evaluated from and the gust of the predicted shaping states),
+/// the innovations (zero where not measured), and the middle of the step to
+/// the next sample (the last sample's is its own point): the mean of the
+/// corrected state it starts from and the next predicted one, with the gust of
+/// the corrected shaping states, held over the step.
+struct Kept {
+    t_s: Vec<f64>,
+    at: Points,
+    nu: Rows,
+    mid: Points,
+}
+
+/// Where the model is evaluated: state, inputs, hint, disturbances, and the
+/// model's derivative and outputs there.
 #[derive(Clone, Copy)]
-struct Point {
-    x: State,
-    u: Controls,
+struct Point<'a> {
+    x: &'a [f64],
+    u: &'a [f64],
     hint: f64,
-    gust: [f64; 3],
-    xdot: [f64; N_STATES],
-    out: Outputs,
+    gust: &'a [f64],
+    xdot: &'a [f64],
+    out: &'a [f64],
 }
 
 /// The filtered (one-step) predictions of the chosen outputs, `[output][sample]`.
-pub fn fly_filtered(f: &FilteredFlight) -> Result<Vec<Vec<f64>>, SimError> {
+pub fn fly_filtered<D: Dynamics + ?Sized>(f: &FilteredFlight<D>) -> Result<Vec<Vec<f64>>, SimError> {
     fly(f, None)
+}
+
+/// The disturbances of the shaping states `s`, by the mix `mix`
+/// (disturbances × shaping states, row major), into `out`.
+fn gust_of(mix: &[f64], s: &[f64], out: &mut [f64]) {
+    let n = s.len();
+    for (g, o) in out.iter_mut().enumerate() {
+        *o = (0..n).map(|j| mix[g * n + j] * s[j]).sum();
+    }
 }
 
 /// [`fly_filtered`], keeping the samples in `keep`.
 // (a sample's index is its time, and indexes every output's series)
 #[allow(clippy::needless_range_loop)]
-fn fly(f: &FilteredFlight, mut keep: Option<&mut Vec<Sample>>) -> Result<Vec<Vec<f64>>, SimError> {
+fn fly<D: Dynamics + ?Sized>(f: &FilteredFlight<D>, mut keep: Option<&mut Kept>) -> Result<Vec<Vec<f64>>, SimError> {
     let (model, gain) = (f.model, f.gain);
+    let sig = model.signals();
+    let (n_states, n_in, n_y) = (sig.states.len(), sig.inputs.len(), sig.outputs.len());
     let n_out = f.chosen.len();
-    let mut x = *f.x0;
+    let n_gust = gain.shaping.n;
+    let nd = gain.shaping.states.len();
+    let mix = gain.shaping.mix();
+    let mut x = f.x0.to_vec();
     let mut y = vec![vec![0.0; f.n]; n_out];
-    let mut env = f.env;
-    let mix = gust_mix();
-    let gust_of =
-        |s: &[f64; N_GUST]| -> [f64; 3] { std::array::from_fn(|g| (0..N_GUST).map(|j| mix[g][j] * s[j]).sum()) };
-    let mut shaping = [0.0f64; N_GUST];
-    let mut hint = f.lambda0;
+    let mut shaping = vec![0.0f64; n_gust];
+    let mut gust = vec![0.0; nd];
+    let mut hint = f.hint0;
     let mut nu = vec![0.0; n_out];
+    let (mut u, mut us) = (vec![0.0; n_in], vec![0.0; n_in]);
+    let (mut xdot, mut out) = (vec![0.0; n_states], vec![0.0; n_y]);
+    let mut stages = Stages::new(n_states);
+    let (mut corrected, mut xm, mut um) = (vec![0.0; n_states], vec![0.0; n_states], vec![0.0; n_in]);
+    let (mut xdot_m, mut out_m) = (vec![0.0; n_states], vec![0.0; n_y]);
+    let mut prev = vec![0.0; n_gust];
+    let model_err = |t_s: f64| move |source| SimError::Model { t_s, source };
     for k in 0..f.n {
         let tk = f.t0_s + k as f64 * f.dt_s;
-        let u = f.inputs.controls_at(tk);
-        env.gust_body_ft_s = gust_of(&shaping);
+        f.inputs.inputs_at(tk, &mut u);
+        gust_of(&mix, &shaping, &mut gust);
         let hint_k = hint;
-        let e = model.evaluate(&x, &u, &env, hint).map_err(|source| SimError::Model { t_s: tk, source })?;
-        hint = e.main_rotor.lambda;
-        let out = outputs(&x, &e);
+        hint = model.evaluate(&x, &u, &gust, hint, &mut xdot, &mut out).map_err(model_err(tk))?;
         for o in 0..n_out {
             y[o][k] = out[f.chosen[o]] + f.bias[o];
             nu[o] = if f.is_measured[o][k] { f.measured[o][k] - y[o][k] } else { 0.0 };
         }
         if let Some(keep) = keep.as_deref_mut() {
-            let at = Point { x, u, hint: hint_k, gust: env.gust_body_ft_s, xdot: e.xdot.to_array(), out };
-            keep.push(Sample { t_s: tk, at, nu: nu.clone(), mid: at });
+            let at = Point { x: &x, u: &u, hint: hint_k, gust: &gust, xdot: &xdot, out: &out };
+            keep.t_s.push(tk);
+            keep.at.push(&at);
+            keep.nu.push(&nu);
+            // The last sample's middle is its own point; the step below overwrites it.
+            keep.mid.push(&at);
         }
         if k + 1 == f.n {
             break;
         }
         // The correction.
-        for (i, s) in gain.states.iter().enumerate() {
+        for (i, &s) in gain.states.iter().enumerate() {
             let d: f64 = (0..n_out).map(|o| gain.k[(i, o)] * nu[o]).sum();
-            x[*s] += d;
+            x[s] += d;
         }
         for (s, v) in shaping.iter_mut().enumerate() {
             *v += (0..n_out).map(|o| gain.k[(gain.states.len() + s, o)] * nu[o]).sum::<f64>();
         }
-        env.gust_body_ft_s = gust_of(&shaping);
-        let e1 = model.evaluate(&x, &u, &env, hint).map_err(|source| SimError::Model { t_s: tk, source })?;
-        let corrected = x;
-        let mut deriv = |ts: f64, xs: &State| -> Result<StateDot, SimError> {
-            let (xdot, lambda) = model
-                .derivatives(xs, &f.inputs.controls_at(ts), &env, hint)
-                .map_err(|source| SimError::Model { t_s: ts, source })?;
-            hint = lambda;
-            Ok(xdot)
+        gust_of(&mix, &shaping, &mut gust);
+        model.evaluate(&x, &u, &gust, hint, &mut xdot, &mut out).map_err(model_err(tk))?;
+        corrected.copy_from_slice(&x);
+        let mut deriv = |ts: f64, xs: &[f64], d: &mut [f64]| -> Result<(), SimError> {
+            f.inputs.inputs_at(ts, &mut us);
+            hint = model.derivative(xs, &us, &gust, hint, d).map_err(model_err(ts))?;
+            Ok(())
         };
-        x = Method::Rk4.advance(&e1.xdot, &mut deriv, tk, &x, f.dt_s)?;
-        check_state(&x, tk + f.dt_s)?;
-        if let Some(last) = keep.as_deref_mut().and_then(|k| k.last_mut()) {
+        Method::Rk4.advance_slices(&xdot, &mut deriv, tk, &mut x, f.dt_s, &mut stages)?;
+        check_state(model, &x, tk + f.dt_s)?;
+        if let Some(keep) = keep.as_deref_mut() {
             // The step's middle: between the corrected state and the next
-            // predicted one, the controls half a step on, the gust held.
-            let (a, b) = (corrected.to_array(), x.to_array());
-            let xm = State::from_array(&std::array::from_fn(|i| 0.5 * (a[i] + b[i])));
+            // predicted one, the inputs half a step on, the gust held.
+            for ((m, a), b) in xm.iter_mut().zip(&corrected).zip(&x) {
+                *m = 0.5 * (a + b);
+            }
             let t_mid = tk + 0.5 * f.dt_s;
-            let um = f.inputs.controls_at(t_mid);
-            let em = model.evaluate(&xm, &um, &env, hint).map_err(|source| SimError::Model { t_s: t_mid, source })?;
-            last.mid = Point {
-                x: xm,
-                u: um,
-                hint,
-                gust: env.gust_body_ft_s,
-                xdot: em.xdot.to_array(),
-                out: outputs(&xm, &em),
-            };
+            f.inputs.inputs_at(t_mid, &mut um);
+            model.evaluate(&xm, &um, &gust, hint, &mut xdot_m, &mut out_m).map_err(model_err(t_mid))?;
+            keep.mid.set_last(&Point { x: &xm, u: &um, hint, gust: &gust, xdot: &xdot_m, out: &out_m });
         }
-        let prev = shaping;
+        prev.copy_from_slice(&shaping);
         for (r, v) in shaping.iter_mut().enumerate() {
-            *v = (0..N_GUST).map(|s| gain.gust_phi[(r, s)] * prev[s]).sum();
+            *v = (0..n_gust).map(|s| gain.gust_phi[(r, s)] * prev[s]).sum();
         }
     }
     Ok(y)
 }
 
 /// One parameter's column of a filtered flight's sensitivities.
-pub struct FilteredColumn<'a> {
+pub struct FilteredColumn<'a, D: ?Sized> {
     /// Its effect on the open-loop flight: the initial state, the flown
-    /// controls, the model ([`Column`]).
-    pub column: Column<'a>,
+    /// inputs, the model ([`Column`]).
+    pub column: Column<'a, D>,
     /// A bias: the output (index into the flight's chosen outputs) it adds to.
     pub bias: Option<usize>,
-    /// ∂K/∂θ, (the gain's states + [`N_GUST`]) × outputs, where the parameter
-    /// moves the gain.
+    /// ∂K/∂θ, (the gain's states + its shaping states) × outputs, where the
+    /// parameter moves the gain.
     pub gain: Option<DMatrix<f64>>,
 }
 
@@ -216,11 +283,11 @@ impl FilteredSensitivities {
 
 /// The filtered flight `f` and the sensitivities of its predictions to each of
 /// `columns` (see the module's doc).
-pub fn filtered_sensitivities(
-    f: &FilteredFlight,
-    columns: &[FilteredColumn],
+pub fn filtered_sensitivities<D: Dynamics + ?Sized>(
+    f: &FilteredFlight<D>,
+    columns: &[FilteredColumn<D>],
 ) -> Result<FilteredSensitivities, SimError> {
-    if f.model.input_delay_s != [0.0; 4] {
+    if f.model.input_delay_s().is_some_and(|d| d.iter().any(|v| *v != 0.0)) {
         return Err(SimError::Setup(
             "the filtered variational pass flies input delays in the sampled inputs, not the model".into(),
         ));
@@ -231,16 +298,16 @@ pub fn filtered_sensitivities(
     if let Some(c) = columns.iter().find(|c| !(c.column.eps != 0.0 && c.column.eps.is_finite())) {
         return Err(SimError::Setup(format!("sensitivity column with step {}", c.column.eps)));
     }
-    if f.model.has_rotor_states() { pass::<NF_EXT>(&FEED_EXT, f, columns) } else { pass::<NF>(&FEED, f, columns) }
+    pass(f.model.propagated(), f, columns)
 }
 
 /// The model's Jacobians and the coefficients' forcing at one sample, column-major.
-struct Local<const N: usize> {
-    a: SMatrix<f64, N, N>,
-    b: SMatrix<f64, N, 4>,
-    /// ∂f/∂gust (N × 3).
+struct Local {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// ∂f/∂w (N × disturbances).
     bg: Vec<f64>,
-    /// ∂g/∂x, ∂g/∂u, ∂g/∂gust of the chosen outputs (outputs × N, × 4, × 3).
+    /// ∂g/∂x, ∂g/∂u, ∂g/∂w of the chosen outputs (outputs × N, × inputs, × disturbances).
     c: Vec<f64>,
     d: Vec<f64>,
     dg: Vec<f64>,
@@ -250,90 +317,69 @@ struct Local<const N: usize> {
 }
 
 /// The coefficient columns' models: (upper, lower, step).
-type ColumnModels<'a> = Vec<(&'a Uh1h, Option<&'a Uh1h>, f64)>;
+type ColumnModels<'a, D> = Vec<(&'a D, Option<&'a D>, f64)>;
 
-/// The Jacobians at sample `s` by forward differences (the steps of
-/// [`super::variational`]; the gust's a hundredth of u's), and the coefficient
-/// columns' forcing from their models.
-fn local_at<const N: usize>(
-    feed: &[usize; N],
-    model: &Uh1h,
+/// The Jacobians at point `s` by forward differences (the steps of
+/// [`super::variational`]), and the coefficient columns' forcing from their
+/// models.
+fn local_at<D: Dynamics + ?Sized>(
+    diff: &mut Differencer<D>,
     s: &Point,
     t_s: f64,
-    env: &Environment,
-    chosen: &[usize],
-    models: &ColumnModels,
-) -> Result<Local<N>, SimError> {
-    let no = chosen.len();
-    let env = Environment { gust_body_ft_s: s.gust, ..*env };
+    models: &ColumnModels<D>,
+    l: &mut Local,
+) -> Result<(), SimError> {
+    let (n, no) = (diff.feed.len(), diff.chosen.len());
+    let (nu, nd) = (s.u.len(), s.gust.len());
     let err = |source| SimError::Model { t_s, source };
-    let eval = |m: &Uh1h, x: &State, u: &Controls, env: &Environment| -> Result<([f64; N_STATES], Outputs), SimError> {
-        let e = m.evaluate(x, u, env, s.hint).map_err(err)?;
-        Ok((e.xdot.to_array(), outputs(x, &e)))
-    };
-    let mut a = SMatrix::<f64, N, N>::zeros();
-    let mut b = SMatrix::<f64, N, 4>::zeros();
-    let mut bg = vec![0.0; N * 3];
-    let mut c = vec![0.0; no * N];
-    let mut d = vec![0.0; no * 4];
-    let mut dg = vec![0.0; no * 3];
-    let fill = |m: &mut [f64], g: &mut [f64], j: usize, p: &([f64; N_STATES], Outputs), h: f64| {
-        for (ir, &i) in feed.iter().enumerate() {
-            m[j * N + ir] = (p.0[i] - s.xdot[i]) / h;
-        }
-        for (oi, &o) in chosen.iter().enumerate() {
-            g[j * no + oi] = (p.1[o] - s.out[o]) / h;
-        }
-    };
-    let base = s.x.to_array();
-    for (jr, &j) in feed.iter().enumerate() {
-        let h = FORWARD_STEP_FRACTION * state_step(StateId::ALL[j]);
-        let mut plus = base;
-        plus[j] += h;
-        let p = eval(model, &State::from_array(&plus), &s.u, &env)?;
-        fill(a.as_mut_slice(), &mut c, jr, &p, h);
-    }
-    for k in 0..4 {
-        let mut plus = s.u.to_array();
-        plus[k] += CONTROL_STEP_IN;
-        let p = eval(model, &s.x, &Controls::from_array(plus), &env)?;
-        fill(b.as_mut_slice(), &mut d, k, &p, CONTROL_STEP_IN);
-    }
-    let hg = FORWARD_STEP_FRACTION * state_step(StateId::U);
-    for g in 0..3 {
-        let mut e = env;
-        e.gust_body_ft_s[g] += hg;
-        let p = eval(model, &s.x, &s.u, &e)?;
-        fill(&mut bg, &mut dg, g, &p, hg);
-    }
-    let nm = models.len();
-    let mut f_theta = vec![0.0; N * nm];
-    let mut g_theta = vec![0.0; no * nm];
-    for (j, (upper, lower, eps)) in models.iter().enumerate() {
-        let p = eval(upper, &s.x, &s.u, &env)?;
-        let q = match lower {
-            Some(l) => eval(l, &s.x, &s.u, &env)?,
-            None => (s.xdot, s.out),
-        };
-        for (ir, &i) in feed.iter().enumerate() {
-            f_theta[j * N + ir] = (p.0[i] - q.0[i]) / eps;
-        }
-        for (oi, &o) in chosen.iter().enumerate() {
-            g_theta[j * no + oi] = (p.1[o] - q.1[o]) / eps;
-        }
-    }
-    Ok(Local { a, b, bg, c, d, dg, f_theta, g_theta })
+    let base = (s.xdot, s.out);
+    debug_assert_eq!((l.a.len(), l.b.len(), l.dg.len()), (n * n, n * nu, no * nd));
+    diff.states(s.x, s.u, s.gust, s.hint, base, &mut l.a, &mut l.c).map_err(err)?;
+    diff.inputs(s.x, s.u, s.gust, s.hint, base, &mut l.b, &mut l.d).map_err(err)?;
+    diff.disturbances(s.x, s.u, s.gust, s.hint, base, &mut l.bg, &mut l.dg).map_err(err)?;
+    let all = vec![true; models.len()];
+    diff.forcing(s.x, s.u, s.gust, s.hint, base, models, &all, &mut l.f_theta, &mut l.g_theta).map_err(err)?;
+    Ok(())
 }
 
-/// [`filtered_sensitivities`] on the `N` states of `feed`.
-fn pass<const N: usize>(
-    feed: &[usize; N],
-    f: &FilteredFlight,
-    columns: &[FilteredColumn],
+impl Local {
+    /// Zeros for N = `n` propagated states, `nu` inputs, `nd` disturbances,
+    /// `no` outputs and `nm` coefficient columns.
+    fn new(n: usize, nu: usize, nd: usize, no: usize, nm: usize) -> Self {
+        Self {
+            a: vec![0.0; n * n],
+            b: vec![0.0; n * nu],
+            bg: vec![0.0; n * nd],
+            c: vec![0.0; no * n],
+            d: vec![0.0; no * nu],
+            dg: vec![0.0; no * nd],
+            f_theta: vec![0.0; n * nm],
+            g_theta: vec![0.0; no * nm],
+        }
+    }
+}
+
+/// [`filtered_sensitivities`] on the states of `feed`.
+#[allow(clippy::too_many_lines)]
+fn pass<D: Dynamics + ?Sized>(
+    feed: &[usize],
+    f: &FilteredFlight<D>,
+    columns: &[FilteredColumn<D>],
 ) -> Result<FilteredSensitivities, SimError> {
     let (n, nc, no) = (f.n, columns.len(), f.chosen.len());
+    let nn = feed.len();
+    let nu = f.model.signals().inputs.len();
     let gain = f.gain;
-    let mut samples = Vec::with_capacity(n);
+    let n_gust = gain.shaping.n;
+    let nd = gain.shaping.states.len();
+    let sig = f.model.signals();
+    let (n_states, n_y) = (sig.states.len(), sig.outputs.len());
+    let mut samples = Kept {
+        t_s: Vec::with_capacity(n),
+        at: Points::new(n_states, nu, nd, n_y, n),
+        nu: Rows::with_capacity(no, n),
+        mid: Points::new(n_states, nu, nd, n_y, n),
+    };
     let y = fly(f, Some(&mut samples))?;
     // The gain's rows on the propagated states (a corrected state that does not
     // feed back would be a filter this pass does not know).
@@ -341,21 +387,21 @@ fn pass<const N: usize>(
     let rows: Vec<usize> = gain
         .states
         .iter()
-        .map(|s| feed.iter().position(|&i| i == s.index()))
+        .map(|s| feed.iter().position(|i| i == s))
         .collect::<Option<_>>()
         .ok_or_else(|| SimError::Setup("the filter corrects a state the variational pass does not carry".into()))?;
-    if gain.k.nrows() != ns + N_GUST || gain.k.ncols() != no {
+    if gain.k.nrows() != ns + n_gust || gain.k.ncols() != no {
         return Err(SimError::Setup(format!("a gain of shape {:?} for {no} outputs", gain.k.shape())));
     }
-    // K on the propagated states (N × outputs) and the shaping states (N_GUST × outputs).
+    // K on the propagated states (N × outputs) and the shaping states (n_gust × outputs).
     let split = |k: &DMatrix<f64>| -> (Vec<f64>, Vec<f64>) {
-        let (mut kx, mut ks) = (vec![0.0; N * no], vec![0.0; N_GUST * no]);
+        let (mut kx, mut ks) = (vec![0.0; nn * no], vec![0.0; n_gust * no]);
         for o in 0..no {
             for (i, &r) in rows.iter().enumerate() {
-                kx[o * N + r] = k[(i, o)];
+                kx[o * nn + r] = k[(i, o)];
             }
-            for s in 0..N_GUST {
-                ks[o * N_GUST + s] = k[(ns + s, o)];
+            for s in 0..n_gust {
+                ks[o * n_gust + s] = k[(ns + s, o)];
             }
         }
         (kx, ks)
@@ -371,13 +417,13 @@ fn pass<const N: usize>(
             None => dks.push(None),
         }
     }
-    let models: ColumnModels =
+    let models: ColumnModels<D> =
         columns.iter().filter_map(|c| c.column.model.map(|m| (m, c.column.lower, c.column.eps))).collect();
     let model_cols: Vec<usize> = (0..nc).filter(|&j| columns[j].column.model.is_some()).collect();
-    let mut du_const = vec![0.0; 4 * nc];
+    let mut du_const = vec![0.0; nu * nc];
     for (j, c) in columns.iter().enumerate() {
-        if let InputChange::Constant(du) = c.column.inputs {
-            du_const[j * 4..(j + 1) * 4].copy_from_slice(&du);
+        if let InputChange::Constant(du) = &c.column.inputs {
+            du_const[j * nu..(j + 1) * nu].copy_from_slice(du);
         }
     }
     let varying: Vec<(usize, &SampledInputs, f64)> = columns
@@ -388,53 +434,63 @@ fn pass<const N: usize>(
             _ => None,
         })
         .collect();
-    let du_at = |p: &SampledInputs, eps: f64, t: f64, u: &Controls| -> [f64; 4] {
-        let (a, b) = (p.controls_at(t).to_array(), u.to_array());
-        std::array::from_fn(|k| (a[k] - b[k]) / eps)
+    let mut perturbed_u = vec![0.0; nu];
+    let mut du_at = |p: &SampledInputs, eps: f64, t: f64, u: &[f64], out: &mut [f64]| {
+        p.inputs_at(t, &mut perturbed_u);
+        for ((o, a), b) in out.iter_mut().zip(&perturbed_u).zip(u) {
+            *o = (a - b) / eps;
+        }
     };
-    // W: the shaping states' mix into the gust (3 × N_GUST, column-major).
-    let mix = gust_mix();
-    let mut w = vec![0.0; 3 * N_GUST];
-    for s in 0..N_GUST {
-        for g in 0..3 {
-            w[s * 3 + g] = mix[g][s];
+    let (mut du0, mut dum, mut du1, mut um) = (vec![0.0; nu], vec![0.0; nu], vec![0.0; nu], vec![0.0; nu]);
+    let (mut va, mut vb, mut vc) = (vec![0.0; nn], vec![0.0; nn], vec![0.0; nn]);
+    // W: the shaping states' mix into the disturbances (nd × n_gust, column-major).
+    let mix = gain.shaping.mix();
+    let mut w = vec![0.0; nd * n_gust];
+    for s in 0..n_gust {
+        for g in 0..nd {
+            w[s * nd + g] = mix[g * n_gust + s];
         }
     }
-    let mut phi_s = vec![0.0; N_GUST * N_GUST];
-    for s in 0..N_GUST {
-        for r in 0..N_GUST {
-            phi_s[s * N_GUST + r] = gain.gust_phi[(r, s)];
+    let mut phi_s = vec![0.0; n_gust * n_gust];
+    for s in 0..n_gust {
+        for r in 0..n_gust {
+            phi_s[s * n_gust + r] = gain.gust_phi[(r, s)];
         }
     }
-    // S (N × columns) and G (N_GUST × columns).
-    let mut s = vec![0.0; N * nc];
+    // S (N × columns) and G (n_gust × columns).
+    let mut s = vec![0.0; nn * nc];
     for (j, c) in columns.iter().enumerate() {
-        for (sv, &i) in s[j * N..(j + 1) * N].iter_mut().zip(feed) {
+        for (sv, &i) in s[j * nn..(j + 1) * nn].iter_mut().zip(feed) {
             *sv = c.column.dx0[i];
         }
     }
-    let mut g = vec![0.0; N_GUST * nc];
+    let mut g = vec![0.0; n_gust * nc];
     let (mut s_next, mut g_next) = (s.clone(), g.clone());
-    let (mut dy, mut wg, mut fg) = (vec![0.0; no * nc], vec![0.0; 3 * nc], vec![0.0; N * nc]);
+    let (mut dy, mut wg, mut fg) = (vec![0.0; no * nc], vec![0.0; nd * nc], vec![0.0; nn * nc]);
     let mut tmp4 = vec![0.0; no * nc];
     // dy/dθ sample by sample (contiguous), turned into series at the end.
     let nq = no * nc;
     let mut rows = vec![0.0; n * nq];
     let mut dnu = vec![0.0; nq];
-    let mut inputs_part = vec![0.0; N * nc];
+    let mut inputs_part = vec![0.0; nn * nc];
+    let mut psum = vec![0.0; nn * nu];
+    let mut prop = Propagator::new(nn, nu);
     let h = f.dt_s;
-    let local = |p: &Point, t_s: f64| local_at::<N>(feed, f.model, p, t_s, &f.env, f.chosen, &models);
-    let mut here = local(&samples[0].at, samples[0].t_s)?;
+    let mut diff = Differencer::new(f.model, feed, f.chosen);
+    let nm = models.len();
+    let (mut here, mut next, mut mid) =
+        (Local::new(nn, nu, nd, no, nm), Local::new(nn, nu, nd, no, nm), Local::new(nn, nu, nd, no, nm));
+    local_at(&mut diff, &samples.at.at(0), samples.t_s[0], &models, &mut here)?;
     for k in 0..n {
-        let smp = &samples[k];
+        let (t_k, at_k) = (samples.t_s[k], samples.at.at(k));
         // dy/dθ at this sample.
-        mul_small(&mut dy, &here.c, no, &s, N, None);
-        mul_small(&mut tmp4, &here.d, no, &du_const, 4, None);
-        mul_small(&mut wg, &w, 3, &g, N_GUST, None);
+        mul_small(&mut dy, &here.c, no, &s, nn, None);
+        mul_small(&mut tmp4, &here.d, no, &du_const, nu, None);
+        mul_small(&mut wg, &w, nd, &g, n_gust, None);
         for (v, t) in dy.iter_mut().zip(&tmp4) {
             *v += t;
         }
-        mul_small(&mut tmp4, &here.dg, no, &wg, 3, None);
+        mul_small(&mut tmp4, &here.dg, no, &wg, nd, None);
         for (v, t) in dy.iter_mut().zip(&tmp4) {
             *v += t;
         }
@@ -444,9 +500,9 @@ fn pass<const N: usize>(
             }
         }
         for &(j, p, eps) in &varying {
-            let du = du_at(p, eps, smp.t_s, &smp.at.u);
+            du_at(p, eps, t_k, at_k.u, &mut du0);
             for o in 0..no {
-                dy[j * no + o] += (0..4).map(|c| here.d[c * no + o] * du[c]).sum::<f64>();
+                dy[j * no + o] += (0..nu).map(|c| here.d[c * no + o] * du0[c]).sum::<f64>();
             }
         }
         for (j, c) in columns.iter().enumerate() {
@@ -462,51 +518,60 @@ fn pass<const N: usize>(
         for (q, (d, v)) in dnu.iter_mut().zip(&dy).enumerate() {
             *d = if f.is_measured[q % no][k] { -v } else { 0.0 };
         }
-        mul_small(&mut s_next, &kx, N, &dnu, no, Some(&s));
-        mul_small(&mut g_next, &ks, N_GUST, &dnu, no, Some(&g));
+        mul_small(&mut s_next, &kx, nn, &dnu, no, Some(&s));
+        mul_small(&mut g_next, &ks, n_gust, &dnu, no, Some(&g));
         std::mem::swap(&mut s, &mut s_next);
         std::mem::swap(&mut g, &mut g_next);
+        let nu_k = samples.nu.row(k);
         for (j, dk) in dks.iter().enumerate() {
             if let Some((dkx, dks)) = dk {
-                mul_small(&mut s_next[..N], dkx, N, &smp.nu, no, Some(&s[j * N..(j + 1) * N]));
-                s[j * N..(j + 1) * N].copy_from_slice(&s_next[..N]);
-                mul_small(&mut g_next[..N_GUST], dks, N_GUST, &smp.nu, no, Some(&g[j * N_GUST..(j + 1) * N_GUST]));
-                g[j * N_GUST..(j + 1) * N_GUST].copy_from_slice(&g_next[..N_GUST]);
+                mul_small(&mut s_next[..nn], dkx, nn, nu_k, no, Some(&s[j * nn..(j + 1) * nn]));
+                s[j * nn..(j + 1) * nn].copy_from_slice(&s_next[..nn]);
+                mul_small(&mut g_next[..n_gust], dks, n_gust, nu_k, no, Some(&g[j * n_gust..(j + 1) * n_gust]));
+                g[j * n_gust..(j + 1) * n_gust].copy_from_slice(&g_next[..n_gust]);
             }
         }
         // On to the next sample, with the mean of the step's ends.
-        let next = local(&samples[k + 1].at, samples[k + 1].t_s)?;
-        let mid = local(&smp.mid, smp.t_s + 0.5 * h)?;
-        let prop = Propagator::<N>::new(&mid.a, &mid.b, h);
+        local_at(&mut diff, &samples.at.at(k + 1), samples.t_s[k + 1], &models, &mut next)?;
+        local_at(&mut diff, &samples.mid.at(k), t_k + 0.5 * h, &models, &mut mid)?;
+        prop.update(&mid.a, &mid.b, h);
         // The forcing held over the step: the gust's (B_g W G⁺) and the coefficients'.
-        mul_small(&mut wg, &w, 3, &g, N_GUST, None);
-        mul_small(&mut fg, &mid.bg, N, &wg, 3, None);
+        mul_small(&mut wg, &w, nd, &g, n_gust, None);
+        mul_small(&mut fg, &mid.bg, nn, &wg, nd, None);
         for (m, &j) in model_cols.iter().enumerate() {
-            for (v, &a) in fg[j * N..(j + 1) * N].iter_mut().zip(&mid.f_theta[m * N..(m + 1) * N]) {
+            for (v, &a) in fg[j * nn..(j + 1) * nn].iter_mut().zip(&mid.f_theta[m * nn..(m + 1) * nn]) {
                 *v += a;
             }
         }
-        let psum = prop.p0 + prop.pm + prop.p1;
-        mul_small(&mut inputs_part, psum.as_slice(), N, &du_const, 4, None);
-        mul_small(&mut s_next, prop.q.as_slice(), N, &fg, N, Some(&inputs_part));
-        mul_small(&mut inputs_part, prop.m.as_slice(), N, &s, N, Some(&s_next));
+        for (e, v) in psum.iter_mut().enumerate() {
+            *v = prop.p0[e] + prop.pm[e] + prop.p1[e];
+        }
+        mul_small(&mut inputs_part, &psum, nn, &du_const, nu, None);
+        mul_small(&mut s_next, &prop.q, nn, &fg, nn, Some(&inputs_part));
+        mul_small(&mut inputs_part, &prop.m, nn, &s, nn, Some(&s_next));
         std::mem::swap(&mut s_next, &mut inputs_part);
         if !varying.is_empty() {
-            let (um, u1) = (f.inputs.controls_at(smp.t_s + 0.5 * h), samples[k + 1].at.u);
+            let u1 = samples.at.u.row(k + 1);
+            f.inputs.inputs_at(t_k + 0.5 * h, &mut um);
             for &(j, p, eps) in &varying {
-                let du = |t: f64, u: &Controls| nalgebra::SVector::<f64, 4>::from(du_at(p, eps, t, u));
-                let v = prop.p0 * du(smp.t_s, &smp.at.u)
-                    + prop.pm * du(smp.t_s + 0.5 * h, &um)
-                    + prop.p1 * du(smp.t_s + h, &u1);
-                for (sv, x) in s_next[j * N..(j + 1) * N].iter_mut().zip(v.iter()) {
-                    *sv += x;
+                du_at(p, eps, t_k, at_k.u, &mut du0);
+                du_at(p, eps, t_k + 0.5 * h, &um, &mut dum);
+                du_at(p, eps, t_k + h, u1, &mut du1);
+                for v in [&mut va, &mut vb, &mut vc] {
+                    v.fill(0.0);
+                }
+                add_product(&mut va, &prop.p0, &du0);
+                add_product(&mut vb, &prop.pm, &dum);
+                add_product(&mut vc, &prop.p1, &du1);
+                for (((sv, a), b), c) in s_next[j * nn..(j + 1) * nn].iter_mut().zip(&va).zip(&vb).zip(&vc) {
+                    *sv += a + b + c;
                 }
             }
         }
-        mul_small(&mut g_next, &phi_s, N_GUST, &g, N_GUST, None);
+        mul_small(&mut g_next, &phi_s, n_gust, &g, n_gust, None);
         std::mem::swap(&mut s, &mut s_next);
         std::mem::swap(&mut g, &mut g_next);
-        here = next;
+        std::mem::swap(&mut here, &mut next);
     }
     // `[column][output][sample]`, sixteen samples at a time.
     let mut series = vec![0.0; n * nq];
@@ -519,214 +584,4 @@ fn pass<const N: usize>(
         }
     }
     Ok(FilteredSensitivities { y, dy: series, n, n_outputs: no })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::coeffs::Coefficients;
-    use crate::dynamics::gust_filter::steady_gain;
-    use crate::dynamics::sim::{SimOptions, simulate_outputs};
-    use crate::dynamics::trim::{TrimRequest, trim};
-    use crate::dynamics::variational::tests::doublet;
-    use crate::record::channels::Channel;
-
-    /// Every column kind (an initial state, a control offset, a delay, a
-    /// coefficient forward and centred, a bias, a gain's change with a
-    /// turbulence intensity) against central differences of the filtered
-    /// prediction, in hover and at 60 kt, with innovations from a flight the
-    /// model does not fly (another yaw damping, gusts) and every fifth sample
-    /// unmeasured.
-    #[test]
-    fn columns_match_central_differences_of_the_filtered_prediction() {
-        for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
-            columns_match_at(&req, &Coefficients::baseline().unwrap());
-        }
-    }
-
-    /// The same with the rotor's structure extensions on: the filter corrects
-    /// their states too, and the pass propagates them (the 19-state pass).
-    #[test]
-    fn columns_match_with_the_rotor_extensions() {
-        let s = crate::coeffs::Structure { tau_flap_s: Some(0.1), tau_inflow_s: Some(0.08), delay_s: None };
-        let base = Coefficients::baseline().unwrap().with_structure(s).unwrap();
-        assert!(Uh1h::from_coeffs(&base).unwrap().has_rotor_states());
-        for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
-            columns_match_at(&req, &base);
-        }
-    }
-
-    fn columns_match_at(req: &TrimRequest, base: &Coefficients) {
-        let model = Uh1h::from_coeffs(base).unwrap();
-        let t = trim(&model, req).unwrap();
-        let inputs = doublet(&t);
-        let lambda = t.evaluation.main_rotor.lambda;
-        let n = 301;
-        let channels = [
-            Channel::P,
-            Channel::Q,
-            Channel::R,
-            Channel::Phi,
-            Channel::Theta,
-            Channel::Psi,
-            Channel::Ax,
-            Channel::Ay,
-            Channel::Az,
-            Channel::Airspeed,
-        ];
-        let chosen: Vec<usize> = channels.iter().map(|c| c.output_index().unwrap()).collect();
-        let r_m = [1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 0.05, 0.05, 0.05, 0.5];
-        let with = |name: &str, v: f64| {
-            let mut c = base.clone();
-            c.set_scalar(name, v).unwrap();
-            Uh1h::from_coeffs(&c).unwrap()
-        };
-        // The "measurements": another fuselage yaw moment flown through a gust.
-        let n1 = base.scalar("fuselage.N1").unwrap();
-        let truth = with("fuselage.N1", 1.3 * n1);
-        let mut env = t.environment;
-        env.gust_body_ft_s = [1.5, -2.0, 1.0];
-        let opts = SimOptions { dt_s: 0.01, env, ..SimOptions::default() };
-        let mut rows = Vec::new();
-        simulate_outputs(&truth, &t.state, lambda, &inputs, 0.0, n - 1, &opts, &mut rows).unwrap();
-        let measured: Vec<Vec<f64>> = chosen.iter().map(|&o| rows.iter().map(|r| r[o]).collect()).collect();
-        let is_measured: Vec<Vec<bool>> = chosen.iter().map(|_| (0..n).map(|k| k % 5 != 3).collect()).collect();
-        let tc = [1.2, 1.5, 0.4];
-        let sigma = [3.0, 2.5, 2.0];
-        let gain_of = |s: [f64; 3]| steady_gain(&model, &t, &channels, tc, s, &r_m, 0.01).unwrap();
-        let gain = gain_of(sigma);
-        let bias = vec![0.0; chosen.len()];
-        let flight = FilteredFlight {
-            model: &model,
-            gain: &gain,
-            x0: &t.state,
-            lambda0: lambda,
-            inputs: &inputs,
-            env: t.environment,
-            t0_s: 0.0,
-            dt_s: 0.01,
-            n,
-            chosen: &chosen,
-            measured: &measured,
-            is_measured: &is_measured,
-            bias: &bias,
-        };
-        // The columns' perturbations.
-        let mut dq = [0.0; N_STATES];
-        dq[StateId::Q.index()] = 1.0;
-        let mut delayed = inputs.clone();
-        delayed.delay_s[2] = 2e-4;
-        let eps_n1 = 1e-3 * n1;
-        let (m_n1, m_n1_lo) = (with("fuselage.N1", n1 + eps_n1), with("fuselage.N1", n1 - eps_n1));
-        let eps_s = 1e-3 * sigma[0];
-        let (g_hi, g_lo) =
-            (gain_of([sigma[0] + eps_s, sigma[1], sigma[2]]), gain_of([sigma[0] - eps_s, sigma[1], sigma[2]]));
-        let dk = (&g_hi.k - &g_lo.k) / (2.0 * eps_s);
-        let plain = |dx0: [f64; N_STATES], inputs: InputChange<'static>| Column {
-            dx0,
-            inputs,
-            model: None,
-            lower: None,
-            eps: 1e-3,
-        };
-        let zero = [0.0; N_STATES];
-        let columns = [
-            FilteredColumn { column: plain(dq, InputChange::None), bias: None, gain: None },
-            FilteredColumn { column: plain(zero, InputChange::Constant([0.0, 0.0, 0.0, 1.0])), bias: None, gain: None },
-            FilteredColumn {
-                column: Column {
-                    inputs: InputChange::Perturbed(&delayed),
-                    eps: 2e-4,
-                    ..plain(zero, InputChange::None)
-                },
-                bias: None,
-                gain: None,
-            },
-            FilteredColumn {
-                column: Column { model: Some(&m_n1), eps: eps_n1, ..plain(zero, InputChange::None) },
-                bias: None,
-                gain: None,
-            },
-            FilteredColumn {
-                column: Column {
-                    model: Some(&m_n1),
-                    lower: Some(&m_n1_lo),
-                    eps: 2.0 * eps_n1,
-                    ..plain(zero, InputChange::None)
-                },
-                bias: None,
-                gain: None,
-            },
-            FilteredColumn { column: plain(zero, InputChange::None), bias: Some(2), gain: None },
-            FilteredColumn { column: plain(zero, InputChange::None), bias: None, gain: Some(dk) },
-        ];
-        let sens = filtered_sensitivities(&flight, &columns).unwrap();
-        assert_eq!(sens.y, fly_filtered(&flight).unwrap(), "the pass flies the filtered prediction itself");
-        // Central differences of whole filtered predictions, per column.
-        let fly_with = |f: FilteredFlight| fly_filtered(&f).unwrap();
-        let mut bad = Vec::new();
-        for (j, _) in columns.iter().enumerate() {
-            let (hp, hm, h) = match j {
-                0 => {
-                    // (small steps: in hover the filter answers an initial q
-                    // or a bias strongly, 100 ft/s of airspeed a unit of ay
-                    // bias, and steps of 1e-4 and 1e-3 were past their
-                    // linear range, 2-6 % off the tangent)
-                    let h = 1e-5;
-                    let (mut xp, mut xm) = (t.state, t.state);
-                    xp.q_rad_s += h;
-                    xm.q_rad_s -= h;
-                    (
-                        fly_with(FilteredFlight { x0: &xp, ..flight }),
-                        fly_with(FilteredFlight { x0: &xm, ..flight }),
-                        2.0 * h,
-                    )
-                }
-                1 => {
-                    let (mut a, mut b) = (inputs.clone(), inputs.clone());
-                    a.offset.pedal_in = 1e-3;
-                    b.offset.pedal_in = -1e-3;
-                    (
-                        fly_with(FilteredFlight { inputs: &a, ..flight }),
-                        fly_with(FilteredFlight { inputs: &b, ..flight }),
-                        2e-3,
-                    )
-                }
-                2 => (fly_with(FilteredFlight { inputs: &delayed, ..flight }), fly_filtered(&flight).unwrap(), 2e-4),
-                3 | 4 => (
-                    fly_with(FilteredFlight { model: &m_n1, ..flight }),
-                    fly_with(FilteredFlight { model: &m_n1_lo, ..flight }),
-                    2.0 * eps_n1,
-                ),
-                5 => {
-                    let (mut bp, mut bm) = (bias.clone(), bias.clone());
-                    bp[2] = 1e-4;
-                    bm[2] = -1e-4;
-                    (
-                        fly_with(FilteredFlight { bias: &bp, ..flight }),
-                        fly_with(FilteredFlight { bias: &bm, ..flight }),
-                        2e-4,
-                    )
-                }
-                _ => (
-                    fly_with(FilteredFlight { gain: &g_hi, ..flight }),
-                    fly_with(FilteredFlight { gain: &g_lo, ..flight }),
-                    2.0 * eps_s,
-                ),
-            };
-            for o in 0..chosen.len() {
-                let cd: Vec<f64> = hp[o].iter().zip(&hm[o]).map(|(a, b)| (a - b) / h).collect();
-                let peak = cd.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                let worst = cd.iter().zip(sens.series(j, o)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                if worst > 0.01 * peak + 1e-9 {
-                    bad.push(format!(
-                        "{}: column {j}, output {:?}: worst error {worst:.3e} of peak {peak:.3e}",
-                        req.describe(),
-                        channels[o]
-                    ));
-                }
-            }
-        }
-        assert!(bad.is_empty(), "{}", bad.join("\n"));
-    }
 }

@@ -7,6 +7,71 @@
 //! from the caller, who evaluates the full model there anyway for the outputs.
 
 use crate::state::Integrable;
+/// The scratch of a step on slices: the intermediate state and the stages.
+#[derive(Debug, Clone)]
+pub struct Stages {
+    xs: Vec<f64>,
+    k2: Vec<f64>,
+    k3: Vec<f64>,
+    k4: Vec<f64>,
+}
+
+impl Stages {
+    /// Scratch for states of `n` values.
+    pub fn new(n: usize) -> Self {
+        Self { xs: vec![0.0; n], k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n] }
+    }
+}
+
+/// `out = x + k d`, value by value.
+#[inline]
+fn add_scaled(out: &mut [f64], x: &[f64], d: &[f64], k: f64) {
+    for ((o, &a), &b) in out.iter_mut().zip(x).zip(d) {
+        *o = a + k * b;
+    }
+}
+
+impl Method {
+    /// [`Method::advance`] on a state held as a slice, in place: `k1 = f(t_s,
+    /// x)` given, `f(t, x, out)` writing the derivative into `out`.
+    #[inline]
+    pub fn advance_slices<E, F>(
+        &self,
+        k1: &[f64],
+        f: &mut F,
+        t_s: f64,
+        x: &mut [f64],
+        dt_s: f64,
+        s: &mut Stages,
+    ) -> Result<(), E>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>,
+    {
+        match self {
+            Method::Euler => {
+                for (v, &d) in x.iter_mut().zip(k1) {
+                    *v += dt_s * d;
+                }
+            }
+            Method::Rk4 => {
+                let half = 0.5 * dt_s;
+                add_scaled(&mut s.xs, x, k1, half);
+                f(t_s + half, &s.xs, &mut s.k2)?;
+                add_scaled(&mut s.xs, x, &s.k2, half);
+                f(t_s + half, &s.xs, &mut s.k3)?;
+                add_scaled(&mut s.xs, x, &s.k3, dt_s);
+                f(t_s + dt_s, &s.xs, &mut s.k4)?;
+                let k = dt_s / 6.0;
+                for i in 0..x.len() {
+                    let sum = k1[i] + (s.k2[i] + s.k3[i]) * 2.0 + s.k4[i];
+                    x[i] += k * sum;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 use crate::state::{State, StateDot};
 

@@ -1,14 +1,14 @@
-//! Linearisation about a trim: the state and control Jacobians by central
-//! differences, quasi-static stability derivatives and the eigenvalues of the
-//! 14-state system (heading and position removed), as in spec §14.
+//! Linearisation about a trim: a model's state, input and disturbance
+//! Jacobians by central differences, and for the UH-1H its quasi-static
+//! stability derivatives and the eigenvalues of the 14-state system (heading
+//! and position removed), as in spec §14.
 
 use nalgebra::{Complex, DMatrix};
 use serde::Serialize;
 
-use crate::dynamics::sim::outputs;
-use crate::model::{Environment, ModelError, RigidBody, Uh1h};
-use crate::record::channels::N_OUTPUTS;
-use crate::state::{Controls, N_STATES, State, StateId};
+use crate::model::RigidBody;
+use crate::state::StateId;
+use crate::system::{Dynamics, Fault};
 
 /// Whether a state is kept in the reduced system: heading and position do not
 /// feed back into the forces (out of ground effect), so ψ, x_N, y_E and h go.
@@ -37,7 +37,7 @@ pub fn reduced() -> Vec<StateId> {
 /// velocity and rate perturbations are therefore chosen to move the hub wind well
 /// outside the guard (0.01 ft/s, and 1e-3 rad/s × ℓ_H ≈ 0.007 ft/s); the loads are
 /// smooth on that scale, so central differences stay second-order accurate.
-pub(crate) fn state_step(s: StateId) -> f64 {
+pub fn state_step(s: StateId) -> f64 {
     match s {
         StateId::U | StateId::V | StateId::W => 1e-2,
         StateId::P | StateId::Q | StateId::R => 1e-3,
@@ -48,159 +48,116 @@ pub(crate) fn state_step(s: StateId) -> f64 {
     }
 }
 
-/// The linear system about (x, u): ẋ = A x + B u, y = C x + D u, with y the
-/// record's output channels ([`crate::record::channels::Channel::OUTPUTS`],
-/// model units) and u the controls (collective, longitudinal, lateral, pedal;
-/// per inch).
+/// The linear system of a model about (x, u): ẋ = A x + B u, y = C x + D u,
+/// in the model's units and signal order ([`Dynamics::signals`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinearSystem {
-    /// 18 × 18.
+    /// states × states.
     pub a: DMatrix<f64>,
-    /// 18 × 4.
+    /// states × inputs.
     pub b: DMatrix<f64>,
-    /// N_OUTPUTS × 18.
+    /// outputs × states.
     pub c: DMatrix<f64>,
-    /// N_OUTPUTS × 4.
+    /// outputs × inputs.
     pub d: DMatrix<f64>,
-    /// The `delay` structure extension's delay of each control, s: the
-    /// responses carry e^(−jωτ).
-    pub input_delay_s: [f64; 4],
+    /// Each input's time delay, s (the model's own): the responses carry
+    /// e^(−jωτ).
+    pub input_delay_s: Vec<f64>,
 }
 
 /// Central differences of ẋ and of the outputs: `n` perturbations, the `j`-th
-/// of size `h(j)` applied by `at(j, ±h)` to give the perturbed (x, u, env).
-fn differences(
-    model: &Uh1h,
-    lambda: f64,
+/// of size `h(j)` applied by `at(j, ±h, x, u, w)` to copies of the point.
+fn differences<D: Dynamics + ?Sized>(
+    model: &D,
+    point: (&[f64], &[f64], &[f64]),
+    hint: f64,
     n: usize,
     h: impl Fn(usize) -> f64,
-    at: impl Fn(usize, f64) -> (State, Controls, Environment),
-) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
-    let mut dx = DMatrix::zeros(N_STATES, n);
-    let mut dy = DMatrix::zeros(N_OUTPUTS, n);
+    at: impl Fn(usize, f64, &mut [f64], &mut [f64], &mut [f64]),
+) -> Result<(DMatrix<f64>, DMatrix<f64>), Fault> {
+    let sig = model.signals();
+    let (ns, ny) = (sig.states.len(), sig.outputs.len());
+    let mut dx = DMatrix::zeros(ns, n);
+    let mut dy = DMatrix::zeros(ny, n);
+    let (mut fp, mut fm, mut yp, mut ym) = (vec![0.0; ns], vec![0.0; ns], vec![0.0; ny], vec![0.0; ny]);
     for j in 0..n {
         let hj = h(j);
-        let (xp, up, envp) = at(j, hj);
-        let (xm, um, envm) = at(j, -hj);
-        let ep = model.evaluate(&xp, &up, &envp, lambda)?;
-        let em = model.evaluate(&xm, &um, &envm, lambda)?;
-        let (fp, fm) = (ep.xdot.to_array(), em.xdot.to_array());
-        let (yp, ym) = (outputs(&xp, &ep), outputs(&xm, &em));
-        for i in 0..N_STATES {
+        let (mut xp, mut up, mut wp) = (point.0.to_vec(), point.1.to_vec(), point.2.to_vec());
+        let (mut xm, mut um, mut wm) = (xp.clone(), up.clone(), wp.clone());
+        at(j, hj, &mut xp, &mut up, &mut wp);
+        at(j, -hj, &mut xm, &mut um, &mut wm);
+        model.evaluate(&xp, &up, &wp, hint, &mut fp, &mut yp)?;
+        model.evaluate(&xm, &um, &wm, hint, &mut fm, &mut ym)?;
+        for i in 0..ns {
             dx[(i, j)] = (fp[i] - fm[i]) / (2.0 * hj);
         }
-        for i in 0..N_OUTPUTS {
+        for i in 0..ny {
             dy[(i, j)] = (yp[i] - ym[i]) / (2.0 * hj);
         }
     }
     Ok((dx, dy))
 }
 
+/// The still air of a model: a zero for each of its disturbances.
+fn still<D: Dynamics + ?Sized>(model: &D) -> Vec<f64> {
+    vec![0.0; model.signals().disturbances.len()]
+}
+
 /// ∂ẋ/∂x and ∂y/∂x at (x, u).
-fn state_differences(
-    model: &Uh1h,
-    x: &State,
-    u: &Controls,
-    env: &Environment,
-    lambda: f64,
-) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
-    let base = x.to_array();
-    differences(
-        model,
-        lambda,
-        N_STATES,
-        // (StateId::ALL is in vector order: column j is state j)
-        |j| state_step(StateId::ALL[j]),
-        |j, h| {
-            let mut v = base;
-            v[StateId::ALL[j].index()] += h;
-            (State::from_array(&v), *u, *env)
-        },
-    )
+fn state_differences<D: Dynamics + ?Sized>(
+    model: &D,
+    x: &[f64],
+    u: &[f64],
+    hint: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), Fault> {
+    let w = still(model);
+    differences(model, (x, u, &w), hint, x.len(), |j| model.state_step(j), |j, h, x, _, _| x[j] += h)
 }
 
-/// ∂ẋ/∂u and ∂y/∂u at (x, u), per inch.
-fn control_differences(
-    model: &Uh1h,
-    x: &State,
-    u: &Controls,
-    env: &Environment,
-    lambda: f64,
-) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
-    let base = u.to_array();
-    differences(
-        model,
-        lambda,
-        4,
-        |_| 1e-4,
-        |j, h| {
-            let mut v = base;
-            v[j] += h;
-            (*x, Controls::from_array(v), *env)
-        },
-    )
+/// ∂ẋ/∂u and ∂y/∂u at (x, u), per unit of each input.
+fn input_differences<D: Dynamics + ?Sized>(
+    model: &D,
+    x: &[f64],
+    u: &[f64],
+    hint: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), Fault> {
+    let w = still(model);
+    differences(model, (x, u, &w), hint, u.len(), |k| model.input_step(k), |k, h, _, u, _| u[k] += h)
 }
 
-/// ∂ẋ/∂g and ∂y/∂g at (x, u) of the body-axis gust g (u_g, v_g, w_g; per ft/s):
-/// 18 × 3 and N_OUTPUTS × 3.
-pub fn gust_jacobians(
-    model: &Uh1h,
-    x: &State,
-    u: &Controls,
-    env: &Environment,
-    lambda: f64,
-) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
-    differences(
-        model,
-        lambda,
-        3,
-        |_| state_step(StateId::U),
-        |j, h| {
-            let mut e = *env;
-            e.gust_body_ft_s[j] += h;
-            (*x, *u, e)
-        },
-    )
+/// ∂ẋ/∂w and ∂y/∂w at (x, u) in still air, per unit of each disturbance:
+/// states × disturbances and outputs × disturbances.
+pub fn disturbance_jacobians<D: Dynamics + ?Sized>(
+    model: &D,
+    x: &[f64],
+    u: &[f64],
+    hint: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), Fault> {
+    let w = still(model);
+    differences(model, (x, u, &w), hint, w.len(), |k| model.disturbance_step(k), |k, h, _, _, w| w[k] += h)
 }
 
-/// ∂ẋ/∂x at (x, u), 18 × 18.
-pub fn state_jacobian(
-    model: &Uh1h,
-    x: &State,
-    u: &Controls,
-    env: &Environment,
-    lambda: f64,
-) -> Result<DMatrix<f64>, ModelError> {
-    Ok(state_differences(model, x, u, env, lambda)?.0)
+/// ∂ẋ/∂x at (x, u), states × states.
+pub fn state_jacobian<D: Dynamics + ?Sized>(model: &D, x: &[f64], u: &[f64], hint: f64) -> Result<DMatrix<f64>, Fault> {
+    Ok(state_differences(model, x, u, hint)?.0)
 }
 
-/// ∂ẋ/∂u at (x, u), 18 × 4 (collective, longitudinal, lateral, pedal; per inch).
-pub fn control_jacobian(
-    model: &Uh1h,
-    x: &State,
-    u: &Controls,
-    env: &Environment,
-    lambda: f64,
-) -> Result<DMatrix<f64>, ModelError> {
-    Ok(control_differences(model, x, u, env, lambda)?.0)
+/// ∂ẋ/∂u at (x, u), states × inputs.
+pub fn input_jacobian<D: Dynamics + ?Sized>(model: &D, x: &[f64], u: &[f64], hint: f64) -> Result<DMatrix<f64>, Fault> {
+    Ok(input_differences(model, x, u, hint)?.0)
 }
 
 /// The linear system about (x, u) (see [`LinearSystem`]).
-pub fn linear_system(
-    model: &Uh1h,
-    x: &State,
-    u: &Controls,
-    env: &Environment,
-    lambda: f64,
-) -> Result<LinearSystem, ModelError> {
-    let (a, c) = state_differences(model, x, u, env, lambda)?;
-    let (b, d) = control_differences(model, x, u, env, lambda)?;
-    Ok(LinearSystem { a, b, c, d, input_delay_s: model.input_delay_s })
+pub fn linear_system<D: Dynamics + ?Sized>(model: &D, x: &[f64], u: &[f64], hint: f64) -> Result<LinearSystem, Fault> {
+    let (a, c) = state_differences(model, x, u, hint)?;
+    let (b, d) = input_differences(model, x, u, hint)?;
+    let input_delay_s = model.input_delay_s().map(<[f64]>::to_vec).unwrap_or_else(|| vec![0.0; u.len()]);
+    Ok(LinearSystem { a, b, c, d, input_delay_s })
 }
 
 impl LinearSystem {
     /// The frequency response of output `out` (index into the outputs) to
-    /// control `input` (0 collective … 3 pedal) at each of `f_hz`:
+    /// input `input` at each of `f_hz`:
     /// C (jωI − A)⁻¹ B + D.  NaN where jωI − A is singular.
     pub fn response(&self, out: usize, input: usize, f_hz: &[f64]) -> Vec<Complex<f64>> {
         let n = self.a.nrows();
@@ -275,42 +232,4 @@ impl QuasiStatic {
 /// Names of the rows/columns of the 14-state system.
 pub fn reduced_names() -> Vec<&'static str> {
     reduced().into_iter().map(StateId::name).collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::coeffs::{Coefficients, Structure};
-    use crate::dynamics::trim::{TrimRequest, trim};
-
-    /// The `delay` extension multiplies a control's responses by e^(−jωτ) and
-    /// leaves the others; the rotor extensions switched off leave the
-    /// eigenvalues the report's, switched on add their modes.
-    #[test]
-    fn the_extensions_reach_the_linear_system() {
-        let base = Coefficients::baseline().unwrap();
-        let at = |c: &Coefficients| {
-            let m = Uh1h::from_coeffs(c).unwrap();
-            let t = trim(&m, &TrimRequest::level(101.0)).unwrap();
-            linear_system(&m, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap()
-        };
-        let plain = at(&base);
-        let delays = [0.0, 0.0, 0.1, 0.0];
-        let delayed =
-            at(&base.clone().with_structure(Structure { delay_s: Some(delays), ..Structure::default() }).unwrap());
-        let f = [0.3, 1.0, 2.5];
-        let p = N_OUTPUTS.min(3);
-        for (input, delay) in delays.iter().enumerate() {
-            let (a, b) = (plain.response(p, input, &f), delayed.response(p, input, &f));
-            for (k, &fk) in f.iter().enumerate() {
-                let want = a[k] * Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * fk * delay);
-                assert!((b[k] - want).norm() < 1e-9 * a[k].norm().max(1e-12), "input {input} at {fk} Hz");
-            }
-        }
-        let n_plain = reduced_eigenvalues(&plain.a).len();
-        let rotor = Structure { tau_flap_s: Some(0.1), tau_inflow_s: Some(0.1), ..Structure::default() };
-        let extended = at(&base.clone().with_structure(rotor).unwrap());
-        assert_eq!(reduced_eigenvalues(&extended.a).len(), n_plain + 3, "the rotor states add three modes");
-        assert_eq!(n_plain, 14, "the report's reduced system");
-    }
 }

@@ -8,11 +8,10 @@
 
 use thiserror::Error;
 
-use crate::dynamics::trim::TrimRequest;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::record::maneuver::{Condition, Maneuver};
-use crate::state::Controls;
+use crate::system::{Rows, TrimRequest};
 
 /// Why a maneuver cannot be prepared.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -24,6 +23,8 @@ pub enum ManeuverError {
     TooShort { maneuver: String, start_s: f64, end_s: f64 },
     #[error("maneuver `{maneuver}`: no {channel} channel")]
     NoControl { maneuver: String, channel: Channel },
+    #[error("maneuver `{maneuver}`: the model's input `{input}` is not a record channel")]
+    UnknownInput { maneuver: String, input: String },
     #[error("maneuver `{maneuver}`: controls are missing at t = {t_s:.3} s; an input gap cannot be flown")]
     ControlGap { maneuver: String, t_s: f64 },
     #[error("maneuver `{maneuver}`: no control samples in the trim segment")]
@@ -51,10 +52,12 @@ pub struct ManeuverData {
     pub n: usize,
     /// Index of the window's first sample in the record.
     pub record_index: usize,
-    /// Measured controls over the window.
-    pub inputs: Vec<Controls>,
-    /// Mean measured controls over the trim before the window.
-    pub trim_inputs: Controls,
+    /// The record channels the model's inputs are (the pilot's controls).
+    pub input_channels: Vec<Channel>,
+    /// Measured inputs over the window, one row per sample.
+    pub inputs: Rows,
+    /// Mean measured inputs over the trim before the window.
+    pub trim_inputs: Vec<f64>,
     /// The trim condition the record shows.
     pub request: TrimRequest,
     /// Measured outputs over the window, per output asked for (NaN = missing).
@@ -63,12 +66,16 @@ pub struct ManeuverData {
     pub measured_trim: Vec<f64>,
     /// Number of the window's samples before the input onset.
     pub pre_samples: usize,
-    /// Measured roll and pitch rates and controls from the start of the data run up
-    /// to and including the window's first sample (empty when the window starts
-    /// the run): the memory of the lags and the bar (see
-    /// `OutputErrorProblem::lag_states` in the fit).
-    pub history_pq: Vec<(f64, f64)>,
-    pub history_controls: Vec<Controls>,
+    /// Measured inputs from the start of the data run up to and including the
+    /// window's first sample (none when the window starts the run), and the
+    /// record channels `history_channels` over the same samples (no rows
+    /// where the record lacks one of them; zeros where a sample of one is
+    /// missing): the memory of a model's lags (the UH-1H's stabilizer bar
+    /// and control lags, flown through the roll and pitch rates and the
+    /// controls).
+    pub history_inputs: Rows,
+    pub history_channels: Vec<Channel>,
+    pub history_outputs: Rows,
 }
 
 impl ManeuverData {
@@ -115,12 +122,13 @@ impl Window {
 
 impl ManeuverData {
     /// The maneuver `m` of `record` on its time base (step `dt`), in the window
-    /// `span` takes, with the measured `outputs`.
+    /// `span` takes, with the model's inputs `inputs`, the measured `outputs`
+    /// and the history of the channels `history` a flight's start takes.
     pub fn prepare(
         record: &FlightRecord,
         m: &Maneuver,
         span: WindowSpan,
-        outputs: &[Channel],
+        channels: &Channels,
         dt: f64,
     ) -> Result<ManeuverData, ManeuverError> {
         let name = || m.name.clone();
@@ -130,20 +138,25 @@ impl ManeuverData {
         // Trim segment: one second before the window (or what the run has).
         let trim_from = idx(record.t_s[start] - 1.0).max(run.start);
         let trim_range = if start > trim_from { trim_from..start } else { start..onset.max(start + 1) };
-        let controls: Vec<&[f64]> = Channel::CONTROLS
+        let controls: Vec<&[f64]> = channels
+            .inputs
             .iter()
             .map(|c| record.channel(*c).ok_or(ManeuverError::NoControl { maneuver: name(), channel: *c }))
             .collect::<Result<_, _>>()?;
-        let mut inputs = Vec::with_capacity(end - start);
+        let nu = controls.len();
+        let mut inputs = Rows::with_capacity(nu, end - start);
+        let mut row = vec![0.0; nu];
         for (k, t) in record.t_s.iter().enumerate().take(end).skip(start) {
-            let a = [controls[0][k], controls[1][k], controls[2][k], controls[3][k]];
-            if a.iter().any(|v| !v.is_finite()) {
+            for (v, c) in row.iter_mut().zip(&controls) {
+                *v = c[k];
+            }
+            if row.iter().any(|v| !v.is_finite()) {
                 return Err(ManeuverError::ControlGap { maneuver: name(), t_s: *t });
             }
-            inputs.push(Controls::from_array(a));
+            inputs.push(&row);
         }
-        let trim_inputs = Controls::from_array(std::array::from_fn(|i| mean_finite(&controls[i][trim_range.clone()])));
-        if trim_inputs.to_array().iter().any(|v| !v.is_finite()) {
+        let trim_inputs: Vec<f64> = controls.iter().map(|c| mean_finite(&c[trim_range.clone()])).collect();
+        if trim_inputs.iter().any(|v| !v.is_finite()) {
             return Err(ManeuverError::NoTrimControls { maneuver: name() });
         }
         let mean_of = |c: Channel| record.channel(c).map(|v| mean_finite(&v[trim_range.clone()])).unwrap_or(f64::NAN);
@@ -163,45 +176,61 @@ impl ManeuverData {
             altitude_ft: if altitude.is_finite() { altitude } else { 0.0 },
             track_rad: if heading.is_finite() { heading } else { 0.0 },
         };
+        let outputs = &channels.outputs;
         let measured: Vec<Vec<f64>> = outputs
             .iter()
             .map(|c| record.channel(*c).map(|v| v[start..end].to_vec()).unwrap_or_else(|| vec![f64::NAN; end - start]))
             .collect();
         let measured_trim = outputs.iter().map(|c| mean_of(*c)).collect();
         let history = if start > run.start { run.start..start + 1 } else { start..start };
+        let mut history_inputs = Rows::with_capacity(nu, history.len());
+        for k in history.clone() {
+            for (v, c) in row.iter_mut().zip(&controls) {
+                *v = if c[k].is_finite() { c[k] } else { f64::NAN };
+            }
+            history_inputs.push(&row);
+        }
+        let nh = channels.history.len();
+        let mut history_outputs = Rows::with_capacity(nh, history.len());
+        let series: Option<Vec<&[f64]>> = channels.history.iter().map(|c| record.channel(*c)).collect();
+        if let Some(series) = series {
+            let mut r = vec![0.0; nh];
+            for k in history {
+                let ok = series.iter().all(|s| s[k].is_finite());
+                for (v, s) in r.iter_mut().zip(&series) {
+                    *v = if ok { s[k] } else { 0.0 };
+                }
+                history_outputs.push(&r);
+            }
+        }
         Ok(ManeuverData {
             maneuver: m.clone(),
             t0_s: record.t_s[start],
             dt_s: dt,
             n: end - start,
             record_index: start,
+            input_channels: channels.inputs.clone(),
             inputs,
             trim_inputs,
             request,
             measured,
             measured_trim,
             pre_samples: onset - start,
-            history_pq: {
-                let (p, q) = (record.channel(Channel::P), record.channel(Channel::Q));
-                match (p, q) {
-                    (Some(p), Some(q)) => history
-                        .clone()
-                        .map(|k| {
-                            let ok = p[k].is_finite() && q[k].is_finite();
-                            if ok { (p[k], q[k]) } else { (0.0, 0.0) }
-                        })
-                        .collect(),
-                    _ => Vec::new(),
-                }
-            },
-            history_controls: history
-                .map(|k| {
-                    let a = [controls[0][k], controls[1][k], controls[2][k], controls[3][k]];
-                    Controls::from_array(a.map(|v| if v.is_finite() { v } else { f64::NAN }))
-                })
-                .collect(),
+            history_inputs,
+            history_channels: channels.history.clone(),
+            history_outputs,
         })
     }
+}
+
+/// The record channels a maneuver is prepared with: the model's inputs, the
+/// outputs compared, and the channels whose history before the window a
+/// flight's start takes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channels {
+    pub inputs: Vec<Channel>,
+    pub outputs: Vec<Channel>,
+    pub history: Vec<Channel>,
 }
 
 fn mean_finite(v: &[f64]) -> f64 {

@@ -13,11 +13,12 @@
 //! its travel is an error naming the control.
 
 use nalgebra::{DMatrix, DVector};
-use serde::Serialize;
 use thiserror::Error;
 
 use crate::model::{Environment, Evaluation, ModelError, Uh1h};
 use crate::state::{Axis, Controls, State};
+pub use crate::system::TrimRequest;
+use crate::system::trim_request::FORWARD_FLIGHT_FT_S;
 
 /// Residual below which a trim has converged (ft/s² and rad/s²).
 pub const TRIM_TOLERANCE: f64 = 1e-10;
@@ -43,66 +44,11 @@ pub enum TrimError {
     },
 }
 
-/// A requested steady flight condition.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TrimRequest {
-    /// True airspeed, ft/s (0 = hover).
-    pub airspeed_ft_s: f64,
-    /// Rate of climb, ft/s (+ up).
-    pub climb_rate_ft_s: f64,
-    /// Sideslip angle, rad (+ wind from the right, v_B > 0); forward flight only.
-    pub sideslip_rad: f64,
-    /// Hub height above the ground plane for the ground effect; `None` = out of ground effect.
-    pub hub_height_ft: Option<f64>,
-    /// Altitude of the c.g. written into the trimmed state when out of ground effect, ft.
-    pub altitude_ft: f64,
-    /// Heading of the flight path, rad.
-    pub track_rad: f64,
+/// The environment a trim at `req` is computed in: the ground plane where it
+/// asks for a hub height.
+pub fn environment(req: &TrimRequest) -> Environment {
+    Environment { ground_altitude_ft: req.hub_height_ft.map(|_| 0.0), ..Environment::default() }
 }
-
-impl TrimRequest {
-    /// Hover out of ground effect.
-    pub fn hover() -> Self {
-        Self {
-            airspeed_ft_s: 0.0,
-            climb_rate_ft_s: 0.0,
-            sideslip_rad: 0.0,
-            hub_height_ft: None,
-            altitude_ft: 0.0,
-            track_rad: 0.0,
-        }
-    }
-
-    /// Level flight at a true airspeed, out of ground effect.
-    pub fn level(airspeed_ft_s: f64) -> Self {
-        Self { airspeed_ft_s, ..Self::hover() }
-    }
-
-    /// Describe the condition in words, for messages.
-    pub fn describe(&self) -> String {
-        let kt = self.airspeed_ft_s / crate::record::channels::FT_S_PER_KT;
-        let mut s = if self.airspeed_ft_s < FORWARD_FLIGHT_FT_S { "hover".to_string() } else { format!("{kt:.1} kt") };
-        if self.climb_rate_ft_s != 0.0 {
-            s += &format!(", climb {:.0} ft/min", self.climb_rate_ft_s * 60.0);
-        }
-        if self.sideslip_rad != 0.0 {
-            s += &format!(", sideslip {:.1} deg", self.sideslip_rad.to_degrees());
-        }
-        match self.hub_height_ft {
-            Some(h) => s += &format!(", hub {h:.1} ft above ground"),
-            None => s += ", out of ground effect",
-        }
-        s
-    }
-
-    /// The environment the trim is computed in.
-    pub fn environment(&self) -> Environment {
-        Environment { ground_altitude_ft: self.hub_height_ft.map(|_| 0.0), ..Environment::default() }
-    }
-}
-
-/// Below this airspeed the trim is a hover (no sideslip unknown).
-const FORWARD_FLIGHT_FT_S: f64 = 0.5;
 
 /// A converged trim.
 #[derive(Debug, Clone, PartialEq)]
@@ -224,7 +170,7 @@ pub fn trim(model: &Uh1h, req: &TrimRequest) -> Result<TrimResult, TrimError> {
     {
         return Err(invalid(format!("hub height {h} ft must be positive")));
     }
-    let p = TrimProblem { model, req: *req, env: req.environment(), forward };
+    let p = TrimProblem { model, req: *req, env: environment(req), forward };
     let model_err = |source| TrimError::Model { condition: condition.clone(), source };
 
     let n = p.n();

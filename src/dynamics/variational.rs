@@ -1,7 +1,7 @@
 //! Forward sensitivities of a simulation by the variational equations.
 //!
 //! A fit needs dy/dθ, the change of every output sample with every parameter θ
-//! that moves a maneuver: its initial state, its flown controls (offsets, time
+//! that moves a maneuver: its initial state, its flown inputs (offsets, time
 //! delays) and the model's coefficients.  Finite differences fly one perturbed
 //! simulation per parameter.  Here one pass flies the nominal simulation and, beside
 //! it, the sensitivities S = dx/dθ (one column per parameter) of the linearised
@@ -13,94 +13,63 @@
 //! ```
 //!
 //! with A = ∂f/∂x, B = ∂f/∂u, C = ∂g/∂x, D = ∂g/∂u of the model's derivative f and
-//! output g ([`outputs`]) along the nominal trajectory.  The nominal flight is
+//! output g ([`Dynamics`]) along the nominal trajectory.  The nominal flight is
 //! flown first and kept.  A, B, C, D come from forward differences of the model
-//! (the steps of [`linearize`], from the nominal evaluation) at every
-//! `refresh_steps`-th sample, sooner where
-//! a control has moved by 0.05 in (an input's edge); over each interval S is
-//! advanced with the mean of the two ends' A and B, by the same RK4 the
-//! simulation uses applied to the linear system with its matrices held:
-//! S ← M S + P₀ du₀ + Pₘ duₘ + P₁ du₁ + Q ∂f/∂θ, with M = I + hA + (hA)²/2 +
-//! (hA)³/6 + (hA)⁴/24 and the input terms of the stages at t, t + h/2 and t + h;
-//! C and D are interpolated linearly.  The coefficients' forcing (∂f/∂θ, ∂g/∂θ)
-//! comes from the models at θ + ε (and θ − ε for a central difference), which
-//! the caller builds.  Where it follows the flown controls from sample to sample
-//! it is evaluated at every sample: a lag constant's is the lag's error, which
-//! the sensor noise on the controls moves, and held it was 2-5 % off (so is
-//! the stabilizer's, whose incidence the longitudinal cyclic sets).  The
-//! others' depends on the state alone and is interpolated between the
-//! interval's ends, as C is.  Which is which is measured at the first sample,
-//! by moving every control by 0.05 in: a column whose forcing moves by more
-//! than 1e-3 of its size is evaluated at every sample.
+//! (a hundredth of its central steps, [`FORWARD_STEP_FRACTION`], from the
+//! nominal evaluation) at every [`Dynamics::refresh_steps`]-th sample, sooner
+//! where an input has moved by its span ([`Dynamics::input_span`], an input's
+//! edge); over each interval S is advanced with the mean of the two ends' A and
+//! B, by the same RK4 the simulation uses applied to the linear system with its
+//! matrices held: S ← M S + P₀ du₀ + Pₘ duₘ + P₁ du₁ + Q ∂f/∂θ, with M = I + hA +
+//! (hA)²/2 + (hA)³/6 + (hA)⁴/24 and the input terms of the stages at t, t + h/2
+//! and t + h; C and D are interpolated linearly.  The coefficients' forcing
+//! (∂f/∂θ, ∂g/∂θ) comes from the models at θ + ε (and θ − ε for a central
+//! difference), which the caller builds.  Where it follows the flown inputs
+//! from sample to sample it is evaluated at every sample: a lag constant's is
+//! the lag's error, which the sensor noise on the controls moves (held, the
+//! UH-1H's were 2-5 % off).  The others' depends on the state alone and is
+//! interpolated between the interval's ends, as C is.  Which is which is
+//! measured at the first sample, by moving every input by its span: a column
+//! whose forcing moves by more than 1e-3 of its size is evaluated at every
+//! sample.
 //!
-//! A refresh costs 16 + 4 model evaluations and one per coefficient column
-//! (two, centred); a sample one per control-following coefficient column and
-//! a 16 × 16 matrix times the columns.  Positions (x_N,
-//! y_E) feed back into nothing (their columns of A and C are zero, which a test
-//! checks), so they are neither evaluated nor propagated: the propagation runs
-//! on the other 16 states.
+//! A refresh costs one model evaluation per propagated state and input, and
+//! one per coefficient column (two, centred); a sample one per
+//! input-following coefficient column and a matrix of the propagated states
+//! times the columns.  Only the states that move the derivative or the
+//! outputs ([`Dynamics::propagated`]) are evaluated and propagated.
 
-use nalgebra::{DMatrix, SMatrix, SVector};
+use super::sim::{InputSource, SampledInputs, SimError, SimOptions, run};
+use crate::system::{Dynamics, FORWARD_STEP_FRACTION, Rows};
 
-use super::linearize::state_step;
-use super::sim::{InputSource, SampledInputs, SimError, SimOptions, outputs, run};
-use crate::model::Uh1h;
-use crate::record::channels::{N_OUTPUTS, Outputs};
-use crate::state::{Controls, N_STATES, State, StateId};
-
-/// Step of the controls in the forward differences of B and D, in.
-pub(crate) const CONTROL_STEP_IN: f64 = 1e-6;
-
-/// The forward differences' steps of the states, as a fraction of the central
-/// ones of [`linearize`]: a forward difference's error is half its step times
-/// the curvature, and at a kink (u|u| at hover, u = 0) the step itself, so its
-/// steps are a hundredth (the hover velocity columns were 6.6 % off with the
-/// central steps); the model's rounding over them stays below 1e-9.
-pub(crate) const FORWARD_STEP_FRACTION: f64 = 1e-2;
-
-/// Largest change of a control over an interval of held Jacobians, in: an
-/// input's edge ends the interval.
-const CONTROL_SPAN_IN: f64 = 0.05;
-
-/// Integration steps between refreshes of the model's Jacobians in a fit's
-/// variational sensitivities (0.04 s at 100 Hz).  The unit test
-/// `columns_match_central_differences_of_the_simulation` holds every column
-/// within 1 % of central differences of whole simulations; at 8 steps the
-/// centred R6 column was 0.65 % off.  With the rotor's structure extensions
-/// (lags of 0.1 s in the coupled body-rotor modes) a refresh every 4 steps
-/// put the vertical specific force's column 1.5 % off; every 2 it is within 1 %.
-pub fn refresh_steps(model: &Uh1h) -> usize {
-    if model.has_rotor_states() { 2 } else { 4 }
-}
-
-/// How a parameter moves the flown controls.
-#[derive(Debug, Clone, Copy)]
+/// How a parameter moves the flown inputs.
+#[derive(Debug, Clone)]
 pub enum InputChange<'a> {
     /// Not at all (an initial condition).
     None,
-    /// By the same amount at every time, per unit of the parameter (a control
-    /// offset; a coefficient that moves the trim controls the inputs are flown
-    /// about).
-    Constant([f64; 4]),
+    /// By the same amount at every time, per unit of the parameter (an input
+    /// offset; a coefficient that moves the trim inputs the inputs are flown
+    /// about), one value per input.
+    Constant(Vec<f64>),
     /// As these inputs, flown at the parameter's value plus the column's `eps`,
     /// differ from the nominal ones (a time delay).
     Perturbed(&'a SampledInputs),
 }
 
 /// One parameter's column of the sensitivities.
-#[derive(Debug, Clone, Copy)]
-pub struct Column<'a> {
-    /// dx0/dθ, per unit of the parameter.
-    pub dx0: [f64; N_STATES],
-    /// How the parameter moves the flown controls.
+#[derive(Debug, Clone)]
+pub struct Column<'a, D: ?Sized> {
+    /// dx0/dθ, per unit of the parameter, one value per state.
+    pub dx0: Vec<f64>,
+    /// How the parameter moves the flown inputs.
     pub inputs: InputChange<'a>,
     /// When the parameter is one of the model's coefficients, the model at the
     /// parameter's value plus `eps` (negative: a backward difference, at an
     /// upper bound).
-    pub model: Option<&'a Uh1h>,
+    pub model: Option<&'a D>,
     /// The model its forcing is differenced to, when not the nominal one (a
     /// central difference): then `eps` is the span from `lower` to `model`.
-    pub lower: Option<&'a Uh1h>,
+    pub lower: Option<&'a D>,
     /// The parameter's step behind `inputs` and `model` (signed, non-zero).
     pub eps: f64,
 }
@@ -109,12 +78,12 @@ pub struct Column<'a> {
 #[derive(Debug, Clone)]
 pub struct Sensitivities {
     /// The nominal output rows, one per sample.
-    pub outputs: Vec<Outputs>,
+    pub outputs: Rows,
     /// dy/dθ of the chosen outputs as time series: `[column][output][sample]`,
     /// flat.
     dy: Vec<f64>,
     pub n_columns: usize,
-    /// The chosen outputs (indices into an [`Outputs`] row).
+    /// The chosen outputs (indices into an output row).
     pub chosen: Vec<usize>,
 }
 
@@ -134,38 +103,695 @@ impl Sensitivities {
     }
 }
 
-/// The propagation's dimension: the states that feed back into the model's
-/// derivative or outputs, all but the two positions and, for the report's
-/// structure, the extensions' rotor states (held, unused).
-pub(crate) const NF: usize = N_STATES - 5;
-/// With the `flapping` or `inflow` extension: all but the positions.
-pub(crate) const NF_EXT: usize = N_STATES - 2;
-
-/// The indices of the states that [`feeds_back`] says feed back (the rotor
-/// states with `extended`), in vector order.
-const fn feed<const N: usize>(extended: bool) -> [usize; N] {
-    let mut f = [0; N];
-    let (mut i, mut k) = (0, 0);
-    while i < N_STATES {
-        let s = StateId::ALL[i];
-        if feeds_back(s) && (extended || !is_rotor_extension(s)) {
-            f[k] = i;
-            k += 1;
-        }
-        i += 1;
-    }
-    assert!(k == N, "the positions do not feed back, nor the rotor states without their extensions");
-    f
+/// A model's derivative and outputs at one point (full length), and the
+/// forward differences of them, into Jacobian columns of the propagated states
+/// and the chosen outputs.
+pub(crate) struct Differencer<'a, D: ?Sized> {
+    pub(crate) model: &'a D,
+    pub(crate) feed: &'a [usize],
+    pub(crate) chosen: &'a [usize],
+    xdot: Vec<f64>,
+    y: Vec<f64>,
+    xs: Vec<f64>,
+    us: Vec<f64>,
+    ws: Vec<f64>,
 }
 
-/// The report structure's propagated states.
-pub(crate) const FEED: [usize; NF] = feed::<NF>(false);
-/// With the rotor extensions.
-pub(crate) const FEED_EXT: [usize; NF_EXT] = feed::<NF_EXT>(true);
+impl<'a, D: Dynamics + ?Sized> Differencer<'a, D> {
+    pub(crate) fn new(model: &'a D, feed: &'a [usize], chosen: &'a [usize]) -> Self {
+        let sig = model.signals();
+        Self {
+            model,
+            feed,
+            chosen,
+            xdot: vec![0.0; sig.states.len()],
+            y: vec![0.0; sig.outputs.len()],
+            xs: Vec::with_capacity(sig.states.len()),
+            us: Vec::with_capacity(sig.inputs.len()),
+            ws: Vec::with_capacity(sig.disturbances.len()),
+        }
+    }
 
-/// A state of the `flapping` or `inflow` structure extension.
-const fn is_rotor_extension(s: StateId) -> bool {
-    matches!(s, StateId::A1f | StateId::B1f | StateId::LambdaI)
+    /// Evaluate `m` at (x, u, w) from `hint` into the differencer's buffers.
+    #[inline]
+    fn eval(&mut self, m: &D, x: &[f64], u: &[f64], w: &[f64], hint: f64) -> Result<(), crate::system::Fault> {
+        m.evaluate(x, u, w, hint, &mut self.xdot, &mut self.y).map(|_| ())
+    }
+
+    /// Column `j` of the N-row state block `f` (column-major, N = feed) and of
+    /// the chosen-output block `g` (no × columns): the last evaluation less
+    /// the `base` (derivative, outputs), over `h`.
+    #[inline]
+    fn fill(&self, f: &mut [f64], g: &mut [f64], j: usize, base: (&[f64], &[f64]), h: f64) {
+        let (n, no) = (self.feed.len(), self.chosen.len());
+        for (ir, &i) in self.feed.iter().enumerate() {
+            f[j * n + ir] = (self.xdot[i] - base.0[i]) / h;
+        }
+        for (oi, &o) in self.chosen.iter().enumerate() {
+            g[j * no + oi] = (self.y[o] - base.1[o]) / h;
+        }
+    }
+
+    /// ∂(f, g)/∂x of the propagated states into `a` (N × N) and `c` (no × N),
+    /// by forward differences from `base` at (x, u, w).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn states(
+        &mut self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        hint: f64,
+        base: (&[f64], &[f64]),
+        a: &mut [f64],
+        c: &mut [f64],
+    ) -> Result<(), crate::system::Fault> {
+        let mut xs = std::mem::take(&mut self.xs);
+        for (jr, &j) in self.feed.iter().enumerate() {
+            let h = FORWARD_STEP_FRACTION * self.model.state_step(j);
+            xs.clear();
+            xs.extend_from_slice(x);
+            xs[j] += h;
+            let r = self.eval(self.model, &xs, u, w, hint);
+            if let Err(e) = r {
+                self.xs = xs;
+                return Err(e);
+            }
+            self.fill(a, c, jr, base, h);
+        }
+        self.xs = xs;
+        Ok(())
+    }
+
+    /// ∂(f, g)/∂u into `b` (N × inputs) and `d` (no × inputs).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn inputs(
+        &mut self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        hint: f64,
+        base: (&[f64], &[f64]),
+        b: &mut [f64],
+        d: &mut [f64],
+    ) -> Result<(), crate::system::Fault> {
+        let mut us = std::mem::take(&mut self.us);
+        for k in 0..u.len() {
+            let h = self.model.forward_input_step(k);
+            us.clear();
+            us.extend_from_slice(u);
+            us[k] += h;
+            let r = self.eval(self.model, x, &us, w, hint);
+            if let Err(e) = r {
+                self.us = us;
+                return Err(e);
+            }
+            self.fill(b, d, k, base, h);
+        }
+        self.us = us;
+        Ok(())
+    }
+
+    /// ∂(f, g)/∂w into `bg` (N × disturbances) and `dg` (no × disturbances).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn disturbances(
+        &mut self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        hint: f64,
+        base: (&[f64], &[f64]),
+        bg: &mut [f64],
+        dg: &mut [f64],
+    ) -> Result<(), crate::system::Fault> {
+        let mut ws = std::mem::take(&mut self.ws);
+        for k in 0..w.len() {
+            let h = FORWARD_STEP_FRACTION * self.model.disturbance_step(k);
+            ws.clear();
+            ws.extend_from_slice(w);
+            ws[k] += h;
+            let r = self.eval(self.model, x, u, &ws, hint);
+            if let Err(e) = r {
+                self.ws = ws;
+                return Err(e);
+            }
+            self.fill(bg, dg, k, base, h);
+        }
+        self.ws = ws;
+        Ok(())
+    }
+
+    /// The coefficients' forcing at (x, u, w) into `f` (∂f/∂θ, N × columns)
+    /// and `g` (∂g/∂θ, no × columns) from the models at θ + ε, of the columns
+    /// `which` selects (the others' are left as they are): from the lower
+    /// model where a column has one, else from `base`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn forcing(
+        &mut self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        hint: f64,
+        base: (&[f64], &[f64]),
+        models: &[(&D, Option<&D>, f64)],
+        which: &[bool],
+        f: &mut [f64],
+        g: &mut [f64],
+    ) -> Result<(), crate::system::Fault> {
+        let (n, no) = (self.feed.len(), self.chosen.len());
+        let (mut lower_f, mut lower_y) = (Vec::new(), Vec::new());
+        for (j, (mj, lower, eps)) in models.iter().enumerate().filter(|(j, _)| which[*j]) {
+            let (f0, g0): (&[f64], &[f64]) = match lower {
+                Some(ml) => {
+                    self.eval(ml, x, u, w, hint)?;
+                    lower_f.clone_from(&self.xdot);
+                    lower_y.clone_from(&self.y);
+                    (&lower_f, &lower_y)
+                }
+                None => base,
+            };
+            self.eval(mj, x, u, w, hint)?;
+            for (ir, &i) in self.feed.iter().enumerate() {
+                f[j * n + ir] = (self.xdot[i] - f0[i]) / eps;
+            }
+            for (oi, &o) in self.chosen.iter().enumerate() {
+                g[j * no + oi] = (self.y[o] - g0[o]) / eps;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The model's Jacobians at one sample of the nominal flight, column-major.
+struct Jacobians {
+    /// ∂f/∂x (N × N) and ∂f/∂u (N × inputs) of the propagated states.
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// ∂g/∂x and ∂g/∂u of the chosen outputs.
+    c: Vec<f64>,
+    d: Vec<f64>,
+}
+
+/// The discrete propagators of RK4 over one step of `h` on the linear system
+/// dS/dt = A S + B du/dθ + F with its matrices held,
+/// S₁ = M S₀ + P₀ du₀ + Pₘ duₘ + P₁ du₁ + Q F, with the input changes at t,
+/// t + h/2 and t + h; all column-major, N × N or N × inputs.
+pub(crate) struct Propagator {
+    pub(crate) m: Vec<f64>,
+    pub(crate) p0: Vec<f64>,
+    pub(crate) pm: Vec<f64>,
+    pub(crate) p1: Vec<f64>,
+    pub(crate) q: Vec<f64>,
+    /// The powers of hA and the stages' sums, kept from one step to the next.
+    work: [Vec<f64>; 6],
+    n: usize,
+}
+
+impl Propagator {
+    /// A propagator of N = `n` states and `nu` inputs (zero until
+    /// [`Propagator::update`]).
+    pub(crate) fn new(n: usize, nu: usize) -> Self {
+        let z = |len: usize| vec![0.0; len];
+        Self {
+            m: z(n * n),
+            p0: z(n * nu),
+            pm: z(n * nu),
+            p1: z(n * nu),
+            q: z(n * n),
+            work: std::array::from_fn(|_| z(n * n)),
+            n,
+        }
+    }
+
+    /// The propagators of A (N × N) and B (N × inputs), column-major, over `h`.
+    pub(crate) fn update(&mut self, a: &[f64], b: &[f64], h: f64) {
+        let n = self.n;
+        // RK4's stages with A held: S₁ = M S₀ + h/6 (N₀ G₀ + Nₘ Gₘ + G₁), where G is
+        // the forcing at t, t + h/2 and t + h.
+        let [ha, ha2, ha3, ha4, n0, nm] = &mut self.work;
+        for (x, &v) in ha.iter_mut().zip(a) {
+            *x = v * h;
+        }
+        mul_small(ha2, ha, n, ha, n, None);
+        mul_small(ha3, ha2, n, ha, n, None);
+        mul_small(ha4, ha2, n, ha2, n, None);
+        let (sixth, twenty_fourth) = (1.0 / 6.0, 1.0 / 24.0);
+        let s6 = h / 6.0;
+        for j in 0..n {
+            for i in 0..n {
+                let e = j * n + i;
+                let id = if i == j { 1.0 } else { 0.0 };
+                self.m[e] = id + ha[e] + ha2[e] * 0.5 + ha3[e] * sixth + ha4[e] * twenty_fourth;
+                n0[e] = id + ha[e] + ha2[e] * 0.5 + ha3[e] * 0.25;
+                nm[e] = id * 4.0 + ha[e] * 2.0 + ha2[e] * 0.5;
+                self.q[e] = (n0[e] + nm[e] + id) * s6;
+            }
+        }
+        mul_small(&mut self.p0, n0, n, b, n, None);
+        mul_small(&mut self.pm, nm, n, b, n, None);
+        for v in self.p0.iter_mut().chain(self.pm.iter_mut()) {
+            *v *= s6;
+        }
+        for (x, &v) in self.p1.iter_mut().zip(b) {
+            *x = v * s6;
+        }
+    }
+}
+
+/// `out += p · du`, p (rows × du.len()) column-major: each row's sum taken
+/// column by column, as a matrix-vector product sums it.
+#[inline]
+pub(crate) fn add_product(out: &mut [f64], p: &[f64], du: &[f64]) {
+    let rows = out.len();
+    if let Ok(d) = <&[f64; 4]>::try_from(du)
+        && p.len() >= 4 * rows
+    {
+        // (four inputs, the pilot's controls: each column sliced once, so that
+        // the rows' sums run without bounds checks)
+        let (c0, rest) = p.split_at(rows);
+        let (c1, rest) = rest.split_at(rows);
+        let (c2, c3) = rest.split_at(rows);
+        for ((((o, &a), &b), &c), &e) in out.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+            *o += a * d[0] + b * d[1] + c * d[2] + e * d[3];
+        }
+        return;
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut a = 0.0;
+        for (k, &dk) in du.iter().enumerate() {
+            let x = p[k * rows + i] * dk;
+            a = if k == 0 { x } else { a + x };
+        }
+        *o += a;
+    }
+}
+
+/// `out = p · du`, as [`add_product`] sums it.
+#[inline]
+pub(crate) fn product(out: &mut [f64], p: &[f64], du: &[f64]) {
+    out.fill(0.0);
+    add_product(out, p, du);
+}
+
+/// How perturbed inputs `p` at `t` differ from the nominal inputs `u` there,
+/// per unit of the step `eps`, into `out` (`scratch` holds the perturbed ones).
+#[inline]
+fn input_change(p: &SampledInputs, eps: f64, t: f64, u: &[f64], scratch: &mut [f64], out: &mut [f64]) {
+    p.inputs_at(t, scratch);
+    for ((o, a), b) in out.iter_mut().zip(scratch.iter()).zip(u) {
+        *o = (a - b) / eps;
+    }
+}
+
+/// Fly `inputs` from `x0` (as [`super::sim::simulate_outputs`] does) and, beside
+/// the flight, the sensitivities of the `chosen` outputs to each of `columns`.
+///
+/// The model's Jacobians are evaluated every `refresh_steps` samples of the
+/// nominal flight (sooner where an input moves by more than its span: an
+/// input's edge), and at its last; over each interval between two such samples
+/// the sensitivities are propagated with the mean of the two (second order in
+/// the interval), the coefficients' forcing ∂f/∂θ and the outputs' Jacobians
+/// are interpolated linearly.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_sensitivities<D: Dynamics + ?Sized>(
+    model: &D,
+    x0: &[f64],
+    hint0: f64,
+    inputs: &SampledInputs,
+    t0_s: f64,
+    n_steps: usize,
+    opts: &SimOptions,
+    columns: &[Column<D>],
+    chosen: &[usize],
+    refresh_steps: usize,
+) -> Result<Sensitivities, SimError> {
+    if model.input_delay_s().is_some_and(|d| d.iter().any(|v| *v != 0.0)) {
+        // (a fit flies a model's delays as its input delays, whose columns
+        // move the sampled inputs)
+        return Err(SimError::Setup(
+            "the variational pass flies input delays in the sampled inputs, not the model".into(),
+        ));
+    }
+    let sig = model.signals();
+    let (ns, nu, ny) = (sig.states.len(), sig.inputs.len(), sig.outputs.len());
+    if let Some(&bad) = chosen.iter().find(|&&o| o >= ny) {
+        return Err(SimError::Setup(format!("output index {bad} beyond the {ny} outputs")));
+    }
+    if let Some(c) = columns.iter().find(|c| !(c.eps != 0.0 && c.eps.is_finite())) {
+        return Err(SimError::Setup(format!("sensitivity column with step {}", c.eps)));
+    }
+    if let Some(c) = columns.iter().find(|c| c.dx0.len() != ns) {
+        return Err(SimError::Setup(format!("a column's initial state of {} values for {ns} states", c.dx0.len())));
+    }
+    if inputs.width() != nu {
+        return Err(SimError::Setup(format!("inputs of {} values for a model of {nu} inputs", inputs.width())));
+    }
+    let pass = Pass { model, feed: model.propagated(), inputs, opts, columns, chosen, refresh: refresh_steps.max(1) };
+    pass.run(x0, hint0, t0_s, n_steps)
+}
+
+/// One variational pass: what [`simulate_sensitivities`] is given.
+struct Pass<'a, D: ?Sized> {
+    model: &'a D,
+    feed: &'a [usize],
+    inputs: &'a SampledInputs,
+    opts: &'a SimOptions,
+    columns: &'a [Column<'a, D>],
+    chosen: &'a [usize],
+    refresh: usize,
+}
+
+/// The nominal flight, as the pass keeps it: at each sample the time, the
+/// state, the inputs, the hint, the derivative and the outputs.
+struct Nominal {
+    t_s: Vec<f64>,
+    x: Rows,
+    u: Rows,
+    hint: Vec<f64>,
+    xdot: Rows,
+}
+
+/// One sample of [`Nominal`].
+struct At<'a> {
+    t_s: f64,
+    x: &'a [f64],
+    u: &'a [f64],
+    hint: f64,
+    xdot: &'a [f64],
+    y: &'a [f64],
+}
+
+impl<D: Dynamics + ?Sized> Pass<'_, D> {
+    /// The pass: the nominal flight, then the sensitivities interval by
+    /// interval.  (One function: the interval's propagation shares a dozen
+    /// buffers allocated once.)
+    #[allow(clippy::too_many_lines)]
+    fn run(&self, x0: &[f64], hint0: f64, t0_s: f64, n_steps: usize) -> Result<Sensitivities, SimError> {
+        let (model, feed, chosen, columns) = (self.model, self.feed, self.chosen, self.columns);
+        let n_f = feed.len();
+        let nu = model.signals().inputs.len();
+        let nc = columns.len();
+        let no = chosen.len();
+        // The nominal flight, kept.
+        let sig = model.signals();
+        let mut out = Rows::with_capacity(sig.outputs.len(), n_steps + 1);
+        let mut nominal = Nominal {
+            t_s: Vec::with_capacity(n_steps + 1),
+            x: Rows::with_capacity(sig.states.len(), n_steps + 1),
+            u: Rows::with_capacity(nu, n_steps + 1),
+            hint: Vec::with_capacity(n_steps + 1),
+            xdot: Rows::with_capacity(sig.states.len(), n_steps + 1),
+        };
+        run(model, x0, hint0, self.inputs, t0_s, n_steps, self.opts, |s| {
+            out.push(s.y);
+            nominal.t_s.push(s.t_s);
+            nominal.x.push(s.x);
+            nominal.u.push(s.u);
+            nominal.hint.push(s.hint);
+            nominal.xdot.push(s.xdot);
+        })?;
+        let at = |i: usize| At {
+            t_s: nominal.t_s[i],
+            x: nominal.x.row(i),
+            u: nominal.u.row(i),
+            hint: nominal.hint[i],
+            xdot: nominal.xdot.row(i),
+            y: out.row(i),
+        };
+        let mut diff = Differencer::new(model, feed, chosen);
+        let model_err = |t_s: f64| move |source| SimError::Model { t_s, source };
+        let jacobians_at = |diff: &mut Differencer<D>, i: usize| -> Result<Jacobians, SimError> {
+            let p = at(i);
+            let base = (p.xdot, p.y);
+            let mut j = Jacobians {
+                a: vec![0.0; n_f * n_f],
+                b: vec![0.0; n_f * nu],
+                c: vec![0.0; no * n_f],
+                d: vec![0.0; no * nu],
+            };
+            diff.states(p.x, p.u, &[], p.hint, base, &mut j.a, &mut j.c).map_err(model_err(p.t_s))?;
+            diff.inputs(p.x, p.u, &[], p.hint, base, &mut j.b, &mut j.d).map_err(model_err(p.t_s))?;
+            Ok(j)
+        };
+        // The columns of model coefficients, and their forcing at this sample and the next.
+        let model_cols: Vec<usize> = (0..nc).filter(|&j| columns[j].model.is_some()).collect();
+        let models: Vec<(&D, Option<&D>, f64)> =
+            columns.iter().filter_map(|c| c.model.map(|m| (m, c.lower, c.eps))).collect();
+        let nmod = models.len();
+        let all = vec![true; nmod];
+        let forcing_at = |diff: &mut Differencer<D>,
+                          i: usize,
+                          which: &[bool],
+                          f: &mut [f64],
+                          g: &mut [f64]|
+         -> Result<(), SimError> {
+            let p = at(i);
+            diff.forcing(p.x, p.u, &[], p.hint, (p.xdot, p.y), &models, which, f, g).map_err(model_err(p.t_s))
+        };
+        // Column-major buffers, allocated once: the coefficients' forcing at the
+        // interval's ends, at this sample and the next (states, outputs), its mean's
+        // effect on a step.
+        let (mut fe0, mut ge0) = (vec![0.0; n_f * nmod], vec![0.0; no * nmod]);
+        let (mut fe1, mut ge1) = (fe0.clone(), ge0.clone());
+        forcing_at(&mut diff, 0, &all, &mut fe0, &mut ge0)?;
+        let (mut f_here, mut g_here) = (fe0.clone(), ge0.clone());
+        let (mut f_next, mut g_next) = (fe0.clone(), ge0.clone());
+        let mut f_mid = fe0.clone();
+        let mut qf = fe0.clone();
+        // The coefficients whose forcing follows the flown inputs from sample to
+        // sample: a lag constant's, which is the lag's error, moved by the sensor
+        // noise on the controls.  Those are evaluated at every sample; the
+        // others' forcing depends on the state alone, which moves smoothly, and
+        // is interpolated between the interval's ends, as the Jacobians are.
+        // Told apart at the first sample by flying it with every input moved by
+        // its span: at trim a lag's forcing is zero, and moves.
+        let rough: Vec<bool> = if nmod == 0 {
+            Vec::new()
+        } else {
+            let p = at(0);
+            let shifted: Vec<f64> = p.u.iter().enumerate().map(|(k, v)| v + model.input_span(k)).collect();
+            let (mut fs, mut gs) = (fe0.clone(), ge0.clone());
+            // (the derivative and outputs at the shifted inputs, as the nominal
+            // the differences are taken from)
+            let (mut xdot_s, mut y_s) = (vec![0.0; sig.states.len()], vec![0.0; sig.outputs.len()]);
+            model.evaluate(p.x, &shifted, &[], p.hint, &mut xdot_s, &mut y_s).map_err(model_err(p.t_s))?;
+            diff.forcing(p.x, &shifted, &[], p.hint, (&xdot_s, &y_s), &models, &all, &mut fs, &mut gs)
+                .map_err(model_err(p.t_s))?;
+            (0..nmod)
+                .map(|j| {
+                    let cols = [
+                        (&fe0[j * n_f..(j + 1) * n_f], &fs[j * n_f..(j + 1) * n_f]),
+                        (&ge0[j * no..(j + 1) * no], &gs[j * no..(j + 1) * no]),
+                    ];
+                    let scale =
+                        cols.iter().flat_map(|(a, b)| a.iter().chain(b.iter())).fold(0.0f64, |m, v| m.max(v.abs()));
+                    let moved = cols
+                        .iter()
+                        .flat_map(|(a, b)| a.iter().zip(b.iter()))
+                        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                    moved > 1e-3 * scale
+                })
+                .collect()
+        };
+        let any_rough = rough.iter().any(|r| *r);
+        let h = self.opts.dt_s;
+        // The constant input changes (inputs × columns), and the columns whose change varies.
+        let mut du_const = vec![0.0; nu * nc];
+        for (j, col) in columns.iter().enumerate() {
+            if let InputChange::Constant(du) = &col.inputs {
+                du_const[j * nu..(j + 1) * nu].copy_from_slice(du);
+            }
+        }
+        let varying: Vec<(usize, &SampledInputs, f64)> = columns
+            .iter()
+            .enumerate()
+            .filter_map(|(j, c)| match c.inputs {
+                InputChange::Perturbed(p) => Some((j, p, c.eps)),
+                _ => None,
+            })
+            .collect();
+        // (the varying columns' buffers: inputs, their changes, their forcing)
+        let (mut perturbed_u, mut um) = (vec![0.0; nu], vec![0.0; nu]);
+        let (mut du0, mut dum, mut du1) = (vec![0.0; nu], vec![0.0; nu], vec![0.0; nu]);
+        let (mut g0, mut gm, mut g1) = (vec![0.0; n_f], vec![0.0; n_f], vec![0.0; n_f]);
+        // S (N × columns) and the next sample's.
+        let mut s = vec![0.0; n_f * nc];
+        for (j, c) in columns.iter().enumerate() {
+            for (sv, &i) in s[j * n_f..(j + 1) * n_f].iter_mut().zip(feed) {
+                *sv = c.dx0[i];
+            }
+        }
+        let mut s_next = vec![0.0; n_f * nc];
+        // C and D at a sample.
+        let mut c_here = vec![0.0; no * n_f];
+        let mut d_here = vec![0.0; no * nu];
+        // dy/dθ as time series, `[column][output][sample]`.  A sample's outputs'
+        // sensitivities (chosen × columns) go to a tile of TILE samples, which is
+        // written out series by series when full: written straight, each sample's
+        // values would land a series' length apart, each in its own page (the TLB's
+        // misses were a fifth of the pass's own time).
+        const TILE: usize = 16;
+        let n = out.len();
+        let nq = no * nc;
+        let mut series = vec![0.0; n * nq];
+        let mut tile = vec![0.0; TILE * nq];
+        let mut j0 = jacobians_at(&mut diff, 0)?;
+        let mut i0 = 0usize;
+        let mut a_mean = vec![0.0; n_f * n_f];
+        let mut b_mean = vec![0.0; n_f * nu];
+        let mut psum = vec![0.0; n_f * nu];
+        let mut prop = Propagator::new(n_f, nu);
+        let mut forcing_inputs = vec![0.0; n_f * nc];
+        let (mut out_inputs0, mut out_inputs1) = (vec![0.0; no * nc], vec![0.0; no * nc]);
+        loop {
+            // The interval ends `refresh` steps on, or sooner, at the sample before
+            // the inputs have moved by their span from its start (an input's edge:
+            // the Jacobians change most where the inputs do).
+            let mut i1 = (i0 + self.refresh).min(n_steps);
+            let u_start = nominal.u.row(i0);
+            if let Some(k) = (i0 + 1..=i1).find(|&k| {
+                nominal
+                    .u
+                    .row(k)
+                    .iter()
+                    .zip(u_start)
+                    .enumerate()
+                    .any(|(kk, (a, b))| (a - b).abs() > model.input_span(kk))
+            }) {
+                i1 = (k - 1).max(i0 + 1);
+            }
+            let j1 = if i1 == i0 { None } else { Some(jacobians_at(&mut diff, i1)?) };
+            let j1r = j1.as_ref().unwrap_or(&j0);
+            // The coefficients' forcing at the interval's end.
+            if nmod > 0 {
+                if i1 == i0 {
+                    fe1.copy_from_slice(&fe0);
+                    ge1.copy_from_slice(&ge0);
+                } else {
+                    forcing_at(&mut diff, i1, &all, &mut fe1, &mut ge1)?;
+                }
+            }
+            for ((m, &a0), &a1) in a_mean.iter_mut().zip(&j0.a).zip(&j1r.a) {
+                *m = (a0 + a1) * 0.5;
+            }
+            for ((m, &b0), &b1) in b_mean.iter_mut().zip(&j0.b).zip(&j1r.b) {
+                *m = (b0 + b1) * 0.5;
+            }
+            prop.update(&a_mean, &b_mean, h);
+            // The constant forcing of a step (input changes), and that of the
+            // coefficients at the interval's ends, interpolated step by step.
+            for (e, v) in psum.iter_mut().enumerate() {
+                *v = prop.p0[e] + prop.pm[e] + prop.p1[e];
+            }
+            mul_small(&mut forcing_inputs, &psum, n_f, &du_const, nu, None);
+            mul_small(&mut out_inputs0, &j0.d, no, &du_const, nu, None);
+            mul_small(&mut out_inputs1, &j1r.d, no, &du_const, nu, None);
+            let span = (i1 - i0).max(1) as f64;
+            // The samples of this interval (the last one too, when the flight ends).
+            let last = if i1 == n_steps { i1 } else { i1 - 1 };
+            for i in i0..=last {
+                let t = nominal.t_s[i];
+                let w = (i - i0) as f64 / span;
+                // The outputs' sensitivities at this sample, into the tile.
+                let slot = i % TILE;
+                let gout = &mut tile[slot * nq..(slot + 1) * nq];
+                for ((c, &c0), &c1) in c_here.iter_mut().zip(&j0.c).zip(&j1r.c) {
+                    *c = c0 * (1.0 - w) + c1 * w;
+                }
+                mul_small(gout, &c_here, no, &s, n_f, None);
+                for ((g, &a), &b) in gout.iter_mut().zip(&out_inputs0).zip(&out_inputs1) {
+                    *g += a * (1.0 - w) + b * w;
+                }
+                for (m, &j) in model_cols.iter().enumerate() {
+                    for (g, &gm) in gout[j * no..(j + 1) * no].iter_mut().zip(&g_here[m * no..(m + 1) * no]) {
+                        *g += gm;
+                    }
+                }
+                if !varying.is_empty() {
+                    for ((d, &d0), &d1) in d_here.iter_mut().zip(&j0.d).zip(&j1r.d) {
+                        *d = d0 * (1.0 - w) + d1 * w;
+                    }
+                    for &(j, p, eps) in &varying {
+                        input_change(p, eps, t, nominal.u.row(i), &mut perturbed_u, &mut du0);
+                        add_product(&mut gout[j * no..(j + 1) * no], &d_here, &du0);
+                    }
+                }
+                if slot == TILE - 1 || i == n_steps {
+                    let first = i - slot;
+                    for (q, sq) in series.chunks_exact_mut(n).enumerate() {
+                        for (v, row) in sq[first..=i].iter_mut().zip(tile.chunks_exact(nq)) {
+                            *v = row[q];
+                        }
+                    }
+                }
+                if i == n_steps {
+                    break;
+                }
+                // On to the next sample.
+                mul_small(&mut s_next, &prop.m, n_f, &s, n_f, Some(&forcing_inputs));
+                if nmod > 0 {
+                    // ∂f/∂θ at the next sample: the interval's end, or evaluated (the
+                    // lags') and interpolated (the others'); at the step's middle, the
+                    // mean of its ends.
+                    if i + 1 == i1 {
+                        f_next.copy_from_slice(&fe1);
+                        g_next.copy_from_slice(&ge1);
+                    } else {
+                        if any_rough {
+                            forcing_at(&mut diff, i + 1, &rough, &mut f_next, &mut g_next)?;
+                        }
+                        let w1 = (i + 1 - i0) as f64 / span;
+                        for (m, _) in rough.iter().enumerate().filter(|(_, r)| !**r) {
+                            let (a, b) = (m * n_f, (m + 1) * n_f);
+                            for ((v, &x0), &x1) in f_next[a..b].iter_mut().zip(&fe0[a..b]).zip(&fe1[a..b]) {
+                                *v = x0 * (1.0 - w1) + x1 * w1;
+                            }
+                            let (a, b) = (m * no, (m + 1) * no);
+                            for ((v, &x0), &x1) in g_next[a..b].iter_mut().zip(&ge0[a..b]).zip(&ge1[a..b]) {
+                                *v = x0 * (1.0 - w1) + x1 * w1;
+                            }
+                        }
+                    }
+                    for ((m, &a), &b) in f_mid.iter_mut().zip(&f_here).zip(&f_next) {
+                        *m = 0.5 * (a + b);
+                    }
+                    mul_small(&mut qf, &prop.q, n_f, &f_mid, n_f, None);
+                    for (m, &j) in model_cols.iter().enumerate() {
+                        for (sv, &q) in s_next[j * n_f..(j + 1) * n_f].iter_mut().zip(&qf[m * n_f..(m + 1) * n_f]) {
+                            *sv += q;
+                        }
+                    }
+                    std::mem::swap(&mut f_here, &mut f_next);
+                    std::mem::swap(&mut g_here, &mut g_next);
+                }
+                if !varying.is_empty() {
+                    self.inputs.inputs_at(t + 0.5 * h, &mut um);
+                    let (u0, u1) = (nominal.u.row(i), nominal.u.row(i + 1));
+                    for &(j, p, eps) in &varying {
+                        input_change(p, eps, t, u0, &mut perturbed_u, &mut du0);
+                        input_change(p, eps, t + 0.5 * h, &um, &mut perturbed_u, &mut dum);
+                        input_change(p, eps, t + h, u1, &mut perturbed_u, &mut du1);
+                        product(&mut g0, &prop.p0, &du0);
+                        product(&mut gm, &prop.pm, &dum);
+                        product(&mut g1, &prop.p1, &du1);
+                        for (((sv, a), b), c) in s_next[j * n_f..(j + 1) * n_f].iter_mut().zip(&g0).zip(&gm).zip(&g1) {
+                            *sv += a + b + c;
+                        }
+                    }
+                }
+                std::mem::swap(&mut s, &mut s_next);
+            }
+            match j1 {
+                Some(j1) if i1 < n_steps => {
+                    j0 = j1;
+                    i0 = i1;
+                    std::mem::swap(&mut fe0, &mut fe1);
+                    std::mem::swap(&mut ge0, &mut ge1);
+                }
+                _ => break,
+            }
+        }
+        Ok(Sensitivities { outputs: out, dy: series, n_columns: nc, chosen: chosen.to_vec() })
+    }
 }
 
 /// `out` (rows × n) = `a` (rows × k) `s` (k × n) (+ `init`, rows × n), all column-major
@@ -229,9 +855,11 @@ fn mul_small_body<const B: usize, const FMA: bool>(
     k: usize,
     init: Option<&[f64]>,
 ) {
+    // (the heights the UH-1H's passes take most: its 16 propagated states,
+    // 19 with the rotor's extensions, and its 9 default outputs)
     match rows {
-        NF => mul_fixed::<NF, B, FMA>(out, a, s, k, init),
-        NF_EXT => mul_fixed::<NF_EXT, B, FMA>(out, a, s, k, init),
+        16 => mul_fixed::<16, B, FMA>(out, a, s, k, init),
+        19 => mul_fixed::<19, B, FMA>(out, a, s, k, init),
         9 => mul_fixed::<9, B, FMA>(out, a, s, k, init),
         _ => mul_any(out, a, rows, s, k, init),
     }
@@ -313,712 +941,6 @@ fn mul_any(out: &mut [f64], a: &[f64], rows: usize, s: &[f64], k: usize, init: O
             if skj != 0.0 {
                 for (o, &av) in oc.iter_mut().zip(ac) {
                     *o += av * skj;
-                }
-            }
-        }
-    }
-}
-
-/// The model's Jacobians at one sample of the nominal flight.
-struct Jacobians<const N: usize> {
-    /// ∂f/∂x (N × N) and ∂f/∂u (N × 4).
-    a: SMatrix<f64, N, N>,
-    b: SMatrix<f64, N, 4>,
-    /// ∂g/∂x and ∂g/∂u of the chosen outputs.
-    c: DMatrix<f64>,
-    d: DMatrix<f64>,
-}
-
-fn controls_vec(c: &Controls) -> SVector<f64, 4> {
-    SVector::from(c.to_array())
-}
-
-/// Whether a state can move the model's derivative or outputs (the positions
-/// cannot: the model is the same everywhere over the ground).
-const fn feeds_back(s: StateId) -> bool {
-    !matches!(s, StateId::XNorth | StateId::YEast)
-}
-
-impl<const N: usize> Jacobians<N> {
-    /// By forward differences from the nominal sample (x, u; `hint` its inflow,
-    /// `nominal` the model's derivative and outputs there), over a hundredth of
-    /// the central steps ([`FORWARD_STEP_FRACTION`]).  The inflow is solved to
-    /// its Newton step's 1e-9 (its error the square of that), so the
-    /// differences carry none of its error.
-    #[allow(clippy::too_many_arguments)]
-    fn at(
-        feed: &[usize; N],
-        model: &Uh1h,
-        x: &State,
-        u: &Controls,
-        hint: f64,
-        nominal: (&[f64; N_STATES], &Outputs),
-        opts: &SimOptions,
-        chosen: &[usize],
-    ) -> Result<Self, crate::model::ModelError> {
-        let env = &opts.env;
-        let no = chosen.len();
-        let eval =
-            |m: &Uh1h, x: &State, u: &Controls| -> Result<([f64; N_STATES], Outputs), crate::model::ModelError> {
-                let e = m.evaluate(x, u, env, hint)?;
-                Ok((e.xdot.to_array(), outputs(x, &e)))
-            };
-        let fill = |m: &mut [f64],
-                    g: &mut DMatrix<f64>,
-                    j: usize,
-                    p: (&[f64; N_STATES], &Outputs),
-                    q: (&[f64; N_STATES], &Outputs),
-                    h: f64| {
-            for (ir, &i) in feed.iter().enumerate() {
-                m[j * N + ir] = (p.0[i] - q.0[i]) / h;
-            }
-            for (oi, &o) in chosen.iter().enumerate() {
-                g[(oi, j)] = (p.1[o] - q.1[o]) / h;
-            }
-        };
-        let mut a = SMatrix::<f64, N, N>::zeros();
-        let mut c = DMatrix::zeros(no, N);
-        let base = x.to_array();
-        for (jr, &j) in feed.iter().enumerate() {
-            let h = FORWARD_STEP_FRACTION * state_step(StateId::ALL[j]);
-            let mut plus = base;
-            plus[j] += h;
-            let (fp, gp) = eval(model, &State::from_array(&plus), u)?;
-            fill(a.as_mut_slice(), &mut c, jr, (&fp, &gp), nominal, h);
-        }
-        let mut b = SMatrix::<f64, N, 4>::zeros();
-        let mut d = DMatrix::zeros(no, 4);
-        for k in 0..4 {
-            let mut plus = u.to_array();
-            plus[k] += CONTROL_STEP_IN;
-            let (fp, gp) = eval(model, x, &Controls::from_array(plus))?;
-            fill(b.as_mut_slice(), &mut d, k, (&fp, &gp), nominal, CONTROL_STEP_IN);
-        }
-        Ok(Self { a, b, c, d })
-    }
-}
-
-/// The coefficients' forcing at one sample of the nominal flight, into `f`
-/// (∂f/∂θ, N × coefficient columns) and `g` (∂g/∂θ, chosen × coefficient
-/// columns) from the models at θ + ε, of the columns `which` selects (the
-/// others' are left as they are).
-#[allow(clippy::too_many_arguments)]
-fn coefficient_forcing<const N: usize>(
-    feed: &[usize; N],
-    x: &State,
-    u: &Controls,
-    hint: f64,
-    nominal: (&[f64; N_STATES], &Outputs),
-    opts: &SimOptions,
-    models: &[(&Uh1h, Option<&Uh1h>, f64)],
-    which: &[bool],
-    chosen: &[usize],
-    f: &mut [f64],
-    g: &mut [f64],
-) -> Result<(), crate::model::ModelError> {
-    let no = chosen.len();
-    for (j, (mj, lower, eps)) in models.iter().enumerate().filter(|(j, _)| which[*j]) {
-        let e = mj.evaluate(x, u, &opts.env, hint)?;
-        let (fj, gj) = (e.xdot.to_array(), outputs(x, &e));
-        // From the lower model, or from the nominal evaluation.
-        let lower_eval;
-        let (f0, g0) = match lower {
-            Some(ml) => {
-                let el = ml.evaluate(x, u, &opts.env, hint)?;
-                lower_eval = (el.xdot.to_array(), outputs(x, &el));
-                (&lower_eval.0, &lower_eval.1)
-            }
-            None => nominal,
-        };
-        for (ir, &i) in feed.iter().enumerate() {
-            f[j * N + ir] = (fj[i] - f0[i]) / eps;
-        }
-        for (oi, &o) in chosen.iter().enumerate() {
-            g[j * no + oi] = (gj[o] - g0[o]) / eps;
-        }
-    }
-    Ok(())
-}
-
-/// The discrete propagators of RK4 over one step of `h` on the linear system
-/// dS/dt = A S + B du/dθ + F with its matrices held: S₁ = M S₀ + P₀ du₀ + Pₘ duₘ
-/// + P₁ du₁ + Q F, with the input changes at t, t + h/2 and t + h.
-pub(crate) struct Propagator<const N: usize> {
-    pub(crate) m: SMatrix<f64, N, N>,
-    pub(crate) p0: SMatrix<f64, N, 4>,
-    pub(crate) pm: SMatrix<f64, N, 4>,
-    pub(crate) p1: SMatrix<f64, N, 4>,
-    pub(crate) q: SMatrix<f64, N, N>,
-}
-
-impl<const N: usize> Propagator<N> {
-    pub(crate) fn new(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, 4>, h: f64) -> Self {
-        // RK4's stages with A held: S₁ = M S₀ + h/6 (N₀ G₀ + Nₘ Gₘ + G₁), where G is
-        // the forcing at t, t + h/2 and t + h.
-        let ha = a * h;
-        let mul = |x: &SMatrix<f64, N, N>, y: &SMatrix<f64, N, N>| {
-            let mut out = SMatrix::<f64, N, N>::zeros();
-            mul_small(out.as_mut_slice(), x.as_slice(), N, y.as_slice(), N, None);
-            out
-        };
-        let ha2 = mul(&ha, &ha);
-        let ha3 = mul(&ha2, &ha);
-        let ha4 = mul(&ha2, &ha2);
-        let id = SMatrix::<f64, N, N>::identity();
-        let m = id + ha + ha2 * 0.5 + ha3 * (1.0 / 6.0) + ha4 * (1.0 / 24.0);
-        let n0 = id + ha + ha2 * 0.5 + ha3 * 0.25;
-        let nm = id * 4.0 + ha * 2.0 + ha2 * 0.5;
-        let s6 = h / 6.0;
-        let mul_b = |x: &SMatrix<f64, N, N>| {
-            let mut out = SMatrix::<f64, N, 4>::zeros();
-            mul_small(out.as_mut_slice(), x.as_slice(), N, b.as_slice(), N, None);
-            out * s6
-        };
-        Self { p0: mul_b(&n0), pm: mul_b(&nm), p1: b * s6, q: (n0 + nm + id) * s6, m }
-    }
-}
-
-/// Fly `inputs` from `x0` (as [`super::sim::simulate_outputs`] does) and, beside
-/// the flight, the sensitivities of the `chosen` outputs to each of `columns`.
-///
-/// The model's Jacobians are evaluated every `refresh_steps` samples of the
-/// nominal flight (sooner where a control moves by more than 0.05 in: an input's
-/// edge), and at its last; over each interval between two such samples the
-/// sensitivities are propagated with the mean of the two (second order in the
-/// interval), the coefficients' forcing ∂f/∂θ and the outputs' Jacobians are
-/// interpolated linearly.
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_sensitivities(
-    model: &Uh1h,
-    x0: &State,
-    lambda0: f64,
-    inputs: &SampledInputs,
-    t0_s: f64,
-    n_steps: usize,
-    opts: &SimOptions,
-    columns: &[Column],
-    chosen: &[usize],
-    refresh_steps: usize,
-) -> Result<Sensitivities, SimError> {
-    if model.input_delay_s != [0.0; 4] {
-        // (a fit flies the `delay` extension as its input delays, whose columns
-        // move the sampled inputs)
-        return Err(SimError::Setup(
-            "the variational pass flies input delays in the sampled inputs, not the model".into(),
-        ));
-    }
-    // (the rotor states are propagated only where the model integrates them:
-    // the report's structure keeps its 16 × 16 propagation)
-    if model.has_rotor_states() {
-        propagate::<NF_EXT>(&FEED_EXT, model, x0, lambda0, inputs, t0_s, n_steps, opts, columns, chosen, refresh_steps)
-    } else {
-        propagate::<NF>(&FEED, model, x0, lambda0, inputs, t0_s, n_steps, opts, columns, chosen, refresh_steps)
-    }
-}
-
-/// [`simulate_sensitivities`] on the `N` states of `feed`.
-#[allow(clippy::too_many_arguments)]
-fn propagate<const N: usize>(
-    feed: &[usize; N],
-    model: &Uh1h,
-    x0: &State,
-    lambda0: f64,
-    inputs: &SampledInputs,
-    t0_s: f64,
-    n_steps: usize,
-    opts: &SimOptions,
-    columns: &[Column],
-    chosen: &[usize],
-    refresh_steps: usize,
-) -> Result<Sensitivities, SimError> {
-    let nc = columns.len();
-    let no = chosen.len();
-    if let Some(&bad) = chosen.iter().find(|&&o| o >= N_OUTPUTS) {
-        return Err(SimError::Setup(format!("output index {bad} beyond the {N_OUTPUTS} outputs")));
-    }
-    if let Some(c) = columns.iter().find(|c| !(c.eps != 0.0 && c.eps.is_finite())) {
-        return Err(SimError::Setup(format!("sensitivity column with step {}", c.eps)));
-    }
-    // The nominal flight, kept.
-    let mut out = Vec::with_capacity(n_steps + 1);
-    let mut nominal: Vec<(f64, State, Controls, f64, [f64; N_STATES])> = Vec::with_capacity(n_steps + 1);
-    run(model, x0, lambda0, inputs, t0_s, n_steps, opts, |t, x, u, e| {
-        out.push(outputs(x, e));
-        nominal.push((t, *x, *u, e.main_rotor.lambda, e.xdot.to_array()));
-    })?;
-    let jacobians_at = |i: usize| -> Result<Jacobians<N>, SimError> {
-        let (t, x, u, hint, xdot) = &nominal[i];
-        Jacobians::at(feed, model, x, u, *hint, (xdot, &out[i]), opts, chosen)
-            .map_err(|source| SimError::Model { t_s: *t, source })
-    };
-    // The columns of model coefficients, and their forcing at this sample and the next.
-    let model_cols: Vec<usize> = (0..nc).filter(|&j| columns[j].model.is_some()).collect();
-    let models: Vec<(&Uh1h, Option<&Uh1h>, f64)> =
-        columns.iter().filter_map(|c| c.model.map(|m| (m, c.lower, c.eps))).collect();
-    let nmod = models.len();
-    let all = vec![true; nmod];
-    let forcing_at = |i: usize, which: &[bool], f: &mut [f64], g: &mut [f64]| -> Result<(), SimError> {
-        let (t, x, u, hint, xdot) = &nominal[i];
-        coefficient_forcing(feed, x, u, *hint, (xdot, &out[i]), opts, &models, which, chosen, f, g)
-            .map_err(|source| SimError::Model { t_s: *t, source })
-    };
-    // (the propagation runs on the states that feed back: the positions' rows of
-    // S move nothing the outputs see)
-    // Column-major buffers, allocated once: the coefficients' forcing at the
-    // interval's ends, at this sample and the next (states, outputs), its mean's
-    // effect on a step.
-    let (mut fe0, mut ge0) = (vec![0.0; N * nmod], vec![0.0; no * nmod]);
-    let (mut fe1, mut ge1) = (fe0.clone(), ge0.clone());
-    forcing_at(0, &all, &mut fe0, &mut ge0)?;
-    let (mut f_here, mut g_here) = (fe0.clone(), ge0.clone());
-    let (mut f_next, mut g_next) = (fe0.clone(), ge0.clone());
-    let mut f_mid = fe0.clone();
-    let mut qf = fe0.clone();
-    // The coefficients whose forcing follows the flown controls from sample to
-    // sample: a lag constant's, which is the lag's error, moved by the sensor
-    // noise on the controls (held, it was 2-5 % off).  Those are evaluated at
-    // every sample; the others' forcing depends on the state alone, which moves
-    // smoothly, and is interpolated between the interval's ends, as the
-    // Jacobians are.  Told apart at the first sample by flying it with every
-    // control moved by CONTROL_SPAN_IN: at trim a lag's forcing is zero, and
-    // moves.
-    let rough: Vec<bool> = if nmod == 0 {
-        Vec::new()
-    } else {
-        let (t, x, u, hint, _) = &nominal[0];
-        let mut shifted = u.to_array();
-        shifted.iter_mut().for_each(|v| *v += CONTROL_SPAN_IN);
-        let (mut fs, mut gs) = (fe0.clone(), ge0.clone());
-        // (the derivative and outputs at the shifted controls, as the nominal
-        // the differences are taken from)
-        let e = model
-            .evaluate(x, &Controls::from_array(shifted), &opts.env, *hint)
-            .map_err(|source| SimError::Model { t_s: *t, source })?;
-        let base = (e.xdot.to_array(), outputs(x, &e));
-        coefficient_forcing(
-            feed,
-            x,
-            &Controls::from_array(shifted),
-            *hint,
-            (&base.0, &base.1),
-            opts,
-            &models,
-            &all,
-            chosen,
-            &mut fs,
-            &mut gs,
-        )
-        .map_err(|source| SimError::Model { t_s: *t, source })?;
-        (0..nmod)
-            .map(|j| {
-                let cols = [
-                    (&fe0[j * N..(j + 1) * N], &fs[j * N..(j + 1) * N]),
-                    (&ge0[j * no..(j + 1) * no], &gs[j * no..(j + 1) * no]),
-                ];
-                let scale = cols.iter().flat_map(|(a, b)| a.iter().chain(b.iter())).fold(0.0f64, |m, v| m.max(v.abs()));
-                let moved = cols
-                    .iter()
-                    .flat_map(|(a, b)| a.iter().zip(b.iter()))
-                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-                moved > 1e-3 * scale
-            })
-            .collect()
-    };
-    let any_rough = rough.iter().any(|r| *r);
-    let refresh = refresh_steps.max(1);
-    let h = opts.dt_s;
-    // The constant input changes (4 × columns), and the columns whose change varies.
-    let mut du_const = DMatrix::zeros(4, nc);
-    for (j, col) in columns.iter().enumerate() {
-        if let InputChange::Constant(du) = col.inputs {
-            du_const.set_column(j, &SVector::from(du));
-        }
-    }
-    let varying: Vec<(usize, &SampledInputs, f64)> = columns
-        .iter()
-        .enumerate()
-        .filter_map(|(j, c)| match c.inputs {
-            InputChange::Perturbed(p) => Some((j, p, c.eps)),
-            _ => None,
-        })
-        .collect();
-    let du_varying =
-        |p: &SampledInputs, eps: f64, t: f64, u: &Controls| (controls_vec(&p.controls_at(t)) - controls_vec(u)) / eps;
-    // S (N × columns) and the next sample's.
-    let mut s = vec![0.0; N * nc];
-    for (j, c) in columns.iter().enumerate() {
-        for (sv, &i) in s[j * N..(j + 1) * N].iter_mut().zip(feed) {
-            *sv = c.dx0[i];
-        }
-    }
-    let mut s_next = vec![0.0; N * nc];
-    // C at a sample.
-    let mut c_here = vec![0.0; no * N];
-    // dy/dθ as time series, `[column][output][sample]`.  A sample's outputs'
-    // sensitivities (chosen × columns) go to a tile of TILE samples, which is
-    // written out series by series when full: written straight, each sample's
-    // values would land a series' length apart, each in its own page (the TLB's
-    // misses were a fifth of the pass's own time).
-    const TILE: usize = 16;
-    let n = out.len();
-    let nq = no * nc;
-    let mut series = vec![0.0; n * nq];
-    let mut tile = vec![0.0; TILE * nq];
-    let mut j0 = jacobians_at(0)?;
-    let mut i0 = 0usize;
-    loop {
-        // The interval ends `refresh` steps on, or sooner, at the sample before the
-        // controls have moved by CONTROL_SPAN_IN from its start (an input's edge:
-        // the Jacobians change most where the inputs do).
-        let mut i1 = (i0 + refresh).min(n_steps);
-        let u_start = nominal[i0].2.to_array();
-        if let Some(k) = (i0 + 1..=i1).find(|&k| {
-            let u = nominal[k].2.to_array();
-            u.iter().zip(&u_start).any(|(a, b)| (a - b).abs() > CONTROL_SPAN_IN)
-        }) {
-            i1 = (k - 1).max(i0 + 1);
-        }
-        let j1 = if i1 == i0 { None } else { Some(jacobians_at(i1)?) };
-        let j1r = j1.as_ref().unwrap_or(&j0);
-        // The coefficients' forcing at the interval's end.
-        if nmod > 0 {
-            if i1 == i0 {
-                fe1.copy_from_slice(&fe0);
-                ge1.copy_from_slice(&ge0);
-            } else {
-                forcing_at(i1, &all, &mut fe1, &mut ge1)?;
-            }
-        }
-        let prop = Propagator::new(&((j0.a + j1r.a) * 0.5), &((j0.b + j1r.b) * 0.5), h);
-        // The constant forcing of a step (input changes), and that of the
-        // coefficients at the interval's ends, interpolated step by step.
-        let psum = prop.p0 + prop.pm + prop.p1;
-        let mut forcing_inputs = vec![0.0; N * nc];
-        mul_small(&mut forcing_inputs, psum.as_slice(), N, du_const.as_slice(), 4, None);
-        let (mut out_inputs0, mut out_inputs1) = (vec![0.0; no * nc], vec![0.0; no * nc]);
-        mul_small(&mut out_inputs0, j0.d.as_slice(), no, du_const.as_slice(), 4, None);
-        mul_small(&mut out_inputs1, j1r.d.as_slice(), no, du_const.as_slice(), 4, None);
-        let span = (i1 - i0).max(1) as f64;
-        // The samples of this interval (the last one too, when the flight ends).
-        let last = if i1 == n_steps { i1 } else { i1 - 1 };
-        for i in i0..=last {
-            let (t, _, u, _, _) = nominal[i];
-            let w = (i - i0) as f64 / span;
-            // The outputs' sensitivities at this sample, into the tile.
-            let slot = i % TILE;
-            let gout = &mut tile[slot * nq..(slot + 1) * nq];
-            for ((c, &c0), &c1) in c_here.iter_mut().zip(j0.c.as_slice()).zip(j1r.c.as_slice()) {
-                *c = c0 * (1.0 - w) + c1 * w;
-            }
-            mul_small(gout, &c_here, no, &s, N, None);
-            for ((g, &a), &b) in gout.iter_mut().zip(&out_inputs0).zip(&out_inputs1) {
-                *g += a * (1.0 - w) + b * w;
-            }
-            for (m, &j) in model_cols.iter().enumerate() {
-                for (g, &gm) in gout[j * no..(j + 1) * no].iter_mut().zip(&g_here[m * no..(m + 1) * no]) {
-                    *g += gm;
-                }
-            }
-            if !varying.is_empty() {
-                let d = &j0.d * (1.0 - w) + &j1r.d * w;
-                for &(j, p, eps) in &varying {
-                    let g = &d * du_varying(p, eps, t, &u);
-                    for (o, v) in gout[j * no..(j + 1) * no].iter_mut().zip(g.iter()) {
-                        *o += v;
-                    }
-                }
-            }
-            if slot == TILE - 1 || i == n_steps {
-                let first = i - slot;
-                for (q, sq) in series.chunks_exact_mut(n).enumerate() {
-                    for (v, row) in sq[first..=i].iter_mut().zip(tile.chunks_exact(nq)) {
-                        *v = row[q];
-                    }
-                }
-            }
-            if i == n_steps {
-                break;
-            }
-            // On to the next sample.
-            mul_small(&mut s_next, prop.m.as_slice(), N, &s, N, Some(&forcing_inputs));
-            if nmod > 0 {
-                // ∂f/∂θ at the next sample: the interval's end, or evaluated (the
-                // lags') and interpolated (the others'); at the step's middle, the
-                // mean of its ends.
-                if i + 1 == i1 {
-                    f_next.copy_from_slice(&fe1);
-                    g_next.copy_from_slice(&ge1);
-                } else {
-                    if any_rough {
-                        forcing_at(i + 1, &rough, &mut f_next, &mut g_next)?;
-                    }
-                    let w1 = (i + 1 - i0) as f64 / span;
-                    for (m, _) in rough.iter().enumerate().filter(|(_, r)| !**r) {
-                        let (a, b) = (m * N, (m + 1) * N);
-                        for ((v, &x0), &x1) in f_next[a..b].iter_mut().zip(&fe0[a..b]).zip(&fe1[a..b]) {
-                            *v = x0 * (1.0 - w1) + x1 * w1;
-                        }
-                        let (a, b) = (m * no, (m + 1) * no);
-                        for ((v, &x0), &x1) in g_next[a..b].iter_mut().zip(&ge0[a..b]).zip(&ge1[a..b]) {
-                            *v = x0 * (1.0 - w1) + x1 * w1;
-                        }
-                    }
-                }
-                for ((m, &a), &b) in f_mid.iter_mut().zip(&f_here).zip(&f_next) {
-                    *m = 0.5 * (a + b);
-                }
-                mul_small(&mut qf, prop.q.as_slice(), N, &f_mid, N, None);
-                for (m, &j) in model_cols.iter().enumerate() {
-                    for (sv, &q) in s_next[j * N..(j + 1) * N].iter_mut().zip(&qf[m * N..(m + 1) * N]) {
-                        *sv += q;
-                    }
-                }
-                std::mem::swap(&mut f_here, &mut f_next);
-                std::mem::swap(&mut g_here, &mut g_next);
-            }
-            if !varying.is_empty() {
-                let (um, u1) = (inputs.controls_at(t + 0.5 * h), nominal[i + 1].2);
-                for &(j, p, eps) in &varying {
-                    let g = prop.p0 * du_varying(p, eps, t, &u)
-                        + prop.pm * du_varying(p, eps, t + 0.5 * h, &um)
-                        + prop.p1 * du_varying(p, eps, t + h, &u1);
-                    for (sv, v) in s_next[j * N..(j + 1) * N].iter_mut().zip(g.iter()) {
-                        *sv += v;
-                    }
-                }
-            }
-            std::mem::swap(&mut s, &mut s_next);
-        }
-        match j1 {
-            Some(j1) if i1 < n_steps => {
-                j0 = j1;
-                i0 = i1;
-                std::mem::swap(&mut fe0, &mut fe1);
-                std::mem::swap(&mut ge0, &mut ge1);
-            }
-            _ => break,
-        }
-    }
-    Ok(Sensitivities { outputs: out, dy: series, n_columns: nc, chosen: chosen.to_vec() })
-}
-
-#[cfg(test)]
-pub(crate) mod tests {
-    use super::*;
-    use crate::coeffs::Coefficients;
-    use crate::dynamics::sim::simulate_outputs;
-    use crate::dynamics::trim::{TrimRequest, trim};
-
-    fn trimmed(req: &TrimRequest) -> (Uh1h, crate::dynamics::trim::TrimResult) {
-        let c = Coefficients::baseline().unwrap();
-        let model = Uh1h::from_coeffs(&c).unwrap();
-        let t = trim(&model, req).unwrap();
-        (model, t)
-    }
-
-    /// A lateral-cyclic doublet about the trim, 3 s at 0.01 s, with the control
-    /// sensors' noise (0.005 in on every control): what a flown record's inputs
-    /// hold, and what makes a lag constant's forcing move from sample to sample.
-    pub(crate) fn doublet(t: &crate::dynamics::trim::TrimResult) -> SampledInputs {
-        let mut rng = crate::rng::Rng::new(7);
-        let samples = (0..=300)
-            .map(|k| {
-                let trim = t.controls.to_array();
-                let mut c = Controls::from_array(std::array::from_fn(|i| trim[i] + 0.005 * rng.normal()));
-                let ts = k as f64 * 0.01;
-                if (0.5..1.0).contains(&ts) {
-                    c.lat_cyclic_in += 0.5;
-                } else if (1.0..1.5).contains(&ts) {
-                    c.lat_cyclic_in -= 0.5;
-                }
-                c
-            })
-            .collect();
-        SampledInputs::new(0.0, 0.01, samples)
-    }
-
-    #[test]
-    fn positions_feed_back_into_nothing() {
-        let (model, t) = trimmed(&TrimRequest::hover());
-        let a = crate::dynamics::linearize::state_jacobian(
-            &model,
-            &t.state,
-            &t.controls,
-            &t.environment,
-            t.evaluation.main_rotor.lambda,
-        )
-        .unwrap();
-        let e0 = model.evaluate(&t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap();
-        for s in StateId::ALL.into_iter().filter(|s| !feeds_back(*s)) {
-            assert!(a.column(s.index()).iter().all(|v| *v == 0.0), "{}", s.name());
-            // ... nor into the outputs, a mile away.
-            let mut x = t.state;
-            x[s] += 5280.0;
-            let e = model.evaluate(&x, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap();
-            assert_eq!(outputs(&x, &e), outputs(&t.state, &e0), "{}", s.name());
-        }
-    }
-
-    /// Every column kind against central differences of whole simulations, in
-    /// hover and at 60 kt.
-    #[test]
-    fn columns_match_central_differences_of_the_simulation() {
-        for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
-            columns_match_at(&req, &Coefficients::baseline().unwrap(), "lags.tau_control_axis");
-        }
-    }
-
-    /// The same with the rotor's structure extensions on: their states are
-    /// propagated (the 19-state pass), and a time constant's column is right.
-    #[test]
-    fn columns_match_with_the_rotor_extensions() {
-        let s = crate::coeffs::Structure { tau_flap_s: Some(0.1), tau_inflow_s: Some(0.08), delay_s: None };
-        let base = Coefficients::baseline().unwrap().with_structure(s).unwrap();
-        assert!(Uh1h::from_coeffs(&base).unwrap().has_rotor_states());
-        for req in [TrimRequest::hover(), TrimRequest::level(60.0 * 1.687_81)] {
-            columns_match_at(&req, &base, crate::coeffs::structure::TAU_FLAP);
-        }
-    }
-
-    fn columns_match_at(req: &TrimRequest, base: &Coefficients, tau: &str) {
-        let model = Uh1h::from_coeffs(base).unwrap();
-        let t = crate::dynamics::trim::trim(&model, req).unwrap();
-        let inputs = doublet(&t);
-        let opts = SimOptions { dt_s: 0.01, env: t.environment, ..SimOptions::default() };
-        let lambda = t.evaluation.main_rotor.lambda;
-        let n = 300;
-        let fly = |m: &Uh1h, x0: &State, i: &SampledInputs| {
-            let mut out = Vec::new();
-            simulate_outputs(m, x0, lambda, i, 0.0, n, &opts, &mut out).unwrap();
-            out
-        };
-        // Initial condition: q.
-        let mut dq = [0.0; N_STATES];
-        dq[StateId::Q.index()] = 1.0;
-        // Control offset: pedal, 1 in per unit.
-        let mut pedal = inputs.clone();
-        pedal.offset.pedal_in = 1e-3;
-        // Delay of the lateral cyclic (a small step: the simulations' difference is
-        // a secant of a response that is not linear in an input change of 0.1 in
-        // at each edge, the variational column the tangent).
-        let mut delayed = inputs.clone();
-        delayed.delay_s[2] = 2e-4;
-        // Coefficient: the fuselage yaw moment.
-        let mut c = base.clone();
-        let n1 = c.scalar("fuselage.N1").unwrap();
-        let eps_n1 = 1e-3 * n1;
-        c.set_scalar("fuselage.N1", n1 + eps_n1).unwrap();
-        let m_n1 = Uh1h::from_coeffs(&c).unwrap();
-        let mut c_lo = base.clone();
-        c_lo.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
-        let m_n1_lo = Uh1h::from_coeffs(&c_lo).unwrap();
-        // A coefficient whose forcing follows the flown controls (a lag
-        // constant's is the lag's error): evaluated at every sample, not
-        // interpolated.
-        let tau0 = base.clone().scalar(tau).unwrap();
-        let eps_tau = 1e-3 * tau0;
-        let with = |name: &str, v: f64| {
-            let mut c = base.clone();
-            c.set_scalar(name, v).unwrap();
-            Uh1h::from_coeffs(&c).unwrap()
-        };
-        let (m_tau, m_tau_lo) = (with(tau, tau0 + eps_tau), with(tau, tau0 - eps_tau));
-        let columns = [
-            Column { dx0: dq, inputs: InputChange::None, model: None, lower: None, eps: 1e-3 },
-            Column {
-                dx0: [0.0; N_STATES],
-                inputs: InputChange::Constant([0.0, 0.0, 0.0, 1.0]),
-                model: None,
-                lower: None,
-                eps: 1e-3,
-            },
-            Column {
-                dx0: [0.0; N_STATES],
-                inputs: InputChange::Perturbed(&delayed),
-                model: None,
-                lower: None,
-                eps: 2e-4,
-            },
-            Column { dx0: [0.0; N_STATES], inputs: InputChange::None, model: Some(&m_n1), lower: None, eps: eps_n1 },
-            // The same coefficient with its forcing by central differences.
-            Column {
-                dx0: [0.0; N_STATES],
-                inputs: InputChange::None,
-                model: Some(&m_n1),
-                lower: Some(&m_n1_lo),
-                eps: 2.0 * eps_n1,
-            },
-            Column { dx0: [0.0; N_STATES], inputs: InputChange::None, model: Some(&m_tau), lower: None, eps: eps_tau },
-        ];
-        let chosen: Vec<usize> = (0..9).collect();
-        for refresh in [1, refresh_steps(&model)] {
-            let sens =
-                simulate_sensitivities(&model, &t.state, lambda, &inputs, 0.0, n, &opts, &columns, &chosen, refresh)
-                    .unwrap();
-            let nominal = fly(&model, &t.state, &inputs);
-            assert_eq!(sens.outputs, nominal, "the nominal flight is the simulation's own");
-            // Central differences of whole simulations, per column.
-            let central: Vec<Vec<Outputs>> = (0..columns.len())
-                .map(|j| {
-                    let (hp, hm): (Vec<Outputs>, Vec<Outputs>) = match j {
-                        0 => {
-                            let h = 1e-4;
-                            let (mut xp, mut xm) = (t.state, t.state);
-                            xp.q_rad_s += h;
-                            xm.q_rad_s -= h;
-                            let (a, b) = (fly(&model, &xp, &inputs), fly(&model, &xm, &inputs));
-                            (
-                                a.iter().map(|r| r.map(|v| v / (2.0 * h))).collect(),
-                                b.iter().map(|r| r.map(|v| v / (2.0 * h))).collect(),
-                            )
-                        }
-                        _ => {
-                            let (ip, im, mp, mm, h) = match j {
-                                1 => {
-                                    let (mut a, mut b) = (inputs.clone(), inputs.clone());
-                                    a.offset.pedal_in = 1e-3;
-                                    b.offset.pedal_in = -1e-3;
-                                    (a, b, model.clone(), model.clone(), 1e-3)
-                                }
-                                2 => {
-                                    let (mut a, mut b) = (inputs.clone(), inputs.clone());
-                                    a.delay_s[2] = 2e-4;
-                                    b.delay_s[2] = 0.0;
-                                    (a, b, model.clone(), model.clone(), 1e-4)
-                                }
-                                5 => (inputs.clone(), inputs.clone(), m_tau.clone(), m_tau_lo.clone(), eps_tau),
-                                _ => {
-                                    let mut cm = base.clone();
-                                    cm.set_scalar("fuselage.N1", n1 - eps_n1).unwrap();
-                                    (
-                                        inputs.clone(),
-                                        inputs.clone(),
-                                        m_n1.clone(),
-                                        Uh1h::from_coeffs(&cm).unwrap(),
-                                        eps_n1,
-                                    )
-                                }
-                            };
-                            let (a, b) = (fly(&mp, &t.state, &ip), fly(&mm, &t.state, &im));
-                            (
-                                a.iter().map(|r| r.map(|v| v / (2.0 * h))).collect(),
-                                b.iter().map(|r| r.map(|v| v / (2.0 * h))).collect(),
-                            )
-                        }
-                    };
-                    hp.iter().zip(&hm).map(|(a, b)| std::array::from_fn(|o| a[o] - b[o])).collect()
-                })
-                .collect();
-            for (j, cd) in central.iter().enumerate() {
-                for (oi, &o) in chosen.iter().enumerate() {
-                    let peak = cd.iter().map(|r| r[o].abs()).fold(0.0, f64::max);
-                    let worst = (0..=n).map(|k| (sens.at(k, j, oi) - cd[k][o]).abs()).fold(0.0, f64::max);
-                    let tol = 0.01;
-                    assert!(
-                        worst <= tol * peak + 1e-9,
-                        "{}: refresh {refresh}, column {j}, output {o}: worst error {worst:.3e} of peak {peak:.3e}",
-                        req.describe()
-                    );
                 }
             }
         }

@@ -32,6 +32,7 @@ use super::stats::Statistics;
 use crate::lsq::jacobian::{BlockJacobian, JacBlock};
 use crate::lsq::significance::chi2_sf;
 use crate::record::maneuver::Condition;
+use crate::system::Model;
 
 /// The p-value below which the conditions' own estimates differ beyond chance.
 pub const DISAGREE_P: f64 = 1e-3;
@@ -112,8 +113,8 @@ fn pinv(a: &DMatrix<f64>, rel: f64) -> (DMatrix<f64>, usize) {
 /// The split of a fit at `theta` whose sensitivities are `jac`, residuals `r` and
 /// row weights `w`, with statistics `stats`; `None` with fewer than two
 /// conditions.
-pub fn split(
-    problem: &OutputErrorProblem,
+pub fn split<M: Model>(
+    problem: &OutputErrorProblem<M>,
     theta: &DVector<f64>,
     jac: &BlockJacobian,
     r: &DVector<f64>,

@@ -8,8 +8,7 @@ use crate::coeffs::CoeffError;
 use crate::dynamics::gust_filter::GainError;
 use crate::dynamics::maneuver::ManeuverError;
 use crate::dynamics::sim::SimError;
-use crate::dynamics::trim::TrimError;
-use crate::model::ModelError;
+use crate::system::Fault;
 
 /// Errors of a fit.  A fit that fails leaves nothing written.
 #[derive(Debug, Error)]
@@ -51,7 +50,7 @@ pub enum FitError {
     Trim {
         maneuver: String,
         #[source]
-        source: TrimError,
+        source: Fault,
     },
     #[error("maneuver `{maneuver}`: the simulation failed")]
     Simulation {
@@ -60,7 +59,7 @@ pub enum FitError {
         source: SimError,
     },
     #[error("the model cannot be built")]
-    Model(#[source] ModelError),
+    Model(#[source] Fault),
     #[error("the fit failed")]
     Solver(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error(transparent)]

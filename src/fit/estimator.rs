@@ -17,13 +17,13 @@ use super::error::FitError;
 use super::problem::{OutputErrorProblem, Predictions};
 use super::spec::FitSpec;
 use super::summary::MethodSummary;
-use crate::dynamics::sim::Trajectory;
 use crate::lsq::jacobian::BlockJacobian;
 use crate::lsq::noise::NoiseModel;
 use crate::lsq::observe::{FitObserver, History, Iteration, ParamInfo};
 use crate::lsq::profile::Profile;
 use crate::lsq::solve::StopOnSignal;
 use crate::lsq::solver::{BoundedLm, LeastSquaresProblem};
+use crate::system::Model;
 
 /// The scale error [`Estimator::scale_residual_change`] is taken for (and
 /// [`super::scale_effect`] reports its moves per): 1 %.
@@ -34,7 +34,7 @@ pub const PER_SCALE: f64 = 0.01;
 /// measurements (output error's, but for the bar's and the lags' starting
 /// history, flown from the measured roll and pitch rates and left as it is):
 /// PER_SCALE times the measured values on the channel's rows.
-pub fn measured_scale_change(oe: &OutputErrorProblem, n_rows: usize, oi: usize) -> DVector<f64> {
+pub fn measured_scale_change<M: Model>(oe: &OutputErrorProblem<M>, n_rows: usize, oi: usize) -> DVector<f64> {
     let mut v = DVector::zeros(n_rows);
     for b in oe.blocks.iter().filter(|b| b.output == oi) {
         let z = &oe.maneuvers[b.maneuver].measured[oi];
@@ -92,10 +92,13 @@ pub struct InputNoiseScores {
 
 /// A time-domain estimator's problem.
 pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
+    /// The model it identifies.
+    type Model: Model;
+
     /// The output-error problem it is built on: maneuvers, parameters, data and
     /// prior rows.
-    fn output_error(&self) -> &OutputErrorProblem;
-    fn output_error_mut(&mut self) -> &mut OutputErrorProblem;
+    fn output_error(&self) -> &OutputErrorProblem<Self::Model>;
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem<Self::Model>;
 
     /// Its rows: the output-error problem's, and any it adds after them.
     fn n_rows(&self) -> usize {
@@ -169,9 +172,10 @@ pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
         self.output_error().reuse_jacobian(j, from.output_error())
     }
 
-    /// The model's whole flight of maneuver `mi` at `theta`, for the 3-D view.
-    fn trajectory(&self, theta: &DVector<f64>, mi: usize) -> Result<Trajectory, FitError> {
-        self.output_error().trajectory(theta, mi)
+    /// The model's pose through maneuver `mi` at `theta`, for the 3-D view
+    /// (empty where the model's states do not say it).
+    fn poses(&self, theta: &DVector<f64>, mi: usize) -> Result<Vec<[f64; 6]>, FitError> {
+        self.output_error().poses(theta, mi)
     }
 
     /// The iterations from `theta_start` with the noise model `noise`, and the
@@ -242,10 +246,7 @@ pub fn iterate_lm<E: Estimator>(
     for o in observers {
         exec = exec.add_observer(o, ObserverMode::Always);
     }
-    let res = exec.run().map_err(|e| match e.downcast::<FitError>() {
-        Ok(fe) => fe,
-        Err(e) => FitError::Solver(e.into()),
-    })?;
+    let res = exec.run().map_err(crate::lsq::solve::problem_error::<FitError>)?;
     let iterations = res.state().get_iter();
     // The last iterate: costs of different iterations carry different weights.
     let theta = res.state().get_param().cloned().unwrap_or_else(|| theta_start.clone());
@@ -263,12 +264,14 @@ pub fn iterate_lm<E: Estimator>(
 }
 
 /// Output error: the model flown open loop, every deviation measurement noise.
-impl Estimator for OutputErrorProblem {
-    fn output_error(&self) -> &OutputErrorProblem {
+impl<M: Model> Estimator for OutputErrorProblem<M> {
+    type Model = M;
+
+    fn output_error(&self) -> &OutputErrorProblem<M> {
         self
     }
 
-    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem<M> {
         self
     }
 

@@ -51,19 +51,18 @@ use super::error::FitError;
 use super::spec::{FitSpec, FrequencyModel};
 use crate::coeffs::Coefficients;
 use crate::coeffs::provenance::{EstimateRecord, Provenance};
-use crate::dynamics::linearize::linear_system;
-use crate::dynamics::trim::trim;
 use crate::freq::Response;
 use crate::freq::analysis::{Analysis, Pair};
 use crate::freq::metrics::{COHERENT, N_COST, W_PHASE, coherence_weight, coherent_band, interp, wrap_deg};
-use crate::freq::sweep::{FreqError, SweepData, flown_responses, grid, linear_response, moving_inputs, prepare};
+use crate::freq::model::SweepModel;
+use crate::freq::sweep::{SweepData, grid, moving_inputs, prepare};
 use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock, spd_inverse};
 use crate::lsq::noise::NoiseModel;
 use crate::lsq::solve::solve_with;
 use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
-use crate::model::Uh1h;
 use crate::record::FlightRecord;
 use crate::record::maneuver::Maneuver;
+use crate::system::ParameterSet;
 use rayon::prelude::*;
 
 /// A model's response at a target's frequencies: magnitude (dB), phase (deg).
@@ -96,10 +95,12 @@ pub struct Target {
 
 /// The fit's problem.
 #[derive(Debug, Clone)]
-pub struct FrequencyProblem {
+pub struct FrequencyProblem<M: SweepModel> {
     /// The analysis's response pairs (each target names its own).
     pub pairs: Vec<Pair>,
-    pub base: Coefficients,
+    /// The model, flown where the sweeps were.
+    pub model: M,
+    pub base: M::Set,
     pub names: Vec<String>,
     /// Per free coefficient, the coefficients tied to it and their ratio.
     pub ties: Vec<Vec<(String, f64)>>,
@@ -147,14 +148,15 @@ fn bad(detail: String) -> FitError {
     FitError::Refused { what: "the frequency-response fit".into(), detail }
 }
 
-impl FrequencyProblem {
+impl<M: SweepModel> FrequencyProblem<M> {
     /// The problem of matching the on-axis responses of `analysis` by the free
-    /// coefficients of `spec`, from `base`.
+    /// coefficients of `spec` of `model`, from `base`.
     pub fn new(
         analysis: &Analysis,
         record: &FlightRecord,
         maneuvers: &[Maneuver],
-        base: &Coefficients,
+        model: &M,
+        base: &M::Set,
         spec: &FitSpec,
     ) -> Result<Self, FitError> {
         if !spec.schedules.is_empty() {
@@ -173,14 +175,14 @@ impl FrequencyProblem {
                     f.name
                 )));
             }
-            let v = base.scalar(&f.name)?;
+            let v = base.value(&f.name)?;
             names.push(f.name.clone());
             lo.push(f.min);
             hi.push(f.max);
             x0.push(v.clamp(f.min, f.max));
             let mut t = Vec::new();
             for tie in spec.ties.iter().filter(|t| t.follows == f.name) {
-                let (leader, follower) = (v, base.scalar(&tie.name)?);
+                let (leader, follower) = (v, base.value(&tie.name)?);
                 if leader == 0.0 {
                     return Err(bad(format!(
                         "`{}` is tied to `{}`, which is 0 in the starting set: no ratio to keep",
@@ -295,6 +297,7 @@ impl FrequencyProblem {
         }
         Ok(Self {
             pairs: analysis.pairs.clone(),
+            model: model.clone(),
             base: base.clone(),
             names,
             ties,
@@ -309,13 +312,13 @@ impl FrequencyProblem {
         })
     }
 
-    /// The coefficient set at `theta` (ties follow their leaders).
-    pub fn coefficients_at(&self, theta: &DVector<f64>) -> Result<Coefficients, FitError> {
+    /// The parameter set at `theta` (ties follow their leaders).
+    pub fn coefficients_at(&self, theta: &DVector<f64>) -> Result<M::Set, FitError> {
         let mut c = self.base.clone();
         for ((name, ties), v) in self.names.iter().zip(&self.ties).zip(theta.iter()) {
-            c.set_scalar(name, *v)?;
+            c.set_value(name, *v)?;
             for (t, ratio) in ties {
-                c.set_scalar(t, v * ratio)?;
+                c.set_value(t, v * ratio)?;
             }
         }
         Ok(c)
@@ -338,15 +341,7 @@ impl FrequencyProblem {
             .sweeps
             .par_iter()
             .map(|(d, inputs)| -> Result<Vec<Response>, FitError> {
-                let name = &d.maneuver.name;
-                let model = Uh1h::at_condition(&c, d.condition_kt(), 0.0)
-                    .map_err(|source| FreqError::Model { name: name.clone(), source })?;
-                let tr = trim(&model, &d.request)
-                    .map_err(|source| FreqError::Trim { name: name.clone(), source: Box::new(source) })?;
-                // (conditioned on the flight's own inputs, fixed for the whole fit:
-                // a conditioning set that changed between two evaluations would
-                // make the residuals jump)
-                Ok(flown_responses(&model, &tr, d, inputs, false, &grid)?)
+                Ok(self.model.flown_responses(&c, d, inputs, &grid)?)
             })
             .collect::<Result<_, _>>()?;
         Ok(self
@@ -372,16 +367,7 @@ impl FrequencyProblem {
             .iter()
             .map(|t| {
                 let p: &Pair = &self.pairs[t.pair];
-                let name = || p.maneuver.clone();
-                let model = Uh1h::at_condition(&c, p.condition_kt, 0.0)
-                    .map_err(|source| FreqError::Model { name: name(), source })?;
-                let tr = trim(&model, &p.request)
-                    .map_err(|source| FreqError::Trim { name: name(), source: Box::new(source) })?;
-                let ls =
-                    linear_system(&model, &tr.state, &tr.controls, &tr.environment, tr.evaluation.main_rotor.lambda)
-                        .map_err(|source| FreqError::Model { name: name(), source })?;
-                let axis = p.input.control_axis().unwrap_or(crate::state::Axis::Collective);
-                let h = linear_response(&ls, p.output, axis, &t.f_hz);
+                let h = self.model.linearised_response(&c, p, &t.f_hz)?;
                 let gain = 20.0 * p.output.display_of_model(1.0).abs().log10();
                 Ok((
                     h.iter().map(|h| 20.0 * h.norm().log10() + gain).collect(),
@@ -494,7 +480,7 @@ impl FrequencyProblem {
     }
 }
 
-impl LeastSquaresProblem for FrequencyProblem {
+impl<M: SweepModel> LeastSquaresProblem for FrequencyProblem<M> {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
@@ -541,7 +527,7 @@ impl LeastSquaresProblem for FrequencyProblem {
     }
 }
 
-impl FrequencyProblem {
+impl<M: SweepModel> FrequencyProblem<M> {
     /// The sensitivities at `theta`, whose residuals `r0` are known.
     pub fn sensitivities_from(
         &self,
@@ -578,10 +564,12 @@ impl FrequencyProblem {
     }
 }
 
-/// A frequency-domain fit's result.
+/// A frequency-domain fit's result, its fitted set an `S`.
 #[derive(Debug, Clone)]
-pub struct FrequencyFit {
+pub struct FrequencyFit<S = Coefficients> {
     pub names: Vec<String>,
+    /// Each estimate's unit, as its set's file writes it.
+    pub units: Vec<String>,
     pub initial: Vec<f64>,
     pub estimate: Vec<f64>,
     /// Standard errors (see the module): the larger of the sandwich's and the
@@ -597,7 +585,7 @@ pub struct FrequencyFit {
     pub left_out: Vec<String>,
     pub outcome: Outcome,
     pub iterations: u64,
-    pub coefficients: Coefficients,
+    pub coefficients: S,
     /// The model's responses it matched.
     pub model: FrequencyModel,
     /// The record of the sweeps, the spec's origin and the starting set's.
@@ -610,7 +598,7 @@ pub struct FrequencyFit {
     pub compat: Option<crate::compat::CompatApplied>,
 }
 
-impl FrequencyFit {
+impl<S> FrequencyFit<S> {
     pub fn converged(&self) -> bool {
         self.outcome.converged()
     }
@@ -619,7 +607,9 @@ impl FrequencyFit {
     pub fn totals(&self) -> (f64, f64) {
         self.costs.iter().fold((0.0, 0.0), |(a, b), c| (a + c.1, b + c.2))
     }
+}
 
+impl FrequencyFit {
     /// Where the fitted set came from.
     pub fn provenance(&self, name: &str) -> Provenance {
         let (j0, j1) = self.totals();
@@ -675,7 +665,9 @@ impl FrequencyFit {
     pub fn fitted_toml(&self, name: &str) -> Result<String, crate::coeffs::CoeffError> {
         self.provenance(name).write(&self.coefficients)
     }
+}
 
+impl<S> FrequencyFit<S> {
     /// The fit as JSON: `coefficients` keyed by name (as every fit gives them,
     /// with the same fields where it has them), each response's J.
     pub fn to_json(&self) -> serde_json::Value {
@@ -692,7 +684,7 @@ impl FrequencyFit {
                         "std_error": num(self.std_error[k]),
                         "std_error_cramer_rao": num(self.std_error_cramer_rao[k]),
                         "percent_change": num(change),
-                        "unit": crate::coeffs::unit_of(&self.names[k]).unwrap_or(""),
+                        "unit": self.units[k],
                     }),
                 )
             })
@@ -717,14 +709,15 @@ impl FrequencyFit {
 }
 
 /// Fit the free coefficients of `spec` to the on-axis responses of `analysis`.
-pub fn fit_frequency(
+pub fn fit_frequency<M: SweepModel>(
     analysis: &Analysis,
     record: &FlightRecord,
     maneuvers: &[Maneuver],
-    base: &Coefficients,
+    model: &M,
+    base: &M::Set,
     spec: &FitSpec,
-) -> Result<FrequencyFit, FitError> {
-    let problem = FrequencyProblem::new(analysis, record, maneuvers, base, spec)?;
+) -> Result<FrequencyFit<M::Set>, FitError> {
+    let problem = FrequencyProblem::new(analysis, record, maneuvers, model, base, spec)?;
     let theta0 = problem.initial.clone();
     let before = problem.costs(&theta0)?;
     let rows = 2 * N_COST * problem.targets.len();
@@ -757,6 +750,7 @@ pub fn fit_frequency(
     let sandwich = &inv * meat * &inv;
     Ok(FrequencyFit {
         names: problem.names.clone(),
+        units: problem.names.iter().map(|n| base.unit(n).unwrap_or("").to_string()).collect(),
         initial: theta0.iter().copied().collect(),
         estimate: theta.iter().copied().collect(),
         // (no information: unknown, not zero)

@@ -59,57 +59,63 @@ use rayon::prelude::*;
 
 use super::error::FitError;
 use super::estimator::{Estimator, InputNoiseScores};
-use super::problem::{OutputErrorProblem, Predictions};
+use super::problem::{DynamicsOf, OutputErrorProblem, Predictions};
 use super::summary::{ControlSensor, InputNoiseSummary, MethodSummary};
 use crate::dynamics::sim::{SampledInputs, simulate_outputs};
-use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
+use crate::dynamics::variational::{Column, InputChange, simulate_sensitivities};
 use crate::lsq::jacobian::{BlockJacobian, Difference, spd_inverse};
 use crate::lsq::solver::LeastSquaresProblem;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::rng::Rng;
-use crate::state::{Axis, Controls, N_STATES, State};
+use crate::system::{Dynamics, Model, Rows};
 
 /// The noise draws' seed: the same record gives the same bounds.
 const SEED: u64 = 0x1A9E_5EED_0C0F_FEE5;
 
-/// The control sensors of `record` whose noise it shows (finite and
-/// positive), at their own rates on its time base.
-pub fn control_sensors(record: &FlightRecord) -> Vec<ControlSensor> {
-    Channel::CONTROLS
+/// The sensors of `record`'s channels `inputs` (the model's inputs, in order)
+/// whose noise it shows (finite and positive), at their own rates on its time
+/// base.
+pub fn control_sensors(record: &FlightRecord, inputs: &[Channel]) -> Vec<ControlSensor> {
+    inputs
         .iter()
-        .filter_map(|c| {
+        .enumerate()
+        .filter_map(|(input, c)| {
             let p = record.provenance.channels.get(c)?;
-            let axis = c.control_axis()?;
             let sigma_in = p.noise_sigma;
             if !(sigma_in.is_finite() && sigma_in > 0.0) {
                 return None;
             }
-            Some(ControlSensor { axis, sigma_in, stride: stride_of(record, p.rate_hz) })
+            Some(ControlSensor { channel: *c, input, sigma_in, stride: stride_of(record, p.rate_hz) })
         })
         .collect()
 }
 
-/// A rate gyro's noise, as the lags' history before a window takes it.
+/// A sensor's noise, as a model's history before a window takes it (the
+/// UH-1H's roll and pitch gyros, which its stabilizer bar flies).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RateSensor {
-    /// 1 σ.
+    /// 1 σ, model units.
     pub sigma_rad_s: f64,
     pub stride: usize,
 }
 
-/// The roll and pitch gyros' noise (`None` where the record does not show it).
-fn rate_sensors(record: &FlightRecord) -> [Option<RateSensor>; 2] {
-    [Channel::P, Channel::Q].map(|c| {
-        let p = record.provenance.channels.get(&c)?;
-        let sigma = p.noise_sigma;
-        (sigma.is_finite() && sigma > 0.0)
-            .then(|| RateSensor { sigma_rad_s: sigma, stride: stride_of(record, p.rate_hz) })
-    })
+/// The noise of `record`'s channels `history` (`None` where the record does
+/// not show it).
+fn rate_sensors(record: &FlightRecord, history: &[Channel]) -> Vec<Option<RateSensor>> {
+    history
+        .iter()
+        .map(|c| {
+            let p = record.provenance.channels.get(c)?;
+            let sigma = p.noise_sigma;
+            (sigma.is_finite() && sigma > 0.0)
+                .then(|| RateSensor { sigma_rad_s: sigma, stride: stride_of(record, p.rate_hz) })
+        })
+        .collect()
 }
 
 /// The seconds of a maneuver's history whose inputs' noise is flown into the
-/// lags' and the bar's state at the window's start: four of the bar's time
+/// model's memory at the window's start: four of the UH-1H bar's time
 /// constants (τ_B ≈ 3 s), after which 2 % of it is left.
 const HISTORY_MEMORY_S: f64 = 12.0;
 
@@ -117,7 +123,7 @@ const HISTORY_MEMORY_S: f64 = 12.0;
 /// first sample, included).
 fn history_tail(md: &crate::dynamics::maneuver::ManeuverData) -> usize {
     let keep = (HISTORY_MEMORY_S / md.dt_s).ceil() as usize + 1;
-    md.history_controls.len().min(keep)
+    md.history_inputs.len().min(keep)
 }
 
 /// The time base's samples per sample of a sensor of `rate_hz`.
@@ -143,161 +149,158 @@ fn sensor_noise(rng: &mut Rng, sigma: f64, stride: usize, first: usize, len: usi
         .collect()
 }
 
-/// One draw of the noise of a maneuver's measured inputs: the controls over
-/// its window and over the history before it (which the lags fly), and the
-/// roll and pitch rates over that history (which the stabilizer bar flies).
+/// One draw of the noise of a maneuver's measured inputs: the inputs over its
+/// window and over the history before it (which the model's memory flies),
+/// and the history channels over that history (the UH-1H's roll and pitch
+/// rates, which its stabilizer bar flies).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Draw {
-    /// Per window sample, per axis (in).
-    pub window: Vec<[f64; 4]>,
-    /// Per history sample (the window's first the last), per axis (in).
-    pub history_controls: Vec<[f64; 4]>,
-    /// Per history sample, (p, q) rad/s.
-    pub history_pq: Vec<(f64, f64)>,
+    /// Per window sample, per input.
+    pub window: Rows,
+    /// Per history sample (the window's first the last), per input.
+    pub history_inputs: Rows,
+    /// Per history sample, per history channel (none where the maneuver has
+    /// no history of them).
+    pub history_outputs: Rows,
 }
 
 /// A maneuver's responses to the draws of the inputs' noise, its rows × the
-/// draws: (the control sensors', the bar history's gyros').
+/// draws: (the input sensors', the history channels' sensors').
 type BySource = (DMatrix<f64>, DMatrix<f64>);
 
-/// Output error with the control sensors' noise in its bounds.
-pub struct InputNoiseProblem {
-    pub oe: OutputErrorProblem,
+/// Output error with the input sensors' noise in its bounds.
+pub struct InputNoiseProblem<M: Model> {
+    pub oe: OutputErrorProblem<M>,
     pub sensors: Vec<ControlSensor>,
-    /// The roll and pitch gyros' noise, which the stabilizer bar's history takes.
-    pub rate_sensors: [Option<RateSensor>; 2],
+    /// The history channels' sensors' noise (the UH-1H's roll and pitch
+    /// gyros, which its stabilizer bar's history takes).
+    pub rate_sensors: Vec<Option<RateSensor>>,
     /// Noise draws behind the input-noise covariance (0: none; the bounds are
     /// output error's).
     pub draws: usize,
 }
 
-impl InputNoiseProblem {
+impl<M: Model> InputNoiseProblem<M> {
     /// The estimator over `oe`'s maneuvers with the noise of `record`'s
-    /// control sensors.
-    pub fn new(oe: OutputErrorProblem, record: &FlightRecord) -> Self {
+    /// input sensors.
+    pub fn new(oe: OutputErrorProblem<M>, record: &FlightRecord) -> Self {
         let draws = oe.spec.options.input_noise_draws;
-        Self { oe, sensors: control_sensors(record), rate_sensors: rate_sensors(record), draws }
+        let (inputs, history) =
+            oe.maneuvers.first().map(|m| (m.input_channels.clone(), m.history_channels.clone())).unwrap_or_default();
+        Self { sensors: control_sensors(record, &inputs), rate_sensors: rate_sensors(record, &history), oe, draws }
     }
 
     /// Draw `k` of the measured inputs' noise of maneuver `mi` (see [`Draw`]).
     pub fn draw(&self, mi: usize, k: usize) -> Draw {
         let md = &self.oe.maneuvers[mi];
+        let nu = md.input_channels.len();
+        let nh = md.history_channels.len();
         let mut rng = Rng::new(SEED ^ ((mi as u64) << 32) ^ k as u64);
         let h = history_tail(md);
         // (the history ends with the window's first sample)
         let first = md.record_index + 1 - h.max(1);
         let len = md.record_index + md.n - first;
-        let mut controls = vec![[0.0; 4]; len];
+        let mut inputs = vec![vec![0.0; nu]; len];
         for s in &self.sensors {
-            let mut rng = rng.fork(s.axis.index() as u64 + 1);
-            for (x, v) in controls.iter_mut().zip(sensor_noise(&mut rng, s.sigma_in, s.stride, first, len)) {
-                x[s.axis.index()] = v;
+            let mut rng = rng.fork(s.input as u64 + 1);
+            for (x, v) in inputs.iter_mut().zip(sensor_noise(&mut rng, s.sigma_in, s.stride, first, len)) {
+                x[s.input] = v;
             }
         }
-        let mut history_pq = vec![(0.0, 0.0); if md.history_pq.is_empty() { 0 } else { h }];
+        let mut history_outputs = vec![vec![0.0; nh]; if md.history_outputs.is_empty() { 0 } else { h }];
         for (i, r) in self.rate_sensors.iter().enumerate() {
             let Some(r) = r else { continue };
             let mut rng = rng.fork(10 + i as u64);
-            for (x, v) in history_pq.iter_mut().zip(sensor_noise(&mut rng, r.sigma_rad_s, r.stride, first, h)) {
-                if i == 0 {
-                    x.0 = v;
-                } else {
-                    x.1 = v;
-                }
+            for (x, v) in history_outputs.iter_mut().zip(sensor_noise(&mut rng, r.sigma_rad_s, r.stride, first, h)) {
+                x[i] = v;
             }
         }
-        let window = controls.split_off(len - md.n);
+        let window = inputs.split_off(len - md.n);
         // (the window's first sample closes the history too)
-        let mut history_controls = controls;
+        let mut history_inputs = inputs;
         if h > 0 {
-            history_controls.push(window[0]);
+            history_inputs.push(window[0].clone());
         }
-        Draw { window, history_controls, history_pq }
+        let rows = |w: usize, v: Vec<Vec<f64>>| Rows::from_rows(w, v).unwrap_or_else(|| Rows::new(w));
+        Draw {
+            window: rows(nu, window),
+            history_inputs: rows(nu, history_inputs),
+            history_outputs: rows(nh, history_outputs),
+        }
     }
 
     /// The predictions' change under each draw of the inputs' noise at
-    /// `theta`, per maneuver, apart by source: (the controls', the bar
-    /// history's gyros'), each its rows (as its block of the sensitivities) ×
-    /// the draws.  The noise is small (hundredths of an inch): its effect is
-    /// the model's linear response, flown for every draw in one variational
-    /// pass per maneuver ([`crate::dynamics::variational`]).  The gyros move
-    /// only the lag and bar states at the window's start, so their part is the
-    /// response to those few states (a column each in the same pass) times each
-    /// draw's change of them.  Where the pass cannot fly the model, by a
-    /// simulation per draw and source.
+    /// `theta`, per maneuver, apart by source: (the inputs', the history
+    /// channels'), each its rows (as its block of the sensitivities) × the
+    /// draws.  The noise is small (hundredths of an inch): its effect is the
+    /// model's linear response, flown for every draw in one variational pass
+    /// per maneuver ([`crate::dynamics::variational`]).  The history channels
+    /// move only the states the model's memory carries into the window, so
+    /// their part is the response to those few states (a column each in the
+    /// same pass) times each draw's change of them.  Where the pass cannot fly
+    /// the model, by a simulation per draw and source.
     fn responses(&self, theta: &DVector<f64>) -> Result<Vec<BySource>, FitError> {
         let oe = &self.oe;
         let models = oe.models_at(theta)?;
-        let chosen: Vec<usize> = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
+        let chosen = oe.output_index.clone();
         (0..oe.maneuvers.len())
             .into_par_iter()
             .map(|mi| {
                 let md = &oe.maneuvers[mi];
-                let model = models.of(mi);
+                let model: &DynamicsOf<M> = models.of(mi);
+                let n_states = model.signals().states.len();
                 let t = oe.trim_maneuver(model, mi)?;
-                let (x0, inputs, opts) = oe.flight(model, &t, theta, mi);
-                let lambda = t.evaluation.main_rotor.lambda;
+                let (x0, inputs) = oe.flight(model, &t, theta, mi);
+                let opts = oe.sim_options(mi);
                 let sim_err = |source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
-                // Each draw's inputs, and its initial state: the lags and the
-                // bar flown through the history with the draw's noise.
+                // Each draw's inputs, and its initial state: the model's memory
+                // flown through the history with the draw's noise.
                 let offset = oe.control_offset(theta, mi);
-                let add = |u: &Controls, dn: &[f64; 4]| {
-                    let mut u = *u;
-                    for axis in Axis::ALL {
-                        u.set(axis, u.get(axis) + dn[axis.index()]);
+                let add = |rows: &Rows, noise: &Rows| -> Rows {
+                    let mut out = rows.clone();
+                    for k in 0..out.len().min(noise.len()) {
+                        for (u, dn) in out.row_mut(k).iter_mut().zip(noise.row(k)) {
+                            *u += dn;
+                        }
                     }
-                    u
+                    out
                 };
-                // The lags' memory: the last seconds of the history, flown
-                // with and without each draw's noise (the lags are linear
+                // The memory: the last seconds of the history, flown with and
+                // without each draw's noise (the UH-1H's lags are linear
                 // filters: the difference does not depend on where they start).
                 let h = history_tail(md);
                 let tail = (h >= 2).then(|| {
-                    let hc0 = md.history_controls[md.history_controls.len() - h..].to_vec();
-                    let hpq0 = if md.history_pq.len() >= h {
-                        md.history_pq[md.history_pq.len() - h..].to_vec()
+                    let hc0 = md.history_inputs.tail(h);
+                    let hpq0 = if md.history_outputs.len() >= h {
+                        md.history_outputs.tail(h)
                     } else {
-                        Vec::new()
+                        Rows::new(md.history_channels.len())
                     };
-                    let lags0 = oe.lag_states_through(model, theta, mi, &t.controls, &offset, &t.state, &hc0, &hpq0);
-                    (hc0, hpq0, lags0)
+                    let start0 = oe.start_state(model, theta, mi, &t, &offset, &hc0, &hpq0);
+                    (hc0, hpq0, start0)
                 });
-                // Each draw: the window's noisy controls, and the change of the
-                // starting state by the history's control noise and, apart, by
-                // its gyros' (the lags are linear: the two add up).
-                type Drawn = (SampledInputs, [f64; N_STATES], [f64; N_STATES]);
+                // Each draw: the window's noisy inputs, and the change of the
+                // starting state by the history's input noise and, apart, by
+                // its history channels' (the memory is linear: the two add up).
+                type Drawn = (SampledInputs, Vec<f64>, Vec<f64>);
                 let drawn: Vec<Drawn> = (0..self.draws)
                     .map(|k| {
                         let d = self.draw(mi, k);
                         let mut noisy = inputs.clone();
-                        for (u, dn) in noisy.samples.iter_mut().zip(&d.window) {
-                            *u = add(u, dn);
-                        }
+                        noisy.samples = add(&noisy.samples, &d.window);
                         let (dx_c, dx_g) = match &tail {
-                            None => ([0.0; N_STATES], [0.0; N_STATES]),
-                            Some((hc0, hpq0, lags0)) => {
-                                let change = |hc: &[Controls], hpq: &[(f64, f64)]| -> [f64; N_STATES] {
-                                    let lags = oe.lag_states_through(
-                                        model,
-                                        theta,
-                                        mi,
-                                        &t.controls,
-                                        &offset,
-                                        &t.state,
-                                        hc,
-                                        hpq,
-                                    );
-                                    let (a, b) = (x0.with_lags(lags).to_array(), x0.with_lags(*lags0).to_array());
-                                    std::array::from_fn(|i| a[i] - b[i])
+                            None => (vec![0.0; n_states], vec![0.0; n_states]),
+                            Some((hc0, hpq0, start0)) => {
+                                let change = |hc: &Rows, hpq: &Rows| -> Vec<f64> {
+                                    let s = oe.start_state(model, theta, mi, &t, &offset, hc, hpq);
+                                    s.iter().zip(start0).map(|(a, b)| a - b).collect()
                                 };
-                                let hc: Vec<Controls> =
-                                    hc0.iter().zip(&d.history_controls).map(|(u, dn)| add(u, dn)).collect();
-                                let hpq: Vec<(f64, f64)> =
-                                    hpq0.iter().zip(&d.history_pq).map(|(a, b)| (a.0 + b.0, a.1 + b.1)).collect();
-                                let dx_g = if d.history_pq.iter().any(|&(p, q)| p != 0.0 || q != 0.0) {
+                                let hc = add(hc0, &d.history_inputs);
+                                let hpq = add(hpq0, &d.history_outputs);
+                                let dx_g = if d.history_outputs.as_flat().iter().any(|v| *v != 0.0) {
                                     change(hc0, &hpq)
                                 } else {
-                                    [0.0; N_STATES]
+                                    vec![0.0; n_states]
                                 };
                                 (change(&hc, hpq0), dx_g)
                             }
@@ -305,9 +308,9 @@ impl InputNoiseProblem {
                         (noisy, dx_c, dx_g)
                     })
                     .collect();
-                // The starting states the gyros move (the bar's, and any lag
-                // the rates feed): a unit column each.
-                let moved: Vec<usize> = (0..N_STATES).filter(|&i| drawn.iter().any(|(_, _, g)| g[i] != 0.0)).collect();
+                // The starting states the history channels move (the bar's, and
+                // any lag the rates feed): a unit column each.
+                let moved: Vec<usize> = (0..n_states).filter(|&i| drawn.iter().any(|(_, _, g)| g[i] != 0.0)).collect();
                 let (first_row, n_rows) = oe.maneuver_rows(mi);
                 let mut v = DMatrix::zeros(n_rows, self.draws);
                 let mut vg = DMatrix::zeros(n_rows, self.draws);
@@ -319,10 +322,10 @@ impl InputNoiseProblem {
                         }
                     }
                 };
-                let mut columns: Vec<Column> = drawn
+                let mut columns: Vec<Column<DynamicsOf<M>>> = drawn
                     .iter()
                     .map(|(inp, dx_c, _)| Column {
-                        dx0: *dx_c,
+                        dx0: dx_c.clone(),
                         inputs: InputChange::Perturbed(inp),
                         model: None,
                         lower: None,
@@ -330,7 +333,7 @@ impl InputNoiseProblem {
                     })
                     .collect();
                 columns.extend(moved.iter().map(|&i| Column {
-                    dx0: std::array::from_fn(|j| if j == i { 1.0 } else { 0.0 }),
+                    dx0: (0..n_states).map(|j| if j == i { 1.0 } else { 0.0 }).collect(),
                     inputs: InputChange::None,
                     model: None,
                     lower: None,
@@ -340,22 +343,22 @@ impl InputNoiseProblem {
                 let pass = simulate_sensitivities(
                     model,
                     &x0,
-                    lambda,
+                    t.hint,
                     &inputs,
                     md.t0_s,
                     md.n - 1,
                     &opts,
                     &columns,
                     &chosen,
-                    refresh_steps(model),
+                    model.refresh_steps(),
                 );
                 match pass {
                     Ok(sens) => {
                         for k in 0..self.draws {
                             fill(&mut v, k, &|o| sens.series(k, o).to_vec());
                         }
-                        // The gyros' part: the starting states' responses times
-                        // each draw's change of them.
+                        // The history channels' part: the starting states'
+                        // responses times each draw's change of them.
                         if !moved.is_empty() {
                             let mut unit = DMatrix::zeros(n_rows, moved.len());
                             for c in 0..moved.len() {
@@ -367,16 +370,15 @@ impl InputNoiseProblem {
                     }
                     Err(_) => {
                         // (a model the pass does not fly: a simulation per draw and source)
-                        let mut out = Vec::new();
-                        let mut fly = |x0: &State, inputs: &SampledInputs| -> Result<Vec<Vec<f64>>, FitError> {
+                        let mut out = Rows::default();
+                        let mut fly = |x0: &[f64], inputs: &SampledInputs| -> Result<Vec<Vec<f64>>, FitError> {
                             oe.count_simulation();
-                            simulate_outputs(model, x0, lambda, inputs, md.t0_s, md.n - 1, &opts, &mut out)
+                            simulate_outputs(model, x0, t.hint, inputs, md.t0_s, md.n - 1, &opts, &mut out)
                                 .map_err(sim_err)?;
                             Ok(oe.measured_outputs(&out, theta, mi))
                         };
                         let nominal = fly(&x0, &inputs)?;
-                        let x = x0.to_array();
-                        let moved_by = |dx: &[f64; N_STATES]| State::from_array(&std::array::from_fn(|i| x[i] + dx[i]));
+                        let moved_by = |dx: &[f64]| -> Vec<f64> { x0.iter().zip(dx).map(|(a, b)| a + b).collect() };
                         for (k, (inp, dx_c, dx_g)) in drawn.iter().enumerate() {
                             let y = fly(&moved_by(dx_c), inp)?;
                             fill(&mut v, k, &|o| y[o].iter().zip(&nominal[o]).map(|(a, b)| a - b).collect());
@@ -441,7 +443,7 @@ impl InputNoiseProblem {
     }
 }
 
-impl LeastSquaresProblem for InputNoiseProblem {
+impl<M: Model> LeastSquaresProblem for InputNoiseProblem<M> {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
@@ -473,12 +475,14 @@ impl LeastSquaresProblem for InputNoiseProblem {
     }
 }
 
-impl Estimator for InputNoiseProblem {
-    fn output_error(&self) -> &OutputErrorProblem {
+impl<M: Model> Estimator for InputNoiseProblem<M> {
+    type Model = M;
+
+    fn output_error(&self) -> &OutputErrorProblem<M> {
         &self.oe
     }
 
-    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem<M> {
         &mut self.oe
     }
 
@@ -517,7 +521,15 @@ impl Estimator for InputNoiseProblem {
     ) -> Result<MethodSummary, FitError> {
         Ok(MethodSummary::InputNoise(InputNoiseSummary {
             sensors: self.sensors.clone(),
-            rates_rad_s: self.rate_sensors.map(|r| r.map(|r| r.sigma_rad_s)),
+            history: self
+                .oe
+                .maneuvers
+                .first()
+                .map(|m| m.history_channels.clone())
+                .unwrap_or_default()
+                .into_iter()
+                .zip(self.rate_sensors.iter().map(|r| r.map(|r| r.sigma_rad_s)))
+                .collect(),
             draws: self.draws,
         }))
     }

@@ -38,19 +38,20 @@ use super::params::{Param, ParamKind};
 use super::problem::{OutputErrorProblem, Predictions};
 use super::spec::FitSpec;
 use super::summary::{FrequencyRows, MethodSummary};
-use crate::coeffs::Coefficients;
 use crate::freq::analysis::Analysis;
+use crate::freq::model::SweepModel;
 use crate::lsq::jacobian::{BlockJacobian, Difference};
 use crate::lsq::noise::NoiseModel;
 use crate::lsq::solver::LeastSquaresProblem;
 use crate::record::FlightRecord;
 use crate::record::maneuver::Maneuver;
+use crate::system::ParameterSet;
 
 /// The sweeps a fit in both domains matches: their record (the fit's own, or a
 /// companion), the maneuvers found in it, their analysis (the flight's
 /// responses), and the loading to fly them at.
 #[derive(Debug, Clone)]
-pub struct Sweeps {
+pub struct Sweeps<M: SweepModel> {
     pub record: FlightRecord,
     pub maneuvers: Vec<Maneuver>,
     pub analysis: Analysis,
@@ -58,51 +59,15 @@ pub struct Sweeps {
     /// the sweep record's metadata, else the starting set's.
     pub weight_lb: Option<f64>,
     pub cg_station_in: Option<f64>,
+    /// The model flown where the sweeps were.
+    pub model: M,
 }
 
-impl Sweeps {
-    /// The sweeps of `record` for a fit from `start`: the maneuvers found in it
-    /// and the flight's responses, the record's loading (the gross weight
-    /// `weight_lb` and c.g. `cg_station_in` given, else its metadata's); and
-    /// what detection and analysis had to say.  An error when the record holds
-    /// no sweep.
-    pub fn of(
-        record: FlightRecord,
-        start: &Coefficients,
-        weight_lb: Option<f64>,
-        cg_station_in: Option<f64>,
-    ) -> Result<(Sweeps, Vec<String>), FitError> {
-        let detection = crate::record::maneuver::detect_all(&record);
-        let mut warnings: Vec<String> = detection.warnings.iter().map(|w| format!("{}: {w}", record.source)).collect();
-        if !detection.maneuvers.iter().any(|m| m.shape == crate::record::maneuver::Shape::Sweep) {
-            return Err(FitError::Refused {
-                what: "fit in both domains".into(),
-                detail: format!(
-                    "{} holds no frequency sweep: a fit in both domains needs some (give the record that holds \
-                     them with --sweeps)",
-                    record.source
-                ),
-            });
-        }
-        let md = &record.metadata;
-        let base = crate::coeffs::loading::with_loading(
-            start,
-            weight_lb.or(md.gross_weight_lb),
-            cg_station_in.or(md.cg_station_in),
-        )?;
-        let analysis = crate::freq::analysis::analyse_record(&record, &detection.maneuvers, &base)?;
-        warnings.extend(analysis.warnings.iter().cloned());
-        Ok((Sweeps { record, maneuvers: detection.maneuvers, analysis, weight_lb, cg_station_in }, warnings))
-    }
-
+impl<M: SweepModel> Sweeps<M> {
     /// `set` at the sweeps' loading.
-    pub fn at_loading(&self, set: &Coefficients) -> Result<Coefficients, FitError> {
+    pub fn at_loading(&self, set: &M::Set) -> Result<M::Set, FitError> {
         let md = &self.record.metadata;
-        Ok(crate::coeffs::loading::with_loading(
-            set,
-            self.weight_lb.or(md.gross_weight_lb),
-            self.cg_station_in.or(md.cg_station_in),
-        )?)
+        Ok(set.with_loading(self.weight_lb.or(md.gross_weight_lb), self.cg_station_in.or(md.cg_station_in))?)
     }
 }
 
@@ -111,8 +76,8 @@ pub use crate::fit::frequency::SCORE_LAG_POINTS;
 
 /// The frequency rows of a fit in both domains.
 #[derive(Debug)]
-pub struct FrequencyTerm {
-    pub problem: FrequencyProblem,
+pub struct FrequencyTerm<M: SweepModel> {
+    pub problem: FrequencyProblem<M>,
     /// The fit's parameter index of each of the frequency problem's coefficients.
     pub cols: Vec<usize>,
     /// The share of the cost the rows carry, and the factor on their
@@ -126,7 +91,7 @@ pub struct FrequencyTerm {
     last: Mutex<Option<(DVector<f64>, DVector<f64>)>>,
 }
 
-impl Clone for FrequencyTerm {
+impl<M: SweepModel> Clone for FrequencyTerm<M> {
     fn clone(&self) -> Self {
         Self {
             problem: self.problem.clone(),
@@ -140,12 +105,12 @@ impl Clone for FrequencyTerm {
     }
 }
 
-impl FrequencyTerm {
+impl<M: SweepModel> FrequencyTerm<M> {
     /// The frequency rows of `sweeps` for the free coefficients of `spec` (the
     /// coefficients among `params`), from `base`, beside `n_time_rows` time rows.
     pub fn new(
-        sweeps: &Sweeps,
-        base: &Coefficients,
+        sweeps: &Sweeps<M>,
+        base: &M::Set,
         spec: &FitSpec,
         params: &[Param],
         n_time_rows: usize,
@@ -159,7 +124,14 @@ impl FrequencyTerm {
             });
         }
         let at_loading = sweeps.at_loading(base)?;
-        let problem = FrequencyProblem::new(&sweeps.analysis, &sweeps.record, &sweeps.maneuvers, &at_loading, spec)?;
+        let problem = FrequencyProblem::new(
+            &sweeps.analysis,
+            &sweeps.record,
+            &sweeps.maneuvers,
+            &sweeps.model,
+            &at_loading,
+            spec,
+        )?;
         let cols = problem
             .names
             .iter()
@@ -270,15 +242,15 @@ impl FrequencyTerm {
 /// The fit in both domains: the output-error problem's time rows, then the
 /// sweeps' frequency-response rows (after the prior rows, as channel
 /// `outputs.len()` of the noise model).
-pub struct JointProblem {
-    pub time: OutputErrorProblem,
-    pub frequency: FrequencyTerm,
+pub struct JointProblem<M: SweepModel> {
+    pub time: OutputErrorProblem<M>,
+    pub frequency: FrequencyTerm<M>,
 }
 
-impl JointProblem {
+impl<M: SweepModel> JointProblem<M> {
     /// The time rows of `time` and the frequency rows of `sweeps` for its free
     /// coefficients.
-    pub fn new(time: OutputErrorProblem, sweeps: &Sweeps) -> Result<Self, FitError> {
+    pub fn new(time: OutputErrorProblem<M>, sweeps: &Sweeps<M>) -> Result<Self, FitError> {
         if time.spec.options.method == super::spec::Method::FilterError {
             return Err(FitError::Refused {
                 what: "fit in both domains".into(),
@@ -326,7 +298,7 @@ impl JointProblem {
     }
 }
 
-impl LeastSquaresProblem for JointProblem {
+impl<M: SweepModel> LeastSquaresProblem for JointProblem<M> {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
@@ -358,12 +330,14 @@ impl LeastSquaresProblem for JointProblem {
     }
 }
 
-impl Estimator for JointProblem {
-    fn output_error(&self) -> &OutputErrorProblem {
+impl<M: SweepModel> Estimator for JointProblem<M> {
+    type Model = M;
+
+    fn output_error(&self) -> &OutputErrorProblem<M> {
         &self.time
     }
 
-    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem<M> {
         &mut self.time
     }
 

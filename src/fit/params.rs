@@ -5,14 +5,12 @@
 
 use super::error::FitError;
 use super::spec::{BiasMode, FitSpec, Prior};
-use crate::coeffs::Coefficients;
 use crate::coeffs::Schedule;
 use crate::coeffs::schedule::point_weights;
 use crate::dynamics::maneuver::ManeuverData;
 use crate::record::channels::Channel;
 use crate::record::maneuver::Condition;
-use crate::state::{Axis, StateId};
-use crate::turbulence::GustAxis;
+use crate::system::{Disturbance, ParameterSet, Signals};
 
 /// Where a turbulence intensity of the filter-error method starts, ft/s.
 pub const START_SIGMA_FT_S: f64 = 1.0;
@@ -26,18 +24,19 @@ pub enum ParamKind {
     /// ratio to it in the starting set; or one point of a coefficient scheduled on
     /// airspeed.
     Coefficient { name: String, ties: Vec<(String, f64)>, point: Option<SchedulePoint> },
-    /// Input time delay of one control.
-    Delay { axis: Axis },
+    /// Input time delay of one of the model's inputs.
+    Delay { input: usize },
     /// Measurement bias of an output channel, for one maneuver or all.
     Bias { channel: Channel, maneuver: Option<usize> },
-    /// Offset of one initial state of one maneuver.
-    InitialCondition { maneuver: usize, state: StateId },
-    /// Offset of one control over one maneuver: the record's trim segment is not
-    /// exactly the aircraft's trim.
-    ControlOffset { maneuver: usize, axis: Axis },
-    /// The filter-error method's turbulence intensity on one axis, ft/s,
-    /// shared by the maneuvers of one condition.
-    Turbulence { condition: Condition, maneuvers: Vec<usize>, axis: GustAxis },
+    /// Offset of one of the model's initial states in one maneuver.
+    InitialCondition { maneuver: usize, state: usize },
+    /// Offset of one of the model's inputs over one maneuver: the record's
+    /// trim segment is not exactly the aircraft's trim.
+    ControlOffset { maneuver: usize, input: usize },
+    /// The filter-error method's intensity of one of the model's disturbances
+    /// (a gust axis' turbulence, ft/s), shared by the maneuvers of one
+    /// condition.
+    Turbulence { condition: Condition, maneuvers: Vec<usize>, disturbance: usize },
 }
 
 /// One point of a scheduled coefficient: its value there is the parameter.
@@ -105,12 +104,33 @@ pub struct Param {
     pub scale: f64,
 }
 
+/// The index of the signal named `name` in `signals` (a state or an input of
+/// the model), or the spec's error naming it.
+fn signal_index(spec: &FitSpec, what: &str, name: &str, signals: &[crate::system::Signal]) -> Result<usize, FitError> {
+    signals.iter().position(|s| s.name == name).ok_or_else(|| {
+        FitError::Spec(super::spec::SpecError::Invalid {
+            origin: spec.origin.clone(),
+            message: format!("`{name}` is not {what} of the model"),
+        })
+    })
+}
+
+/// The name of a disturbance in a parameter's label (`u` of a gust along the
+/// body's x axis).
+fn disturbance_name(d: &Disturbance) -> &'static str {
+    match d {
+        Disturbance::Gust { axis } => ["u", "v", "w"].get(*axis).copied().unwrap_or("gust"),
+    }
+}
+
 /// The parameters of a fit of `maneuvers` with `outputs` by `spec`, from the
-/// starting set `base`, in their vector order: coefficients, delays, biases,
-/// initial-condition offsets, control offsets.
-pub fn parameters(
+/// starting set `base` of a model with the signals `signals`, in their vector
+/// order: coefficients, delays, biases, initial-condition offsets, input
+/// offsets, disturbance intensities.
+pub fn parameters<S: ParameterSet>(
     spec: &FitSpec,
-    base: &Coefficients,
+    base: &S,
+    signals: &Signals,
     maneuvers: &[ManeuverData],
     outputs: &[Channel],
 ) -> Result<Vec<Param>, FitError> {
@@ -124,27 +144,20 @@ pub fn parameters(
         }
     }
     for f in &spec.free {
-        let v = base.scalar(&f.name)?;
+        let v = base.value(&f.name)?;
         let ties = spec
             .ties
             .iter()
             .filter(|t| t.follows == f.name)
             .map(|t| {
-                let tv = base.scalar(&t.name)?;
+                let tv = base.value(&t.name)?;
                 Ok((t.name.clone(), if v != 0.0 { tv / v } else { 0.0 }))
             })
             .collect::<Result<Vec<_>, FitError>>()?;
-        let unit = crate::coeffs::unit_of(&f.name).unwrap_or("").to_string();
-        // A structure extension's lag no shorter than the simulation's step can
-        // integrate (RK4 on a lag of τ is stable to τ ≈ dt/2.8; the coupled
-        // rotor-body modes are faster than the lag alone).
-        let lower =
-            if [crate::coeffs::structure::TAU_FLAP, crate::coeffs::structure::TAU_INFLOW].contains(&f.name.as_str()) {
-                let dt = maneuvers.iter().map(|m| m.dt_s).fold(0.0, f64::max);
-                f.min.max(crate::dynamics::sim::MIN_LAG_STEPS * dt)
-            } else {
-                f.min
-            };
+        let unit = base.unit(&f.name).unwrap_or("").to_string();
+        // (a parameter no lower than the simulation's step can fly: a lag)
+        let dt = maneuvers.iter().map(|m| m.dt_s).fold(0.0, f64::max);
+        let lower = base.lowest_flyable(&f.name, dt).map_or(f.min, |floor| f.min.max(floor));
         let Some(points_kt) = spec.schedule_points(&f.name, base) else {
             let scale = v.abs().max(0.01 * (f.max - f.min));
             params.push(Param {
@@ -202,12 +215,14 @@ pub fn parameters(
             });
         }
     }
+    let set_delays = base.input_delays_s();
     for (axis, d) in &spec.delays {
-        // (the `delay` extension's delays start at the set's)
-        let initial = base.structure().delay_s.map_or(d.initial, |s| s[axis.index()].min(d.max));
+        let input = signal_index(spec, "an input", axis.channel(), &signals.inputs)?;
+        // (the set's own delays start its delays)
+        let initial = set_delays.as_ref().map_or(d.initial, |s| s[input].min(d.max));
         params.push(Param {
-            kind: ParamKind::Delay { axis: *axis },
-            label: format!("delay.{}", axis.channel()),
+            kind: ParamKind::Delay { input },
+            label: format!("delay.{}", signals.inputs[input].name),
             unit: "s".into(),
             initial,
             lower: 0.0,
@@ -229,8 +244,9 @@ pub fn parameters(
         }
     }
     for (mi, md) in maneuvers.iter().enumerate() {
-        for &s in &spec.initial_conditions {
-            let name = s.name();
+        for s in &spec.initial_conditions {
+            let state = signal_index(spec, "a state", s.name(), &signals.states)?;
+            let name = signals.states[state].name.as_ref();
             let (step, scale, bound) = if name.ends_with("_ft_s") {
                 (1e-3, 1.0, 30.0)
             } else if name.ends_with("_rad_s") {
@@ -239,7 +255,7 @@ pub fn parameters(
                 (1e-5, 0.01, 0.3)
             };
             params.push(Param {
-                kind: ParamKind::InitialCondition { maneuver: mi, state: s },
+                kind: ParamKind::InitialCondition { maneuver: mi, state },
                 label: format!("{}.ic.{name}", md.maneuver.name),
                 unit: name.rsplit_once('_').map(|(_, u)| u).unwrap_or("").to_string(),
                 initial: 0.0,
@@ -253,9 +269,10 @@ pub fn parameters(
     }
     for (mi, md) in maneuvers.iter().enumerate() {
         for axis in &spec.control_offsets {
+            let input = signal_index(spec, "an input", axis.channel(), &signals.inputs)?;
             params.push(Param {
-                kind: ParamKind::ControlOffset { maneuver: mi, axis: *axis },
-                label: format!("{}.offset.{}", md.maneuver.name, axis.channel()),
+                kind: ParamKind::ControlOffset { maneuver: mi, input },
+                label: format!("{}.offset.{}", md.maneuver.name, signals.inputs[input].name),
                 unit: "in".into(),
                 initial: 0.0,
                 lower: -1.0,
@@ -266,8 +283,9 @@ pub fn parameters(
             });
         }
     }
-    // The filter-error method: the turbulence's intensity on each axis, per
-    // condition (hover's recirculation is not forward flight's gusts).
+    // The filter-error method: each disturbance's intensity (the turbulence on
+    // each gust axis), per condition (hover's recirculation is not forward
+    // flight's gusts).
     if spec.options.method == super::spec::Method::FilterError {
         let mut conditions: Vec<Condition> = Vec::new();
         for md in maneuvers {
@@ -277,10 +295,10 @@ pub fn parameters(
         }
         for c in conditions {
             let of: Vec<usize> = (0..maneuvers.len()).filter(|&m| maneuvers[m].maneuver.condition == c).collect();
-            for axis in GustAxis::ALL {
+            for (disturbance, d) in signals.disturbances.iter().enumerate() {
                 params.push(Param {
-                    kind: ParamKind::Turbulence { condition: c, maneuvers: of.clone(), axis },
-                    label: format!("turbulence.{c}.sigma_{}_ft_s", axis.name()),
+                    kind: ParamKind::Turbulence { condition: c, maneuvers: of.clone(), disturbance },
+                    label: format!("turbulence.{c}.sigma_{}_ft_s", disturbance_name(d)),
                     unit: "ft/s".into(),
                     initial: START_SIGMA_FT_S,
                     lower: MIN_SIGMA_FT_S,

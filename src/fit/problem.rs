@@ -1,15 +1,16 @@
 //! The output-error problem: the maneuvers, the parameters and the stacked rows,
 //! and the predictions and residuals at a parameter vector.
 //!
-//! For each maneuver the model is trimmed at the maneuver's condition as the record
-//! shows it (airspeed, climb rate, heading and altitude over the trim segment), the
-//! lag and bar states are flown through the run's measured history up to the
-//! window, the measured pilot inputs are flown (by default as changes from the
-//! record's own trim on top of the model's trim, so that the model starts in trim
-//! with the pilot's inputs), and every chosen output channel is compared sample
-//! for sample.  The parameters are in [`super::params`], the maneuvers' data in
-//! [`crate::dynamics::maneuver`], the sensitivities in [`super::sensitivity`],
-//! the noise weights in [`crate::lsq::noise`].
+//! For each maneuver the model ([`Model`]) is trimmed at the maneuver's
+//! condition as the record shows it (airspeed, climb rate, heading and altitude
+//! over the trim segment), its memory of the run before the window is flown
+//! through the measured history ([`Model::start`]: the UH-1H's lags and
+//! stabilizer bar), the measured inputs are flown (by default as changes from
+//! the record's own trim on top of the model's trim, so that the model starts
+//! in trim with the pilot's inputs), and every chosen output channel is
+//! compared sample for sample.  The parameters are in [`super::params`], the
+//! maneuvers' data in [`crate::dynamics::maneuver`], the sensitivities in
+//! [`super::sensitivity`], the noise weights in [`crate::lsq::noise`].
 //!
 //! The other time-domain estimators wrap this problem and share its
 //! maneuvers, parameters and rows: the filter-error method
@@ -26,20 +27,15 @@ use rayon::prelude::*;
 use super::error::FitError;
 use super::params::{Param, ParamKind, parameters};
 use super::spec::{FitSpec, Inputs};
-use crate::coeffs::Coefficients;
-use crate::dynamics::maneuver::ManeuverData;
-use crate::dynamics::sim::{
-    LagHistorySample, SampledInputs, SimOptions, Trajectory, fly_lags, simulate, simulate_outputs,
-};
-use crate::dynamics::trim::{TrimResult, trim};
+use crate::dynamics::maneuver::{Channels, ManeuverData};
+use crate::dynamics::sim::{SampledInputs, SimOptions, Trajectory, simulate, simulate_outputs};
 use crate::lsq::jacobian::{BlockJacobian, Difference};
 use crate::lsq::solver::LeastSquaresProblem;
-use crate::model::Uh1h;
 use crate::record::FlightRecord;
-use crate::record::channels::{Channel, Outputs};
+use crate::record::channels::Channel;
 use crate::record::maneuver::Maneuver;
 use crate::record::noise::record_noise_sigma;
-use crate::state::{Axis, Controls, LagState, State};
+use crate::system::{Dynamics, History, Model, ParameterSet, Rows, TrimPoint};
 
 /// The rows of the stacked residual vector: for each maneuver and output, the
 /// sample indices with a measurement.
@@ -51,19 +47,22 @@ pub struct RowBlock {
     pub first_row: usize,
 }
 
-/// The output-error problem.
-pub struct OutputErrorProblem {
-    pub base: Coefficients,
+/// The output-error problem of a model `M`.
+pub struct OutputErrorProblem<M: Model> {
+    /// The model, flown where the record was.
+    pub model: M,
+    pub base: M::Set,
     pub spec: FitSpec,
     pub params: Vec<Param>,
     pub maneuvers: Vec<ManeuverData>,
     pub outputs: Vec<Channel>,
+    /// Each fit output's index among the model's outputs.
+    pub output_index: Vec<usize>,
     pub blocks: Vec<RowBlock>,
     /// Data rows (without the prior rows).
     pub n_data_rows: usize,
     /// Parameters with priors, in order (their rows follow the data rows).
     pub prior_params: Vec<usize>,
-    pub density_altitude_ft: f64,
     /// Measurement noise of each output, 1 sigma (residual units), estimated from
     /// the record alone ([`record_noise_sigma`]): the weights of the sensitivity
     /// analysis before the fit, when the residuals still hold the model's error.
@@ -73,9 +72,6 @@ pub struct OutputErrorProblem {
     pub sensor_stride: Vec<usize>,
     /// Simulations run, for the benchmark figures.
     pub simulations: AtomicU64,
-    /// Where the record's accelerometers are (station, butt line, waterline;
-    /// in), if its metadata says: `None` at the c.g.
-    pub accelerometer_in: Option<[f64; 3]>,
     /// The last predictions of every maneuver and the parameters they are for.
     last_predictions: PredictionCache,
 }
@@ -115,15 +111,15 @@ impl PredictionCache {
     }
 }
 
-/// The models of a fit's maneuvers at one parameter vector.
-pub struct Models {
-    models: Vec<Uh1h>,
+/// The dynamics of a fit's maneuvers at one parameter vector.
+pub struct Models<D> {
+    models: Vec<D>,
     of_maneuver: Vec<usize>,
 }
 
-impl Models {
-    /// The model of maneuver `mi`.
-    pub fn of(&self, mi: usize) -> &Uh1h {
+impl<D> Models<D> {
+    /// The dynamics of maneuver `mi`.
+    pub fn of(&self, mi: usize) -> &D {
         &self.models[self.of_maneuver[mi]]
     }
 }
@@ -131,30 +127,61 @@ impl Models {
 /// Predictions of every maneuver: `[maneuver][output][sample]`.
 pub type Predictions = Vec<Vec<Vec<f64>>>;
 
-impl OutputErrorProblem {
-    /// Prepare the problem from a record and its (selected) maneuvers.
+/// The dynamics of a problem's model.
+pub type DynamicsOf<M> = <M as Model>::Dynamics;
+
+/// The record channels of the model's signals named `names`, or the
+/// maneuver's error naming the first that is none.
+fn channels_of<'a>(names: impl Iterator<Item = &'a str>) -> Result<Vec<Channel>, String> {
+    names.map(|n| Channel::from_name(n).ok_or_else(|| n.to_string())).collect()
+}
+
+impl<M: Model> OutputErrorProblem<M> {
+    /// Prepare the problem of `model` from a record and its (selected)
+    /// maneuvers, from the set `base`.
     pub fn new(
         record: &FlightRecord,
         maneuvers: &[Maneuver],
-        base: Coefficients,
+        model: M,
+        base: M::Set,
         spec: &FitSpec,
     ) -> Result<Self, FitError> {
         let dt = record.dt_s;
+        // The model's signals at the starting set: what its inputs, outputs
+        // and disturbances are is the model's, not the set's.
+        let probe = model.undelayed(&base, 0.0).map_err(FitError::Model)?;
+        let signals = probe.signals().clone();
+        let first = maneuvers.first().map(|m| m.name.clone()).unwrap_or_default();
+        let inputs = channels_of(signals.inputs.iter().map(|s| s.name.as_ref())).map_err(|input| {
+            crate::dynamics::maneuver::ManeuverError::UnknownInput { maneuver: first.clone(), input }
+        })?;
+        let history = channels_of(model.history_outputs().iter().copied()).map_err(|input| {
+            crate::dynamics::maneuver::ManeuverError::UnknownInput { maneuver: first.clone(), input }
+        })?;
+        let channels = Channels { inputs, outputs: spec.outputs.clone(), history };
         let mut data = Vec::new();
         for m in maneuvers {
-            data.push(ManeuverData::prepare(record, m, spec.window_span(), &spec.outputs, dt)?);
+            data.push(ManeuverData::prepare(record, m, spec.window_span(), &channels, dt)?);
         }
         if data.is_empty() {
             return Err(FitError::NoManeuvers { record: record.source.clone() });
         }
-        let outputs: Vec<Channel> = spec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
+        // (the spec's outputs that the record has and the model computes, in
+        // its order)
+        let outputs: Vec<Channel> = spec
+            .outputs
+            .iter()
+            .copied()
+            .filter(|c| record.channels.contains_key(c) && signals.output(c.name()).is_some())
+            .collect();
         if outputs.is_empty() {
             return Err(FitError::NoOutputs {
                 outputs: spec.outputs.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "),
                 record: record.source.clone(),
             });
         }
-        let params = parameters(spec, &base, &data, &outputs)?;
+        let output_index: Vec<usize> = outputs.iter().filter_map(|c| signals.output(c.name())).collect();
+        let params = parameters(spec, &base, &signals, &data, &outputs)?;
         // Rows.
         let mut blocks = Vec::new();
         let mut row = 0;
@@ -169,13 +196,11 @@ impl OutputErrorProblem {
         }
         // Measured outputs in `outputs` order only.
         for m in data.iter_mut() {
-            // (`outputs` are the spec's outputs that the record has, in its order)
             let keep: Vec<usize> = outputs.iter().filter_map(|c| spec.outputs.iter().position(|s| s == c)).collect();
             m.measured = keep.iter().map(|&i| m.measured[i].clone()).collect();
             m.measured_trim = keep.iter().map(|&i| m.measured_trim[i]).collect();
         }
         let prior_params = params.iter().enumerate().filter(|(_, p)| p.prior.is_some()).map(|(i, _)| i).collect();
-        let density_altitude_ft = record.metadata.density_altitude_ft.unwrap_or(0.0);
         let sensor_stride: Vec<usize> = outputs
             .iter()
             .map(|c| {
@@ -189,19 +214,19 @@ impl OutputErrorProblem {
             .map(|(o, &stride)| record_noise_sigma(data.iter().map(|m| m.measured[o].as_slice()), stride))
             .collect();
         Ok(Self {
+            model,
             base,
             spec: spec.clone(),
             params,
             maneuvers: data,
             outputs,
+            output_index,
             blocks,
             n_data_rows: row,
             prior_params,
-            density_altitude_ft,
             noise_sigma,
             sensor_stride,
             simulations: AtomicU64::new(0),
-            accelerometer_in: record.metadata.accelerometer_in,
             last_predictions: PredictionCache::default(),
         })
     }
@@ -225,18 +250,18 @@ impl OutputErrorProblem {
         DVector::from_iterator(self.params.len(), self.params.iter().map(|p| p.initial))
     }
 
-    /// The coefficient set at a parameter vector (ties follow their leaders): the
-    /// fitted set, with the schedules of scheduled coefficients.
-    pub fn coefficients_at(&self, theta: &DVector<f64>) -> Result<Coefficients, FitError> {
+    /// The parameter set at a parameter vector (ties follow their leaders): the
+    /// fitted set, with the schedules of scheduled parameters.
+    pub fn coefficients_at(&self, theta: &DVector<f64>) -> Result<M::Set, FitError> {
         let mut c = self.base.clone();
         let mut scheduled: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
         for (p, v) in self.params.iter().zip(theta.iter()) {
             let ParamKind::Coefficient { name, ties, point } = &p.kind else { continue };
             match point {
                 None => {
-                    c.set_scalar(name, *v)?;
+                    c.set_value(name, *v)?;
                     for (t, ratio) in ties {
-                        c.set_scalar(t, v * ratio)?;
+                        c.set_value(t, v * ratio)?;
                     }
                 }
                 Some(pt) => match scheduled.iter_mut().find(|(n, ..)| n == name) {
@@ -244,7 +269,7 @@ impl OutputErrorProblem {
                     None => {
                         // Points without a parameter (no maneuver flies them) keep
                         // the starting set's value there.
-                        let start = self.base.scalar(name)?;
+                        let start = self.base.value(name)?;
                         let mut values: Vec<f64> = pt
                             .points_kt
                             .iter()
@@ -256,11 +281,11 @@ impl OutputErrorProblem {
                 },
             }
         }
-        // The `delay` extension's delays are the fit's delay parameters.
-        if c.structure().delay_s.is_some() {
+        // The set's own input delays are the fit's delay parameters.
+        if c.input_delays_s().is_some() {
             for (p, v) in self.params.iter().zip(theta.iter()) {
-                if let ParamKind::Delay { axis } = p.kind {
-                    c.set_scalar(crate::coeffs::structure::DELAY_NAMES[axis.index()], *v)?;
+                if let ParamKind::Delay { input } = p.kind {
+                    c.set_input_delay(input, *v)?;
                 }
             }
         }
@@ -276,9 +301,9 @@ impl OutputErrorProblem {
         Ok(c)
     }
 
-    /// The coefficient set that flies maneuver `mi` at `theta`: the fitted set taken
-    /// at the maneuver's condition.
-    pub fn coefficients_for(&self, theta: &DVector<f64>, mi: usize) -> Result<Coefficients, FitError> {
+    /// The parameter set that flies maneuver `mi` at `theta`: the fitted set
+    /// taken at the maneuver's condition.
+    pub fn coefficients_for(&self, theta: &DVector<f64>, mi: usize) -> Result<M::Set, FitError> {
         let c = self.coefficients_at(theta)?;
         if !c.is_scheduled() {
             return Ok(c);
@@ -286,13 +311,12 @@ impl OutputErrorProblem {
         Ok(c.at_airspeed(self.maneuvers[mi].condition_kt())?)
     }
 
-    /// The model of every maneuver at `theta`: one model where no coefficient is
+    /// The dynamics of every maneuver at `theta`: one where no parameter is
     /// scheduled, else one per condition.
-    pub fn models_at(&self, theta: &DVector<f64>) -> Result<Models, FitError> {
+    pub fn models_at(&self, theta: &DVector<f64>) -> Result<Models<DynamicsOf<M>>, FitError> {
         let c = self.coefficients_at(theta)?;
-        let build = |kt: f64| -> Result<Uh1h, FitError> {
-            Uh1h::at_condition(&c, kt, self.density_altitude_ft).map(without_input_delay).map_err(FitError::Model)
-        };
+        let build =
+            |kt: f64| -> Result<DynamicsOf<M>, FitError> { self.model.undelayed(&c, kt).map_err(FitError::Model) };
         if !c.is_scheduled() {
             return Ok(Models { models: vec![build(0.0)?], of_maneuver: vec![0; self.maneuvers.len()] });
         }
@@ -313,114 +337,127 @@ impl OutputErrorProblem {
         Ok(Models { models, of_maneuver })
     }
 
-    /// The model that flies maneuver `mi` at `theta`.
-    pub fn model_for(&self, theta: &DVector<f64>, mi: usize) -> Result<Uh1h, FitError> {
+    /// The dynamics that fly maneuver `mi` at `theta`.
+    pub fn model_for(&self, theta: &DVector<f64>, mi: usize) -> Result<DynamicsOf<M>, FitError> {
         let c = self.coefficients_for(theta, mi)?;
-        Uh1h::from_coeffs_at(&c, self.density_altitude_ft).map(without_input_delay).map_err(FitError::Model)
+        self.model.undelayed(&c, self.maneuvers[mi].condition_kt()).map_err(FitError::Model)
     }
 
-    /// The input delays a flight starts from: the set's `delay` extension's
-    /// (the fit's delay parameters replace them).
-    fn set_delays(&self) -> [f64; 4] {
-        self.base.structure().delay_s.unwrap_or([0.0; 4])
+    /// The input delays a flight starts from: the set's own (the fit's delay
+    /// parameters replace them).
+    fn set_delays(&self, n_inputs: usize) -> Vec<f64> {
+        self.base.input_delays_s().unwrap_or_else(|| vec![0.0; n_inputs])
     }
 
     /// Simulated outputs of one maneuver at `theta` (model units, `outputs` order,
     /// biases included): `[output][sample]`.
-    pub fn predict_maneuver(&self, model: &Uh1h, theta: &DVector<f64>, mi: usize) -> Result<Vec<Vec<f64>>, FitError> {
+    pub fn predict_maneuver(
+        &self,
+        model: &DynamicsOf<M>,
+        theta: &DVector<f64>,
+        mi: usize,
+    ) -> Result<Vec<Vec<f64>>, FitError> {
         let t = self.trim_maneuver(model, mi)?;
         self.predict_trimmed(model, &t, theta, mi)
     }
 
-    /// The model's trim at maneuver `mi`'s condition.  Its environment (which
-    /// every flight from it carries) holds the record's accelerometer position
-    /// (station, butt line, waterline; in): the model's specific force is
-    /// compared there, its lever arm from the model's own c.g.
-    pub fn trim_maneuver(&self, model: &Uh1h, mi: usize) -> Result<TrimResult, FitError> {
+    /// The model's trim at maneuver `mi`'s condition.
+    pub fn trim_maneuver(&self, model: &DynamicsOf<M>, mi: usize) -> Result<TrimPoint, FitError> {
         let md = &self.maneuvers[mi];
-        let mut t =
-            trim(model, &md.request).map_err(|source| FitError::Trim { maneuver: md.maneuver.name.clone(), source })?;
-        t.environment.accelerometer_in = self.accelerometer_in;
-        Ok(t)
+        self.model
+            .trim(model, &md.request)
+            .map_err(|source| FitError::Trim { maneuver: md.maneuver.name.clone(), source })
     }
 
-    /// The controls of maneuver `mi` as the model flies them: the measured sample
+    /// The inputs of maneuver `mi` as the model flies them: the measured sample
     /// `u` (as a change from the record's trim on top of the model's trim
-    /// `trim_controls`, or as measured) plus the maneuver's control `offset`.
-    fn flown(&self, mi: usize, trim_controls: &Controls, offset: &Controls, u: &Controls) -> Controls {
+    /// `trim_inputs`, or as measured) plus the maneuver's input `offset`.
+    fn flown(&self, mi: usize, trim_inputs: &[f64], offset: &[f64], u: &[f64]) -> Vec<f64> {
+        self.flown_iter(mi, trim_inputs, offset, u).collect()
+    }
+
+    /// [`Self::flown`], one input after the other.
+    fn flown_iter<'a>(
+        &'a self,
+        mi: usize,
+        trim_inputs: &'a [f64],
+        offset: &'a [f64],
+        u: &'a [f64],
+    ) -> impl Iterator<Item = f64> + 'a {
         let md = &self.maneuvers[mi];
-        let mut out = Controls::default();
-        for axis in Axis::ALL {
-            let tm = trim_controls.get(axis);
+        (0..trim_inputs.len()).map(move |k| {
+            let tm = trim_inputs[k];
             let base = match self.spec.options.inputs {
-                Inputs::Deltas => u.get(axis) - md.trim_inputs.get(axis) + tm,
-                Inputs::Absolute => u.get(axis),
+                Inputs::Deltas => u[k] - md.trim_inputs[k] + tm,
+                Inputs::Absolute => u[k],
             };
             let flown = if base.is_finite() { base } else { tm };
-            out.set(axis, flown + offset.get(axis));
-        }
-        out
+            flown + offset[k]
+        })
     }
 
-    /// Maneuver `mi`'s control offsets at `theta`.
-    pub fn control_offset(&self, theta: &DVector<f64>, mi: usize) -> Controls {
-        let mut offset = Controls::default();
+    /// Maneuver `mi`'s input offsets at `theta`, one per model input.
+    pub fn control_offset(&self, theta: &DVector<f64>, mi: usize) -> Vec<f64> {
+        let mut offset = vec![0.0; self.maneuvers[mi].input_channels.len()];
         for (p, v) in self.params.iter().zip(theta.iter()) {
-            if let ParamKind::ControlOffset { maneuver, axis } = p.kind
+            if let ParamKind::ControlOffset { maneuver, input } = p.kind
                 && maneuver == mi
             {
-                offset.set(axis, *v);
+                offset[input] = *v;
             }
         }
         offset
     }
 
     /// The flight of maneuver `mi` at `theta` from its trim `t`: the initial state
-    /// (trim, lag and bar history, offsets), the inputs as flown, the options.
+    /// (trim, the model's memory of the history, offsets), the inputs as flown.
     pub fn flight(
         &self,
-        model: &Uh1h,
-        t: &TrimResult,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
         theta: &DVector<f64>,
         mi: usize,
-    ) -> (State, SampledInputs, SimOptions) {
+    ) -> (Vec<f64>, SampledInputs) {
         let md = &self.maneuvers[mi];
-        let mut delay = self.set_delays();
+        let nu = t.inputs.len();
+        let mut delay = self.set_delays(nu);
         let offset = self.control_offset(theta, mi);
-        // The lags and the bar carry the history of the run into the window.
-        let mut x0 = t.state.with_lags(self.lag_states(model, theta, mi, &t.controls, &offset, &t.state));
+        // The model's memory carries the history of the run into the window.
+        let mut x0 = self.start_state(model, theta, mi, t, &offset, &md.history_inputs, &md.history_outputs);
         for (p, v) in self.params.iter().zip(theta.iter()) {
             match p.kind {
-                ParamKind::Delay { axis } => delay[axis.index()] = *v,
+                ParamKind::Delay { input } => delay[input] = *v,
                 ParamKind::InitialCondition { maneuver, state } if maneuver == mi => x0[state] += v,
                 _ => {}
             }
         }
-        // The rotor's extension states start settled on the flight's first state
-        // (its lags flown through the history, its offsets).
+        // The states the model takes as settled start so on the flight's first
+        // state (its memory flown through the history, its offsets).
         if let Some(first) = md.inputs.first() {
-            let u0 = self.flown(mi, &t.controls, &offset, first);
-            if let Ok(settled) = model.settle_rotor(&x0, &u0, &t.environment, t.evaluation.main_rotor.lambda) {
-                x0 = settled;
-            }
+            let u0 = self.flown(mi, &t.inputs, &offset, first);
+            self.model.settle(model, &mut x0, &u0, t.hint);
         }
-        let samples: Vec<Controls> = match self.spec.options.inputs {
-            Inputs::Deltas => md
-                .inputs
-                .iter()
-                .map(|u| {
-                    let mut c = Controls::default();
-                    for axis in Axis::ALL {
-                        c.set(axis, u.get(axis) - md.trim_inputs.get(axis) + t.controls.get(axis));
+        let samples = match self.spec.options.inputs {
+            Inputs::Deltas => {
+                let mut rows = Rows::with_capacity(nu, md.inputs.len());
+                let mut row = vec![0.0; nu];
+                for u in md.inputs.iter() {
+                    for k in 0..nu {
+                        row[k] = u[k] - md.trim_inputs[k] + t.inputs[k];
                     }
-                    c
-                })
-                .collect(),
+                    rows.push(&row);
+                }
+                rows
+            }
             Inputs::Absolute => md.inputs.clone(),
         };
         let inputs = SampledInputs { t0_s: md.t0_s, dt_s: md.dt_s, samples, offset, delay_s: delay };
-        let opts = SimOptions { dt_s: md.dt_s, env: t.environment, ..SimOptions::default() };
-        (x0, inputs, opts)
+        (x0, inputs)
+    }
+
+    /// The simulation's options of maneuver `mi`.
+    pub fn sim_options(&self, mi: usize) -> SimOptions {
+        SimOptions { dt_s: self.maneuvers[mi].dt_s, ..SimOptions::default() }
     }
 
     /// The whole simulated flight of maneuver `mi` at `theta` (every state: the
@@ -429,40 +466,45 @@ impl OutputErrorProblem {
         let model = self.model_for(theta, mi)?;
         let t = self.trim_maneuver(&model, mi)?;
         let md = &self.maneuvers[mi];
-        let (x0, inputs, opts) = self.flight(&model, &t, theta, mi);
-        simulate(&model, &x0, t.evaluation.main_rotor.lambda, &inputs, md.t0_s, md.n - 1, &opts)
+        let (x0, inputs) = self.flight(&model, &t, theta, mi);
+        simulate(&model, &x0, t.hint, &inputs, md.t0_s, md.n - 1, &self.sim_options(mi))
             .map_err(|source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source })
+    }
+
+    /// The fitted model's pose at each sample of maneuver `mi` at `theta`
+    /// (north, east, down from the first sample, and the attitude angles),
+    /// where the model's states say it; empty where they do not.
+    pub fn poses(&self, theta: &DVector<f64>, mi: usize) -> Result<Vec<[f64; 6]>, FitError> {
+        let model = self.model_for(theta, mi)?;
+        let traj = self.trajectory(theta, mi)?;
+        let poses: Option<Vec<[f64; 6]>> = traj.states.iter().map(|x| model.pose(x)).collect();
+        let Some(poses) = poses else { return Ok(Vec::new()) };
+        let Some(first) = poses.first().copied() else { return Ok(Vec::new()) };
+        Ok(poses.into_iter().map(|p| [p[0] - first[0], p[1] - first[1], p[2] - first[2], p[3], p[4], p[5]]).collect())
     }
 
     /// [`Self::predict_maneuver`] from a trim already computed with `model`.
     pub fn predict_trimmed(
         &self,
-        model: &Uh1h,
-        t: &TrimResult,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
         theta: &DVector<f64>,
         mi: usize,
     ) -> Result<Vec<Vec<f64>>, FitError> {
         self.count_simulation();
         let md = &self.maneuvers[mi];
-        let (x0, inputs, opts) = self.flight(model, t, theta, mi);
-        let mut out = Vec::new();
-        simulate_outputs(model, &x0, t.evaluation.main_rotor.lambda, &inputs, md.t0_s, md.n - 1, &opts, &mut out)
+        let (x0, inputs) = self.flight(model, t, theta, mi);
+        let mut out = Rows::default();
+        simulate_outputs(model, &x0, t.hint, &inputs, md.t0_s, md.n - 1, &self.sim_options(mi), &mut out)
             .map_err(|source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source })?;
         Ok(self.measured_outputs(&out, theta, mi))
     }
 
     /// The fit's outputs of maneuver `mi` from a simulation's output rows: the
     /// chosen channels, biases added (`[output][sample]`).
-    pub fn measured_outputs(&self, out: &[Outputs], theta: &DVector<f64>, mi: usize) -> Vec<Vec<f64>> {
+    pub fn measured_outputs(&self, out: &Rows, theta: &DVector<f64>, mi: usize) -> Vec<Vec<f64>> {
         let bias = self.output_biases(theta, mi);
-        self.outputs
-            .iter()
-            .zip(bias)
-            .map(|(c, b)| {
-                let k = c.output_index().unwrap_or(0);
-                out.iter().map(|o| o[k] + b).collect()
-            })
-            .collect()
+        self.output_index.iter().zip(bias).map(|(&k, b)| out.iter().map(|o| o[k] + b).collect()).collect()
     }
 
     /// Each fit output's measurement bias in maneuver `mi` at `theta`.
@@ -484,72 +526,47 @@ impl OutputErrorProblem {
         self.last_predictions.forget();
     }
 
-    /// The lag and bar states at the window's start.
-    ///
-    /// The aircraft is flown, not parked, before the input: the stabilizer bar
-    /// still holds the rates of the last seconds (τ_B ≈ 3 s) and the control-axis
-    /// and collective lags the pilot's last movements.  So the model's own lag and
-    /// bar equations ([`Uh1h::lag_derivatives`], eqs. 25-28 and 32-33) are flown
-    /// by the simulation's integrator through the measured history of the run up
-    /// to the window's first sample (rates less their estimated sensor biases;
-    /// controls as the model flies them, interpolated as a simulation
-    /// interpolates them), from their steady state at the run's first sample.
-    pub fn lag_states(
-        &self,
-        model: &Uh1h,
-        theta: &DVector<f64>,
-        mi: usize,
-        trim_controls: &Controls,
-        offset: &Controls,
-        x_trim: &State,
-    ) -> LagState {
-        let md = &self.maneuvers[mi];
-        self.lag_states_through(model, theta, mi, trim_controls, offset, x_trim, &md.history_controls, &md.history_pq)
-    }
-
-    /// [`Self::lag_states`] through the history `history_controls`,
-    /// `history_pq` (as measured, or with another draw of their sensors' noise).
+    /// The state maneuver `mi`'s flight starts from, before its offsets: the
+    /// trim `t` with the model's memory flown through the history
+    /// `history_inputs` (as measured, or with another draw of their sensors'
+    /// noise), as the model flies them with the maneuver's trim and input
+    /// `offset`, and `history_outputs` (the channels [`Model::history_outputs`]
+    /// names), each less its estimated bias at `theta`.
     #[allow(clippy::too_many_arguments)]
-    pub fn lag_states_through(
+    pub fn start_state(
         &self,
-        model: &Uh1h,
+        model: &DynamicsOf<M>,
         theta: &DVector<f64>,
         mi: usize,
-        trim_controls: &Controls,
-        offset: &Controls,
-        x_trim: &State,
-        history_controls: &[Controls],
-        history_pq: &[(f64, f64)],
-    ) -> LagState {
-        if history_controls.len() < 2 {
-            return x_trim.lags();
-        }
-        let (mut bp, mut bq) = (0.0, 0.0);
+        t: &TrimPoint,
+        offset: &[f64],
+        history_inputs: &Rows,
+        history_outputs: &Rows,
+    ) -> Vec<f64> {
+        let md = &self.maneuvers[mi];
+        let nh = md.history_channels.len();
+        let mut bias = vec![0.0; nh];
         for (p, v) in self.params.iter().zip(theta.iter()) {
             if let ParamKind::Bias { channel, maneuver } = p.kind
                 && maneuver.is_none_or(|m| m == mi)
+                && let Some(h) = md.history_channels.iter().position(|c| *c == channel)
             {
-                match channel {
-                    Channel::P => bp += v,
-                    Channel::Q => bq += v,
-                    _ => {}
-                }
+                bias[h] += v;
             }
         }
-        let history: Vec<LagHistorySample> = history_controls
-            .iter()
-            .enumerate()
-            .map(|(k, uc)| {
-                let (p, q) = history_pq.get(k).copied().unwrap_or((bp, bq));
-                LagHistorySample {
-                    controls: self.flown(mi, trim_controls, offset, uc),
-                    p_rad_s: p - bp,
-                    q_rad_s: q - bq,
-                }
-            })
-            .collect();
-        let start = model.steady_lags(&history[0].controls, 0.0, 0.0);
-        fly_lags(model, start, &history, self.maneuvers[mi].dt_s, SimOptions::default().method)
+        let n = history_inputs.len();
+        let mut inputs = Vec::with_capacity(n * t.inputs.len());
+        let mut outputs = Vec::with_capacity(n * nh);
+        for (k, u) in history_inputs.iter().enumerate() {
+            inputs.extend(self.flown_iter(mi, &t.inputs, offset, u));
+            // (a channel the record lacks reads its bias: no rate)
+            for (h, b) in bias.iter().enumerate() {
+                let z = if k < history_outputs.len() { history_outputs.row(k)[h] } else { *b };
+                outputs.push(z - b);
+            }
+        }
+        let history = History { inputs: &inputs, outputs: &outputs, dt_s: md.dt_s };
+        self.model.start(model, t, &history)
     }
 
     /// Predictions of every maneuver at `theta`, in parallel.
@@ -565,10 +582,10 @@ impl OutputErrorProblem {
     }
 
     /// Every maneuver's predictions at `theta` by `predict` (from the maneuver's
-    /// model and its trim), in parallel.
+    /// dynamics and its trim), in parallel.
     pub fn predictions_by<F>(&self, theta: &DVector<f64>, predict: F) -> Result<Predictions, FitError>
     where
-        F: Fn(&Uh1h, &TrimResult, &DVector<f64>, usize) -> Result<Vec<Vec<f64>>, FitError> + Sync,
+        F: Fn(&DynamicsOf<M>, &TrimPoint, &DVector<f64>, usize) -> Result<Vec<Vec<f64>>, FitError> + Sync,
     {
         let models = self.models_at(theta)?;
         (0..self.maneuvers.len())
@@ -637,7 +654,7 @@ impl OutputErrorProblem {
     }
 }
 
-impl LeastSquaresProblem for OutputErrorProblem {
+impl<M: Model> LeastSquaresProblem for OutputErrorProblem<M> {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
@@ -671,11 +688,4 @@ impl LeastSquaresProblem for OutputErrorProblem {
     fn simulations(&self) -> u64 {
         self.simulations.load(Ordering::Relaxed)
     }
-}
-
-/// A model whose `delay` extension a fit flies as its input delays instead
-/// (the sampled inputs carry them, the variational pass differentiates them).
-fn without_input_delay(mut m: Uh1h) -> Uh1h {
-    m.input_delay_s = [0.0; 4];
-    m
 }

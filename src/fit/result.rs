@@ -17,7 +17,7 @@ use crate::lsq::solver::Outcome;
 use crate::record::FlightRecord;
 use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::record::maneuver::Maneuver;
-use crate::state::Controls;
+use crate::system::{Model, ParameterSet, Rows};
 
 /// How far an estimate can be trusted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -101,7 +101,11 @@ pub struct ChannelMetrics {
 #[derive(Debug, Clone, Serialize)]
 pub struct Trace {
     pub t_s: Vec<f64>,
-    pub inputs: Vec<Controls>,
+    /// The model's inputs as measured, one row per sample, and their record
+    /// channels.
+    #[serde(skip)]
+    pub inputs: Rows,
+    pub input_channels: Vec<Channel>,
     /// Per output channel (the fit's `outputs` order).
     pub measured: Vec<Vec<f64>>,
     pub start: Vec<Vec<f64>>,
@@ -122,9 +126,10 @@ pub struct ManeuverResult {
     pub trace: Trace,
 }
 
-/// Everything a fit produces.
+/// Everything a fit produces, its sets an `S` (a coefficient set of the
+/// TM-73254 model unless said).
 #[derive(Debug, Clone)]
-pub struct FitResult {
+pub struct FitResult<S = Coefficients> {
     pub record: String,
     pub record_sha256: Option<String>,
     pub spec_origin: String,
@@ -159,8 +164,8 @@ pub struct FitResult {
     pub outcome: Outcome,
     pub history: Vec<Iteration>,
     pub maneuvers: Vec<ManeuverResult>,
-    pub start: Coefficients,
-    pub fitted: Coefficients,
+    pub start: S,
+    pub fitted: S,
     pub seconds: f64,
     pub simulations: u64,
     /// Wall and CPU time and simulations by phase.
@@ -218,10 +223,10 @@ impl Likelihood {
 }
 
 /// What [`build`] needs.
-pub struct Inputs<'a> {
-    pub problem: &'a OutputErrorProblem,
+pub struct Inputs<'a, M: Model> {
+    pub problem: &'a OutputErrorProblem<M>,
     pub spec: &'a FitSpec,
-    pub base: &'a Coefficients,
+    pub base: &'a M::Set,
     pub theta_start: &'a DVector<f64>,
     pub theta: &'a DVector<f64>,
     pub stats: &'a Statistics,
@@ -231,14 +236,14 @@ pub struct Inputs<'a> {
     pub channel_weights: Vec<f64>,
     pub y_start: &'a [Vec<Vec<f64>>],
     pub y_fit: &'a [Vec<Vec<f64>>],
-    /// The fitted model's trajectory of each maneuver.
-    pub trajectories: &'a [crate::dynamics::sim::Trajectory],
+    /// The fitted model's pose through each maneuver.
+    pub poses: Vec<Vec<[f64; 6]>>,
     pub cost_before: f64,
     pub cost_after: f64,
     pub iterations: u64,
     pub outcome: Outcome,
     pub history: Vec<Iteration>,
-    pub fitted: Coefficients,
+    pub fitted: M::Set,
     pub record: &'a FlightRecord,
     pub seconds: f64,
     pub simulations: u64,
@@ -248,19 +253,10 @@ pub struct Inputs<'a> {
     pub scale_effects: Vec<super::scale_effect::ScaleEffect>,
 }
 
-/// Constants that follow others by definition: K_mix = K_B/τ_B, mass = W/g.
-pub fn with_derived(mut c: Coefficients, spec: &FitSpec) -> Coefficients {
-    let freed = |n: &str| spec.free.iter().any(|f| f.name == n);
-    if (freed("stabilizer_bar.K_B") || freed("stabilizer_bar.tau_B"))
-        && let (Ok(k), Ok(t)) = (c.scalar("stabilizer_bar.K_B"), c.scalar("stabilizer_bar.tau_B"))
-        && t > 0.0
-    {
-        c.set_scalar("stabilizer_bar.K_mix", k / t).ok();
-    }
-    if let (Ok(w), Ok(g)) = (c.scalar("mass.weight"), c.scalar("atmosphere.g")) {
-        c.set_scalar("mass.mass", w / g).ok();
-    }
-    c
+/// The set's constants that follow others by definition made to follow them
+/// after a fit by `spec` ([`ParameterSet::with_derived`]).
+pub fn with_derived<S: ParameterSet>(c: S, spec: &FitSpec) -> S {
+    c.with_derived(&|n: &str| spec.free.iter().any(|f| f.name == n))
 }
 
 /// How well one model output `y` (model units, over the maneuver's window)
@@ -299,14 +295,14 @@ pub fn channel_fit(md: &ManeuverData, oi: usize, ch: Channel, y: &[f64]) -> Chan
 }
 
 /// Assemble the result.
-pub fn build(i: Inputs<'_>) -> FitResult {
+pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
     let p = i.problem;
     let st = i.stats;
     let limit = i.spec.options.correlation_limit;
     let mut parameters = Vec::new();
     // Coefficients dropped before the fit come first, as the user freed them.
     for name in &i.dropped {
-        let v = i.base.scalar(name).unwrap_or(f64::NAN);
+        let v = i.base.value(name).unwrap_or(f64::NAN);
         // (the worst of a scheduled coefficient's points)
         let pct = i
             .insensitive
@@ -317,7 +313,7 @@ pub fn build(i: Inputs<'_>) -> FitResult {
         parameters.push(ParamResult {
             label: name.clone(),
             kind: "coefficient",
-            unit: crate::coeffs::unit_of(name).unwrap_or("").to_string(),
+            unit: i.base.unit(name).unwrap_or("").to_string(),
             baseline: v,
             estimate: v,
             std_error: f64::NAN,
@@ -413,15 +409,19 @@ pub fn build(i: Inputs<'_>) -> FitResult {
             trace: Trace {
                 t_s: (0..md.n).map(|k| md.t0_s + k as f64 * md.dt_s).collect(),
                 inputs: md.inputs.clone(),
+                input_channels: md.input_channels.clone(),
                 measured: md.measured.clone(),
                 start: i.y_start[mi].clone(),
                 fitted: i.y_fit[mi].clone(),
-                pose: i.trajectories.get(mi).map(pose_of).unwrap_or_default(),
+                pose: i.poses.get(mi).cloned().unwrap_or_default(),
             },
         });
     }
     FitResult {
-        control_noise: crate::record::noise::control_noise(i.record),
+        control_noise: crate::record::noise::control_noise(
+            i.record,
+            p.maneuvers.first().map_or(&[][..], |m| m.input_channels.as_slice()),
+        ),
         record: i.record.source.clone(),
         record_sha256: i.record.provenance.file_sha256.clone(),
         spec_origin: i.spec.origin.clone(),
@@ -468,7 +468,7 @@ fn num(v: f64) -> serde_json::Value {
     if v.is_finite() { json!(v) } else { serde_json::Value::Null }
 }
 
-impl FitResult {
+impl<S> FitResult<S> {
     /// True when the solver reached a minimum.
     pub fn converged(&self) -> bool {
         self.outcome.converged()
@@ -688,8 +688,8 @@ impl FitResult {
             }))).collect::<serde_json::Map<_, _>>(),
             "input_noise": self.input_noise.as_ref().map(|i| json!({
                 "draws": i.draws,
-                "history_rates_rad_s": {"p": i.rates_rad_s[0].map(num), "q": i.rates_rad_s[1].map(num)},
-                "controls": i.sensors.iter().map(|s| (crate::record::channels::Channel::of_axis(s.axis).name().to_string(), json!({
+                "history_rates_rad_s": i.history.iter().map(|(c, s)| (c.name().split('_').next().unwrap_or("").to_string(), s.map_or(serde_json::Value::Null, num))).collect::<serde_json::Map<_, _>>(),
+                "controls": i.sensors.iter().map(|s| (s.channel.name().to_string(), json!({
                     "sigma_in": num(s.sigma_in), "sensor_samples_per_base_sample": 1.0 / s.stride as f64,
                 }))).collect::<serde_json::Map<_, _>>(),
             })),
@@ -760,7 +760,9 @@ impl FitResult {
             }),
         })
     }
+}
 
+impl FitResult {
     /// Where the fitted set came from.
     pub fn provenance(&self, name: &str) -> Provenance {
         let finite = |v: f64| v.is_finite().then_some(v);
@@ -852,22 +854,4 @@ impl FitResult {
     pub fn fitted_toml(&self, name: &str) -> Result<String, crate::coeffs::CoeffError> {
         self.provenance(name).write(&self.fitted)
     }
-}
-
-/// Poses of a trajectory, position from its first sample.
-fn pose_of(t: &crate::dynamics::sim::Trajectory) -> Vec<[f64; 6]> {
-    let Some(first) = t.states.first() else { return Vec::new() };
-    t.states
-        .iter()
-        .map(|x| {
-            [
-                x.x_north_ft - first.x_north_ft,
-                x.y_east_ft - first.y_east_ft,
-                -(x.h_ft - first.h_ft),
-                x.phi_rad,
-                x.theta_rad,
-                x.psi_rad,
-            ]
-        })
-        .collect()
 }

@@ -20,7 +20,7 @@ use super::stats;
 use super::summary::MethodSummary;
 use crate::coeffs::Coefficients;
 use crate::dynamics::maneuver::Window;
-use crate::dynamics::sim::Trajectory;
+use crate::freq::model::SweepModel;
 use crate::lsq::jacobian::Difference;
 use crate::lsq::noise::NoiseModel;
 use crate::lsq::observe::FitObserver;
@@ -28,6 +28,7 @@ use crate::lsq::profile::{Profile, Stopwatch};
 use crate::lsq::significance;
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
+use crate::system::Model;
 
 /// The maneuvers of a record that the spec selects for a time-domain fit.
 /// Frequency sweeps are not among them: a minute of an unstable hover flown open
@@ -105,20 +106,21 @@ pub fn setup(
     Ok(Setup { spec, base, detection })
 }
 
-/// Run the fit of `record` from the coefficient set `base`: output error, or
+/// Run the fit of `model` to `record` from the set `base`: output error, or
 /// the filter-error method where the spec asks for it.
-pub fn run(
+pub fn run<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
-    base: &Coefficients,
+    model: &M,
+    base: &M::Set,
     spec: &FitSpec,
     observers: Vec<Box<dyn FitObserver>>,
-) -> Result<FitResult, FitError> {
-    run_warm(record, maneuvers, base, spec, observers, &[])
+) -> Result<FitResult<M::Set>, FitError> {
+    run_warm(record, maneuvers, model, base, spec, observers, &[])
 }
 
 /// Start parameters at the values of `warm` (by label), inside their bounds.
-pub fn apply_warm(problem: &mut OutputErrorProblem, warm: &[(String, f64)]) {
+pub fn apply_warm<M: Model>(problem: &mut OutputErrorProblem<M>, warm: &[(String, f64)]) {
     for p in problem.params.iter_mut() {
         if let Some((_, v)) = warm.iter().find(|(l, _)| *l == p.label)
             && v.is_finite()
@@ -131,14 +133,15 @@ pub fn apply_warm(problem: &mut OutputErrorProblem, warm: &[(String, f64)]) {
 /// [`run`], with the parameters named in `warm` (by label: nuisance parameters
 /// of a fit of the same record, say) starting at the values given there: a fit
 /// that extends another starts where that one ended.
-pub fn run_warm(
+pub fn run_warm<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
-    base: &Coefficients,
+    model: &M,
+    base: &M::Set,
     spec: &FitSpec,
     observers: Vec<Box<dyn FitObserver>>,
     warm: &[(String, f64)],
-) -> Result<FitResult, FitError> {
+) -> Result<FitResult<M::Set>, FitError> {
     if spec.options.domain != Domain::Time {
         return Err(FitError::Refused {
             what: "time-domain fit".into(),
@@ -151,7 +154,7 @@ pub fn run_warm(
     }
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
     let base = &spec.structured_start(base)?;
-    let time = |s: &FitSpec| OutputErrorProblem::new(record, &selected, base.clone(), s);
+    let time = |s: &FitSpec| OutputErrorProblem::new(record, &selected, model.clone(), base.clone(), s);
     match spec.options.method {
         Method::InputNoise => run_estimator(record, base, spec, observers, warm, |s: &FitSpec| {
             Ok(InputNoiseProblem::new(time(s)?, record))
@@ -166,17 +169,21 @@ pub fn run_warm(
 /// The fit of `record` in both domains ([`super::joint`]): its maneuvers' time
 /// histories and the on-axis frequency responses of the sweeps in `sweeps`, in
 /// one cost.
-pub fn run_both(
+#[allow(clippy::too_many_arguments)]
+pub fn run_both<M: SweepModel>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
-    base: &Coefficients,
+    model: &M,
+    base: &M::Set,
     spec: &FitSpec,
     observers: Vec<Box<dyn FitObserver>>,
-    sweeps: &Sweeps,
-) -> Result<FitResult, FitError> {
+    sweeps: &Sweeps<M>,
+) -> Result<FitResult<M::Set>, FitError> {
     let selected: Vec<Maneuver> = select(maneuvers, spec).into_iter().cloned().collect();
     let base = &spec.structured_start(base)?;
-    let joint = |s: &FitSpec| JointProblem::new(OutputErrorProblem::new(record, &selected, base.clone(), s)?, sweeps);
+    let joint = |s: &FitSpec| {
+        JointProblem::new(OutputErrorProblem::new(record, &selected, model.clone(), base.clone(), s)?, sweeps)
+    };
     run_estimator(record, base, spec, observers, &[], joint)
 }
 
@@ -185,12 +192,12 @@ pub fn run_both(
 /// fixed), the iterations, the statistics and the result.
 fn run_estimator<E: Estimator>(
     record: &FlightRecord,
-    base: &Coefficients,
+    base: &<E::Model as Model>::Set,
     spec: &FitSpec,
     observers: Vec<Box<dyn FitObserver>>,
     warm: &[(String, f64)],
     build: impl Fn(&FitSpec) -> Result<E, FitError>,
-) -> Result<FitResult, FitError> {
+) -> Result<FitResult<<E::Model as Model>::Set>, FitError> {
     spec.check_start(base)?;
     let started = std::time::Instant::now();
     let mut profile = Profile::new();
@@ -281,12 +288,12 @@ struct Start {
 fn finish<E: Estimator>(
     record: &FlightRecord,
     spec: &FitSpec,
-    base: &Coefficients,
+    base: &<E::Model as Model>::Set,
     problem: &E,
     start: Start,
     iterated: Iterated,
     mut profile: Profile,
-) -> Result<FitResult, FitError> {
+) -> Result<FitResult<<E::Model as Model>::Set>, FitError> {
     let sims = |p: &E| p.simulations();
     let Iterated { theta, outcome, iterations, noise, history, .. } = iterated;
     let oe = problem.output_error();
@@ -318,17 +325,17 @@ fn finish<E: Estimator>(
     profile.add("statistics", (wall + wall2, cpu + cpu2, n + n2));
     let watch = Stopwatch::start(sims(problem));
     let y_start = problem.predict_all(theta_start)?;
-    let trajectories: Vec<Trajectory> =
-        (0..oe.maneuvers.len()).into_par_iter().map(|m| problem.trajectory(&theta, m)).collect::<Result<_, _>>()?;
+    let poses: Vec<Vec<[f64; 6]>> =
+        (0..oe.maneuvers.len()).into_par_iter().map(|m| problem.poses(&theta, m)).collect::<Result<_, _>>()?;
     let r_start = problem.residuals_of(&y_start, theta_start)?;
     let summary = problem.summary(theta_start, &theta, &r, &noise, &after.std_error)?;
     let cost_before = noise.cost(&r_start);
     let cost_after = noise.cost(&r);
     let fitted = oe.coefficients_at(&theta)?;
     let fitted = result::with_derived(fitted, spec);
-    // Trajectories are simulations too (they are not counted by the problem).
+    // (the poses' flights are simulations too, not counted by the problem)
     let (wall, cpu, n) = watch.stop(sims(problem));
-    profile.add("outputs", (wall, cpu, n + trajectories.len() as u64));
+    profile.add("outputs", (wall, cpu, n + poses.len() as u64));
     let seconds = start.started.elapsed().as_secs_f64();
     let simulations = profile.simulations();
     let mut result = result::build(result::Inputs {
@@ -344,7 +351,7 @@ fn finish<E: Estimator>(
         channel_weights: noise.channel_weights.clone(),
         y_start: &y_start,
         y_fit: &y_fit,
-        trajectories: &trajectories,
+        poses,
         cost_before,
         cost_after,
         iterations,
@@ -370,7 +377,7 @@ fn finish<E: Estimator>(
 
 /// The concentrated likelihood of residuals `r` of `problem`, in all and per
 /// condition.
-pub fn likelihood_of(problem: &OutputErrorProblem, r: &DVector<f64>) -> result::Likelihood {
+pub fn likelihood_of<M: Model>(problem: &OutputErrorProblem<M>, r: &DVector<f64>) -> result::Likelihood {
     // (the data rows only: priors and frequency rows are not measurements)
     let rows = problem.row_channels();
     let n = problem.n_data_rows;

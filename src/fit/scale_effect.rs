@@ -49,6 +49,7 @@ use super::problem::OutputErrorProblem;
 use super::stats::Statistics;
 use crate::lsq::jacobian::BlockJacobian;
 use crate::record::channels::Channel;
+use crate::system::Model;
 
 pub use super::estimator::PER_SCALE;
 
@@ -77,8 +78,8 @@ impl ScaleEffect {
 /// output's residual change for a [`PER_SCALE`] error in its scale
 /// (`changes`, from [`super::estimator::Estimator::scale_residual_change`];
 /// `None` where it could not be computed) and the statistics `stats`.
-pub fn scale_effects(
-    problem: &OutputErrorProblem,
+pub fn scale_effects<M: Model>(
+    problem: &OutputErrorProblem<M>,
     jac: &BlockJacobian,
     w: &DVector<f64>,
     changes: &[Option<DVector<f64>>],

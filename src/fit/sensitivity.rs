@@ -17,72 +17,64 @@ use rayon::prelude::*;
 
 use super::error::FitError;
 use super::params::ParamKind;
-use super::problem::{Models, OutputErrorProblem, Predictions};
+use super::problem::{DynamicsOf, Models, OutputErrorProblem, Predictions};
 use super::spec::SensitivityMethod;
 use crate::dynamics::sim::SampledInputs;
-use crate::dynamics::trim::TrimResult;
-use crate::dynamics::variational::{Column, InputChange, refresh_steps, simulate_sensitivities};
+use crate::dynamics::variational::{Column, InputChange, simulate_sensitivities};
 use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock};
-use crate::model::Uh1h;
-use crate::state::{N_STATES, State};
+use crate::system::{Dynamics, Model, TrimPoint};
 use std::sync::atomic::Ordering;
 
 /// How `perturbed` inputs differ from `nominal` ones, per unit of a parameter
 /// stepped by `eps`: `Some(None)` not at all, `Some(Some(du))` by the same amount
 /// at every time, `None` otherwise (a delay, or a change that varies).
-fn input_shift(nominal: &SampledInputs, perturbed: &SampledInputs, eps: f64) -> Option<Option<[f64; 4]>> {
+fn input_shift(nominal: &SampledInputs, perturbed: &SampledInputs, eps: f64) -> Option<Option<Vec<f64>>> {
     if nominal.delay_s != perturbed.delay_s || nominal.samples.len() != perturbed.samples.len() {
         return None;
     }
-    let diff = |a: &crate::state::Controls,
-                b: &crate::state::Controls,
-                oa: &crate::state::Controls,
-                ob: &crate::state::Controls| {
-        let (a, b, oa, ob) = (a.to_array(), b.to_array(), oa.to_array(), ob.to_array());
-        std::array::from_fn::<f64, 4, _>(|k| (b[k] + ob[k]) - (a[k] + oa[k]))
-    };
-    let first = match (nominal.samples.first(), perturbed.samples.first()) {
-        (Some(a), Some(b)) => diff(a, b, &nominal.offset, &perturbed.offset),
+    let (oa, ob) = (&nominal.offset, &perturbed.offset);
+    let diff = |a: &[f64], b: &[f64], k: usize| (b[k] + ob[k]) - (a[k] + oa[k]);
+    let first: Vec<f64> = match (nominal.samples.first(), perturbed.samples.first()) {
+        (Some(a), Some(b)) => (0..a.len()).map(|k| diff(a, b, k)).collect(),
         _ => return Some(None),
     };
-    for (a, b) in nominal.samples.iter().zip(&perturbed.samples) {
-        let d = diff(a, b, &nominal.offset, &perturbed.offset);
-        let scale = a.to_array().iter().map(|v| v.abs()).fold(1.0, f64::max);
-        if d.iter().zip(&first).any(|(x, y)| (x - y).abs() > 1e-12 * scale) {
+    for (a, b) in nominal.samples.iter().zip(perturbed.samples.iter()) {
+        let scale = a.iter().map(|v| v.abs()).fold(1.0, f64::max);
+        if first.iter().enumerate().any(|(k, y)| (diff(a, b, k) - y).abs() > 1e-12 * scale) {
             return None;
         }
     }
-    if first.iter().all(|v| *v == 0.0) { Some(None) } else { Some(Some(first.map(|v| v / eps))) }
+    if first.iter().all(|v| *v == 0.0) { Some(None) } else { Some(Some(first.iter().map(|v| v / eps).collect())) }
 }
 
 /// The models of the differenced coefficients: (parameter, upper, lower;
 /// `None` where it is the nominal one).
-pub(crate) type CoefficientModels = Vec<(usize, Option<Models>, Option<Models>)>;
+pub(crate) type CoefficientModels<D> = Vec<(usize, Option<Models<D>>, Option<Models<D>>)>;
 
 /// One simulated column's setup for a variational pass: its parameter, the
 /// parameters it is differenced between, its initial state's change, how it
 /// shifts the flown controls (`None`: it varies, a delay; then `perturbed` are
 /// the inputs differenced to), the coefficient's models and the signed step.
-pub(crate) struct ColumnSetup<'a> {
+pub(crate) struct ColumnSetup<'a, D> {
     pub param: usize,
     pub hi: DVector<f64>,
     pub lo: DVector<f64>,
-    pub dx0: [f64; N_STATES],
-    pub shift: Option<Option<[f64; 4]>>,
+    pub dx0: Vec<f64>,
+    pub shift: Option<Option<Vec<f64>>>,
     pub perturbed: SampledInputs,
-    pub upper: Option<&'a Uh1h>,
-    pub lower: Option<&'a Uh1h>,
+    pub upper: Option<&'a D>,
+    pub lower: Option<&'a D>,
     pub eps: f64,
 }
 
-impl ColumnSetup<'_> {
+impl<D> ColumnSetup<'_, D> {
     /// The pass's column.
-    pub fn column(&self) -> Column<'_> {
+    pub fn column(&self) -> Column<'_, D> {
         Column {
-            dx0: self.dx0,
-            inputs: match self.shift {
+            dx0: self.dx0.clone(),
+            inputs: match &self.shift {
                 Some(None) => InputChange::None,
-                Some(Some(du)) => InputChange::Constant(du),
+                Some(Some(du)) => InputChange::Constant(du.clone()),
                 // (a delay: differenced forward, from the nominal inputs)
                 None => InputChange::Perturbed(&self.perturbed),
             },
@@ -93,17 +85,15 @@ impl ColumnSetup<'_> {
     }
 }
 
-impl OutputErrorProblem {
+impl<M: Model> OutputErrorProblem<M> {
     /// Sensitivities of the predictions, dy/dθ, by maneuver, for the statistics
     /// (the residuals' Jacobian is the negative; prior rows hold 1/sigma): by
     /// the variational equations, forward (a coefficient's forcing and an
     /// initial condition's setup differenced over a step of the parameter, the
     /// propagation itself linear); by finite differences of whole simulations,
-    /// central.  On the sample record's default fit (2026-12-14) the forward
-    /// standard errors are within 0.04 % of those of the centred pass before
-    /// the passes' forcing was interpolated (and within 0.01 % of a centred pass
-    /// of the same passes, measured with a refresh every 8 samples), at half
-    /// the cost.
+    /// central.  The forward standard errors of the default fit are within a
+    /// few hundredths of a per cent of those of the centred pass, at half the
+    /// cost.
     pub fn jacobian(&self, theta: &DVector<f64>) -> Result<BlockJacobian, FitError> {
         self.jacobian_with(theta, self.statistics_difference())
     }
@@ -155,7 +145,7 @@ impl OutputErrorProblem {
             Difference::Forward => Some(self.predictions(theta)?),
             Difference::Central => None,
         };
-        let predict = |m: &Uh1h, t: &TrimResult, x: &DVector<f64>, mi: usize| self.predict_trimmed(m, t, x, mi);
+        let predict = |m: &DynamicsOf<M>, t: &TrimPoint, x: &DVector<f64>, mi: usize| self.predict_trimmed(m, t, x, mi);
         self.differences_of(theta, base, predict, true)
     }
 
@@ -173,7 +163,7 @@ impl OutputErrorProblem {
         exact_biases: bool,
     ) -> Result<BlockJacobian, FitError>
     where
-        F: Fn(&Uh1h, &TrimResult, &DVector<f64>, usize) -> Result<Vec<Vec<f64>>, FitError> + Sync,
+        F: Fn(&DynamicsOf<M>, &TrimPoint, &DVector<f64>, usize) -> Result<Vec<Vec<f64>>, FitError> + Sync,
     {
         let nm = self.maneuvers.len();
         let cols: Vec<Vec<usize>> = (0..nm).map(|m| self.maneuver_params(m)).collect();
@@ -188,7 +178,7 @@ impl OutputErrorProblem {
         }
         let nominal = self.models_at(theta)?;
         // Parameters that are not coefficients leave the trim alone: trim once.
-        let trims: Vec<TrimResult> =
+        let trims: Vec<TrimPoint> =
             (0..nm).into_par_iter().map(|m| self.trim_maneuver(nominal.of(m), m)).collect::<Result<_, _>>()?;
         // ((parameter, maneuver), d(outputs)/d(parameter) per output and sample)
         type Column = ((usize, usize), Vec<Vec<f64>>);
@@ -283,7 +273,7 @@ impl OutputErrorProblem {
         let nominal_models = self.models_at(theta)?;
         let centred = difference == Difference::Central;
         let coefficient_models = self.coefficient_models_of(theta, centred, &|j| !is_held(j))?;
-        let chosen: Vec<usize> = self.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
+        let chosen = self.output_index.clone();
         let blocks: Vec<JacBlock> = (0..nm)
             .into_par_iter()
             .map(|m| {
@@ -295,7 +285,8 @@ impl OutputErrorProblem {
                 let sim_err = |source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
                 let nominal = nominal_models.of(m);
                 let trim = self.trim_maneuver(nominal, m)?;
-                let (x0, inputs, opts) = self.flight(nominal, &trim, theta, m);
+                let (x0, inputs) = self.flight(nominal, &trim, theta, m);
+                let opts = self.sim_options(m);
                 let simulated: Vec<usize> = cols[m]
                     .iter()
                     .copied()
@@ -311,18 +302,18 @@ impl OutputErrorProblem {
                     &coefficient_models,
                     &simulated,
                 )?;
-                let columns: Vec<Column> = setups.iter().map(ColumnSetup::column).collect();
+                let columns: Vec<Column<DynamicsOf<M>>> = setups.iter().map(ColumnSetup::column).collect();
                 let sens = simulate_sensitivities(
                     nominal,
                     &x0,
-                    trim.evaluation.main_rotor.lambda,
+                    trim.hint,
                     &inputs,
                     md.t0_s,
                     md.n - 1,
                     &opts,
                     &columns,
                     &chosen,
-                    refresh_steps(nominal),
+                    nominal.refresh_steps(),
                 )
                 .map_err(sim_err)?;
                 // The maneuver's block, filled here, beside its pass.
@@ -382,7 +373,7 @@ impl OutputErrorProblem {
         &self,
         theta: &DVector<f64>,
         centred: bool,
-    ) -> Result<CoefficientModels, FitError> {
+    ) -> Result<CoefficientModels<DynamicsOf<M>>, FitError> {
         self.coefficient_models_of(theta, centred, &|_| true)
     }
 
@@ -392,14 +383,14 @@ impl OutputErrorProblem {
         theta: &DVector<f64>,
         centred: bool,
         wanted: &(dyn Fn(usize) -> bool + Sync),
-    ) -> Result<CoefficientModels, FitError> {
+    ) -> Result<CoefficientModels<DynamicsOf<M>>, FitError> {
         (0..self.params.len())
             .filter(|&j| self.params[j].kind.is_coefficient() && wanted(j))
             .collect::<Vec<_>>()
             .into_par_iter()
             .map(|j| {
                 let (hi, lo) = self.difference_between(theta, j, centred);
-                let at = |x: &DVector<f64>| -> Result<Option<Models>, FitError> {
+                let at = |x: &DVector<f64>| -> Result<Option<Models<DynamicsOf<M>>>, FitError> {
                     if x[j] == theta[j] { Ok(None) } else { Ok(Some(self.models_at(x)?)) }
                 };
                 Ok((j, at(&hi)?, at(&lo)?))
@@ -419,23 +410,21 @@ impl OutputErrorProblem {
         theta: &DVector<f64>,
         m: usize,
         centred: bool,
-        nominal: &'a Uh1h,
-        trim: &TrimResult,
-        flight: (&State, &SampledInputs),
-        coefficient_models: &'a CoefficientModels,
+        nominal: &'a DynamicsOf<M>,
+        trim: &TrimPoint,
+        flight: (&[f64], &SampledInputs),
+        coefficient_models: &'a CoefficientModels<DynamicsOf<M>>,
         simulated: &[usize],
-    ) -> Result<Vec<ColumnSetup<'a>>, FitError> {
+    ) -> Result<Vec<ColumnSetup<'a, DynamicsOf<M>>>, FitError> {
         let (x0, inputs) = flight;
         // The flight's setup at other parameters, with their model: the
         // initial state and the inputs as flown.
-        let setup = |x: &DVector<f64>, model: &Uh1h| -> Result<([f64; N_STATES], SampledInputs), FitError> {
+        let setup = |x: &DVector<f64>, model: &DynamicsOf<M>| -> Result<(Vec<f64>, SampledInputs), FitError> {
             if std::ptr::eq(model, nominal) {
-                let (x0j, ij, _) = self.flight(nominal, trim, x, m);
-                return Ok((x0j.to_array(), ij));
+                return Ok(self.flight(nominal, trim, x, m));
             }
             let tj = self.trim_maneuver(model, m)?;
-            let (x0j, ij, _) = self.flight(model, &tj, x, m);
-            Ok((x0j.to_array(), ij))
+            Ok(self.flight(model, &tj, x, m))
         };
         let mut setups = Vec::new();
         for &j in simulated {
@@ -449,8 +438,8 @@ impl OutputErrorProblem {
             let upper = models.and_then(|(_, mu, _)| mu.as_ref()).map_or(nominal, |mu| mu.of(m));
             let lower = models.and_then(|(_, _, ml)| ml.as_ref()).map_or(nominal, |ml| ml.of(m));
             let (xh, ih) = setup(&hi, upper)?;
-            let (xl, il) = if lo[j] == theta[j] { (x0.to_array(), inputs.clone()) } else { setup(&lo, lower)? };
-            let dx0: [f64; N_STATES] = std::array::from_fn(|i| (xh[i] - xl[i]) / span);
+            let (xl, il) = if lo[j] == theta[j] { (x0.to_vec(), inputs.clone()) } else { setup(&lo, lower)? };
+            let dx0: Vec<f64> = xh.iter().zip(&xl).map(|(h, l)| (h - l) / span).collect();
             let shift = input_shift(&il, &ih, span);
             // A delay's inputs vary from the nominal ones: those that
             // differ, with the signed step (backward at the upper bound).
@@ -515,7 +504,7 @@ impl OutputErrorProblem {
     /// iteration of a fit that fixed some coefficients.  `None` if they do not fit.
     /// (Rows after the priors are the wrapping problem's to carry over: see
     /// [`Self::reused_parameter`].)
-    pub fn reuse_jacobian(&self, j: &BlockJacobian, from: &OutputErrorProblem) -> Option<BlockJacobian> {
+    pub fn reuse_jacobian(&self, j: &BlockJacobian, from: &OutputErrorProblem<M>) -> Option<BlockJacobian> {
         if from.n_data_rows != self.n_data_rows || j.blocks.len() != self.maneuvers.len() {
             return None;
         }
@@ -547,7 +536,7 @@ impl OutputErrorProblem {
 
     /// This problem's index of parameter `p` of `from` (matched by label and
     /// kind), if it has it.
-    pub fn reused_parameter(&self, p: usize, from: &OutputErrorProblem) -> Option<usize> {
+    pub fn reused_parameter(&self, p: usize, from: &OutputErrorProblem<M>) -> Option<usize> {
         let q = from.params.get(p)?;
         self.params.iter().position(|x| x.label == q.label && x.kind == q.kind)
     }

@@ -26,6 +26,7 @@ use super::problem::OutputErrorProblem;
 use crate::lsq::colored::bartlett_smoothed;
 use crate::lsq::jacobian::{BlockJacobian, JacBlock, spd_inverse};
 use crate::lsq::noise::NoiseModel;
+use crate::system::Model;
 
 /// Covariances and what derives from them.
 #[derive(Debug, Clone)]
@@ -69,8 +70,8 @@ pub struct Direction {
 /// correlations between channels count as well as those in time), and
 /// B = Σ_τ bartlett(τ) Σ_k g(k) g(k+τ)ᵀ over the lag window, per maneuver, with
 /// the sensitivities `jac`, the row weights `w` and the residuals `r`.
-pub fn colored_meat(
-    problem: &OutputErrorProblem,
+pub fn colored_meat<M: Model>(
+    problem: &OutputErrorProblem<M>,
     jac: &BlockJacobian,
     w: &DVector<f64>,
     r: &DVector<f64>,
@@ -81,8 +82,8 @@ pub fn colored_meat(
 /// The mean of [`colored_meat`] over the residual vectors `rs` (one matrix
 /// product per maneuver over every vector's scores: what the input-noise
 /// estimator's draws take, [`super::input_noise`]).
-pub fn colored_meat_mean(
-    problem: &OutputErrorProblem,
+pub fn colored_meat_mean<M: Model>(
+    problem: &OutputErrorProblem<M>,
     jac: &BlockJacobian,
     w: &DVector<f64>,
     rs: &[DVector<f64>],
@@ -93,8 +94,8 @@ pub fn colored_meat_mean(
 /// [`colored_meat_mean`] of the maneuvers `keep` selects (by their block): the
 /// part of the meat that one condition's maneuvers give (the score test of a
 /// schedule, [`crate::study::score`]).
-pub fn colored_meat_where(
-    problem: &OutputErrorProblem,
+pub fn colored_meat_where<M: Model>(
+    problem: &OutputErrorProblem<M>,
     jac: &BlockJacobian,
     w: &DVector<f64>,
     rs: &[DVector<f64>],
@@ -185,8 +186,8 @@ pub fn prior_meat(
 /// measured controls' noise, where an estimator accounts for it (its whole
 /// part of the meat is added to the residuals' own; see
 /// [`super::input_noise`] for why nothing is taken out of those).
-pub fn analyze(
-    problem: &OutputErrorProblem,
+pub fn analyze<M: Model>(
+    problem: &OutputErrorProblem<M>,
     theta: &DVector<f64>,
     jac: &BlockJacobian,
     r: &DVector<f64>,
@@ -323,8 +324,8 @@ pub struct Screening {
 
 /// [`Screening`] of the sensitivities `jac` with the residuals `r` and the
 /// noise model's row weights.
-pub fn screen(
-    problem: &OutputErrorProblem,
+pub fn screen<M: Model>(
+    problem: &OutputErrorProblem<M>,
     theta: &DVector<f64>,
     jac: &BlockJacobian,
     r: &DVector<f64>,
@@ -350,7 +351,11 @@ fn insensitivity_of(m: &DMatrix<f64>) -> Vec<f64> {
 /// relative standard error exceeds the spec's insensitivity limit is one the
 /// record cannot pin: a combination of coefficients, where a single
 /// coefficient's I% would not show it.
-fn directions_of(problem: &OutputErrorProblem, theta: &DVector<f64>, m: &DMatrix<f64>) -> (Vec<Direction>, Vec<f64>) {
+fn directions_of<M: Model>(
+    problem: &OutputErrorProblem<M>,
+    theta: &DVector<f64>,
+    m: &DMatrix<f64>,
+) -> (Vec<Direction>, Vec<f64>) {
     let n = theta.len();
     let coef: Vec<usize> = (0..n).filter(|&i| problem.params[i].kind.is_coefficient()).collect();
     // (a nuisance parameter without information, as a filter-error fit's can

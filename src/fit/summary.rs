@@ -6,8 +6,8 @@
 use serde::Serialize;
 
 use super::spec::FrequencyModel;
+use crate::record::channels::Channel;
 use crate::record::maneuver::Condition;
-use crate::state::Axis;
 
 /// What an estimator adds to a time-domain fit's result.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -23,10 +23,13 @@ pub enum MethodSummary {
     InputNoise(InputNoiseSummary),
 }
 
-/// One control sensor's noise as the estimator flies it.
+/// One input sensor's noise as the estimator flies it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ControlSensor {
-    pub axis: Axis,
+    /// The record channel.
+    pub channel: Channel,
+    /// Its index among the model's inputs.
+    pub input: usize,
     /// 1 σ, model units (in).
     pub sigma_in: f64,
     /// The time base's samples per sensor sample (2: a 50 Hz sensor on a
@@ -40,9 +43,10 @@ pub struct ControlSensor {
 pub struct InputNoiseSummary {
     /// The control sensors whose noise the record shows, as flown.
     pub sensors: Vec<ControlSensor>,
-    /// The roll and pitch gyros' noise, 1 σ (rad/s), which the stabilizer
-    /// bar's history flies (`None`: not shown by the record).
-    pub rates_rad_s: [Option<f64>; 2],
+    /// The history channels' noise, 1 σ (model units), which the model's
+    /// memory flies (the UH-1H's roll and pitch gyros, rad/s, which its
+    /// stabilizer bar flies; `None`: not shown by the record).
+    pub history: Vec<(Channel, Option<f64>)>,
     /// The noise draws behind the covariance.
     pub draws: usize,
 }

@@ -306,8 +306,10 @@ pub fn analyse_record(
         .par_iter()
         .map(|m| {
             let data = prepare(record, m)?;
-            let model = Uh1h::at_condition(base, data.condition_kt(), 0.0)
-                .map_err(|source| FreqError::Model { name: m.name.clone(), source })?;
+            let model = Uh1h::at_condition(base, data.condition_kt(), 0.0).map_err(|source| FreqError::Model {
+                name: m.name.clone(),
+                source: crate::system::Fault(Box::new(source)),
+            })?;
             let out = analyse(&model, &data, &f_hz)?;
             let missing = (!data.missing.is_empty()).then(|| {
                 let names: Vec<&str> = data.missing.iter().map(|c| c.name()).collect();

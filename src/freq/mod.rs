@@ -36,6 +36,7 @@ use nalgebra::{Complex, DMatrix};
 
 pub mod analysis;
 pub mod metrics;
+pub mod model;
 pub mod spectral;
 pub mod sweep;
 pub use spectral::{Conditioned, WindowSpectra, conditioned, conditioned_at, conditioned_full, window_spectra};

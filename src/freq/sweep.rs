@@ -33,13 +33,16 @@ use super::{Response, WindowSpectra, conditioned, log_grid, window_spectra};
 use crate::dynamics::integrate::Method;
 use crate::dynamics::linearize::{LinearSystem, linear_system};
 use crate::dynamics::maneuver::{ManeuverData, ManeuverError, WindowSpan};
-use crate::dynamics::sim::{SimError, outputs};
-use crate::dynamics::trim::{TrimError, TrimRequest, trim};
-use crate::model::{ModelError, Uh1h};
+use crate::dynamics::sim::SimError;
+use crate::dynamics::trim::{TrimRequest, trim};
+use crate::model::Uh1h;
 use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::record::maneuver::{Condition, Maneuver, SWEEP_MAX_S, Shape};
 use crate::state::{Axis, Controls, State, StateDot};
+use crate::system::Fault;
+use crate::tm73254::Uh1hSystem;
+use crate::tm73254::system::outputs;
 
 /// Window lengths of the composite response, s (CIFER uses about five, from a
 /// few seconds to a good part of the record).
@@ -77,13 +80,13 @@ pub enum FreqError {
     Trim {
         name: String,
         #[source]
-        source: Box<TrimError>,
+        source: Fault,
     },
     #[error("sweep `{name}`: the model")]
     Model {
         name: String,
         #[source]
-        source: ModelError,
+        source: Fault,
     },
     #[error("sweep `{name}`: flying it through the model")]
     Sim {
@@ -184,11 +187,16 @@ pub fn prepare(record: &FlightRecord, m: &Maneuver) -> Result<SweepData, FreqErr
     let mut measured = analysed.to_vec();
     measured.extend(TRACKED.iter().filter(|c| !analysed.contains(c)));
     let span = WindowSpan { pre_input_s: PRE_ONSET_S, max_window_s: SWEEP_MAX_S + PRE_ONSET_S };
-    let data = ManeuverData::prepare(record, m, span, &measured, record.dt_s)?;
+    let channels = crate::dynamics::maneuver::Channels {
+        inputs: Channel::CONTROLS.to_vec(),
+        outputs: measured.clone(),
+        history: Vec::new(),
+    };
+    let data = ManeuverData::prepare(record, m, span, &channels, record.dt_s)?;
     // (1e-9: a record at exactly 100 Hz averages blocks of 5, not 4)
     let k = ((1.0 / (ANALYSIS_RATE_HZ * record.dt_s) + 1e-9).floor() as usize).max(1);
     let controls: [Vec<f64>; 4] = std::array::from_fn(|a| {
-        let v: Vec<f64> = data.inputs.iter().map(|c| c.get(Axis::ALL[a])).collect();
+        let v: Vec<f64> = data.inputs.column(a);
         decimate(&v, k)
     });
     let mut outputs = Vec::new();
@@ -216,8 +224,13 @@ pub fn prepare(record: &FlightRecord, m: &Maneuver) -> Result<SweepData, FreqErr
         record_dt_s: record.dt_s,
         controls,
         outputs,
-        record_controls: data.inputs,
-        trim_controls: data.trim_inputs,
+        record_controls: data.inputs.iter().map(|u| Controls::from_array([u[0], u[1], u[2], u[3]])).collect(),
+        trim_controls: Controls::from_array([
+            data.trim_inputs[0],
+            data.trim_inputs[1],
+            data.trim_inputs[2],
+            data.trim_inputs[3],
+        ]),
         request: data.request,
         missing,
         track,
@@ -492,9 +505,15 @@ pub fn analyse(model: &Uh1h, data: &SweepData, f_hz: &[f64]) -> Result<Vec<Sweep
     let m = &data.maneuver;
     let swept = m.axis.index();
     let FlightResponses { conditioned: flight, single_input, inputs, secondaries } = flight_responses(data, f_hz);
-    let t = trim(model, &data.request).map_err(|e| FreqError::Trim { name: m.name.clone(), source: Box::new(e) })?;
-    let ls = linear_system(model, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda)
-        .map_err(|source| FreqError::Model { name: m.name.clone(), source })?;
+    let t =
+        trim(model, &data.request).map_err(|e| FreqError::Trim { name: m.name.clone(), source: Fault(Box::new(e)) })?;
+    let ls = linear_system(
+        &Uh1hSystem::new(model.clone(), t.environment),
+        &t.state.to_array(),
+        &t.controls.to_array(),
+        t.evaluation.main_rotor.lambda,
+    )
+    .map_err(|source| FreqError::Model { name: m.name.clone(), source })?;
     let flown = flown_responses(model, &t, data, &inputs, true, f_hz)?;
     Ok(data
         .outputs
@@ -576,7 +595,7 @@ pub fn fly(
         if a == swept { crate::synth::SWEEP_ON_AXIS_GAIN } else { crate::synth::SWEEP_OFF_AXIS_GAIN }
     });
     let env = t.environment;
-    let sim_err = |t_s: f64, source| SimError::Model { t_s, source };
+    let sim_err = |t_s: f64, source: crate::model::ModelError| SimError::Model { t_s, source: Fault(Box::new(source)) };
     let mut x: State = t.state;
     let mut hint = t.evaluation.main_rotor.lambda;
     let mut applied: [Vec<f64>; 4] = std::array::from_fn(|_| Vec::with_capacity(n));
@@ -629,7 +648,7 @@ pub fn fly(
         if k + 1 == n {
             break;
         }
-        let mut f = |tt: f64, xs: &State| -> Result<StateDot, ModelError> {
+        let mut f = |tt: f64, xs: &State| -> Result<StateDot, crate::model::ModelError> {
             let us = Controls::from_array(std::array::from_fn(|a| flies(a, tt)));
             let (d, l) = model.derivatives(xs, &us, &env, hint)?;
             hint = l;
@@ -650,7 +669,8 @@ pub fn fly(
 mod tests {
     use super::*;
     use crate::coeffs::Coefficients;
-    use crate::dynamics::sim::{SampledInputs, SimOptions, simulate};
+    use crate::dynamics::sim::{SampledInputs, SimOptions};
+    use crate::tm73254::simulate_from_trim;
 
     /// The choice of secondaries: of three other controls, one moves with the
     /// swept one but has no path to the output, one is independent of it and
@@ -719,7 +739,13 @@ mod tests {
         let c = Coefficients::baseline().unwrap();
         let model = Uh1h::at_condition(&c, 60.0, 0.0).unwrap();
         let t = trim(&model, &TrimRequest::level(60.0 * crate::record::channels::FT_S_PER_KT)).unwrap();
-        let ls = linear_system(&model, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap();
+        let ls = linear_system(
+            &Uh1hSystem::new(model.clone(), t.environment),
+            &t.state.to_array(),
+            &t.controls.to_array(),
+            t.evaluation.main_rotor.lambda,
+        )
+        .unwrap();
         let dt = 0.01;
         let text = "[[maneuver]]\nname='s'\ncondition='60kt'\naxis='pedal'\nkind='sweep'\namplitude_in=0.05\n\
                     duration_s=70.0";
@@ -736,10 +762,8 @@ mod tests {
                     Controls::from_array(u)
                 })
                 .collect();
-            let inputs = SampledInputs::new(0.0, dt, samples.clone());
-            let traj =
-                simulate(&model, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, n, &SimOptions::default())
-                    .unwrap();
+            let inputs = SampledInputs::of_controls(0.0, dt, &samples);
+            let traj = simulate_from_trim(&model, &t, &inputs, 0.0, n, &SimOptions::default()).unwrap();
             let controls: [Vec<f64>; 4] =
                 std::array::from_fn(|i| decimate(&samples.iter().map(|u| u.to_array()[i]).collect::<Vec<_>>(), 5));
             let out = outputs_of(axis)[0];
@@ -813,7 +837,13 @@ mod tests {
         let c = Coefficients::baseline().unwrap();
         let model = Uh1h::at_condition(&c, 60.0, 0.0).unwrap();
         let t = trim(&model, &TrimRequest::level(60.0 * crate::record::channels::FT_S_PER_KT)).unwrap();
-        let ls = linear_system(&model, &t.state, &t.controls, &t.environment, t.evaluation.main_rotor.lambda).unwrap();
+        let ls = linear_system(
+            &Uh1hSystem::new(model.clone(), t.environment),
+            &t.state.to_array(),
+            &t.controls.to_array(),
+            t.evaluation.main_rotor.lambda,
+        )
+        .unwrap();
         let dt = 0.01;
         for (axis, output, f) in [
             (Axis::Pedal, Channel::R, 0.2),
@@ -835,10 +865,8 @@ mod tests {
                     Controls::from_array(u)
                 })
                 .collect();
-            let inputs = SampledInputs::new(0.0, dt, samples);
-            let traj =
-                simulate(&model, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, n, &SimOptions::default())
-                    .unwrap();
+            let inputs = SampledInputs::of_controls(0.0, dt, &samples);
+            let traj = simulate_from_trim(&model, &t, &inputs, 0.0, n, &SimOptions::default()).unwrap();
             let o = output.output_index().unwrap();
             // The last `cycles` whole cycles, from their first sample (whole cycles
             // of a sine and a cosine sum to nothing over a constant).
@@ -846,7 +874,7 @@ mod tests {
             let (mut s, mut cc) = (0.0, 0.0);
             let len = (n - k0) as f64;
             for k in k0..n {
-                let y = traj.outputs[k][o] - traj.outputs[k0][o];
+                let y = traj.outputs.row(k)[o] - traj.outputs.row(k0)[o];
                 let tk = k as f64 * dt;
                 s += y * (w * tk).sin();
                 cc += y * (w * tk).cos();

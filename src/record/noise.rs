@@ -67,12 +67,13 @@ pub struct ControlNoise {
     pub std_error_in: f64,
 }
 
-/// Each control sensor's noise, from its samples as read (the ingest's
+/// The noise of the sensors of the channels `controls` (a model's inputs),
+/// from their samples as read (the ingest's
 /// [`crate::record::ChannelProvenance::noise_sigma`]): output error takes the
 /// measured controls as exact; this says how far they are not.  A record read
 /// without provenance (none from a reader) gives NaN.
-pub fn control_noise(record: &FlightRecord) -> Vec<ControlNoise> {
-    Channel::CONTROLS
+pub fn control_noise(record: &FlightRecord, controls: &[Channel]) -> Vec<ControlNoise> {
+    controls
         .iter()
         .filter(|c| record.channels.contains_key(c))
         .map(|&channel| {

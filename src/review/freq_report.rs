@@ -257,7 +257,7 @@ fn write_plots(dir: &super::RunDir, before: &Analysis, after: &Analysis) -> Resu
 /// plot (flight, start and fitted set, both flown) and `freq.md` in `dir`.
 pub fn write_both_review(
     dir: &super::RunDir,
-    sweeps: &crate::fit::joint::Sweeps,
+    sweeps: &crate::fit::joint::Sweeps<crate::tm73254::Tm73254>,
     start: &crate::coeffs::Coefficients,
     fitted: &crate::coeffs::Coefficients,
     rows: &crate::fit::summary::FrequencyRows,

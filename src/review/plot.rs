@@ -84,10 +84,10 @@ pub fn maneuver_svg_as(
     let k_control = m.maneuver.axis.index();
     // Changes from the mean over the window's part before the onset.
     let pre = t.iter().take_while(|x| **x < 0.0).count().max(1).min(tr.inputs.len().max(1));
-    let inputs: Vec<Vec<f64>> = (0..4)
+    let inputs: Vec<Vec<f64>> = (0..tr.inputs.width())
         .map(|k| {
-            let trim = tr.inputs.iter().take(pre).map(|u| u.to_array()[k]).sum::<f64>() / pre as f64;
-            tr.inputs.iter().map(|u| u.to_array()[k] - trim).collect()
+            let trim = tr.inputs.iter().take(pre).map(|u| u[k]).sum::<f64>() / pre as f64;
+            tr.inputs.iter().map(|u| u[k] - trim).collect()
         })
         .collect();
     let panels = 1 + outputs.len();

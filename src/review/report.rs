@@ -168,7 +168,7 @@ fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummar
         .map(|c| {
             format!(
                 "{} {} in{}",
-                crate::record::channels::Channel::of_axis(c.axis).name(),
+                c.channel.name(),
                 sig(c.sigma_in),
                 match c.stride {
                     1 => String::new(),
@@ -189,11 +189,15 @@ fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummar
          {}\n",
         if controls.is_empty() { "none the record shows".to_string() } else { controls.join(", ") },
         if i.sensors.is_empty() { "" } else { " (1 σ, from their samples as read)" },
-        match i.rates_rad_s {
-            [Some(p), Some(q)] => format!("p {} rad/s, q {} rad/s", sig(p), sig(q)),
-            [Some(p), None] => format!("p {} rad/s", sig(p)),
-            [None, Some(q)] => format!("q {} rad/s", sig(q)),
-            [None, None] => "none the record shows".to_string(),
+        {
+            let shown: Vec<String> = i
+                .history
+                .iter()
+                .filter_map(|(c, s)| {
+                    s.map(|s| format!("{} {} rad/s", c.name().split('_').next().unwrap_or(""), sig(s)))
+                })
+                .collect();
+            if shown.is_empty() { "none the record shows".to_string() } else { shown.join(", ") }
         },
         i.draws,
         if shares.is_empty() {

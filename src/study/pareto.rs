@@ -42,6 +42,7 @@ use crate::lsq::noise::NoiseModel;
 use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
+use crate::system::Model;
 
 /// The forward rows' weight in an ε-constraint point's objective (the penalty
 /// holds their price; a little weight keeps their own parameters fitted).
@@ -85,25 +86,26 @@ impl ParetoPoint {
     }
 }
 
-/// The front, ordered from all-forward to all-hover.
+/// The front, ordered from all-forward to all-hover; its separate fits' sets
+/// are `S`s.
 #[derive(Debug, Clone)]
-pub struct Front {
+pub struct Front<S = Coefficients> {
     /// The forward-flight conditions' name (`60kt`, or `60kt+90kt`).
     pub forward_name: String,
     pub points: Vec<ParetoPoint>,
     /// Each condition fitted alone.
-    pub hover_alone: Box<FitResult>,
-    pub forward_alone: Box<FitResult>,
+    pub hover_alone: Box<FitResult<S>>,
+    pub forward_alone: Box<FitResult<S>>,
     /// The knee: the point nearest the utopia point (1, 1) in prices.
     pub knee: usize,
 }
 
-impl Front {
+impl<S> Front<S> {
     /// The coefficients that move along the front by more than three of their
     /// standard errors (the larger of the two separate fits'): those the
     /// conditions fight over, largest move first (label, move in s.e.).
     pub fn contested(&self) -> Vec<(String, f64)> {
-        let se = |r: &FitResult, l: &str| r.coefficients().find(|p| p.label == l).map_or(f64::NAN, |p| p.std_error);
+        let se = |r: &FitResult<S>, l: &str| r.coefficients().find(|p| p.label == l).map_or(f64::NAN, |p| p.std_error);
         let mut out = Vec::new();
         let Some(first) = self.points.first() else { return out };
         for (label, _) in &first.coefficients {
@@ -158,8 +160,8 @@ impl Front {
 /// The trade-off problem: the fit's problem over every maneuver, with each
 /// condition's rows weighted by its own noise, and (for an ε-constraint point)
 /// one row more, the penalty on the forward price's excess over ε.
-struct Traded<'a> {
-    inner: &'a OutputErrorProblem,
+struct Traded<'a, M: Model> {
+    inner: &'a OutputErrorProblem<M>,
     /// Per data row: hover (0) or forward (1).
     group: Vec<usize>,
     /// Every row's output channel (the problem's, kept: the penalty asks per evaluation).
@@ -173,11 +175,11 @@ struct Traded<'a> {
     pinned: Option<(Vec<bool>, DVector<f64>)>,
 }
 
-impl<'a> Traded<'a> {
+impl<'a, M: Model> Traded<'a, M> {
     /// The weighted sum of `inner`'s two conditions (rows grouped by
     /// [`row_groups`]) with each condition's channel weights, no ε-constraint
     /// and nothing pinned.
-    fn new(inner: &'a OutputErrorProblem, weights: [Vec<f64>; 2]) -> Self {
+    fn new(inner: &'a OutputErrorProblem<M>, weights: [Vec<f64>; 2]) -> Self {
         Traded {
             inner,
             group: row_groups(inner),
@@ -232,7 +234,7 @@ impl<'a> Traded<'a> {
     }
 }
 
-impl LeastSquaresProblem for Traded<'_> {
+impl<M: Model> LeastSquaresProblem for Traded<'_, M> {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {
@@ -311,8 +313,8 @@ impl LeastSquaresProblem for Traded<'_> {
 }
 
 /// Solve `problem` with fixed row weights `noise` from `theta`.
-fn solve(
-    problem: &Traded<'_>,
+fn solve<M: Model>(
+    problem: &Traded<'_, M>,
     noise: NoiseModel,
     theta: &DVector<f64>,
     max_iters: u64,
@@ -331,8 +333,8 @@ fn solve(
 /// neighbouring weight, the damped steps can crawl along the valley of the
 /// weight trade until each passes the step test; a fresh start takes the
 /// Gauss-Newton step there.
-fn solve_settled(
-    problem: &Traded<'_>,
+fn solve_settled<M: Model>(
+    problem: &Traded<'_, M>,
     w: f64,
     theta: &DVector<f64>,
     max_iters: u64,
@@ -369,8 +371,8 @@ pub const EPSILON_TOLERANCE: f64 = 0.01;
 /// own size, each stage warm-started from the last; the point's outcome is the
 /// last stage's, and `Stalled` if the bound is exceeded by more than
 /// [`EPSILON_TOLERANCE`].
-fn epsilon_point(
-    traded: &mut Traded<'_>,
+fn epsilon_point<M: Model>(
+    traded: &mut Traded<'_, M>,
     from: &DVector<f64>,
     eps: f64,
     max_iters: u64,
@@ -403,7 +405,7 @@ fn epsilon_point(
 }
 
 /// The weights 1/σ* (model units) of a separate fit's noise estimate.
-fn weights_of(r: &FitResult, outputs: &[crate::record::channels::Channel]) -> Vec<f64> {
+fn weights_of<S>(r: &FitResult<S>, outputs: &[crate::record::channels::Channel]) -> Vec<f64> {
     outputs
         .iter()
         .map(|c| {
@@ -414,7 +416,7 @@ fn weights_of(r: &FitResult, outputs: &[crate::record::channels::Channel]) -> Ve
 }
 
 /// Each data row's condition group: 0 hover, 1 forward flight.
-fn row_groups(problem: &OutputErrorProblem) -> Vec<usize> {
+fn row_groups<M: Model>(problem: &OutputErrorProblem<M>) -> Vec<usize> {
     let mut group = vec![0usize; problem.n_data_rows];
     for b in &problem.blocks {
         let g = usize::from(!problem.maneuvers[b.maneuver].maneuver.condition.is_hover());
@@ -428,7 +430,7 @@ fn row_groups(problem: &OutputErrorProblem) -> Vec<usize> {
 /// Why `theta` cannot fly `problem`'s maneuvers (a trim, a flight or the model
 /// itself fails: the message with its causes), `None` if it flies them all;
 /// any other error is the caller's.
-fn unflyable(problem: &OutputErrorProblem, theta: &DVector<f64>) -> Result<Option<String>, FitError> {
+fn unflyable<M: Model>(problem: &OutputErrorProblem<M>, theta: &DVector<f64>) -> Result<Option<String>, FitError> {
     match problem.residuals(theta) {
         Ok(_) => Ok(None),
         Err(e) => e.unflown().map(Some).ok_or(e),
@@ -436,7 +438,10 @@ fn unflyable(problem: &OutputErrorProblem, theta: &DVector<f64>) -> Result<Optio
 }
 
 /// The first of `starts` that flies every maneuver, if any.
-fn first_flyable(problem: &OutputErrorProblem, starts: &[&DVector<f64>]) -> Result<Option<DVector<f64>>, FitError> {
+fn first_flyable<M: Model>(
+    problem: &OutputErrorProblem<M>,
+    starts: &[&DVector<f64>],
+) -> Result<Option<DVector<f64>>, FitError> {
     for &t in starts {
         if unflyable(problem, t)?.is_none() {
             return Ok(Some(t.clone()));
@@ -448,8 +453,8 @@ fn first_flyable(problem: &OutputErrorProblem, starts: &[&DVector<f64>]) -> Resu
 /// A front's end whose coefficients cannot fly the other condition's maneuvers
 /// (`other`: 0 hover, 1 forward; `why`, what failed): its own condition's price
 /// and Part 60 checks from its own maneuvers alone, the other's price infinite.
-fn unflown_point(
-    traded: &Traded<'_>,
+fn unflown_point<M: Model>(
+    traded: &Traded<'_, M>,
     theta: &DVector<f64>,
     w: f64,
     other: usize,
@@ -522,14 +527,15 @@ pub fn forward_conditions(
 
 /// Trace the front of `record`'s maneuvers by `spec` from `base` with `n_points`
 /// weights (at least 3), calling `progress(what)` before each fit.
-pub fn front(
+pub fn front<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
-    base: &Coefficients,
+    model: &M,
+    base: &M::Set,
     spec: &FitSpec,
     n_points: usize,
     mut progress: impl FnMut(&str),
-) -> Result<Front, FitError> {
+) -> Result<Front<M::Set>, FitError> {
     if !spec.options.method.is_output_error() {
         return Err(FitError::Refused {
             what: "trade-off front".into(),
@@ -547,12 +553,12 @@ pub fn front(
         progress(what);
         let mut s = spec.clone();
         s.maneuvers.conditions = conditions;
-        crate::fit::run::run(record, &selected, base, &s, Vec::new())
+        crate::fit::run::run(record, &selected, model, base, &s, Vec::new())
     };
     let hover = alone(vec![Condition::Hover], "hover alone", &mut progress)?;
     let fwd = alone(forward.clone(), &format!("{} alone", names(&forward, "+")), &mut progress)?;
     // The front's coefficients: those either condition can see.
-    let dropped_by = |r: &FitResult| -> Vec<String> {
+    let dropped_by = |r: &FitResult<M::Set>| -> Vec<String> {
         r.parameters
             .iter()
             .filter(|p| p.status == crate::fit::result::ParamStatus::InsensitiveFixed)
@@ -562,12 +568,12 @@ pub fn front(
     let (dh, df) = (dropped_by(&hover), dropped_by(&fwd));
     let mut fit_spec = spec.clone();
     fit_spec.free.retain(|f| !(dh.contains(&f.name) && df.contains(&f.name)));
-    let problem = OutputErrorProblem::new(record, &selected, base.clone(), &fit_spec)?;
+    let problem = OutputErrorProblem::new(record, &selected, model.clone(), base.clone(), &fit_spec)?;
     let weights = [weights_of(&hover, &problem.outputs), weights_of(&fwd, &problem.outputs)];
     // Start from the forward fit, each maneuver's nuisance from its own condition's fit.
     let mut theta = problem.initial();
     for (k, p) in problem.params.iter().enumerate() {
-        let from = |r: &FitResult| r.parameters.iter().find(|q| q.label == p.label).map(|q| q.estimate);
+        let from = |r: &FitResult<M::Set>| r.parameters.iter().find(|q| q.label == p.label).map(|q| q.estimate);
         let own = if p.kind.is_model() { from(&fwd) } else { from(&fwd).or_else(|| from(&hover)) };
         if let Some(v) = own.or_else(|| from(&hover)) {
             theta[k] = v.clamp(p.lower, p.upper);
@@ -575,7 +581,7 @@ pub fn front(
     }
     let max_iters = spec.options.max_iterations;
     let mut traded = Traded::new(&problem, weights);
-    let point = |traded: &Traded<'_>, theta: &DVector<f64>, w: f64, eps: Option<f64>, outcome: Outcome, it: u64| {
+    let point = |traded: &Traded<'_, M>, theta: &DVector<f64>, w: f64, eps: Option<f64>, outcome: Outcome, it: u64| {
         let r = traded.inner.residuals(theta)?;
         let y = traded.inner.predict_all(theta)?;
         let mut p60 = [(0usize, 0usize); 2];
@@ -620,11 +626,11 @@ pub fn front(
         m.is_some_and(|m| usize::from(!problem.maneuvers[m].maneuver.condition.is_hover()) == g)
     };
     let theta_seed = theta.clone();
-    let seeded = |r: &FitResult, other: &FitResult| {
+    let seeded = |r: &FitResult<M::Set>, other: &FitResult<M::Set>| {
         DVector::from_iterator(
             problem.params.len(),
             problem.params.iter().enumerate().map(|(k, p)| {
-                let from = |r: &FitResult| r.parameters.iter().find(|q| q.label == p.label).map(|q| q.estimate);
+                let from = |r: &FitResult<M::Set>| r.parameters.iter().find(|q| q.label == p.label).map(|q| q.estimate);
                 from(r).or_else(|| from(other)).unwrap_or(theta_seed[k]).clamp(p.lower, p.upper)
             }),
         )
@@ -788,7 +794,9 @@ mod tests {
         .unwrap();
         let mut base = Coefficients::baseline().unwrap();
         base.set_scalar("tail_rotor.T4", 14.0).unwrap();
-        let problem = OutputErrorProblem::new(&record, &maneuvers, base, &spec).unwrap();
+        let problem =
+            OutputErrorProblem::new(&record, &maneuvers, crate::tm73254::Tm73254::for_record(&record), base, &spec)
+                .unwrap();
         let n_out = problem.outputs.len();
         let traded =
             Traded { constraint: Some((0.5, 30.0)), ..Traded::new(&problem, [vec![100.0; n_out], vec![100.0; n_out]]) };
@@ -827,7 +835,9 @@ mod tests {
             "t",
         )
         .unwrap();
-        let problem = OutputErrorProblem::new(&record, &maneuvers, truth, &spec).unwrap();
+        let problem =
+            OutputErrorProblem::new(&record, &maneuvers, crate::tm73254::Tm73254::for_record(&record), truth, &spec)
+                .unwrap();
         let n_out = problem.outputs.len();
         let traded = Traded::new(&problem, [vec![50.0; n_out], vec![80.0; n_out]]);
         let flies = problem.initial();

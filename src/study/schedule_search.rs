@@ -35,10 +35,7 @@ use crate::fit::spec::FitSpec;
 use crate::lsq::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
-
-/// The model's structure switches a search frees, with the bounds of their
-/// multipliers.
-pub const STRUCTURE_SWITCHES: [&str; 2] = ["main_rotor.h_force_k_lm2", "main_rotor.torque_rate_terms"];
+use crate::system::{Model, ParameterSet};
 
 /// The p-value a candidate must beat to be required.
 pub const REQUIRED_P: f64 = 1e-3;
@@ -69,9 +66,10 @@ pub enum CandidateKind {
     Switch,
 }
 
-/// One candidate's fit and its test against the one-set fit.
+/// One candidate's fit and its test against the one-set fit; its fit's sets
+/// are `S`s.
 #[derive(Debug, Clone)]
-pub struct Candidate {
+pub struct Candidate<S = crate::coeffs::Coefficients> {
     pub name: String,
     pub kind: CandidateKind,
     /// The test: the likelihood ratio of its refit, or its score test where it
@@ -97,12 +95,12 @@ pub struct Candidate {
     pub termination: String,
     pub converged: bool,
     /// The candidate's whole fit (kept for the best one).
-    pub fit: Option<Box<FitResult>>,
+    pub fit: Option<Box<FitResult<S>>>,
     /// Why the candidate could not be fitted.
     pub error: Option<String>,
 }
 
-impl Candidate {
+impl<S> Candidate<S> {
     /// The p-value of one test alone (1 for a failed candidate).
     pub fn p_single(&self) -> f64 {
         self.test.map_or(1.0, |t| t.p_value)
@@ -151,10 +149,10 @@ impl Candidate {
 
 /// The search's outcome: every candidate, best first.
 #[derive(Debug, Clone)]
-pub struct ScheduleSearch {
+pub struct ScheduleSearch<S = crate::coeffs::Coefficients> {
     /// The schedule points, kt (one per condition of the record).
     pub points_kt: Vec<f64>,
-    pub candidates: Vec<Candidate>,
+    pub candidates: Vec<Candidate<S>>,
     /// The one-set model's negative log-likelihood, refitted as the candidates
     /// are, and whether that refit converged.
     pub null_nll: f64,
@@ -164,11 +162,11 @@ pub struct ScheduleSearch {
     pub score_error: Option<String>,
 }
 
-impl ScheduleSearch {
+impl<S> ScheduleSearch<S> {
     /// The candidate the data require, if any (the best one); none when the
     /// one-set refit the candidates are tested against did not converge (a
     /// candidate that merely goes on converging would look like a better model).
-    pub fn required(&self) -> Option<&Candidate> {
+    pub fn required(&self) -> Option<&Candidate<S>> {
         self.candidates.first().filter(|c| self.null_converged && c.required())
     }
 
@@ -220,25 +218,28 @@ pub fn point_name(kt: f64) -> String {
 
 /// Run the search from the one-set fit `joint` of `record` by `spec`, calling
 /// `progress(k, n, name)` before each candidate it refits.
-pub fn find_schedule(
+pub fn find_schedule<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
+    model: &M,
     spec: &FitSpec,
-    joint: &FitResult,
+    joint: &FitResult<M::Set>,
     progress: impl FnMut(usize, usize, &str),
-) -> Result<ScheduleSearch, FitError> {
-    find_schedule_with(record, maneuvers, spec, joint, Screening::Score, progress)
+) -> Result<ScheduleSearch<M::Set>, FitError> {
+    find_schedule_with(record, maneuvers, model, spec, joint, Screening::Score, progress)
 }
 
 /// [`find_schedule`], screening the candidates as `screening` says.
-pub fn find_schedule_with(
+#[allow(clippy::too_many_arguments)]
+pub fn find_schedule_with<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
+    model: &M,
     spec: &FitSpec,
-    joint: &FitResult,
+    joint: &FitResult<M::Set>,
     screening: Screening,
     mut progress: impl FnMut(usize, usize, &str),
-) -> Result<ScheduleSearch, FitError> {
+) -> Result<ScheduleSearch<M::Set>, FitError> {
     // The conditions of the maneuvers the joint fit took: one point each.
     let mut points_kt: Vec<f64> = joint.maneuvers.iter().filter_map(|m| m.maneuver.condition.nominal_kt()).collect();
     points_kt.sort_by(f64::total_cmp);
@@ -260,7 +261,7 @@ pub fn find_schedule_with(
     // point: the test compares like with like, whatever the last few digits of
     // the joint fit's convergence (its noise weights settle slowly).
     progress(0, 0, "the one-set model, refitted");
-    let null = crate::fit::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
+    let null = crate::fit::run::run_warm(record, maneuvers, model, &start, &fit_spec, Vec::new(), &warm)?;
     let nll0 = null.likelihood.nll;
 
     let mut plans: Vec<(String, CandidateKind, FitSpec)> = Vec::new();
@@ -275,8 +276,11 @@ pub fn find_schedule_with(
             plans.push((f.name.clone(), CandidateKind::Schedule, fit_spec.with_schedule(&f.name, &points_kt)?));
         }
     }
-    for sw in STRUCTURE_SWITCHES {
-        if fit_spec.free.iter().any(|f| f.name == sw) {
+    // (the model's structure switches: multipliers in [0, 1] that turn one
+    // of its terms on)
+    let structure_switches = start.switches();
+    for sw in &structure_switches {
+        if fit_spec.free.iter().any(|f| f.name == *sw) {
             continue;
         }
         let mut s = fit_spec.clone();
@@ -289,11 +293,8 @@ pub fn find_schedule_with(
     // structure switches beside it, at the refit's estimate.
     progress(0, 0, "screening the candidates by the score test");
     let null_warm: Vec<(String, f64)> = null.parameters.iter().map(|p| (p.label.clone(), p.estimate)).collect();
-    let switches: Vec<String> = STRUCTURE_SWITCHES
-        .iter()
-        .filter(|sw| !fit_spec.free.iter().any(|f| f.name == **sw))
-        .map(|s| s.to_string())
-        .collect();
+    let switches: Vec<String> =
+        structure_switches.iter().filter(|sw| !fit_spec.free.iter().any(|f| f.name == **sw)).cloned().collect();
     let mut score_spec = fit_spec.clone();
     for sw in &switches {
         score_spec.free.push(crate::fit::spec::Free { name: sw.clone(), min: 0.0, max: 1.0, prior: None });
@@ -306,7 +307,7 @@ pub fn find_schedule_with(
     let (base, score_error) = if !method.is_output_error() {
         (None, Some(format!("it is output error's, and this fit is by the {} method", method.name().replace('_', "-"))))
     } else {
-        match ScoreBase::new(record, maneuvers, &start, &score_spec, &null_warm, &switches) {
+        match ScoreBase::new(record, maneuvers, model, &start, &score_spec, &null_warm, &switches) {
             Ok(b) => (Some(b), None),
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(e) => (None, Some(crate::io::error_chain(&e))),
@@ -387,7 +388,7 @@ pub fn find_schedule_with(
             fit: None,
             error: Some(e),
         };
-        let res = match crate::fit::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
+        let res = match crate::fit::run::run_warm(record, maneuvers, model, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(e) => {
@@ -462,7 +463,7 @@ pub fn find_schedule_with(
     // corrected statistic.
     candidates.sort_by(|a, b| {
         a.p_single().total_cmp(&b.p_single()).then_with(|| {
-            let s = |c: &Candidate| c.test.map_or(0.0, |t| t.corrected);
+            let s = |c: &Candidate<M::Set>| c.test.map_or(0.0, |t| t.corrected);
             s(b).total_cmp(&s(a))
         })
     });
@@ -488,7 +489,7 @@ struct Score {
 /// The score test of candidate `name` of `kind` at `base`; `None` where the
 /// test cannot stand for a refit (the coefficient not a parameter there, a
 /// maneuver flown at a speed between the schedule's points).
-fn score_of(base: &ScoreBase, name: &str, kind: CandidateKind, points_kt: &[f64]) -> Option<Score> {
+fn score_of<M: Model>(base: &ScoreBase<M>, name: &str, kind: CandidateKind, points_kt: &[f64]) -> Option<Score> {
     let p = base.param(name)?;
     let theta = base.theta[p];
     // (a one-step value stays within the coefficient's bounds, as a refit's does)

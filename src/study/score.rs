@@ -43,7 +43,6 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::coeffs::Coefficients;
 use crate::fit::error::FitError;
 use crate::fit::problem::OutputErrorProblem;
 use crate::fit::result::Likelihood;
@@ -54,6 +53,7 @@ use crate::lsq::noise::NoiseModel;
 use crate::lsq::significance::LikelihoodRatio;
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
+use crate::system::Model;
 
 /// An added column of a score test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,8 +73,8 @@ struct Part {
 
 /// A fit's point, its sensitivities and their products, for the score tests of
 /// extensions.
-pub struct ScoreBase {
-    pub problem: OutputErrorProblem,
+pub struct ScoreBase<M: Model> {
+    pub problem: OutputErrorProblem<M>,
     pub theta: DVector<f64>,
     r: DVector<f64>,
     jac: BlockJacobian,
@@ -129,23 +129,25 @@ impl ScoreTest {
     }
 }
 
-impl ScoreBase {
+impl<M: Model> ScoreBase<M> {
     /// The problem of `record`'s `maneuvers` by `spec` (which frees every
     /// extension's parameter, labels `extensions`) from `base`, at the parameters
     /// `warm` (by label: the fit's estimate; an extension's parameter absent
     /// there starts at its value in `base`): one simulation and one sensitivity
     /// pass.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         record: &FlightRecord,
         maneuvers: &[Maneuver],
-        base: &Coefficients,
+        model: &M,
+        base: &M::Set,
         spec: &FitSpec,
         warm: &[(String, f64)],
         extensions: &[String],
-    ) -> Result<ScoreBase, FitError> {
+    ) -> Result<ScoreBase<M>, FitError> {
         let selected: Vec<Maneuver> = crate::fit::run::select(maneuvers, spec).into_iter().cloned().collect();
         let base = spec.structured_start(base)?;
-        let mut problem = OutputErrorProblem::new(record, &selected, base, spec)?;
+        let mut problem = OutputErrorProblem::new(record, &selected, model.clone(), base, spec)?;
         crate::fit::run::apply_warm(&mut problem, warm);
         let theta = problem.initial();
         let r = problem.residuals(&theta)?;

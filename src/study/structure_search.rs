@@ -33,10 +33,12 @@ use crate::fit::spec::FitSpec;
 use crate::lsq::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Condition, Maneuver};
+use crate::system::{Model, ParameterSet};
 
-/// One candidate's fit and its test against the fit it extends.
+/// One candidate's fit and its test against the fit it extends; its fit's
+/// sets are `S`s.
 #[derive(Debug, Clone)]
-pub struct StructureCandidate {
+pub struct StructureCandidate<S = crate::coeffs::Coefficients> {
     pub extension: Extension,
     /// The test; `None` when the candidate's fit failed.
     pub test: Option<LikelihoodRatio>,
@@ -54,12 +56,12 @@ pub struct StructureCandidate {
     /// Whether the fit has an estimate (it did not diverge).
     pub has_estimate: bool,
     /// The candidate's whole fit (kept for the best one).
-    pub fit: Option<Box<FitResult>>,
+    pub fit: Option<Box<FitResult<S>>>,
     /// Why the candidate could not be fitted.
     pub error: Option<String>,
 }
 
-impl StructureCandidate {
+impl<S> StructureCandidate<S> {
     /// The p-value of its own test (1 for a failed candidate).
     pub fn p_single(&self) -> f64 {
         self.test.map_or(1.0, |t| t.p_value)
@@ -104,12 +106,12 @@ impl StructureCandidate {
 
 /// The search's outcome: every candidate, best first.
 #[derive(Debug, Clone)]
-pub struct StructureSearch {
+pub struct StructureSearch<S = crate::coeffs::Coefficients> {
     /// The record searched.
     pub record: String,
     /// The structure the candidates extend (the fit's).
     pub base: Vec<Extension>,
-    pub candidates: Vec<StructureCandidate>,
+    pub candidates: Vec<StructureCandidate<S>>,
     /// The fit's structure refitted as the candidates are: its negative
     /// log-likelihood, whether it converged, and its held-out Theil.
     pub null_nll: f64,
@@ -123,23 +125,23 @@ pub struct StructureSearch {
     pub null_holdout_theil: Option<f64>,
 }
 
-impl StructureSearch {
+impl<S> StructureSearch<S> {
     /// The candidate the data require, if any (the best one; none when the
     /// refit of the fit's own structure did not converge).
-    pub fn required(&self) -> Option<&StructureCandidate> {
+    pub fn required(&self) -> Option<&StructureCandidate<S>> {
         self.candidates.first().filter(|c| self.comparable(c) && c.required())
     }
 
     /// Whether a candidate's test stands against the refit it is compared
     /// with: a converged one, or one whose remaining fall ([`Self::null_slack`])
     /// is small beside the candidate's statistic.
-    pub fn comparable(&self, c: &StructureCandidate) -> bool {
+    pub fn comparable(&self, c: &StructureCandidate<S>) -> bool {
         self.null_converged || c.test.is_some_and(|t| t.statistic > self.null_slack)
     }
 
     /// Whether a candidate flies the held-out maneuvers worse than the fit it
     /// extends (by more than 5 % of its Theil): the extension overfits.
-    pub fn overfits(&self, c: &StructureCandidate) -> bool {
+    pub fn overfits(&self, c: &StructureCandidate<S>) -> bool {
         matches!((c.holdout_theil, self.null_holdout_theil), (Some(a), Some(b)) if a > 1.05 * b)
     }
 
@@ -202,14 +204,16 @@ fn short_name(label: &str) -> String {
 /// Run the search from the fit `joint` of `record` by `spec` (its starting set
 /// `start`); with `held`, each candidate's set validated on those maneuvers.
 /// `progress(k, n, name)` is called before each fit.
-pub fn find_structure(
+#[allow(clippy::too_many_arguments)]
+pub fn find_structure<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
+    model: &M,
     spec: &FitSpec,
-    joint: &FitResult,
+    joint: &FitResult<M::Set>,
     held: &[Maneuver],
     mut progress: impl FnMut(usize, usize, &str),
-) -> Result<StructureSearch, FitError> {
+) -> Result<StructureSearch<M::Set>, FitError> {
     // Every candidate fits what the joint fit fitted (the coefficients it
     // dropped as invisible stay fixed), from its estimate.
     let dropped: Vec<String> = joint
@@ -222,21 +226,21 @@ pub fn find_structure(
     fit_spec.free.retain(|f| !dropped.contains(&f.name));
     fit_spec.options.drop_insensitive = false;
     let start = joint.fitted.clone();
-    let base: Vec<Extension> = start.structure().extensions();
+    let base: Vec<Extension> = start.extensions();
     let fit_spec = fit_spec.with_structure(&base);
     let warm: Vec<(String, f64)> = joint.parameters.iter().map(|p| (p.label.clone(), p.estimate)).collect();
-    let holdout_theil = |set: &crate::coeffs::Coefficients| -> Result<Option<f64>, FitError> {
+    let holdout_theil = |set: &M::Set| -> Result<Option<f64>, FitError> {
         if held.is_empty() {
             return Ok(None);
         }
-        match super::validate::validate(record, held, set, &fit_spec, Vec::new()) {
+        match super::validate::validate(record, held, model, set, &fit_spec, Vec::new()) {
             Ok(v) => Ok(Some(v.mean_theil())),
             Err(FitError::Interrupted(i)) => Err(FitError::Interrupted(i)),
             Err(_) => Ok(None),
         }
     };
     progress(0, 0, "the fit's structure, refitted");
-    let null = crate::fit::run::run_warm(record, maneuvers, &start, &fit_spec, Vec::new(), &warm)?;
+    let null = crate::fit::run::run_warm(record, maneuvers, model, &start, &fit_spec, Vec::new(), &warm)?;
     let nll0 = null.likelihood.nll;
     let null_slack = if null.converged() {
         0.0
@@ -250,7 +254,7 @@ pub fn find_structure(
     };
     let null_holdout_theil = holdout_theil(&null.fitted)?;
 
-    let plans: Vec<Extension> = Extension::ALL.into_iter().filter(|e| !base.contains(e)).collect();
+    let plans: Vec<Extension> = start.extensions_offered().into_iter().filter(|e| !base.contains(e)).collect();
     let n = plans.len();
     let mut candidates = Vec::with_capacity(n);
     for (k, e) in plans.into_iter().enumerate() {
@@ -272,7 +276,7 @@ pub fn find_structure(
             fit: None,
             error: Some(message),
         };
-        let res = match crate::fit::run::run_warm(record, maneuvers, &start, &cspec, Vec::new(), &warm) {
+        let res = match crate::fit::run::run_warm(record, maneuvers, model, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(err) => {
@@ -334,7 +338,7 @@ pub fn find_structure(
     // corrected statistic.
     candidates.sort_by(|a, b| {
         a.p_single().total_cmp(&b.p_single()).then_with(|| {
-            let s = |c: &StructureCandidate| c.test.map_or(0.0, |t| t.corrected);
+            let s = |c: &StructureCandidate<M::Set>| c.test.map_or(0.0, |t| t.corrected);
             s(b).total_cmp(&s(a))
         })
     });

@@ -29,6 +29,7 @@ use crate::record::FlightRecord;
 use crate::record::channels::Channel;
 use crate::record::maneuver::{Condition, Maneuver, Shape, defining_output};
 use crate::state::Axis;
+use crate::system::{Model, ParameterSet};
 
 /// A maneuver's primary output matches when its Theil inequality coefficient
 /// is at most this: Jategaonkar (2015, sec. 11.3) reads values below 0.25-0.3
@@ -78,9 +79,9 @@ impl ManeuverValidation {
     }
 }
 
-/// The validation of a set on a record.
+/// The validation of a set (an `S`) on a record.
 #[derive(Debug, Clone)]
-pub struct Validation {
+pub struct Validation<S = Coefficients> {
     pub record: String,
     /// Where the set came from (its file).
     pub set: String,
@@ -88,13 +89,14 @@ pub struct Validation {
     /// The flight of the set: its coefficients held, the nuisance parameters
     /// estimated (its traces, metrics and Part 60 checks are the plots' and the
     /// recording's).
-    pub flown: FitResult,
-    /// The gross weight (lb) and c.g. station (in) the set was flown at.
+    pub flown: FitResult<S>,
+    /// The gross weight (lb) and c.g. station (in) the set was flown at (NaN
+    /// for a set without a loading).
     pub loading: (f64, f64),
     pub warnings: Vec<String>,
 }
 
-impl Validation {
+impl<S> Validation<S> {
     /// (maneuvers that pass, maneuvers).
     pub fn passed(&self) -> (usize, usize) {
         (self.maneuvers.iter().filter(|m| m.pass()).count(), self.maneuvers.len())
@@ -197,16 +199,17 @@ pub fn validation_spec(spec: &FitSpec) -> FitSpec {
 /// Validate `set` (already at the record's loading: [`set_at_loading`]) on the
 /// `maneuvers` of `record` (sweeps are left out, as by the fit), flown by
 /// [`validation_spec`] of `spec`.
-pub fn validate(
+pub fn validate<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],
-    set: &Coefficients,
+    model: &M,
+    set: &M::Set,
     spec: &FitSpec,
     observers: Vec<Box<dyn FitObserver>>,
-) -> Result<Validation, FitError> {
+) -> Result<Validation<M::Set>, FitError> {
     let vspec = validation_spec(spec);
     let mut warnings = Vec::new();
-    if !spec.delays.is_empty() && !set.structure().has(crate::coeffs::Extension::Delay) {
+    if !spec.delays.is_empty() && set.input_delays_s().is_none() {
         warnings.push(format!(
             "the spec's input delays ({}) are fit parameters, not coefficients of the set: the set is flown without them",
             spec.delays.keys().map(|a| format!("delay.{}", a.channel())).collect::<Vec<_>>().join(", ")
@@ -217,7 +220,7 @@ pub fn validate(
     // the others are flown.  (A set fitted to hover alone may hold a
     // forward-flight term where 60 kt has no trim.)
     let selected: Vec<Maneuver> = crate::fit::run::select(maneuvers, &vspec).into_iter().cloned().collect();
-    let probe = crate::fit::problem::OutputErrorProblem::new(record, &selected, set.clone(), &vspec)?;
+    let probe = crate::fit::problem::OutputErrorProblem::new(record, &selected, model.clone(), set.clone(), &vspec)?;
     let theta0 = probe.initial();
     let mut unflown: Vec<(usize, String)> = Vec::new();
     let mut first_failure = None;
@@ -250,7 +253,7 @@ pub fn validate(
             selected.len()
         ));
     }
-    let flown = run(record, &flyable, set, &vspec, observers)?;
+    let flown = run(record, &flyable, model, set, &vspec, observers)?;
     if !flown.converged() {
         warnings.push(format!(
             "the estimate of the initial conditions and biases did not converge ({}): the figures are its last iterate",
@@ -330,8 +333,7 @@ pub fn validate(
     }
     // (in the record's order)
     out.sort_by_key(|v| selected.iter().position(|m| m.name == v.name).unwrap_or(usize::MAX));
-    let loading =
-        (set.scalar("mass.weight").unwrap_or(f64::NAN), crate::coeffs::loading::cg_station_in(set).unwrap_or(f64::NAN));
+    let loading = set.loading().unwrap_or((f64::NAN, f64::NAN));
     Ok(Validation {
         record: record.source.clone(),
         set: set.origin().to_string(),
@@ -350,9 +352,9 @@ pub const HOLDOUT_RATIO: f64 = 2.0;
 /// Cross-validation in the fit (`fit --holdout SHAPE`): the fit made without
 /// the maneuvers of one shape, and the fitted set validated on them.
 #[derive(Debug, Clone)]
-pub struct Holdout {
+pub struct Holdout<S = Coefficients> {
     pub shape: Shape,
-    pub validation: Validation,
+    pub validation: Validation<S>,
     /// The fitted maneuvers' mean Theil coefficient of their primary outputs,
     /// and how many of them have white residuals, of how many.
     pub fitted_mean_theil: f64,
@@ -360,10 +362,10 @@ pub struct Holdout {
     pub fitted: usize,
 }
 
-impl Holdout {
+impl<S> Holdout<S> {
     /// The holdout of `fit` (made without the `shape` maneuvers) by their
     /// `validation`.
-    pub fn of(fit: &FitResult, shape: Shape, validation: Validation) -> Self {
+    pub fn of(fit: &FitResult<S>, shape: Shape, validation: Validation<S>) -> Self {
         let primary: Vec<&crate::fit::result::ChannelMetrics> = fit
             .maneuvers
             .iter()

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use crate::coeffs::loading::cg_station_in;
 use crate::dynamics::integrate::Method;
-use crate::dynamics::sim::{SimError, outputs};
+use crate::dynamics::sim::SimError;
 use crate::dynamics::trim::{TrimError, TrimRequest, trim};
 use crate::model::{ModelError, Uh1h};
 use crate::record::ManeuverMarker;
@@ -31,6 +31,7 @@ use crate::record::channels::{Channel, FT_S_PER_KT};
 use crate::record::export::TopicStream;
 use crate::rng::Rng;
 use crate::state::{Controls, State, StateDot};
+use crate::tm73254::system::outputs;
 pub use plan::{Kind, Plan, PlannedManeuver};
 
 #[derive(Debug, Error)]
@@ -401,8 +402,8 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
                 )),
             };
             // Closed-loop truth simulation.
-            crate::dynamics::sim::check_lags(&model, TRUTH_DT_S)
-                .map_err(|source| SynthError::Sim { name: m.name.clone(), source })?;
+            crate::tm73254::system::check_lags(&model, TRUTH_DT_S)
+                .map_err(|what| SynthError::Sim { name: m.name.clone(), source: SimError::Setup(what) })?;
             let mut x = t.state;
             let mut hint = t.evaluation.main_rotor.lambda;
             let mut outs = Vec::with_capacity(n + 1);
@@ -411,8 +412,10 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             let mut env = t.environment;
             // (the accelerometers read the specific force where they are)
             env.accelerometer_in = plan.sensors.accelerometer_in();
-            let sim_err =
-                |t_s: f64, source| SynthError::Sim { name: m.name.clone(), source: SimError::Model { t_s, source } };
+            let sim_err = |t_s: f64, source: crate::model::ModelError| SynthError::Sim {
+                name: m.name.clone(),
+                source: SimError::Model { t_s, source: crate::system::Fault(Box::new(source)) },
+            };
             // The pilot's hand moves continuously: the controls are linear between the
             // pilot's samples, each computed from the state one step earlier (a 5 ms
             // reaction), so the truth has no staircase inputs for a fit to mistake for lag.

@@ -24,6 +24,7 @@ use crate::review::validate::{holdout_markdown, write_holdout_plots};
 use crate::study::schedule_search::{CandidateKind, ScheduleSearch, Screening, find_schedule_with};
 use crate::study::structure_search::{StructureSearch, find_structure};
 use crate::study::validate::{Holdout, validate};
+use crate::tm73254::Tm73254;
 
 use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat};
 
@@ -280,6 +281,50 @@ pub fn run(req: &FitRequest, observers: Observers, say: Say) -> Result<FitRun, V
     }
 }
 
+/// The sweeps of `record` for a fit from `start`: the maneuvers found in it
+/// and the flight's responses, the record's loading (the gross weight
+/// `weight_lb` and c.g. `cg_station_in` given, else its metadata's); and what
+/// detection and analysis had to say.  An error when the record holds no
+/// sweep.  (The model's responses to them are taken at sea level, with the
+/// accelerometers at the c.g., as the frequency analysis takes them.)
+pub fn sweeps_of(
+    record: FlightRecord,
+    start: &Coefficients,
+    weight_lb: Option<f64>,
+    cg_station_in: Option<f64>,
+) -> Result<(Sweeps<Tm73254>, Vec<String>), crate::fit::FitError> {
+    use crate::fit::FitError;
+    let detection = crate::record::maneuver::detect_all(&record);
+    let mut warnings: Vec<String> = detection.warnings.iter().map(|w| format!("{}: {w}", record.source)).collect();
+    if !detection.maneuvers.iter().any(|m| m.shape == crate::record::maneuver::Shape::Sweep) {
+        return Err(FitError::Refused {
+            what: "fit in both domains".into(),
+            detail: format!(
+                "{} holds no frequency sweep: a fit in both domains needs some (give the record that holds \
+                 them with --sweeps)",
+                record.source
+            ),
+        });
+    }
+    let md = &record.metadata;
+    let base = crate::coeffs::loading::with_loading(
+        start,
+        weight_lb.or(md.gross_weight_lb),
+        cg_station_in.or(md.cg_station_in),
+    )?;
+    let analysis = crate::freq::analysis::analyse_record(&record, &detection.maneuvers, &base)?;
+    warnings.extend(analysis.warnings.iter().cloned());
+    let sweeps = Sweeps {
+        record,
+        maneuvers: detection.maneuvers,
+        analysis,
+        weight_lb,
+        cg_station_in,
+        model: Tm73254::default(),
+    };
+    Ok((sweeps, warnings))
+}
+
 /// A fit that did not converge replaces a converged one only with a warning:
 /// its best iterate is written, marked so.
 fn replaces_converged(out: &Path, converged: bool) -> bool {
@@ -314,7 +359,7 @@ fn time(
                 }
                 None => record.clone(),
             };
-            let (sweeps, warnings) = Sweeps::of(sweeps_record, &setup.base, req.weight_lb, req.cg_station_in)?;
+            let (sweeps, warnings) = sweeps_of(sweeps_record, &setup.base, req.weight_lb, req.cg_station_in)?;
             for w in warnings {
                 say(Said::Warning(w));
             }
@@ -345,9 +390,10 @@ fn time(
         o.extend(observers(&spec));
         o
     };
+    let model = Tm73254::for_record(record);
     let mut result = match &sweeps {
-        Some(s) => crate::fit::run_both(record, &maneuvers, &base, &spec, std::mem::take(&mut observers), s)?,
-        None => crate::fit::run(record, &maneuvers, &base, &spec, std::mem::take(&mut observers))?,
+        Some(s) => crate::fit::run_both(record, &maneuvers, &model, &base, &spec, std::mem::take(&mut observers), s)?,
+        None => crate::fit::run(record, &maneuvers, &model, &base, &spec, std::mem::take(&mut observers))?,
     };
     result.channel_map = req.read.map.as_ref().map(|p| p.display().to_string());
     result.compat = compat;
@@ -365,7 +411,7 @@ fn time(
     }
     let (search, scheduled) = if req.find_schedule {
         let screening = if req.refit_all { Screening::RefitAll } else { Screening::Score };
-        let search = find_schedule_with(record, &maneuvers, &spec, &result, screening, |k, n, c| {
+        let search = find_schedule_with(record, &maneuvers, &model, &spec, &result, screening, |k, n, c| {
             say(Said::Progress(if n == 0 {
                 format!("  schedule search: {c}")
             } else {
@@ -385,7 +431,7 @@ fn time(
         (None, None)
     };
     let (structure_search, extended) = if req.find_structure {
-        let search = find_structure(record, &maneuvers, &spec, &result, &held, |k, n, c| {
+        let search = find_structure(record, &maneuvers, &model, &spec, &result, &held, |k, n, c| {
             say(Said::Progress(if n == 0 {
                 format!("  structure search: {c}")
             } else {
@@ -403,7 +449,7 @@ fn time(
     // Cross-validation: the fitted set on the maneuvers the fit left out.
     let holdout = match (req.holdout, held.is_empty()) {
         (Some(shape), false) => {
-            let mut v = validate(record, &held, &result.fitted, &spec, Vec::new())?;
+            let mut v = validate(record, &held, &model, &result.fitted, &spec, Vec::new())?;
             v.set = format!("{} (fitted without its {} maneuvers)", out.display(), shape.name());
             Some(Holdout::of(&result, shape, v))
         }
@@ -519,7 +565,9 @@ fn frequency(
     for w in &start.warnings {
         say(Said::Warning(w.clone()));
     }
-    let mut fit = fit_frequency(&start, record, &setup.detection.maneuvers, &base, &setup.spec)?;
+    // (the model's responses at sea level, the accelerometers at the c.g., as
+    // the frequency analysis takes them)
+    let mut fit = fit_frequency(&start, record, &setup.detection.maneuvers, &Tm73254::default(), &base, &setup.spec)?;
     fit.compat = compat;
     if fit.outcome == Outcome::Diverged {
         return Err(VerbError::Diverged {

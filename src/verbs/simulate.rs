@@ -15,6 +15,7 @@ use crate::record::export::{streams_of_record, to_mcap};
 use crate::record::{FlightRecord, ManeuverMarker};
 use crate::review::recording::Sinks;
 use crate::state::Axis;
+use crate::tm73254::Uh1hSystem;
 
 use super::VerbError;
 
@@ -174,10 +175,11 @@ pub fn run(req: &SimRequest) -> Result<SimRun, VerbError> {
         inputs = inputs.with_step(*s);
     }
     let n = (req.duration_s / req.dt_s).round() as usize;
-    let opts = SimOptions { dt_s: req.dt_s, method: req.method, env: trimmed.environment };
-    let traj = simulate(&model, &trimmed.state, trimmed.evaluation.main_rotor.lambda, &inputs, 0.0, n, &opts)?;
+    let opts = SimOptions { dt_s: req.dt_s, method: req.method };
+    let sys = Uh1hSystem::new(model.clone(), trimmed.environment);
+    let traj = simulate(&sys, &trimmed.state.to_array(), trimmed.evaluation.main_rotor.lambda, &inputs, 0.0, n, &opts)?;
 
-    let mut record = traj.to_record(req.dt_s, "uh1h-fit sim");
+    let mut record = traj.to_record(&sys, req.dt_s, "uh1h-fit sim");
     record.metadata.aircraft_type = Some("UH-1H".into());
     record.metadata.gross_weight_lb = Some(coeffs.scalar("mass.weight")?);
     record.metadata.cg_station_in = Some(cg_station_in(&coeffs)?);

@@ -104,7 +104,8 @@ pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
         let layout = fit_layout_as(&outputs, &windows, &VALIDATION_WORDS);
         Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
     };
-    let v = validate(&record, &detection.maneuvers, &set, &spec, Vec::new())?;
+    let model = crate::tm73254::Tm73254::for_record(&record);
+    let v = validate(&record, &detection.maneuvers, &model, &set, &spec, Vec::new())?;
     for w in &v.warnings {
         say(Said::Warning(format!("{}: {w}", record.source)));
     }

@@ -1,10 +1,11 @@
 //! The 6-DOF core, the integrator and the trim against analytic truth.
 
 use uh1h_fit::dynamics::integrate::Method;
-use uh1h_fit::dynamics::sim::{SimOptions, StepInputs, simulate};
+use uh1h_fit::dynamics::sim::{SimOptions, StepInputs};
 use uh1h_fit::dynamics::trim::{TRIM_TOLERANCE, TrimRequest, trim};
 use uh1h_fit::model::{EulerTrig, Loads, RigidBody};
 use uh1h_fit::state::{State, StateDot, StateId};
+use uh1h_fit::tm73254::{simulate_from_trim, state_from};
 
 use crate::common::{SIXTY_KT_FT_S, model, trimmed};
 
@@ -157,11 +158,9 @@ fn check_trim_is_a_fixed_point_of_the_simulation() {
     let m = model();
     for airspeed in [0.0, SIXTY_KT_FT_S] {
         let t = trimmed(&m, airspeed);
-        let opts = SimOptions { env: t.environment, ..SimOptions::default() };
-        let traj =
-            simulate(&m, &t.state, t.evaluation.main_rotor.lambda, &StepInputs::hold(t.controls), 0.0, 1000, &opts)
-                .unwrap();
-        let last = traj.states.last().unwrap();
+        let opts = SimOptions::default();
+        let traj = simulate_from_trim(&m, &t, &StepInputs::hold(t.controls), 0.0, 1000, &opts).unwrap();
+        let last = state_from(traj.states.last().unwrap());
         let dv = [last.u_ft_s - t.state.u_ft_s, last.v_ft_s - t.state.v_ft_s, last.w_ft_s - t.state.w_ft_s];
         let dr = [last.p_rad_s, last.q_rad_s, last.r_rad_s];
         let da = [last.phi_rad - t.state.phi_rad, last.theta_rad - t.state.theta_rad, last.psi_rad - t.state.psi_rad];
@@ -184,14 +183,9 @@ fn check_rk4_converges_at_fourth_order_on_the_full_model() {
         t_s: 0.0,
     });
     let run = |dt: f64| {
-        let opts = SimOptions { dt_s: dt, env: t.environment, ..SimOptions::default() };
+        let opts = SimOptions { dt_s: dt, ..SimOptions::default() };
         let n = (2.0 / dt).round() as usize;
-        simulate(&m, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, n, &opts)
-            .unwrap()
-            .states
-            .last()
-            .copied()
-            .unwrap()
+        state_from(simulate_from_trim(&m, &t, &inputs, 0.0, n, &opts).unwrap().states.last().unwrap())
     };
     let (a, b, c) = (run(0.04), run(0.02), run(0.01));
     // The fuselage and fin terms v|v| are only C1 where the sideslip crosses zero,

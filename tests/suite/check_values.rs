@@ -3,9 +3,10 @@
 //! bar on).  Each value must round to the digits the spec prints.
 
 use uh1h_fit::dynamics::linearize::{QuasiStatic, reduced_eigenvalues, state_jacobian};
-use uh1h_fit::dynamics::sim::{SimOptions, Step, StepInputs, simulate};
+use uh1h_fit::dynamics::sim::{SimOptions, Step, StepInputs};
 use uh1h_fit::dynamics::trim::TrimResult;
 use uh1h_fit::state::Axis;
+use uh1h_fit::tm73254::{Uh1hSystem, simulate_from_trim, state_from};
 
 use crate::common::{SIXTY_KT_FT_S, assert_digits, baseline, model, trimmed};
 
@@ -114,10 +115,10 @@ fn step_response(airspeed: f64, axis: Axis, amount_in: f64, k: usize) -> (f64, f
     let m = model();
     let t = trimmed(&m, airspeed);
     let inputs = StepInputs::hold(t.controls).with_step(Step { axis, amount_in, t_s: 0.0 });
-    let opts = SimOptions { env: t.environment, ..SimOptions::default() };
-    let traj = simulate(&m, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, 200, &opts).unwrap();
+    let opts = SimOptions::default();
+    let traj = simulate_from_trim(&m, &t, &inputs, 0.0, 200, &opts).unwrap();
     let peak = traj.outputs.iter().map(|y| y[k]).fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
-    (peak.to_degrees(), traj.states[200].w_ft_s - t.state.w_ft_s)
+    (peak.to_degrees(), state_from(traj.states.row(200)).w_ft_s - t.state.w_ft_s)
 }
 
 #[test]
@@ -150,8 +151,13 @@ fn regress_step_responses_match_spec_section_14() {
 fn regress_quasi_static_derivatives_match_spec_section_14() {
     let m = model();
     let hover = trimmed(&m, 0.0);
-    let a = state_jacobian(&m, &hover.state, &hover.controls, &hover.environment, hover.evaluation.main_rotor.lambda)
-        .unwrap();
+    let a = state_jacobian(
+        &Uh1hSystem::new(m.clone(), hover.environment),
+        &hover.state.to_array(),
+        &hover.controls.to_array(),
+        hover.evaluation.main_rotor.lambda,
+    )
+    .unwrap();
     let d = QuasiStatic::from_jacobian(&a, &m.rigid_body);
     assert_digits("hover Z_w", d.z_w_per_s, -0.41, 2);
     assert_digits("hover M_q", d.m_q_per_s, -0.26, 2);
@@ -161,8 +167,13 @@ fn regress_quasi_static_derivatives_match_spec_section_14() {
     assert_digits("hover L_v", d.l_v_rad_per_ft_s, -0.041, 3);
     assert_digits("hover N_v", d.n_v_rad_per_ft_s, 0.039, 3);
     let level = trimmed(&m, SIXTY_KT_FT_S);
-    let a = state_jacobian(&m, &level.state, &level.controls, &level.environment, level.evaluation.main_rotor.lambda)
-        .unwrap();
+    let a = state_jacobian(
+        &Uh1hSystem::new(m.clone(), level.environment),
+        &level.state.to_array(),
+        &level.controls.to_array(),
+        level.evaluation.main_rotor.lambda,
+    )
+    .unwrap();
     let d = QuasiStatic::from_jacobian(&a, &m.rigid_body);
     // The spec's 60 kt Z_w (-1.08) is the heave derivative at constant airspeed
     // (w perturbed along the flight path, u adjusted): Z_w - (w/u) Z_u = -1.077.
@@ -179,8 +190,13 @@ fn regress_quasi_static_derivatives_match_spec_section_14() {
 fn regress_modes_match_spec_section_14() {
     let m = model();
     let hover = trimmed(&m, 0.0);
-    let a = state_jacobian(&m, &hover.state, &hover.controls, &hover.environment, hover.evaluation.main_rotor.lambda)
-        .unwrap();
+    let a = state_jacobian(
+        &Uh1hSystem::new(m.clone(), hover.environment),
+        &hover.state.to_array(),
+        &hover.controls.to_array(),
+        hover.evaluation.main_rotor.lambda,
+    )
+    .unwrap();
     let ev = reduced_eigenvalues(&a);
     // One slow real unstable root near +0.20 /s, then a lightly damped pair -0.02 +- 0.13j.
     assert!(ev[0].im.abs() < 1e-9, "{ev:?}");
@@ -193,8 +209,13 @@ fn regress_modes_match_spec_section_14() {
     assert!(ev.iter().any(|z| (z.re + 0.35).abs() < 0.01 && z.im.abs() < 1e-6), "{ev:?}");
 
     let level = trimmed(&m, SIXTY_KT_FT_S);
-    let a = state_jacobian(&m, &level.state, &level.controls, &level.environment, level.evaluation.main_rotor.lambda)
-        .unwrap();
+    let a = state_jacobian(
+        &Uh1hSystem::new(m.clone(), level.environment),
+        &level.state.to_array(),
+        &level.controls.to_array(),
+        level.evaluation.main_rotor.lambda,
+    )
+    .unwrap();
     let ev = reduced_eigenvalues(&a);
     assert_digits("60 kt slow root", ev[0].re, 0.008, 3);
     let pair = ev.iter().find(|z| z.im > 0.1 && z.im < 0.3).expect("an oscillatory pair");

@@ -185,7 +185,15 @@ fn fit_z(res: &FitResult, truth: &Coefficients) -> Vec<(String, f64)> {
 
 fn fitted(r: &FlightRecord) -> FitResult {
     let setup = fit::setup(r, None, None, None, None).unwrap();
-    let res = fit::run(r, &setup.detection.maneuvers, &setup.base, &setup.spec, Vec::new()).unwrap();
+    let res = fit::run(
+        r,
+        &setup.detection.maneuvers,
+        &uh1h_fit::tm73254::Tm73254::for_record(r),
+        &setup.base,
+        &setup.spec,
+        Vec::new(),
+    )
+    .unwrap();
     assert!(res.converged(), "{}", res.termination());
     res
 }

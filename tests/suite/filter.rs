@@ -217,7 +217,14 @@ fn without_process_noise_the_filter_is_output_error() {
     spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
     let setup = uh1h_fit::fit::setup(&record, None, None, None, None).unwrap();
     let selected: Vec<_> = uh1h_fit::fit::select(&setup.detection.maneuvers, &spec).into_iter().cloned().collect();
-    let oe = uh1h_fit::fit::OutputErrorProblem::new(&record, &selected[..2], setup.base.clone(), &spec).unwrap();
+    let oe = uh1h_fit::fit::OutputErrorProblem::new(
+        &record,
+        &selected[..2],
+        uh1h_fit::tm73254::Tm73254::for_record(&record),
+        setup.base.clone(),
+        &spec,
+    )
+    .unwrap();
     let problem = uh1h_fit::fit::FilterErrorProblem::new(oe).unwrap();
     let mut theta = problem.oe.initial();
     for (j, p) in problem.oe.params.iter().enumerate() {

@@ -62,7 +62,7 @@ const DEFAULT_ICS: &str =
 const WITH_BAR_ICS: &str = r#"free = ["u_ft_s", "v_ft_s", "w_ft_s", "p_rad_s", "q_rad_s", "r_rad_s", "phi_rad", "theta_rad", "a1cb_rad", "b1cb_rad"]"#;
 
 fn run(r: &FlightRecord, m: &[Maneuver], base: &Coefficients, spec: &FitSpec) -> FitResult {
-    let res = fit::run(r, m, base, spec, Vec::new()).unwrap();
+    let res = fit::run(r, m, &uh1h_fit::tm73254::Tm73254::for_record(r), base, spec, Vec::new()).unwrap();
     assert!(res.converged(), "{} after {} iterations", res.termination(), res.iterations);
     res
 }
@@ -282,12 +282,13 @@ include = ["m03-*"]
 /// changed lag coefficient moves them with the model.
 #[test]
 fn the_starting_lag_states_follow_the_models_own_lags() {
-    use uh1h_fit::dynamics::sim::{SampledInputs, SimOptions, simulate};
+    use uh1h_fit::dynamics::sim::{SampledInputs, SimOptions};
     use uh1h_fit::dynamics::trim::{TrimRequest, trim};
     use uh1h_fit::fit::OutputErrorProblem;
     use uh1h_fit::model::Uh1h;
     use uh1h_fit::record::maneuver::{Condition, Shape};
     use uh1h_fit::state::{Axis, Controls, LagState};
+    use uh1h_fit::tm73254::{Uh1hSystem, simulate_from_trim, state_from};
 
     let airspeed = 60.0 * uh1h_fit::record::channels::FT_S_PER_KT;
     let window_s = 2.6;
@@ -309,11 +310,9 @@ fn the_starting_lag_states_follow_the_models_own_lags() {
                 u
             })
             .collect();
-        let inputs = SampledInputs::new(0.0, 0.01, samples);
-        let traj =
-            simulate(&model, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, 500, &SimOptions::default())
-                .unwrap();
-        let record = traj.to_record(0.01, "the model's own flight");
+        let inputs = SampledInputs::of_controls(0.0, 0.01, &samples);
+        let traj = simulate_from_trim(&model, &t, &inputs, 0.0, 500, &SimOptions::default()).unwrap();
+        let record = traj.to_record(&Uh1hSystem::new(model.clone(), t.environment), 0.01, "the model's own flight");
         let m = Maneuver {
             name: "m01-60kt-lateral-step".into(),
             axis: Axis::Lateral,
@@ -330,14 +329,18 @@ fn the_starting_lag_states_follow_the_models_own_lags() {
             marked: true,
         };
         let spec = spec(&default_with(&[("inputs = \"deltas\"", "inputs = \"absolute\"")]));
-        let problem = OutputErrorProblem::new(&record, &[m], c, &spec).unwrap();
+        let problem =
+            OutputErrorProblem::new(&record, &[m], uh1h_fit::tm73254::Tm73254::for_record(&record), c, &spec).unwrap();
         let theta = problem.initial();
         let model = problem.model_for(&theta, 0).unwrap();
         let t = problem.trim_maneuver(&model, 0).unwrap();
-        let fitted = problem.lag_states(&model, &theta, 0, &t.controls, &Controls::default(), &t.state);
+        let md = &problem.maneuvers[0];
+        let offset = vec![0.0; 4];
+        let start = problem.start_state(&model, &theta, 0, &t, &offset, &md.history_inputs, &md.history_outputs);
+        let fitted = state_from(&start).lags();
         let k = (window_s / 0.01).round() as usize;
         assert!((traj.t_s[k] - window_s).abs() < 1e-9);
-        (fitted, traj.states[k].lags())
+        (fitted, state_from(traj.states.row(k)).lags())
     };
     let close = |a: &LagState, b: &LagState, tol: f64| {
         [
@@ -380,7 +383,8 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
         ("colored_lag_s = 2.0", "colored_lag_s = 2.0\nsensitivities = \"variational\""),
         ("[maneuvers]", "[delays]\nlat_cyclic_in = { initial = 0.013, max = 0.2 }\n\n[maneuvers]"),
     ]));
-    let problem = OutputErrorProblem::new(&r, &m, start(&r), &spec).unwrap();
+    let problem =
+        OutputErrorProblem::new(&r, &m, uh1h_fit::tm73254::Tm73254::for_record(&r), start(&r), &spec).unwrap();
     let theta = problem.initial();
     let central = problem.jacobian_by_differences(&theta, Difference::Central).unwrap();
     for (difference, tol) in [(Difference::Forward, 0.01), (Difference::Central, 0.005)] {
@@ -404,7 +408,14 @@ fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
     let path = root("flightdata/sample-flight.mcap");
     let r = ingest::read_file(&path, &Default::default()).unwrap();
     let m = maneuver::detect(&r);
-    let problem = OutputErrorProblem::new(&r, &m, start(&r), &spec(&default_with(&[]))).unwrap();
+    let problem = OutputErrorProblem::new(
+        &r,
+        &m,
+        uh1h_fit::tm73254::Tm73254::for_record(&r),
+        start(&r),
+        &spec(&default_with(&[])),
+    )
+    .unwrap();
     let theta = problem.initial();
     let full = problem.jacobian_variational(&theta, Difference::Forward).unwrap();
     // Held: the coefficients and the hover maneuvers' own parameters.
@@ -444,7 +455,7 @@ fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
 /// Every parameter's columns in `variational` within `tol` of `central`
 /// (noise-weighted), and every column kind seen.
 fn check_columns(
-    problem: &uh1h_fit::fit::OutputErrorProblem,
+    problem: &uh1h_fit::fit::OutputErrorProblem<uh1h_fit::tm73254::Tm73254>,
     variational: &uh1h_fit::lsq::jacobian::BlockJacobian,
     central: &uh1h_fit::lsq::jacobian::BlockJacobian,
     tol: f64,

@@ -663,6 +663,7 @@ fn markers_may_mark_the_test_point_and_the_input_is_found_in_it() {
     let problem = uh1h_fit::fit::OutputErrorProblem::new(
         &r,
         &d.maneuvers,
+        uh1h_fit::tm73254::Tm73254::for_record(&r),
         uh1h_fit::coeffs::Coefficients::baseline().unwrap(),
         &spec,
     )

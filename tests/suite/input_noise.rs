@@ -40,7 +40,15 @@ fn fit_flown(opts: &SynthOptions, method: Option<&str>) -> FitResult {
             FitSpec::from_toml_str(&text, "default spec, another method").unwrap()
         }
     };
-    let res = fit::run(&r, &setup.detection.maneuvers, &setup.base, &spec, Vec::new()).unwrap();
+    let res = fit::run(
+        &r,
+        &setup.detection.maneuvers,
+        &uh1h_fit::tm73254::Tm73254::for_record(&r),
+        &setup.base,
+        &spec,
+        Vec::new(),
+    )
+    .unwrap();
     assert!(res.converged(), "seed {}: {}", opts.seed, res.termination());
     res
 }

@@ -16,6 +16,8 @@
 //! - `ingest`: flight records in, round trips and defects;
 //! - `input_noise`: the default estimator's bounds with noisy control sensors
 //!   (a small Monte Carlo) and with exact ones;
+//! - `models`: a model that is not TM-73254, written against the model
+//!   interface and identified by the same estimators;
 //! - `review`: the Rerun recording read back, the report against its snapshot;
 //! - `schedule`: the conditions' split, the schedule search and the trade-off
 //!   front;
@@ -35,6 +37,7 @@ mod fit;
 mod freq;
 mod ingest;
 mod input_noise;
+mod models;
 mod review;
 mod schedule;
 mod structure;

@@ -28,7 +28,7 @@ fn start(r: &FlightRecord) -> Coefficients {
 /// A fit of two 60 kt steps and two hover steps, three coefficients: quick.
 fn small_fit(r: &FlightRecord, observers: Vec<Box<dyn uh1h_fit::lsq::observe::FitObserver>>) -> FitResult {
     let spec = small_spec();
-    let res = fit::run(r, &detect(r), &start(r), &spec, observers).unwrap();
+    let res = fit::run(r, &detect(r), &uh1h_fit::tm73254::Tm73254::for_record(r), &start(r), &spec, observers).unwrap();
     assert!(res.converged(), "{}", res.termination());
     res
 }
@@ -146,7 +146,8 @@ fn a_recording_that_is_not_finished_leaves_no_file() {
 fn the_report_matches_its_snapshot() {
     let r = sample();
     let spec = FitSpec::default_spec().unwrap();
-    let res = fit::run(&r, &detect(&r), &start(&r), &spec, Vec::new()).unwrap();
+    let res =
+        fit::run(&r, &detect(&r), &uh1h_fit::tm73254::Tm73254::for_record(&r), &start(&r), &spec, Vec::new()).unwrap();
     let text = report::report_markdown(&res, None, Some(Path::new("fits/sample-flight-fit.toml")));
     let snapshot = Path::new("tests/snapshots/sample-flight-fit.report.md");
     if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {

@@ -82,7 +82,7 @@ fn start(r: &FlightRecord) -> Coefficients {
 }
 
 fn joint(r: &FlightRecord, m: &[Maneuver], spec: &FitSpec) -> FitResult {
-    fit::run(r, m, &start(r), spec, Vec::new()).unwrap()
+    fit::run(r, m, &uh1h_fit::tm73254::Tm73254::for_record(r), &start(r), spec, Vec::new()).unwrap()
 }
 
 /// The search that screens its candidates by the score test against the one
@@ -149,10 +149,19 @@ fn a_coefficient_that_differs_between_conditions_is_found_and_scheduled() {
         split.carriers
     );
 
-    let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    let search = find_schedule(&r, &m, &uh1h_fit::tm73254::Tm73254::for_record(&r), &spec, &one, |_, _, _| {}).unwrap();
     same_verdict_as_refitting_all(
         &search,
-        &find_schedule_with(&r, &m, &spec, &one, Screening::RefitAll, |_, _, _| {}).unwrap(),
+        &find_schedule_with(
+            &r,
+            &m,
+            &uh1h_fit::tm73254::Tm73254::for_record(&r),
+            &spec,
+            &one,
+            Screening::RefitAll,
+            |_, _, _| {},
+        )
+        .unwrap(),
     );
     let names: Vec<(String, f64)> = search.candidates.iter().map(|c| (c.name.clone(), c.p_value())).collect();
     let best = &search.candidates[0];
@@ -181,10 +190,19 @@ fn one_truth_for_both_conditions_needs_no_schedule() {
     assert!(one.converged(), "{}", one.termination());
     let split = one.split.as_ref().unwrap();
     assert!(!split.disagree(), "{:?}", split.lines("r"));
-    let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    let search = find_schedule(&r, &m, &uh1h_fit::tm73254::Tm73254::for_record(&r), &spec, &one, |_, _, _| {}).unwrap();
     same_verdict_as_refitting_all(
         &search,
-        &find_schedule_with(&r, &m, &spec, &one, Screening::RefitAll, |_, _, _| {}).unwrap(),
+        &find_schedule_with(
+            &r,
+            &m,
+            &uh1h_fit::tm73254::Tm73254::for_record(&r),
+            &spec,
+            &one,
+            Screening::RefitAll,
+            |_, _, _| {},
+        )
+        .unwrap(),
     );
     assert!(search.required().is_none());
     for c in &search.candidates {
@@ -200,7 +218,16 @@ fn one_truth_for_both_conditions_needs_no_schedule() {
 #[test]
 fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model() {
     let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
-    let front = uh1h_fit::study::pareto::front(&r, &m, &start(&r), &spec(), 5, |_| {}).unwrap();
+    let front = uh1h_fit::study::pareto::front(
+        &r,
+        &m,
+        &uh1h_fit::tm73254::Tm73254::for_record(&r),
+        &start(&r),
+        &spec(),
+        5,
+        |_| {},
+    )
+    .unwrap();
     assert!(front.points.len() >= 5);
     for p in &front.points {
         assert!(p.converged, "w = {}: {}", p.weight_hover, p.termination);
@@ -236,7 +263,7 @@ fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model(
 fn a_schedule_point_no_maneuver_flies_keeps_its_starting_value() {
     let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
     let spec = spec().with_schedule("tail_rotor.T4", &[0.0, 60.0, 100.0]).unwrap();
-    let res = fit::run(&r, &m, &start(&r), &spec, Vec::new()).unwrap();
+    let res = fit::run(&r, &m, &uh1h_fit::tm73254::Tm73254::for_record(&r), &start(&r), &spec, Vec::new()).unwrap();
     let labels: Vec<&str> = res.coefficients().map(|p| p.label.as_str()).collect();
     assert!(labels.contains(&"tail_rotor.T4@0kt") && labels.contains(&"tail_rotor.T4@60kt"), "{labels:?}");
     assert!(!labels.iter().any(|l| l.contains("@100kt")), "{labels:?}");
@@ -297,7 +324,7 @@ fn a_filter_error_search_refits_every_candidate_and_finds_the_schedule() {
     spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
     let one = joint(&r, &m, &spec);
     assert!(one.converged(), "{}", one.termination());
-    let search = find_schedule(&r, &m, &spec, &one, |_, _, _| {}).unwrap();
+    let search = find_schedule(&r, &m, &uh1h_fit::tm73254::Tm73254::for_record(&r), &spec, &one, |_, _, _| {}).unwrap();
     assert!(search.score_error.as_deref().is_some_and(|e| e.contains("filter-error")), "{:?}", search.score_error);
     for c in &search.candidates {
         assert!(c.refitted && c.test.is_some(), "{}: {:?}", c.name, c.error);

@@ -9,11 +9,13 @@ use uh1h_fit::coeffs::{Coefficients, Structure};
 use uh1h_fit::dynamics::sim::{SampledInputs, SimOptions, simulate_outputs};
 use uh1h_fit::model::Uh1h;
 use uh1h_fit::state::Controls;
+use uh1h_fit::system::Rows;
+use uh1h_fit::tm73254::Uh1hSystem;
 
 use super::common::{SIXTY_KT_FT_S, baseline, flightdata, num, run_cli, trimmed};
 
 /// The outputs of a lateral doublet and a pedal step flown from trim by `set`.
-fn flown(set: &Coefficients, airspeed_ft_s: f64) -> Vec<[f64; uh1h_fit::record::channels::N_OUTPUTS]> {
+fn flown(set: &Coefficients, airspeed_ft_s: f64) -> Rows {
     let model = Uh1h::from_coeffs(set).unwrap();
     let t = trimmed(&model, airspeed_ft_s);
     let samples: Vec<Controls> = (0..=600)
@@ -32,19 +34,18 @@ fn flown(set: &Coefficients, airspeed_ft_s: f64) -> Vec<[f64; uh1h_fit::record::
             c
         })
         .collect();
-    let inputs = SampledInputs::new(0.0, 0.01, samples);
-    let opts = SimOptions { dt_s: 0.01, env: t.environment, ..SimOptions::default() };
-    let mut out = Vec::new();
-    simulate_outputs(&model, &t.state, t.evaluation.main_rotor.lambda, &inputs, 0.0, 600, &opts, &mut out).unwrap();
+    let inputs = SampledInputs::of_controls(0.0, 0.01, &samples);
+    let opts = SimOptions { dt_s: 0.01, ..SimOptions::default() };
+    let mut out = Rows::default();
+    let sys = Uh1hSystem::new(model, t.environment);
+    simulate_outputs(&sys, &t.state.to_array(), t.evaluation.main_rotor.lambda, &inputs, 0.0, 600, &opts, &mut out)
+        .unwrap();
     out
 }
 
 /// The largest difference of the rates and attitudes (rad/s, rad) between two flights.
-fn largest_difference(
-    a: &[[f64; uh1h_fit::record::channels::N_OUTPUTS]],
-    b: &[[f64; uh1h_fit::record::channels::N_OUTPUTS]],
-) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (0..6).map(|o| (x[o] - y[o]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max)
+fn largest_difference(a: &Rows, b: &Rows) -> f64 {
+    a.iter().zip(b.iter()).map(|(x, y)| (0..6).map(|o| (x[o] - y[o]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max)
 }
 
 /// TM-73254 with each extension's time constant going to zero: exactly the

@@ -96,15 +96,17 @@ pub fn model_figures(c: &Coefficients, quick: bool) -> Result<Vec<Figure>, Bench
             black_box(e.ok());
         }));
         let inputs = StepInputs::hold(t.controls).with_step(Step { axis: Axis::Lateral, amount_in: 1.0, t_s: 1.0 });
-        let opts = SimOptions { env, ..SimOptions::default() };
-        let mut out = Vec::new();
+        let opts = SimOptions::default();
+        let sys = uh1h_fit::tm73254::Uh1hSystem::new(model.clone(), env);
+        let x0 = t.state.to_array();
+        let mut out = uh1h_fit::system::Rows::default();
         figures.push(measure(
             &format!("12 s maneuver, dt 0.01 s, outputs only ({label})"),
             9,
             200 / scale,
             Some(1e-3),
             || {
-                let r = simulate_outputs(&model, black_box(&t.state), lambda, &inputs, 0.0, 1200, &opts, &mut out);
+                let r = simulate_outputs(&sys, black_box(&x0), lambda, &inputs, 0.0, 1200, &opts, &mut out);
                 black_box(r.ok());
             },
         ));
@@ -114,7 +116,7 @@ pub fn model_figures(c: &Coefficients, quick: bool) -> Result<Vec<Figure>, Bench
             100 / scale,
             None,
             || {
-                let r = simulate(&model, black_box(&t.state), lambda, &inputs, 0.0, 1200, &opts);
+                let r = simulate(&sys, black_box(&x0), lambda, &inputs, 0.0, 1200, &opts);
                 black_box(r.ok());
             },
         ));
@@ -342,7 +344,8 @@ pub fn fit_figures(
         return Err(BenchError::Setup(format!("no maneuvers of the spec in {}", record.source)));
     }
     let threads = rayon::current_num_threads();
-    let problem = OutputErrorProblem::new(record, &selected, base.clone(), spec)?;
+    let tm = uh1h_fit::tm73254::Tm73254::for_record(record);
+    let problem = OutputErrorProblem::new(record, &selected, tm, base.clone(), spec)?;
     let theta = problem.initial();
     let longest = (0..problem.maneuvers.len()).max_by_key(|&m| problem.maneuvers[m].n).unwrap_or(0);
     let n_samples = problem.maneuvers[longest].n;
@@ -404,7 +407,8 @@ pub fn fit_figures(
             compat.check.segments, compat.check.iterations
         );
         let record = &checked;
-        let mut res = uh1h_fit::fit::run(record, &maneuvers, base, spec, Vec::new())?;
+        let tm = uh1h_fit::tm73254::Tm73254::for_record(record);
+        let mut res = uh1h_fit::fit::run(record, &maneuvers, &tm, base, spec, Vec::new())?;
         res.profile.phases.insert(0, uh1h_fit::lsq::profile::Phase::of("data compatibility", check_span));
         // The review as `uh1h-fit FILE` writes it: the report and the recording.
         let watch = uh1h_fit::lsq::profile::Stopwatch::start(0);
@@ -499,7 +503,13 @@ pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(
     spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
     let setup = uh1h_fit::fit::setup(&record, None, None, None, None)?;
     let selected: Vec<_> = uh1h_fit::fit::select(&setup.detection.maneuvers, &spec).into_iter().cloned().collect();
-    let problem = FilterErrorProblem::new(OutputErrorProblem::new(&record, &selected, setup.base.clone(), &spec)?)?;
+    let problem = FilterErrorProblem::new(OutputErrorProblem::new(
+        &record,
+        &selected,
+        uh1h_fit::tm73254::Tm73254::for_record(&record),
+        setup.base.clone(),
+        &spec,
+    )?)?;
     let oe = &problem.oe;
     let theta = oe.initial();
     let longest = (0..oe.maneuvers.len()).max_by_key(|&m| oe.maneuvers[m].n).unwrap_or(0);
@@ -542,7 +552,14 @@ pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(
         target_s: Some(2.0 * out[0].median_s),
     });
     let start = Instant::now();
-    let res = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &spec, Vec::new())?;
+    let res = uh1h_fit::fit::run(
+        &record,
+        &setup.detection.maneuvers,
+        &uh1h_fit::tm73254::Tm73254::for_record(&record),
+        &setup.base,
+        &spec,
+        Vec::new(),
+    )?;
     let s = start.elapsed().as_secs_f64();
     out.push(Figure::once(
         format!(
@@ -559,7 +576,14 @@ pub fn filter_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<(
     let mut oe_spec = spec.clone();
     oe_spec.options.method = uh1h_fit::fit::spec::Method::OutputError;
     let start = Instant::now();
-    let oe_res = uh1h_fit::fit::run(&record, &setup.detection.maneuvers, &setup.base, &oe_spec, Vec::new())?;
+    let oe_res = uh1h_fit::fit::run(
+        &record,
+        &setup.detection.maneuvers,
+        &uh1h_fit::tm73254::Tm73254::for_record(&record),
+        &setup.base,
+        &oe_spec,
+        Vec::new(),
+    )?;
     let oe_s = start.elapsed().as_secs_f64();
     out.push(Figure::once(
         format!(
@@ -613,7 +637,14 @@ pub fn freq_fit(record: &std::path::Path) -> anyhow::Result<(f64, u64, f64)> {
     let start = Instant::now();
     let base = setup.spec.structured_start(&setup.base)?;
     let analysis = uh1h_fit::freq::analysis::analyse_record(&r, &setup.detection.maneuvers, &base)?;
-    let fit = uh1h_fit::fit::frequency::fit_frequency(&analysis, &r, &setup.detection.maneuvers, &base, &setup.spec)?;
+    let fit = uh1h_fit::fit::frequency::fit_frequency(
+        &analysis,
+        &r,
+        &setup.detection.maneuvers,
+        &uh1h_fit::tm73254::Tm73254::default(),
+        &base,
+        &setup.spec,
+    )?;
     Ok((start.elapsed().as_secs_f64(), fit.iterations, r.duration_s()))
 }
 
@@ -647,10 +678,9 @@ pub fn freq_figures(record: &std::path::Path, quick: bool) -> anyhow::Result<Vec
     let model = uh1h_fit::model::Uh1h::at_condition(&setup.base, m.condition.nominal_kt().unwrap_or(0.0), 0.0)?;
     let t = uh1h_fit::dynamics::trim::trim(&model, &data.request)?;
     let ls = uh1h_fit::dynamics::linearize::linear_system(
-        &model,
-        &t.state,
-        &t.controls,
-        &t.environment,
+        &uh1h_fit::tm73254::Uh1hSystem::new(model.clone(), t.environment),
+        &t.state.to_array(),
+        &t.controls.to_array(),
         t.evaluation.main_rotor.lambda,
     )?;
     let f100 = uh1h_fit::freq::log_grid(0.05, 5.0, 100);

@@ -173,6 +173,7 @@ impl BenchCommand {
             let front = uh1h_fit::study::pareto::front(
                 &record,
                 &setup.detection.maneuvers,
+                &uh1h_fit::tm73254::Tm73254::for_record(&record),
                 &setup.base,
                 &setup.spec,
                 9,
@@ -205,6 +206,7 @@ impl BenchCommand {
             let search = uh1h_fit::study::structure_search::find_structure(
                 &record,
                 maneuvers,
+                &uh1h_fit::tm73254::Tm73254::for_record(&record),
                 &setup.spec,
                 &fit,
                 &[],
@@ -225,8 +227,14 @@ impl BenchCommand {
             let (record, setup, fit, plain_s) = plain_fit(&self.schedule_record)?;
             let maneuvers = &setup.detection.maneuvers;
             let start = Instant::now();
-            let search =
-                uh1h_fit::study::schedule_search::find_schedule(&record, maneuvers, &setup.spec, &fit, |_, _, _| {})?;
+            let search = uh1h_fit::study::schedule_search::find_schedule(
+                &record,
+                maneuvers,
+                &uh1h_fit::tm73254::Tm73254::for_record(&record),
+                &setup.spec,
+                &fit,
+                |_, _, _| {},
+            )?;
             let search_s = start.elapsed().as_secs_f64();
             let required = search.required().map_or("none".to_string(), |c| c.name.clone());
             let refitted = search.candidates.iter().filter(|c| c.refitted).count();
@@ -236,6 +244,7 @@ impl BenchCommand {
             let all = uh1h_fit::study::schedule_search::find_schedule_with(
                 &record,
                 maneuvers,
+                &uh1h_fit::tm73254::Tm73254::for_record(&record),
                 &setup.spec,
                 &fit,
                 uh1h_fit::study::schedule_search::Screening::RefitAll,
@@ -412,7 +421,14 @@ fn plain_fit_of(
 ) -> anyhow::Result<((uh1h_fit::fit::Setup, uh1h_fit::fit::FitResult), f64)> {
     let setup = uh1h_fit::fit::setup(record, None, None, None, None)?;
     let start = Instant::now();
-    let fit = uh1h_fit::fit::run(record, &setup.detection.maneuvers, &setup.base, &setup.spec, Vec::new())?;
+    let fit = uh1h_fit::fit::run(
+        record,
+        &setup.detection.maneuvers,
+        &uh1h_fit::tm73254::Tm73254::for_record(record),
+        &setup.base,
+        &setup.spec,
+        Vec::new(),
+    )?;
     Ok(((setup, fit), start.elapsed().as_secs_f64()))
 }
 

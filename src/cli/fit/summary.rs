@@ -252,13 +252,13 @@ fn print_method(r: &FitResult) {
 /// Output error with the inputs' noise: what it flew.
 fn print_input_noise(r: &FitResult) {
     let Some(i) = &r.input_noise else { return };
-    let controls: Vec<String> = i
-        .sensors
+    let controls: Vec<String> =
+        i.sensors.iter().map(|c| format!("{}={} in", c.channel.name(), sig(c.sigma_in))).collect();
+    let rates: Vec<String> = i
+        .history
         .iter()
-        .map(|c| format!("{}={} in", uh1h_fit::record::channels::Channel::of_axis(c.axis).name(), sig(c.sigma_in)))
+        .filter_map(|(c, s)| s.map(|s| format!("{}={} rad/s", c.name().split('_').next().unwrap_or(""), sig(s))))
         .collect();
-    let rates: Vec<String> =
-        ["p", "q"].iter().zip(i.rates_rad_s).filter_map(|(n, s)| s.map(|s| format!("{n}={} rad/s", sig(s)))).collect();
     println!(
         "  input noise in the bounds ({} draws through the model): controls {}; gyros of the bar's history {}",
         i.draws,

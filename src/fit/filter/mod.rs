@@ -74,7 +74,6 @@ use nalgebra::DVector;
 pub use problem::{FilterErrorProblem, Relaxation};
 pub use relax::{INNER_ITERATIONS, ITERATION_FACTOR, Relaxed, TOL_DET_R, relax};
 
-use crate::dynamics::sim::Trajectory;
 use crate::fit::error::FitError;
 use crate::fit::estimator::{Estimator, Iterated};
 use crate::fit::params::ParamKind;
@@ -85,13 +84,16 @@ use crate::lsq::jacobian::{BlockJacobian, Difference};
 use crate::lsq::noise::NoiseModel;
 use crate::lsq::observe::FitObserver;
 use crate::lsq::solver::LeastSquaresProblem;
+use crate::system::{Disturbance, Dynamics, Model};
 
-impl Estimator for FilterErrorProblem {
-    fn output_error(&self) -> &OutputErrorProblem {
+impl<M: Model> Estimator for FilterErrorProblem<M> {
+    type Model = M;
+
+    fn output_error(&self) -> &OutputErrorProblem<M> {
         &self.oe
     }
 
-    fn output_error_mut(&mut self) -> &mut OutputErrorProblem {
+    fn output_error_mut(&mut self) -> &mut OutputErrorProblem<M> {
         &mut self.oe
     }
 
@@ -138,11 +140,11 @@ impl Estimator for FilterErrorProblem {
         self.sensitivities(theta, Difference::Central)
     }
 
-    /// The open-loop flight; a filter-error fit's model is corrected by its
+    /// The open-loop flight's; a filter-error fit's model is corrected by its
     /// filter, and flown open loop through turbulence it may leave: then it has
     /// no path to draw.
-    fn trajectory(&self, theta: &DVector<f64>, mi: usize) -> Result<Trajectory, FitError> {
-        Ok(self.oe.trajectory(theta, mi).unwrap_or_default())
+    fn poses(&self, theta: &DVector<f64>, mi: usize) -> Result<Vec<[f64; 6]>, FitError> {
+        Ok(self.oe.poses(theta, mi).unwrap_or_default())
     }
 
     /// The relaxation of R and the Gauss-Newton iterations, at most
@@ -185,11 +187,14 @@ impl Estimator for FilterErrorProblem {
 
 /// The summary of a filter-error fit of `problem` at `theta`, whose
 /// parameters' standard errors are `std_errors`.
-pub fn summary(problem: &FilterErrorProblem, theta: &DVector<f64>, std_errors: &[f64]) -> FilterSummary {
+pub fn summary<M: Model>(problem: &FilterErrorProblem<M>, theta: &DVector<f64>, std_errors: &[f64]) -> FilterSummary {
     let oe = &problem.oe;
+    let disturbances = oe.models_at(theta).ok().map(|m| m.of(0).signals().disturbances.clone()).unwrap_or_default();
     let mut intensities = Vec::new();
     for (j, p) in oe.params.iter().enumerate() {
-        let ParamKind::Turbulence { condition, maneuvers, axis } = &p.kind else { continue };
+        let ParamKind::Turbulence { condition, maneuvers, disturbance } = &p.kind else { continue };
+        let Some(Disturbance::Gust { axis }) = disturbances.get(*disturbance).copied() else { continue };
+        let axis = crate::turbulence::GustAxis::ALL[axis.min(2)];
         let se = std_errors.get(j).copied().unwrap_or(f64::NAN);
         let (h, v) = maneuvers
             .first()
@@ -201,7 +206,7 @@ pub fn summary(problem: &FilterErrorProblem, theta: &DVector<f64>, std_errors: &
             axis: axis.name(),
             sigma_ft_s: sigma,
             std_error_ft_s: se,
-            category: crate::turbulence::category(sigma, *axis, h, v),
+            category: crate::turbulence::category(sigma, axis, h, v),
         });
     }
     let (mut max_kc, mut bound_states) = (0.0f64, 0);

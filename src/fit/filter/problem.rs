@@ -8,15 +8,14 @@ use std::sync::{Arc, Mutex, RwLock};
 use nalgebra::DVector;
 
 use crate::dynamics::filter_variational::{FilteredFlight, fly_filtered};
-use crate::dynamics::gust_filter::{Gain, steady_gain};
-use crate::dynamics::trim::TrimResult;
+use crate::dynamics::gust_filter::{FilterDesign, Gain, steady_gain};
 use crate::fit::error::FitError;
 use crate::fit::params::ParamKind;
-use crate::fit::problem::{OutputErrorProblem, PredictionCache, Predictions};
+use crate::fit::problem::{DynamicsOf, OutputErrorProblem, PredictionCache, Predictions};
 use crate::fit::spec::{SensitivityMethod, Weights};
 use crate::lsq::jacobian::{BlockJacobian, Difference};
 use crate::lsq::solver::LeastSquaresProblem;
-use crate::model::Uh1h;
+use crate::system::{Model, TrimPoint};
 use crate::turbulence::{Dryden, Level};
 
 /// The filter's part of a fit: the innovations' covariance the gains take.
@@ -84,9 +83,9 @@ pub struct Relaxation {
 }
 
 /// The filter-error method's problem.
-pub struct FilterErrorProblem {
+pub struct FilterErrorProblem<M: Model> {
     /// What it shares with output error: the maneuvers, parameters and rows.
-    pub oe: OutputErrorProblem,
+    pub oe: OutputErrorProblem<M>,
     /// The innovations' covariance the gains take, whether the filter is on,
     /// and the kept gains.
     setup: FilterSetup,
@@ -96,12 +95,12 @@ pub struct FilterErrorProblem {
     pub relaxation: Relaxation,
 }
 
-impl FilterErrorProblem {
+impl<M: Model> FilterErrorProblem<M> {
     /// The filter-error problem on `oe`'s maneuvers, parameters and rows (its
     /// spec's turbulence intensities among them); the filter off until the
     /// relaxation turns it on.  The method estimates the innovations'
     /// covariance, which is its weights: a spec that fixes them is refused.
-    pub fn new(oe: OutputErrorProblem) -> Result<Self, FitError> {
+    pub fn new(oe: OutputErrorProblem<M>) -> Result<Self, FitError> {
         if oe.spec.options.weights != Weights::Ml {
             return Err(FitError::Refused {
                 what: "the filter-error method".into(),
@@ -121,14 +120,16 @@ impl FilterErrorProblem {
         })
     }
 
-    /// The turbulence intensities (u, v, w; ft/s) of maneuver `mi` at `theta`.
-    pub fn turbulence_sigma(&self, theta: &DVector<f64>, mi: usize) -> [f64; 3] {
-        let mut s = [0.0; 3];
+    /// The disturbances' intensities (the gusts', ft/s) of maneuver `mi` at
+    /// `theta`, one per disturbance of the model (`n`).
+    pub fn turbulence_sigma(&self, theta: &DVector<f64>, mi: usize, n: usize) -> Vec<f64> {
+        let mut s = vec![0.0; n];
         for (p, v) in self.oe.params.iter().zip(theta.iter()) {
-            if let ParamKind::Turbulence { maneuvers, axis, .. } = &p.kind
+            if let ParamKind::Turbulence { maneuvers, disturbance, .. } = &p.kind
                 && maneuvers.contains(&mi)
+                && let Some(x) = s.get_mut(*disturbance)
             {
-                s[axis.index()] = *v;
+                *x = *v;
             }
         }
         s
@@ -158,7 +159,13 @@ impl FilterErrorProblem {
     /// The steady-state filter of maneuver `mi` with `model` at its trim `t`
     /// (kept, and taken again while the coefficients, the maneuver's intensities
     /// and R are the same).
-    pub fn filter_gain(&self, model: &Uh1h, t: &TrimResult, theta: &DVector<f64>, mi: usize) -> Result<Gain, FitError> {
+    pub fn filter_gain(
+        &self,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
+        theta: &DVector<f64>,
+        mi: usize,
+    ) -> Result<Gain, FitError> {
         let mut key: Vec<f64> = self
             .oe
             .params
@@ -183,10 +190,20 @@ impl FilterErrorProblem {
     /// maneuver's altitude and airspeed, its intensities at `theta`, and the
     /// measurement noise R_m (see `relax`: the innovations' covariance less the
     /// predicted state's share).
-    pub fn solve_gain(&self, model: &Uh1h, t: &TrimResult, theta: &DVector<f64>, mi: usize) -> Result<Gain, FitError> {
+    pub fn solve_gain(
+        &self,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
+        theta: &DVector<f64>,
+        mi: usize,
+    ) -> Result<Gain, FitError> {
+        use crate::system::Dynamics;
         let md = &self.oe.maneuvers[mi];
         let tc = Dryden::at(Level::Light, md.request.altitude_ft, md.request.airspeed_ft_s).time_constants_s();
-        steady_gain(model, t, &self.oe.outputs, tc, self.turbulence_sigma(theta, mi), &self.setup.r(), md.dt_s)
+        let sigma = self.turbulence_sigma(theta, mi, model.signals().disturbances.len());
+        let r = self.setup.r();
+        let design = FilterDesign { chosen: &self.oe.output_index, tc, sigma: &sigma, r_m: &r, dt_s: md.dt_s };
+        steady_gain(model, t, &design)
             .map_err(|source| FitError::FilterGain { maneuver: md.maneuver.name.clone(), source })
     }
 
@@ -196,8 +213,8 @@ impl FilterErrorProblem {
     /// innovation, then flown to the next sample with the gusts held.
     pub fn predict_filtered(
         &self,
-        model: &Uh1h,
-        t: &TrimResult,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
         theta: &DVector<f64>,
         mi: usize,
     ) -> Result<Vec<Vec<f64>>, FitError> {
@@ -208,8 +225,8 @@ impl FilterErrorProblem {
     /// output, then sample) in place of the maneuver's own.
     pub fn predict_filtered_with(
         &self,
-        model: &Uh1h,
-        t: &TrimResult,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
         theta: &DVector<f64>,
         mi: usize,
         measured: &[Vec<f64>],
@@ -217,16 +234,15 @@ impl FilterErrorProblem {
         let oe = &self.oe;
         let md = &oe.maneuvers[mi];
         let gain = self.filter_gain(model, t, theta, mi)?;
-        let (x0, inputs, opts) = oe.flight(model, t, theta, mi);
+        let (x0, inputs) = oe.flight(model, t, theta, mi);
         let (chosen, is_measured) = self.fitted_samples(mi);
         let bias = oe.output_biases(theta, mi);
         let flight = FilteredFlight {
             model,
             gain: &gain,
             x0: &x0,
-            lambda0: t.evaluation.main_rotor.lambda,
+            hint0: t.hint,
             inputs: &inputs,
-            env: opts.env,
             t0_s: md.t0_s,
             dt_s: md.dt_s,
             n: md.n,
@@ -244,7 +260,7 @@ impl FilterErrorProblem {
         let oe = &self.oe;
         let md = &oe.maneuvers[mi];
         let n_out = oe.outputs.len();
-        let chosen = oe.outputs.iter().map(|c| c.output_index().unwrap_or(0)).collect();
+        let chosen = oe.output_index.clone();
         let mut measured = vec![vec![false; md.n]; n_out];
         for b in oe.blocks.iter().filter(|b| b.maneuver == mi) {
             for &k in &b.samples {
@@ -258,8 +274,8 @@ impl FilterErrorProblem {
     /// filtered, or output error's while the filter is off.
     pub fn predict_trimmed(
         &self,
-        model: &Uh1h,
-        t: &TrimResult,
+        model: &DynamicsOf<M>,
+        t: &TrimPoint,
         theta: &DVector<f64>,
         mi: usize,
     ) -> Result<Vec<Vec<f64>>, FitError> {
@@ -278,7 +294,7 @@ impl FilterErrorProblem {
     }
 }
 
-impl LeastSquaresProblem for FilterErrorProblem {
+impl<M: Model> LeastSquaresProblem for FilterErrorProblem<M> {
     type Error = FitError;
 
     fn bounds(&self) -> (DVector<f64>, DVector<f64>) {

@@ -13,6 +13,7 @@ use crate::lsq::noise::NoiseModel;
 use crate::lsq::profile::Profile;
 use crate::lsq::solve::solve_with_profile;
 use crate::lsq::solver::{BoundedLm, LeastSquaresProblem, Outcome};
+use crate::system::Model;
 
 /// Gauss-Newton iterations between two estimates of R (measured on the light
 /// turbulence record: 2 creep along the R-F valley for 60 iterations, 1 longer
@@ -45,7 +46,7 @@ pub struct Relaxed {
 }
 
 /// Each channel's mean square over the data rows of `r`.
-fn mean_squares(problem: &FilterErrorProblem, r: &DVector<f64>) -> Vec<f64> {
+fn mean_squares<M: Model>(problem: &FilterErrorProblem<M>, r: &DVector<f64>) -> Vec<f64> {
     let n = problem.oe.outputs.len();
     let (mut s, mut c) = (vec![0.0; n], vec![0usize; n]);
     for b in &problem.oe.blocks {
@@ -59,7 +60,11 @@ fn mean_squares(problem: &FilterErrorProblem, r: &DVector<f64>) -> Vec<f64> {
 
 /// The filter-error fit of `problem` from `theta0`: the relaxation of R and the
 /// Gauss-Newton iterations (see the module), at most `max_iterations` of them.
-pub fn relax(problem: &FilterErrorProblem, theta0: &DVector<f64>, max_iterations: u64) -> Result<Relaxed, FitError> {
+pub fn relax<M: Model>(
+    problem: &FilterErrorProblem<M>,
+    theta0: &DVector<f64>,
+    max_iterations: u64,
+) -> Result<Relaxed, FitError> {
     let n_out = problem.oe.outputs.len();
     // R (the innovations' covariance S, the weights) from the output-error
     // residuals at the start.
@@ -173,7 +178,7 @@ pub fn relax(problem: &FilterErrorProblem, theta0: &DVector<f64>, max_iterations
 }
 
 /// diag(C P Cᵀ) of the maneuvers' gains at `theta`, averaged by their rows.
-fn mean_cpc(problem: &FilterErrorProblem, theta: &DVector<f64>) -> Result<Vec<f64>, FitError> {
+fn mean_cpc<M: Model>(problem: &FilterErrorProblem<M>, theta: &DVector<f64>) -> Result<Vec<f64>, FitError> {
     let oe = &problem.oe;
     let n_out = oe.outputs.len();
     let models = oe.models_at(theta)?;
@@ -191,8 +196,8 @@ fn mean_cpc(problem: &FilterErrorProblem, theta: &DVector<f64>) -> Result<Vec<f6
 
 /// Jategaonkar's F-compensation (eq. 5.41) of the turbulence intensities in
 /// `theta` after R went from `r_old` to `r_new`; `None` if there are none.
-fn compensate(
-    problem: &FilterErrorProblem,
+fn compensate<M: Model>(
+    problem: &FilterErrorProblem<M>,
     theta: &DVector<f64>,
     r_old: &[f64],
     r_new: &[f64],
@@ -202,13 +207,14 @@ fn compensate(
     let mut any = false;
     let models = oe.models_at(theta)?;
     for (j, p) in oe.params.iter().enumerate() {
-        let ParamKind::Turbulence { maneuvers, axis, .. } = &p.kind else { continue };
+        let ParamKind::Turbulence { maneuvers, disturbance, .. } = &p.kind else { continue };
         let Some(&mi) = maneuvers.first() else { continue };
         let t = oe.trim_maneuver(models.of(mi), mi)?;
         let gain = problem.filter_gain(models.of(mi), &t, theta, mi)?;
-        // (the outputs' column of the axis' first shaping state: a multiple of
-        // the gust's own, which the ratio below does not see)
-        let col = gain.states.len() + [0, 1, 3][axis.index()];
+        // (the outputs' column of the disturbance's first shaping state: a
+        // multiple of the gust's own, which the ratio below does not see)
+        let Some(&(first, _)) = gain.shaping.states.get(*disturbance) else { continue };
+        let col = gain.states.len() + first;
         let (mut num, mut den) = (0.0, 0.0);
         for o in 0..oe.outputs.len() {
             let w = gain.c[(o, col)].powi(2) / r_old[o];

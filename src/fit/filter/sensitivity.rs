@@ -2,7 +2,7 @@
 //! its filter ([`crate::dynamics::filter_variational`]): one pass per maneuver
 //! flies its filtered prediction and, beside it, the sensitivities to every
 //! parameter that moves it, where differences fly one filtered prediction per
-//! parameter and maneuver.  Each column's setup (initial state, flown controls,
+//! parameter and maneuver.  Each column's setup (initial state, flown inputs,
 //! the coefficient's models) is output error's
 //! ([`OutputErrorProblem::column_setups`]); what the filter adds is a bias's
 //! entry into the innovations and the gain's change with a coefficient or a
@@ -18,11 +18,11 @@ use crate::dynamics::gust_filter::Gain;
 use crate::dynamics::variational::{Column, InputChange};
 use crate::fit::error::FitError;
 use crate::fit::params::ParamKind;
+use crate::fit::problem::DynamicsOf;
 use crate::lsq::jacobian::{BlockJacobian, Difference, JacBlock};
-use crate::model::Uh1h;
-use crate::state::N_STATES;
+use crate::system::{Dynamics, Model};
 
-impl FilterErrorProblem {
+impl<M: Model> FilterErrorProblem<M> {
     /// dy/dθ of the filtered predictions at `theta` by the filter's
     /// variational equations, forward or (the coefficients' forcing and gains
     /// from either side) central.
@@ -41,7 +41,7 @@ impl FilterErrorProblem {
                 let sim_err = |source| FitError::Simulation { maneuver: md.maneuver.name.clone(), source };
                 let nominal = nominal_models.of(m);
                 let trim = oe.trim_maneuver(nominal, m)?;
-                let (x0, inputs, opts) = oe.flight(nominal, &trim, theta, m);
+                let (x0, inputs) = oe.flight(nominal, &trim, theta, m);
                 let gain = self.filter_gain(nominal, &trim, theta, m)?;
                 let is_bias = |j: usize| matches!(oe.params[j].kind, ParamKind::Bias { .. });
                 let simulated: Vec<usize> = cols[m].iter().copied().filter(|&j| !is_bias(j)).collect();
@@ -56,7 +56,7 @@ impl FilterErrorProblem {
                     &simulated,
                 )?;
                 // The gain at other parameters, with their model.
-                let gain_at = |model: &Uh1h, x: &DVector<f64>| -> Result<Gain, FitError> {
+                let gain_at = |model: &DynamicsOf<M>, x: &DVector<f64>| -> Result<Gain, FitError> {
                     if std::ptr::eq(model, nominal) {
                         return self.filter_gain(nominal, &trim, x, m);
                     }
@@ -88,7 +88,7 @@ impl FilterErrorProblem {
                     params.push(j);
                     columns.push(FilteredColumn {
                         column: Column {
-                            dx0: [0.0; N_STATES],
+                            dx0: vec![0.0; nominal.signals().states.len()],
                             inputs: InputChange::None,
                             model: None,
                             lower: None,
@@ -104,9 +104,8 @@ impl FilterErrorProblem {
                     model: nominal,
                     gain: &gain,
                     x0: &x0,
-                    lambda0: trim.evaluation.main_rotor.lambda,
+                    hint0: trim.hint,
                     inputs: &inputs,
-                    env: opts.env,
                     t0_s: md.t0_s,
                     dt_s: md.dt_s,
                     n: md.n,

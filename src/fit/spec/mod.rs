@@ -88,9 +88,10 @@ use std::collections::BTreeMap;
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::coeffs::{CoeffError, Coefficients, Extension, Kind, entry};
+use crate::coeffs::{CoeffError, Extension, Kind, entry};
 use crate::record::channels::Channel;
 use crate::state::{Axis, StateId};
+use crate::system::ParameterSet;
 
 pub mod options;
 pub use options::{BiasMode, Domain, FitOptions, FrequencyModel, Inputs, Method, SensitivityMethod, Weights};
@@ -501,10 +502,9 @@ impl FitSpec {
     /// structure extensions switched on (at their starting values) where the
     /// set does not carry them.  A set carrying an extension that the spec's
     /// `[structure]` leaves out contradicts it: an error naming both.
-    pub fn structured_start(&self, base: &Coefficients) -> Result<Coefficients, SpecError> {
+    pub fn structured_start<S: ParameterSet>(&self, base: &S) -> Result<S, SpecError> {
         let Some(list) = &self.structure else { return Ok(base.clone()) };
-        let have = base.structure();
-        if let Some(e) = have.extensions().into_iter().find(|e| !list.contains(e)) {
+        if let Some(e) = base.extensions().into_iter().find(|e| !list.contains(e)) {
             return Err(SpecError::Invalid {
                 origin: self.origin.clone(),
                 message: format!(
@@ -519,19 +519,7 @@ impl FitSpec {
                 ),
             });
         }
-        let mut s = *have;
-        for e in list {
-            s = s.with(*e);
-        }
-        // (a time constant below what a fit can integrate starts at the extension's start)
-        for (tau, e) in [(&mut s.tau_flap_s, Extension::Flapping), (&mut s.tau_inflow_s, Extension::Inflow)] {
-            if let Some(t) = tau.as_mut()
-                && *t < e.fit_bounds_s().0
-            {
-                *t = e.start_s();
-            }
-        }
-        base.clone().with_structure(s).map_err(|source| SpecError::Coefficient { origin: self.origin.clone(), source })
+        base.with_extensions(list).map_err(|source| SpecError::Coefficient { origin: self.origin.clone(), source })
     }
 
     /// The spec with free coefficient `name` scheduled on airspeed at `points_kt`
@@ -553,7 +541,7 @@ impl FitSpec {
 
     /// The schedule points of free coefficient `name`: the spec's, else those of
     /// the starting set's own schedule (a scheduled set stays scheduled).
-    pub fn schedule_points(&self, name: &str, start: &Coefficients) -> Option<Vec<f64>> {
+    pub fn schedule_points<S: ParameterSet>(&self, name: &str, start: &S) -> Option<Vec<f64>> {
         self.schedules
             .iter()
             .find(|s| s.name == name)
@@ -562,10 +550,10 @@ impl FitSpec {
     }
 
     /// Check the free coefficients' starting values lie within their bounds.
-    pub fn check_start(&self, c: &Coefficients) -> Result<(), SpecError> {
+    pub fn check_start<S: ParameterSet>(&self, c: &S) -> Result<(), SpecError> {
         for f in &self.free {
             let v =
-                c.scalar(&f.name).map_err(|source| SpecError::Coefficient { origin: self.origin.clone(), source })?;
+                c.value(&f.name).map_err(|source| SpecError::Coefficient { origin: self.origin.clone(), source })?;
             let scheduled = c.schedule(&f.name).map(|s| s.values.clone()).unwrap_or_default();
             if let Some(&v) = scheduled.iter().find(|v| **v < f.min || **v > f.max) {
                 return Err(SpecError::StartOutOfBounds {
@@ -646,6 +634,7 @@ pub fn glob(pattern: &str, name: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::coeffs::Coefficients;
 
     #[test]
     fn default_spec_frees_the_thirteen_coefficients() {

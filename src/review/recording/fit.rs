@@ -239,8 +239,8 @@ pub fn log_fit_as(
             let res: Vec<f64> = z.iter().zip(&yf).map(|(a, b)| a - b).collect();
             send_series(rec, &format!("/residuals/{}/{name}", c.name()), &tr.t_s, &res)?;
         }
-        for (k, c) in Channel::CONTROLS.iter().enumerate() {
-            let v: Vec<f64> = tr.inputs.iter().map(|u| u.to_array()[k]).collect();
+        for (k, c) in tr.input_channels.iter().enumerate() {
+            let v: Vec<f64> = tr.inputs.column(k);
             send_series(rec, &format!("/inputs/{}/{name}", c.name()), &tr.t_s, &v)?;
         }
         // 3-D at 10 Hz: the fitted model on its path, and the recorded attitude on it.

@@ -102,9 +102,11 @@ pub fn log_record(
     Ok(())
 }
 
-/// A simulated trajectory in 3-D: the model's path and attitude, 10 Hz.
+/// A simulated trajectory of the UH-1H in 3-D: the model's path and
+/// attitude, 10 Hz.
 pub fn log_trajectory(rec: &RecordingStream, traj: &crate::dynamics::sim::Trajectory) -> Result<(), ReviewError> {
-    let Some(first) = traj.states.first() else { return Ok(()) };
+    let states: Vec<crate::state::State> = traj.states.iter().map(crate::tm73254::state_from).collect();
+    let Some(first) = states.first().copied() else { return Ok(()) };
     rec.log_static("/world", &rerun::ViewCoordinates::FRD()).map_err(log_err)?;
     log_body(rec, "/world/model", FITTED_RGB)?;
     let at = |x: &crate::state::State| {
@@ -114,7 +116,7 @@ pub fn log_trajectory(rec: &RecordingStream, traj: &crate::dynamics::sim::Trajec
             -(x.h_ft - first.h_ft) as f32,
         ]
     };
-    let path: Vec<[f32; 3]> = traj.states.iter().map(at).collect();
+    let path: Vec<[f32; 3]> = states.iter().map(at).collect();
     rec.log_static(
         "/world/path",
         &rerun::LineStrips3D::new([path]).with_colors([rerun::Color::from_rgb(70, 150, 255)]),
@@ -122,7 +124,7 @@ pub fn log_trajectory(rec: &RecordingStream, traj: &crate::dynamics::sim::Trajec
     .map_err(log_err)?;
     let dt = traj.t_s.get(1).map(|t| t - traj.t_s[0]).unwrap_or(0.1);
     let stride = ((0.1 / dt).round() as usize).max(1);
-    for (t, x) in traj.t_s.iter().zip(&traj.states).step_by(stride) {
+    for (t, x) in traj.t_s.iter().zip(&states).step_by(stride) {
         rec.set_duration_secs(FLIGHT_TIME, *t);
         rec.log(
             "/world/model",
