@@ -679,7 +679,7 @@ pub fn structure_markdown(search: &crate::study::structure_search::StructureSear
             let _ = writeln!(
                 s,
                 "| `{}` | failed: {} | | | |{} |",
-                c.extension.name(),
+                c.name,
                 c.error.as_deref().unwrap_or(&c.termination),
                 if held { " |" } else { "" }
             );
@@ -693,11 +693,11 @@ pub fn structure_markdown(search: &crate::study::structure_search::StructureSear
         let _ = writeln!(
             s,
             "| `{}` | {:.2e} | {:.1} | {:.1} | {} |{holdout} {}{} |",
-            c.extension.name(),
+            c.name,
             c.p_adjusted,
             t.delta_bic,
             t.correction,
-            c.parameters_text(),
+            c.values_text(true),
             c.fall_text(),
             if c.converged { "" } else { " (not converged)" }
         );
@@ -705,7 +705,7 @@ pub fn structure_markdown(search: &crate::study::structure_search::StructureSear
     let _ = writeln!(s);
     match search.required() {
         Some(c) => {
-            let _ = writeln!(s, "The data require the `{}` extension: {}.", c.extension.name(), c.parameters_text());
+            let _ = writeln!(s, "The data require the `{}` extension: {}.", c.name, c.values_text(true));
             if !c.converged {
                 let _ = writeln!(
                     s,

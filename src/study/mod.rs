@@ -4,6 +4,7 @@
 //! front between hover and forward flight, and the proof of match of a set
 //! against a record it was not fitted to.
 
+pub mod candidates;
 pub mod pareto;
 pub mod schedule_search;
 pub mod score;

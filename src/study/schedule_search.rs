@@ -27,18 +27,17 @@
 //! [`REQUIRED_P`], its BIC falls, and it lowers some condition's residual
 //! variance by more than [`crate::fit::conditions::MATERIAL_SAVING`].
 
+pub use super::candidates::REQUIRED_P;
+use super::candidates::{Candidate, CandidateKind, rank, ranks_before, test_of};
 use super::score::{Column, ScoreBase, ScoreTest};
 use crate::coeffs::schedule::fmt_kt;
 use crate::fit::error::FitError;
 use crate::fit::result::{FitResult, ParamStatus};
 use crate::fit::spec::FitSpec;
-use crate::lsq::significance::{LikelihoodRatio, holm_adjusted, quad_form};
+use crate::lsq::significance::LikelihoodRatio;
 use crate::record::FlightRecord;
-use crate::record::maneuver::{Condition, Maneuver};
+use crate::record::maneuver::Maneuver;
 use crate::system::{Model, ParameterSet};
-
-/// The p-value a candidate must beat to be required.
-pub const REQUIRED_P: f64 = 1e-3;
 
 /// The score test's p-value (one test alone) below which a candidate is
 /// refitted.  Far above what a requirement takes ([`REQUIRED_P`] over the number
@@ -55,96 +54,6 @@ pub enum Screening {
     Score,
     /// Refit every candidate (the score test still reported beside).
     RefitAll,
-}
-
-/// What a candidate adds to the model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CandidateKind {
-    /// A free coefficient scheduled on airspeed.
-    Schedule,
-    /// A structure switch freed.
-    Switch,
-}
-
-/// One candidate's fit and its test against the one-set fit; its fit's sets
-/// are `S`s.
-#[derive(Debug, Clone)]
-pub struct Candidate<S = crate::coeffs::Coefficients> {
-    pub name: String,
-    pub kind: CandidateKind,
-    /// The test: the likelihood ratio of its refit, or its score test where it
-    /// was not refitted; `None` when the candidate's fit failed.
-    pub test: Option<LikelihoodRatio>,
-    /// The score test at the one-set optimum (`None` where it could not be
-    /// taken).
-    pub score: Option<LikelihoodRatio>,
-    /// Whether the candidate was refitted (else its test, values and variance
-    /// fall are the score test's: one Gauss-Newton step from the one-set fit).
-    pub refitted: bool,
-    /// The test's p-value adjusted for the number of candidates the search tried
-    /// (Holm-Bonferroni): with a dozen candidates, one would reach p < 0.01 by
-    /// chance in about one search in eight.
-    pub p_adjusted: f64,
-    /// The candidate's values: per schedule point (its condition's name, value,
-    /// standard error), or the switch's one value.
-    pub values: Vec<(String, f64, f64)>,
-    /// Per condition: the fall of its residual variance (geometric mean over
-    /// channels) from the one-set fit, fraction.
-    pub variance_fall: Vec<(Condition, f64)>,
-    /// Whether the candidate's fit converged, and why not.
-    pub termination: String,
-    pub converged: bool,
-    /// The candidate's whole fit (kept for the best one).
-    pub fit: Option<Box<FitResult<S>>>,
-    /// Why the candidate could not be fitted.
-    pub error: Option<String>,
-}
-
-impl<S> Candidate<S> {
-    /// The p-value of one test alone (1 for a failed candidate).
-    pub fn p_single(&self) -> f64 {
-        self.test.map_or(1.0, |t| t.p_value)
-    }
-
-    /// The p-value adjusted for the search ([`Candidate::p_adjusted`]).
-    pub fn p_value(&self) -> f64 {
-        self.p_adjusted
-    }
-
-    /// The values as a line says them: `hover 15.807, 60kt 17.494` (with their
-    /// standard errors, `± 0.031`, if `with_se`).
-    pub fn values_text(&self, with_se: bool) -> String {
-        let sig = crate::text::sig;
-        let v: Vec<String> = self
-            .values
-            .iter()
-            .map(
-                |(k, v, se)| {
-                    if with_se { format!("{k} {} ± {}", sig(*v), sig(*se)) } else { format!("{k} {}", sig(*v)) }
-                },
-            )
-            .collect();
-        v.join(", ")
-    }
-
-    /// The fall of each condition's residual variance: `hover 3.0 %, 60kt 9.8 %`.
-    pub fn fall_text(&self) -> String {
-        let v: Vec<String> = self.variance_fall.iter().map(|(k, f)| format!("{k} {:.1} %", 100.0 * f)).collect();
-        v.join(", ")
-    }
-
-    /// The largest fall of a condition's residual variance.
-    pub fn largest_fall(&self) -> f64 {
-        self.variance_fall.iter().map(|x| x.1).fold(0.0, f64::max)
-    }
-
-    /// Whether the data require this candidate.
-    pub fn required(&self) -> bool {
-        self.converged
-            && self.p_adjusted < REQUIRED_P
-            && self.test.is_some_and(|t| t.delta_bic < 0.0)
-            && self.largest_fall() > crate::fit::conditions::MATERIAL_SAVING
-    }
 }
 
 /// The search's outcome: every candidate, best first.
@@ -185,7 +94,7 @@ impl<S> ScheduleSearch<S> {
                         c.variance_fall.iter().map(|(k, v)| (k.to_string(), num(*v))).collect();
                     serde_json::json!({
                         "name": c.name,
-                        "kind": match c.kind { CandidateKind::Schedule => "schedule", CandidateKind::Switch => "switch" },
+                        "kind": c.kind.name(),
                         "p_value": c.test.map(|_| num(c.p_adjusted)),
                         "p_value_single": c.test.map(|t| num(t.p_value)),
                         "delta_bic": c.test.map(|t| num(t.delta_bic)),
@@ -356,127 +265,56 @@ pub fn find_schedule_with<M: Model>(
             _ => None,
         };
         if let (Some(why), Some(s)) = (skip, score) {
-            candidates.push(Candidate {
-                name: name.clone(),
-                kind,
-                test: score_test,
-                score: score_test,
-                refitted: false,
-                p_adjusted: f64::NAN,
-                values: s.values,
-                variance_fall: s.test.variance_fall,
-                termination: why,
-                converged: false,
-                fit: None,
-                error: None,
-            });
+            let mut c = Candidate::failed(&name, kind, score_test, String::new());
+            (c.test, c.refitted, c.p_adjusted, c.values) = (score_test, false, f64::NAN, s.values);
+            (c.variance_fall, c.termination, c.error) = (s.test.variance_fall, why, None);
+            candidates.push(c);
             continue;
         }
         progress(k, n, &name);
         k += 1;
-        let failed = |e: String| Candidate {
-            name: name.clone(),
-            kind,
-            test: None,
-            score: score_test,
-            refitted: true,
-            p_adjusted: 1.0,
-            values: Vec::new(),
-            variance_fall: Vec::new(),
-            termination: "failed".into(),
-            converged: false,
-            fit: None,
-            error: Some(e),
-        };
         let res = match crate::fit::run::run_warm(record, maneuvers, model, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(e) => {
-                candidates.push(failed(crate::io::error_chain(&e)));
+                candidates.push(Candidate::failed(&name, kind, score_test, crate::io::error_chain(&e)));
                 continue;
             }
         };
-        // The added direction and its colored-residual inflation.
-        let index = |label: &str| res.parameters.iter().position(|p| p.label == label);
+        // The added directions: a schedule's differences between neighbouring
+        // points, a switch's own value.
         let mut values = Vec::new();
-        let (direction, dof): (Vec<Vec<(usize, f64)>>, usize) = match kind {
+        let directions: Vec<Vec<(usize, f64)>> = match kind {
             CandidateKind::Schedule => {
-                let mut idx = Vec::new();
-                for (pi, p) in res.parameters.iter().enumerate() {
-                    if p.label.starts_with(&format!("{name}@")) {
-                        idx.push(pi);
-                    }
-                }
+                let prefix = format!("{name}@");
+                let idx: Vec<usize> =
+                    (0..res.parameters.len()).filter(|&pi| res.parameters[pi].label.starts_with(&prefix)).collect();
                 for (&pi, &kt) in idx.iter().zip(&points_kt) {
                     let p = &res.parameters[pi];
                     values.push((point_name(kt), p.estimate, p.std_error));
                 }
-                let dirs: Vec<Vec<(usize, f64)>> = idx.windows(2).map(|w| vec![(w[0], -1.0), (w[1], 1.0)]).collect();
-                let dof = dirs.len();
-                (dirs, dof)
+                idx.windows(2).map(|w| vec![(w[0], -1.0), (w[1], 1.0)]).collect()
             }
-            CandidateKind::Switch => match index(&name) {
+            _ => match res.parameters.iter().position(|p| p.label == name) {
                 Some(pi) => {
                     let p = &res.parameters[pi];
                     values.push(("all".into(), p.estimate, p.std_error));
-                    (vec![vec![(pi, 1.0)]], 1)
+                    vec![vec![(pi, 1.0)]]
                 }
-                None => (Vec::new(), 0),
+                None => Vec::new(),
             },
         };
-        // The parameters' own order in the covariance is the problem's, which the
-        // result's parameter list follows after the dropped coefficients.
-        let offset = res.parameters.iter().take_while(|p| p.status == ParamStatus::InsensitiveFixed).count();
-        let shifted: Vec<Vec<(usize, f64)>> =
-            // (a direction on a coefficient the refit dropped has no place in its covariance)
-            direction.iter().map(|d| d.iter().filter_map(|&(i, x)| Some((i.checked_sub(offset)?, x))).collect()).collect();
-        let ratios: Vec<f64> = shifted
-            .iter()
-            .map(|d| quad_form(&res.covariance, d) / quad_form(&res.covariance_cr, d))
-            .filter(|r| r.is_finite())
-            .collect();
-        let correction = if ratios.is_empty() { 1.0 } else { ratios.iter().sum::<f64>() / ratios.len() as f64 };
-        let test =
-            (dof > 0).then(|| LikelihoodRatio::new(nll0, res.likelihood.nll, correction, dof, res.likelihood.n_rows));
-        let variance_fall = null.likelihood.variance_fall(&res.likelihood);
+        let test = test_of(nll0, &res, &directions);
         if let Some(t) = test
             && best.as_ref().is_none_or(|(_, b)| ranks_before(&t, b))
         {
             best = Some((name.clone(), t));
         }
-        candidates.push(Candidate {
-            name: name.clone(),
-            kind,
-            test,
-            score: score_test,
-            refitted: true,
-            p_adjusted: f64::NAN,
-            values,
-            variance_fall,
-            termination: res.termination().to_string(),
-            converged: res.converged(),
-            fit: Some(Box::new(res)),
-            error: None,
-        });
+        let mut c = Candidate::refitted(&name, kind, &null, res, test, values);
+        c.score = score_test;
+        candidates.push(c);
     }
-    // Best first: the smallest p-value, ties (underflow to 0) by the larger
-    // corrected statistic.
-    candidates.sort_by(|a, b| {
-        a.p_single().total_cmp(&b.p_single()).then_with(|| {
-            let s = |c: &Candidate<M::Set>| c.test.map_or(0.0, |t| t.corrected);
-            s(b).total_cmp(&s(a))
-        })
-    });
-
-    // Holm's step-down adjustment over the candidates that were tested.
-    let tested: Vec<f64> = candidates.iter().filter(|c| c.test.is_some()).map(|c| c.p_single()).collect();
-    for (c, p) in candidates.iter_mut().filter(|c| c.test.is_some()).zip(holm_adjusted(&tested)) {
-        c.p_adjusted = p;
-    }
-    // Keep the best candidate's whole fit only.
-    for c in candidates.iter_mut().skip(1) {
-        c.fit = None;
-    }
+    rank(&mut candidates);
     Ok(ScheduleSearch { points_kt, candidates, null_nll: nll0, null_converged: null.converged(), score_error })
 }
 
@@ -521,6 +359,8 @@ fn score_of<M: Model>(base: &ScoreBase<M>, name: &str, kind: CandidateKind, poin
                 .collect();
             Some(Score { test, values })
         }
+        // (an extension's parameters are its search's, which refits them)
+        CandidateKind::Extension(_) => None,
         CandidateKind::Switch => {
             let test = base.test(&[Column::Param(p)]);
             let (change, se) = test.combination(&[(base.null_params().len(), 1.0)]);
@@ -549,12 +389,6 @@ fn score_of<M: Model>(base: &ScoreBase<M>, name: &str, kind: CandidateKind, poin
 /// first-order test promises nothing where the model lacks the record's
 /// structure: `--refit-all` is the check.
 pub const SCORE_MARGIN: f64 = 2.0;
-
-/// Whether test `a` ranks before test `b`: the smaller p-value, ties (both
-/// underflowing to 0) by the larger corrected statistic.
-fn ranks_before(a: &LikelihoodRatio, b: &LikelihoodRatio) -> bool {
-    a.p_value < b.p_value || (a.p_value == b.p_value && a.corrected > b.corrected)
-}
 
 /// Whether a candidate whose score test is `score` could, refitted, rank
 /// before the refit `best`: its corrected likelihood ratio taken as

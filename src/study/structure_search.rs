@@ -9,14 +9,10 @@
 //! - `delay`: an equivalent time delay on each control (four parameters, or
 //!   those the fit does not already estimate).
 //!
-//! They are ranked as [`super::schedule_search`] ranks its candidates: the
-//! likelihood-ratio test against the fit's structure refitted the same way
-//! from the same point, corrected for colored residuals, its p-value adjusted
-//! for the number of candidates (Holm), and the change of BIC.  The data
-//! *require* the best candidate when its adjusted p-value is below
-//! [`super::schedule_search::REQUIRED_P`], its BIC falls, and it lowers some
-//! condition's residual variance by more than
-//! [`crate::fit::conditions::MATERIAL_SAVING`].  With held-out maneuvers
+//! They are tested and ranked as [`super::candidates`] says, against the
+//! fit's structure refitted the same way from the same point; a candidate
+//! whose fit has an estimate may be required unconverged
+//! ([`super::candidates::CandidateKind::must_converge`]).  With held-out maneuvers
 //! (`--holdout SHAPE`), each candidate's fitted set is validated on them
 //! beside its test: an extension that fits the record better but flies the
 //! held-out maneuvers worse is overfitting, and is said to be.
@@ -25,84 +21,14 @@
 //! its bound (a mixture of χ² laws would halve the p-value); the ranking is not
 //! affected.
 
-use super::schedule_search::REQUIRED_P;
+use super::candidates::{Candidate, CandidateKind, rank, test_of};
 use crate::coeffs::Extension;
 use crate::fit::error::FitError;
 use crate::fit::result::{FitResult, ParamStatus};
 use crate::fit::spec::FitSpec;
-use crate::lsq::significance::{LikelihoodRatio, holm_adjusted, quad_form};
 use crate::record::FlightRecord;
-use crate::record::maneuver::{Condition, Maneuver};
+use crate::record::maneuver::Maneuver;
 use crate::system::{Model, ParameterSet};
-
-/// One candidate's fit and its test against the fit it extends; its fit's
-/// sets are `S`s.
-#[derive(Debug, Clone)]
-pub struct StructureCandidate<S = crate::coeffs::Coefficients> {
-    pub extension: Extension,
-    /// The test; `None` when the candidate's fit failed.
-    pub test: Option<LikelihoodRatio>,
-    /// The p-value adjusted for the search (Holm-Bonferroni).
-    pub p_adjusted: f64,
-    /// The extension's parameters as fitted: (name, value, standard error).
-    pub parameters: Vec<(String, f64, f64)>,
-    /// Per condition: the fall of its residual variance from the fit it extends.
-    pub variance_fall: Vec<(Condition, f64)>,
-    /// Mean Theil coefficient of the held-out maneuvers' primary outputs, flown
-    /// by the candidate's set (`None` without held-out maneuvers).
-    pub holdout_theil: Option<f64>,
-    pub termination: String,
-    pub converged: bool,
-    /// Whether the fit has an estimate (it did not diverge).
-    pub has_estimate: bool,
-    /// The candidate's whole fit (kept for the best one).
-    pub fit: Option<Box<FitResult<S>>>,
-    /// Why the candidate could not be fitted.
-    pub error: Option<String>,
-}
-
-impl<S> StructureCandidate<S> {
-    /// The p-value of its own test (1 for a failed candidate).
-    pub fn p_single(&self) -> f64 {
-        self.test.map_or(1.0, |t| t.p_value)
-    }
-
-    /// The largest fall of a condition's residual variance.
-    pub fn largest_fall(&self) -> f64 {
-        self.variance_fall.iter().map(|x| x.1).fold(0.0, f64::max)
-    }
-
-    /// Whether the data require this candidate (as a schedule search's rule,
-    /// but for convergence: a candidate's fit that ran out of iterations or
-    /// stalled has a best iterate whose cost only falls with more, so its
-    /// likelihood ratio understates the converged one's, and a test it passes
-    /// the converged fit passes too.  On a record that needs two extensions,
-    /// each alone runs out of iterations; requiring convergence made the search
-    /// say the report's structure explained a record that 48 % of its hover
-    /// residual variance said otherwise of).
-    pub fn required(&self) -> bool {
-        self.has_estimate
-            && self.p_adjusted < REQUIRED_P
-            && self.test.is_some_and(|t| t.delta_bic < 0.0)
-            && self.largest_fall() > crate::fit::conditions::MATERIAL_SAVING
-    }
-
-    /// The parameters as a line says them: `tau_flap_s 0.0812 ± 0.0021`.
-    pub fn parameters_text(&self) -> String {
-        let sig = crate::text::sig;
-        self.parameters
-            .iter()
-            .map(|(k, v, se)| format!("{k} {} ± {}", sig(*v), sig(*se)))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-
-    /// The fall of each condition's residual variance: `hover 3.0 %, 60kt 9.8 %`.
-    pub fn fall_text(&self) -> String {
-        let v: Vec<String> = self.variance_fall.iter().map(|(k, f)| format!("{k} {:.1} %", 100.0 * f)).collect();
-        v.join(", ")
-    }
-}
 
 /// The search's outcome: every candidate, best first.
 #[derive(Debug, Clone)]
@@ -111,7 +37,7 @@ pub struct StructureSearch<S = crate::coeffs::Coefficients> {
     pub record: String,
     /// The structure the candidates extend (the fit's).
     pub base: Vec<Extension>,
-    pub candidates: Vec<StructureCandidate<S>>,
+    pub candidates: Vec<Candidate<S>>,
     /// The fit's structure refitted as the candidates are: its negative
     /// log-likelihood, whether it converged, and its held-out Theil.
     pub null_nll: f64,
@@ -128,20 +54,20 @@ pub struct StructureSearch<S = crate::coeffs::Coefficients> {
 impl<S> StructureSearch<S> {
     /// The candidate the data require, if any (the best one; none when the
     /// refit of the fit's own structure did not converge).
-    pub fn required(&self) -> Option<&StructureCandidate<S>> {
+    pub fn required(&self) -> Option<&Candidate<S>> {
         self.candidates.first().filter(|c| self.comparable(c) && c.required())
     }
 
     /// Whether a candidate's test stands against the refit it is compared
     /// with: a converged one, or one whose remaining fall ([`Self::null_slack`])
     /// is small beside the candidate's statistic.
-    pub fn comparable(&self, c: &StructureCandidate<S>) -> bool {
+    pub fn comparable(&self, c: &Candidate<S>) -> bool {
         self.null_converged || c.test.is_some_and(|t| t.statistic > self.null_slack)
     }
 
     /// Whether a candidate flies the held-out maneuvers worse than the fit it
     /// extends (by more than 5 % of its Theil): the extension overfits.
-    pub fn overfits(&self, c: &StructureCandidate<S>) -> bool {
+    pub fn overfits(&self, c: &Candidate<S>) -> bool {
         matches!((c.holdout_theil, self.null_holdout_theil), (Some(a), Some(b)) if a > 1.05 * b)
     }
 
@@ -154,13 +80,13 @@ impl<S> StructureSearch<S> {
                 .iter()
                 .map(|c| {
                     let params: serde_json::Map<String, serde_json::Value> =
-                        c.parameters.iter().map(|(k, v, _)| (k.clone(), num(*v))).collect();
+                        c.values.iter().map(|(k, v, _)| (k.clone(), num(*v))).collect();
                     let se: serde_json::Map<String, serde_json::Value> =
-                        c.parameters.iter().map(|(k, _, s)| (k.clone(), num(*s))).collect();
+                        c.values.iter().map(|(k, _, s)| (k.clone(), num(*s))).collect();
                     let fall: serde_json::Map<String, serde_json::Value> =
                         c.variance_fall.iter().map(|(k, v)| (k.to_string(), num(*v))).collect();
                     serde_json::json!({
-                        "name": c.extension.name(),
+                        "name": c.name,
                         "p_value": c.test.map(|_| num(c.p_adjusted)),
                         "p_value_single": c.test.map(|t| num(t.p_value)),
                         "delta_bic": c.test.map(|t| num(t.delta_bic)),
@@ -263,24 +189,12 @@ pub fn find_structure<M: Model>(
         let mut list = base.clone();
         list.push(e);
         let cspec = fit_spec.with_structure(&list);
-        let failed = |message: String| StructureCandidate {
-            extension: e,
-            test: None,
-            p_adjusted: 1.0,
-            parameters: Vec::new(),
-            variance_fall: Vec::new(),
-            holdout_theil: None,
-            termination: "failed".into(),
-            converged: false,
-            has_estimate: false,
-            fit: None,
-            error: Some(message),
-        };
+        let kind = CandidateKind::Extension(e);
         let res = match crate::fit::run::run_warm(record, maneuvers, model, &start, &cspec, Vec::new(), &warm) {
             Ok(r) => r,
             Err(FitError::Interrupted(i)) => return Err(FitError::Interrupted(i)),
             Err(err) => {
-                candidates.push(failed(crate::io::error_chain(&err)));
+                candidates.push(Candidate::failed(e.name(), kind, None, crate::io::error_chain(&err)));
                 continue;
             }
         };
@@ -299,56 +213,21 @@ pub fn find_structure<M: Model>(
             })
             .map(|(i, _)| i)
             .collect();
-        let parameters: Vec<(String, f64, f64)> = added
+        let values: Vec<(String, f64, f64)> = added
             .iter()
             .map(|&i| {
                 let p = &res.parameters[i];
                 (short_name(&p.label), p.estimate, p.std_error)
             })
             .collect();
-        // (the covariance is over the problem's parameters, after the dropped ones)
-        let offset = res.parameters.iter().take_while(|p| p.status == ParamStatus::InsensitiveFixed).count();
-        let ratios: Vec<f64> = added
-            .iter()
-            .filter_map(|&i| i.checked_sub(offset))
-            .map(|i| quad_form(&res.covariance, &[(i, 1.0)]) / quad_form(&res.covariance_cr, &[(i, 1.0)]))
-            .filter(|r| r.is_finite())
-            .collect();
-        let correction = if ratios.is_empty() { 1.0 } else { ratios.iter().sum::<f64>() / ratios.len() as f64 };
-        let dof = added.len();
-        let test =
-            (dof > 0).then(|| LikelihoodRatio::new(nll0, res.likelihood.nll, correction, dof, res.likelihood.n_rows));
-        let variance_fall = null.likelihood.variance_fall(&res.likelihood);
+        let directions: Vec<Vec<(usize, f64)>> = added.iter().map(|&i| vec![(i, 1.0)]).collect();
+        let test = test_of(nll0, &res, &directions);
         let holdout = holdout_theil(&res.fitted)?;
-        candidates.push(StructureCandidate {
-            extension: e,
-            test,
-            p_adjusted: f64::NAN,
-            parameters,
-            variance_fall,
-            holdout_theil: holdout,
-            termination: res.termination().to_string(),
-            converged: res.converged(),
-            has_estimate: res.outcome != crate::lsq::solver::Outcome::Diverged,
-            fit: Some(Box::new(res)),
-            error: None,
-        });
+        let mut c = Candidate::refitted(e.name(), kind, &null, res, test, values);
+        c.holdout_theil = holdout;
+        candidates.push(c);
     }
-    // Best first: the smallest p-value, ties (underflow to 0) by the larger
-    // corrected statistic.
-    candidates.sort_by(|a, b| {
-        a.p_single().total_cmp(&b.p_single()).then_with(|| {
-            let s = |c: &StructureCandidate<M::Set>| c.test.map_or(0.0, |t| t.corrected);
-            s(b).total_cmp(&s(a))
-        })
-    });
-    let tested: Vec<f64> = candidates.iter().filter(|c| c.test.is_some()).map(|c| c.p_single()).collect();
-    for (c, p) in candidates.iter_mut().filter(|c| c.test.is_some()).zip(holm_adjusted(&tested)) {
-        c.p_adjusted = p;
-    }
-    for c in candidates.iter_mut().skip(1) {
-        c.fit = None;
-    }
+    rank(&mut candidates);
     Ok(StructureSearch {
         record: record.source.clone(),
         base,

@@ -21,7 +21,8 @@ use crate::review::freq_report::{write_both_review, write_fit_review};
 use crate::review::recording::{FitProgress, Recording, fit_layout, log_fit};
 use crate::review::report::write_report_with;
 use crate::review::validate::{holdout_markdown, write_holdout_plots};
-use crate::study::schedule_search::{CandidateKind, ScheduleSearch, Screening, find_schedule_with};
+use crate::study::candidates::CandidateKind;
+use crate::study::schedule_search::{ScheduleSearch, Screening, find_schedule_with};
 use crate::study::structure_search::{StructureSearch, find_structure};
 use crate::study::validate::{Holdout, validate};
 use crate::tm73254::Tm73254;
@@ -422,6 +423,7 @@ fn time(
             let suffix = match best.kind {
                 CandidateKind::Schedule => "scheduled",
                 CandidateKind::Switch => "switched",
+                CandidateKind::Extension(_) => "extended",
             };
             best.fit.as_ref().map(|f| (format!("{name}-{suffix}"), f.as_ref().clone()))
         });

@@ -213,7 +213,7 @@ impl BenchCommand {
                 |_, _, _| {},
             )?;
             let search_s = start.elapsed().as_secs_f64();
-            let required = search.required().map_or("none".to_string(), |c| c.extension.name().to_string());
+            let required = search.required().map_or("none".to_string(), |c| c.name.to_string());
             figures.push(Figure::once("plain fit of the fit record (the search's reference)", plain_s, None));
             figures.push(Figure::once(
                 format!("structure search, {} candidates (required: {required})", search.candidates.len()),

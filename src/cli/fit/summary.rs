@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use uh1h_fit::fit::FitResult;
-use uh1h_fit::study::schedule_search::{CandidateKind, REQUIRED_P, ScheduleSearch};
+use uh1h_fit::study::candidates::{CandidateKind, REQUIRED_P};
+use uh1h_fit::study::schedule_search::ScheduleSearch;
 use uh1h_fit::study::structure_search::StructureSearch;
 use uh1h_fit::study::validate::Holdout;
 use uh1h_fit::text::sig;
@@ -61,6 +62,7 @@ pub fn print_search(search: &ScheduleSearch, written: Option<&Path>) {
             let what = match c.kind {
                 CandidateKind::Schedule => "to change with speed",
                 CandidateKind::Switch => "freed (a structure of the model)",
+                CandidateKind::Extension(_) => "added",
             };
             println!(
                 "the data require `{}` {what} (p {:.1e}, BIC {:+.0})",
@@ -139,7 +141,7 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
     }
     for c in &search.candidates {
         let Some(t) = c.test else {
-            println!("  {:<10} failed: {}", c.extension.name(), c.error.as_deref().unwrap_or(&c.termination));
+            println!("  {:<10} failed: {}", c.name, c.error.as_deref().unwrap_or(&c.termination));
             continue;
         };
         let holdout = match (c.holdout_theil, search.null_holdout_theil) {
@@ -149,11 +151,11 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
         };
         println!(
             "  {:<10} {:>10.2e} {:>10.1} {:>6.1}  {:<46} {holdout}{}{}{}",
-            c.extension.name(),
+            c.name,
             c.p_adjusted,
             t.delta_bic,
             t.correction,
-            c.parameters_text(),
+            c.values_text(true),
             c.fall_text(),
             if c.converged { "" } else { "  (not converged)" },
             if search.overfits(c) { "  (flies the held-out maneuvers worse: overfits)" } else { "" }
@@ -164,10 +166,10 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
         Some(c) => {
             println!(
                 "the data require the `{}` extension (p {:.1e}, BIC {:+.0}): {}",
-                c.extension.name(),
+                c.name,
                 c.p_adjusted,
                 c.test.map_or(f64::NAN, |t| t.delta_bic),
-                c.parameters_text()
+                c.values_text(true)
             );
             if search.overfits(c) {
                 println!("  but its set flies the held-out maneuvers worse than the fit's: check it on other data");
@@ -192,7 +194,7 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
             }
             if search.candidates.len() > 1 {
                 let mut with: Vec<&str> = search.base.iter().map(|e| e.name()).collect();
-                with.push(c.extension.name());
+                with.push(&c.name);
                 println!(
                     "  (the search adds one extension; to look for another beside it: fit {} --structure {} --find-structure)",
                     search.record,
