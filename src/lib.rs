@@ -5,8 +5,8 @@
 //! Each module names only itself and the modules of the layers below it, and
 //! no files form a circle (`scripts/layers.py` checks both, in CI):
 //!
-//! 1. [`io`], [`state`], [`frames`], [`interrupt`], [`rng`], [`text`]: atomic
-//!    files and hashes; the states and controls; attitude representations;
+//! 1. [`io`], [`json`], [`state`], [`frames`], [`interrupt`], [`rng`], [`text`]: atomic
+//!    files and hashes; the atoms of the `--json` views; the states and controls; attitude representations;
 //!    SIGINT and SIGTERM as a request to stop at the next safe point; a
 //!    deterministic random source; number formatting;
 //! 2. [`coeffs`], [`lsq`]: coefficient sets, the aircraft's loading, a fit's
@@ -60,6 +60,8 @@ pub mod ingest;
 pub mod interrupt;
 /// Atomic file output, hashes, timestamps.
 pub mod io;
+/// The atoms of every `--json` view: numbers that may be null, named maps, schemas.
+pub mod json;
 /// The least-squares engine: bounded Levenberg-Marquardt, noise weights, significance.
 pub mod lsq;
 /// The TM-73254 force-and-moment model, one component per file.

@@ -133,5 +133,5 @@ pub fn residual_table(r: &FitResult) -> Table {
 
 /// The maneuvers as a JSON list of objects, as `inspect --json` gives them.
 pub fn maneuvers_json(maneuvers: &[Maneuver]) -> String {
-    serde_json::Value::Array(maneuvers.iter().map(|m| m.to_json()).collect()).to_string()
+    uh1h_fit::json::value(&maneuvers.iter().map(Maneuver::json).collect::<Vec<_>>()).to_string()
 }

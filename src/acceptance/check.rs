@@ -53,30 +53,6 @@ impl SetCheck {
     pub fn holds(&self) -> bool {
         matches!(self.status, SetStatus::Holds | SetStatus::NotAccepted)
     }
-
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        let (status, error_kind, error) = match &self.status {
-            SetStatus::Holds => ("holds", None, None),
-            SetStatus::Fails => ("fails", None, None),
-            SetStatus::NotAccepted => ("not_accepted", None, None),
-            SetStatus::CannotCheck { kind, message } => ("cannot_check", Some(*kind), Some(message.clone())),
-        };
-        serde_json::json!({
-            "set": self.path.display().to_string(),
-            "kind": self.kind,
-            "status": status,
-            "error_kind": error_kind,
-            "error": error,
-            "verdict": self.verdict(),
-            "notes": self.notes,
-            "checks": self.rows.iter().map(|r| serde_json::json!({
-                "maneuver": r.maneuver, "channel": r.channel, "quantity": r.quantity,
-                "accepted": num(r.accepted), "now": num(r.now), "limit": num(r.limit),
-                "tolerance": r.tolerance, "pass": r.pass, "detail": r.detail,
-            })).collect::<Vec<_>>(),
-        })
-    }
 }
 
 /// Check one set file.  Never fails: whatever goes wrong is the set's status.
@@ -159,7 +135,7 @@ mod tests {
         c.status = SetStatus::Holds;
         c.rows = vec![ok];
         assert!(c.holds() && c.verdict().contains("HOLDS (1 checks"));
-        assert_eq!(c.to_json()["status"], "holds");
+        assert_eq!(c.json().status, "holds");
     }
 
     #[test]

@@ -31,6 +31,7 @@ pub mod accept;
 pub mod check;
 pub mod check_values;
 pub mod golden;
+pub mod json;
 pub mod record;
 pub mod table;
 

@@ -230,16 +230,21 @@ pub fn write_table(out: &Path, df: &mut DataFrame) -> Result<(PathBuf, PathBuf),
 
 /// Where the jobs' time went, summed over the jobs that ran a fit: the fits,
 /// the records (read, or flown and read), and the rest.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Overhead {
     pub jobs: usize,
+    #[schemars(with = "crate::json::Num")]
     pub job_seconds: f64,
+    #[schemars(with = "crate::json::Num")]
     pub fit_seconds: f64,
+    #[schemars(with = "crate::json::Num")]
     pub record_seconds: f64,
     /// (job − fit − record) / job: the batch's own cost per job (loading the
     /// spec, detection, the summary, writing).
+    #[schemars(with = "crate::json::Num")]
     pub fraction: f64,
     /// record / job.
+    #[schemars(with = "crate::json::Num")]
     pub record_fraction: f64,
 }
 
@@ -261,15 +266,18 @@ pub fn overhead(rows: &[Row]) -> Overhead {
 }
 
 /// One coefficient across the fleet, under one spec.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct FleetCoefficient {
     pub spec: String,
     pub name: String,
     pub jobs: usize,
+    #[schemars(with = "crate::json::Num")]
     pub median: f64,
     /// sqrt(mean(s.e.²)).
+    #[schemars(with = "crate::json::Num")]
     pub pooled_std: f64,
     /// The fleet's spread: 1.4826 × the median absolute deviation from the median.
+    #[schemars(with = "crate::json::Num")]
     pub fleet_spread: f64,
     /// Jobs whose estimate lies more than 3 σ from the median, σ² being the job's
     /// own s.e.² plus the fleet's spread²: (job, estimate, deviation in σ).
@@ -345,10 +353,11 @@ pub fn fleet(rows: &[Row]) -> Vec<FleetCoefficient> {
 
 /// The coverage of one coefficient's error bounds in a Monte Carlo, under one
 /// spec.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Coverage {
     pub spec: String,
     pub name: String,
+    #[schemars(with = "crate::json::Num")]
     pub truth: f64,
     /// Converged fits that estimated it with a finite standard error.
     pub n: usize,
@@ -358,13 +367,19 @@ pub struct Coverage {
     /// Fraction of |estimate − truth| ≤ 1 s.e. (nominal 68.3 %), with the
     /// binomial standard error of a fraction of n at the nominal rate,
     /// sqrt(p₀(1−p₀)/n) (so that 100 % of 4 fits is not "± 0").
+    #[schemars(with = "crate::json::Num")]
     pub within_1se: f64,
+    #[schemars(with = "crate::json::Num")]
     pub within_1se_error: f64,
     /// Fraction of |estimate − truth| ≤ 1.96 s.e. (nominal 95 %).
+    #[schemars(with = "crate::json::Num")]
     pub within_1_96se: f64,
+    #[schemars(with = "crate::json::Num")]
     pub within_1_96se_error: f64,
     /// RMS of (estimate − truth)/s.e. (1 when the bounds are right).
+    #[schemars(with = "crate::json::Num")]
     pub rms_normalized_error: f64,
+    #[schemars(with = "crate::json::Num")]
     pub mean_normalized_error: f64,
 }
 

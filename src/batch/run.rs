@@ -251,7 +251,7 @@ pub fn run_job(manifest: &Manifest, job: &Job, dir: &Path) -> Result<JobRun, Bat
         Ok((res, record_meta)) => {
             let status = if res.converged() { Status::Converged } else { Status::NotConverged };
             let fitted = if res.converged() { Some(res.fitted_toml(&job.name)) } else { None };
-            let mut v = res.to_json();
+            let mut v = crate::json::value(&res.json());
             v["record_metadata"] = record_meta;
             match fitted {
                 Some(Ok(t)) => (status, Some(v), Some(t), None),

@@ -105,11 +105,11 @@ impl CheckCommand {
         });
         let accepted = checks.iter().filter(|c| c.status != SetStatus::NotAccepted).count();
         if self.json {
-            let v = serde_json::json!({
-                "all_hold": !fails && !cannot && accepted > 0,
-                "sets": checks.iter().map(SetCheck::to_json).collect::<Vec<_>>(),
-            });
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            let v = uh1h_fit::verbs::json::CheckRunJson {
+                all_hold: !fails && !cannot && accepted > 0,
+                sets: checks.iter().map(SetCheck::json).collect(),
+            };
+            println!("{}", serde_json::to_string_pretty(&uh1h_fit::json::value(&v))?);
         } else {
             for c in &checks {
                 if c.status == SetStatus::NotAccepted && !explicit {

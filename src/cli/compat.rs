@@ -72,9 +72,11 @@ impl CompatCommand {
             written = Some(out.clone());
         }
         if self.json {
-            let mut v = c.to_json();
-            v["corrected_record"] = serde_json::json!(written.as_ref().map(|p| p.display().to_string()));
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            let v = uh1h_fit::verbs::json::CompatRunJson {
+                check: c.json(),
+                corrected_record: written.as_ref().map(|p| p.display().to_string()),
+            };
+            println!("{}", serde_json::to_string_pretty(&uh1h_fit::json::value(&v))?);
         } else if c.signs_agree() {
             print_table(&c);
             if let Some(p) = &written {

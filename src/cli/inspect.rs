@@ -4,7 +4,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use serde_json::json;
 use uh1h_fit::record::channels::Channel;
 use uh1h_fit::record::maneuver::detect_all;
 
@@ -44,39 +43,8 @@ impl InspectCommand {
             }
         }
         if self.json {
-            let finite = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
-            let channels: serde_json::Map<String, serde_json::Value> = r
-                .provenance
-                .channels
-                .iter()
-                .map(|(ch, p)| {
-                    (
-                        ch.name().to_string(),
-                        json!({"source": p.source, "samples": p.samples, "rate_hz": p.rate_hz, "gaps": p.gaps, "dropouts": p.dropouts, "unit": ch.unit(),
-                            "noise_sigma": finite(p.noise_sigma * ch.record_per_model()), "noise_sigma_std_error": finite(p.noise_sigma_std_error * ch.record_per_model())}),
-                    )
-                })
-                .collect();
-            let runs: Vec<_> =
-                r.runs.iter().map(|run| json!({"start_s": r.t_s[run.start], "end_s": r.t_s[run.end - 1]})).collect();
-            let man: Vec<_> = maneuvers.iter().map(|m| m.to_json()).collect();
-            let out = json!({
-                "file": self.file.display().to_string(),
-                "format": r.provenance.format,
-                "sha256": r.provenance.file_sha256,
-                "time_base_hz": 1.0 / r.dt_s,
-                "resample_method": r.provenance.resample_method,
-                "duration_s": r.duration_s(),
-                // Times count from this stamp of the recorder's clock (ns; 0 unless
-                // the record is stamped from the epoch), which starts at start_utc.
-                "clock_origin_ns": r.clock_origin_ns,
-                "start_utc": r.start_utc(),
-                "runs": runs,
-                "channels": channels,
-                "metadata": r.metadata,
-                "warnings": warnings,
-                "maneuvers": man,
-            });
+            let warnings = warnings.into_iter().cloned().collect();
+            let out = uh1h_fit::json::value(&r.inspect_json(&self.file.display().to_string(), &maneuvers, warnings));
             println!("{}", serde_json::to_string_pretty(&out)?);
             return Ok(ExitCode::SUCCESS);
         }

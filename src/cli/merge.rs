@@ -80,12 +80,17 @@ impl MergeCommand {
         if self.json {
             println!(
                 "{}",
-                serde_json::to_string_pretty(&serde_json::json!({
-                    "jobs": rows.len(),
-                    "converged": rows.iter().filter(|r| r.converged()).count(),
-                    "merged_csv": csv, "merged_parquet": parquet, "report": report,
-                    "fleet": fleet, "coverage": cov, "overhead": over,
-                    "stale": stale, "missing": missing,
+                serde_json::to_string_pretty(&uh1h_fit::json::value(&uh1h_fit::verbs::json::MergeRunJson {
+                    jobs: rows.len(),
+                    converged: rows.iter().filter(|r| r.converged()).count(),
+                    merged_csv: csv.display().to_string(),
+                    merged_parquet: parquet.display().to_string(),
+                    report: report.display().to_string(),
+                    fleet,
+                    coverage: cov,
+                    overhead: over,
+                    stale,
+                    missing,
                 }))?
             );
             return Ok(ExitCode::SUCCESS);

@@ -91,11 +91,13 @@ impl ParetoCommand {
             rrd = rec.finish()?;
         }
         if self.json {
-            let mut v = f.to_json();
-            v["compat"] = compat.as_ref().map_or(serde_json::Value::Null, |c| c.to_json());
-            v["report"] = serde_json::json!(report.as_ref().map(|p| p.display().to_string()));
-            v["recording"] = serde_json::json!(rrd.as_ref().map(|p| p.display().to_string()));
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            let v = uh1h_fit::verbs::json::ParetoRunJson {
+                front: f.json(),
+                compat: compat.as_ref().map(|c| c.json()),
+                report: report.as_ref().map(|p| p.display().to_string()),
+                recording: rrd.as_ref().map(|p| p.display().to_string()),
+            };
+            println!("{}", serde_json::to_string_pretty(&uh1h_fit::json::value(&v))?);
         } else {
             if let Some(c) = &compat_line {
                 println!("{c}");

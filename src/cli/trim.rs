@@ -3,9 +3,8 @@
 use std::process::ExitCode;
 
 use clap::Args;
-use serde_json::json;
 use uh1h_fit::dynamics::trim::{TrimResult, trim};
-use uh1h_fit::state::STATE_NAMES;
+use uh1h_fit::tm73254::json::trim_json;
 
 use super::common::{ConditionArgs, ModelArgs};
 
@@ -28,47 +27,15 @@ impl TrimCommand {
         let model = self.model.model(&coeffs, &request)?;
         let result = trim(&model, &request)?;
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&to_json(&result, &model, coeffs.origin()))?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&uh1h_fit::json::value(&trim_json(&result, &model, coeffs.origin())))?
+            );
         } else {
             print_table(&result, &model, coeffs.origin());
         }
         Ok(ExitCode::SUCCESS)
     }
-}
-
-pub fn to_json(t: &TrimResult, model: &uh1h_fit::model::Uh1h, origin: &str) -> serde_json::Value {
-    let e = &t.evaluation;
-    let mr = &e.main_rotor;
-    let state: serde_json::Map<String, serde_json::Value> =
-        STATE_NAMES.iter().zip(t.state.to_array()).map(|(n, v)| (n.to_string(), json!(v))).collect();
-    json!({
-        "condition": t.request.describe(),
-        "coefficients": origin,
-        "airspeed_ft_s": t.request.airspeed_ft_s,
-        "collective_in": t.controls.collective_in,
-        "long_cyclic_in": t.controls.long_cyclic_in,
-        "lat_cyclic_in": t.controls.lat_cyclic_in,
-        "pedal_in": t.controls.pedal_in,
-        "theta_rad": t.state.theta_rad,
-        "phi_rad": t.state.phi_rad,
-        "psi_rad": t.state.psi_rad,
-        "thrust_lb": mr.thrust_lb,
-        "torque_ft_lb": mr.torque_ft_lb,
-        "power_hp": model.power_hp(e),
-        "lambda": mr.lambda,
-        "mu": mr.mu,
-        "a1_rad": mr.a1_rad,
-        "b1_rad": mr.b1_rad,
-        "h_force_lb": mr.h_force_lb,
-        "y_force_lb": mr.y_force_lb,
-        "tail_rotor_thrust_lb": e.tail_rotor.thrust_lb,
-        "fuselage_x_lb": e.fuselage.x_lb,
-        "fuselage_z_lb": e.fuselage.z_lb,
-        "stabilizer_z_lb": e.stabilizer.z_lb,
-        "max_residual": t.max_residual,
-        "iterations": t.iterations,
-        "state": state,
-    })
 }
 
 fn print_table(t: &TrimResult, model: &uh1h_fit::model::Uh1h, origin: &str) {

@@ -39,11 +39,11 @@
 //! channel whose sign disagrees is an error that names it and the sign that
 //! fits ([`SignError`]).
 
+pub mod json;
 pub mod kinematics;
 pub mod problem;
 
 use nalgebra::{DMatrix, DVector};
-use serde_json::json;
 
 use self::kinematics::Kin;
 use self::problem::{CompatFailure, CompatParam, CompatProblem, FORCES, RATES, Segment};
@@ -100,7 +100,8 @@ pub fn negligible_below(kind: CompatParam) -> f64 {
 }
 
 /// How a channel's error parameter came out.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
 pub enum Status {
     /// Estimated, with its bound.
     Estimated,
@@ -939,59 +940,6 @@ impl Compat {
         }
         out
     }
-
-    /// The check as JSON: `{"channels": {name: {bias, bias_std_error, scale,
-    /// scale_std_error, delay_s, delay_std_error, identifiable, ...}},
-    /// "accelerometer_position_m": {x, y, z}, "sign_errors", "warnings", ...}`
-    /// (in the channels' record units).
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
-        let channels: serde_json::Map<String, serde_json::Value> = self
-            .channels
-            .iter()
-            .map(|c| {
-                let k = c.channel.record_per_model();
-                (
-                    c.channel.name().to_string(),
-                    json!({
-                        "topic": c.topic,
-                        "bias": num(c.bias.value * k), "bias_std_error": num(c.bias.std_error * k), "bias_status": c.bias.status.name(),
-                        "scale": num(c.scale.value), "scale_std_error": num(c.scale.std_error), "scale_status": c.scale.status.name(),
-                        "delay_s": num(c.delay.value), "delay_std_error": num(c.delay.std_error), "delay_status": c.delay.status.name(),
-                        "identifiable": c.identifiable(),
-                        "corrections": {
-                            "bias": c.bias.significant, "scale": c.scale.significant, "delay": c.delay.significant,
-                        },
-                    }),
-                )
-            })
-            .collect();
-        let lever = self.lever.map(|l| {
-            let m = |e: Estimate| num(e.value * M_PER_FT);
-            json!({
-                "x": m(l.estimate[0]), "y": m(l.estimate[1]), "z": m(l.estimate[2]),
-                "std_error": {
-                    "x": num(l.estimate[0].std_error * M_PER_FT), "y": num(l.estimate[1].std_error * M_PER_FT),
-                    "z": num(l.estimate[2].std_error * M_PER_FT),
-                },
-                "status": [l.estimate[0].status.name(), l.estimate[1].status.name(), l.estimate[2].status.name()],
-                "source": match l.source { LeverSource::Metadata => "metadata", LeverSource::AssumedAtCg => "assumed at the c.g." },
-            })
-        });
-        json!({
-            "record": self.record,
-            "segments": self.segments,
-            "iterations": self.iterations,
-            "converged": self.outcome.is_some_and(|o| o.converged()),
-            "channels": channels,
-            "accelerometer_position_m": lever,
-            "sign_errors": self.sign_errors.iter().map(|e| e.to_string()).collect::<Vec<_>>(),
-            "corrections": self.corrections(true).iter().map(|c| c.describe()).collect::<Vec<_>>(),
-            "fit_to_noise": self.fit_to_noise.iter().map(|(c, k)| (c.name().to_string(), num(*k))).collect::<serde_json::Map<_, _>>(),
-            "airspeed_compared": self.airspeed_compared,
-            "warnings": self.warnings,
-        })
-    }
 }
 
 /// `record` with `corrections` applied: each channel's bias removed, its scale
@@ -1052,14 +1000,6 @@ pub struct CompatApplied {
 }
 
 impl CompatApplied {
-    /// `{"applied": [...], "check": {...}}` (see [`Compat::to_json`]).
-    pub fn to_json(&self) -> serde_json::Value {
-        json!({
-            "applied": self.applied.iter().map(|c| c.describe()).collect::<Vec<_>>(),
-            "check": self.check.to_json(),
-        })
-    }
-
     /// One line for a fit's summary: what was corrected, what was found and
     /// left.
     pub fn line(&self) -> String {

@@ -15,7 +15,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::error::FitError;
 use super::problem::{OutputErrorProblem, Predictions};
-use super::spec::FitSpec;
+use super::spec::{Domain, FitSpec, Method};
 use super::summary::MethodSummary;
 use crate::lsq::jacobian::BlockJacobian;
 use crate::lsq::noise::NoiseModel;
@@ -94,6 +94,9 @@ pub struct InputNoiseScores {
 pub trait Estimator: LeastSquaresProblem<Error = FitError> + Sync + Sized {
     /// The model it identifies.
     type Model: Model;
+    /// The estimator's method, and the domain of its data, as its result says them.
+    const METHOD: Method;
+    const DOMAIN: Domain;
 
     /// The output-error problem it is built on: maneuvers, parameters, data and
     /// prior rows.
@@ -266,6 +269,8 @@ pub fn iterate_lm<E: Estimator>(
 /// Output error: the model flown open loop, every deviation measurement noise.
 impl<M: Model> Estimator for OutputErrorProblem<M> {
     type Model = M;
+    const METHOD: crate::fit::spec::Method = crate::fit::spec::Method::OutputError;
+    const DOMAIN: crate::fit::spec::Domain = crate::fit::spec::Domain::Time;
 
     fn output_error(&self) -> &OutputErrorProblem<M> {
         self

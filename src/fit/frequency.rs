@@ -48,6 +48,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::error::FitError;
+use super::estimates::{Estimate, ParamStatus, at_bound};
 use super::spec::{FitSpec, FrequencyModel};
 use crate::coeffs::Coefficients;
 use crate::coeffs::provenance::{EstimateRecord, Provenance};
@@ -567,15 +568,15 @@ impl<M: SweepModel> FrequencyProblem<M> {
 /// A frequency-domain fit's result, its fitted set an `S`.
 #[derive(Debug, Clone)]
 pub struct FrequencyFit<S = Coefficients> {
-    pub names: Vec<String>,
-    /// Each estimate's unit, as its set's file writes it.
-    pub units: Vec<String>,
-    pub initial: Vec<f64>,
-    pub estimate: Vec<f64>,
-    /// Standard errors (see the module): the larger of the sandwich's and the
-    /// frequency-domain information's, `std_error_cramer_rao`.
-    pub std_error: Vec<f64>,
-    pub std_error_cramer_rao: Vec<f64>,
+    /// The coefficients' estimates (each with its unit as its set's file
+    /// writes it).  Their standard errors (see the module): the larger of the
+    /// sandwich's and the frequency-domain information's, which is their
+    /// `std_error_cramer_rao`; their correlations and status from the
+    /// information's covariance; the inputs' noise shares and the
+    /// insensitivity, which this fit does not compute, NaN.
+    pub estimates: Vec<Estimate>,
+    /// The estimates' correlation (the information's covariance).
+    pub correlation: DMatrix<f64>,
     /// Each target: label, J at the start, J at the estimate.
     pub costs: Vec<(String, f64, f64)>,
     /// Each target's cost frequencies fitted, of [`N_COST`] (the others
@@ -630,8 +631,8 @@ impl FrequencyFit {
             loading: {
                 // (the start: the fitted set with its estimates taken back)
                 let mut start = self.coefficients.clone();
-                for (name, v) in self.names.iter().zip(&self.initial) {
-                    let _ = start.set_scalar(name, *v);
+                for e in &self.estimates {
+                    let _ = start.set_scalar(&e.label, e.baseline);
                 }
                 crate::coeffs::LoadingRecord::of(&start).ok()
             },
@@ -640,18 +641,18 @@ impl FrequencyFit {
                 .compat
                 .as_ref()
                 .map_or_else(Vec::new, |c| c.applied.iter().map(|x| x.to_record()).collect()),
-            estimates: (0..self.names.len())
-                .map(|k| {
-                    let se = self.std_error[k];
+            estimates: self
+                .estimates
+                .iter()
+                .map(|e| {
+                    let finite = |v: f64| v.is_finite().then_some(v);
                     (
-                        self.names[k].clone(),
+                        e.label.clone(),
                         EstimateRecord {
-                            baseline: self.initial[k],
-                            estimate: self.estimate[k],
-                            std_error: se.is_finite().then_some(se),
-                            std_error_cramer_rao: self.std_error_cramer_rao[k]
-                                .is_finite()
-                                .then_some(self.std_error_cramer_rao[k]),
+                            baseline: e.baseline,
+                            estimate: e.estimate,
+                            std_error: finite(e.std_error),
+                            std_error_cramer_rao: finite(e.std_error_cramer_rao),
                             status: None,
                         },
                     )
@@ -664,47 +665,6 @@ impl FrequencyFit {
     /// The fitted coefficient set as TOML, with its `[provenance]` table.
     pub fn fitted_toml(&self, name: &str) -> Result<String, crate::coeffs::CoeffError> {
         self.provenance(name).write(&self.coefficients)
-    }
-}
-
-impl<S> FrequencyFit<S> {
-    /// The fit as JSON: `coefficients` keyed by name (as every fit gives them,
-    /// with the same fields where it has them), each response's J.
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        let (j0, j1) = self.totals();
-        let coefficients: serde_json::Map<String, serde_json::Value> = (0..self.names.len())
-            .map(|k| {
-                let change = 100.0 * (self.estimate[k] / self.initial[k] - 1.0);
-                (
-                    self.names[k].clone(),
-                    serde_json::json!({
-                        "baseline": num(self.initial[k]),
-                        "estimate": num(self.estimate[k]),
-                        "std_error": num(self.std_error[k]),
-                        "std_error_cramer_rao": num(self.std_error_cramer_rao[k]),
-                        "percent_change": num(change),
-                        "unit": self.units[k],
-                    }),
-                )
-            })
-            .collect();
-        serde_json::json!({
-            "domain": "frequency",
-            "model": self.model.name(),
-            "converged": self.converged(),
-            "termination": self.outcome.text(),
-            "iterations": self.iterations,
-            "cost_j_before": num(j0),
-            "cost_j_after": num(j1),
-            "coefficients": coefficients,
-            "compat": self.compat.as_ref().map(|c| c.to_json()),
-            "responses": self.costs.iter().zip(&self.fitted).map(|((l, b, a), n)| serde_json::json!({
-                "response": l, "cost_j_before": num(*b), "cost_j_after": num(*a),
-                "frequencies_fitted": n, "frequencies": N_COST,
-            })).collect::<Vec<_>>(),
-            "responses_left_out": self.left_out,
-        })
     }
 }
 
@@ -748,18 +708,50 @@ pub fn fit_frequency<M: SweepModel>(
         .collect();
     let meat = problem.score_covariance(&entries, &DVector::from_element(r.len(), 1.0), &r, 0, jm.ncols());
     let sandwich = &inv * meat * &inv;
+    let n_p = problem.names.len();
+    let correlation = DMatrix::from_fn(n_p, n_p, |i, j| cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt());
+    let limit = spec.options.correlation_limit;
+    let estimates = (0..n_p)
+        .map(|k| {
+            let name = &problem.names[k];
+            // (no information: unknown, not zero)
+            let (std_error, std_error_cramer_rao) = if cov[(k, k)] >= 0.0 {
+                (cov[(k, k)].max(sandwich[(k, k)]).sqrt(), cov[(k, k)].sqrt())
+            } else {
+                (f64::NAN, f64::NAN)
+            };
+            let correlated_with: Vec<(String, f64)> = (0..n_p)
+                .filter(|&j| j != k && correlation[(k, j)].abs() > limit)
+                .map(|j| (problem.names[j].clone(), correlation[(k, j)]))
+                .collect();
+            let at_bound = at_bound(theta[k], problem.lower[k], problem.upper[k], theta0[k].abs().max(1e-12));
+            Estimate {
+                label: name.clone(),
+                kind: "coefficient",
+                unit: base.unit(name).unwrap_or("").to_string(),
+                baseline: theta0[k],
+                estimate: theta[k],
+                std_error,
+                std_error_cramer_rao,
+                input_noise_share: f64::NAN,
+                input_noise_share_gyros: f64::NAN,
+                insensitivity_percent: f64::NAN,
+                at_bound,
+                status: ParamStatus::of(
+                    at_bound.is_some(),
+                    true,
+                    false,
+                    !correlated_with.is_empty(),
+                    std_error,
+                    theta[k],
+                ),
+                correlated_with,
+            }
+        })
+        .collect();
     Ok(FrequencyFit {
-        names: problem.names.clone(),
-        units: problem.names.iter().map(|n| base.unit(n).unwrap_or("").to_string()).collect(),
-        initial: theta0.iter().copied().collect(),
-        estimate: theta.iter().copied().collect(),
-        // (no information: unknown, not zero)
-        std_error: (0..problem.names.len())
-            .map(|k| if cov[(k, k)] >= 0.0 { cov[(k, k)].max(sandwich[(k, k)]).sqrt() } else { f64::NAN })
-            .collect(),
-        std_error_cramer_rao: (0..problem.names.len())
-            .map(|k| if cov[(k, k)] >= 0.0 { cov[(k, k)].sqrt() } else { f64::NAN })
-            .collect(),
+        estimates,
+        correlation,
         costs: problem
             .targets
             .iter()

@@ -477,6 +477,8 @@ impl<M: Model> LeastSquaresProblem for InputNoiseProblem<M> {
 
 impl<M: Model> Estimator for InputNoiseProblem<M> {
     type Model = M;
+    const METHOD: crate::fit::spec::Method = crate::fit::spec::Method::InputNoise;
+    const DOMAIN: crate::fit::spec::Domain = crate::fit::spec::Domain::Time;
 
     fn output_error(&self) -> &OutputErrorProblem<M> {
         &self.oe

@@ -332,6 +332,8 @@ impl<M: SweepModel> LeastSquaresProblem for JointProblem<M> {
 
 impl<M: SweepModel> Estimator for JointProblem<M> {
     type Model = M;
+    const METHOD: crate::fit::spec::Method = crate::fit::spec::Method::OutputError;
+    const DOMAIN: crate::fit::spec::Domain = crate::fit::spec::Domain::Both;
 
     fn output_error(&self) -> &OutputErrorProblem<M> {
         &self.time

@@ -19,11 +19,13 @@
 
 pub mod conditions;
 pub mod error;
+pub mod estimates;
 pub mod estimator;
 pub mod filter;
 pub mod frequency;
 pub mod input_noise;
 pub mod joint;
+pub mod json;
 pub mod params;
 pub mod part60;
 pub mod problem;

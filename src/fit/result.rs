@@ -3,11 +3,11 @@
 
 use nalgebra::DVector;
 use serde::Serialize;
-use serde_json::json;
 
+pub use super::estimates::{Estimate, ParamStatus};
 use super::part60::{Part60Check, checks_for, evaluate};
 use super::problem::OutputErrorProblem;
-use super::spec::FitSpec;
+use super::spec::{Domain, FitSpec, Method};
 use super::stats::{Direction, Statistics, Whiteness, rms_error, theil, whiteness};
 use crate::coeffs::Coefficients;
 use crate::coeffs::provenance::{EstimateRecord, Provenance, TurbulenceRecord};
@@ -15,75 +15,9 @@ use crate::dynamics::maneuver::ManeuverData;
 use crate::lsq::observe::Iteration;
 use crate::lsq::solver::Outcome;
 use crate::record::FlightRecord;
-use crate::record::channels::{Channel, FT_S_PER_KT};
+use crate::record::channels::Channel;
 use crate::record::maneuver::Maneuver;
 use crate::system::{Model, ParameterSet, Rows};
-
-/// How far an estimate can be trusted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ParamStatus {
-    /// Estimated; standard error within 20 % and no strong correlation.
-    Estimated,
-    /// Estimated, but strongly correlated with another parameter.
-    Correlated,
-    /// Standard error above 20 % of the value (Tischler's CR% guideline).
-    PoorlyDetermined,
-    /// Ended at one of its bounds.
-    AtBound,
-    /// The record cannot see it; fixed at its starting value before the fit.
-    InsensitiveFixed,
-    /// The record cannot see it (I% above the limit) but it was left free.
-    Insensitive,
-}
-
-impl ParamStatus {
-    pub fn text(self) -> &'static str {
-        match self {
-            ParamStatus::Estimated => "estimated",
-            ParamStatus::Correlated => "correlated",
-            ParamStatus::PoorlyDetermined => "poorly determined",
-            ParamStatus::AtBound => "at bound",
-            ParamStatus::InsensitiveFixed => "insensitive (fixed)",
-            ParamStatus::Insensitive => "insensitive",
-        }
-    }
-}
-
-/// One parameter's result.
-#[derive(Debug, Clone, Serialize)]
-pub struct ParamResult {
-    pub label: String,
-    pub kind: &'static str,
-    pub unit: String,
-    pub baseline: f64,
-    pub estimate: f64,
-    /// Standard error corrected for colored residuals.
-    pub std_error: f64,
-    /// The Cramér-Rao bound.
-    pub std_error_cramer_rao: f64,
-    /// The share of its variance (std_error²) from the measured inputs' noise
-    /// (the control sensors' and the bar history's gyros'); NaN where the
-    /// estimator takes the inputs as exact.
-    pub input_noise_share: f64,
-    /// The part of it from the gyros' noise in the stabilizer bar's history
-    /// (the rest is the controls', up to the draws' sampling of the cross
-    /// terms); NaN likewise.
-    pub input_noise_share_gyros: f64,
-    pub insensitivity_percent: f64,
-    pub at_bound: Option<&'static str>,
-    pub status: ParamStatus,
-    pub correlated_with: Vec<(String, f64)>,
-}
-
-impl ParamResult {
-    pub fn percent_change(&self) -> f64 {
-        if self.baseline != 0.0 { 100.0 * (self.estimate - self.baseline) / self.baseline.abs() } else { f64::NAN }
-    }
-    pub fn cr_percent(&self) -> f64 {
-        if self.estimate != 0.0 { 100.0 * self.std_error / self.estimate.abs() } else { f64::NAN }
-    }
-}
 
 /// Metrics of one output channel of one maneuver (record units).
 #[derive(Debug, Clone, Serialize)]
@@ -144,7 +78,7 @@ pub struct FitResult<S = Coefficients> {
     pub compat: Option<crate::compat::CompatApplied>,
     pub spec_sha256: String,
     pub outputs: Vec<Channel>,
-    pub parameters: Vec<ParamResult>,
+    pub parameters: Vec<Estimate>,
     pub correlation: nalgebra::DMatrix<f64>,
     pub high_correlations: Vec<(String, String, f64)>,
     /// The spec's limits: |correlation| named above, insensitivity (%) flagged above.
@@ -163,6 +97,9 @@ pub struct FitResult<S = Coefficients> {
     /// How the solver's run ended.
     pub outcome: Outcome,
     pub history: Vec<Iteration>,
+    /// The estimator, and the domain of the data it fitted.
+    pub method: Method,
+    pub domain: Domain,
     pub maneuvers: Vec<ManeuverResult>,
     pub start: S,
     pub fitted: S,
@@ -243,6 +180,8 @@ pub struct Inputs<'a, M: Model> {
     pub iterations: u64,
     pub outcome: Outcome,
     pub history: Vec<Iteration>,
+    pub method: Method,
+    pub domain: Domain,
     pub fitted: M::Set,
     pub record: &'a FlightRecord,
     pub seconds: f64,
@@ -310,7 +249,7 @@ pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
             .filter(|(n, _)| n == name || n.strip_prefix(name.as_str()).is_some_and(|r| r.starts_with('@')))
             .map(|x| x.1)
             .fold(f64::NAN, f64::max);
-        parameters.push(ParamResult {
+        parameters.push(Estimate {
             label: name.clone(),
             kind: "coefficient",
             unit: i.base.unit(name).unwrap_or("").to_string(),
@@ -329,14 +268,7 @@ pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
     let mut high = Vec::new();
     for (k, param) in p.params.iter().enumerate() {
         let est = i.theta[k];
-        let eps = 1e-9 * param.scale;
-        let at_bound = if est <= param.lower + eps {
-            Some("lower")
-        } else if est >= param.upper - eps {
-            Some("upper")
-        } else {
-            None
-        };
+        let at_bound = super::estimates::at_bound(est, param.lower, param.upper, param.scale);
         let correlated: Vec<(String, f64)> = (0..p.params.len())
             .filter(|&j| j != k && st.correlation[(k, j)].abs() > limit)
             .map(|j| (p.params[j].label.clone(), st.correlation[(k, j)]))
@@ -348,19 +280,15 @@ pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
         }
         let ins = 100.0 * st.insensitivity[k] / est.abs().max(param.scale);
         let is_coefficient = param.kind.is_coefficient();
-        let status = if at_bound.is_some() {
-            ParamStatus::AtBound
-        } else if is_coefficient && ins > i.spec.options.insensitivity_limit_percent {
-            ParamStatus::Insensitive
-        } else if !correlated.is_empty() {
-            ParamStatus::Correlated
-        } else if is_coefficient && (st.std_error[k].is_nan() || st.std_error[k] > 0.2 * est.abs()) {
-            // (an unknown, NaN, error is poorly determined too)
-            ParamStatus::PoorlyDetermined
-        } else {
-            ParamStatus::Estimated
-        };
-        parameters.push(ParamResult {
+        let status = ParamStatus::of(
+            at_bound.is_some(),
+            is_coefficient,
+            ins > i.spec.options.insensitivity_limit_percent,
+            !correlated.is_empty(),
+            st.std_error[k],
+            est,
+        );
+        parameters.push(Estimate {
             label: param.label.clone(),
             kind: param.kind.name(),
             unit: param.unit.clone(),
@@ -446,6 +374,8 @@ pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
         iterations: i.iterations,
         outcome: i.outcome,
         history: i.history,
+        method: i.method,
+        domain: i.domain,
         maneuvers,
         start: i.base.clone(),
         fitted: i.fitted,
@@ -462,10 +392,6 @@ pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
         filter: None,
         input_noise: None,
     }
-}
-
-fn num(v: f64) -> serde_json::Value {
-    if v.is_finite() { json!(v) } else { serde_json::Value::Null }
 }
 
 impl<S> FitResult<S> {
@@ -589,176 +515,9 @@ impl<S> FitResult<S> {
         })
     }
 
-    /// The estimator's name.
-    pub fn method(&self) -> &'static str {
-        if self.filter.is_some() {
-            "filter_error"
-        } else if self.input_noise.is_some() {
-            "input_noise"
-        } else {
-            "output_error"
-        }
-    }
-
     /// The coefficient results only.
-    pub fn coefficients(&self) -> impl Iterator<Item = &ParamResult> {
+    pub fn coefficients(&self) -> impl Iterator<Item = &Estimate> {
         self.parameters.iter().filter(|p| p.kind == "coefficient")
-    }
-
-    /// The machine-readable summary (`--json`).
-    pub fn to_json(&self) -> serde_json::Value {
-        let unverified = self.unverified_scales();
-        let param = |p: &ParamResult| {
-            json!({
-                "unit": p.unit, "baseline": num(p.baseline), "estimate": num(p.estimate),
-                "std_error": num(p.std_error), "std_error_cramer_rao": num(p.std_error_cramer_rao),
-                "input_noise_share": num(p.input_noise_share),
-                "input_noise_share_gyros": num(p.input_noise_share_gyros),
-                "percent_change": num(p.percent_change()), "cr_percent": num(p.cr_percent()),
-                "insensitivity_percent": num(p.insensitivity_percent), "at_bound": p.at_bound,
-                "status": p.status.text(), "correlated_with": p.correlated_with,
-            })
-        };
-        let coefficients: serde_json::Map<String, serde_json::Value> =
-            self.coefficients().map(|p| (p.label.clone(), param(p))).collect();
-        let nuisance: serde_json::Map<String, serde_json::Value> =
-            self.parameters.iter().filter(|p| p.kind != "coefficient").map(|p| (p.label.clone(), param(p))).collect();
-        let maneuvers: Vec<serde_json::Value> = self
-            .maneuvers
-            .iter()
-            .map(|m| {
-                let channels: serde_json::Map<String, serde_json::Value> = m
-                    .channels
-                    .iter()
-                    .map(|c| {
-                        (
-                            c.channel.name().to_string(),
-                            json!({
-                                "rms_before": num(c.rms_before), "rms_after": num(c.rms_after),
-                                "theil_before": num(c.theil_before), "theil_after": num(c.theil_after),
-                                "residual_white": c.whiteness.white, "residual_lag1_autocorrelation": num(c.whiteness.lag1),
-                                "residual_fraction_outside_95": num(c.whiteness.fraction_outside),
-                            }),
-                        )
-                    })
-                    .collect();
-                let p60 = |v: &[Part60Check]| -> Vec<serde_json::Value> {
-                    v.iter()
-                        .map(|c| json!({"test": c.test, "channel": c.channel.name(), "what": c.what, "pass": c.pass, "worst_ratio": num(c.worst_ratio), "worst_at_s": c.worst_at_s, "window_s": c.window_s}))
-                        .collect()
-                };
-                json!({
-                    "name": m.maneuver.name, "axis": m.maneuver.axis.name(), "shape": m.maneuver.shape.name(),
-                    "condition": m.maneuver.condition, "airspeed_kt": num(m.maneuver.airspeed_ft_s / FT_S_PER_KT),
-                    "start_s": m.maneuver.start_s, "end_s": m.maneuver.end_s, "amplitude_in": m.maneuver.amplitude_in,
-                    "channels": channels, "part60": p60(&m.part60), "part60_before": p60(&m.part60_before),
-                })
-            })
-            .collect();
-        let noise: serde_json::Map<String, serde_json::Value> =
-            self.outputs.iter().zip(&self.noise_sigma).map(|(c, s)| (c.name().to_string(), num(*s))).collect();
-        json!({
-            "record": self.record,
-            "record_sha256": self.record_sha256,
-            "spec": self.spec_origin,
-            "converged": self.converged(),
-            "termination": self.termination(),
-            "iterations": self.iterations,
-            "seconds": self.seconds,
-            "simulations": self.simulations,
-            "profile": {
-                "threads": self.profile.threads,
-                "cpu_s": self.profile.cpu_s(),
-                "parallel_efficiency": num(self.profile.efficiency()),
-                "phases": self.profile.phases.iter().map(|p| json!({
-                    "name": p.name, "wall_s": p.wall_s, "cpu_s": p.cpu_s, "simulations": p.simulations,
-                    "count": p.count, "parallel_efficiency": num(p.efficiency(self.profile.threads)),
-                })).collect::<Vec<_>>(),
-            },
-            "cost_before": num(self.cost_before),
-            "cost_after": num(self.cost_after),
-            "coefficients": coefficients,
-            "nuisance_parameters": nuisance,
-            "correlations_above_limit": self.high_correlations.iter().map(|(a, b, r)| json!({"a": a, "b": b, "rho": r})).collect::<Vec<_>>(),
-            "insensitive_directions_before": self.directions_before,
-            "insensitive_directions_after": self.directions_after,
-            "noise_sigma": noise,
-            "control_noise": self.control_noise.iter().map(|n| (n.channel.name().to_string(), json!({
-                "sigma_in": num(n.sigma_in), "std_error_in": num(n.std_error_in),
-            }))).collect::<serde_json::Map<_, _>>(),
-            "input_noise": self.input_noise.as_ref().map(|i| json!({
-                "draws": i.draws,
-                "history_rates_rad_s": i.history.iter().map(|(c, s)| (c.name().split('_').next().unwrap_or("").to_string(), s.map_or(serde_json::Value::Null, num))).collect::<serde_json::Map<_, _>>(),
-                "controls": i.sensors.iter().map(|s| (s.channel.name().to_string(), json!({
-                    "sigma_in": num(s.sigma_in), "sensor_samples_per_base_sample": 1.0 / s.stride as f64,
-                }))).collect::<serde_json::Map<_, _>>(),
-            })),
-            "maneuvers": maneuvers,
-            "log_likelihood": {
-                "negative_concentrated": num(self.likelihood.nll),
-                "rows": self.likelihood.n_rows,
-                "by_condition": self.likelihood.by_condition.iter().map(|(c, v, n)| json!({"condition": c.to_string(), "negative_concentrated": num(*v), "rows": n})).collect::<Vec<_>>(),
-            },
-            "conditions": self.split.as_ref().map(|sp| json!({
-                "conditions": sp.conditions.iter().map(|c| c.to_string()).collect::<Vec<_>>(),
-                "disagree": sp.disagree(),
-                "chi2": num(sp.chi2), "dof": sp.dof, "p_value": num(sp.p_value),
-                "saving": sp.conditions.iter().zip(&sp.saving).map(|(c, s)| (c.to_string(), num(*s))).collect::<serde_json::Map<_, _>>(),
-                "parameters": sp.parameters.iter().map(|p| json!({
-                    "label": p.label, "joint": num(p.joint), "z": num(p.z),
-                    "own": sp.conditions.iter().zip(&p.own).map(|(c, (v, se))| (c.to_string(), json!({"estimate": num(*v), "std_error": num(*se)}))).collect::<serde_json::Map<_, _>>(),
-                })).collect::<Vec<_>>(),
-                "carriers": sp.carriers.iter().map(|c| json!({"maneuver": c.maneuver, "channel": c.channel.name(), "share": num(c.share)})).collect::<Vec<_>>(),
-            })),
-            "compat": self.compat.as_ref().map(|c| c.to_json()),
-            "scale_effects": {
-                "per_scale_error": super::scale_effect::PER_SCALE,
-                "channels": self.scale_effects.iter().map(|e| {
-                    let why = unverified.iter().find(|(c, _)| *c == e.channel).map(|(_, w)| *w);
-                    json!({
-                        "channel": e.channel.name(),
-                        "scale_unverified": why,
-                        "moves_std_errors": e.moves.iter().map(|(l, m)| (l.clone(), num(*m))).collect::<serde_json::Map<_, _>>(),
-                    })
-                }).collect::<Vec<_>>(),
-            },
-            "domain": if self.frequency.is_some() { "both" } else { "time" },
-            "method": self.method(),
-            "recommends_filter_error": self.recommends_filter_error(),
-            "filter": self.filter.as_ref().map(|f| json!({
-                "noise_updates": f.updates,
-                "ln_det_r": f.ln_det_r.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-                "max_kc": num(f.max_kc), "bound_states": f.bound_states, "calm_air": f.calm_air(),
-                "turbulence": f.intensities.iter().map(|i| json!({
-                    "condition": i.condition, "axis": i.axis, "sigma_ft_s": num(i.sigma_ft_s),
-                    "std_error_ft_s": num(i.std_error_ft_s), "category": i.category,
-                })).collect::<Vec<_>>(),
-            })),
-            "frequency": self.frequency.as_ref().map(|f| {
-                let (j0, j1) = f.totals();
-                let responses: Vec<serde_json::Value> = f
-                    .costs
-                    .iter()
-                    .zip(&f.fitted)
-                    .map(|((l, b, a), n)| {
-                        let mut r = serde_json::Map::new();
-                        r.insert("response".into(), json!(l));
-                        r.insert("cost_j_before".into(), num(*b));
-                        r.insert("cost_j_after".into(), num(*a));
-                        r.insert("frequencies_fitted".into(), json!(n));
-                        r.insert("frequencies".into(), json!(crate::freq::metrics::N_COST));
-                        serde_json::Value::Object(r)
-                    })
-                    .collect();
-                json!({
-                    "sweeps_record": f.record, "frequency_weight": f.share, "emphasis": num(f.emphasis),
-                    "share_at_estimate": num(f.share_at_estimate),
-                    "cost_j_before": num(j0), "cost_j_after": num(j1),
-                    "responses": responses,
-                    "responses_left_out": f.left_out,
-                })
-            }),
-        })
     }
 }
 
@@ -786,7 +545,7 @@ impl FitResult {
             spec: self.spec_origin.clone(),
             spec_sha256: Some(self.spec_sha256.clone()),
             spec_text: Some(self.spec_text.clone()),
-            method: Some(self.method().to_string()),
+            method: Some(self.method.name().to_string()),
             domain,
             frequency_model: None,
             turbulence: self.filter.as_ref().map(|f| {

@@ -357,6 +357,8 @@ fn finish<E: Estimator>(
         iterations,
         outcome,
         history,
+        method: E::METHOD,
+        domain: E::DOMAIN,
         fitted,
         record,
         seconds,

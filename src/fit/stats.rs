@@ -54,7 +54,7 @@ pub struct Statistics {
 }
 
 /// A direction in parameter space the record barely sees.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Direction {
     /// Singular value relative to the largest (of the coefficients' scaled information).
     pub relative_singular_value: f64,

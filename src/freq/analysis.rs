@@ -3,7 +3,6 @@
 //! its fidelity metrics, as `uh1h-fit freq` prints and reports them.
 
 use rayon::prelude::*;
-use serde_json::json;
 
 use super::Response;
 use super::metrics::{Bandwidth, Cost, Envelope, bandwidth, coherent_band, cost_j, envelope_check};
@@ -351,74 +350,6 @@ pub fn analyse_record(
         return Err(FreqError::NoneAnalysed { record: record.source.clone(), why: warnings.join("; ") });
     }
     Ok(Analysis { record: record.source.clone(), coefficients: base.origin().to_string(), pairs, warnings })
-}
-
-fn bandwidth_json(b: &Option<Bandwidth>) -> serde_json::Value {
-    match b {
-        Some(b) => json!({
-            "w_180_rad_s": b.w_180_rad_s, "w_bw_phase_rad_s": b.w_bw_phase_rad_s,
-            "w_bw_gain_rad_s": b.w_bw_gain_rad_s, "w_bw_rad_s": b.w_bw_rad_s, "tau_p_s": b.tau_p_s,
-        }),
-        None => serde_json::Value::Null,
-    }
-}
-
-impl Analysis {
-    /// `{"record", "coefficients", "responses": [...]}` (non-finite values null).
-    pub fn to_json(&self) -> serde_json::Value {
-        let responses: Vec<serde_json::Value> = self
-            .pairs
-            .iter()
-            .map(|p| {
-                json!({
-                    "maneuver": p.maneuver,
-                    "condition": p.condition,
-                    "input": p.input.name(),
-                    "output": p.output.name(),
-                    "on_axis": p.on_axis,
-                    "conditioned_on": p.conditioned_on.iter().map(|c| c.name()).collect::<Vec<_>>(),
-                    "secondary_inputs": p.secondaries.iter().map(|s| json!({
-                        "control": Channel::of_axis(crate::state::Axis::ALL[s.input]).name(),
-                        "mean_partial_coherence": s.mean_partial_coherence,
-                        "conditioned": s.conditioned,
-                        "input_coherence": s.input_coherence,
-                    })).collect::<Vec<_>>(),
-                    "freq_hz": p.f_hz,
-                    "mag_db": p.mag_db,
-                    "phase_deg": p.phase_deg,
-                    "coherence": p.partial_coherence,
-                    "random_error": p.random_error,
-                    "partial_coherence": p.partial_coherence,
-                    "multiple_coherence": p.multiple_coherence,
-                    "input_correlation": p.input_correlation,
-                    "flagged": p.flagged,
-                    "single_input_mag_db": p.single_input_mag_db,
-                    "single_input_phase_deg": p.single_input_phase_deg,
-                    "single_input_coherence": p.single_input_coherence,
-                    "nonlinear": p.nonlinear,
-                    "model_mag_db": p.model_mag_db,
-                    "model_phase_deg": p.model_phase_deg,
-                    "flown_mag_db": p.flown_mag_db,
-                    "flown_phase_deg": p.flown_phase_deg,
-                    "flown_coherence": p.flown_coherence,
-                    "cost_j": p.cost_j.map(|c| c.j),
-                    "cost_j_flown": p.cost_j_flown.map(|c| c.j),
-                    "band_hz": p.cost_j.map(|c| [c.f_lo_hz, c.f_hi_hz]),
-                    "envelope": p.envelope,
-                    "bandwidth": p.bandwidth.as_ref().map(|(f, m)| json!({
-                        "flight": bandwidth_json(f), "model": bandwidth_json(m),
-                    })),
-                })
-            })
-            .collect();
-        json!({
-            "record": self.record,
-            "coefficients": self.coefficients,
-            "magnitude_unit": "dB of the output's display unit (deg/s, deg, m/s^2) per inch",
-            "responses": responses,
-            "warnings": self.warnings,
-        })
-    }
 }
 
 #[cfg(test)]

@@ -35,6 +35,7 @@
 use nalgebra::{Complex, DMatrix};
 
 pub mod analysis;
+pub mod json;
 pub mod metrics;
 pub mod model;
 pub mod spectral;

@@ -97,6 +97,24 @@ impl Serialize for Condition {
     }
 }
 
+impl schemars::JsonSchema for Condition {
+    fn inline_schema() -> bool {
+        true
+    }
+
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Condition".into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "type": "string",
+            "pattern": "^(hover|unknown|[0-9]+kt)$",
+            "description": "The flight condition: `hover`, forward flight at a nominal airspeed (`60kt`), or `unknown`."
+        })
+    }
+}
+
 /// A condition in a spec or a plan: `hover`, `60kt` (as [`Condition::parse`]
 /// reads it) or `unknown`; anything else is an error that names it.
 impl<'de> serde::Deserialize<'de> for Condition {

@@ -110,19 +110,6 @@ pub struct Maneuver {
     pub marked: bool,
 }
 
-impl Maneuver {
-    /// The maneuver as `inspect --json` and the Python package's
-    /// `Record.maneuvers` give it (times s, amplitude in, airspeed kt).
-    pub fn to_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "name": self.name, "axis": self.axis.name(), "shape": self.shape.name(), "condition": self.condition,
-            "start_s": self.start_s, "end_s": self.end_s, "amplitude_in": self.amplitude_in, "hold_s": self.hold_s,
-            "airspeed_kt": self.airspeed_ft_s / crate::record::channels::FT_S_PER_KT,
-            "trim_start_s": self.trim_start_s, "trim_end_s": self.trim_end_s, "run": self.run, "marked": self.marked,
-        })
-    }
-}
-
 fn threshold_in(axis: Axis) -> f64 {
     if axis == Axis::Collective { 0.1 } else { 0.15 }
 }

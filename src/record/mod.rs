@@ -11,6 +11,7 @@ pub mod channels;
 pub mod condition;
 /// Writing records in the convention (MCAP, CSV).
 pub mod export;
+pub mod json;
 /// Maneuver detection in a flight record.
 pub mod maneuver;
 /// A signal's noise from the signal alone.

@@ -75,12 +75,8 @@ pub fn fit_markdown(
         fit.iterations
     );
     let _ = writeln!(s, "| coefficient | start | estimate | s.e. |\n|---|---:|---:|---:|");
-    for k in 0..fit.names.len() {
-        let _ = writeln!(
-            s,
-            "| {} | {:.5} | {:.5} | {:.3e} |",
-            fit.names[k], fit.initial[k], fit.estimate[k], fit.std_error[k]
-        );
+    for e in &fit.estimates {
+        let _ = writeln!(s, "| {} | {:.5} | {:.5} | {:.3e} |", e.label, e.baseline, e.estimate, e.std_error);
     }
     // (the fit conditions the flown responses on the flight's own inputs, fixed
     // for the whole fit, so its J may differ a little from the table below)

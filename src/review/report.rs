@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use super::{ReviewError, RunDir, plot};
 use crate::fit::FitResult;
 use crate::fit::result::ManeuverResult;
+use crate::fit::spec::Method;
 use crate::study::schedule_search::ScheduleSearch;
 use crate::text::sig;
 
@@ -277,10 +278,10 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     let _ = writeln!(
         s,
         "| estimator | {} |",
-        match r.method() {
-            "filter_error" => "filter error (Kalman-corrected predictions, turbulence estimated)",
-            "input_noise" => "output error with the inputs' noise in its bounds (`input_noise`)",
-            _ => "output error",
+        match r.method {
+            Method::FilterError => "filter error (Kalman-corrected predictions, turbulence estimated)",
+            Method::InputNoise => "output error with the inputs' noise in its bounds (`input_noise`)",
+            Method::OutputError => "output error",
         }
     );
     let _ = writeln!(s, "| tool | uh1h-fit {} |", env!("CARGO_PKG_VERSION"));

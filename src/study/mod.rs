@@ -5,6 +5,7 @@
 //! against a record it was not fitted to.
 
 pub mod candidates;
+pub mod json;
 pub mod pareto;
 pub mod schedule_search;
 pub mod score;

@@ -122,39 +122,6 @@ impl<S> Front<S> {
         out.sort_by(|a, b| b.1.total_cmp(&a.1));
         out
     }
-
-    /// The front as JSON (`{"points": [{"weight_hover", "cost_hover", ...}]}`).
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        let fwd = &self.forward_name;
-        serde_json::json!({
-            "forward": fwd,
-            "knee": self.knee,
-            "contested": self.contested().iter().map(|(l, z)| serde_json::json!({"name": l, "move_std_errors": num(*z)})).collect::<Vec<_>>(),
-            "points": self.points.iter().map(|p| {
-                let coeffs: serde_json::Map<String, serde_json::Value> =
-                    p.coefficients.iter().map(|(l, v)| (l.clone(), num(*v))).collect();
-                serde_json::json!({
-                    "weight_hover": num(p.weight_hover),
-                    "epsilon": p.epsilon.map(num),
-                    "cost_hover": num(p.price_hover),
-                    format!("cost_{fwd}"): num(p.price_forward),
-                    "price_hover": num(p.price_hover),
-                    format!("price_{fwd}"): num(p.price_forward),
-                    "coefficients": coeffs,
-                    "part60": {
-                        "hover": {"pass": p.part60_hover.0, "checks": p.part60_hover.1},
-                        fwd.clone(): {"pass": p.part60_forward.0, "checks": p.part60_forward.1},
-                    },
-                    "converged": p.converged,
-                    "dominated": p.dominated,
-                    "unflown": p.unflown,
-                    "termination": p.termination,
-                    "iterations": p.iterations,
-                })
-            }).collect::<Vec<_>>(),
-        })
-    }
 }
 
 /// The trade-off problem: the fit's problem over every maneuver, with each

@@ -78,46 +78,6 @@ impl<S> ScheduleSearch<S> {
     pub fn required(&self) -> Option<&Candidate<S>> {
         self.candidates.first().filter(|c| self.null_converged && c.required())
     }
-
-    /// The search as JSON: `[{"name", "kind", "p_value", "delta_bic", "values": {condition: value}, ...}]`.
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        serde_json::Value::Array(
-            self.candidates
-                .iter()
-                .map(|c| {
-                    let values: serde_json::Map<String, serde_json::Value> =
-                        c.values.iter().map(|(k, v, _)| (k.clone(), num(*v))).collect();
-                    let se: serde_json::Map<String, serde_json::Value> =
-                        c.values.iter().map(|(k, _, s)| (k.clone(), num(*s))).collect();
-                    let fall: serde_json::Map<String, serde_json::Value> =
-                        c.variance_fall.iter().map(|(k, v)| (k.to_string(), num(*v))).collect();
-                    serde_json::json!({
-                        "name": c.name,
-                        "kind": c.kind.name(),
-                        "p_value": c.test.map(|_| num(c.p_adjusted)),
-                        "p_value_single": c.test.map(|t| num(t.p_value)),
-                        "delta_bic": c.test.map(|t| num(t.delta_bic)),
-                        "lr_statistic": c.test.map(|t| num(t.statistic)),
-                        "lr_correction": c.test.map(|t| num(t.correction)),
-                        "lr_corrected": c.test.map(|t| num(t.corrected)),
-                        "dof": c.test.map(|t| t.dof),
-                        "values": values,
-                        "std_errors": se,
-                        "variance_fall": fall,
-                        "converged": c.converged,
-                        "termination": c.termination,
-                        "required": c.required(),
-                        "error": c.error,
-                        "refitted": c.refitted,
-                        "score_statistic": c.score.map(|t| num(t.statistic)),
-                        "score_corrected": c.score.map(|t| num(t.corrected)),
-                        "score_p_value_single": c.score.map(|t| num(t.p_value)),
-                    })
-                })
-                .collect(),
-        )
-    }
 }
 
 /// A condition's name at a schedule point: `hover` at 0 kt, else `60kt`.

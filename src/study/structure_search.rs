@@ -70,45 +70,6 @@ impl<S> StructureSearch<S> {
     pub fn overfits(&self, c: &Candidate<S>) -> bool {
         matches!((c.holdout_theil, self.null_holdout_theil), (Some(a), Some(b)) if a > 1.05 * b)
     }
-
-    /// The candidates as JSON, most significant first:
-    /// `[{"name", "p_value", "delta_bic", "parameters": {..}, "holdout_theil", ...}]`.
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        serde_json::Value::Array(
-            self.candidates
-                .iter()
-                .map(|c| {
-                    let params: serde_json::Map<String, serde_json::Value> =
-                        c.values.iter().map(|(k, v, _)| (k.clone(), num(*v))).collect();
-                    let se: serde_json::Map<String, serde_json::Value> =
-                        c.values.iter().map(|(k, _, s)| (k.clone(), num(*s))).collect();
-                    let fall: serde_json::Map<String, serde_json::Value> =
-                        c.variance_fall.iter().map(|(k, v)| (k.to_string(), num(*v))).collect();
-                    serde_json::json!({
-                        "name": c.name,
-                        "p_value": c.test.map(|_| num(c.p_adjusted)),
-                        "p_value_single": c.test.map(|t| num(t.p_value)),
-                        "delta_bic": c.test.map(|t| num(t.delta_bic)),
-                        "lr_statistic": c.test.map(|t| num(t.statistic)),
-                        "lr_correction": c.test.map(|t| num(t.correction)),
-                        "lr_corrected": c.test.map(|t| num(t.corrected)),
-                        "dof": c.test.map(|t| t.dof),
-                        "parameters": params,
-                        "std_errors": se,
-                        "variance_fall": fall,
-                        "holdout_theil": c.holdout_theil.map(num),
-                        "holdout_theil_without": self.null_holdout_theil.map(num),
-                        "overfits": self.overfits(c),
-                        "converged": c.converged,
-                        "termination": c.termination,
-                        "required": self.comparable(c) && c.required(),
-                        "error": c.error,
-                    })
-                })
-                .collect(),
-        )
-    }
 }
 
 /// The short name of a structure parameter in a search's report: the

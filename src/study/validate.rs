@@ -107,54 +107,6 @@ impl<S> Validation<S> {
         let v: Vec<f64> = self.maneuvers.iter().map(|m| m.theil).filter(|t| t.is_finite()).collect();
         if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
     }
-
-    /// The JSON object of `validate --json`.
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        let maneuvers: Vec<serde_json::Value> = self
-            .maneuvers
-            .iter()
-            .map(|m| {
-                serde_json::json!({
-                    "name": m.name,
-                    "condition": m.condition.to_string(),
-                    "axis": m.axis.name(),
-                    "shape": m.shape.name(),
-                    "primary": m.primary.name(),
-                    "theil": num(m.theil),
-                    "rms": num(m.rms),
-                    "rms_unit": m.primary.unit(),
-                    "rms_over_noise": num(m.rms_over_noise),
-                    "part60_pass": m.part60_pass(),
-                    "part60_checks": m.part60_checks,
-                    "part60_passed": m.part60_passed,
-                    "residuals_white": m.whiteness.white,
-                    "residual_lag1": num(m.whiteness.lag1),
-                    "unflown": m.unflown,
-                    "pass": m.pass(),
-                })
-            })
-            .collect();
-        let (pass, of) = self.passed();
-        let steps: Vec<&ManeuverValidation> = self.maneuvers.iter().filter(|m| m.part60_checks > 0).collect();
-        serde_json::json!({
-            "record": self.record,
-            "set": self.set,
-            "loading": {"gross_weight_lb": self.loading.0, "cg_station_in": self.loading.1},
-            "maneuvers": maneuvers,
-            "summary": {
-                "maneuvers": of,
-                "passed": pass,
-                "all_pass": pass == of,
-                "mean_theil": num(self.mean_theil()),
-                "theil_limit": THEIL_LIMIT,
-                "part60_steps": steps.len(),
-                "part60_steps_passed": steps.iter().filter(|m| m.part60_pass() == Some(true)).count(),
-                "white_residuals": self.maneuvers.iter().filter(|m| m.whiteness.white).count(),
-            },
-            "warnings": self.warnings,
-        })
-    }
 }
 
 /// `set` at `record`'s loading (`weight_lb`, `cg_station_in` over the record's
@@ -423,20 +375,5 @@ impl<S> Holdout<S> {
             ));
         }
         out
-    }
-
-    /// The JSON object `fit --json` gives under `holdout`.
-    pub fn to_json(&self) -> serde_json::Value {
-        let num = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-        let mut v = self.validation.to_json();
-        v["shape"] = serde_json::json!(self.shape.name());
-        v["fitted"] = serde_json::json!({
-            "maneuvers": self.fitted,
-            "mean_theil": num(self.fitted_mean_theil),
-            "white_residuals": self.fitted_white,
-        });
-        v["theil_ratio"] = num(self.ratio());
-        v["findings"] = serde_json::json!(self.findings());
-        v
     }
 }

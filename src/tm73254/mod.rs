@@ -6,6 +6,7 @@
 
 #[cfg(test)]
 mod engine_tests;
+pub mod json;
 pub mod start;
 pub mod system;
 

@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use super::json::{FitRunJson, FrequencyRunJson, TimeRunJson, path};
 use crate::coeffs::{Coefficients, Extension, Provenance};
 use crate::compat::CompatApplied;
 use crate::fit::frequency::{FrequencyFit, fit_frequency};
@@ -27,7 +28,7 @@ use crate::study::structure_search::{StructureSearch, find_structure};
 use crate::study::validate::{Holdout, validate};
 use crate::tm73254::Tm73254;
 
-use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat};
+use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, say_compat};
 
 /// A fit as the command line asks for it (`uh1h-fit fit --help` says what
 /// each field does; `Default` is a bare `uh1h-fit fit FILE`).
@@ -186,29 +187,31 @@ impl FitRun {
         }
     }
 
+    /// The machine-readable summary's view (`fit --json`).
+    pub fn json(&self) -> FitRunJson {
+        match &self.fitted {
+            Fitted::Time(t) => FitRunJson::Time(Box::new(TimeRunJson {
+                fit: t.result.json(),
+                fitted_set: path(self.fitted_set.as_deref()),
+                report: path(self.report.as_deref()),
+                recording: path(self.recording.as_deref()),
+                schedule_candidates: t.search.as_ref().map(|s| s.json()),
+                scheduled_set: path(t.scheduled_set.as_deref()),
+                structure_candidates: t.structure_search.as_ref().map(|s| s.json()),
+                structure_set: path(t.structure_set.as_deref()),
+                holdout: t.holdout.as_ref().map(|h| h.json()),
+            })),
+            Fitted::Frequency(f) => FitRunJson::Frequency(Box::new(FrequencyRunJson {
+                fit: f.fit.json(),
+                fitted_set: path(self.fitted_set.as_deref()),
+                report: path(self.report.as_deref()),
+            })),
+        }
+    }
+
     /// The machine-readable summary (`fit --json`).
     pub fn to_json(&self) -> serde_json::Value {
-        match &self.fitted {
-            Fitted::Time(t) => {
-                let mut v = t.result.to_json();
-                v["fitted_set"] = path_json(self.fitted_set.as_deref());
-                v["report"] = path_json(self.report.as_deref());
-                v["recording"] = path_json(self.recording.as_deref());
-                v["schedule_candidates"] = t.search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
-                v["scheduled_set"] = path_json(t.scheduled_set.as_deref());
-                v["structure_candidates"] =
-                    t.structure_search.as_ref().map_or(serde_json::Value::Null, |s| s.to_json());
-                v["structure_set"] = path_json(t.structure_set.as_deref());
-                v["holdout"] = t.holdout.as_ref().map_or(serde_json::Value::Null, |h| h.to_json());
-                v
-            }
-            Fitted::Frequency(f) => {
-                let mut v = f.fit.to_json();
-                v["fitted_set"] = path_json(self.fitted_set.as_deref());
-                v["report"] = path_json(self.report.as_deref());
-                v
-            }
-        }
+        crate::json::value(&self.json())
     }
 }
 

@@ -55,9 +55,14 @@ pub struct FreqRun {
 }
 
 impl FreqRun {
+    /// The machine-readable responses' view (`freq --json`).
+    pub fn json(&self) -> super::json::FreqRunJson {
+        self.analysis.json()
+    }
+
     /// The machine-readable responses (`freq --json`).
     pub fn to_json(&self) -> serde_json::Value {
-        self.analysis.to_json()
+        crate::json::value(&self.json())
     }
 }
 

@@ -11,6 +11,7 @@
 mod error;
 pub mod fit;
 pub mod freq;
+pub mod json;
 pub mod simulate;
 pub mod validate;
 
@@ -170,9 +171,4 @@ pub fn stem(path: &std::path::Path) -> String {
         .filter(|s| !s.is_empty() && !s.starts_with('.'))
         .unwrap_or("run")
         .to_string()
-}
-
-/// A path as the JSON summaries give it.
-fn path_json(p: Option<&std::path::Path>) -> serde_json::Value {
-    serde_json::json!(p.map(|p| p.display().to_string()))
 }

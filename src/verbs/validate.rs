@@ -9,7 +9,7 @@ use crate::review::recording::{Recording, VALIDATION_WORDS, fit_layout_as, log_f
 use crate::review::validate::{TRACE_NAMES, summary_markdown, write_validation_report};
 use crate::study::validate::{Validation, set_at_loading, validate};
 
-use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, path_json, say_compat, stem};
+use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, say_compat, stem};
 
 /// A validation as `uh1h-fit validate` asks for it.
 #[derive(Debug, Clone)]
@@ -55,12 +55,18 @@ pub struct ValidateRun {
 }
 
 impl ValidateRun {
+    /// The machine-readable result's view (`validate --json`).
+    pub fn json(&self) -> super::json::ValidateRunJson {
+        super::json::ValidateRunJson {
+            validation: self.validation.json(),
+            report: self.report.display().to_string(),
+            recording: super::json::path(self.recording.as_deref()),
+        }
+    }
+
     /// The machine-readable result (`validate --json`).
     pub fn to_json(&self) -> serde_json::Value {
-        let mut j = self.validation.to_json();
-        j["report"] = serde_json::json!(self.report.display().to_string());
-        j["recording"] = path_json(self.recording.as_deref());
-        j
+        crate::json::value(&self.json())
     }
 
     /// Every maneuver passed.

@@ -97,6 +97,7 @@ fn status_of(set: &Path) -> (i32, serde_json::Value) {
     let (code, out, err) = run(&["check", "--json", set.to_str().unwrap()]);
     assert!(!err.contains("panicked"), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
+    super::common::assert_follows_schema("check", &v);
     (code, v["sets"][0].clone())
 }
 

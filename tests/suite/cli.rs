@@ -30,6 +30,7 @@ fn trim_json_has_the_documented_keys() {
     let (code, out, err) = run(&["trim", "--condition", "60kt", "--json"]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("trim", &v);
     for key in ["collective_in", "long_cyclic_in", "lat_cyclic_in", "pedal_in", "theta_rad", "phi_rad"] {
         assert!(v[key].is_number(), "missing {key}");
     }
@@ -128,6 +129,7 @@ fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
     ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("fit", &v);
     let coeffs = v["coefficients"].as_object().expect("coefficients");
     assert_eq!(coeffs.len(), 13);
     for (name, c) in coeffs {
@@ -343,6 +345,7 @@ fn find_schedule_json_lists_the_candidates_best_first() {
     ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("fit", &v);
     let list = v["schedule_candidates"].as_array().expect("schedule_candidates");
     // Three free coefficients scheduled, two structure switches freed.
     assert_eq!(list.len(), 5, "{list:?}");
@@ -392,6 +395,7 @@ fn pareto_json_has_the_documented_keys_and_writes_its_review() {
     ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("pareto", &v);
     let points = v["points"].as_array().expect("points");
     assert!(points.len() >= 3);
     assert_eq!(points[0]["weight_hover"].as_f64(), Some(0.0));

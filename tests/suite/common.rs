@@ -49,3 +49,29 @@ pub fn flightdata(name: &str) -> String {
 pub fn num(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
+
+/// A path in the source checkout.
+pub fn root(rel: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// The published JSON Schema of an output (`docs/schema/<name>.schema.json`).
+pub fn schema(name: &str) -> serde_json::Value {
+    let path = root(&format!("docs/schema/{name}.schema.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `output` (a verb's `--json`, parsed) follows its published schema `name`.
+#[track_caller]
+pub fn assert_follows_schema(name: &str, output: &serde_json::Value) {
+    let schema = schema(name);
+    let validator = jsonschema::validator_for(&schema).unwrap_or_else(|e| panic!("docs/schema/{name}: {e}"));
+    let errors: Vec<String> =
+        validator.iter_errors(output).take(10).map(|e| format!("{} at {}", e, e.instance_path())).collect();
+    assert!(
+        errors.is_empty(),
+        "the `{name}` output does not follow docs/schema/{name}.schema.json:\n{}",
+        errors.join("\n")
+    );
+}

@@ -267,6 +267,7 @@ fn a_flipped_sign_is_named() {
     let (code, out, err) = run_cli(&["compat", path.to_str().unwrap(), "--json"]);
     assert_eq!(code, 2, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("compat", &v);
     assert!(v["sign_errors"][0].as_str().unwrap().starts_with("q_rad_s: sign disagrees with theta_rad"), "{v}");
     let fits = dir.path().join("fits");
     let (code, _, err) =
@@ -311,7 +312,7 @@ fn a_quiet_record_is_not_identifiable() {
         assert_eq!(channel(&c, ch).scale.status, Status::NotIdentifiable, "{}", ch.name());
     }
     assert_eq!(channel(&c, Channel::Theta).delay.status, Status::NotIdentifiable);
-    let v = c.to_json();
+    let v = uh1h_fit::json::value(&c.json());
     assert_eq!(v["channels"]["q_rad_s"]["scale_status"], "not_identifiable", "{v}");
     assert_eq!(v["channels"]["q_rad_s"]["scale"], 1.0);
     // Nothing at all to tie together: every channel not identifiable.

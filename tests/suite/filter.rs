@@ -18,7 +18,9 @@ fn fit_json(record: &str, extra: &[&str]) -> serde_json::Value {
     args.extend(extra);
     let (code, out, err) = run(&args);
     assert_eq!(code, 0, "{err}");
-    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
+    let v = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"));
+    super::common::assert_follows_schema("fit", &v);
+    v
 }
 
 /// Each coefficient's (estimate − truth)/s.e., and its relative error.

@@ -14,7 +14,9 @@ fn freq_json(coeffs: Option<&str>, reports: &std::path::Path) -> serde_json::Val
     }
     let (code, out, err) = run(&args);
     assert_eq!(code, 0, "{err}");
-    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
+    let v = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"));
+    super::common::assert_follows_schema("freq", &v);
+    v
 }
 
 #[test]
@@ -271,6 +273,7 @@ fn a_marked_sweep_smaller_than_the_detectors_threshold_is_analysed() {
         let (code, inspect, err) = run(&["inspect", record, "--json"]);
         assert_eq!(code, 0, "{err}");
         let inspect: serde_json::Value = serde_json::from_str(&inspect).unwrap();
+        super::common::assert_follows_schema("inspect", &inspect);
         let found: Vec<&str> =
             inspect["maneuvers"].as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
         assert_eq!(found, ["60kt-pedal-sweep"], "{}", inspect["warnings"]);
@@ -348,6 +351,7 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("fit", &v);
     assert_eq!(v["converged"], true);
     assert!(num(&v["cost_j_after"]) < 0.2 * num(&v["cost_j_before"]), "{}", v["cost_j_after"]);
     let truth = uh1h_fit::coeffs::Coefficients::load(std::path::Path::new(&flightdata("sample-truth.toml"))).unwrap();

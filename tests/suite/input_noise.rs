@@ -55,7 +55,7 @@ fn fit_flown(opts: &SynthOptions, method: Option<&str>) -> FitResult {
 
 /// (estimate − truth) / s.e. of every estimated coefficient, with the bound
 /// `se` takes.
-fn z_of(res: &FitResult, se: impl Fn(&fit::result::ParamResult) -> f64) -> Vec<f64> {
+fn z_of(res: &FitResult, se: impl Fn(&fit::result::Estimate) -> f64) -> Vec<f64> {
     let truth = truth();
     res.coefficients()
         .filter(|p| p.status != ParamStatus::InsensitiveFixed)
@@ -107,7 +107,7 @@ fn a_monte_carlo_of_the_flight_test_finds_the_bounds_honest_with_noisy_controls(
     assert!(cr.in_1_96 < 0.85 && cr.rms > 1.4, "the Cramér-Rao bounds: {:.3}, RMS z {:.2}", cr.in_1_96, cr.rms);
     // Every bound says how much of it is the inputs' noise.
     for r in &results {
-        assert_eq!(r.method(), "input_noise");
+        assert_eq!(r.method, fit::spec::Method::InputNoise);
         for p in r.coefficients() {
             assert!((0.0..=1.0).contains(&p.input_noise_share), "{}: share {}", p.label, p.input_noise_share);
         }
@@ -135,7 +135,7 @@ fn with_exact_controls_only_the_bars_history_widens_the_bounds() {
         || rayon::join(|| fit_flown(&exact, None), || fit_flown(&exact, Some("output_error"))),
         || rayon::join(|| fit_flown(&noisy, None), || fit_flown(&noisy, Some("output_error"))),
     );
-    assert_eq!((with.method(), without.method()), ("input_noise", "output_error"));
+    assert_eq!((with.method, without.method), (fit::spec::Method::InputNoise, fit::spec::Method::OutputError));
     let controls = |r: &FitResult| -> Vec<f64> { r.control_noise.iter().map(|c| c.sigma_in).collect() };
     for (e, n) in controls(&with).iter().zip(controls(&noisy_with)) {
         assert!(*e < 0.05 * n, "exact controls read as {e:.2e} in against {n:.2e} in");

@@ -21,6 +21,7 @@
 //! - `review`: the Rerun recording read back, the report against its snapshot;
 //! - `schedule`: the conditions' split, the schedule search and the trade-off
 //!   front;
+//! - `schema`: the published JSON Schemas of the `--json` outputs;
 //! - `structure`: the model's structure extensions and the search for the one
 //!   a record needs;
 //! - `validate`: proof of match, a set flown against a record.
@@ -40,5 +41,6 @@ mod input_noise;
 mod models;
 mod review;
 mod schedule;
+mod schema;
 mod structure;
 mod validate;

@@ -248,7 +248,7 @@ fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model(
         |p: &uh1h_fit::study::pareto::ParetoPoint| p.coefficients.iter().find(|c| c.0 == "tail_rotor.T4").unwrap().1;
     assert!((t4(first) - SIXTY_T4).abs() < 0.2 && (t4(last) - HOVER_T4).abs() < 0.2, "{} .. {}", t4(first), t4(last));
     // The JSON the command prints.
-    let v = front.to_json();
+    let v = uh1h_fit::json::value(&front.json());
     let p0 = &v["points"][0];
     for key in ["weight_hover", "cost_hover", "cost_60kt", "price_hover", "price_60kt"] {
         assert!(p0[key].is_number(), "{key}: {p0}");

@@ -190,6 +190,7 @@ fn search(dir: &std::path::Path, record: &str, name: &str) -> (serde_json::Value
     ]);
     assert_eq!(code, 0, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    super::common::assert_follows_schema("fit", &j);
     let set = j["structure_set"].as_str().map(str::to_string);
     (j, set)
 }
@@ -293,6 +294,7 @@ fn validate_tells_the_extended_truth_from_the_report_structure() {
         let (code, out, err) =
             run_cli(&["validate", &record, "--coeffs", set, "--json", "--reports-dir", d, "--no-recording"]);
         let j: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {err}"));
+        super::common::assert_follows_schema("validate", &j);
         let w = j["maneuvers"].as_array().unwrap().iter().map(|m| num(&m["rms_over_noise"])).fold(0.0, f64::max);
         (code, w)
     };

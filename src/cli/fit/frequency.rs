@@ -19,11 +19,8 @@ pub fn print(run: &FitRun, f: &FrequencyRun) {
         println!("  {}", c.line());
     }
     println!("  {:<34} {:>12} {:>12} {:>10}", "coefficient", "start", "estimate", "s.e.");
-    for k in 0..fit.names.len() {
-        println!(
-            "  {:<34} {:>12.5} {:>12.5} {:>10.3e}",
-            fit.names[k], fit.initial[k], fit.estimate[k], fit.std_error[k]
-        );
+    for e in &fit.estimates {
+        println!("  {:<34} {:>12.5} {:>12.5} {:>10.3e}", e.label, e.baseline, e.estimate, e.std_error);
     }
     let w = fit.costs.iter().map(|c| c.0.len()).max().unwrap_or(8);
     println!("  {:<w$} {:>8} {:>8}", "response", "J start", "J fit");

@@ -88,6 +88,8 @@ use crate::system::{Disturbance, Dynamics, Model};
 
 impl<M: Model> Estimator for FilterErrorProblem<M> {
     type Model = M;
+    const METHOD: crate::fit::spec::Method = crate::fit::spec::Method::FilterError;
+    const DOMAIN: crate::fit::spec::Domain = crate::fit::spec::Domain::Time;
 
     fn output_error(&self) -> &OutputErrorProblem<M> {
         &self.oe
