@@ -36,7 +36,8 @@ BASE = {"collective_in": 4.0, "az_m_s2": -9.8, "airspeed_m_s": 30.0, "altitude_m
 
 def write_hour(path):
     """One hour of every channel at 100 Hz in the record convention (as
-    `uh1h-fit bench --ingest` writes it): small sines about a trim."""
+    `cargo bench --bench analyses -- --ingest` writes it): small sines about a
+    trim."""
     import numpy as np
     import pyarrow as pa
     import pyarrow.csv as pacsv

@@ -2,7 +2,6 @@
 
 mod accept;
 mod batch;
-mod bench;
 mod check;
 mod coeffs;
 mod common;
@@ -50,9 +49,6 @@ enum Command {
     Batch(batch::BatchCommand),
     Merge(merge::MergeCommand),
     Montecarlo(montecarlo::MonteCarloCommand),
-    Bench(bench::BenchCommand),
-    #[command(hide = true)]
-    IngestProbe(bench::IngestProbeCommand),
 }
 
 pub fn run() -> anyhow::Result<ExitCode> {
@@ -91,7 +87,5 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Batch(c) => c.run(),
         Command::Merge(c) => c.run(),
         Command::Montecarlo(c) => c.run(),
-        Command::Bench(c) => c.run(),
-        Command::IngestProbe(c) => c.run(),
     }
 }

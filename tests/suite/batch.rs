@@ -121,6 +121,10 @@ fn a_sharded_batch_merges_to_the_unsharded_table_and_a_rerun_does_only_what_is_m
     assert_eq!(code, 0, "{out}{err}");
     assert!(whole.join("merged.parquet").is_file() && whole.join("report.md").is_file());
     assert!(std::fs::read_to_string(whole.join("report.html")).unwrap().contains("<svg"), "the fleet's plots inline");
+    let (code, out, err) = run(&["merge", whole.to_str().unwrap(), "--json"], tmp.path());
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"));
+    super::common::assert_follows_schema("merge", &v);
     // Two shards, the second from a Slurm array's environment.
     let sharded = tmp.path().join("sharded");
     let s = sharded.to_str().unwrap();
@@ -245,7 +249,9 @@ fn a_signal_mid_fit_leaves_nothing_behind() {
 fn a_command_without_safe_points_stops_at_once_on_a_signal() {
     use std::os::unix::process::ExitStatusExt;
     let tmp = tempfile::tempdir().unwrap();
-    let mut child = scheduler_free(Command::new(BIN).args(["bench"]).current_dir(tmp.path()))
+    // (`compat` writes nothing; the turbulent record's check takes over a second)
+    let record = super::common::flightdata("turbulent-flight.mcap");
+    let mut child = scheduler_free(Command::new(BIN).args(["compat", &record, "--json"]).current_dir(tmp.path()))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
