@@ -232,6 +232,7 @@ fn record_tuple(
     rate_hz=100.0, fits_dir=PathBuf::from("fits"), reports_dir=PathBuf::from("reports"), run=None, recording=true,
     force=false, no_compat=false, structure=None, sweeps=None, holdout=None, find_schedule=false,
     find_structure=false, weight_lb=None, cg_station_in=None))]
+// Arguments: the Python signature's keyword arguments, one each.
 #[allow(clippy::too_many_arguments)]
 fn fit(
     py: Python<'_>,
@@ -308,6 +309,7 @@ fn fit(
 #[pyo3(signature = (condition="hover".to_string(), steps=Vec::new(), coeffs=None, duration_s=12.0, dt_s=0.01,
     out=None, weight_lb=None, cg_station_in=None, density_altitude_ft=0.0, climb_fpm=0.0, sideslip_deg=0.0,
     hub_height_ft=None))]
+// Arguments: the Python signature's keyword arguments, one each.
 #[allow(clippy::too_many_arguments)]
 fn simulate(
     py: Python<'_>,
@@ -347,6 +349,7 @@ fn simulate(
 #[pyfunction]
 #[pyo3(signature = (path, coeffs=None, map=None, rate_hz=100.0, report=true, reports_dir=PathBuf::from("reports"),
     run=None, weight_lb=None, cg_station_in=None))]
+// Arguments: the Python signature's keyword arguments, one each.
 #[allow(clippy::too_many_arguments)]
 fn freq(
     py: Python<'_>,
@@ -381,6 +384,7 @@ fn freq(
 #[pyfunction]
 #[pyo3(signature = (path, coeffs, spec=None, map=None, rate_hz=100.0, reports_dir=PathBuf::from("reports"), run=None,
     recording=true, no_compat=false, weight_lb=None, cg_station_in=None))]
+// Arguments: the Python signature's keyword arguments, one each.
 #[allow(clippy::too_many_arguments)]
 fn validate(
     py: Python<'_>,

@@ -72,8 +72,7 @@ type ValueNow = (String, String, f64, f64, f64);
 
 /// The model of `set` at a condition (a scheduled set takes its values there).
 fn model_at(set_path: &Path, set: &Coefficients, airspeed_ft_s: f64) -> Result<Uh1h, AcceptanceError> {
-    Uh1h::at_condition(set, airspeed_ft_s / crate::record::channels::FT_S_PER_KT, 0.0)
-        .map_err(|e| flight(set_path, String::new(), e))
+    Uh1h::at_condition(set, airspeed_ft_s / FT_S_PER_KT, 0.0).map_err(|e| flight(set_path, String::new(), e))
 }
 
 fn values_now(set_path: &Path, set: &Coefficients) -> Result<Vec<ValueNow>, AcceptanceError> {

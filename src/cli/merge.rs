@@ -152,7 +152,7 @@ impl MergeCommand {
 /// value at the point of a scheduled estimate (`tail_rotor.T4@60kt`), none for
 /// a one-set estimate of a coefficient the truth schedules (no single value is
 /// true), else the truth's value.
-fn truth_of(truth: &uh1h_fit::coeffs::Coefficients, name: &str) -> Option<f64> {
+fn truth_of(truth: &Coefficients, name: &str) -> Option<f64> {
     if let Some((coef, at)) = name.split_once('@') {
         let kt: f64 = at.strip_suffix("kt")?.parse().ok()?;
         return match truth.schedule(coef) {

@@ -565,7 +565,7 @@ mod tests {
     fn committed_baseline_matches_shared_spec_file() {
         // The shipped set must stay the spec's baseline, key for key, but for the
         // documented departures.
-        let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/model/tm73254-baseline.toml");
+        let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/model/tm73254-baseline.toml");
         if let Ok(text) = std::fs::read_to_string(&shared) {
             let spec = Coefficients::from_toml_str(&text, "shared").unwrap();
             let diff: Vec<&str> = baseline().differences(&spec).into_iter().map(|d| d.0).collect();

@@ -582,6 +582,8 @@ pub fn check(record: &FlightRecord) -> Result<Compat, CompatError> {
 }
 
 /// The check of `record`, comparing the airspeed or not.
+// Long: The check's passes in order (segments, solve, bounds, each channel's verdict), sharing the segments and the problem.
+#[allow(clippy::too_many_lines)]
 fn check_with(record: &FlightRecord, compare_airspeed: bool) -> Result<Compat, CompatError> {
     let lever_start = metadata_lever_ft(record);
     let mut warnings = Vec::new();

@@ -264,6 +264,8 @@ impl<'a> CompatProblem<'a> {
     /// tells the forward segments and their initial speed, and its topic's
     /// delay is still its topic's).  `None` when the record has no rates or no
     /// attitudes.
+    // Long: Every segment's channels and index tables in one pass over the record; each table refers to the others' positions.
+    #[allow(clippy::too_many_lines)]
     pub fn new(record: &'a FlightRecord, lever_ft: [f64; 3], g_ft_s2: f64, compare_airspeed: bool) -> Option<Self> {
         if RATES.iter().any(|c| !record.channels.contains_key(c))
             || [Channel::Phi, Channel::Theta].iter().any(|c| !record.channels.contains_key(c))

@@ -360,6 +360,7 @@ impl Local {
 }
 
 /// [`filtered_sensitivities`] on the states of `feed`.
+// Long: the filtered pass, its gains and their derivatives share the buffers allocated once.
 #[allow(clippy::too_many_lines)]
 fn pass<D: Dynamics + ?Sized>(
     feed: &[usize],

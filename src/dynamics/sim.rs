@@ -265,6 +265,7 @@ pub(crate) struct Sample<'a> {
 /// The integration loop: calls `sink` at each of the `n_steps + 1` samples
 /// (the evaluation at the start of each step is RK4's first stage, so the
 /// outputs cost nothing extra) and returns the final state.
+// Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run<D, I, S>(
     model: &D,
@@ -299,6 +300,7 @@ where
 }
 
 /// [`run`] on inputs as the model flies them.
+// Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
 #[allow(clippy::too_many_arguments)]
 fn fly<D, I, S>(
     model: &D,
@@ -373,6 +375,7 @@ pub fn simulate<D: Dynamics + ?Sized, I: InputSource + ?Sized>(
 /// The outputs only, without the trajectory bookkeeping: the fit's inner loop.
 /// Writes `n_steps + 1` output rows into `out` (cleared first) and returns the
 /// final state.
+// Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_outputs<D: Dynamics + ?Sized, I: InputSource + ?Sized>(
     model: &D,

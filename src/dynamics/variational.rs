@@ -154,6 +154,7 @@ impl<'a, D: Dynamics + ?Sized> Differencer<'a, D> {
 
     /// ∂(f, g)/∂x of the propagated states into `a` (N × N) and `c` (no × N),
     /// by forward differences from `base` at (x, u, w).
+    // Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn states(
         &mut self,
@@ -183,6 +184,7 @@ impl<'a, D: Dynamics + ?Sized> Differencer<'a, D> {
     }
 
     /// ∂(f, g)/∂u into `b` (N × inputs) and `d` (no × inputs).
+    // Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn inputs(
         &mut self,
@@ -212,6 +214,7 @@ impl<'a, D: Dynamics + ?Sized> Differencer<'a, D> {
     }
 
     /// ∂(f, g)/∂w into `bg` (N × disturbances) and `dg` (no × disturbances).
+    // Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn disturbances(
         &mut self,
@@ -244,6 +247,7 @@ impl<'a, D: Dynamics + ?Sized> Differencer<'a, D> {
     /// and `g` (∂g/∂θ, no × columns) from the models at θ + ε, of the columns
     /// `which` selects (the others' are left as they are): from the lower
     /// model where a column has one, else from `base`.
+    // Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn forcing(
         &mut self,
@@ -411,6 +415,7 @@ fn input_change(p: &SampledInputs, eps: f64, t: f64, u: &[f64], scratch: &mut [f
 /// the sensitivities are propagated with the mean of the two (second order in
 /// the interval), the coefficients' forcing ∂f/∂θ and the outputs' Jacobians
 /// are interpolated linearly.
+// Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_sensitivities<D: Dynamics + ?Sized>(
     model: &D,

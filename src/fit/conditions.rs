@@ -113,6 +113,8 @@ fn pinv(a: &DMatrix<f64>, rel: f64) -> (DMatrix<f64>, usize) {
 /// The split of a fit at `theta` whose sensitivities are `jac`, residuals `r` and
 /// row weights `w`, with statistics `stats`; `None` with fewer than two
 /// conditions.
+// Long: The split's steps share the partitioned sensitivities and weights: each condition's normal equations, costs and the tests between them.
+#[allow(clippy::too_many_lines)]
 pub fn split<M: Model>(
     problem: &OutputErrorProblem<M>,
     theta: &DVector<f64>,

@@ -269,8 +269,8 @@ pub fn iterate_lm<E: Estimator>(
 /// Output error: the model flown open loop, every deviation measurement noise.
 impl<M: Model> Estimator for OutputErrorProblem<M> {
     type Model = M;
-    const METHOD: crate::fit::spec::Method = crate::fit::spec::Method::OutputError;
-    const DOMAIN: crate::fit::spec::Domain = crate::fit::spec::Domain::Time;
+    const METHOD: Method = Method::OutputError;
+    const DOMAIN: Domain = Domain::Time;
 
     fn output_error(&self) -> &OutputErrorProblem<M> {
         self

@@ -152,6 +152,8 @@ fn bad(detail: String) -> FitError {
 impl<M: SweepModel> FrequencyProblem<M> {
     /// The problem of matching the on-axis responses of `analysis` by the free
     /// coefficients of `spec` of `model`, from `base`.
+    // Long: The problem's parts in dependency order (targets, free parameters, weights, the sweeps' trims), each needing the ones before.
+    #[allow(clippy::too_many_lines)]
     pub fn new(
         analysis: &Analysis,
         record: &FlightRecord,
@@ -408,7 +410,7 @@ impl<M: SweepModel> FrequencyProblem<M> {
         first_row: usize,
         n_params: usize,
     ) -> DMatrix<f64> {
-        let n_points = crate::freq::metrics::N_COST;
+        let n_points = N_COST;
         let n_targets = self.targets.len();
         // g[target][point] as a dense vector over the parameters.
         let mut g = vec![DVector::<f64>::zeros(n_params); n_targets * n_points];

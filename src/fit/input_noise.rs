@@ -28,9 +28,9 @@
 //! covariance of the score the inputs' noise gives.  What the residuals show
 //! of the noise is not taken out of B_r: measured over 200 seeds of the
 //! sample's flight test, taking it out (B_seen, the colored-residual meat of
-//! the noise's own residuals after the fit's projection, (I − H) G n, as an
-//! earlier version did) left the bounds short (95 % intervals 92.8 %, RMS z
-//! 1.07), and without it they hold (95.0 %, RMS z 0.97; docs/estimation.md).
+//! the noise's own residuals after the fit's projection, (I − H) G n) leaves
+//! the bounds short (95 % intervals 92.8 %, RMS z
+//! 1.07); without it they hold (95.0 %, RMS z 0.97; docs/estimation.md).
 //! The expectations are taken
 //! over `draws` realisations of the noise, flown through the model at the
 //! estimate: each control's white noise at its sensor's rate, interpolated
@@ -239,6 +239,8 @@ impl<M: Model> InputNoiseProblem<M> {
     /// their part is the response to those few states (a column each in the
     /// same pass) times each draw's change of them.  Where the pass cannot fly
     /// the model, by a simulation per draw and source.
+    // Long: One pass over the maneuvers with its fallback; the draws, the sources and the columns share its buffers.
+    #[allow(clippy::too_many_lines)]
     fn responses(&self, theta: &DVector<f64>) -> Result<Vec<BySource>, FitError> {
         let oe = &self.oe;
         let models = oe.models_at(theta)?;

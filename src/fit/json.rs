@@ -375,6 +375,8 @@ pub struct TimeFitJson {
 
 impl<S> FitResult<S> {
     /// The fit's view (`fit --json`).
+    // Long: One field per key of the published view (docs/schema/fit.schema.json), in its order.
+    #[allow(clippy::too_many_lines)]
     pub fn json(&self) -> TimeFitJson {
         let unverified = self.unverified_scales();
         let maneuvers = self

@@ -127,6 +127,8 @@ fn disturbance_name(d: &Disturbance) -> &'static str {
 /// starting set `base` of a model with the signals `signals`, in their vector
 /// order: coefficients, delays, biases, initial-condition offsets, input
 /// offsets, disturbance intensities.
+// Long: The parameter vector's blocks in their order (coefficients, delays, biases, offsets, intensities); each block's indices follow the one before.
+#[allow(clippy::too_many_lines)]
 pub fn parameters<S: ParameterSet>(
     spec: &FitSpec,
     base: &S,

@@ -234,6 +234,8 @@ pub fn channel_fit(md: &ManeuverData, oi: usize, ch: Channel, y: &[f64]) -> Chan
 }
 
 /// Assemble the result.
+// Long: The result's fields from the estimator's inputs, in the result's order, each a few lines.
+#[allow(clippy::too_many_lines)]
 pub fn build<M: Model>(i: Inputs<'_, M>) -> FitResult<M::Set> {
     let p = i.problem;
     let st = i.stats;

@@ -404,6 +404,7 @@ impl<M: Model> OutputErrorProblem<M> {
     /// initial state through the trim and the lag history, the flown controls,
     /// the model) as a difference of the setup, which costs no simulation.  A
     /// parameter with no room between its bounds has no column.
+    // Arguments: a hot inner routine over borrowed slices and buffers; a struct would be built per call.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn column_setups<'a>(
         &self,

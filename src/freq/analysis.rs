@@ -88,8 +88,8 @@ fn align(phase: &mut [f64], reference: &[f64], at: usize) {
 /// How far the model flown through a sweep may depart from its linearisation,
 /// in magnitude (dB) and phase (deg), before a frequency is said to lie beyond
 /// the model's linear range at the sweep's amplitude: the tolerance a
-/// linearised comparison of identified responses is held to (issue 30's
-/// 1.5 dB and 10° RMS).  Measured on the truth's own 60 kt pedal sweeps: the fin's
+/// linearised comparison of identified responses is held to (1.5 dB and
+/// 10° RMS).  Measured on the truth's own 60 kt pedal sweeps: the fin's
 /// flat-plate cross-flow drag F1·v|v| (eq. 50) linearises to nothing about
 /// zero sideslip, yet damps the Dutch roll in proportion to its amplitude: its
 /// peak reads 4.6, 7.0 and 9.5 dB below the linearisation at 0.2, 0.4 and 0.8

@@ -124,6 +124,8 @@ fn first_bad_cell(body: &[u8], column: &str, time_column: &str) -> Option<(usize
 }
 
 /// Read a CSV flight record.
+// Long: The reader's passes over the bytes (header, columns, units, time base) share the parser's buffers on the ingest's hot path.
+#[allow(clippy::too_many_lines)]
 pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecord, IngestError> {
     let (metadata, markers, header_at) = preamble(&bytes, path)?;
     if header_at >= bytes.len() {

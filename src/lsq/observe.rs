@@ -155,13 +155,13 @@ impl Observe<LmState> for Log {
 
 /// Lets argmin hold a boxed observer.
 impl Observe<LmState> for Box<dyn FitObserver> {
-    fn observe_init(&mut self, name: &str, state: &LmState, kv: &argmin::core::KV) -> Result<(), argmin::core::Error> {
+    fn observe_init(&mut self, name: &str, state: &LmState, kv: &KV) -> Result<(), Error> {
         (**self).observe_init(name, state, kv)
     }
-    fn observe_iter(&mut self, state: &LmState, kv: &argmin::core::KV) -> Result<(), argmin::core::Error> {
+    fn observe_iter(&mut self, state: &LmState, kv: &KV) -> Result<(), Error> {
         (**self).observe_iter(state, kv)
     }
-    fn observe_final(&mut self, state: &LmState) -> Result<(), argmin::core::Error> {
+    fn observe_final(&mut self, state: &LmState) -> Result<(), Error> {
         (**self).observe_final(state)
     }
 }

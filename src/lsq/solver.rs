@@ -290,6 +290,8 @@ impl<P: LeastSquaresProblem> Solver<P, LmState> for BoundedLm {
         Ok((state.param(theta).residuals(r).cost(cost), Some(argmin::kv!("lambda" => self.lambda;))))
     }
 
+    // Long: One Levenberg-Marquardt iteration: the step, its test, the damping's update and the convergence tests share the state.
+    #[allow(clippy::too_many_lines)]
     fn next_iter(&mut self, problem: &mut Problem<P>, mut state: LmState) -> Result<(LmState, Option<KV>), Error> {
         let theta = state.take_param().ok_or_else(|| Error::msg("no parameters in the fit state"))?;
         let mut r = state.take_residuals().ok_or_else(|| Error::msg("no residuals in the fit state"))?;

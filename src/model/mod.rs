@@ -103,7 +103,7 @@ impl Add for Loads {
 /// simulation drifting through u = 0 is not differentiable in its inputs and
 /// initial state, and the finite-difference sensitivities of a fit go wrong.  With
 /// [`smooth_abs`] and [`smooth_sgn`] the terms are unchanged to 5e-7 (relative)
-/// at 60 kt and to 0.5 % above 1 ft/s, and exactly zero at u = 0 as before.
+/// at 60 kt and to 0.5 % above 1 ft/s, and exactly zero at u = 0 as the corner terms are.
 pub const LOW_SPEED_SMOOTHING_FT_S: f64 = 0.1;
 
 /// |x| with its corner at 0 rounded off over `width`: x²/sqrt(x² + width²).
@@ -268,7 +268,7 @@ impl ControlTravel {
 
     /// The controls held at their stops: a pilot (or a simulated one) cannot
     /// move a control past its travel.
-    pub fn at_stops(&self, c: crate::state::Controls) -> crate::state::Controls {
+    pub fn at_stops(&self, c: Controls) -> Controls {
         let mut out = c;
         for axis in crate::state::Axis::ALL {
             let (lo, hi) = self.range(axis);
@@ -607,9 +607,9 @@ mod tests {
         let c = Coefficients::from_toml_str(crate::coeffs::BASELINE_TOML, "baseline").unwrap();
         let m = Uh1h::from_coeffs(&c).unwrap();
         // The baseline's throws: collective 11 in, sticks 12.9 and 12.6 in, pedals 6.9 in.
-        let pushed = crate::state::Controls::from_array([12.0, -7.0, 6.0, 5.02]);
+        let pushed = Controls::from_array([12.0, -7.0, 6.0, 5.02]);
         assert_eq!(m.travel.at_stops(pushed).to_array(), [11.0, -6.45, 6.0, 3.45]);
-        let inside = crate::state::Controls::from_array([4.2, 0.3, -0.4, 1.0]);
+        let inside = Controls::from_array([4.2, 0.3, -0.4, 1.0]);
         assert_eq!(m.travel.at_stops(inside), inside);
     }
 

@@ -87,7 +87,7 @@ pub struct ManeuverMarker {
     pub name: String,
     /// The condition its label names (unknown where the label is not one:
     /// then the maneuver's measured airspeed tells).
-    pub condition: crate::record::condition::Condition,
+    pub condition: condition::Condition,
     pub axis: Axis,
     pub start_s: f64,
     pub end_s: f64,
@@ -248,7 +248,7 @@ mod tests {
         r.metadata.gross_weight_lb = Some(6158.0);
         r.markers.push(ManeuverMarker {
             name: "m1".into(),
-            condition: crate::record::condition::Condition::Hover,
+            condition: condition::Condition::Hover,
             axis: Axis::Pedal,
             start_s: 0.0,
             end_s: 0.5,

@@ -186,7 +186,7 @@ fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummar
         "The model was flown through the controls as measured (output error), and the bounds take in their \
          sensors' noise: {}{}, and the roll and pitch gyros' ({}), whose last seconds the stabilizer bar flies \
          to its state at each maneuver's start. It was drawn {} times, flown through the model at the \
-         estimate, and its effect on the estimates put into their covariance (see `crate::fit::input_noise`). \
+         estimate, and its effect on the estimates put into their covariance (uh1h-fit's docs/estimation.md, *Noisy control sensors*). \
          {}\n",
         if controls.is_empty() { "none the record shows".to_string() } else { controls.join(", ") },
         if i.sensors.is_empty() { "" } else { " (1 σ, from their samples as read)" },
@@ -240,12 +240,14 @@ fn origin_md(origin: &str) -> String {
     }
 }
 
+// Long: The report's sections in reading order, each a few writes over the same result.
+#[allow(clippy::too_many_lines)]
 pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_set: Option<&Path>) -> String {
     let mut s = String::new();
     let record = Path::new(&r.record).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(r.record.clone());
     let _ = writeln!(s, "# Fit of `{record}`");
     let _ = writeln!(s);
-    let _ = writeln!(s, "| | |");
+    let _ = writeln!(s, "| run | |");
     let _ = writeln!(s, "|---|---|");
     let _ = writeln!(s, "| record | `{}` |", r.record);
     if let Some(h) = &r.record_sha256 {
@@ -267,12 +269,7 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
         if structure.is_report() {
             "TM-73254's (no extension)".to_string()
         } else {
-            structure
-                .parameters()
-                .iter()
-                .map(|(n, v)| format!("`{n}` {}", crate::text::sig(*v)))
-                .collect::<Vec<_>>()
-                .join(", ")
+            structure.parameters().iter().map(|(n, v)| format!("`{n}` {}", sig(*v))).collect::<Vec<_>>().join(", ")
         }
     );
     let _ = writeln!(
@@ -364,7 +361,7 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
             "The fit matched the time histories above and the on-axis frequency responses of the sweeps in \
              `{}` (the model {}) in one cost, the responses carrying {:.0} % of it (`frequency_weight`; their \
              rows' maximum-likelihood weight times {:.2}; {:.0} % at the estimate). Standard errors are the sandwich form for that \
-             weighting (see `crate::fit::both`). Sum of J {:.0} → {:.0}; Bode plots in [freq.md](freq.md).",
+             weighting (uh1h-fit's docs/frequency.md, *Both domains*). Sum of J {:.0} → {:.0}; Bode plots in [freq.md](freq.md).",
             f.record,
             match f.model {
                 crate::fit::spec::FrequencyModel::Flown => "flown through each sweep",

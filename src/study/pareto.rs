@@ -244,7 +244,7 @@ impl<M: Model> LeastSquaresProblem for Traded<'_, M> {
         // At the front's ends the held parameters' columns are not computed: the
         // solver would hold them anyway (it moves no parameter without a column),
         // and most of the passes, those of the condition whose fit is held, go
-        // (on the sample record the front came out bit for bit as before).
+        // (the suite checks these columns against the full pass's, bit for bit).
         let mut j = match &self.pinned {
             Some((pinned, _)) => self.inner.jacobian_holding(theta, difference, pinned)?,
             None => self.inner.sensitivities(theta, difference)?,
@@ -494,6 +494,8 @@ pub fn forward_conditions(
 
 /// Trace the front of `record`'s maneuvers by `spec` from `base` with `n_points`
 /// weights (at least 3), calling `progress(what)` before each fit.
+// Long: The front's stages in order (the two ends, the swept points, the gaps' refinements), sharing the warm starts.
+#[allow(clippy::too_many_lines)]
 pub fn front<M: Model>(
     record: &FlightRecord,
     maneuvers: &[Maneuver],

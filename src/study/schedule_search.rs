@@ -99,6 +99,8 @@ pub fn find_schedule<M: Model>(
 }
 
 /// [`find_schedule`], screening the candidates as `screening` says.
+// Long: The search's stages (candidates, score test, refits, ranking) share the fit's sensitivities and the candidates.
+#[allow(clippy::too_many_lines)]
 #[allow(clippy::too_many_arguments)]
 pub fn find_schedule_with<M: Model>(
     record: &FlightRecord,
@@ -332,10 +334,10 @@ fn score_of<M: Model>(base: &ScoreBase<M>, name: &str, kind: CandidateKind, poin
 /// How far a likelihood ratio may exceed the score statistic, for a candidate
 /// not refitted: its corrected statistic times this must still lose to the best
 /// refit's corrected one.  Both are corrected the same way (the colored-residual
-/// variance of the added direction over its Cramér-Rao one); until 2026-12-18
-/// the score's side was left uncorrected, which on residuals colored by
-/// turbulence or by dynamics the model lacks (corrections of 6 to 250) let
-/// every significant candidate "beat" the best and be refitted.
+/// variance of the added direction over its Cramér-Rao one): left uncorrected,
+/// the score's side, on residuals colored by turbulence or by dynamics the
+/// model lacks (corrections of 6 to 250), lets every significant candidate
+/// "beat" the best and be refitted.
 /// Measured, the corrected likelihood ratio over the corrected score statistic:
 /// 0.92 for `lags.tau_tail_collective` on `flightdata/speed-mismatch.mcap`
 /// (0.41 for T4, refitted first); 1.0-1.16 for five candidates of a record not

@@ -250,7 +250,7 @@ impl<M: Model> ScoreBase<M> {
                         Column::AtCondition { param, condition }
                             if param == p && self.condition_kt[condition] == kt =>
                         {
-                            s[c] += step[a]
+                            s[c] += step[a];
                         }
                         _ => {}
                     }

@@ -325,6 +325,8 @@ fn stamps(start: f64, end: f64, rate_hz: f64, jitter_s: f64, rng: &mut Rng) -> V
 }
 
 /// Fly the plan.
+// Long: Flies the plan's maneuvers in order, carrying the flight's state, the sensors' noise and the markers from one to the next.
+#[allow(clippy::too_many_lines)]
 pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Result<Synthesis, SynthError> {
     // A scheduled truth is taken at each maneuver's condition; refuse a set that
     // cannot be built at all before anything is flown.
@@ -412,7 +414,7 @@ pub fn generate(coeffs: &Coefficients, plan: &Plan, opts: &SynthOptions) -> Resu
             let mut env = t.environment;
             // (the accelerometers read the specific force where they are)
             env.accelerometer_in = plan.sensors.accelerometer_in();
-            let sim_err = |t_s: f64, source: crate::model::ModelError| SynthError::Sim {
+            let sim_err = |t_s: f64, source: ModelError| SynthError::Sim {
                 name: m.name.clone(),
                 source: SimError::Model { t_s, source: crate::system::Fault(Box::new(source)) },
             };

@@ -272,7 +272,7 @@ impl SensorErrors {
             }
         }
         for (topic, &v) in &self.delay_s {
-            if !crate::record::channels::Channel::TOPICS.contains(&topic.as_str()) {
+            if !Channel::TOPICS.contains(&topic.as_str()) {
                 return Err(PlanRule::UnknownTopic(topic.clone()));
             }
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {

@@ -232,6 +232,8 @@ fn filtered_columns_match_with_the_rotor_extensions() {
     }
 }
 
+// Long: One test over every column kind, each compared in turn against central differences.
+#[allow(clippy::too_many_lines)]
 fn filtered_columns_match_at(req: &TrimRequest, base: &Coefficients) {
     let (sys, t) = trimmed(base, req);
     let env = t.environment;

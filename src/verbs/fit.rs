@@ -300,7 +300,7 @@ pub fn sweeps_of(
     use crate::fit::FitError;
     let detection = crate::record::maneuver::detect_all(&record);
     let mut warnings: Vec<String> = detection.warnings.iter().map(|w| format!("{}: {w}", record.source)).collect();
-    if !detection.maneuvers.iter().any(|m| m.shape == crate::record::maneuver::Shape::Sweep) {
+    if !detection.maneuvers.iter().any(|m| m.shape == Shape::Sweep) {
         return Err(FitError::Refused {
             what: "fit in both domains".into(),
             detail: format!(
@@ -316,7 +316,7 @@ pub fn sweeps_of(
         weight_lb.or(md.gross_weight_lb),
         cg_station_in.or(md.cg_station_in),
     )?;
-    let analysis = crate::freq::analysis::analyse_record(&record, &detection.maneuvers, &base)?;
+    let analysis = analyse_record(&record, &detection.maneuvers, &base)?;
     warnings.extend(analysis.warnings.iter().cloned());
     let sweeps = Sweeps {
         record,
@@ -338,6 +338,8 @@ fn replaces_converged(out: &Path, converged: bool) -> bool {
 /// The time-domain fit of `record` (with the sweeps' responses when `domain`
 /// is both) from `setup`; with `held` (`--holdout`), the fitted set validated
 /// on those maneuvers.
+// Long: The verb's steps in order (the fit, the studies asked for, the outputs), each needing the fit before it.
+#[allow(clippy::too_many_lines)]
 #[allow(clippy::too_many_arguments)]
 fn time(
     req: &FitRequest,
@@ -420,7 +422,7 @@ fn time(
                 format!("  schedule search: {c}")
             } else {
                 format!("  schedule candidate refitted {} (of at most {n}): {c}", k + 1)
-            }))
+            }));
         })?;
         let required = search.required().and_then(|best| {
             let suffix = match best.kind {
@@ -441,7 +443,7 @@ fn time(
                 format!("  structure search: {c}")
             } else {
                 format!("  structure candidate {}/{n}: {c}", k + 1)
-            }))
+            }));
         })?;
         let required = search
             .required()

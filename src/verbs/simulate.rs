@@ -212,7 +212,7 @@ pub fn run(req: &SimRequest) -> Result<SimRun, VerbError> {
                 let mut metadata = record.metadata.to_pairs();
                 metadata.extend(extra);
                 let bytes = to_mcap(&streams_of_record(&record), &metadata, &record.markers)?;
-                write_atomic(out, &bytes)?
+                write_atomic(out, &bytes)?;
             }
             other => {
                 return Err(VerbError::Request(format!(

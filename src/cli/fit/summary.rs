@@ -270,6 +270,8 @@ fn print_input_noise(r: &FitResult) {
     println!();
 }
 
+// Long: The summary's lines in the order they print, each a few lines of formatting over the same result.
+#[allow(clippy::too_many_lines)]
 pub fn print_summary(r: &FitResult, written: Option<&Path>) {
     let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition.is_hover()).count();
     let turbulence = r.parameters.iter().filter(|p| p.kind == "turbulence").count();

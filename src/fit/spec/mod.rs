@@ -287,6 +287,8 @@ impl FitSpec {
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
+    // Long: The spec's sections in order, each validated against the ones before (outputs, free coefficients, their bounds).
+    #[allow(clippy::too_many_lines)]
     pub fn from_toml_str(text: &str, origin: &str) -> Result<FitSpec, SpecError> {
         let err = |message: String| SpecError::Invalid { origin: origin.to_string(), message };
         let raw: RawSpec = toml::from_str(text).map_err(|e| err(crate::io::toml_message(text, &e)))?;

@@ -349,10 +349,10 @@ impl Extractor {
             Found { slots: vec![f64::NAN; self.slots], keys: vec![None; self.keys], arrays: vec![None; self.arrays] };
         match (data[0], data[1]) {
             (0, 0) => {
-                self.walk::<BigEndian>(schema, &mut CdrReader::new(body), schema.root(), &self.plan, &mut found)?
+                self.walk::<BigEndian>(schema, &mut CdrReader::new(body), schema.root(), &self.plan, &mut found)?;
             }
             (0, 1) => {
-                self.walk::<LittleEndian>(schema, &mut CdrReader::new(body), schema.root(), &self.plan, &mut found)?
+                self.walk::<LittleEndian>(schema, &mut CdrReader::new(body), schema.root(), &self.plan, &mut found)?;
             }
             (a, b) => return Err(RosError::Payload(format!("CDR representation {a:#04x}{b:02x} is not plain CDR"))),
         }
@@ -404,6 +404,8 @@ impl Extractor {
         }
     }
 
+    // Long: A recursive walk over the message definition, one arm per CDR type, sharing the cursor and the output.
+    #[allow(clippy::too_many_lines)]
     fn walk<BO: CdrEndian>(
         &self,
         schema: &RosSchema,

@@ -71,7 +71,7 @@ pub fn record_layout(record: &crate::record::FlightRecord, maneuvers: &[Maneuver
 pub fn log_record(
     rec: &RecordingStream,
     record: &crate::record::FlightRecord,
-    maneuvers: &[crate::record::maneuver::Maneuver],
+    maneuvers: &[Maneuver],
 ) -> Result<(), ReviewError> {
     for (ch, v) in &record.channels {
         let shown: Vec<f64> = v.iter().map(|x| ch.display_of_model(*x)).collect();

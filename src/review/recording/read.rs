@@ -54,7 +54,7 @@ pub fn read_rrd(path: &Path) -> Result<RrdContents, ReviewError> {
         if matches!(msg, LogMsg::BlueprintActivationCommand(_)) {
             out.activation_at.get_or_insert(at);
         }
-        let rerun::log::LogMsg::ArrowMsg(store, arrow) = &msg else { continue };
+        let LogMsg::ArrowMsg(store, arrow) = &msg else { continue };
         if store.is_recording() {
             out.application_ids.insert(store.application_id().to_string());
         } else {
