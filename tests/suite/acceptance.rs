@@ -1,4 +1,4 @@
-//! Known-good sets: every committed set still holds (the CI guard of issue 6), and
+//! Known-good sets: every committed set still holds (the CI guard), and
 //! `uh1h-fit check` tells a changed model or set (a metric failure, with its table)
 //! from a changed record, an unreadable set or another model version (cannot check).
 
@@ -11,12 +11,7 @@ use uh1h_fit::coeffs::Coefficients;
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_uh1h-fit")).args(args).current_dir(ROOT).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    super::common::outcome(Command::new(super::common::BIN).args(args).current_dir(ROOT).output().unwrap())
 }
 
 /// The sets committed in `fits/` (those with an acceptance).

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_uh1h-fit");
+use super::common::{BIN, walk};
+
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// A command that does not see a scheduler's array variables the suite may run
@@ -37,11 +38,8 @@ fn scheduler_free(c: &mut Command) -> &mut Command {
 }
 
 fn run(args: &[&str], cwd: &Path) -> (i32, String, String) {
-    let out = scheduler_free(Command::new(BIN).args(args).current_dir(cwd)).output().expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
+    super::common::outcome(
+        scheduler_free(Command::new(BIN).args(args).current_dir(cwd)).output().expect("the binary runs"),
     )
 }
 
@@ -93,21 +91,8 @@ fn no_temporaries(dir: &Path) {
     }
 }
 
-fn walk(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    if let Ok(rd) = std::fs::read_dir(dir) {
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                out.extend(walk(&p));
-            }
-            out.push(p);
-        }
-    }
-    out
-}
-
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_sharded_batch_merges_to_the_unsharded_table_and_a_rerun_does_only_what_is_missing() {
     let tmp = tempfile::tempdir().unwrap();
     let manifest = fleet(tmp.path());
@@ -268,6 +253,7 @@ fn a_command_without_safe_points_stops_at_once_on_a_signal() {
 }
 
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_signal_mid_batch_keeps_the_finished_jobs_and_nothing_else() {
     let tmp = tempfile::tempdir().unwrap();
     let manifest = fleet(tmp.path());
@@ -331,6 +317,7 @@ fn a_monte_carlo_flies_each_seed_and_reports_the_coverage_of_the_bounds() {
 /// folder under construction and its claim; the next run clears them and does
 /// the job.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_killed_workers_temporaries_are_cleared_by_the_next_run() {
     let tmp = tempfile::tempdir().unwrap();
     let manifest = fleet(tmp.path());
@@ -359,6 +346,7 @@ fn a_killed_workers_temporaries_are_cleared_by_the_next_run() {
 /// Two workers started on the same batch at once share its jobs: each job is
 /// run by one of them, the other says so, and nothing is left behind.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn two_workers_on_one_batch_run_each_job_once() {
     let tmp = tempfile::tempdir().unwrap();
     let manifest = fleet(tmp.path());

@@ -8,12 +8,7 @@ fn bin() -> Command {
 
 /// Run and return (exit code, stdout, stderr).
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = bin().args(args).output().expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    super::common::outcome(bin().args(args).output().expect("the binary runs"))
 }
 
 #[track_caller]
@@ -112,6 +107,7 @@ fn sample() -> String {
 /// `uh1h-fit fit --json`: the documented keys; the fitted set is complete,
 /// loadable with `--coeffs`, and says where it came from.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
     let dir = tempfile::tempdir().unwrap();
     let fits = dir.path().join("fits");
@@ -199,6 +195,7 @@ fn fit_json_has_the_documented_keys_and_the_fitted_set_loads() {
 /// The bare `uh1h-fit FILE` is the fit with every default: it writes
 /// `fits/<record>-fit.toml` under the working directory.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_bare_command_fits_with_the_default_spec() {
     let dir = tempfile::tempdir().unwrap();
     let out = bin().arg(sample()).current_dir(dir.path()).output().unwrap();
@@ -236,7 +233,7 @@ fn a_failing_fit_writes_nothing() {
         assert_eq!(std::fs::read_to_string(&set).unwrap(), "keep me\n");
     }
     assert_eq!(std::fs::read_dir(&fits).unwrap().count(), 1, "no temporary file is left behind");
-    let left: Vec<_> = walk(&reports);
+    let left: Vec<_> = super::common::walk(&reports).into_iter().filter(|p| p.is_file()).collect();
     assert!(left.is_empty(), "a failed fit leaves no report or recording: {left:?}");
     assert!(!reports.join("t").exists(), "a failed fit leaves no empty run folder");
 }
@@ -278,14 +275,6 @@ fn a_fit_at_its_iteration_limit_writes_its_best_iterate_marked_not_converged() {
 }
 
 /// Every file under `dir` (none if it does not exist).
-fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
-    let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
-    rd.flat_map(|e| {
-        let p = e.unwrap().path();
-        if p.is_dir() { walk(&p) } else { vec![p] }
-    })
-    .collect()
-}
 
 #[test]
 fn synth_reproduces_the_shipped_sample_byte_for_byte() {
@@ -329,6 +318,7 @@ fn synth_reproduces_the_shipped_sample_byte_for_byte() {
 /// `fit --find-schedule --json`: the candidates, best first, with their p-value,
 /// BIC change and values per condition (`hover`, `60kt`).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn find_schedule_json_lists_the_candidates_best_first() {
     let dir = tempfile::tempdir().unwrap();
     let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/quick-spec.toml");

@@ -8,18 +8,13 @@ use std::path::Path;
 use uh1h_fit::coeffs::Coefficients;
 use uh1h_fit::compat::{self, ChannelEstimate, Compat, CompatError, Correction, Estimate, Status};
 use uh1h_fit::fit::{self, FitResult};
-use uh1h_fit::ingest::{self, Format};
+use uh1h_fit::ingest::{self};
 use uh1h_fit::record::FlightRecord;
 use uh1h_fit::record::channels::{Channel, M_PER_FT};
-use uh1h_fit::record::export::to_mcap;
-use uh1h_fit::synth::{Plan, SynthOptions, generate};
+use uh1h_fit::synth::{Plan, SynthOptions};
 use uh1h_fit::turbulence::Level;
 
-use super::common::run_cli;
-
-fn root(rel: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
+use super::common::{fly, root, run_cli, sample_truth};
 
 /// The shipped flight-test plan with `sensors` (a TOML `[sensors]` table) added.
 fn plan_with(sensors: &str) -> Plan {
@@ -47,13 +42,7 @@ fn flown(truth: &Coefficients, plan: &Plan, noise_seed: u64) -> FlightRecord {
 }
 
 fn flown_with(truth: &Coefficients, plan: &Plan, opts: &SynthOptions) -> FlightRecord {
-    let s = generate(truth, plan, opts).unwrap();
-    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-    ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap()
-}
-
-fn sample_truth() -> Coefficients {
-    Coefficients::load(&root("flightdata/sample-truth.toml")).unwrap()
+    fly(truth, plan, opts)
 }
 
 fn channel(c: &Compat, ch: Channel) -> &ChannelEstimate {
@@ -141,6 +130,7 @@ fn a_clean_record_gets_no_correction() {
 /// for a delay or scale factor.  Moderate turbulence, clean instruments and the
 /// suite's instrument errors (the errors still found within their bounds).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn in_moving_air_the_airspeed_is_left_out_and_no_gust_is_a_correction() {
     let truth = sample_truth();
     for (sensors, seed) in [("", 2), (SENSORS, 5)] {
@@ -203,6 +193,7 @@ fn fitted(r: &FlightRecord) -> FitResult {
 /// does not.  (The controls are measured exactly here, output error's premise,
 /// so that the clean fit's errors scatter as its bounds say.)
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_fit_with_the_corrections_recovers_the_truth_and_without_them_does_not() {
     let truth = sample_truth();
     let rms = |z: &[(String, f64)]| (z.iter().map(|(_, z)| z * z).sum::<f64>() / z.len() as f64).sqrt();
@@ -359,6 +350,7 @@ fn synth_with_errors(dir: &Path) -> std::path::PathBuf {
 /// the corrected record with its corrections in the provenance is accepted and
 /// then holds (`check` flies it with the corrections applied again).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_corrected_record_is_written_and_a_corrected_fit_holds() {
     let dir = tempfile::tempdir().unwrap();
     let rec = synth_with_errors(dir.path());
@@ -454,6 +446,7 @@ fn a_correction_round_trips_through_the_provenance() {
 /// said against +0.78 moved on `stabilizer.H1`, the largest; +0.60 against
 /// +0.56 on `geometry.x_cg`).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn an_unverified_scale_factor_moves_the_estimates_as_the_fit_says() {
     let truth = sample_truth();
     let opts = SynthOptions { exact_inputs: true, ..SynthOptions::new(9090) };
@@ -493,6 +486,7 @@ fn an_unverified_scale_factor_moves_the_estimates_as_the_fit_says() {
 /// corrected, in its JSON and its report; `--no-compat` takes the record as
 /// recorded.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_front_is_traced_on_the_corrected_record() {
     let dir = tempfile::tempdir().unwrap();
     let rec = synth_with_errors(dir.path());

@@ -56,6 +56,7 @@ fn flown(level: Level, condition: &str, axis: &str) -> f64 {
 /// its residuals are not white and recommends the filter-error method), and
 /// finds the turbulence's intensity within 30 % on every axis (measured: 5 %).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
     let record = flightdata("turbulent-flight.mcap");
     let fem = fit_json(&record, &["--method", "filter-error"]);
@@ -94,6 +95,7 @@ fn the_filter_error_method_recovers_the_truth_in_light_turbulence() {
 /// and +1.93; light RMS 1.30, largest 2.29; moderate RMS 1.21.)  Measured in
 /// the comments below.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn six_seeds_of_light_and_moderate_turbulence() {
     let dir = tempfile::tempdir().unwrap();
     let truth_file = flightdata("sample-truth.toml");
@@ -142,6 +144,7 @@ fn six_seeds_of_light_and_moderate_turbulence() {
 /// theirs, from a tenth of the simulations (measured: 752 passes and
 /// predictions against 13440 predictions, with a tighter tolerance on det R).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_variational_sensitivities_give_the_differences_estimates() {
     let record = flightdata("turbulent-flight.mcap");
     let dir = tempfile::tempdir().unwrap();
@@ -181,6 +184,7 @@ fn the_variational_sensitivities_give_the_differences_estimates() {
 /// finds are far below light turbulence's (at most 0.04 of it), and the fit
 /// says the record was flown in calm air.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn in_calm_air_the_two_methods_agree() {
     let record = flightdata("sample-flight.mcap");
     let fem = fit_json(&record, &["--method", "filter-error"]);
@@ -274,6 +278,7 @@ fn without_process_noise_the_filter_is_output_error() {
 /// (the filter's following of the scaled measurements left out) had said, on
 /// another such flight, −6.6 for `geometry.x_cg` where the refit moved +2.3.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_filter_says_what_an_unverified_scale_factor_would_move() {
     let dir = tempfile::tempdir().unwrap();
     let truth_file = flightdata("sample-truth.toml");

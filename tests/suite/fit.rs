@@ -4,43 +4,21 @@
 //! (which differs from the report's baseline by up to 40 %) and seen through
 //! flight-test sensors; the fit starts from the baseline, as `uh1h-fit FILE` does.
 
-use std::path::Path;
-
 use uh1h_fit::coeffs::Coefficients;
-use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::fit::{self, FitResult, FitSpec, ParamStatus};
 use uh1h_fit::ingest::{self, Format};
 use uh1h_fit::record::FlightRecord;
-use uh1h_fit::record::export::to_mcap;
 use uh1h_fit::record::maneuver::{self, Maneuver};
-use uh1h_fit::synth::{Plan, SynthOptions, generate};
+use uh1h_fit::synth::SynthOptions;
 
-fn root(rel: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
-
-fn truth() -> Coefficients {
-    Coefficients::load(&root("flightdata/sample-truth.toml")).unwrap()
-}
-
-fn plan() -> Plan {
-    let path = root("flightdata/flight-test-plan.toml");
-    Plan::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path.display().to_string()).unwrap()
-}
+use super::common::{flight_test_plan as plan, fly, root, sample_truth as truth, start};
 
 /// Fly the plan with the truth set and read the record back as the CLI would.
 fn record(opts: &SynthOptions) -> (FlightRecord, Vec<Maneuver>) {
-    let s = generate(&truth(), &plan(), opts).unwrap();
-    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-    let r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
+    let r = fly(&truth(), &plan(), opts);
     let m = maneuver::detect(&r);
     assert_eq!(m.len(), 16, "the plan's 16 maneuvers are found");
     (r, m)
-}
-
-/// The baseline at the record's loading (what `uh1h-fit fit` starts from).
-fn start(r: &FlightRecord) -> Coefficients {
-    with_loading(&Coefficients::baseline().unwrap(), r.metadata.gross_weight_lb, r.metadata.cg_station_in).unwrap()
 }
 
 fn spec(toml: &str) -> FitSpec {
@@ -85,6 +63,7 @@ fn z_values(res: &FitResult, truth: &Coefficients) -> Vec<(String, f64)> {
 /// from the measured, noisy rates, whose noise the default estimator then puts
 /// into the bounds).  Noisy control sensors: see `input_noise`.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn truth_is_recovered_within_three_standard_errors_and_the_bounds_are_calibrated() {
     let truth = truth();
     let spec = spec(&default_with(&[(DEFAULT_ICS, WITH_BAR_ICS)]));
@@ -176,6 +155,7 @@ include = ["m01-*", "m03-*"]
 /// Starts scattered over the bounds (up to a factor 2 from the baseline) end at
 /// one optimum, to a small fraction of a standard error.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn several_starting_points_converge_to_one_optimum() {
     let (r, m) = record(&SynthOptions::new(11519));
     let spec = spec(&default_with(&[("max_iterations = 100", "max_iterations = 40")]));
@@ -219,6 +199,7 @@ fn several_starting_points_converge_to_one_optimum() {
 /// effect (`inflow.G1`) does nothing out of ground effect, where this whole
 /// flight test was flown.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_coefficient_the_record_cannot_see_is_reported_insensitive() {
     let (r, m) = record(&SynthOptions::new(11519));
     let hover = default_with(&[
@@ -396,7 +377,7 @@ fn variational_sensitivities_match_central_differences_on_every_column_kind() {
 /// A solver that holds parameters (the trade-off front's ends hold every
 /// coefficient and one condition's maneuvers' own parameters) is given the
 /// other columns exactly as the full pass computes them, bit for bit, so that
-/// its path is the same (issue 32: estimates unchanged), at a fraction of the
+/// its path is the same (the estimates unchanged), at a fraction of the
 /// passes: a maneuver no free parameter moves flies none.
 #[test]
 fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
@@ -455,7 +436,7 @@ fn held_parameters_leave_the_free_columns_as_the_full_pass_computes_them() {
 /// Every parameter's columns in `variational` within `tol` of `central`
 /// (noise-weighted), and every column kind seen.
 fn check_columns(
-    problem: &uh1h_fit::fit::OutputErrorProblem<uh1h_fit::tm73254::Tm73254>,
+    problem: &fit::OutputErrorProblem<uh1h_fit::tm73254::Tm73254>,
     variational: &uh1h_fit::lsq::jacobian::BlockJacobian,
     central: &uh1h_fit::lsq::jacobian::BlockJacobian,
     tol: f64,
@@ -501,11 +482,10 @@ fn check_columns(
 /// output and recovers the truth (the initial forward speed of each maneuver,
 /// free, takes up the test points' scatter about the nominal 60 kt).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_record_without_air_data_trims_at_the_nominal_airspeed_and_fits() {
     use uh1h_fit::record::channels::{Channel, FT_S_PER_KT};
-    let s = generate(&truth(), &plan(), &SynthOptions { markers: true, ..SynthOptions::new(11519) }).unwrap();
-    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-    let mut r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
+    let mut r = fly(&truth(), &plan(), &SynthOptions { markers: true, ..SynthOptions::new(11519) });
     r.channels.remove(&Channel::Airspeed);
     r.provenance.channels.remove(&Channel::Airspeed);
     // (through the CSV layout, markers and all)

@@ -123,7 +123,7 @@ fn rms_against_linear(r: &serde_json::Value, keep: impl Fn(usize) -> bool) -> (f
     (rms(m2), rms(p2), rms(s2), n)
 }
 
-/// Closed-loop sweeps (issue 30): the shipped sweeps are flown by a pilot who
+/// Closed-loop sweeps: the shipped sweeps are flown by a pilot who
 /// holds the off-axes with loose gains through a 0.2 s lag and a remnant, and
 /// the swept axis near trim, at hover and 60 kt, so that the off-axis inputs
 /// follow the sweep.  Every on-axis response of the flight matches the
@@ -331,6 +331,7 @@ fn the_recording_holds_every_response_on_the_frequency_timeline() {
 /// of the truth that flew the record, and the fitted set is written with its
 /// provenance and loads back.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
     let dir = tempfile::tempdir().unwrap();
     let record = flightdata("sweep-flight.mcap");
@@ -416,6 +417,7 @@ fn a_frequency_domain_fit_recovers_the_truth_within_its_bounds() {
 /// J falls as in a frequency-domain fit, and the set, report and Bode plots are
 /// written.  Without sweeps, it is refused by name.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
     let dir = tempfile::tempdir().unwrap();
     let (steps, sweeps) = (flightdata("sample-flight.mcap"), flightdata("sweep-flight.mcap"));
@@ -503,6 +505,7 @@ fn a_fit_in_both_domains_recovers_the_truth_and_matches_the_sweeps() {
 /// −1.79 against −1.81.  Leaving the frequency rows as they were had said
 /// −0.45 and −0.23.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_fit_in_both_domains_says_what_a_scale_factor_would_move() {
     let dir = tempfile::tempdir().unwrap();
     let truth = flightdata("sample-truth.toml");

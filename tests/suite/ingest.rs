@@ -483,6 +483,7 @@ fn detection_finds_every_planned_maneuver() {
 /// 18; in severe turbulence 6 of 64, against 38; every test point was found.
 /// Here: every maneuver of five records, at most one misread.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn detection_reads_the_designed_inputs_through_the_pilots_hand() {
     let p = Plan::default_plan().unwrap();
     // (the plan's [aircraft] is the weight sheet; the flight takes the set's loading)

@@ -2,36 +2,17 @@
 //! against truth: a small Monte Carlo of the sample's flight test, and records
 //! whose control positions are exact.
 
-use std::path::Path;
-
 use rayon::prelude::*;
-use uh1h_fit::coeffs::Coefficients;
 use uh1h_fit::fit::{self, FitResult, FitSpec, ParamStatus};
-use uh1h_fit::ingest::{self, Format};
-use uh1h_fit::record::export::to_mcap;
-use uh1h_fit::synth::{Plan, SynthOptions, generate};
+use uh1h_fit::synth::SynthOptions;
 
-fn root(rel: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
-
-fn truth() -> Coefficients {
-    Coefficients::load(&root("flightdata/sample-truth.toml")).unwrap()
-}
-
-fn plan() -> Plan {
-    let path = root("flightdata/flight-test-plan.toml");
-    Plan::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path.display().to_string()).unwrap()
-}
+use super::common::{flight_test_plan as plan, fly, sample_truth as truth};
 
 /// The default fit of the plan flown by the truth with `opts`, as a Monte
 /// Carlo job runs it (the record through MCAP, the compatibility check, the
 /// default spec, or the default spec with `method`).
 fn fit_flown(opts: &SynthOptions, method: Option<&str>) -> FitResult {
-    let s = generate(&truth(), &plan(), opts).unwrap();
-    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-    let r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
-    let (r, _) = uh1h_fit::compat::prepare(r).unwrap();
+    let (r, _) = uh1h_fit::compat::prepare(fly(&truth(), &plan(), opts)).unwrap();
     let setup = fit::setup(&r, None, None, None, None).unwrap();
     let spec = match method {
         None => setup.spec,
@@ -87,6 +68,7 @@ fn coverage(z: &[f64]) -> Coverage {
 /// fits, which take the controls as exact and the residuals as white, fail
 /// the same test: it can tell.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_monte_carlo_of_the_flight_test_finds_the_bounds_honest_with_noisy_controls() {
     let results: Vec<FitResult> =
         (1..=30u64).into_par_iter().map(|seed| fit_flown(&SynthOptions::new(seed), None)).collect();
@@ -126,8 +108,9 @@ fn a_monte_carlo_of_the_flight_test_finds_the_bounds_honest_with_noisy_controls(
 /// The bounds say which is which: with exact controls the controls' part of
 /// every variance is next to nothing and the bar's gyros' part is the rest of
 /// the inputs' share, so that without the gyros' part the bounds are output
-/// error's to within 5 % (issue 29; measured on seed 3: 0.996 to 1.006).
+/// error's to within 5 % (measured on seed 3: 0.996 to 1.006).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn with_exact_controls_only_the_bars_history_widens_the_bounds() {
     let exact = SynthOptions { exact_inputs: true, ..SynthOptions::new(11519) };
     let noisy = SynthOptions::new(11519);

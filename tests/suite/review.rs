@@ -3,8 +3,6 @@
 
 use std::path::Path;
 
-use uh1h_fit::coeffs::Coefficients;
-use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::fit::{self, FitResult, FitSpec};
 use uh1h_fit::ingest::{IngestOptions, read_file};
 use uh1h_fit::record::FlightRecord;
@@ -13,16 +11,14 @@ use uh1h_fit::record::maneuver::detect;
 use uh1h_fit::review::recording::{self, FitProgress, Recording, Sinks, read_rrd};
 use uh1h_fit::review::{RunDir, report};
 
+use super::common::start;
+
 const SAMPLE: &str = "flightdata/sample-flight.mcap";
 
 fn sample() -> FlightRecord {
     // Relative to the package root (the working directory of `cargo test`), as a
     // user would name it: the report quotes the path.
     read_file(Path::new(SAMPLE), &IngestOptions::default()).unwrap()
-}
-
-fn start(r: &FlightRecord) -> Coefficients {
-    with_loading(&Coefficients::baseline().unwrap(), r.metadata.gross_weight_lb, r.metadata.cg_station_in).unwrap()
 }
 
 /// A fit of two 60 kt steps and two hover steps, three coefficients: quick.
@@ -193,6 +189,7 @@ fn the_report_matches_its_snapshot() {
 /// `sim` and `inspect` write recordings too (`--save`), with every channel of
 /// the record and, for a simulation, the 3-D flight.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn sim_and_inspect_write_recordings() {
     let dir = tempfile::tempdir().unwrap();
     let (csv, rrd) = (dir.path().join("run.csv"), dir.path().join("sim.rrd"));

@@ -14,25 +14,18 @@
 //! coefficient they do not free is the truth's, so a disagreement between the
 //! conditions is the schedule's alone.
 
-use std::path::Path;
-
-use uh1h_fit::coeffs::loading::with_loading;
 use uh1h_fit::coeffs::{Coefficients, Schedule};
 use uh1h_fit::fit::conditions::DISAGREE_P;
 use uh1h_fit::fit::{self, FitResult, FitSpec};
-use uh1h_fit::ingest::{self, Format};
 use uh1h_fit::record::FlightRecord;
-use uh1h_fit::record::export::to_mcap;
 use uh1h_fit::record::maneuver::{self, Maneuver};
 use uh1h_fit::study::schedule_search::{REQUIRED_P, ScheduleSearch, Screening, find_schedule, find_schedule_with};
-use uh1h_fit::synth::{Plan, SynthOptions, generate};
+use uh1h_fit::synth::SynthOptions;
+
+use super::common::{flight_test_plan, fly, start};
 
 const HOVER_T4: f64 = 14.9;
 const SIXTY_T4: f64 = 17.5;
-
-fn root(rel: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
 
 fn truth(scheduled: bool) -> Coefficients {
     let mut t = Coefficients::baseline().unwrap();
@@ -47,11 +40,7 @@ fn truth(scheduled: bool) -> Coefficients {
 }
 
 fn record(truth: &Coefficients, opts: &SynthOptions) -> (FlightRecord, Vec<Maneuver>) {
-    let path = root("flightdata/flight-test-plan.toml");
-    let plan = Plan::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path.display().to_string()).unwrap();
-    let s = generate(truth, &plan, opts).unwrap();
-    let bytes = to_mcap(&s.streams, &s.metadata, &s.markers).unwrap();
-    let r = ingest::read_bytes(bytes, Format::Mcap, "synthetic.mcap", &Default::default()).unwrap();
+    let r = fly(truth, &flight_test_plan(), opts);
     let m = maneuver::detect(&r);
     (r, m)
 }
@@ -77,16 +66,12 @@ az_m_s2 = "global""#;
     FitSpec::from_toml_str(&text, "quick spec").unwrap()
 }
 
-fn start(r: &FlightRecord) -> Coefficients {
-    with_loading(&Coefficients::baseline().unwrap(), r.metadata.gross_weight_lb, r.metadata.cg_station_in).unwrap()
-}
-
 fn joint(r: &FlightRecord, m: &[Maneuver], spec: &FitSpec) -> FitResult {
     fit::run(r, m, &uh1h_fit::tm73254::Tm73254::for_record(r), &start(r), spec, Vec::new()).unwrap()
 }
 
 /// The search that screens its candidates by the score test against the one
-/// that refits every one (issue 32): the same verdict; every candidate it
+/// that refits every one: the same verdict; every candidate it
 /// refitted as refitting all gives it (its estimates within 0.01 of their
 /// standard errors); every one it did not, one that the refit finds far from
 /// significant or behind the best; its one-step values near the refit's.
@@ -131,6 +116,7 @@ fn same_verdict_as_refitting_all(screened: &ScheduleSearch, all: &ScheduleSearch
 }
 
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_coefficient_that_differs_between_conditions_is_found_and_scheduled() {
     let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
     let spec = spec();
@@ -183,6 +169,7 @@ fn a_coefficient_that_differs_between_conditions_is_found_and_scheduled() {
 }
 
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn one_truth_for_both_conditions_needs_no_schedule() {
     let (r, m) = record(&truth(false), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
     let spec = spec();
@@ -216,6 +203,7 @@ fn one_truth_for_both_conditions_needs_no_schedule() {
 /// that condition fitted alone, the price of one model above 1 for both
 /// conditions in between, and `tail_rotor.T4` the coefficient they fight over.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_front_of_a_record_whose_conditions_disagree_shows_the_price_of_one_model() {
     let (r, m) = record(&truth(true), &SynthOptions { exact_inputs: true, ..SynthOptions::new(4242) });
     let front = uh1h_fit::study::pareto::front(
@@ -284,6 +272,7 @@ fn a_schedule_point_no_maneuver_flies_keeps_its_starting_value() {
 /// the disagreement itself: once the inputs' noise was in the bounds too, the
 /// speed-mismatch record read p = 1.7e-3, "within chance".)
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_shipped_records_are_told_apart_with_noisy_control_sensors() {
     let conditions = |name: &str| {
         let (code, out, err) =
@@ -317,11 +306,12 @@ fn the_shipped_records_are_told_apart_with_noisy_control_sensors() {
 /// truth's.  (It is not "required": the filter holds the innovations near the
 /// noise whatever the model, so no condition's variance falls by 1 %.)
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_filter_error_search_refits_every_candidate_and_finds_the_schedule() {
     let opts = SynthOptions { turbulence: Some(uh1h_fit::turbulence::Level::Light), ..SynthOptions::new(77) };
     let (r, m) = record(&truth(true), &opts);
     let mut spec = spec();
-    spec.options.method = uh1h_fit::fit::spec::Method::FilterError;
+    spec.options.method = fit::spec::Method::FilterError;
     let one = joint(&r, &m, &spec);
     assert!(one.converged(), "{}", one.termination());
     let search = find_schedule(&r, &m, &uh1h_fit::tm73254::Tm73254::for_record(&r), &spec, &one, |_, _, _| {}).unwrap();

@@ -203,6 +203,7 @@ type Case = (&'static str, &'static str, &'static [(&'static str, f64)]);
 /// truth; the extended fit recovers the other coefficients (the plain fit,
 /// short of the structure, does not); the search's JSON carries its keys.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_search_finds_the_extension_a_record_was_flown_with() {
     let dir = tempfile::tempdir().unwrap();
     let cases: [Case; 3] = [
@@ -261,6 +262,7 @@ fn the_search_finds_the_extension_a_record_was_flown_with() {
 /// Records flown without an extension (the sample, and two more seeds of its
 /// truth) need none: no candidate is required.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_record_the_report_structure_explains_needs_no_extension() {
     let dir = tempfile::tempdir().unwrap();
     let truth = flightdata("sample-truth.toml");
@@ -285,6 +287,7 @@ fn a_record_the_report_structure_explains_needs_no_extension() {
 /// flapping) leaves residuals several times the noise; the report's baseline
 /// fails.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn validate_tells_the_extended_truth_from_the_report_structure() {
     let dir = tempfile::tempdir().unwrap();
     let truth = truth_with(dir.path(), "flapping", "flapping = { tau_flap_s = 0.12 }");
@@ -312,6 +315,7 @@ fn validate_tells_the_extended_truth_from_the_report_structure() {
 /// states too): a record flown with flapping in light turbulence gives the
 /// lag back within its bounds.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_filter_error_method_fits_an_extension_in_turbulence() {
     let dir = tempfile::tempdir().unwrap();
     let truth = truth_with(dir.path(), "flapping", "flapping = { tau_flap_s = 0.12 }");
@@ -359,6 +363,7 @@ fn the_filter_error_method_fits_an_extension_in_turbulence() {
 /// still requires the larger (its likelihood ratio is a lower bound on the
 /// converged one's); searched again from it, the second is found.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_record_that_needs_two_extensions_gets_them_one_search_at_a_time() {
     let dir = tempfile::tempdir().unwrap();
     let truth = truth_with(dir.path(), "both", "flapping = { tau_flap_s = 0.12 }\ninflow = { tau_inflow_s = 0.15 }");

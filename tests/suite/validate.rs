@@ -14,6 +14,7 @@ fn validate_json(args: &[&str]) -> (i32, serde_json::Value, String) {
 /// baseline does not (exit 1), with the documented keys and the report, its
 /// plots and the recording written.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn the_truth_passes_its_record_and_the_baseline_does_not() {
     let dir = tempfile::tempdir().unwrap();
     let reports = dir.path().to_str().unwrap();
@@ -60,6 +61,7 @@ fn the_truth_passes_its_record_and_the_baseline_does_not() {
 /// fit's own figures back (its initial conditions and biases re-estimated with
 /// the coefficients held land where the fit left them).
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_fitted_set_validated_on_its_own_record_reproduces_its_fit() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();
@@ -125,6 +127,7 @@ fn spec_freeing_t4_only() -> String {
 /// the fit says, in the JSON, the summary and the report, that the model, not
 /// noise, limits the match.
 #[test]
+#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_holdout_reports_the_held_out_figures_and_says_when_the_model_limits_the_match() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();
