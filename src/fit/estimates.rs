@@ -22,6 +22,7 @@ pub enum ParamStatus {
 }
 
 impl ParamStatus {
+    /// The status as the report and the summary print it.
     pub fn text(self) -> &'static str {
         match self {
             ParamStatus::Estimated => "estimated",
@@ -66,9 +67,12 @@ pub struct Estimate {
 }
 
 impl Estimate {
+    /// The change from the start, in percent of the start's magnitude (NaN
+    /// from a start of zero).
     pub fn percent_change(&self) -> f64 {
         if self.baseline != 0.0 { 100.0 * (self.estimate - self.baseline) / self.baseline.abs() } else { f64::NAN }
     }
+    /// The standard error in percent of the estimate's magnitude (CR%).
     pub fn cr_percent(&self) -> f64 {
         if self.estimate != 0.0 { 100.0 * self.std_error / self.estimate.abs() } else { f64::NAN }
     }
