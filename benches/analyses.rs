@@ -156,6 +156,10 @@ struct Bench {
     /// (passed by `cargo bench`)
     #[arg(long, hide = true)]
     bench: bool,
+    /// A benchmark filter `cargo bench FILTER` gives every target: the
+    /// criterion target's, ignored here.
+    #[arg(hide = true)]
+    criterion_filter: Vec<String>,
     /// Internal: read one record and print the time (the ingest figure's child).
     #[arg(long, hide = true, value_name = "FILE")]
     ingest_probe: Option<PathBuf>,
@@ -172,6 +176,13 @@ fn main() -> ExitCode {
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+    // `cargo test --benches` runs every bench target without `--bench` (and
+    // with the test harness's own flags): the timings are not tests.
+    let args: Vec<String> = std::env::args().collect();
+    if !args.iter().any(|a| a == "--bench" || a == "--ingest-probe") {
+        println!("analyses: timings, run by `cargo bench --bench analyses`; nothing to test");
+        return ExitCode::SUCCESS;
     }
     let mut bench = Bench::parse();
     if let Some(file) = bench.ingest_probe.take() {
@@ -389,8 +400,8 @@ impl Bench {
             let search_s = start.elapsed().as_secs_f64();
             let required = search.required().map_or("none".to_string(), |c| c.name.clone());
             let refitted = search.candidates.iter().filter(|c| c.refitted).count();
-            // The same search refitting every candidate, as it did before the
-            // score test screened them: its time, and whether it agrees.
+            // The same search refitting every candidate (no score-test
+            // screening): its time, and whether it agrees.
             let start = Instant::now();
             let all = uh1h_fit::study::schedule_search::find_schedule_with(
                 &record,

@@ -44,6 +44,7 @@ fn model(c: &mut Criterion) {
         let mut x = t.state;
         x.p_rad_s = 0.05;
         x.q_rad_s = -0.03;
+        ready(model.evaluate(&x, &t.controls, &env, lambda), "the evaluation");
         g.bench_function(format!("evaluation, {label}"), |b| {
             b.iter(|| black_box(model.evaluate(black_box(&x), black_box(&t.controls), &env, black_box(lambda)).ok()));
         });
@@ -52,11 +53,13 @@ fn model(c: &mut Criterion) {
         let sys = Uh1hSystem::new(model.clone(), env);
         let x0 = t.state.to_array();
         let mut out = uh1h_fit::system::Rows::default();
+        ready(simulate_outputs(&sys, &x0, lambda, &inputs, 0.0, 1200, &opts, &mut out), "the maneuver");
         g.bench_function(format!("12 s maneuver, outputs only, {label}"), |b| {
             b.iter(|| {
                 black_box(simulate_outputs(&sys, black_box(&x0), lambda, &inputs, 0.0, 1200, &opts, &mut out).ok())
             });
         });
+        ready(simulate(&sys, &x0, lambda, &inputs, 0.0, 1200, &opts), "the maneuver");
         g.bench_function(format!("12 s maneuver, full trajectory, {label}"), |b| {
             b.iter(|| black_box(simulate(&sys, black_box(&x0), lambda, &inputs, 0.0, 1200, &opts).ok()));
         });
@@ -91,14 +94,17 @@ fn fit_parts(c: &mut Criterion) {
     let longest = (0..problem.maneuvers.len()).max_by_key(|&m| problem.maneuvers[m].n).unwrap_or(0);
     let model = ready(problem.model_for(&theta, longest), "the maneuver's model");
     let mut g = c.benchmark_group("fit");
+    ready(problem.predict_maneuver(&model, &theta, longest), "the maneuver's prediction");
     g.bench_function(format!("maneuver simulation with its trim ({} samples)", problem.maneuvers[longest].n), |b| {
         b.iter(|| black_box(problem.predict_maneuver(&model, &theta, longest).is_ok()));
     });
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     let threads = rayon::current_num_threads();
+    ready(problem.jacobian_by_differences(&theta, Difference::Forward), "the sensitivities");
     g.bench_function(format!("sensitivity matrix, forward differences ({threads} threads)"), |b| {
         b.iter(|| black_box(problem.jacobian_by_differences(&theta, Difference::Forward).is_ok()));
     });
+    ready(problem.jacobian_variational(&theta, Difference::Forward), "the sensitivities");
     g.bench_function(format!("sensitivity matrix, variational ({threads} threads)"), |b| {
         b.iter(|| black_box(problem.jacobian_variational(&theta, Difference::Forward).is_ok()));
     });
@@ -131,13 +137,16 @@ fn filter(c: &mut Criterion) {
     let n = oe.maneuvers[longest].n;
     let mut g = c.benchmark_group("filter error");
     problem.set_filter_noise(&r, false);
+    ready(problem.predict_trimmed(&model, &trim, &theta, longest), "the plain simulation");
     g.bench_function(format!("plain simulation of a maneuver ({n} samples)"), |b| {
         b.iter(|| black_box(problem.predict_trimmed(&model, &trim, &theta, longest).is_ok()));
     });
     problem.set_filter_noise(&r, true);
+    ready(problem.predict_trimmed(&model, &trim, &theta, longest), "the filtered prediction");
     g.bench_function("the same, filtered (the gain kept)", |b| {
         b.iter(|| black_box(problem.predict_trimmed(&model, &trim, &theta, longest).is_ok()));
     });
+    ready(problem.solve_gain(&model, &trim, &theta, longest), "the gain");
     g.bench_function("its steady-state gain (linearisation, Riccati by doubling)", |b| {
         b.iter(|| black_box(problem.solve_gain(&model, &trim, &theta, longest).is_ok()));
     });

@@ -56,7 +56,9 @@ pub fn value<T: Serialize>(view: &T) -> serde_json::Value {
 
 /// The JSON Schema of view `T`, as `docs/schema/` publishes it.
 pub fn schema_of<T: JsonSchema>() -> serde_json::Value {
-    let schema = schemars::generate::SchemaSettings::draft2020_12().into_generator().into_root_schema_for::<T>();
+    // (the schema of what serde prints: every key, an Option's as null)
+    let schema =
+        schemars::generate::SchemaSettings::draft2020_12().for_serialize().into_generator().into_root_schema_for::<T>();
     schema.to_value()
 }
 

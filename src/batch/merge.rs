@@ -280,7 +280,9 @@ pub struct FleetCoefficient {
     #[schemars(with = "crate::json::Num")]
     pub fleet_spread: f64,
     /// Jobs whose estimate lies more than 3 σ from the median, σ² being the job's
-    /// own s.e.² plus the fleet's spread²: (job, estimate, deviation in σ).
+    /// own s.e.² plus the fleet's spread²: (job, estimate, deviation in σ;
+    /// null where both are zero).
+    #[schemars(with = "Vec<(String, crate::json::Num, crate::json::Num)>")]
     pub outliers: Vec<(String, f64, f64)>,
 }
 

@@ -87,6 +87,7 @@ pub fn checks_for(m: &Maneuver) -> Vec<(&'static str, Channel, &'static str, f64
 
 /// Score one channel: `z`, `y` over the maneuver's window (model units), their trim
 /// values, the onset index and the sample step.
+// Arguments: one pure check of two series against the Part 60 tolerance, its every input a number or a slice the caller holds.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     test: &'static str,

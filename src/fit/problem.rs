@@ -532,6 +532,7 @@ impl<M: Model> OutputErrorProblem<M> {
     /// noise), as the model flies them with the maneuver's trim and input
     /// `offset`, and `history_outputs` (the channels [`Model::history_outputs`]
     /// names), each less its estimated bias at `theta`.
+    // Arguments: the maneuver's trim and its history rows, borrowed from the caller's buffers on the prediction's path.
     #[allow(clippy::too_many_arguments)]
     pub fn start_state(
         &self,

@@ -169,6 +169,7 @@ pub fn run_warm<M: Model>(
 /// The fit of `record` in both domains ([`super::joint`]): its maneuvers' time
 /// histories and the on-axis frequency responses of the sweeps in `sweeps`, in
 /// one cost.
+// Arguments: `run`'s inputs (record, maneuvers, model, start, spec, observers) and the sweeps; one struct of the fit's inputs across `run`, `run_both`, the searches and the score test is the better shape, not yet made.
 #[allow(clippy::too_many_arguments)]
 pub fn run_both<M: SweepModel>(
     record: &FlightRecord,

@@ -57,8 +57,11 @@ pub struct Statistics {
 #[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Direction {
     /// Singular value relative to the largest (of the coefficients' scaled information).
+    #[schemars(with = "crate::json::Num")]
     pub relative_singular_value: f64,
-    /// Standard error of the unit combination, percent of the coefficients' values.
+    /// Standard error of the unit combination, percent of the coefficients'
+    /// values (null where the record does not see the direction at all).
+    #[schemars(with = "crate::json::Num")]
     pub std_error_percent: f64,
     /// (parameter label, component of the unit direction), largest first.
     pub components: Vec<(String, f64)>,

@@ -559,6 +559,7 @@ pub type Flown = ([Vec<f64>; 4], Vec<Vec<f64>>);
 /// (each from its trim): the recorded controls already hold the flight pilot's
 /// corrections, and a model that flies as the aircraft did needs none of its
 /// own, so that its applied controls stay the recorded ones.
+// Arguments: the sweep's trim, controls and pilot track, borrowed from the analysis that holds them.
 #[allow(clippy::too_many_arguments)]
 pub fn fly(
     model: &Uh1h,

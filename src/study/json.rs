@@ -297,9 +297,12 @@ pub struct ParetoPointJson {
     pub weight_hover: Num,
     /// The ε-constraint on the forward price, for a point placed by one.
     pub epsilon: Option<Num>,
+    /// An alias of `price_hover`.
     pub cost_hover: Num,
+    /// The hover condition's price at the point (1: as good as hover fitted alone).
     pub price_hover: Num,
-    /// `cost_<forward>` and `price_<forward>`.
+    /// `price_<forward>`, the forward condition's price (named by its speed,
+    /// e.g. `price_60kt`), and its alias `cost_<forward>`.
     #[serde(flatten)]
     pub forward: BTreeMap<String, Num>,
     pub coefficients: Named<Num>,

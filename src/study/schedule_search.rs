@@ -101,6 +101,7 @@ pub fn find_schedule<M: Model>(
 /// [`find_schedule`], screening the candidates as `screening` says.
 // Long: The search's stages (candidates, score test, refits, ranking) share the fit's sensitivities and the candidates.
 #[allow(clippy::too_many_lines)]
+// Arguments: the fit's inputs as `fit::run` takes them, its result, the screening and the progress callback; see `fit::run_both`.
 #[allow(clippy::too_many_arguments)]
 pub fn find_schedule_with<M: Model>(
     record: &FlightRecord,

@@ -135,6 +135,7 @@ impl<M: Model> ScoreBase<M> {
     /// `warm` (by label: the fit's estimate; an extension's parameter absent
     /// there starts at its value in `base`): one simulation and one sensitivity
     /// pass.
+    // Arguments: the fit's inputs as `fit::run` takes them, the warm start and the extensions; see `fit::run_both`.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         record: &FlightRecord,

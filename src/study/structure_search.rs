@@ -91,6 +91,7 @@ fn short_name(label: &str) -> String {
 /// Run the search from the fit `joint` of `record` by `spec` (its starting set
 /// `start`); with `held`, each candidate's set validated on those maneuvers.
 /// `progress(k, n, name)` is called before each fit.
+// Arguments: the fit's inputs as `fit::run` takes them, its result, the held maneuvers and the progress callback; see `fit::run_both`.
 #[allow(clippy::too_many_arguments)]
 pub fn find_structure<M: Model>(
     record: &FlightRecord,

@@ -208,6 +208,7 @@ struct Pilot {
 
 impl Pilot {
     /// The pilot's controls for the state `x` at `t` after the input start.
+    // Arguments: the pilot's inputs at one sample of the flight loop, borrowed from its state.
     #[allow(clippy::too_many_arguments)]
     fn controls(
         &mut self,

@@ -340,6 +340,7 @@ fn replaces_converged(out: &Path, converged: bool) -> bool {
 /// on those maneuvers.
 // Long: The verb's steps in order (the fit, the studies asked for, the outputs), each needing the fit before it.
 #[allow(clippy::too_many_lines)]
+// Arguments: the verb's request and what `fit` prepared for it (setup, compat, held maneuvers, sinks), each moved in once.
 #[allow(clippy::too_many_arguments)]
 fn time(
     req: &FitRequest,

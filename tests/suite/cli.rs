@@ -274,8 +274,6 @@ fn a_fit_at_its_iteration_limit_writes_its_best_iterate_marked_not_converged() {
     assert_clean_failure(&["accept", fits.join("t.toml").to_str().unwrap()], "did not converge");
 }
 
-/// Every file under `dir` (none if it does not exist).
-
 #[test]
 fn synth_reproduces_the_shipped_sample_byte_for_byte() {
     // The commands that made flightdata/sample-flight.mcap and its companion

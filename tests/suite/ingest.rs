@@ -903,7 +903,7 @@ fn the_time_base_rate_is_chosen() {
 }
 
 /// Found by `fuzz/ingest_mcap`: a record whose string claims 0xFFFFFFFF bytes made
-/// the `mcap` crate reserve 4 GiB before reading it.  The length prefixes are now
+/// the `mcap` crate reserve 4 GiB before reading it.  The length prefixes are
 /// checked against the record first: a clean error that names the field.
 #[test]
 fn a_corrupt_length_prefix_is_an_error_not_an_allocation() {

@@ -90,6 +90,7 @@ fn a_monte_carlo_of_the_flight_test_finds_the_bounds_honest_with_noisy_controls(
     // Every bound says how much of it is the inputs' noise.
     for r in &results {
         assert_eq!(r.method, fit::spec::Method::InputNoise);
+        assert!(r.input_noise.is_some(), "the inputs' noise is in the bounds");
         for p in r.coefficients() {
             assert!((0.0..=1.0).contains(&p.input_noise_share), "{}: share {}", p.label, p.input_noise_share);
         }
@@ -119,6 +120,7 @@ fn with_exact_controls_only_the_bars_history_widens_the_bounds() {
         || rayon::join(|| fit_flown(&noisy, None), || fit_flown(&noisy, Some("output_error"))),
     );
     assert_eq!((with.method, without.method), (fit::spec::Method::InputNoise, fit::spec::Method::OutputError));
+    assert!(with.input_noise.is_some() && without.input_noise.is_none());
     let controls = |r: &FitResult| -> Vec<f64> { r.control_noise.iter().map(|c| c.sigma_in).collect() };
     for (e, n) in controls(&with).iter().zip(controls(&noisy_with)) {
         assert!(*e < 0.05 * n, "exact controls read as {e:.2e} in against {n:.2e} in");

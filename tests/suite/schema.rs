@@ -51,8 +51,8 @@ fn the_published_schemas_are_the_ones_the_outputs_are_made_by() {
     );
 }
 
-/// A schema holds the outputs to something: a fit's output without its
-/// coefficients, or with a number where a name belongs, does not follow it.
+/// A schema holds the outputs to something: a trim's output without one of
+/// its numbers, or with a number where a name belongs, does not follow it.
 #[test]
 fn a_schema_refuses_an_output_that_breaks_it() {
     let (code, out, err) = super::common::run_cli(&["trim", "--json"]);
