@@ -12,7 +12,6 @@ use super::result::FitResult;
 use super::stats::Direction;
 use crate::compat::json::CompatAppliedJson;
 use crate::json::{Named, Num, nums};
-use crate::record::channels::FT_S_PER_KT;
 use crate::record::condition::Condition;
 
 /// One parameter's estimate and its statistics (what a fit does not compute
@@ -115,17 +114,12 @@ impl From<&Part60Check> for Part60Json {
     }
 }
 
-/// One maneuver's match.
+/// One maneuver's match: the maneuver as `inspect` shows it, and how the fit
+/// matches it.
 #[derive(Debug, Serialize, JsonSchema)]
-pub struct ManeuverJson {
-    pub name: String,
-    pub axis: &'static str,
-    pub shape: &'static str,
-    pub condition: Condition,
-    pub airspeed_kt: Num,
-    pub start_s: Num,
-    pub end_s: Num,
-    pub amplitude_in: Num,
+pub struct ManeuverMatchJson {
+    #[serde(flatten)]
+    pub maneuver: crate::record::json::ManeuverJson,
     /// Each fitted output, by its channel's name.
     pub channels: Named<ChannelMatchJson>,
     /// The Part 60 checks at the estimate, and at the start.
@@ -359,7 +353,7 @@ pub struct TimeFitJson {
     pub control_noise: Named<ControlNoiseJson>,
     /// The noise the input-noise estimator flew (null: another estimator).
     pub input_noise: Option<InputNoiseJson>,
-    pub maneuvers: Vec<ManeuverJson>,
+    pub maneuvers: Vec<ManeuverMatchJson>,
     pub log_likelihood: LikelihoodJson,
     pub conditions: Option<ConditionsJson>,
     pub compat: Option<CompatAppliedJson>,
@@ -400,15 +394,8 @@ impl<S> FitResult<S> {
                     })
                     .collect();
                 let mv = &m.maneuver;
-                ManeuverJson {
-                    name: mv.name.clone(),
-                    axis: mv.axis.name(),
-                    shape: mv.shape.name(),
-                    condition: mv.condition,
-                    airspeed_kt: Num(mv.airspeed_ft_s / FT_S_PER_KT),
-                    start_s: Num(mv.start_s),
-                    end_s: Num(mv.end_s),
-                    amplitude_in: Num(mv.amplitude_in),
+                ManeuverMatchJson {
+                    maneuver: mv.json(),
                     channels,
                     part60: m.part60.iter().map(Part60Json::from).collect(),
                     part60_before: m.part60_before.iter().map(Part60Json::from).collect(),
