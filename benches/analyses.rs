@@ -711,8 +711,11 @@ fn fit_figures(
         let watch = uh1h_fit::lsq::profile::Stopwatch::start(0);
         let run_dir = uh1h_fit::review::RunDir::new(&dir, "bench")?;
         let outputs: Vec<_> = spec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
-        let layout =
-            uh1h_fit::review::recording::fit_layout(&outputs, &uh1h_fit::fit::windows(record, &maneuvers, spec));
+        let layout = uh1h_fit::review::recording::fit_layout(
+            &outputs,
+            &uh1h_fit::record::channels::Channel::CONTROLS,
+            &uh1h_fit::fit::windows(record, &maneuvers, spec),
+        );
         let sinks = uh1h_fit::review::recording::Sinks { save: Some(dir.join("bench.rrd")), ..Default::default() };
         let rec = uh1h_fit::review::recording::Recording::start("bench", &sinks, layout)?;
         // (the recording on a thread of its own beside the report, as `fit` does)

@@ -27,11 +27,13 @@
 //! 9. [`freq`]: frequency responses of sampled signals and of a record's sweeps;
 //! 10. [`fit`]: the estimators (output error, filter error, both domains,
 //!     frequency domain) and one fit's statistics and result;
-//! 11. [`study`]: analyses made of many fits (the score test, the schedule and
+//! 11. [`linear`]: models the user writes (linear derivative models and
+//!     transfer functions from a model file), with the fit their file asks for;
+//! 12. [`study`]: analyses made of many fits (the score test, the schedule and
 //!     structure searches, the trade-off front, the proof of match);
-//! 12. [`review`], [`acceptance`]: recordings and reports; known-good sets;
-//! 13. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
-//! 14. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
+//! 13. [`review`], [`acceptance`]: recordings and reports; known-good sets;
+//! 14. [`batch`]: fleets and Monte Carlo studies, sharded onto a scheduler;
+//! 15. [`verbs`]: the verbs (`fit`, `freq`, `validate`, `sim`) as library
 //!     calls, from a request to what was found and written: what the CLI and
 //!     the Python package share.
 //!
@@ -62,6 +64,8 @@ pub mod interrupt;
 pub mod io;
 /// The atoms of every `--json` view: numbers that may be null, named maps, schemas.
 pub mod json;
+/// Models the user writes: derivative models and equivalent systems from a model file.
+pub mod linear;
 /// The least-squares engine: bounded Levenberg-Marquardt, noise weights, significance.
 pub mod lsq;
 /// The TM-73254 force-and-moment model, one component per file.

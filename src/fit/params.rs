@@ -218,8 +218,8 @@ pub fn parameters<S: ParameterSet>(
         }
     }
     let set_delays = base.input_delays_s();
-    for (axis, d) in &spec.delays {
-        let input = signal_index(spec, "an input", axis.channel(), &signals.inputs)?;
+    for (ch, d) in &spec.delays {
+        let input = signal_index(spec, "an input", ch.name(), &signals.inputs)?;
         // (the set's own delays start its delays)
         let initial = set_delays.as_ref().map_or(d.initial, |s| s[input].min(d.max));
         params.push(Param {
@@ -247,7 +247,7 @@ pub fn parameters<S: ParameterSet>(
     }
     for (mi, md) in maneuvers.iter().enumerate() {
         for s in &spec.initial_conditions {
-            let state = signal_index(spec, "a state", s.name(), &signals.states)?;
+            let state = signal_index(spec, "a state", s, &signals.states)?;
             let name = signals.states[state].name.as_ref();
             let (step, scale, bound) = if name.ends_with("_ft_s") {
                 (1e-3, 1.0, 30.0)
@@ -270,8 +270,8 @@ pub fn parameters<S: ParameterSet>(
         }
     }
     for (mi, md) in maneuvers.iter().enumerate() {
-        for axis in &spec.control_offsets {
-            let input = signal_index(spec, "an input", axis.channel(), &signals.inputs)?;
+        for ch in &spec.control_offsets {
+            let input = signal_index(spec, "an input", ch.name(), &signals.inputs)?;
             params.push(Param {
                 kind: ParamKind::ControlOffset { maneuver: mi, input },
                 label: format!("{}.offset.{}", md.maneuver.name, signals.inputs[input].name),

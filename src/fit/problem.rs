@@ -133,7 +133,7 @@ pub type DynamicsOf<M> = <M as Model>::Dynamics;
 /// The record channels of the model's signals named `names`, or the
 /// maneuver's error naming the first that is none.
 fn channels_of<'a>(names: impl Iterator<Item = &'a str>) -> Result<Vec<Channel>, String> {
-    names.map(|n| Channel::from_name(n).ok_or_else(|| n.to_string())).collect()
+    names.map(|n| Channel::of_name(n).ok_or_else(|| n.to_string())).collect()
 }
 
 impl<M: Model> OutputErrorProblem<M> {
@@ -509,7 +509,12 @@ impl<M: Model> OutputErrorProblem<M> {
 
     /// Each fit output's measurement bias in maneuver `mi` at `theta`.
     pub fn output_biases(&self, theta: &DVector<f64>, mi: usize) -> Vec<f64> {
-        let mut bias = vec![0.0; self.outputs.len()];
+        // (a perturbation model's outputs are changes from the record's trim)
+        let mut bias = if self.model.perturbation() {
+            self.maneuvers[mi].measured_trim.iter().map(|v| if v.is_finite() { *v } else { 0.0 }).collect()
+        } else {
+            vec![0.0; self.outputs.len()]
+        };
         for (p, v) in self.params.iter().zip(theta.iter()) {
             if let ParamKind::Bias { channel, maneuver } = p.kind
                 && maneuver.is_none_or(|m| m == mi)

@@ -185,6 +185,24 @@ pub struct Source {
 }
 
 impl Source {
+    /// The convention's source of `ch`: the field of its name on its topic,
+    /// the column of its name, in its unit.
+    pub fn of(ch: Channel) -> Source {
+        Source {
+            topic: ch.topic().to_string(),
+            field: FieldPath {
+                text: ch.name().to_string(),
+                segments: vec![super::ros::Segment::Field(ch.name().to_string())],
+            },
+            time: Stamp::LogTime,
+            column: ch.name().to_string(),
+            unit: ch.unit().to_string(),
+            scale: 1.0,
+            offset: 0.0,
+            mapped: false,
+        }
+    }
+
     /// `topic/field` for messages.
     pub fn describe_mcap(&self) -> String {
         format!("{} field {}", self.topic, self.field.text)
@@ -204,27 +222,7 @@ pub struct ChannelMap {
 impl Default for ChannelMap {
     /// The record convention of `../shared/flight-record.md`.
     fn default() -> Self {
-        let sources = Channel::ALL
-            .iter()
-            .map(|&ch| {
-                (
-                    ch,
-                    Source {
-                        topic: ch.topic().to_string(),
-                        field: FieldPath {
-                            text: ch.name().to_string(),
-                            segments: vec![super::ros::Segment::Field(ch.name().to_string())],
-                        },
-                        time: Stamp::LogTime,
-                        column: ch.name().to_string(),
-                        unit: ch.unit().to_string(),
-                        scale: 1.0,
-                        offset: 0.0,
-                        mapped: false,
-                    },
-                )
-            })
-            .collect();
+        let sources = Channel::ALL.iter().map(|&ch| (ch, Source::of(ch))).collect();
         Self { time: TimeSpec::default(), markers: MarkerSpec::default(), sources, origin: None }
     }
 }
@@ -255,8 +253,14 @@ impl ChannelMap {
         }
         let mut seen = std::collections::BTreeSet::new();
         for e in raw.channel {
-            let ch = Channel::from_name(&e.name).ok_or_else(|| {
-                err(format!("`{}` is not a channel of the record convention (e.g. p_rad_s, collective_in)", e.name))
+            // (a name beyond the convention is a channel of its own, for a
+            // model the user writes: `alpha_rad`, `elevator_rad`)
+            let ch = Channel::of_name(&e.name).ok_or_else(|| {
+                err(format!(
+                    "`{}` is not a channel name (the convention's, e.g. p_rad_s, or lower-case letters, digits and \
+                     `_` with its unit at the end, e.g. alpha_rad)",
+                    e.name
+                ))
             })?;
             if !seen.insert(ch) {
                 return Err(err(format!("channel {ch} is mapped twice")));
@@ -264,7 +268,7 @@ impl ChannelMap {
             if !(e.scale.is_finite() && e.offset.is_finite()) || e.scale == 0.0 {
                 return Err(err(format!("channel {ch}: scale must be finite and non-zero, offset finite")));
             }
-            let src = map.sources.get_mut(&ch).ok_or_else(|| err(format!("channel {ch} has no default")))?;
+            let src = map.sources.entry(ch).or_insert_with(|| Source::of(ch));
             match (&e.topic, &e.column) {
                 (Some(_), Some(_)) => return Err(err(format!("channel {ch}: give `topic` or `column`, not both"))),
                 (None, None) => return Err(err(format!("channel {ch}: needs a `topic` (MCAP) or a `column` (CSV)"))),
@@ -352,7 +356,9 @@ mod tests {
     #[test]
     fn bad_maps_are_named() {
         for (text, needle) in [
-            ("[[channel]]\nname = \"roll\"\ncolumn = \"x\"\nunit = \"deg\"", "not a channel"),
+            ("[[channel]]\nname = \"roll\"\ncolumn = \"x\"\nunit = \"deg\"", "not a channel of the convention"),
+            ("[[channel]]\nname = \"Roll Rate\"\ncolumn = \"x\"\nunit = \"deg\"", "not a channel name"),
+            ("[[channel]]\nname = \"qbar_pa\"\ncolumn = \"x\"\nunit = \"psf\"", "give its unit as `Pa`"),
             ("[[channel]]\nname = \"p_rad_s\"\ncolumn = \"x\"\nunit = \"deg\"\nunits = 1", "unknown field"),
             ("[[channel]]\nname = \"p_rad_s\"\ncolumn = \"x\"\nunit = \"furlong\"", "unknown unit"),
             ("[[channel]]\nname = \"p_rad_s\"\ntopic = \"/x\"\nunit = \"deg/s\"", "needs a `field`"),

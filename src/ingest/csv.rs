@@ -145,6 +145,20 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
             return Err(csv_err(path, format!("column `{dup}` appears twice in the header")));
         }
     }
+    // A column beyond the map whose header is a channel name is a channel of
+    // its own, in the unit its name carries (a model the user writes may take it).
+    // (read as text and kept only where every cell is a number: a column of
+    // notes is no channel)
+    let mut sources = map.sources.clone();
+    let mut beyond: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
+    for h in &header {
+        let used = *h == time_col || sources.values().any(|s| s.column == *h);
+        if let Some(ch) = Channel::of_name(h).filter(|c| c.is_named() && !used) {
+            sources.entry(ch).or_insert_with(|| super::channel_map::Source::of(ch));
+            beyond.insert(h.clone());
+        }
+    }
+    let map = &super::channel_map::ChannelMap { sources, ..map.clone() };
     // Columns to read as numbers: the time and every channel's source column present.
     let mut wanted = vec![time_col.clone()];
     for (ch, src) in &map.sources {
@@ -161,11 +175,10 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
     }
     // The time column as text, read to the nanosecond (an epoch time in seconds
     // has more digits than an f64 keeps); the channels as numbers.
-    let schema = Schema::from_iter(
-        wanted
-            .iter()
-            .map(|c| Field::new(c.as_str().into(), if *c == time_col { DataType::String } else { DataType::Float64 })),
-    );
+    let schema = Schema::from_iter(wanted.iter().map(|c| {
+        let text = *c == time_col || beyond.contains(c);
+        Field::new(c.as_str().into(), if text { DataType::String } else { DataType::Float64 })
+    }));
     let mut df = CsvReadOptions::default()
         .with_has_header(true)
         .with_infer_schema_length(Some(0))
@@ -224,10 +237,13 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
     // be strictly increasing, checked below.
     check_order(&t_s, &format!("column `{time_col}`"), path)?;
     let times = Arc::new(t_s);
-    let mut take = |name: &str| -> Result<Float64Chunked, IngestError> {
+    // (each column as numbers, and how many of its cells were empty before
+    // the cast: a text cell casts to none)
+    let mut take = |name: &str| -> Result<(Float64Chunked, usize), IngestError> {
         let c = df.drop_in_place(name).map_err(|e| csv_err(path, e.to_string()))?;
+        let empty = c.null_count();
         let c = c.cast(&DataType::Float64).map_err(|e| csv_err(path, e.to_string()))?;
-        Ok(c.f64().map_err(|e| csv_err(path, e.to_string()))?.clone())
+        Ok((c.f64().map_err(|e| csv_err(path, e.to_string()))?.clone(), empty))
     };
 
     // Channels by source column (a column may feed more than one channel).
@@ -238,8 +254,15 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
         }
     }
     let mut channels = BTreeMap::new();
+    let mut skipped = Vec::new();
     for (column, chans) in by_column {
-        let raw = take(column)?;
+        let (raw, empty) = take(column)?;
+        if beyond.contains(column) && raw.null_count() > empty {
+            skipped.push(format!(
+                "{path}: column `{column}` holds cells that are not numbers; it is no channel and was ignored"
+            ));
+            continue;
+        }
         let complete = raw.null_count() == 0;
         for ch in chans {
             let src = &map.sources[&ch];
@@ -284,6 +307,7 @@ pub fn read(bytes: Vec<u8>, path: &str, opts: &IngestOptions) -> Result<RawRecor
         .iter()
         .filter(|h| !used.contains(&h.as_str()))
         .map(|h| format!("{path}: column `{h}` is not mapped to any channel and was ignored"))
+        .chain(skipped)
         .collect();
     Ok(RawRecord { channels, metadata, markers, warnings, format: super::Format::Csv, clock_origin_ns: origin_ns })
 }

@@ -81,6 +81,8 @@ fn absurd_limit(ch: Channel) -> (f64, f64) {
         Channel::Altitude => (-2_000.0, 30_000.0),
         Channel::ClimbRate => (-120.0, 120.0),
         Channel::U | Channel::V | Channel::W => (-400.0, 400.0),
+        // (a channel beyond the convention has no UH-1H limit)
+        Channel::Named(_) => (f64::NEG_INFINITY, f64::INFINITY),
     }
 }
 
@@ -130,10 +132,14 @@ fn parse_metadata(raw: &BTreeMap<String, String>, path: &str) -> Result<Metadata
 /// Checks, unit sanity, runs and resampling: a [`RawRecord`] becomes a [`FlightRecord`].
 pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<FlightRecord, IngestError> {
     let mut warnings = raw.warnings;
-    for ch in REQUIRED {
+    let required = &opts.required;
+    if required.is_empty() {
+        return Err(IngestError::Empty { path: path.to_string() });
+    }
+    for &ch in required {
         let present = raw.channels.get(&ch).is_some_and(|c| c.v.iter().any(|v| v.is_finite()));
         if !present {
-            let src = &opts.channel_map.sources[&ch];
+            let src = opts.channel_map.sources.get(&ch).cloned().unwrap_or_else(|| channel_map::Source::of(ch));
             let looked_for = match raw.format {
                 Format::Csv => format!("column `{}`", src.column),
                 _ => src.describe_mcap(),
@@ -142,7 +148,7 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
         }
     }
     // Plausibility: catches unit mix-ups (deg/s read as rad/s, ft as m).
-    for (ch, c) in &raw.channels {
+    for (ch, c) in raw.channels.iter().filter(|_| opts.uh1h_limits) {
         let (lo, hi) = absurd_limit(*ch);
         if let Some((t, v)) = c.t_s.iter().zip(&c.v).find(|(_, v)| v.is_finite() && (**v < lo || **v > hi)) {
             let f = ch.record_per_model();
@@ -161,8 +167,8 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
     let dt_s = 1.0 / opts.rate_hz;
     // The distinct time bases of the required channels (channels of one topic share one).
     let mut required_times: Vec<&Arc<Vec<f64>>> = Vec::new();
-    for ch in REQUIRED {
-        let t = &raw.channels[&ch].t_s;
+    for ch in required {
+        let t = &raw.channels[ch].t_s;
         if !required_times.iter().any(|x| Arc::ptr_eq(x, t)) {
             required_times.push(t);
         }
@@ -172,8 +178,8 @@ pub fn assemble(raw: RawRecord, path: &str, opts: &IngestOptions) -> Result<Flig
     for (a, b) in runs(&required_times, opts.run_gap_s) {
         // The run's grid covers the instants at which every required channel has data.
         let start =
-            REQUIRED.iter().filter_map(|ch| raw.channels[ch].t_s.iter().copied().find(|t| *t >= a)).fold(a, f64::max);
-        let end = REQUIRED
+            required.iter().filter_map(|ch| raw.channels[ch].t_s.iter().copied().find(|t| *t >= a)).fold(a, f64::max);
+        let end = required
             .iter()
             .filter_map(|ch| raw.channels[ch].t_s.iter().rev().copied().find(|t| *t <= b))
             .fold(b, f64::min);

@@ -69,6 +69,13 @@ pub struct IngestOptions {
     pub throws: ControlThrows,
     /// Read a truncated MCAP up to the cut (with a warning) instead of failing.
     pub salvage_truncated: bool,
+    /// The channels the record must have, whose samples make its data runs:
+    /// [`REQUIRED`] for the UH-1H model; a model file's inputs and outputs
+    /// for a model the user writes.
+    pub required: Vec<Channel>,
+    /// Refuse values beyond what a UH-1H can show (a unit mix-up): off for a
+    /// record of another aircraft, read for a model file that gives its own.
+    pub uh1h_limits: bool,
 }
 
 impl Default for IngestOptions {
@@ -81,6 +88,8 @@ impl Default for IngestOptions {
             min_run_s: 1.0,
             throws: ControlThrows::default(),
             salvage_truncated: false,
+            required: REQUIRED.to_vec(),
+            uh1h_limits: true,
         }
     }
 }

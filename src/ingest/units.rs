@@ -17,6 +17,9 @@ pub enum Dimension {
     /// Percent of a control's full throw from its low stop (0 % = full down, aft,
     /// left; 100 % = full up, forward, right).
     ControlPercent,
+    /// A number without a unit (a channel beyond the convention whose name
+    /// carries none).
+    Dimensionless,
 }
 
 /// (names, dimension, factor to SI: m, rad, rad/s, m/s, m/s²).
@@ -39,7 +42,13 @@ const UNITS: &[(&[&str], Dimension, f64)] = &[
     (&["ft/s^2", "ft/s2"], Dimension::Acceleration, M_PER_FT),
     (&["g"], Dimension::Acceleration, G0_M_S2),
     (&["%", "percent", "pct"], Dimension::ControlPercent, 0.01),
+    (&["1", "-", "none"], Dimension::Dimensionless, 1.0),
 ];
+
+/// The dimension and factor to SI of a unit the table knows.
+fn unit_entry(unit: &str) -> Option<(Dimension, f64)> {
+    UNITS.iter().find(|(names, _, _)| names.iter().any(|n| n.eq_ignore_ascii_case(unit))).map(|&(_, d, f)| (d, f))
+}
 
 /// The dimension a channel's values have.
 pub fn channel_dimension(ch: Channel) -> Dimension {
@@ -50,6 +59,7 @@ pub fn channel_dimension(ch: Channel) -> Dimension {
         Channel::Ax | Channel::Ay | Channel::Az => Dimension::Acceleration,
         Channel::Airspeed | Channel::ClimbRate | Channel::U | Channel::V | Channel::W => Dimension::Speed,
         Channel::Altitude => Dimension::Length,
+        Channel::Named(_) => unit_entry(ch.unit()).map_or(Dimension::Dimensionless, |(d, _)| d),
     }
 }
 
@@ -60,6 +70,7 @@ fn si_per_model(ch: Channel) -> f64 {
         Channel::Altitude => M_PER_FT,
         Channel::Ax | Channel::Ay | Channel::Az => M_PER_FT,
         Channel::Airspeed | Channel::ClimbRate | Channel::U | Channel::V | Channel::W => M_PER_FT,
+        Channel::Named(_) => unit_entry(ch.unit()).map_or(1.0, |(_, f)| f),
         _ => 1.0,
     }
 }
@@ -86,6 +97,13 @@ pub enum UnitError {
     Unknown { unit: String, known: String },
     #[error("unit `{unit}` (percent of control travel) is only for control channels, not {channel}")]
     PercentOfNoControl { unit: String, channel: Channel },
+    #[error(
+        "`{channel}` is not a channel of the convention, and a channel beyond it carries its unit in its name \
+         (`{channel}_rad`, `{channel}_m_s`): its values cannot be converted from `{unit}`"
+    )]
+    NameWithoutUnit { unit: String, channel: Channel },
+    #[error("{channel} is in {own}, which is converted from no other unit: give its unit as `{own}`, not `{unit}`")]
+    Foreign { unit: String, channel: Channel, own: &'static str },
     #[error("unit `{unit}` is a {dim:?}, but {channel} is a {want:?}")]
     Dimension { unit: String, dim: Dimension, channel: Channel, want: Dimension },
 }
@@ -96,6 +114,20 @@ pub enum UnitError {
 /// (collective).
 pub fn conversion(unit: &str, ch: Channel, travel_in: f64) -> Result<Conversion, UnitError> {
     let unit_norm = unit.trim();
+    // (a channel beyond the convention whose unit the table does not know
+    // takes its own unit, or a plain number, as it is)
+    if ch.is_named() && unit_entry(ch.unit()).is_none() {
+        if unit_norm.eq_ignore_ascii_case(ch.unit())
+            || unit_entry(unit_norm).is_some_and(|(d, _)| d == Dimension::Dimensionless)
+        {
+            return Ok(Conversion { factor: 1.0, bias: 0.0 });
+        }
+        return Err(if ch.unit().is_empty() {
+            UnitError::NameWithoutUnit { unit: unit.to_string(), channel: ch }
+        } else {
+            UnitError::Foreign { unit: unit.to_string(), channel: ch, own: ch.unit() }
+        });
+    }
     let Some(&(_, dim, si)) =
         UNITS.iter().find(|(names, _, _)| names.iter().any(|n| n.eq_ignore_ascii_case(unit_norm)))
     else {
@@ -150,5 +182,18 @@ mod tests {
     fn wrong_dimension_and_unknown_units_are_refused() {
         assert!(conversion("deg/s", Channel::Ax, 0.0).unwrap_err().to_string().contains("AngularRate"));
         assert!(conversion("furlong", Channel::Ax, 0.0).unwrap_err().to_string().contains("unknown unit"));
+    }
+
+    #[test]
+    fn channels_beyond_the_convention_convert_into_the_unit_their_name_carries() {
+        let alpha = Channel::of_name("alpha_rad").unwrap();
+        let c = conversion("deg", alpha, 0.0).unwrap();
+        assert!((c.apply(180.0) - std::f64::consts::PI).abs() < 1e-12);
+        let v = Channel::of_name("tas_kt").unwrap();
+        assert!((conversion("m/s", v, 0.0).unwrap().apply(1852.0 / 3600.0) - 1.0).abs() < 1e-12);
+        assert!(conversion("deg/s", alpha, 0.0).is_err(), "a rate is no angle");
+        let flag = Channel::of_name("gear_state").unwrap();
+        assert_eq!(conversion("1", flag, 0.0).unwrap().factor, 1.0);
+        assert!(conversion("m", flag, 0.0).is_err());
     }
 }

@@ -6,6 +6,9 @@
 //! records are read and written in the channels' units (m, m/s, m/s², rad, in).
 //! This module is the only place that knows both.
 
+use std::collections::BTreeSet;
+use std::sync::{Mutex, PoisonError};
+
 use serde::{Deserialize, Serialize};
 
 use crate::state::Axis;
@@ -17,47 +20,33 @@ pub const FT_S_PER_KT: f64 = 1852.0 / 3600.0 / M_PER_FT;
 /// Standard gravity, m/s² (for records given in g).
 pub const G0_M_S2: f64 = 9.80665;
 
-/// A canonical channel of a flight record.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+/// A channel of a flight record: one of the convention's, or any other the
+/// record carries ([`Channel::Named`]), which a model the user writes may take
+/// as an input or compare as an output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Channel {
-    #[serde(rename = "collective_in")]
     CollectiveIn,
-    #[serde(rename = "long_cyclic_in")]
     LongCyclicIn,
-    #[serde(rename = "lat_cyclic_in")]
     LatCyclicIn,
-    #[serde(rename = "pedal_in")]
     PedalIn,
-    #[serde(rename = "p_rad_s")]
     P,
-    #[serde(rename = "q_rad_s")]
     Q,
-    #[serde(rename = "r_rad_s")]
     R,
-    #[serde(rename = "phi_rad")]
     Phi,
-    #[serde(rename = "theta_rad")]
     Theta,
-    #[serde(rename = "psi_rad")]
     Psi,
-    #[serde(rename = "ax_m_s2")]
     Ax,
-    #[serde(rename = "ay_m_s2")]
     Ay,
-    #[serde(rename = "az_m_s2")]
     Az,
-    #[serde(rename = "airspeed_m_s")]
     Airspeed,
-    #[serde(rename = "altitude_m")]
     Altitude,
-    #[serde(rename = "climb_rate_m_s")]
     ClimbRate,
-    #[serde(rename = "u_m_s")]
     U,
-    #[serde(rename = "v_m_s")]
     V,
-    #[serde(rename = "w_m_s")]
     W,
+    /// A channel beyond the convention (`alpha_rad`, `elevator_rad`), held in
+    /// the unit its name carries, as read: no conversion.
+    Named(&'static str),
 }
 
 /// Number of output (non-control) channels.
@@ -132,12 +121,32 @@ impl Channel {
             Channel::U => "u_m_s",
             Channel::V => "v_m_s",
             Channel::W => "w_m_s",
+            Channel::Named(name) => name,
         }
     }
 
-    /// Parse a channel from its name.
+    /// The convention's channel of this name.
     pub fn from_name(name: &str) -> Option<Channel> {
         Channel::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// The channel of this name: the convention's, else a channel beyond it
+    /// (`None` where the name is not one: lower-case letters, digits and `_`,
+    /// starting with a letter, at most 64 characters).
+    pub fn of_name(name: &str) -> Option<Channel> {
+        if let Some(c) = Channel::from_name(name) {
+            return Some(c);
+        }
+        let mut chars = name.chars();
+        let first = chars.next()?;
+        let plain =
+            first.is_ascii_alphabetic() && chars.all(|c| c.is_ascii_alphanumeric() || c == '_') && name.len() <= 64;
+        plain.then(|| Channel::Named(intern(name)))
+    }
+
+    /// Whether the channel is one of the convention's.
+    pub fn is_named(self) -> bool {
+        matches!(self, Channel::Named(_))
     }
 
     /// The record's unit.
@@ -149,6 +158,7 @@ impl Channel {
             Channel::Ax | Channel::Ay | Channel::Az => "m/s^2",
             Channel::Airspeed | Channel::ClimbRate | Channel::U | Channel::V | Channel::W => "m/s",
             Channel::Altitude => "m",
+            Channel::Named(name) => unit_of_name(name),
         }
     }
 
@@ -161,6 +171,7 @@ impl Channel {
             Channel::Ax | Channel::Ay | Channel::Az => "/accelerations",
             Channel::Airspeed | Channel::Altitude | Channel::ClimbRate => "/air_data",
             Channel::U | Channel::V | Channel::W => "/velocity",
+            Channel::Named(_) => "/channels",
         }
     }
 
@@ -252,6 +263,7 @@ impl Channel {
             Channel::U => "u (ft/s)",
             Channel::V => "v (ft/s)",
             Channel::W => "w (ft/s)",
+            Channel::Named(name) => intern(&display_label(name)),
         }
     }
 
@@ -277,6 +289,7 @@ impl Channel {
             Channel::U => "u ft/s",
             Channel::V => "v ft/s",
             Channel::W => "w ft/s",
+            Channel::Named(name) => intern(&display_label(name).replace(['(', ')'], "")),
         }
     }
 
@@ -293,6 +306,7 @@ impl Channel {
     /// Factor from the record unit to the display unit of [`Channel::label`].
     pub fn display_per_record(self) -> f64 {
         match self {
+            Channel::Named(name) if name.ends_with("_rad") || name.ends_with("_rad_s") => 180.0 / std::f64::consts::PI,
             Channel::P | Channel::Q | Channel::R | Channel::Phi | Channel::Theta | Channel::Psi => {
                 180.0 / std::f64::consts::PI
             }
@@ -307,6 +321,77 @@ impl Channel {
 impl std::fmt::Display for Channel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+/// The one copy of each name beyond the convention: a record holds a few,
+/// and a [`Channel`] stays `Copy`.
+fn intern(name: &str) -> &'static str {
+    static NAMES: Mutex<BTreeSet<&'static str>> = Mutex::new(BTreeSet::new());
+    let mut names = NAMES.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(n) = names.get(name) {
+        return n;
+    }
+    let n: &'static str = Box::leak(name.to_string().into_boxed_str());
+    names.insert(n);
+    n
+}
+
+/// The unit suffixes a name beyond the convention may end with, longest
+/// first, and the unit each names.
+const UNIT_SUFFIXES: [(&str, &str); 16] = [
+    ("_rad_s2", "rad/s^2"),
+    ("_deg_s", "deg/s"),
+    ("_rad_s", "rad/s"),
+    ("_m_s2", "m/s^2"),
+    ("_ft_s2", "ft/s^2"),
+    ("_m_s", "m/s"),
+    ("_ft_s", "ft/s"),
+    ("_rad", "rad"),
+    ("_deg", "deg"),
+    ("_kt", "kt"),
+    ("_pa", "Pa"),
+    ("_ft", "ft"),
+    ("_in", "in"),
+    ("_m", "m"),
+    ("_g", "g"),
+    ("_n", "N"),
+];
+
+/// The unit a name beyond the convention carries (`alpha_rad`: rad), or ""
+/// where it ends in none the house knows.
+fn unit_of_name(name: &str) -> &'static str {
+    UNIT_SUFFIXES.iter().find(|(suffix, _)| name.ends_with(suffix)).map_or("", |(_, unit)| unit)
+}
+
+/// A name beyond the convention as a plot labels it: its stem and its display
+/// unit (`alpha_rad`: `alpha (deg)`).
+fn display_label(name: &str) -> String {
+    match UNIT_SUFFIXES.iter().find(|(suffix, _)| name.ends_with(suffix)) {
+        Some((suffix, unit)) => {
+            let stem = &name[..name.len() - suffix.len()];
+            let shown = match *unit {
+                "rad" => "deg",
+                "rad/s" => "deg/s",
+                "rad/s^2" => "deg/s^2",
+                u => u,
+            };
+            format!("{stem} ({shown})")
+        }
+        None => name.to_string(),
+    }
+}
+
+impl Serialize for Channel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Channel {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Channel::of_name(&name).ok_or_else(|| serde::de::Error::custom(format!("`{name}` is not a channel name")))
     }
 }
 
@@ -325,6 +410,24 @@ mod tests {
             assert!(c.name().ends_with(&suffix), "{} / {}", c.name(), c.unit());
         }
         assert_eq!(Channel::OUTPUTS.len() + Channel::CONTROLS.len(), Channel::ALL.len());
+    }
+
+    #[test]
+    fn names_beyond_the_convention_are_channels_in_their_own_units() {
+        let alpha = Channel::of_name("alpha_rad").unwrap();
+        assert_eq!(alpha, Channel::of_name("alpha_rad").unwrap(), "one copy of each name");
+        assert_eq!((alpha.name(), alpha.unit(), alpha.record_per_model()), ("alpha_rad", "rad", 1.0));
+        assert_eq!(alpha.label(), "alpha (deg)");
+        assert!((alpha.display_of_record(1.0) - 57.2958).abs() < 1e-3);
+        assert_eq!(Channel::of_name("q_rad_s"), Some(Channel::Q), "the convention's names stay its own");
+        assert_eq!(Channel::of_name("V_tas"), Channel::of_name("V_tas"));
+        for bad in ["", "1x", "a b", "alpha-rad"] {
+            assert_eq!(Channel::of_name(bad), None, "{bad:?}");
+        }
+        let json = serde_json::to_string(&[alpha, Channel::Q]).unwrap();
+        assert_eq!(json, r#"["alpha_rad","q_rad_s"]"#);
+        let back: Vec<Channel> = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, vec![alpha, Channel::Q]);
     }
 
     #[test]

@@ -33,6 +33,7 @@ pub fn resolution_decimals(ch: Channel) -> usize {
         Channel::Ax | Channel::Ay | Channel::Az => 4,
         Channel::Airspeed | Channel::ClimbRate | Channel::U | Channel::V | Channel::W => 3,
         Channel::Altitude => 2,
+        Channel::Named(_) => 6,
     }
 }
 
@@ -74,7 +75,7 @@ impl TopicStream {
 pub fn streams_in_layout(r: &FlightRecord) -> Vec<TopicStream> {
     let base_hz = 1.0 / r.dt_s;
     let mut out = Vec::new();
-    for topic in Channel::TOPICS {
+    for topic in Channel::TOPICS.into_iter().chain([Channel::Named("").topic()]) {
         let fields = topic_fields(r, topic);
         if fields.is_empty() {
             continue;
@@ -104,13 +105,14 @@ pub fn streams_in_layout(r: &FlightRecord) -> Vec<TopicStream> {
 
 /// The channels of `topic` that `r` holds, in the convention's order.
 fn topic_fields(r: &FlightRecord, topic: &str) -> Vec<Channel> {
-    Channel::ALL.iter().copied().filter(|c| c.topic() == topic && r.channels.contains_key(c)).collect()
+    // (the map's order is the convention's, then the names beyond it)
+    r.channels.keys().copied().filter(|c| c.topic() == topic).collect()
 }
 
 /// Streams of a uniformly sampled record: every channel group at every sample.
 pub fn streams_of_record(r: &FlightRecord) -> Vec<TopicStream> {
     let mut out = Vec::new();
-    for topic in Channel::TOPICS {
+    for topic in Channel::TOPICS.into_iter().chain([Channel::Named("").topic()]) {
         let fields = topic_fields(r, topic);
         if fields.is_empty() {
             continue;
@@ -256,7 +258,10 @@ pub fn to_csv(
     for m in markers {
         out.push_str(&m.csv_line());
     }
-    let columns: Vec<(usize, usize, Channel)> = Channel::ALL
+    let mut channels: Vec<Channel> = streams.iter().flat_map(|s| s.fields.iter().copied()).collect();
+    channels.sort();
+    channels.dedup();
+    let columns: Vec<(usize, usize, Channel)> = channels
         .iter()
         .filter_map(|c| {
             streams.iter().enumerate().find_map(|(si, s)| s.fields.iter().position(|f| f == c).map(|fi| (si, fi, *c)))

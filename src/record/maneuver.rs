@@ -825,7 +825,13 @@ fn from_markers(r: &FlightRecord) -> Detection {
             out.warnings.push(format!("{named} is too short to hold an input; skipped"));
             continue;
         }
-        let x = r.channel(Channel::of_axis(m.axis)).unwrap_or(&[]);
+        let Some(x) = r.channel(Channel::of_axis(m.axis)) else {
+            out.warnings.push(format!(
+                "{named}: the record has no {} channel to find its input on; skipped",
+                Channel::of_axis(m.axis)
+            ));
+            continue;
+        };
         // The trim before the input: a window where the control stays within the
         // detection threshold.
         let quiet = |range: std::ops::Range<usize>| {

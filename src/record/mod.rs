@@ -214,7 +214,8 @@ impl FlightRecord {
         for m in &self.markers {
             out.push_str(&m.csv_line());
         }
-        let cols: Vec<Channel> = Channel::ALL.iter().copied().filter(|c| self.channels.contains_key(c)).collect();
+        // (the convention's channels in its order, then those beyond it)
+        let cols: Vec<Channel> = self.channels.keys().copied().collect();
         out.push_str("time_s");
         for c in &cols {
             out.push(',');

@@ -116,16 +116,30 @@ pub fn maneuver_svg_as(
         let areas = body.split_evenly((rows, cols));
         for (i, area) in areas.iter().enumerate().take(panels) {
             let (label, series): (&str, Vec<Line>) = if i == 0 {
-                let lines = (0..4)
-                    .map(|k| Line {
-                        points: thin(&t, &inputs[k]),
-                        color: CONTROL_COLORS[k],
-                        dashed: false,
-                        width: if k == k_control { 3 } else { 1 },
-                        label: Some(CONTROL_NAMES[k]),
+                // (the UH-1H's four controls by their axes; a model's other
+                // inputs by their channels)
+                let lines = tr
+                    .input_channels
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| *k < inputs.len())
+                    .map(|(k, c)| {
+                        let axis = c.control_axis().map(|a| a.index());
+                        Line {
+                            points: thin(&t, &inputs[k]),
+                            color: CONTROL_COLORS[axis.unwrap_or(k) % CONTROL_COLORS.len()],
+                            dashed: false,
+                            width: if axis == Some(k_control) { 3 } else { 1 },
+                            label: Some(axis.map_or(c.name(), |a| CONTROL_NAMES[a])),
+                        }
                     })
                     .collect();
-                ("pilot inputs, change from trim (in)", lines)
+                let unit = if tr.input_channels.iter().all(|c| c.is_control()) {
+                    "pilot inputs, change from trim (in)"
+                } else {
+                    "inputs, change from trim (their units)"
+                };
+                (unit, lines)
             } else {
                 let (oi, c) = (i - 1, outputs[i - 1]);
                 let show = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| c.display_of_model(*x)).collect() };

@@ -17,6 +17,7 @@ use crate::fit::FitResult;
 use crate::fit::result::ManeuverResult;
 use crate::fit::spec::Method;
 use crate::study::schedule_search::ScheduleSearch;
+use crate::system::ParameterSet;
 use crate::text::sig;
 
 fn pct(v: f64) -> String {
@@ -44,7 +45,7 @@ fn part60_verdict(m: &ManeuverResult) -> String {
 }
 
 /// The fit in a few tables (also the recording's summary document).
-pub fn summary_markdown(r: &FitResult) -> String {
+pub fn summary_markdown<S: ParameterSet>(r: &FitResult<S>) -> String {
     let mut s = String::new();
     let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition.is_hover()).count();
     let checks: usize = r.maneuvers.iter().map(|m| m.part60.len()).sum();
@@ -112,7 +113,7 @@ pub fn summary_markdown(r: &FitResult) -> String {
 
 /// The estimator, and why: a filter-error fit's turbulence estimates, or an
 /// output-error fit's colored residuals and what to do about them.
-pub fn method_markdown(r: &FitResult) -> String {
+pub fn method_markdown<S: ParameterSet>(r: &FitResult<S>) -> String {
     let mut s = String::new();
     let (white, channels) = r.white_channels();
     if let Some(f) = &r.filter {
@@ -160,7 +161,7 @@ pub fn method_markdown(r: &FitResult) -> String {
 
 /// What output error with the inputs' noise flew, and where the bounds' width
 /// comes from.
-fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummary) -> String {
+fn input_noise_markdown<S: ParameterSet>(r: &FitResult<S>, i: &crate::fit::summary::InputNoiseSummary) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "## Method: output error with the inputs' noise\n");
     let controls: Vec<String> = i
@@ -216,7 +217,7 @@ fn input_noise_markdown(r: &FitResult, i: &crate::fit::summary::InputNoiseSummar
 }
 
 /// An output-error fit's colored residuals, and what to do about them.
-fn not_white_markdown(r: &FitResult, white: usize, channels: usize) -> String {
+fn not_white_markdown<S: ParameterSet>(r: &FitResult<S>, white: usize, channels: usize) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "## Method: output error, residuals not white\n");
     let _ = writeln!(
@@ -242,7 +243,11 @@ fn origin_md(origin: &str) -> String {
 
 // Long: The report's sections in reading order, each a few writes over the same result.
 #[allow(clippy::too_many_lines)]
-pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_set: Option<&Path>) -> String {
+pub fn report_markdown<S: ParameterSet>(
+    r: &FitResult<S>,
+    search: Option<&ScheduleSearch>,
+    fitted_set: Option<&Path>,
+) -> String {
     let mut s = String::new();
     let record = Path::new(&r.record).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(r.record.clone());
     let _ = writeln!(s, "# Fit of `{record}`");
@@ -256,22 +261,13 @@ pub fn report_markdown(r: &FitResult, search: Option<&ScheduleSearch>, fitted_se
     let _ = writeln!(s, "| fit spec | {} |", origin_md(&r.spec_origin));
     let _ = writeln!(s, "| fit spec SHA-256 | `{}` |", r.spec_sha256);
     let _ = writeln!(s, "| starting set | {} |", origin_md(r.start.origin()));
-    if let (Ok(w), Ok(cg)) = (r.start.scalar("mass.weight"), crate::coeffs::loading::cg_station_in(&r.start)) {
+    if let Some((w, cg)) = r.start.loading().filter(|(w, cg)| w.is_finite() && cg.is_finite()) {
         let _ = writeln!(s, "| loading (record, at the start) | {w:.0} lb, c.g. at station {cg:.2} in |");
     }
     if let Some(f) = fitted_set {
         let _ = writeln!(s, "| fitted set | `{}` |", f.display());
     }
-    let structure = r.fitted.structure();
-    let _ = writeln!(
-        s,
-        "| model structure | {} |",
-        if structure.is_report() {
-            "TM-73254's (no extension)".to_string()
-        } else {
-            structure.parameters().iter().map(|(n, v)| format!("`{n}` {}", sig(*v))).collect::<Vec<_>>().join(", ")
-        }
-    );
+    let _ = writeln!(s, "| model structure | {} |", r.fitted.structure_text());
     let _ = writeln!(
         s,
         "| estimator | {} |",
@@ -730,9 +726,9 @@ pub fn structure_markdown(search: &crate::study::structure_search::StructureSear
 
 /// Write `report.md` and its plots into the run folder (each file atomically),
 /// with the schedule search where one was run.
-pub fn write_report(
+pub fn write_report<S: ParameterSet>(
     dir: &RunDir,
-    r: &FitResult,
+    r: &FitResult<S>,
     search: Option<&ScheduleSearch>,
     fitted_set: Option<&Path>,
 ) -> Result<PathBuf, ReviewError> {
@@ -740,9 +736,9 @@ pub fn write_report(
 }
 
 /// [`write_report`] with the Markdown `extra` (a holdout's section) at the end.
-pub fn write_report_with(
+pub fn write_report_with<S: ParameterSet>(
     dir: &RunDir,
-    r: &FitResult,
+    r: &FitResult<S>,
     search: Option<&ScheduleSearch>,
     fitted_set: Option<&Path>,
     extra: &str,

@@ -26,7 +26,7 @@ pub fn plot_name(name: &str) -> String {
 }
 
 /// The verdicts as Markdown: the summary line, then one row per maneuver.
-pub fn summary_markdown(v: &Validation) -> String {
+pub fn summary_markdown<S>(v: &Validation<S>) -> String {
     let mut s = String::new();
     let (pass, of) = v.passed();
     let _ = writeln!(
@@ -105,7 +105,7 @@ pub fn summary_markdown(v: &Validation) -> String {
 }
 
 /// The whole report.
-pub fn report_markdown(v: &Validation) -> String {
+pub fn report_markdown<S>(v: &Validation<S>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Validation of {}", v.set);
     let _ = writeln!(s);
@@ -131,7 +131,7 @@ pub fn report_markdown(v: &Validation) -> String {
 }
 
 /// Write `report.md` and its plots into the run folder (each file atomically).
-pub fn write_validation_report(dir: &RunDir, v: &Validation) -> Result<PathBuf, ReviewError> {
+pub fn write_validation_report<S: Sync>(dir: &RunDir, v: &Validation<S>) -> Result<PathBuf, ReviewError> {
     write_holdout_plots(dir, v)?;
     let path = dir.file("report.md");
     let text = report_markdown(v);
@@ -141,7 +141,7 @@ pub fn write_validation_report(dir: &RunDir, v: &Validation) -> Result<PathBuf, 
 }
 
 /// The plot of each maneuver `v` flew (`plots/validate-<maneuver>.svg`).
-pub fn write_holdout_plots(dir: &RunDir, v: &Validation) -> Result<(), ReviewError> {
+pub fn write_holdout_plots<S: Sync>(dir: &RunDir, v: &Validation<S>) -> Result<(), ReviewError> {
     use rayon::prelude::*;
     v.flown.maneuvers.par_iter().try_for_each(|m| -> Result<(), ReviewError> {
         let svg = plot::maneuver_svg_as(m, &v.flown.outputs, false, TRACE_NAMES)?;
@@ -152,7 +152,7 @@ pub fn write_holdout_plots(dir: &RunDir, v: &Validation) -> Result<(), ReviewErr
 
 /// A fit's section on its held-out maneuvers: the comparison with the fitted
 /// ones, what it says in plain words, the verdicts and the plots.
-pub fn holdout_markdown(h: &Holdout) -> String {
+pub fn holdout_markdown<S>(h: &Holdout<S>) -> String {
     let mut s = String::new();
     let shape = h.shape.name();
     let _ = writeln!(s, "## Held-out maneuvers ({shape})");

@@ -164,7 +164,7 @@ pub fn validate<M: Model>(
     if !spec.delays.is_empty() && set.input_delays_s().is_none() {
         warnings.push(format!(
             "the spec's input delays ({}) are fit parameters, not coefficients of the set: the set is flown without them",
-            spec.delays.keys().map(|a| format!("delay.{}", a.channel())).collect::<Vec<_>>().join(", ")
+            spec.delays.keys().map(|c| format!("delay.{c}")).collect::<Vec<_>>().join(", ")
         ));
     }
     // A maneuver the set cannot fly (its trim or its flight fails at the set's

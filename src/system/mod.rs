@@ -295,6 +295,11 @@ pub trait ParameterSet: Clone + std::fmt::Debug + Send + Sync {
     ) -> Result<Self, crate::coeffs::loading::LoadingError> {
         Ok(self.clone())
     }
+    /// The model's structure at this set, in words for a report (the
+    /// extensions it carries and their values).
+    fn structure_text(&self) -> String {
+        "the model's own".to_string()
+    }
     /// The set with the constants that follow others by definition made to
     /// follow them again, after a fit moved the parameters `freed`.
     fn with_derived(self, _freed: &dyn Fn(&str) -> bool) -> Self {
@@ -334,6 +339,15 @@ pub trait Model: Clone + std::fmt::Debug + Send + Sync {
     /// the model's states carry of the measured history before the window.
     fn start(&self, _dynamics: &Self::Dynamics, trim: &TrimPoint, _history: &History) -> Vec<f64> {
         trim.state.clone()
+    }
+
+    /// Whether the model is a perturbation model: its states, inputs and
+    /// outputs are changes from the trim the record shows before each
+    /// maneuver, so that its inputs are flown as the measured changes and its
+    /// outputs are added to the record's trim outputs before they are
+    /// compared.
+    fn perturbation(&self) -> bool {
+        false
     }
 
     /// The start `x` with the states the model takes as settled (fast modes at

@@ -199,6 +199,20 @@ impl ParameterSet for Coefficients {
         [TAU_FLAP, TAU_INFLOW].contains(&name).then_some(system::MIN_LAG_STEPS * dt_s)
     }
 
+    fn structure_text(&self) -> String {
+        let structure = self.structure();
+        if structure.is_report() {
+            "TM-73254's (no extension)".to_string()
+        } else {
+            structure
+                .parameters()
+                .iter()
+                .map(|(n, v)| format!("`{n}` {}", crate::text::sig(*v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    }
+
     fn loading(&self) -> Option<(f64, f64)> {
         Some((
             self.scalar("mass.weight").unwrap_or(f64::NAN),

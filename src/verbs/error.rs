@@ -32,6 +32,8 @@ pub enum VerbError {
     #[error(transparent)]
     Export(#[from] crate::record::export::ExportError),
     #[error(transparent)]
+    ModelFile(#[from] crate::linear::ModelFileError),
+    #[error(transparent)]
     Interrupted(#[from] crate::interrupt::Interrupted),
     /// The record's instruments disagree with the kinematics.
     #[error("{why}; {what} is refused (--no-compat takes the record as recorded)")]

@@ -5,12 +5,12 @@
 
 use std::path::{Path, PathBuf};
 
-use super::json::{FitRunJson, FrequencyRunJson, TimeRunJson, path};
+pub use super::fit_run::{FitRequest, FitRun, Fitted, FrequencyRun, Observers, TimeFit};
 use crate::coeffs::{Coefficients, Extension, Provenance};
 use crate::compat::CompatApplied;
-use crate::fit::frequency::{FrequencyFit, fit_frequency};
+use crate::fit::frequency::fit_frequency;
 use crate::fit::joint::Sweeps;
-use crate::fit::spec::{Domain, Method};
+use crate::fit::spec::Domain;
 use crate::fit::{FitResult, Setup};
 use crate::freq::analysis::analyse_record;
 use crate::io::write_atomic;
@@ -23,205 +23,20 @@ use crate::review::recording::{FitProgress, Recording, fit_layout, log_fit};
 use crate::review::report::write_report_with;
 use crate::review::validate::{holdout_markdown, write_holdout_plots};
 use crate::study::candidates::CandidateKind;
-use crate::study::schedule_search::{ScheduleSearch, Screening, find_schedule_with};
-use crate::study::structure_search::{StructureSearch, find_structure};
+use crate::study::schedule_search::{Screening, find_schedule_with};
+use crate::study::structure_search::find_structure;
 use crate::study::validate::{Holdout, validate};
 use crate::tm73254::Tm73254;
 
-use super::{ReadRequest, ReviewPlace, Said, Say, VerbError, compat_checked, say_compat};
-
-/// A fit as the command line asks for it (`uh1h-fit fit --help` says what
-/// each field does; `Default` is a bare `uh1h-fit fit FILE`).
-#[derive(Debug, Clone)]
-pub struct FitRequest {
-    /// The flight record (.mcap or .csv).
-    pub file: PathBuf,
-    pub read: ReadRequest,
-    /// The fit's spec (TOML; default fits/specs/default.toml).
-    pub spec: Option<PathBuf>,
-    /// The starting set (default: the report's baseline).
-    pub coeffs: Option<PathBuf>,
-    pub weight_lb: Option<f64>,
-    pub cg_station_in: Option<f64>,
-    /// The fitted set's name (default `<record>-fit`).
-    pub name: Option<String>,
-    /// Folder the fitted set is written to.
-    pub fits_dir: PathBuf,
-    pub review: ReviewPlace,
-    /// Write the fitted set, the report and the recording file.
-    pub write: bool,
-    /// Replace an accepted set.
-    pub force: bool,
-    pub domain: Option<Domain>,
-    pub method: Option<Method>,
-    /// Skip the data compatibility check.
-    pub no_compat: bool,
-    /// The structure extensions the fit takes (over the spec's).
-    pub structure: Option<Vec<Extension>>,
-    /// With `Domain::Both`: the record holding the sweeps (default: `file`).
-    pub sweeps: Option<PathBuf>,
-    /// Fit without the maneuvers of this shape and validate on them.
-    pub holdout: Option<Shape>,
-    pub find_schedule: bool,
-    /// With `find_schedule`: refit every candidate instead of screening them by
-    /// the score test.
-    pub refit_all: bool,
-    pub find_structure: bool,
-}
-
-impl FitRequest {
-    /// A bare fit of `file`, every option at its default.
-    pub fn new(file: impl Into<PathBuf>) -> Self {
-        Self {
-            file: file.into(),
-            read: ReadRequest::default(),
-            spec: None,
-            coeffs: None,
-            weight_lb: None,
-            cg_station_in: None,
-            name: None,
-            fits_dir: PathBuf::from("fits"),
-            review: ReviewPlace::default(),
-            write: true,
-            force: false,
-            domain: None,
-            method: None,
-            no_compat: false,
-            structure: None,
-            sweeps: None,
-            holdout: None,
-            find_schedule: false,
-            refit_all: false,
-            find_structure: false,
-        }
-    }
-
-    /// The fitted set's name: `--name`, else the record's stem with anything
-    /// but letters, digits, `-`, `_`, `.` as `_`, and `-fit`.
-    pub fn set_name(&self) -> Result<String, VerbError> {
-        let name = match &self.name {
-            Some(n) => n.clone(),
-            None => format!("{}-fit", crate::review::plain_of(&super::stem(&self.file))),
-        };
-        if !crate::review::plain_name(&name) {
-            return Err(VerbError::Request(format!(
-                "--name `{name}` must be a plain name (letters, digits, `-`, `_`, `.`)"
-            )));
-        }
-        Ok(name)
-    }
-
-    /// `record` after the data compatibility check (unless `--no-compat`).
-    fn checked(&self, record: FlightRecord) -> Result<(FlightRecord, Option<CompatApplied>), VerbError> {
-        compat_checked(record, self.no_compat, "the fit")
-    }
-
-    /// An accepted set is signed off: a new fit does not replace it unasked.
-    fn replaceable(&self, out: &Path) -> Result<(), VerbError> {
-        if self.write
-            && !self.force
-            && let Ok(existing) = Coefficients::load(out)
-            && existing.extra("acceptance").is_some()
-        {
-            return Err(VerbError::Accepted(out.to_path_buf()));
-        }
-        Ok(())
-    }
-}
-
-/// What a time-domain fit (or one in both domains) found beyond its result.
-#[derive(Debug)]
-pub struct TimeFit {
-    pub result: FitResult,
-    pub search: Option<ScheduleSearch>,
-    /// The scheduled (or switched) set the search requires, where written.
-    pub scheduled_set: Option<PathBuf>,
-    pub structure_search: Option<StructureSearch>,
-    pub structure_set: Option<PathBuf>,
-    pub holdout: Option<Holdout>,
-    /// The data compatibility check of a separate sweeps record (`--sweeps`).
-    pub sweeps_compat: Option<CompatApplied>,
-}
-
-/// A frequency-domain fit.
-#[derive(Debug)]
-pub struct FrequencyRun {
-    pub fit: FrequencyFit,
-}
-
-/// Which fit ran.
-#[derive(Debug)]
-pub enum Fitted {
-    Time(Box<TimeFit>),
-    Frequency(Box<FrequencyRun>),
-}
-
-/// A finished fit and what it wrote.
-#[derive(Debug)]
-pub struct FitRun {
-    /// The set's name and its path (written unless a dry run).
-    pub name: String,
-    pub out: PathBuf,
-    pub fitted: Fitted,
-    pub fitted_set: Option<PathBuf>,
-    pub report: Option<PathBuf>,
-    pub recording: Option<PathBuf>,
-    /// A non-converged fit replaced a converged one in `out`.
-    pub replaced_converged: bool,
-}
-
-impl FitRun {
-    /// The fitted coefficients.
-    pub fn coefficients(&self) -> &Coefficients {
-        match &self.fitted {
-            Fitted::Time(t) => &t.result.fitted,
-            Fitted::Frequency(f) => &f.fit.coefficients,
-        }
-    }
-
-    /// Whether the fit converged.
-    pub fn converged(&self) -> bool {
-        match &self.fitted {
-            Fitted::Time(t) => t.result.converged(),
-            Fitted::Frequency(f) => f.fit.converged(),
-        }
-    }
-
-    /// The machine-readable summary's view (`fit --json`).
-    pub fn json(&self) -> FitRunJson {
-        match &self.fitted {
-            Fitted::Time(t) => FitRunJson::Time(Box::new(TimeRunJson {
-                fit: t.result.json(),
-                fitted_set: path(self.fitted_set.as_deref()),
-                report: path(self.report.as_deref()),
-                recording: path(self.recording.as_deref()),
-                schedule_candidates: t.search.as_ref().map(|s| s.json()),
-                scheduled_set: path(t.scheduled_set.as_deref()),
-                structure_candidates: t.structure_search.as_ref().map(|s| s.json()),
-                structure_set: path(t.structure_set.as_deref()),
-                holdout: t.holdout.as_ref().map(|h| h.json()),
-            })),
-            Fitted::Frequency(f) => FitRunJson::Frequency(Box::new(FrequencyRunJson {
-                fit: f.fit.json(),
-                fitted_set: path(self.fitted_set.as_deref()),
-                report: path(self.report.as_deref()),
-            })),
-        }
-    }
-
-    /// The machine-readable summary (`fit --json`).
-    pub fn to_json(&self) -> serde_json::Value {
-        crate::json::value(&self.json())
-    }
-}
-
-/// The watchers of a time-domain fit's iterations, made for its spec.
-pub type Observers<'a> = &'a dyn Fn(&crate::fit::FitSpec) -> Vec<Box<dyn FitObserver>>;
+use super::{Said, Say, VerbError, say_compat};
 
 /// Run the fit `req` asks for.  `observers` watch the time-domain fit's
 /// iterations (a recording's progress is added when one is made); `say`
 /// hears the warnings and the searches' progress as they come.
 pub fn run(req: &FitRequest, observers: Observers, say: Say) -> Result<FitRun, VerbError> {
+    if let Some(model) = &req.model {
+        return super::model_fit::run(req, model, observers, say);
+    }
     let (record, compat) = req.checked(req.read.read(&req.file)?)?;
     let mut setup =
         crate::fit::setup(&record, req.spec.as_deref(), req.coeffs.as_deref(), req.weight_lb, req.cg_station_in)?;
@@ -386,7 +201,11 @@ fn time(
         None
     } else {
         let outputs: Vec<_> = spec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
-        let layout = fit_layout(&outputs, &crate::fit::windows(record, &maneuvers, &spec));
+        let layout = fit_layout(
+            &outputs,
+            &crate::record::channels::Channel::CONTROLS,
+            &crate::fit::windows(record, &maneuvers, &spec),
+        );
         Some(Recording::start(&format!("fit {name}"), &sinks, layout)?)
     };
     let mut observers = {

@@ -42,6 +42,8 @@ pub struct TimeRunJson {
     pub structure_set: Option<String>,
     /// The fitted set flown through the maneuvers held out (`--holdout`).
     pub holdout: Option<HoldoutJson>,
+    /// The model file fitted (`--model`; null: the TM-73254 model).
+    pub model: Option<String>,
 }
 
 /// A frequency-domain fit and what the run wrote.

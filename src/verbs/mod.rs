@@ -10,8 +10,10 @@
 
 mod error;
 pub mod fit;
+pub mod fit_run;
 pub mod freq;
 pub mod json;
+pub mod model_fit;
 pub mod simulate;
 pub mod validate;
 

@@ -107,7 +107,7 @@ pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
     } else {
         let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
         let windows = crate::fit::windows(&record, &detection.maneuvers, &vspec);
-        let layout = fit_layout_as(&outputs, &windows, &VALIDATION_WORDS);
+        let layout = fit_layout_as(&outputs, &crate::record::channels::Channel::CONTROLS, &windows, &VALIDATION_WORDS);
         Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
     };
     let model = crate::tm73254::Tm73254::for_record(&record);

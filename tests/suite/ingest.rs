@@ -916,3 +916,40 @@ fn a_corrupt_length_prefix_is_an_error_not_an_allocation() {
         assert!(err.contains("runs past the end of the record") && err.contains("of the metadata"), "{err}");
     }
 }
+
+/// A CSV column beyond the convention whose header is a channel name is a
+/// channel of the record, as read (a model the user writes may take it); a
+/// column of text is none, and is said to be ignored; a record of another
+/// aircraft needs only the channels its model asks for, and is not held to
+/// the UH-1H's plausible values.
+#[test]
+fn csv_columns_beyond_the_convention_are_channels_in_their_own_units() {
+    let mut csv = String::from("time_s,elevator_rad,alpha_rad,airspeed_m_s,remark\n");
+    for k in 0..300 {
+        let t = k as f64 * 0.01;
+        csv += &format!(
+            "{t},{},{},130.0,{}\n",
+            -0.02 + 0.001 * (t * 3.0).sin(),
+            0.05 + 0.01 * t,
+            if k == 7 { "gust" } else { "" }
+        );
+    }
+    let alpha = Channel::of_name("alpha_rad").unwrap();
+    let elevator = Channel::of_name("elevator_rad").unwrap();
+    // The UH-1H's read refuses it: its controls are missing.
+    let e = read_bytes(csv.clone().into_bytes(), Format::Csv, "other.csv", &IngestOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("other.csv") && e.to_string().contains("collective_in"), "{e}");
+    let opts = IngestOptions { required: vec![elevator, alpha], uh1h_limits: false, ..IngestOptions::default() };
+    let r = read_bytes(csv.into_bytes(), Format::Csv, "other.csv", &opts).unwrap();
+    assert!((r.channel(alpha).unwrap()[100] - 0.06).abs() < 1e-9, "held as read, in rad");
+    assert!((r.channel(elevator).unwrap()[0] + 0.02).abs() < 1e-9);
+    assert!((r.channel(Channel::Airspeed).unwrap()[0] * 0.3048 - 130.0).abs() < 1e-9, "the convention's: in ft/s");
+    assert!(
+        r.provenance.warnings.iter().any(|w| w.contains("`remark`") && w.contains("ignored")),
+        "{:?}",
+        r.provenance.warnings
+    );
+    // Written back, the channels beyond the convention keep their columns.
+    let back = r.to_csv(&[]);
+    assert!(back.lines().find(|l| l.starts_with("time_s")).unwrap().contains("alpha_rad"));
+}

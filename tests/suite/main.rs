@@ -38,6 +38,7 @@ mod fit;
 mod freq;
 mod ingest;
 mod input_noise;
+mod linear;
 mod models;
 mod review;
 mod schedule;

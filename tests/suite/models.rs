@@ -14,7 +14,7 @@ use uh1h_fit::fit::{FitSpec, run};
 use uh1h_fit::record::channels::Channel;
 use uh1h_fit::record::maneuver::{Condition, Maneuver, Shape};
 use uh1h_fit::record::{FlightRecord, Provenance};
-use uh1h_fit::state::{Axis, StateId};
+use uh1h_fit::state::Axis;
 use uh1h_fit::system::{Dynamics, Fault, Model, ParameterSet, Rows, Signal, Signals, TrimPoint, TrimRequest};
 
 /// The derivatives by name.
@@ -213,8 +213,8 @@ fn spec(method: Method) -> FitSpec {
     s.structure = None;
     s.delays.clear();
     s.biases = [(Channel::Q, BiasMode::PerManeuver), (Channel::Theta, BiasMode::PerManeuver)].into();
-    s.initial_conditions = vec![StateId::Q];
-    s.control_offsets = vec![Axis::Longitudinal];
+    s.initial_conditions = vec!["q_rad_s".into()];
+    s.control_offsets = vec![Channel::LongCyclicIn];
     s.options.method = method;
     s
 }

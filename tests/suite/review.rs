@@ -39,7 +39,8 @@ fn the_fit_recording_reads_back_with_every_entity_timeline_and_value() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run/fit.rrd");
     let sinks = Sinks { save: Some(path.clone()), ..Default::default() };
-    let layout = recording::fit_layout(&[Channel::P], &fit::windows(&r, &detect(&r), &small_spec()));
+    let layout =
+        recording::fit_layout(&[Channel::P], &Channel::CONTROLS, &fit::windows(&r, &detect(&r), &small_spec()));
     let rec = Recording::start("fit test", &sinks, layout).unwrap();
     let res = small_fit(&r, vec![Box::new(FitProgress::new(rec.stream()))]);
     recording::log_fit(rec.stream(), &res).unwrap();
@@ -116,7 +117,7 @@ fn a_recording_that_is_not_finished_leaves_no_file() {
     let rec = Recording::start(
         "dropped",
         &Sinks { save: Some(path.clone()), ..Default::default() },
-        recording::fit_layout(&[], &[]),
+        recording::fit_layout(&[], &Channel::CONTROLS, &[]),
     )
     .unwrap();
     rec.stream().log("/fit/cost", &rerun::Scalars::single(1.0)).unwrap();
@@ -127,7 +128,7 @@ fn a_recording_that_is_not_finished_leaves_no_file() {
     let rec = Recording::start(
         "dropped",
         &Sinks { save: Some(run.join("fit.rrd")), ..Default::default() },
-        recording::fit_layout(&[], &[]),
+        recording::fit_layout(&[], &Channel::CONTROLS, &[]),
     )
     .unwrap();
     drop(rec);

@@ -111,6 +111,14 @@ pub struct FitCommand {
     /// that stay colored, say the model's structure limits the match).
     #[arg(long, value_name = "SHAPE", value_parser = parse_shape)]
     pub holdout: Option<Shape>,
+    /// Fit a model you write instead of the TM-73254 UH-1H: a model file
+    /// (TOML: a linear derivative model in state space, or a transfer
+    /// function with an equivalent delay; docs/models.md) whose inputs and
+    /// outputs are record channels, identified by the same estimators; the
+    /// fitted model file is written to fits/models/<NAME>.toml (default NAME:
+    /// <record>-<model name>).
+    #[arg(long, value_name = "MODEL.toml")]
+    pub model: Option<PathBuf>,
 }
 
 /// The structure extensions `--structure` names (one value: a list).
@@ -166,6 +174,7 @@ impl FitCommand {
             find_schedule: self.find_schedule,
             refit_all: self.refit_all,
             find_structure: self.find_structure,
+            model: self.model.clone(),
         })
     }
 
@@ -198,6 +207,7 @@ impl FitCommand {
         match &run.fitted {
             Fitted::Time(t) => time::print(&run, t),
             Fitted::Frequency(f) => frequency::print(&run, f),
+            Fitted::Model(m) => time::print_model(&run, m),
         }
         Ok(ExitCode::SUCCESS)
     }

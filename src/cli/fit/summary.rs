@@ -8,6 +8,7 @@ use uh1h_fit::study::candidates::{CandidateKind, REQUIRED_P};
 use uh1h_fit::study::schedule_search::ScheduleSearch;
 use uh1h_fit::study::structure_search::StructureSearch;
 use uh1h_fit::study::validate::Holdout;
+use uh1h_fit::system::ParameterSet;
 use uh1h_fit::text::sig;
 
 /// The schedule search's table, best first, and its verdict.
@@ -220,7 +221,7 @@ pub fn print_structure_search(search: &StructureSearch, written: Option<&Path>) 
 
 /// The estimator's lines of the summary: a filter-error fit's turbulence, or
 /// an output-error fit's colored residuals.
-fn print_method(r: &FitResult) {
+fn print_method<S: ParameterSet>(r: &FitResult<S>) {
     let (white, channels) = r.white_channels();
     if let Some(f) = &r.filter {
         println!(
@@ -252,7 +253,7 @@ fn print_method(r: &FitResult) {
 }
 
 /// Output error with the inputs' noise: what it flew.
-fn print_input_noise(r: &FitResult) {
+fn print_input_noise<S: ParameterSet>(r: &FitResult<S>) {
     let Some(i) = &r.input_noise else { return };
     let controls: Vec<String> =
         i.sensors.iter().map(|c| format!("{}={} in", c.channel.name(), sig(c.sigma_in))).collect();
@@ -272,7 +273,7 @@ fn print_input_noise(r: &FitResult) {
 
 // Long: The summary's lines in the order they print, each a few lines of formatting over the same result.
 #[allow(clippy::too_many_lines)]
-pub fn print_summary(r: &FitResult, written: Option<&Path>) {
+pub fn print_summary<S: ParameterSet>(r: &FitResult<S>, written: Option<&Path>) {
     let n_hover = r.maneuvers.iter().filter(|m| m.maneuver.condition.is_hover()).count();
     let turbulence = r.parameters.iter().filter(|p| p.kind == "turbulence").count();
     let nuisance = r.parameters.iter().filter(|p| p.kind != "coefficient" && p.kind != "turbulence").count();
@@ -429,7 +430,7 @@ pub fn print_summary(r: &FitResult, written: Option<&Path>) {
 }
 
 /// The held-out maneuvers' figures beside the fitted ones, and what they say.
-pub fn print_holdout(h: &Holdout) {
+pub fn print_holdout<S>(h: &Holdout<S>) {
     let v = &h.validation;
     let (pass, of) = v.passed();
     println!();

@@ -1,6 +1,6 @@
 //! What `fit` prints after a time-domain fit (and one in both domains).
 
-use uh1h_fit::verbs::fit::{FitRun, TimeFit};
+use uh1h_fit::verbs::fit_run::{FitRun, ModelFit, TimeFit};
 
 use super::summary::{print_holdout, print_search, print_structure_search, print_summary};
 
@@ -28,6 +28,21 @@ pub fn print(run: &FitRun, t: &TimeFit) {
     if let Some(h) = &t.holdout {
         print_holdout(h);
     }
+    written(run);
+}
+
+/// A model file's fit: its summary, the cross-validation and where things went.
+pub fn print_model(run: &FitRun, m: &ModelFit) {
+    println!("model: {}", m.model.display());
+    print_summary(&m.result, run.fitted_set.as_deref());
+    if let Some(h) = &m.holdout {
+        print_holdout(h);
+    }
+    written(run);
+}
+
+/// Where the report and the recording went.
+fn written(run: &FitRun) {
     if let Some(p) = &run.report {
         println!("report written to {}", p.display());
     }

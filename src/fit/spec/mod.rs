@@ -90,7 +90,7 @@ use thiserror::Error;
 
 use crate::coeffs::{CoeffError, Extension, Kind, entry};
 use crate::record::channels::Channel;
-use crate::state::{Axis, StateId};
+use crate::state::StateId;
 use crate::system::ParameterSet;
 
 pub mod options;
@@ -239,12 +239,13 @@ pub struct FitSpec {
     /// Fixed weights per output channel (1 / record unit), for `weights = "fixed"`.
     pub weights: BTreeMap<Channel, f64>,
     pub biases: BTreeMap<Channel, BiasMode>,
-    /// The states whose per-maneuver initial offset is estimated.
-    pub initial_conditions: Vec<StateId>,
-    /// Controls whose per-maneuver offset is estimated.
-    pub control_offsets: Vec<Axis>,
-    /// Controls whose input time delay is estimated.
-    pub delays: BTreeMap<Axis, Delay>,
+    /// The states whose per-maneuver initial offset is estimated, by the
+    /// model's names (`q_rad_s`).
+    pub initial_conditions: Vec<String>,
+    /// The inputs (record channels) whose per-maneuver offset is estimated.
+    pub control_offsets: Vec<Channel>,
+    /// The inputs (record channels) whose time delay is estimated.
+    pub delays: BTreeMap<Channel, Delay>,
     /// The structure extensions the fit takes (`[structure]`; `None`: the
     /// starting set's, parameters held).
     pub structure: Option<Vec<Extension>>,
@@ -395,9 +396,9 @@ impl FitSpec {
                 let names: Vec<&str> = IC_STATES.iter().map(|s| s.name()).collect();
                 err(format!("initial_conditions: `{s}` is not one of {}", names.join(", ")))
             })?;
-            ics.push(id);
+            ics.push(id.name().to_string());
         }
-        let control_axis = |s: &str| Channel::from_name(s).and_then(Channel::control_axis);
+        let control_axis = |s: &str| Channel::from_name(s).filter(|c| c.is_control());
         let mut control_offsets = Vec::new();
         for s in &raw.control_offsets.free {
             let axis =
@@ -489,8 +490,8 @@ impl FitSpec {
                         }
                     }
                     Extension::Delay => {
-                        for axis in Axis::ALL {
-                            self.delays.entry(axis).or_insert(Delay { initial: 0.0, max });
+                        for ch in Channel::CONTROLS {
+                            self.delays.entry(ch).or_insert(Delay { initial: 0.0, max });
                         }
                     }
                 }

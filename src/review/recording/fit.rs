@@ -19,6 +19,7 @@ use crate::lsq::observe::{FitObserver, ParamInfo};
 use crate::record::channels::Channel;
 use crate::record::maneuver::{Maneuver, defining_output};
 use crate::review::ReviewError;
+use crate::system::ParameterSet;
 
 /// The layout of a fit's recording: a tab per condition with each maneuver's
 /// defining output (measured, baseline, fitted) over its input, zoomed to its
@@ -27,8 +28,8 @@ use crate::review::ReviewError;
 ///
 /// `outputs` are the fit's outputs, `windows` its maneuvers with their windows
 /// ([`crate::fit::windows`]): the layout is written before the fit runs.
-pub fn fit_layout(outputs: &[Channel], windows: &[(Maneuver, f64, f64)]) -> Layout {
-    fit_layout_as(outputs, windows, &FIT_WORDS)
+pub fn fit_layout(outputs: &[Channel], inputs: &[Channel], windows: &[(Maneuver, f64, f64)]) -> Layout {
+    fit_layout_as(outputs, inputs, windows, &FIT_WORDS)
 }
 
 /// The names a fit-shaped recording gives its tabs and views.
@@ -60,7 +61,12 @@ pub const VALIDATION_WORDS: LayoutWords = LayoutWords {
 };
 
 /// [`fit_layout`] with the tabs and views named by `words`.
-pub fn fit_layout_as(outputs: &[Channel], windows: &[(Maneuver, f64, f64)], words: &LayoutWords) -> Layout {
+pub fn fit_layout_as(
+    outputs: &[Channel],
+    inputs: &[Channel],
+    windows: &[(Maneuver, f64, f64)],
+    words: &LayoutWords,
+) -> Layout {
     let mut layout = Layout::new(Blueprint::new(Tabs::new(Vec::<ContainerLike>::new())));
     let panes: Vec<ManeuverPane> = windows
         .iter()
@@ -68,11 +74,13 @@ pub fn fit_layout_as(outputs: &[Channel], windows: &[(Maneuver, f64, f64)], word
             let wanted = defining_output(m.axis);
             let output = if outputs.contains(&wanted) { wanted } else { *outputs.first()? };
             let name = part(&m.name);
+            let control = Channel::of_axis(m.axis);
+            let input = if inputs.contains(&control) { control } else { *inputs.first()? };
             Some(ManeuverPane::new(
                 m,
                 output,
                 format!("/responses/{}/{name}", output.name()),
-                format!("/inputs/{}/{name}", Channel::of_axis(m.axis).name()),
+                format!("/inputs/{}/{name}", input.name()),
                 *t0_s,
                 *t1_s,
             ))
@@ -94,7 +102,7 @@ pub fn fit_layout_as(outputs: &[Channel], windows: &[(Maneuver, f64, f64)], word
                 .into()
         })
         .collect();
-    let inputs: Vec<ContainerLike> = Channel::CONTROLS
+    let inputs: Vec<ContainerLike> = inputs
         .iter()
         .map(|c| TimeSeriesView::new(c.label()).with_origin(format!("/inputs/{}", c.name())).into())
         .collect();
@@ -171,7 +179,7 @@ impl Observe<LmState> for FitProgress {
 
 /// Every maneuver of a fit: responses, inputs, residuals, the 3-D view, and the
 /// summary document.
-pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> {
+pub fn log_fit<S: ParameterSet>(rec: &RecordingStream, r: &FitResult<S>) -> Result<(), ReviewError> {
     // A filter-error fit's model traces are the filter's one-step predictions
     // (they follow the flight by construction), and its residuals innovations:
     // the legends say so.
@@ -186,9 +194,9 @@ pub fn log_fit(rec: &RecordingStream, r: &FitResult) -> Result<(), ReviewError> 
 /// [`log_fit`] with the legends `names` (the start's model, the end's, the
 /// residual) and, where given, `summary` (Markdown) in place of the fit's: a
 /// validation's flight of a set is logged as a fit's.
-pub fn log_fit_as(
+pub fn log_fit_as<S: ParameterSet>(
     rec: &RecordingStream,
-    r: &FitResult,
+    r: &FitResult<S>,
     names: [&str; 3],
     summary: Option<String>,
 ) -> Result<(), ReviewError> {
@@ -212,7 +220,8 @@ pub fn log_fit_as(
             )?;
         }
     }
-    for c in Channel::CONTROLS {
+    let input_channels = r.maneuvers.first().map(|m| m.trace.input_channels.clone()).unwrap_or_default();
+    for c in input_channels {
         for m in &r.maneuvers {
             series_style(
                 rec,
@@ -285,7 +294,7 @@ pub fn log_fit_as(
 /// The fit's iterations as a markdown table: the weighted cost (each with the
 /// noise weights of its iteration), the damping, the step halvings, and the
 /// coefficient that moved most from the start.
-fn iterations_markdown(r: &FitResult) -> String {
+fn iterations_markdown<S: ParameterSet>(r: &FitResult<S>) -> String {
     use std::fmt::Write as _;
     let coefficients: Vec<usize> =
         r.parameters.iter().enumerate().filter(|(_, p)| p.kind == "coefficient").map(|(i, _)| i).collect();
