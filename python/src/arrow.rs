@@ -107,7 +107,7 @@ pub fn record_table(record: FlightRecord) -> Table {
 /// The fit's time histories, maneuver after maneuver: `maneuver`, `time_s`,
 /// and for each output `<channel>` (measured), `<channel>_model` (the fitted
 /// model) and `<channel>_residual` (their difference), in the record's units.
-pub fn residual_table(r: &FitResult) -> Table {
+pub fn residual_table<S>(r: &FitResult<S>) -> Table {
     let rows: usize = r.maneuvers.iter().map(|m| m.trace.t_s.len()).sum();
     let mut t = Table::new(rows);
     t.text(

@@ -231,7 +231,7 @@ fn record_tuple(
 #[pyo3(signature = (path, spec=None, coeffs=None, name=None, method=None, domain=None, write=true, map=None,
     rate_hz=100.0, fits_dir=PathBuf::from("fits"), reports_dir=PathBuf::from("reports"), run=None, recording=true,
     force=false, no_compat=false, structure=None, sweeps=None, holdout=None, find_schedule=false,
-    find_structure=false, weight_lb=None, cg_station_in=None))]
+    find_structure=false, weight_lb=None, cg_station_in=None, model=None))]
 // Arguments: the Python signature's keyword arguments, one each.
 #[allow(clippy::too_many_arguments)]
 fn fit(
@@ -258,6 +258,7 @@ fn fit(
     find_structure: bool,
     weight_lb: Option<f64>,
     cg_station_in: Option<f64>,
+    model: Option<PathBuf>,
 ) -> PyResult<(String, Option<Py<PyAny>>, Heard)> {
     let method: Option<Method> = parse_enum(method, "method")?;
     let domain: Option<Domain> = parse_enum(domain, "domain")?;
@@ -288,11 +289,13 @@ fn fit(
             find_schedule,
             refit_all: false,
             find_structure,
+            model,
         };
         let mut heard = Heard::new();
         let run = uh1h_fit::verbs::fit::run(&req, &|_| Vec::new(), &mut hear(&mut heard))?;
         let residuals = match &run.fitted {
             uh1h_fit::verbs::fit::Fitted::Time(t) => Some(arrow::residual_table(&t.result)),
+            uh1h_fit::verbs::fit::Fitted::Model(m) => Some(arrow::residual_table(&m.result)),
             uh1h_fit::verbs::fit::Fitted::Frequency(_) => None,
         };
         Ok((run.to_json().to_string(), residuals, heard))
@@ -382,14 +385,14 @@ fn freq(
 
 /// A validation: (JSON result, said).
 #[pyfunction]
-#[pyo3(signature = (path, coeffs, spec=None, map=None, rate_hz=100.0, reports_dir=PathBuf::from("reports"), run=None,
-    recording=true, no_compat=false, weight_lb=None, cg_station_in=None))]
+#[pyo3(signature = (path, coeffs=None, spec=None, map=None, rate_hz=100.0, reports_dir=PathBuf::from("reports"),
+    run=None, recording=true, no_compat=false, weight_lb=None, cg_station_in=None, model=None))]
 // Arguments: the Python signature's keyword arguments, one each.
 #[allow(clippy::too_many_arguments)]
 fn validate(
     py: Python<'_>,
     path: PathBuf,
-    coeffs: PathBuf,
+    coeffs: Option<PathBuf>,
     spec: Option<PathBuf>,
     map: Option<PathBuf>,
     rate_hz: f64,
@@ -399,7 +402,15 @@ fn validate(
     no_compat: bool,
     weight_lb: Option<f64>,
     cg_station_in: Option<f64>,
+    model: Option<PathBuf>,
 ) -> PyResult<(String, Heard)> {
+    let (coeffs, model) = match (coeffs, model) {
+        (Some(c), None) => (c, false),
+        (None, Some(m)) => (m, true),
+        _ => {
+            return Err(PyValueError::new_err("validate takes a coefficient set (coeffs) or a model file (model), one"));
+        }
+    };
     interruptible(py, move || {
         let req = uh1h_fit::verbs::validate::ValidateRequest {
             file: path,
@@ -410,10 +421,15 @@ fn validate(
             cg_station_in,
             review: ReviewPlace { reports_dir, run, no_recording: !recording, ..ReviewPlace::default() },
             no_compat,
+            model,
         };
         let mut heard = Heard::new();
-        let run = uh1h_fit::verbs::validate::run(&req, &mut hear(&mut heard))?;
-        Ok((run.to_json().to_string(), heard))
+        let json = if req.model {
+            uh1h_fit::verbs::validate::run_model(&req, &mut hear(&mut heard))?.to_json()
+        } else {
+            uh1h_fit::verbs::validate::run(&req, &mut hear(&mut heard))?.to_json()
+        };
+        Ok((json.to_string(), heard))
     })
 }
 

@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "flightdata" / "sample-flight.mcap"
 SWEEPS = ROOT / "flightdata" / "sweep-flight.mcap"
 ACCEPTED = ROOT / "fits" / "sample-flight.toml"
+DERIVATIVES = ROOT / "fits" / "models" / "uh1h-longitudinal-60kt.toml"
 # What differs between two runs of the same fit: the clock.
 VOLATILE = {"seconds", "date", "profile", "wall_s", "cpu_s"}
 
@@ -124,6 +125,21 @@ def test_a_frequency_domain_fit_equals_the_clis_and_has_the_same_shape():
     assert isinstance(got.coefficients, dict) and got.coefficients == expected["coefficients"]
     assert scrub(got.to_dict()) == scrub(expected)
     assert got.residuals is None
+
+
+def test_a_model_files_fit_equals_the_clis(tmp_path):
+    out = subprocess.run([cli(), "fit", str(SAMPLE), "--model", str(DERIVATIVES), "--json", "--dry-run"],
+                         capture_output=True, text=True, check=True)
+    expected = json.loads(out.stdout)
+    got = uh1h_fit.fit(SAMPLE, model=DERIVATIVES, write=False)
+    assert got.to_dict()["model"] == str(DERIVATIVES)
+    assert set(got.coefficients) == {"Xu", "Xw", "Xlon", "Xcol", "Zu", "Zw", "Zlon", "Zcol", "Mu", "Mw", "Mq",
+                                     "Mlon", "Mcol"}
+    assert scrub(got.to_dict()) == scrub(expected)
+    assert "az_m_s2_residual" in got.residuals.column_names
+    written = uh1h_fit.fit(SAMPLE, model=DERIVATIVES, name="derivatives", recording=False)
+    assert written.fitted_set == str(Path("fits") / "models" / "derivatives.toml")
+    assert "[provenance]" in (tmp_path / "fits" / "models" / "derivatives.toml").read_text()
 
 
 def test_fit_writes_what_the_cli_writes(tmp_path):

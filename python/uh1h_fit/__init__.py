@@ -241,6 +241,7 @@ def fit(
     find_structure: bool = False,
     weight_lb: Optional[float] = None,
     cg_station_in: Optional[float] = None,
+    model: Optional[PathLike] = None,
 ) -> FitResult:
     """Fit the model's coefficients to every maneuver of a flight record at
     once, as ``uh1h-fit fit`` does: the same arguments (``method``:
@@ -248,7 +249,10 @@ def fit(
     ``"time"``, ``"frequency"`` or ``"both"``; each defaults to the spec's,
     else input-noise in the time domain), the same result (``to_dict()`` is the
     CLI's ``--json``), and the same files: ``fits/<name>.toml``,
-    ``reports/<name>/`` (report and ``fit.rrd``), unless ``write=False``."""
+    ``reports/<name>/`` (report and ``fit.rrd``), unless ``write=False``.
+    With ``model`` (a model file: a derivative model or a transfer function,
+    ``docs/models.md``), that model is fitted instead of the TM-73254 UH-1H,
+    and its fitted model file written to ``fits/models/<name>.toml``."""
     if structure is not None and not isinstance(structure, str):
         structure = ",".join(structure)
     return FitResult(
@@ -275,6 +279,7 @@ def fit(
             find_structure=find_structure,
             weight_lb=weight_lb,
             cg_station_in=cg_station_in,
+            model=_path(model),
         )
     )
 
@@ -349,7 +354,7 @@ def freq(
 
 def validate(
     path: PathLike,
-    coeffs: PathLike,
+    coeffs: Optional[PathLike] = None,
     spec: Optional[PathLike] = None,
     *,
     map: Optional[PathLike] = None,
@@ -360,10 +365,12 @@ def validate(
     no_compat: bool = False,
     weight_lb: Optional[float] = None,
     cg_station_in: Optional[float] = None,
+    model: Optional[PathLike] = None,
 ) -> ValidationResult:
     """Fly the set ``coeffs`` against a record it was not fitted to, as
     ``uh1h-fit validate`` does, and judge every maneuver; the report goes to
-    ``reports/<record>-validate-<set>/``."""
+    ``reports/<record>-validate-<set>/``.  With ``model`` instead of
+    ``coeffs``, a model file (a fitted one at its estimates) is flown."""
     return ValidationResult(
         *_native.validate(
             _path(path),
@@ -377,5 +384,6 @@ def validate(
             no_compat=no_compat,
             weight_lb=weight_lb,
             cg_station_in=cg_station_in,
+            model=_path(model),
         )
     )

@@ -80,6 +80,7 @@ def fit(
     find_structure: bool = False,
     weight_lb: Optional[float] = None,
     cg_station_in: Optional[float] = None,
+    model: Optional[PathLike] = None,
 ) -> FitResult: ...
 def simulate(
     condition: str = "hover",
@@ -110,7 +111,7 @@ def freq(
 ) -> FreqResult: ...
 def validate(
     path: PathLike,
-    coeffs: PathLike,
+    coeffs: Optional[PathLike] = None,
     spec: Optional[PathLike] = None,
     *,
     map: Optional[PathLike] = None,
@@ -121,4 +122,5 @@ def validate(
     no_compat: bool = False,
     weight_lb: Optional[float] = None,
     cg_station_in: Optional[float] = None,
+    model: Optional[PathLike] = None,
 ) -> ValidationResult: ...

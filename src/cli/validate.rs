@@ -24,8 +24,14 @@ pub struct ValidateCommand {
     file: PathBuf,
     /// The coefficient set to validate (a fitted set is moved from the loading
     /// its fit started at to the record's).
-    #[arg(long, value_name = "SET")]
-    coeffs: PathBuf,
+    #[arg(long, value_name = "SET", required_unless_present = "model", conflicts_with = "model")]
+    coeffs: Option<PathBuf>,
+    /// A model file to validate instead of a coefficient set (a fitted model
+    /// file, `fits/models/<NAME>.toml`, at its estimates; docs/models.md):
+    /// its parameters held, each maneuver's output biases and initial states
+    /// estimated as its fit takes them.
+    #[arg(long, value_name = "MODEL.toml")]
+    model: Option<PathBuf>,
     /// Fit specification whose outputs, weights, biases and initial conditions
     /// the flight uses (default: the spec the set was fitted with, else
     /// fits/specs/default.toml); its free coefficients are held.
@@ -55,14 +61,23 @@ impl ValidateCommand {
         let req = ValidateRequest {
             file: self.file.clone(),
             read: self.record.request()?,
-            coeffs: self.coeffs.clone(),
+            coeffs: self.coeffs.clone().or_else(|| self.model.clone()).unwrap_or_default(),
             spec: self.spec.clone(),
             weight_lb: self.weight_lb,
             cg_station_in: self.cg_station_in,
             review: self.review.place(),
             no_compat: self.no_compat,
+            model: self.model.is_some(),
         };
-        let run = uh1h_fit::verbs::validate::run(&req, &mut |s| eprintln!("{}", s.line()))?;
+        let say = &mut |s: uh1h_fit::verbs::Said| eprintln!("{}", s.line());
+        if req.model {
+            return self.show(&uh1h_fit::verbs::validate::run_model(&req, say)?);
+        }
+        self.show(&uh1h_fit::verbs::validate::run(&req, say)?)
+    }
+
+    /// The run's table (or JSON), and its exit code: 0 when every maneuver passes.
+    fn show<S>(&self, run: &uh1h_fit::verbs::validate::ValidateRun<S>) -> anyhow::Result<ExitCode> {
         if self.json {
             println!("{}", serde_json::to_string_pretty(&run.to_json())?);
         } else {
@@ -76,12 +91,17 @@ impl ValidateCommand {
     }
 }
 
-fn print_table(v: &Validation) {
+fn print_table<S>(v: &Validation<S>) {
     let (pass, of) = v.passed();
+    // (a model file's set has no loading)
+    let loading = if v.loading.0.is_finite() && v.loading.1.is_finite() {
+        format!(" (gross weight {:.0} lb, c.g. station {:.2} in)", v.loading.0, v.loading.1)
+    } else {
+        String::new()
+    };
     println!(
-        "validation of {} on {} (gross weight {:.0} lb, c.g. station {:.2} in): {pass} of {of} maneuvers pass \
-         (Theil <= {THEIL_LIMIT}; Part 60 for steps)",
-        v.set, v.record, v.loading.0, v.loading.1
+        "validation of {} on {}{loading}: {pass} of {of} maneuvers pass (Theil <= {THEIL_LIMIT}; Part 60 for steps)",
+        v.set, v.record
     );
     println!(
         "  {:<32} {:<9} {:<22} {:<8} {:>7} {:>17} {:>7} {:<10} {:<9} verdict",

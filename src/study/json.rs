@@ -183,7 +183,8 @@ pub struct ValidationSummaryJson {
 pub struct ValidationJson {
     pub record: String,
     pub set: String,
-    pub loading: LoadingJson,
+    /// Null for a set without a loading (a model file's).
+    pub loading: Option<LoadingJson>,
     pub maneuvers: Vec<ManeuverValidationJson>,
     pub summary: ValidationSummaryJson,
     pub warnings: Vec<String>,
@@ -219,7 +220,8 @@ impl<S> Validation<S> {
         ValidationJson {
             record: self.record.clone(),
             set: self.set.clone(),
-            loading: LoadingJson { gross_weight_lb: self.loading.0, cg_station_in: self.loading.1 },
+            loading: (self.loading.0.is_finite() && self.loading.1.is_finite())
+                .then_some(LoadingJson { gross_weight_lb: self.loading.0, cg_station_in: self.loading.1 }),
             maneuvers,
             summary: ValidationSummaryJson {
                 maneuvers: of,

@@ -28,6 +28,9 @@ pub struct ValidateRequest {
     pub review: ReviewPlace,
     /// Skip the data compatibility check.
     pub no_compat: bool,
+    /// `coeffs` is a model file the user wrote (`validate --model`), its
+    /// parameters at their values (a fitted model file's estimates).
+    pub model: bool,
 }
 
 impl ValidateRequest {
@@ -42,19 +45,20 @@ impl ValidateRequest {
             cg_station_in: None,
             review: ReviewPlace::default(),
             no_compat: false,
+            model: false,
         }
     }
 }
 
 /// The validation and what was written.
 #[derive(Debug)]
-pub struct ValidateRun {
-    pub validation: Validation,
+pub struct ValidateRun<S = Coefficients> {
+    pub validation: Validation<S>,
     pub report: PathBuf,
     pub recording: Option<PathBuf>,
 }
 
-impl ValidateRun {
+impl<S> ValidateRun<S> {
     /// The machine-readable result's view (`validate --json`).
     pub fn json(&self) -> super::json::ValidateRunJson {
         super::json::ValidateRunJson {
@@ -78,6 +82,12 @@ impl ValidateRun {
 
 /// Run the validation `req` asks for.
 pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
+    if req.model {
+        return Err(VerbError::Request(format!(
+            "{} is to be validated as a model file: run_model validates it",
+            req.coeffs.display()
+        )));
+    }
     let set = Coefficients::load(&req.coeffs)?;
     let spec = match &req.spec {
         Some(p) => FitSpec::load(p)?,
@@ -112,6 +122,72 @@ pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
     };
     let model = crate::tm73254::Tm73254::for_record(&record);
     let v = validate(&record, &detection.maneuvers, &model, &set, &spec, Vec::new())?;
+    for w in &v.warnings {
+        say(Said::Warning(format!("{}: {w}", record.source)));
+    }
+    let report = write_validation_report(&run_dir, &v)?;
+    let recording = match recording {
+        Some(rec) => {
+            let names = [TRACE_NAMES[0], TRACE_NAMES[1], "residual"];
+            log_fit_as(rec.stream(), &v.flown, names, Some(summary_markdown(&v)))?;
+            rec.finish()?
+        }
+        None => None,
+    };
+    Ok(ValidateRun { validation: v, report, recording })
+}
+
+/// The validation of the model file `req.coeffs` (`validate --model`): its
+/// model flown, at its parameters' values, through the record's maneuvers,
+/// each with its own output biases and initial states, as the model file's fit
+/// takes them.
+pub fn run_model(req: &ValidateRequest, say: Say) -> Result<ValidateRun<crate::linear::LinearSet>, VerbError> {
+    use super::model_fit::{load_model, maneuvers_for_model, read_for_model};
+    if req.spec.is_some() || req.weight_lb.is_some() || req.cg_station_in.is_some() {
+        return Err(VerbError::Request(
+            "--model: the model file is the model and its fit; --spec, --weight-lb and --cg-station-in are the \
+             TM-73254 model's"
+                .into(),
+        ));
+    }
+    let file = load_model(&req.coeffs)?;
+    let record = read_for_model(&req.read, &req.file, &file)?;
+    let (record, compat) = if req.no_compat {
+        (record, None)
+    } else {
+        let copy = record.clone();
+        match compat_checked(record, false, "the validation") {
+            Ok(r) => r,
+            Err(e @ VerbError::Refused { .. }) => return Err(e),
+            Err(e) => {
+                say(Said::Note(format!(
+                    "{}: the data compatibility check did not run ({e}); the record is flown as recorded",
+                    copy.source
+                )));
+                (copy, None)
+            }
+        }
+    };
+    let maneuvers = maneuvers_for_model(&record, say);
+    let spec = crate::linear::spec::fit_spec(&file)?;
+    let vspec = crate::study::validate::validation_spec(&spec);
+    if crate::fit::select(&maneuvers, &vspec).is_empty() {
+        return Err(crate::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
+    }
+    say_compat(&record, compat.as_ref(), say);
+    let run = format!("{}-validate-{}", stem(&req.file), stem(&req.coeffs));
+    let run_dir = req.review.run_dir(&crate::review::plain_of(&run))?;
+    let sinks = req.review.sinks(&run_dir, "validate", true);
+    let recording = if sinks == Default::default() {
+        None
+    } else {
+        let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
+        let windows = crate::fit::windows(&record, &maneuvers, &vspec);
+        let layout = fit_layout_as(&outputs, &file.inputs, &windows, &VALIDATION_WORDS);
+        Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
+    };
+    let model = crate::linear::LinearModel::for_record(file.clone(), &record, &maneuvers);
+    let v = validate(&record, &maneuvers, &model, &model.start(), &spec, Vec::new())?;
     for w in &v.warnings {
         say(Said::Warning(format!("{}: {w}", record.source)));
     }

@@ -220,7 +220,6 @@ fn estimate(j: &Value, section: &str, name: &str) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn a_derivative_model_is_recovered_within_its_bounds() {
     let truth = [("Za", -1.2), ("Zde", -0.15), ("Ma", -4.0), ("Mq", -1.5), ("Mde", -6.0)];
     let start = short_period([-0.6, -0.05, -2.0, -0.8, -3.0]);
@@ -243,11 +242,24 @@ fn a_derivative_model_is_recovered_within_its_bounds() {
         assert!(written.text.contains("[provenance]") && written.text.contains("# A short-period model"));
         let report = std::fs::read_to_string(j["report"].as_str().unwrap()).unwrap();
         assert!(report.contains("| model structure | the model's own |") && report.contains("Mde"));
+        // The fitted model flies another flight of the truth (`validate --model`): every maneuver passes.
+        let other = dir.path().join("other.csv");
+        let again = flown(&short_period(truth.map(|t| t.1)), &truth, None, &[0.002, 0.003, 0.2], seed + 100);
+        std::fs::write(&other, again.to_csv(&[])).unwrap();
+        let out = std::process::Command::new(BIN)
+            .args(["validate", other.to_str().unwrap(), "--model", j["fitted_set"].as_str().unwrap(), "--json"])
+            .args(["--reports-dir", dir.path().join("reports").to_str().unwrap(), "--no-recording"])
+            .output()
+            .unwrap();
+        let (code, stdout, stderr) = outcome(out);
+        assert_eq!(code, 0, "{stdout}{stderr}");
+        let v: Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(v["summary"]["all_pass"], true, "{v}");
+        crate::common::assert_follows_schema("validate", &v);
     }
 }
 
 #[test]
-#[ignore = "slow: in the full run, `cargo test -- --include-ignored`"]
 fn an_equivalent_systems_modes_and_delay_are_recovered() {
     let (k, l, zeta, omega, tau) = (-6.0, 1.2, 0.5, 2.5, 0.08);
     let truth = [("K", k), ("L", l), ("zeta", zeta), ("omega", omega)];
