@@ -408,7 +408,9 @@ fn validate(
         (Some(c), None) => (c, false),
         (None, Some(m)) => (m, true),
         _ => {
-            return Err(PyValueError::new_err("validate takes a coefficient set (coeffs) or a model file (model), one"));
+            return Err(PyValueError::new_err(
+                "validate takes a coefficient set (coeffs) or a model file (model), one",
+            ));
         }
     };
     interruptible(py, move || {

@@ -9,6 +9,7 @@ mod compat;
 mod fit;
 mod freq;
 mod inspect;
+mod linearize;
 mod merge;
 mod montecarlo;
 mod pareto;
@@ -40,6 +41,7 @@ enum Command {
     Compat(compat::CompatCommand),
     Validate(validate::ValidateCommand),
     Trim(trim::TrimCommand),
+    Linearize(linearize::LinearizeCommand),
     Sim(sim::SimCommand),
     Inspect(inspect::InspectCommand),
     Synth(synth::SynthCommand),
@@ -78,6 +80,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Compat(c) => c.run(),
         Command::Validate(c) => c.run(),
         Command::Trim(c) => c.run(),
+        Command::Linearize(c) => c.run(),
         Command::Sim(c) => c.run(),
         Command::Inspect(c) => c.run(),
         Command::Synth(c) => c.run(),

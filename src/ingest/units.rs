@@ -46,7 +46,7 @@ const UNITS: &[(&[&str], Dimension, f64)] = &[
 ];
 
 /// The dimension and factor to SI of a unit the table knows.
-fn unit_entry(unit: &str) -> Option<(Dimension, f64)> {
+pub fn unit_entry(unit: &str) -> Option<(Dimension, f64)> {
     UNITS.iter().find(|(names, _, _)| names.iter().any(|n| n.eq_ignore_ascii_case(unit))).map(|&(_, d, f)| (d, f))
 }
 

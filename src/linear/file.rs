@@ -41,8 +41,8 @@ pub const CONDITION_CONSTANTS: [&str; 11] = [
     "rho_slug_ft3",
     "g_m_s2",
     "g_ft_s2",
-    "theta0_rad",
-    "phi0_rad",
+    "theta_trim_rad",
+    "phi_trim_rad",
 ];
 
 /// A model's form.
@@ -129,6 +129,8 @@ pub struct FitTable {
     /// the user chose which are free).
     #[serde(default)]
     pub drop_insensitive: bool,
+    /// How dy/dθ is computed (`variational`, `differences`; see the fit spec).
+    pub sensitivities: Option<crate::fit::spec::SensitivityMethod>,
     #[serde(default)]
     pub maneuvers: crate::fit::spec::ManeuverSelection,
 }
@@ -165,6 +167,18 @@ pub struct ModelFile {
     /// The plausibility limits of the record's channels beyond the
     /// convention's (the aircraft's, not the UH-1H's): channel, min, max.
     pub limits: Vec<(Channel, f64, f64)>,
+    /// Where the file came from a nonlinear model's linearisation
+    /// (`uh1h-fit linearize`): what was linearised, at which condition, and
+    /// each parameter's value there (its `[provenance]`).
+    pub linearization: Option<Linearized>,
+}
+
+/// A nonlinear model's derivatives a model file was filled with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linearized {
+    pub from: String,
+    pub condition: String,
+    pub values: BTreeMap<String, f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -185,9 +199,8 @@ struct RawFile {
     fit: Option<FitTable>,
     #[serde(default)]
     limits: BTreeMap<String, Spanned<[f64; 2]>>,
-    /// Written by a fit; read past.
+    /// Written by a fit or a linearisation: its `linearization` is read.
     #[serde(default)]
-    #[allow(dead_code)]
     provenance: Option<toml::Table>,
 }
 
@@ -621,7 +634,16 @@ impl ModelFile {
                 }
             }
         }
+        let linearization = raw.provenance.as_ref().and_then(|p| {
+            let values = p.get("linearization")?.as_table()?;
+            Some(Linearized {
+                from: p.get("linearized_from").and_then(|v| v.as_str()).unwrap_or_default().to_string(),
+                condition: p.get("condition").and_then(|v| v.as_str()).unwrap_or_default().to_string(),
+                values: values.iter().filter_map(|(k, v)| Some((k.clone(), number(v)?))).collect(),
+            })
+        });
         Ok(ModelFile {
+            linearization,
             name: h.name.clone(),
             description: h.description.clone(),
             origin: origin.to_string(),

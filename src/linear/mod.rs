@@ -14,6 +14,7 @@
 pub mod dynamics;
 pub mod expr;
 pub mod file;
+pub mod linearize;
 pub mod set;
 pub mod spec;
 pub mod write;
@@ -44,8 +45,8 @@ pub struct ConditionConstants {
 
 impl ConditionConstants {
     /// The constants of a flight at true airspeed `v_ft_s`, air density
-    /// `rho_kg_m3`, trim pitch and roll attitudes `theta0_rad`, `phi0_rad`.
-    pub fn of(kt: f64, v_ft_s: f64, rho_kg_m3: f64, theta0_rad: f64, phi0_rad: f64) -> Self {
+    /// `rho_kg_m3`, trim pitch and roll attitudes `theta_trim_rad`, `phi_trim_rad`.
+    pub fn of(kt: f64, v_ft_s: f64, rho_kg_m3: f64, theta_trim_rad: f64, phi_trim_rad: f64) -> Self {
         let v_m_s = v_ft_s * M_PER_FT;
         let qbar_pa = 0.5 * rho_kg_m3 * v_m_s * v_m_s;
         ConditionConstants {
@@ -60,8 +61,8 @@ impl ConditionConstants {
                 rho_kg_m3 / KG_M3_PER_SLUG_FT3,
                 G_M_S2,
                 G_M_S2 / M_PER_FT,
-                theta0_rad,
-                phi0_rad,
+                theta_trim_rad,
+                phi_trim_rad,
             ],
         }
     }

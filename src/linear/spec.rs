@@ -77,6 +77,9 @@ pub fn fit_spec(file: &ModelFile) -> Result<FitSpec, SpecError> {
         s.options.max_iterations = u64::from(n);
     }
     s.options.drop_insensitive = f.drop_insensitive;
+    if let Some(m) = f.sensitivities {
+        s.options.sensitivities = m;
+    }
     s.maneuvers = f.maneuvers.clone();
     if s.free.is_empty() && s.delays.is_empty() {
         return Err(err("the model has no free parameter (give one `min` and `max`) and no free delay".into()));

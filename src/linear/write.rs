@@ -69,6 +69,17 @@ pub fn fitted_model_toml(r: &FitResult<LinearSet>, name: &str) -> Result<String,
         estimates.insert(&p.label, value(e));
     }
     prov.insert("estimates", Item::Table(estimates));
+    // (the nonlinear model's derivatives the fit started from, kept to be set
+    // beside its estimates)
+    if let Some(l) = &file.linearization {
+        prov.insert("linearized_from", value(l.from.clone()));
+        prov.insert("condition", value(l.condition.clone()));
+        let mut lin = Table::new();
+        for (k, v) in &l.values {
+            lin.insert(k, value(*v));
+        }
+        prov.insert("linearization", Item::Table(lin));
+    }
     doc.insert("provenance", Item::Table(prov));
     Ok(doc.to_string())
 }
@@ -87,4 +98,78 @@ fn set_value(doc: &mut DocumentMut, section: &str, key: &str, v: f64) -> Result<
         None => *item = value(v),
     }
     Ok(())
+}
+
+/// An identified parameter beside the nonlinear model's value of it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct AgainstNonlinear {
+    pub name: String,
+    pub identified: crate::json::Num,
+    pub std_error: crate::json::Num,
+    pub nonlinear: f64,
+    /// (nonlinear − identified) / std_error.
+    pub z: crate::json::Num,
+    /// Beyond two standard errors: the dynamics the nonlinear model misses.
+    pub outside: bool,
+}
+
+/// Each free parameter of a fit that started from a linearisation, beside
+/// the nonlinear model's value (empty for a file that did not).
+pub fn against_nonlinear(r: &FitResult<LinearSet>) -> Vec<AgainstNonlinear> {
+    let Some(l) = &r.fitted.file.linearization else { return Vec::new() };
+    r.coefficients()
+        .filter_map(|p| {
+            let nonlinear = *l.values.get(&p.label)?;
+            let z = (nonlinear - p.estimate) / p.std_error;
+            Some(AgainstNonlinear {
+                name: p.label.clone(),
+                identified: crate::json::Num(p.estimate),
+                std_error: crate::json::Num(p.std_error),
+                nonlinear,
+                z: crate::json::Num(z),
+                outside: z.abs() > 2.0,
+            })
+        })
+        .collect()
+}
+
+/// [`against_nonlinear`] as the report's section (empty where there is none).
+pub fn against_nonlinear_markdown(r: &FitResult<LinearSet>) -> String {
+    use std::fmt::Write as _;
+    let rows = against_nonlinear(r);
+    let Some(l) = &r.fitted.file.linearization else { return String::new() };
+    if rows.is_empty() {
+        return String::new();
+    }
+    let sig = crate::text::sig;
+    let mut s = format!(
+        "## The nonlinear model beside the identified derivatives\n\nThe fit started from the derivatives of {} \
+         at {} (`uh1h-fit linearize`). Where the nonlinear model's value lies beyond two standard errors of the \
+         identified one, the record holds dynamics that the nonlinear model does not follow.\n\n\
+         | parameter | identified | std. error | nonlinear model | z | |\n|---|---|---|---|---|---|\n",
+        l.from, l.condition
+    );
+    for a in &rows {
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {} | {:+.1} | {} |",
+            a.name,
+            sig(a.identified.0),
+            sig(a.std_error.0),
+            sig(a.nonlinear),
+            a.z.0,
+            if a.outside { "**the nonlinear model misses it**" } else { "agrees" }
+        );
+    }
+    let outside: Vec<&str> = rows.iter().filter(|a| a.outside).map(|a| a.name.as_str()).collect();
+    let _ = writeln!(
+        s,
+        "\n{}\n",
+        if outside.is_empty() {
+            "Every identified derivative agrees with the nonlinear model's within two standard errors.".to_string()
+        } else {
+            format!("Beyond two standard errors: {}.", outside.join(", "))
+        }
+    );
+    s
 }

@@ -358,6 +358,16 @@ const UNIT_SUFFIXES: [(&str, &str); 16] = [
     ("_n", "N"),
 ];
 
+/// A signal's name split into its stem and the unit its suffix names
+/// (`w_ft_s`: `w`, `ft/s`); the whole name and "" where it ends in no unit
+/// the house knows.
+pub fn split_unit(name: &str) -> (&str, &'static str) {
+    match UNIT_SUFFIXES.iter().find(|(suffix, _)| name.ends_with(suffix) && name.len() > suffix.len()) {
+        Some((suffix, unit)) => (&name[..name.len() - suffix.len()], unit),
+        None => (name, ""),
+    }
+}
+
 /// The unit a name beyond the convention carries (`alpha_rad`: rad), or ""
 /// where it ends in none the house knows.
 fn unit_of_name(name: &str) -> &'static str {

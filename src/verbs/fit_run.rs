@@ -207,6 +207,7 @@ impl FitRun {
                 structure_set: path(t.structure_set.as_deref()),
                 holdout: t.holdout.as_ref().map(|h| h.json()),
                 model: None,
+                against_nonlinear: None,
             })),
             Fitted::Model(m) => FitRunJson::Time(Box::new(TimeRunJson {
                 fit: m.result.json(),
@@ -219,6 +220,13 @@ impl FitRun {
                 structure_set: None,
                 holdout: m.holdout.as_ref().map(|h| h.json()),
                 model: Some(m.model.display().to_string()),
+                against_nonlinear: m
+                    .result
+                    .fitted
+                    .file
+                    .linearization
+                    .as_ref()
+                    .map(|_| crate::linear::write::against_nonlinear(&m.result)),
             })),
             Fitted::Frequency(f) => FitRunJson::Frequency(Box::new(FrequencyRunJson {
                 fit: f.fit.json(),

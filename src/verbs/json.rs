@@ -44,6 +44,10 @@ pub struct TimeRunJson {
     pub holdout: Option<HoldoutJson>,
     /// The model file fitted (`--model`; null: the TM-73254 model).
     pub model: Option<String>,
+    /// Each identified derivative beside the nonlinear model's, where the
+    /// model file came from its linearisation (`uh1h-fit linearize`; null
+    /// otherwise).
+    pub against_nonlinear: Option<Vec<crate::linear::write::AgainstNonlinear>>,
 }
 
 /// A frequency-domain fit and what the run wrote.

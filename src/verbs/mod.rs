@@ -13,6 +13,7 @@ pub mod fit;
 pub mod fit_run;
 pub mod freq;
 pub mod json;
+pub mod linearize;
 pub mod model_fit;
 pub mod simulate;
 pub mod validate;

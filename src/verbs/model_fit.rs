@@ -287,7 +287,8 @@ pub fn run(req: &FitRequest, path: &Path, observers: Observers, say: Say) -> Res
         }
         _ => None,
     };
-    let extra_md = holdout.as_ref().map(holdout_markdown).unwrap_or_default();
+    let mut extra_md = crate::linear::write::against_nonlinear_markdown(&result);
+    extra_md.push_str(&holdout.as_ref().map(holdout_markdown).unwrap_or_default());
     crate::interrupt::check()?;
     let mut report = None;
     let rrd = std::thread::scope(|scope| -> Result<Option<PathBuf>, VerbError> {

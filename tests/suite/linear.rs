@@ -334,3 +334,86 @@ fn a_model_the_record_cannot_fly_is_a_clear_error_and_writes_nothing() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(!fits.exists(), "nothing written");
 }
+
+/// `linearize` without a file writes the full linear model of the TM-73254
+/// UH-1H at a trim: read back as a model file, its modes are the nonlinear
+/// model's linearisation's (an analytic truth: the same matrix).
+#[test]
+fn the_full_linear_model_has_the_nonlinear_models_modes() {
+    use uh1h_fit::dynamics::linearize::{linear_system, reduced_eigenvalues};
+    use uh1h_fit::system::Dynamics;
+    let out = std::process::Command::new(BIN).args(["linearize", "--condition", "60kt", "--dry-run"]).output().unwrap();
+    let (code, text, stderr) = outcome(out);
+    assert_eq!(code, 0, "{stderr}");
+    let file = Arc::new(ModelFile::from_toml_str(&text, "linear.toml").unwrap());
+    let dynamics = LinearModel::new(file.clone()).dynamics(&LinearSet::of(file.clone()), 60.0).unwrap();
+    let mut ours: Vec<_> = dynamics.a.complex_eigenvalues().iter().copied().collect();
+    let tm = uh1h_fit::tm73254::Tm73254::default();
+    let set = crate::common::baseline();
+    let d = tm.undelayed(&set, 60.0).unwrap();
+    let t = tm.trim(&d, &uh1h_fit::system::TrimRequest::level(crate::common::SIXTY_KT_FT_S)).unwrap();
+    let ls = linear_system(&d, &t.state, &t.inputs, t.hint).unwrap();
+    let theirs = reduced_eigenvalues(&ls.a);
+    assert_eq!(d.signals().inputs.len(), file.inputs.len());
+    for l in &theirs {
+        let k = (0..ours.len()).min_by(|&a, &b| (ours[a] - l).norm().total_cmp(&(ours[b] - l).norm())).unwrap();
+        assert!((ours[k] - l).norm() < 1e-6 * l.norm().max(1e-3), "mode {l} is not the file's (nearest {})", ours[k]);
+        ours.remove(k);
+    }
+    assert!(ours.iter().all(|l| l.norm() < 1e-9), "the file's extra modes are the heading's: {ours:?}");
+}
+
+/// `linearize --model` fills a file's parameters with the nonlinear model's
+/// derivatives, written and read back equal, says what the file leaves out,
+/// and a fit from it sets its estimates beside them.
+#[test]
+fn a_model_file_is_filled_from_the_linearisation_and_read_back_equal() {
+    let dir = tempfile::tempdir().unwrap();
+    let template = crate::common::root("fits/models/uh1h-longitudinal-60kt.toml");
+    let out = dir.path().join("lin.toml");
+    let run = std::process::Command::new(BIN)
+        .args([
+            "linearize",
+            "--condition",
+            "60kt",
+            "--model",
+            template.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let (code, stdout, stderr) = outcome(run);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("states taken as settled") && stdout.contains("a1s_rad"), "{stdout}");
+    let file = ModelFile::load(&out).unwrap();
+    let lin = file.linearization.as_ref().expect("its provenance keeps the linearisation");
+    assert_eq!(lin.values.len(), file.parameters.len(), "every parameter stands alone in an entry");
+    for p in &file.parameters {
+        assert_eq!(p.value, lin.values[&p.name], "{}", p.name);
+        let line = stdout.lines().find(|l| l.trim_start().starts_with(&format!("{} ", p.name))).unwrap();
+        let shown: f64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+        assert!((shown - p.value).abs() <= 1e-4 * p.value.abs(), "{line}");
+    }
+    // The 60 kt heave damping and collective's lift are a helicopter's.
+    let zw = file.parameter("Zw").unwrap().value;
+    let zcol = file.parameter("Zcol").unwrap().value;
+    assert!((-2.0..-0.3).contains(&zw) && (-8.0..-1.0).contains(&zcol), "Zw {zw}, Zcol {zcol}");
+    // A fit from it reports the estimates beside the linearisation's.
+    let fit = std::process::Command::new(BIN)
+        .args(["fit", &crate::common::flightdata("sample-flight.mcap"), "--model", out.to_str().unwrap()])
+        .args(["--json", "--dry-run"])
+        .output()
+        .unwrap();
+    let (code, stdout, stderr) = outcome(fit);
+    assert_eq!(code, 0, "{stderr}");
+    let j: Value = serde_json::from_str(&stdout).unwrap();
+    let against = j["against_nonlinear"].as_array().unwrap();
+    assert_eq!(against.len(), file.parameters.len());
+    for a in against {
+        let z =
+            (a["nonlinear"].as_f64().unwrap() - a["identified"].as_f64().unwrap()) / a["std_error"].as_f64().unwrap();
+        assert!((z - a["z"].as_f64().unwrap()).abs() < 1e-9 && a["outside"].as_bool() == Some(z.abs() > 2.0));
+    }
+    crate::common::assert_follows_schema("fit", &j);
+}

@@ -35,6 +35,22 @@ pub fn print(run: &FitRun, t: &TimeFit) {
 pub fn print_model(run: &FitRun, m: &ModelFit) {
     println!("model: {}", m.model.display());
     print_summary(&m.result, run.fitted_set.as_deref());
+    let against = uh1h_fit::linear::write::against_nonlinear(&m.result);
+    if let Some(l) = m.result.fitted.file.linearization.as_ref().filter(|_| !against.is_empty()) {
+        println!("\n  beside the nonlinear model ({} at {}):", l.from, l.condition);
+        println!("  {:<16} {:>12} {:>11} {:>12} {:>6}", "parameter", "identified", "std.err", "nonlinear", "z");
+        for a in &against {
+            println!(
+                "  {:<16} {:>12} {:>11} {:>12} {:>+6.1}  {}",
+                a.name,
+                uh1h_fit::text::sig(a.identified.0),
+                uh1h_fit::text::sig(a.std_error.0),
+                uh1h_fit::text::sig(a.nonlinear),
+                a.z.0,
+                if a.outside { "the nonlinear model misses it" } else { "agrees" }
+            );
+        }
+    }
     if let Some(h) = &m.holdout {
         print_holdout(h);
     }
