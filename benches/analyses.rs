@@ -1,12 +1,13 @@
 //! Whole-analysis timings: the default fit and its phases, the data
 //! compatibility check's and the inputs' noise's shares of it, the trade-off
 //! front, the structure and schedule searches, the frequency-domain and the
-//! filter-error fits, each against a plain fit measured in the same run, and
-//! the ingest of an hour of 100 Hz data (time and peak memory, in a child
+//! filter-error fits, each against a plain fit measured in the same run, a
+//! derivative model's fit (a model file), and the ingest of an hour of 100 Hz data (time and peak memory, in a child
 //! process).  Each figure against its target.
 //!
 //! `cargo bench --profile dev --bench analyses -- [--fit] [--pareto] [--freq]
-//! [--filter] [--structure] [--schedule] [--ingest] [--all] [--quick] [--json]`
+//! [--filter] [--structure] [--schedule] [--ingest] [--linear] [--all] [--quick]
+//! [--json]`
 //! (no flag: `--fit`).  The hot paths' micro-benchmarks are `benches/hot_paths.rs`.
 
 mod support;
@@ -142,6 +143,10 @@ struct Bench {
     /// search from it (screened by the score test and refitting every candidate).
     #[arg(long)]
     schedule: bool,
+    /// The shipped derivative model's fit (a model file, 15 derivatives) of the
+    /// fit record's 60 kt longitudinal and collective maneuvers.
+    #[arg(long)]
+    linear: bool,
     /// The record of the schedule search (default: the shipped speed mismatch).
     #[arg(long, value_name = "FILE")]
     schedule_record: Option<PathBuf>,
@@ -189,10 +194,26 @@ fn main() -> ExitCode {
         return report(ingest_probe(&file, bench.map.as_deref()));
     }
     if bench.all {
-        (bench.fit, bench.pareto, bench.freq, bench.filter, bench.structure, bench.schedule, bench.ingest) =
-            (true, true, true, true, true, true, true);
+        (
+            bench.fit,
+            bench.pareto,
+            bench.freq,
+            bench.filter,
+            bench.structure,
+            bench.schedule,
+            bench.ingest,
+            bench.linear,
+        ) = (true, true, true, true, true, true, true, true);
     }
-    if !(bench.fit || bench.pareto || bench.freq || bench.filter || bench.structure || bench.schedule || bench.ingest) {
+    if !(bench.fit
+        || bench.pareto
+        || bench.freq
+        || bench.filter
+        || bench.structure
+        || bench.schedule
+        || bench.ingest
+        || bench.linear)
+    {
         bench.fit = true;
     }
     report(bench.run())
@@ -325,6 +346,9 @@ impl Bench {
             profile = Some(p);
             compat_share = Some(share);
             input_noise_share = Some(inputs);
+        }
+        if self.linear {
+            figures.push(linear_fit(&fit_record, if self.quick { 1 } else { 5 })?);
         }
         let mut pareto_ratio = None;
         if self.pareto {
@@ -1024,4 +1048,41 @@ fn write_ros2_hour(dir: &std::path::Path) -> Result<(PathBuf, PathBuf), std::io:
     }
     std::fs::write(&map, text)?;
     Ok((bag, map))
+}
+
+/// A linear model's fit of a few maneuvers takes well under a second.
+const LINEAR_FIT_TARGET_S: f64 = 1.0;
+
+/// The shipped derivative model (`fits/models/uh1h-longitudinal-60kt.toml`)
+/// fitted `runs` times to `record`'s 60 kt longitudinal and collective
+/// maneuvers by output error: the median time of one fit, the record read and
+/// its maneuvers found once before.
+fn linear_fit(record: &std::path::Path, runs: usize) -> anyhow::Result<Figure> {
+    use std::sync::Arc;
+    use uh1h_fit::linear::{LinearModel, ModelFile};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/models/uh1h-longitudinal-60kt.toml");
+    let file = Arc::new(ModelFile::load(&path)?);
+    let options = IngestOptions { required: file.channels(), uh1h_limits: false, ..IngestOptions::default() };
+    let record = read_file(record, &options)?;
+    let maneuvers = uh1h_fit::record::maneuver::detect_all(&record).maneuvers;
+    let spec = uh1h_fit::linear::spec::fit_spec(&file)?;
+    let model = LinearModel::for_record(file, &record, &maneuvers);
+    let mut times = Vec::new();
+    let mut n = 0;
+    for _ in 0..runs.max(1) {
+        let start = Instant::now();
+        let r = uh1h_fit::fit::run(&record, &maneuvers, &model, &model.start(), &spec, Vec::new())?;
+        times.push(start.elapsed().as_secs_f64());
+        n = r.maneuvers.len();
+        anyhow::ensure!(r.converged(), "the derivative model's fit did not converge: {}", r.termination());
+    }
+    times.sort_by(f64::total_cmp);
+    let mut f = Figure::once(
+        format!("derivative model fit (model file, 15 derivatives, {n} maneuvers)"),
+        times[times.len() / 2],
+        Some(LINEAR_FIT_TARGET_S),
+    );
+    f.min_s = times[0];
+    f.batches = times.len();
+    Ok(f)
 }

@@ -21,11 +21,12 @@ pub struct LinearDynamics {
     pub bias_x: DVector<f64>,
     pub c: DMatrix<f64>,
     pub d: DMatrix<f64>,
-    /// Each input's record value per model value, and each output's.
-    input_scale: Vec<f64>,
-    output_scale: Vec<f64>,
     propagated: Vec<usize>,
     delays_s: Option<Vec<f64>>,
+    /// [A B] and [C D] row major, B and D per model input (the record's
+    /// units converted in): the hot loop's copies.
+    ab: Vec<f64>,
+    cd: Vec<f64>,
 }
 
 impl LinearDynamics {
@@ -107,30 +108,24 @@ impl LinearDynamics {
             outputs: file.outputs.iter().map(|c| signal(c.name())).collect(),
             disturbances: Vec::new(),
         };
-        Ok(LinearDynamics {
-            signals,
-            a,
-            b,
-            bias_x,
-            c,
-            d,
-            input_scale: file.inputs.iter().map(|c| c.record_per_model()).collect(),
-            output_scale: file.outputs.iter().map(|c| c.record_per_model()).collect(),
-            propagated: (0..n).collect(),
-            delays_s,
-        })
-    }
-
-    /// The model's inputs in its own units, from the record's.
-    fn own_inputs(&self, u: &[f64], out: &mut [f64]) {
-        for ((o, v), s) in out.iter_mut().zip(u).zip(&self.input_scale) {
-            *o = v * s;
-        }
+        let input_scale: Vec<f64> = file.inputs.iter().map(|c| c.record_per_model()).collect();
+        let output_scale: Vec<f64> = file.outputs.iter().map(|c| c.record_per_model()).collect();
+        let row = |x: &DMatrix<f64>, u: &DMatrix<f64>, i: usize, out: f64| -> Vec<f64> {
+            let mut r: Vec<f64> = (0..n).map(|j| x[(i, j)] / out).collect();
+            r.extend((0..m).map(|k| u[(i, k)] * input_scale[k] / out));
+            r
+        };
+        let ab: Vec<f64> = (0..n).flat_map(|i| row(&a, &b, i, 1.0)).collect();
+        let cd: Vec<f64> = (0..p).flat_map(|o| row(&c, &d, o, output_scale[o])).collect();
+        Ok(LinearDynamics { signals, a, b, bias_x, c, d, propagated: (0..n).collect(), delays_s, ab, cd })
     }
 }
 
-/// At most this many inputs are converted on the stack.
-const STACK_INPUTS: usize = 16;
+/// Σ aᵢ bᵢ.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
 
 impl Dynamics for LinearDynamics {
     fn signals(&self) -> &Signals {
@@ -147,38 +142,19 @@ impl Dynamics for LinearDynamics {
         y: &mut [f64],
     ) -> Result<f64, Fault> {
         self.derivative(x, u, w, hint, xdot)?;
-        let mut own = [0.0; STACK_INPUTS];
-        let mut heap;
-        let uu: &mut [f64] = if u.len() <= STACK_INPUTS {
-            &mut own[..u.len()]
-        } else {
-            heap = vec![0.0; u.len()];
-            &mut heap
-        };
-        self.own_inputs(u, uu);
-        for (o, yo) in y.iter_mut().enumerate() {
-            let mut v = 0.0;
-            for (j, xj) in x.iter().enumerate() {
-                v += self.c[(o, j)] * xj;
-            }
-            for (k, uk) in uu.iter().enumerate() {
-                v += self.d[(o, k)] * uk;
-            }
-            *yo = v / self.output_scale[o];
+        let width = x.len() + u.len();
+        for (yo, row) in y.iter_mut().zip(self.cd.chunks_exact(width)) {
+            let (rx, ru) = row.split_at(x.len());
+            *yo = dot(rx, x) + dot(ru, u);
         }
         Ok(hint)
     }
 
     fn derivative(&self, x: &[f64], u: &[f64], _w: &[f64], hint: f64, xdot: &mut [f64]) -> Result<f64, Fault> {
-        for (i, xd) in xdot.iter_mut().enumerate() {
-            let mut v = self.bias_x[i];
-            for (j, xj) in x.iter().enumerate() {
-                v += self.a[(i, j)] * xj;
-            }
-            for (k, uk) in u.iter().enumerate() {
-                v += self.b[(i, k)] * uk * self.input_scale[k];
-            }
-            *xd = v;
+        let width = x.len() + u.len();
+        for ((xd, row), b) in xdot.iter_mut().zip(self.ab.chunks_exact(width)).zip(self.bias_x.iter()) {
+            let (rx, ru) = row.split_at(x.len());
+            *xd = b + dot(rx, x) + dot(ru, u);
         }
         Ok(hint)
     }

@@ -61,6 +61,10 @@ impl ParameterSet for LinearSet {
         &self.file.origin
     }
 
+    fn noun(&self) -> &'static str {
+        "model file"
+    }
+
     fn schedule(&self, name: &str) -> Option<&Schedule> {
         self.schedules.iter().find(|s| s.name == name)
     }

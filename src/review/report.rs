@@ -224,12 +224,29 @@ fn not_white_markdown<S: ParameterSet>(r: &FitResult<S>, white: usize, channels:
         s,
         "**Only {white} of {channels} channels' residuals pass the whiteness check.** Output error takes every \
          deviation for measurement noise; residuals correlated in time are what flight in turbulence (or \
-         dynamics the model lacks) leaves, and the estimates and bounds below are then poor. Refit with the \
-         filter-error method: `uh1h-fit fit {} --method filter-error`; if the air was still, find the \
-         dynamics the model's structure lacks: `uh1h-fit fit {} --find-structure`.\n",
-        r.record, r.record
+         dynamics the model lacks) leaves, and the estimates and bounds below are then poor. {}\n",
+        next_step(r)
     );
     s
+}
+
+/// What to do about colored residuals: for the TM-73254 model, the
+/// filter-error method or the structure search; for a model file (which
+/// offers no structure extension), its own structure.
+pub fn next_step<S: ParameterSet>(r: &FitResult<S>) -> String {
+    if r.start.extensions_offered().is_empty() {
+        "If the air was still, the model file's structure is short of the record's dynamics (a state it leaves \
+         out, a lag, a coupling): add them to the model file and refit, and compare the fits by their likelihood. \
+         (The filter-error method for a model file, which would tell turbulence from missing dynamics, is not \
+         built yet.)"
+            .to_string()
+    } else {
+        format!(
+            "Refit with the filter-error method: `uh1h-fit fit {} --method filter-error`; if the air was still, find \
+             the dynamics the model's structure lacks: `uh1h-fit fit {} --find-structure`.",
+            r.record, r.record
+        )
+    }
 }
 
 /// The whole report text.

@@ -295,6 +295,11 @@ pub trait ParameterSet: Clone + std::fmt::Debug + Send + Sync {
     ) -> Result<Self, crate::coeffs::loading::LoadingError> {
         Ok(self.clone())
     }
+    /// What a set of the model is called in messages: a coefficient `set`,
+    /// a `model file`.
+    fn noun(&self) -> &'static str {
+        "set"
+    }
     /// The model's structure at this set, in words for a report (the
     /// extensions it carries and their values).
     fn structure_text(&self) -> String {

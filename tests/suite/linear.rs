@@ -417,3 +417,16 @@ fn a_model_file_is_filled_from_the_linearisation_and_read_back_equal() {
     }
     crate::common::assert_follows_schema("fit", &j);
 }
+
+/// The model files docs/models.md shows are model files.
+#[test]
+fn the_documented_model_files_read() {
+    let text = std::fs::read_to_string(crate::common::root("docs/models.md")).unwrap();
+    let blocks: Vec<&str> = text.split("```toml\n").skip(1).map(|b| b.split("```").next().unwrap()).collect();
+    assert_eq!(blocks.len(), 2, "the state-space and the transfer-function examples");
+    for b in blocks {
+        let f = ModelFile::from_toml_str(b, "docs/models.md").unwrap_or_else(|e| panic!("{e}"));
+        assert!(!f.parameters.is_empty());
+    }
+    ModelFile::load(&crate::common::root("fits/models/uh1h-longitudinal-60kt.toml")).unwrap();
+}

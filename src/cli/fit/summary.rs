@@ -242,10 +242,18 @@ fn print_method<S: ParameterSet>(r: &FitResult<S>) {
         if r.input_noise.is_some() {
             print_input_noise(r);
         }
-        println!(
-            "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics the \
-             model lacks): refit with --method filter-error, or find the structure the data need with --find-structure"
-        );
+        if r.start.extensions_offered().is_empty() {
+            println!(
+                "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics \
+                 the model lacks): if the air was still, the model file's structure is short of the record's dynamics"
+            );
+        } else {
+            println!(
+                "  warning: the residuals are white in only {white} of {channels} channels (turbulence, or dynamics \
+                 the model lacks): refit with --method filter-error, or find the structure the data need with \
+                 --find-structure"
+            );
+        }
         println!();
     } else if r.input_noise.is_some() {
         print_input_noise(r);
@@ -422,7 +430,7 @@ pub fn print_summary<S: ParameterSet>(r: &FitResult<S>, written: Option<&Path>) 
     if let Some(p) = written {
         println!();
         if r.converged() {
-            println!("fitted set written to {}", p.display());
+            println!("fitted {} written to {}", r.fitted.noun(), p.display());
         } else {
             println!("best iterate written, marked not converged, to {}", p.display());
         }
