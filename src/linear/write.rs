@@ -22,9 +22,6 @@ pub fn fitted_model_toml(r: &FitResult<LinearSet>, name: &str) -> Result<String,
     let err = |message: String| WriteError { origin: file.origin.clone(), message };
     let mut doc: DocumentMut = file.text.parse().map_err(|e: toml_edit::TomlError| err(e.to_string()))?;
     doc.remove("provenance");
-    if let Some(t) = doc.get_mut("model").and_then(Item::as_table_like_mut) {
-        t.insert("name", value(name));
-    }
     for p in &file.parameters {
         if p.bounds.is_none() {
             continue;
@@ -40,6 +37,7 @@ pub fn fitted_model_toml(r: &FitResult<LinearSet>, name: &str) -> Result<String,
         }
     }
     let mut prov = Table::new();
+    prov.insert("name", value(name));
     prov.insert("tool", value(crate::coeffs::Provenance::this_tool()));
     prov.insert("date", value(r.date.clone()));
     prov.insert("model", value(file.origin.clone()));
