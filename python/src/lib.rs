@@ -73,7 +73,8 @@ fn py_err(e: VerbError) -> PyErr {
         VerbError::Coeff(_) | VerbError::Loading(_) | VerbError::Fit(F::Coefficient(_) | F::Loading(_)) => {
             CoefficientError::new_err(msg)
         }
-        VerbError::Spec(_) | VerbError::Fit(F::Spec(_)) => SpecError::new_err(msg),
+        // (a model file is the model and its fit's spec)
+        VerbError::Spec(_) | VerbError::ModelFile(_) | VerbError::Fit(F::Spec(_)) => SpecError::new_err(msg),
         VerbError::Interrupted(_) | VerbError::Fit(F::Interrupted(_)) => PyKeyboardInterrupt::new_err(msg),
         VerbError::Fit(_)
         | VerbError::Diverged { .. }

@@ -133,8 +133,8 @@ def test_a_model_files_fit_equals_the_clis(tmp_path):
     expected = json.loads(out.stdout)
     got = uh1h_fit.fit(SAMPLE, model=DERIVATIVES, write=False)
     assert got.to_dict()["model"] == str(DERIVATIVES)
-    assert set(got.coefficients) == {"Xu", "Xw", "Xlon", "Xcol", "Zu", "Zw", "Zlon", "Zcol", "Mu", "Mw", "Mq",
-                                     "Mlon", "Mcol"}
+    assert set(got.coefficients) == {"Xu", "Xw", "Xq", "Xlon", "Xcol", "Zu", "Zw", "Zq", "Zlon", "Zcol",
+                                     "Mu", "Mw", "Mq", "Mlon", "Mcol"}
     assert scrub(got.to_dict()) == scrub(expected)
     assert "az_m_s2_residual" in got.residuals.column_names
     written = uh1h_fit.fit(SAMPLE, model=DERIVATIVES, name="derivatives", recording=False)
