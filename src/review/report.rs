@@ -277,12 +277,12 @@ pub fn report_markdown<S: ParameterSet>(
     }
     let _ = writeln!(s, "| fit spec | {} |", origin_md(&r.spec_origin));
     let _ = writeln!(s, "| fit spec SHA-256 | `{}` |", r.spec_sha256);
-    let _ = writeln!(s, "| starting set | {} |", origin_md(r.start.origin()));
+    let _ = writeln!(s, "| starting {} | {} |", r.start.noun(), origin_md(r.start.origin()));
     if let Some((w, cg)) = r.start.loading().filter(|(w, cg)| w.is_finite() && cg.is_finite()) {
         let _ = writeln!(s, "| loading (record, at the start) | {w:.0} lb, c.g. at station {cg:.2} in |");
     }
     if let Some(f) = fitted_set {
-        let _ = writeln!(s, "| fitted set | `{}` |", f.display());
+        let _ = writeln!(s, "| fitted {} | `{}` |", r.fitted.noun(), f.display());
     }
     let _ = writeln!(s, "| model structure | {} |", r.fitted.structure_text());
     let _ = writeln!(
