@@ -27,6 +27,9 @@ pub struct LinearDynamics {
     /// units converted in): the hot loop's copies.
     ab: Vec<f64>,
     cd: Vec<f64>,
+    /// The magnitude of A's fastest eigenvalue, rad/s (the integrator's step
+    /// check; computed once, not at every flight).
+    fastest_rad_s: f64,
 }
 
 impl LinearDynamics {
@@ -98,9 +101,11 @@ impl LinearDynamics {
         if bias_x.iter().any(|v| !v.is_finite()) {
             return Err(Fault::message(format!("model {}: a state equation's bias is not finite", file.origin)));
         }
+        // (an attitude angle is the convention's: the bandwidth criteria read
+        // the attitude responses, not an incidence's)
         let signal = |name: &str| Signal {
             name: std::borrow::Cow::Owned(name.to_string()),
-            angle: name.ends_with("_rad") && !name.starts_with("alpha") && !name.starts_with("beta"),
+            angle: matches!(Channel::from_name(name), Some(Channel::Phi | Channel::Theta | Channel::Psi)),
         };
         let signals = Signals {
             states: file.states.iter().map(|s| signal(s)).collect(),
@@ -117,7 +122,20 @@ impl LinearDynamics {
         };
         let ab: Vec<f64> = (0..n).flat_map(|i| row(&a, &b, i, 1.0)).collect();
         let cd: Vec<f64> = (0..p).flat_map(|o| row(&c, &d, o, output_scale[o])).collect();
-        Ok(LinearDynamics { signals, a, b, bias_x, c, d, propagated: (0..n).collect(), delays_s, ab, cd })
+        let fastest_rad_s = a.clone().complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+        Ok(LinearDynamics {
+            signals,
+            a,
+            b,
+            bias_x,
+            c,
+            d,
+            propagated: (0..n).collect(),
+            delays_s,
+            ab,
+            cd,
+            fastest_rad_s,
+        })
     }
 }
 
@@ -189,8 +207,7 @@ impl Dynamics for LinearDynamics {
     fn check_step(&self, dt_s: f64) -> Result<(), String> {
         // The fastest mode the integrator must follow: |λ| dt beyond ~2.5
         // leaves the fourth-order Runge-Kutta's region of stability.
-        let eig = self.a.clone().complex_eigenvalues();
-        let fastest = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
+        let fastest = self.fastest_rad_s;
         if fastest * dt_s > 2.5 {
             return Err(format!(
                 "the model's fastest mode ({fastest:.1} rad/s) is too fast for a time step of {dt_s} s"

@@ -438,9 +438,10 @@ pub fn full_model<M: Model>(
     let mut s = format!(
         "# The linear model of {from} at {}: every state its dynamics feed back on, each entry a number\n\
          # (in the units the names carry, per inch of control).  Replace an entry by a parameter's name\n\
-         # (and give the parameter bounds in [parameters]) to fit it.\n\n[model]\nname = \"{name}\"\n\
+         # (and give the parameter bounds in [parameters]) to fit it.\n\n[model]\nname = {}\n\
          states = [{}]\ninputs = [{}]\noutputs = [{}]\n",
         request.describe(),
+        toml_edit::Value::from(name).to_string().trim(),
         quote(&states),
         quote(&inputs),
         quote(&outputs.iter().map(|c| c.name().to_string()).collect::<Vec<_>>()),
@@ -472,6 +473,12 @@ pub fn full_model<M: Model>(
             }
         }
     }
-    s += &format!("\n[provenance]\nlinearized_from = \"{from}\"\ncondition = \"{}\"\n", request.describe());
+    // (quoted and escaped as TOML: a path may hold a quote or a backslash)
+    let text = |v: &str| toml_edit::Value::from(v).to_string();
+    s += &format!(
+        "\n[provenance]\nlinearized_from = {}\ncondition = {}\n",
+        text(from).trim(),
+        text(&request.describe()).trim()
+    );
     Ok(s)
 }

@@ -19,7 +19,7 @@ use crate::lsq::observe::FitObserver;
 use crate::record::FlightRecord;
 use crate::record::maneuver::{Maneuver, Shape};
 use crate::review::freq_report::{write_both_review, write_fit_review};
-use crate::review::recording::{FitProgress, Recording, fit_layout, log_fit};
+use crate::review::recording::{FitProgress, Recording, fit_layout};
 use crate::review::report::write_report_with;
 use crate::review::validate::{holdout_markdown, write_holdout_plots};
 use crate::study::candidates::CandidateKind;
@@ -294,43 +294,24 @@ fn time(
     crate::interrupt::check()?;
     let mut report = None;
     let mut replaced_converged = false;
-    // The recording is logged and flushed on a thread of its own while the
-    // fitted set and the report are written: its logging is serial, and the
-    // two together took 7-10 % of the default fit's wall time one after the
-    // other.  (A recording that fails still fails the run, after the set.)
-    let rrd = std::thread::scope(|scope| -> Result<Option<PathBuf>, VerbError> {
-        let job = recording.map(|rec| {
-            let result = &result;
-            scope.spawn(move || -> Result<Option<PathBuf>, crate::review::ReviewError> {
-                log_fit(rec.stream(), result)?;
-                rec.finish()
-            })
-        });
-        // The fitted set and the report (not for a dry run).
-        let written = (|| -> Result<(), VerbError> {
-            if !req.write {
-                return Ok(());
-            }
-            replaced_converged = replaces_converged(&out, result.converged());
-            write_atomic(&out, result.fitted_toml(&name)?.as_bytes())?;
-            for (path, text) in scheduled.iter().chain(&extended) {
-                write_atomic(path, text.as_bytes())?;
-            }
-            report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(&out), &extra_md)?);
-            if let Some(h) = &holdout {
-                write_holdout_plots(&run_dir, &h.validation)?;
-            }
-            if let (Some(s), Some(f)) = (&sweeps, &result.frequency) {
-                write_both_review(&run_dir, s, &result.start, &result.fitted, f)?;
-            }
-            Ok(())
-        })();
-        let rrd = match job {
-            Some(h) => h.join().map_err(|_| VerbError::Request("the recording's thread panicked".into()))??,
-            None => None,
-        };
-        written?;
-        Ok(rrd)
+    // (the fitted set and the report, not for a dry run, while the recording is logged)
+    let rrd = super::fit_run::written_with_recording(recording, &result, || {
+        if !req.write {
+            return Ok(());
+        }
+        replaced_converged = replaces_converged(&out, result.converged());
+        write_atomic(&out, result.fitted_toml(&name)?.as_bytes())?;
+        for (path, text) in scheduled.iter().chain(&extended) {
+            write_atomic(path, text.as_bytes())?;
+        }
+        report = Some(write_report_with(&run_dir, &result, search.as_ref(), Some(&out), &extra_md)?);
+        if let Some(h) = &holdout {
+            write_holdout_plots(&run_dir, &h.validation)?;
+        }
+        if let (Some(s), Some(f)) = (&sweeps, &result.frequency) {
+            write_both_review(&run_dir, s, &result.start, &result.fitted, f)?;
+        }
+        Ok(())
     })?;
     let written = |s: Option<(PathBuf, String)>| s.filter(|_| req.write).map(|(p, _)| p);
     Ok(FitRun {

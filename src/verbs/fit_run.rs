@@ -244,3 +244,29 @@ impl FitRun {
 
 /// The watchers of a time-domain fit's iterations, made for its spec.
 pub type Observers<'a> = &'a dyn Fn(&crate::fit::FitSpec) -> Vec<Box<dyn FitObserver>>;
+
+/// `write` (the fitted file and the report) run while `recording`, if any,
+/// logs `result` and is flushed on a thread of its own: its logging is serial,
+/// and the two together took 7-10 % of the default fit's wall time one after
+/// the other.  A recording that fails still fails the run, after the files.
+pub(super) fn written_with_recording<S: crate::system::ParameterSet>(
+    recording: Option<crate::review::recording::Recording>,
+    result: &FitResult<S>,
+    write: impl FnOnce() -> Result<(), VerbError>,
+) -> Result<Option<PathBuf>, VerbError> {
+    std::thread::scope(|scope| -> Result<Option<PathBuf>, VerbError> {
+        let job = recording.map(|rec| {
+            scope.spawn(move || -> Result<Option<PathBuf>, crate::review::ReviewError> {
+                crate::review::recording::log_fit(rec.stream(), result)?;
+                rec.finish()
+            })
+        });
+        let written = write();
+        let rrd = match job {
+            Some(h) => h.join().map_err(|_| VerbError::Request("the recording's thread panicked".into()))??,
+            None => None,
+        };
+        written?;
+        Ok(rrd)
+    })
+}

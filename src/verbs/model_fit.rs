@@ -4,7 +4,7 @@
 //! with the same statistics, report and recording; the fitted model file
 //! written to `fits/models/<name>.toml`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 use super::fit_run::{FitRequest, FitRun, Fitted, ModelFit, Observers};
@@ -20,7 +20,7 @@ use crate::lsq::observe::FitObserver;
 use crate::record::FlightRecord;
 use crate::record::condition::Condition;
 use crate::record::maneuver::{Maneuver, Shape};
-use crate::review::recording::{FitProgress, Recording, fit_layout, log_fit};
+use crate::review::recording::{FitProgress, Recording, fit_layout};
 use crate::review::report::write_report_with;
 use crate::review::validate::{holdout_markdown, write_holdout_plots};
 use crate::state::Axis;
@@ -291,32 +291,17 @@ pub fn run(req: &FitRequest, path: &Path, observers: Observers, say: Say) -> Res
     extra_md.push_str(&holdout.as_ref().map(holdout_markdown).unwrap_or_default());
     crate::interrupt::check()?;
     let mut report = None;
-    let rrd = std::thread::scope(|scope| -> Result<Option<PathBuf>, VerbError> {
-        let job = recording.map(|rec| {
-            let result = &result;
-            scope.spawn(move || -> Result<Option<PathBuf>, crate::review::ReviewError> {
-                log_fit(rec.stream(), result)?;
-                rec.finish()
-            })
-        });
-        let written = (|| -> Result<(), VerbError> {
-            if !req.write {
-                return Ok(());
-            }
-            let text = fitted_model_toml(&result, &name).map_err(|e| VerbError::Request(e.to_string()))?;
-            write_atomic(&out, text.as_bytes())?;
-            report = Some(write_report_with(&run_dir, &result, None, Some(&out), &extra_md)?);
-            if let Some(h) = &holdout {
-                write_holdout_plots(&run_dir, &h.validation)?;
-            }
-            Ok(())
-        })();
-        let rrd = match job {
-            Some(h) => h.join().map_err(|_| VerbError::Request("the recording's thread panicked".into()))??,
-            None => None,
-        };
-        written?;
-        Ok(rrd)
+    let rrd = super::fit_run::written_with_recording(recording, &result, || {
+        if !req.write {
+            return Ok(());
+        }
+        let text = fitted_model_toml(&result, &name).map_err(|e| VerbError::Request(e.to_string()))?;
+        write_atomic(&out, text.as_bytes())?;
+        report = Some(write_report_with(&run_dir, &result, None, Some(&out), &extra_md)?);
+        if let Some(h) = &holdout {
+            write_holdout_plots(&run_dir, &h.validation)?;
+        }
+        Ok(())
     })?;
     Ok(FitRun {
         fitted_set: req.write.then(|| out.clone()),

@@ -109,32 +109,9 @@ pub fn run(req: &ValidateRequest, say: Say) -> Result<ValidateRun, VerbError> {
         return Err(crate::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
     }
     say_compat(&record, compat.as_ref(), say);
-    let run = format!("{}-validate-{}", stem(&req.file), stem(&req.coeffs));
-    let run_dir = req.review.run_dir(&crate::review::plain_of(&run))?;
-    let sinks = req.review.sinks(&run_dir, "validate", true);
-    let recording = if sinks == Default::default() {
-        None
-    } else {
-        let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
-        let windows = crate::fit::windows(&record, &detection.maneuvers, &vspec);
-        let layout = fit_layout_as(&outputs, &crate::record::channels::Channel::CONTROLS, &windows, &VALIDATION_WORDS);
-        Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
-    };
     let model = crate::tm73254::Tm73254::for_record(&record);
-    let v = validate(&record, &detection.maneuvers, &model, &set, &spec, Vec::new())?;
-    for w in &v.warnings {
-        say(Said::Warning(format!("{}: {w}", record.source)));
-    }
-    let report = write_validation_report(&run_dir, &v)?;
-    let recording = match recording {
-        Some(rec) => {
-            let names = [TRACE_NAMES[0], TRACE_NAMES[1], "residual"];
-            log_fit_as(rec.stream(), &v.flown, names, Some(summary_markdown(&v)))?;
-            rec.finish()?
-        }
-        None => None,
-    };
-    Ok(ValidateRun { validation: v, report, recording })
+    let inputs = crate::record::channels::Channel::CONTROLS;
+    flown_and_reviewed(req, &record, &detection.maneuvers, &model, &set, &spec, &inputs, say)
 }
 
 /// The validation of the model file `req.coeffs` (`validate --model`): its
@@ -175,6 +152,27 @@ pub fn run_model(req: &ValidateRequest, say: Say) -> Result<ValidateRun<crate::l
         return Err(crate::fit::FitError::NoManeuvers { record: record.source.clone() }.into());
     }
     say_compat(&record, compat.as_ref(), say);
+    let model = crate::linear::LinearModel::for_record(file.clone(), &record, &maneuvers);
+    flown_and_reviewed(req, &record, &maneuvers, &model, &model.start(), &spec, &file.inputs, say)
+}
+
+/// `set` of `model` flown through `maneuvers` of `record` by the validation
+/// spec of `spec` (the maneuvers' biases and initial states estimated), its
+/// warnings said, its report and recording (the model's `inputs` in its
+/// layout) written.
+// Arguments: the record, the model at its set and its spec, and the caller's sinks, each needed once.
+#[allow(clippy::too_many_arguments)]
+fn flown_and_reviewed<M: crate::system::Model>(
+    req: &ValidateRequest,
+    record: &crate::record::FlightRecord,
+    maneuvers: &[crate::record::maneuver::Maneuver],
+    model: &M,
+    set: &M::Set,
+    spec: &FitSpec,
+    inputs: &[crate::record::channels::Channel],
+    say: Say,
+) -> Result<ValidateRun<M::Set>, VerbError> {
+    let vspec = crate::study::validate::validation_spec(spec);
     let run = format!("{}-validate-{}", stem(&req.file), stem(&req.coeffs));
     let run_dir = req.review.run_dir(&crate::review::plain_of(&run))?;
     let sinks = req.review.sinks(&run_dir, "validate", true);
@@ -182,12 +180,11 @@ pub fn run_model(req: &ValidateRequest, say: Say) -> Result<ValidateRun<crate::l
         None
     } else {
         let outputs: Vec<_> = vspec.outputs.iter().copied().filter(|c| record.channels.contains_key(c)).collect();
-        let windows = crate::fit::windows(&record, &maneuvers, &vspec);
-        let layout = fit_layout_as(&outputs, &file.inputs, &windows, &VALIDATION_WORDS);
+        let windows = crate::fit::windows(record, maneuvers, &vspec);
+        let layout = fit_layout_as(&outputs, inputs, &windows, &VALIDATION_WORDS);
         Some(Recording::start(&format!("validate {run}"), &sinks, layout)?)
     };
-    let model = crate::linear::LinearModel::for_record(file.clone(), &record, &maneuvers);
-    let v = validate(&record, &maneuvers, &model, &model.start(), &spec, Vec::new())?;
+    let v = validate(record, maneuvers, model, set, spec, Vec::new())?;
     for w in &v.warnings {
         say(Said::Warning(format!("{}: {w}", record.source)));
     }
